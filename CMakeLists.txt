@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.25)
+project(QuadTrack VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Quadrotor trajectory tracking with E-SSPC model predictive control")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(QUADTRACK_WERROR "Treat warnings as errors" OFF)
+option(QUADTRACK_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(QUADTRACK_BUILD_UI "Build the Qt desktop front end (needs Qt 6)" ON)
+option(QUADTRACK_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(QUADTRACK_BUILD_BENCH "Build quadtrack_bench" ON)
+
+# One warnings target applied to every target of ours.
+add_library(quadtrack_warnings INTERFACE)
+target_compile_options(quadtrack_warnings INTERFACE -Wall -Wextra -Wshadow)
+# GCC 12 reports bogus -Wrestrict on std::string operator+ at -O2/-O3 (GCC PR 105329).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(quadtrack_warnings INTERFACE -Wno-restrict)
+endif()
+if(QUADTRACK_WERROR)
+  target_compile_options(quadtrack_warnings INTERFACE -Werror)
+endif()
+if(QUADTRACK_SANITIZE)
+  target_compile_options(quadtrack_warnings INTERFACE
+    -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(quadtrack_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.10 REQUIRED)
+
+add_subdirectory(core)
+if(QUADTRACK_BUILD_UI)
+  add_subdirectory(ui)
+endif()
+add_subdirectory(app)
+if(QUADTRACK_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(QUADTRACK_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,6 @@
+add_executable(quadtrack main.cpp)
+target_link_libraries(quadtrack PRIVATE quadtrack_core quadtrack_warnings)
+if(TARGET quadtrack_ui)
+  target_link_libraries(quadtrack PRIVATE quadtrack_ui)
+  target_compile_definitions(quadtrack PRIVATE QUADTRACK_HAVE_UI=1)
+endif()

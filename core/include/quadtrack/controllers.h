@@ -1,0 +1,171 @@
+#pragma once
+/// \file controllers.h
+/// The three ways of driving the rotors: open loop (§5.1), PID set-point control of z, phi,
+/// theta, psi (§3, §5.2), and E-SSPC position control (§4.2.1) feeding PD attitude loops
+/// (§4.2.2). Settings are plain structs with defaults (Table 5.2, §5.3); the controllers are
+/// const descriptions, their memory lives in *Memory structs owned by the simulation.
+
+#include <Eigen/Core>
+#include <limits>
+#include <string>
+
+#include "quadtrack/dynamics.h"
+#include "quadtrack/esspc.h"
+#include "quadtrack/pid.h"
+#include "quadtrack/reference.h"
+#include "quadtrack/vehicle.h"
+
+namespace quadtrack {
+
+// ---------------------------------------------------------------------------------------------
+// Settings
+
+/// §5.1: constant rotor speeds.
+struct OpenLoopSettings {
+  Vec4 omega_radps = Vec4::Constant(212.71829351558504);  ///< W1..W4 [rad/s]
+  double period_s = 1e-3;  ///< event spacing of the loop (the speeds never change)
+  Issues validate(const std::string& prefix = "open_loop") const;
+};
+
+/// Table 5.2, last row (the lowest SSE), the defaults of the §5.2 experiments.
+PidGains tableHeightGains();
+PidGains tableRollPitchGains();
+PidGains tableYawGains();
+
+/// §3, §5.2: four PIDs on z, phi, theta (roll gains), psi.
+struct PidSetpointSettings {
+  double period_s = 1e-3;  ///< sample time Ts of all four loops [s]
+  PidGains z = tableHeightGains();
+  PidGains roll = tableRollPitchGains();
+  PidGains pitch = tableRollPitchGains();
+  PidGains yaw = tableYawGains();
+  Issues validate(const std::string& prefix = "pid") const;
+};
+
+/// The rows of Table 5.2 by name: "row1".."row7" ("row7" = "best", the last row).
+bool tableRow(const std::string& name, PidSetpointSettings& out);
+std::vector<std::string> tableRowNames();
+
+/// §4.2.2, §5.3: PD attitude loops (4.28) as Simulink PID blocks with I = 0, N = 16.
+struct AttitudeSettings {
+  double period_s = 1e-3;  ///< sample time of the attitude loops [s]; must divide mpc.dt
+  PidGains roll{1, 0, 19, 16};
+  PidGains pitch{1, 0, 19, 16};
+  PidGains yaw{1, 0, 18, 16};
+  Issues validate(const std::string& prefix = "attitude") const;
+};
+
+/// How the reference vectors X^r, U~^r of (4.13)/(4.14) are read (design notes §7).
+enum class MpcReferenceMode {
+  kZero,       ///< X^r = 0, U~^r = 0: the error state already measures against the reference
+  kAsPrinted,  ///< X^r(j) = xi_r(k+j) - xi_r(k), U~^r(j) = U_r(k+j) - U_r(k-1)
+};
+
+/// §4.2.1, §5.3: E-SSPC settings. Defaults: the trajectory-tracking tuning of §5.3.2 as read in
+/// design notes §9 (Q per step, R per move, G terminal, each per state of the subsystem).
+struct MpcSettings {
+  double dt_s = 0.1;  ///< MPC sample time Delta t [s] (not printed; notes §12)
+  int hp = 18;        ///< prediction horizon [steps]
+  int hc = 18;        ///< control horizon [steps], hc <= hp
+  MpcReferenceMode reference_mode = MpcReferenceMode::kZero;
+  double tilt_limit_rad = 0.3;  ///< |phi_r|, |theta_r| limit; inf = none (the printed law)
+  Eigen::Vector2d Q_z{35, 5};   ///< per-step weight on (z, z') error
+  double R_z = 0.01;            ///< per-move weight on U1 - U1r
+  Eigen::Vector2d G_z{50, 5};   ///< terminal weight on (z, z') error
+  Eigen::Vector4d Q_xy{40, 8, 40, 8};     ///< per-step weight on (x, x', y, y') error
+  Eigen::Vector2d R_xy{5, 5};             ///< per-move weight on (u_x, u_y) - reference
+  Eigen::Vector4d G_xy{100, 10, 100, 10}; ///< terminal weight on (x, x', y, y') error
+  Issues validate(double attitude_period_s, const std::string& prefix = "mpc") const;
+};
+
+/// The §5.3.1 set-point tuning (reading (ii) of notes §9).
+MpcSettings setpointMpcSettings();
+
+// ---------------------------------------------------------------------------------------------
+// Controller output of one sample
+
+/// What a controller commands at a sample, plus what it tracks (NaN = no such reference).
+struct ControlOutput {
+  Commands U_cmd = Commands::Zero();  ///< commanded U1..U4, before rotor clamping
+  /// Tracked position (NaN where not tracked).
+  Eigen::Vector3d pos_ref = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  /// Tracked Euler angles (NaN where not tracked).
+  Eigen::Vector3d euler_ref = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+};
+
+/// Event counters of a closed-loop run.
+struct ControlCounters {
+  long mpc_steps = 0;
+  long asin_clips = 0;      ///< (4.24)/(4.25) arguments clipped to [-1, 1]
+  long tilt_limited = 0;    ///< reference angles limited by tilt_limit
+  long u1r_guards = 0;      ///< cos(theta) cos(phi) < 0.05 in (4.5)
+};
+
+// ---------------------------------------------------------------------------------------------
+// PID set-point controller (§3)
+
+struct PidSetpointMemory {
+  PidState z, roll, pitch, yaw;
+};
+
+class PidSetpointController {
+ public:
+  void configure(const PidSetpointSettings& s, const VehicleParams& v);
+  /// (3.5): U1 = m (g + PID_z)/(cos phi cos theta), U2 = Ixx PID_phi, U3 = Iyy PID_theta,
+  /// U4 = Izz PID_psi.
+  ControlOutput update(const State& s, const ReferenceSample& r, PidSetpointMemory& mem,
+                       ControlCounters& counters) const;
+
+ private:
+  VehicleParams v_;
+  Pid z_, roll_, pitch_, yaw_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// E-SSPC position controller (§4.2.1) + PD attitude loops (§4.2.2)
+
+/// Output of one MPC sample, held until the next (zero-order hold).
+struct MpcHeld {
+  double U1 = 0;        ///< thrust (4.14) [N]
+  double phi_r = 0;     ///< (4.24) [rad]
+  double theta_r = 0;   ///< (4.25) [rad]
+  double psi_r = 0;     ///< from the reference
+  double U1r = 0;       ///< (4.5), for diagnostics
+  Eigen::Vector2d u_xy = Eigen::Vector2d::Zero();  ///< (4.22)
+  double solve_time_ns = 0;  ///< wall time of the last MPC sample (filled by the simulation)
+};
+
+struct MpcMemory {
+  bool has_previous = false;      ///< false before the first sample
+  double U1r_previous = 0;        ///< U1r(k-1), for the as-printed U~^r
+  Eigen::Vector2d uxy_r_previous = Eigen::Vector2d::Zero();
+  MpcHeld held;
+  PidState roll, pitch, yaw;      ///< attitude loop memory
+};
+
+class MpcController {
+ public:
+  void configure(const MpcSettings& mpc, const AttitudeSettings& att, const VehicleParams& v);
+  /// One E-SSPC sample: z subsystem (4.9)-(4.14), then x-y (4.16)-(4.22) with the new U1, then the
+  /// reference angles (4.24)/(4.25). Writes mem.held.
+  void mpcSample(const State& s, double t, const ReferenceSettings& ref, MpcMemory& mem,
+                 ControlCounters& counters) const;
+  /// One attitude sample (4.28)/(4.29) with the held MPC output; returns the commands.
+  ControlOutput attitudeSample(const State& s, const ReferenceSample& r, MpcMemory& mem) const;
+
+  const Esspc<2, 1>& zSubsystem() const { return z_; }
+  const Esspc<4, 2>& xySubsystem() const { return xy_; }
+
+ private:
+  MpcSettings s_;
+  VehicleParams v_;
+  Esspc<2, 1> z_;
+  Esspc<4, 2> xy_;
+  Pid roll_, pitch_, yaw_;
+  // Work vectors for the as-printed reference vectors, sized in configure().
+  mutable Eigen::VectorXd Xr_z_, Ur_z_, Xr_xy_, Ur_xy_;
+};
+
+const char* toString(MpcReferenceMode m);
+
+}  // namespace quadtrack

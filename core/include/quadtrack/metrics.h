@@ -1,0 +1,48 @@
+#pragma once
+/// \file metrics.h
+/// Run summary: per-axis error metrics (design notes §11), SSE (5.1) and run counters.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "quadtrack/simulation.h"
+
+namespace quadtrack {
+
+struct AxisMetrics {
+  std::string axis;                     ///< "x", "y", "z", "phi", "theta", "psi"
+  double rmse = 0;                      ///< root mean square of the error
+  double max_abs_error = 0;
+  double sse = 0;                       ///< (5.1), samples every sse_interval
+  std::optional<double> overshoot_pct;  ///< set-point steps only: peak beyond target / step
+  std::optional<double> settling_time_s;  ///< set-point steps only: last exit from +-2 % band
+};
+
+struct Summary {
+  RunStatus status = RunStatus::kRunning;
+  std::string reason;
+  double t_end = 0;
+  std::vector<AxisMetrics> axes;          ///< axes that have a reference
+  std::optional<double> rmse_pos;         ///< Euclidean position error, whole run
+  std::optional<double> rmse_pos_last_half;  ///< t >= duration/2
+  std::optional<double> time_to_track_s;  ///< error stays < 0.05 m from here on
+  double sse_interval_s = 0.01;
+  long mpc_steps = 0;
+  long rotor_clamp_count = 0;
+  long asin_clips = 0;
+  long tilt_limited = 0;
+  long integrator_steps = 0;
+  long integrator_rejected = 0;
+  long integrator_evaluations = 0;
+  double wall_time_s = 0;      ///< the simulation loop alone, no file I/O
+  double realtime_factor = 0;  ///< t_end / wall_time_s
+};
+
+/// Metrics of a finished (or diverged) simulation.
+Summary summarize(const Simulation& sim, double wall_time_s);
+
+/// The summary JSON of the headless run (keys as in the README).
+std::string summaryToJson(const Summary& s, const std::string& scenario_name);
+
+}  // namespace quadtrack

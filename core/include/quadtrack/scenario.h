@@ -1,0 +1,82 @@
+#pragma once
+/// \file scenario.h
+/// A scenario is the immutable description of one run: vehicle, integrator, controller, reference,
+/// initial state, duration and logging. It loads from and saves to JSON (format in the README).
+
+#include <Eigen/Core>
+#include <numbers>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "quadtrack/controllers.h"
+#include "quadtrack/integrator.h"
+#include "quadtrack/reference.h"
+#include "quadtrack/vehicle.h"
+
+namespace quadtrack {
+
+enum class ControllerType { kOpenLoop, kPid, kMpc };
+const char* toString(ControllerType c);
+
+struct InitialState {
+  Eigen::Vector3d position_m{0, 0, 0};
+  Eigen::Vector3d velocity_mps{0, 0, 0};
+  Eigen::Vector3d euler_rad{0, 0, 0};        ///< (phi, theta, psi)
+  Eigen::Vector3d euler_rates_radps{0, 0, 0};
+  Issues validate(const std::string& prefix = "initial_state") const;
+};
+
+/// When a closed-loop run counts as diverged (design notes §11). Open-loop runs tumble on
+/// purpose (§5.1), so for them only a non-finite state counts.
+struct DivergenceSettings {
+  double max_tilt_rad = std::numbers::pi / 2;  ///< |phi| or |theta| beyond this
+  double max_distance_m = 50.0;  ///< MPC: distance from the reference; PID: |z - z_ref|
+  Issues validate(const std::string& prefix = "divergence") const;
+};
+
+struct Scenario {
+  std::string name = "untitled";
+  std::string description;
+  ControllerType controller = ControllerType::kMpc;
+  VehicleParams vehicle;
+  IntegratorSettings integrator;
+  ReferenceSettings reference;
+  OpenLoopSettings open_loop;
+  PidSetpointSettings pid;
+  MpcSettings mpc;
+  AttitudeSettings attitude;
+  InitialState initial_state;
+  DivergenceSettings divergence;
+  double duration_s = 40.0;       ///< simulated time [s], (0, 1e6]
+  double log_interval_s = 0.01;   ///< CSV row spacing [s]; a multiple of the controller period
+  double sse_interval_s = 0.01;   ///< sampling of the metrics, SSE (5.1) included [s]
+
+  /// Every problem of every field; empty when the scenario can run.
+  Issues validate() const;
+  /// The controller's base sample time: pid.period, attitude.period or open_loop.period.
+  double controllerPeriod() const;
+};
+
+/// Largest accepted duration [s] (about 11.6 days of simulated flight).
+inline constexpr double kMaxDuration = 1e6;
+
+/// JSON text of a scenario (every field, stable key order, 2-space indent).
+std::string scenarioToJson(const Scenario& s);
+/// Parses and validates JSON text; throws InputError naming each bad field (with line/column for
+/// malformed JSON). `source` names the file in messages.
+Scenario scenarioFromJson(const std::string& text, const std::string& source = "scenario");
+/// Applies --set KEY=VALUE: KEY is a JSON path ("mpc.dt", "vehicle.mass", "mpc.Q_z[0]"), VALUE is
+/// JSON (numbers, "none", arrays) or a bare word taken as a string. Throws InputError.
+Scenario applyOverride(const Scenario& s, const std::string& assignment);
+
+/// The bundled presets (resources/scenarios/*.json, compiled in).
+std::vector<std::string> presetNames();
+std::optional<Scenario> preset(const std::string& name);
+/// The raw JSON text of a bundled preset, or empty.
+std::string presetJson(const std::string& name);
+
+/// Loads NAME (a bundled preset) or a path to a .json file; throws InputError.
+Scenario loadScenario(const std::string& name_or_path);
+
+}  // namespace quadtrack

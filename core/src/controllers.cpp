@@ -1,0 +1,295 @@
+#include "quadtrack/controllers.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace quadtrack {
+
+namespace {
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// Tolerant "a is an integer multiple of b" for sample times given in decimal seconds.
+bool isMultiple(double a, double b) {
+  const double n = std::round(a / b);
+  return n >= 1 && std::abs(a - n * b) <= 1e-9 * std::max(1.0, a);
+}
+
+struct TableRow {
+  PidGains z, rp, yaw;
+};
+// Table 5.2 (P, I, D, N per loop), top to bottom.
+const TableRow kTable52[] = {
+    {{1, 1, 1, 20}, {0.19, 0.009, 0.97, 6}, {0.8, 0.05, 4.1, 8}},
+    {{1, 0.5, 0.9, 20}, {0.2, 0.009, 1, 6}, {0.6, 0.05, 3.5, 8}},
+    {{1, 0.1, 0.9, 20}, {0.25, 0.009, 1, 5}, {0.3, 0.001, 3.5, 8}},
+    {{0.5, 0.1, 0.9, 10}, {0.26, 0.01, 1.2, 5}, {0.3, 0, 3.5, 4}},
+    {{0.4, 0.01, 0.8, 6}, {0.28, 0.01, 1.5, 4}, {0.27, 0, 3.1, 2}},
+    {{0.4, 0.001, 0.78, 2}, {0.33, 0.01, 1.8, 4}, {0.26, 0, 3.15, 2}},
+    {{0.39, 0.001, 0.78, 2}, {0.39, 0.012, 1.9, 5}, {0.25, 0, 3.15, 2}},
+};
+constexpr int kTableRows = sizeof(kTable52) / sizeof(kTable52[0]);
+}  // namespace
+
+PidGains tableHeightGains() { return kTable52[kTableRows - 1].z; }
+PidGains tableRollPitchGains() { return kTable52[kTableRows - 1].rp; }
+PidGains tableYawGains() { return kTable52[kTableRows - 1].yaw; }
+
+std::vector<std::string> tableRowNames() {
+  std::vector<std::string> names;
+  for (int i = 1; i <= kTableRows; ++i) names.push_back("row" + std::to_string(i));
+  names.push_back("best");
+  return names;
+}
+
+bool tableRow(const std::string& name, PidSetpointSettings& out) {
+  int row = -1;
+  if (name == "best") row = kTableRows;
+  for (int i = 1; i <= kTableRows; ++i)
+    if (name == "row" + std::to_string(i)) row = i;
+  if (row < 0) return false;
+  const TableRow& r = kTable52[row - 1];
+  out.z = r.z;
+  out.roll = r.rp;
+  out.pitch = r.rp;
+  out.yaw = r.yaw;
+  return true;
+}
+
+Issues OpenLoopSettings::validate(const std::string& prefix) const {
+  Checker c(prefix);
+  for (int i = 0; i < 4; ++i)
+    c.nonNegative("omega[" + std::to_string(i) + "]", omega_radps[i], "rad/s");
+  c.inRange("period", period_s, 1e-6, 1.0, "s");
+  return c.take();
+}
+
+Issues PidSetpointSettings::validate(const std::string& prefix) const {
+  Checker c(prefix);
+  c.inRange("period", period_s, 1e-6, 0.1, "s");
+  Issues out = c.take();
+  append(out, z.validate(prefix + ".z"));
+  append(out, roll.validate(prefix + ".roll"));
+  append(out, pitch.validate(prefix + ".pitch"));
+  append(out, yaw.validate(prefix + ".yaw"));
+  return out;
+}
+
+Issues AttitudeSettings::validate(const std::string& prefix) const {
+  Checker c(prefix);
+  c.inRange("period", period_s, 1e-6, 0.1, "s");
+  Issues out = c.take();
+  append(out, roll.validate(prefix + ".roll"));
+  append(out, pitch.validate(prefix + ".pitch"));
+  append(out, yaw.validate(prefix + ".yaw"));
+  return out;
+}
+
+Issues MpcSettings::validate(double attitude_period_s, const std::string& prefix) const {
+  Checker c(prefix);
+  c.inRange("dt", dt_s, 1e-4, 10.0, "s");
+  if (std::isfinite(dt_s) && dt_s > 0 && std::isfinite(attitude_period_s) &&
+      attitude_period_s > 0 && !isMultiple(dt_s, attitude_period_s))
+    c.fail("dt", formatNumber(dt_s),
+           "must be an integer multiple of attitude.period = " + formatNumber(attitude_period_s) +
+               " s");
+  if (hp < 1 || hp > 500) c.fail("hp", std::to_string(hp), "must be an integer in [1, 500]");
+  if (hc < 1 || hc > 500) c.fail("hc", std::to_string(hc), "must be an integer in [1, 500]");
+  if (hc >= 1 && hp >= 1 && hc > hp)
+    c.fail("hc", std::to_string(hc), "must be <= hp = " + std::to_string(hp));
+  if (std::isnan(tilt_limit_rad) || tilt_limit_rad <= 0 ||
+      (std::isfinite(tilt_limit_rad) && tilt_limit_rad > std::numbers::pi / 2))
+    c.fail("tilt_limit", formatNumber(tilt_limit_rad), "must be in (0, pi/2] rad, or \"none\"");
+  for (int i = 0; i < 2; ++i) {
+    c.nonNegative("Q_z[" + std::to_string(i) + "]", Q_z[i]);
+    c.nonNegative("G_z[" + std::to_string(i) + "]", G_z[i]);
+    c.positive("R_xy[" + std::to_string(i) + "]", R_xy[i]);
+  }
+  c.positive("R_z", R_z);
+  for (int i = 0; i < 4; ++i) {
+    c.nonNegative("Q_xy[" + std::to_string(i) + "]", Q_xy[i]);
+    c.nonNegative("G_xy[" + std::to_string(i) + "]", G_xy[i]);
+  }
+  return c.take();
+}
+
+MpcSettings setpointMpcSettings() {
+  MpcSettings s;
+  s.Q_z = {15, 15};
+  s.R_z = 1;
+  s.G_z = {30, 30};
+  s.Q_xy = {15, 15, 15, 15};
+  s.R_xy = {5, 5};
+  s.G_xy = {20, 20, 20, 20};
+  return s;
+}
+
+const char* toString(MpcReferenceMode m) {
+  return m == MpcReferenceMode::kZero ? "zero" : "as_printed";
+}
+
+// ---------------------------------------------------------------------------------------------
+
+void PidSetpointController::configure(const PidSetpointSettings& s, const VehicleParams& v) {
+  v_ = v;
+  z_.configure(s.z, s.period_s);
+  roll_.configure(s.roll, s.period_s);
+  pitch_.configure(s.pitch, s.period_s);
+  yaw_.configure(s.yaw, s.period_s);
+}
+
+ControlOutput PidSetpointController::update(const State& s, const ReferenceSample& r,
+                                            PidSetpointMemory& mem,
+                                            ControlCounters& counters) const {
+  ControlOutput out;
+  out.pos_ref = Eigen::Vector3d(kNaN, kNaN, r.pos_m.z());
+  out.euler_ref = r.euler_rad;
+  double tilt = std::cos(s[ix::phi]) * std::cos(s[ix::theta]);
+  if (tilt < 0.05) {
+    // (3.5) divides by cos(phi) cos(theta); near 90 degrees of tilt that is meaningless.
+    tilt = 0.05;
+    ++counters.u1r_guards;
+  }
+  const double a_z = z_.update(mem.z, r.pos_m.z(), s[ix::z]);
+  out.U_cmd[0] = v_.mass_kg * (v_.gravity_mps2 + a_z) / tilt;                        // (3.5)
+  out.U_cmd[1] = v_.Ixx_kgm2 * roll_.update(mem.roll, r.euler_rad[0], s[ix::phi]);     // Fig 3.3
+  out.U_cmd[2] = v_.Iyy_kgm2 * pitch_.update(mem.pitch, r.euler_rad[1], s[ix::theta]); // Fig 3.4
+  out.U_cmd[3] = v_.Izz_kgm2 * yaw_.update(mem.yaw, r.euler_rad[2], s[ix::psi]);       // Fig 3.5
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+void MpcController::configure(const MpcSettings& mpc, const AttitudeSettings& att,
+                              const VehicleParams& v) {
+  s_ = mpc;
+  v_ = v;
+  const double dt = mpc.dt_s;
+  // (4.10): A_z = [1 dt; 0 1], B_z = beta_z [0; 1].
+  Eigen::Matrix2d Az;
+  Az << 1, dt, 0, 1;
+  const Eigen::Vector2d Bz0(0, 1);
+  z_.configure(Az, Bz0, mpc.hp, mpc.hc, mpc.Q_z, Eigen::Matrix<double, 1, 1>(mpc.R_z), mpc.G_z);
+  // (4.20), rows corrected to the state order (x, u, y, v): B_xy = beta_xy [0 0; 1 0; 0 0; 0 1].
+  Eigen::Matrix4d Axy = Eigen::Matrix4d::Zero();
+  Axy.topLeftCorner<2, 2>() = Az;
+  Axy.bottomRightCorner<2, 2>() = Az;
+  Eigen::Matrix<double, 4, 2> Bxy0 = Eigen::Matrix<double, 4, 2>::Zero();
+  Bxy0(1, 0) = 1;
+  Bxy0(3, 1) = 1;
+  xy_.configure(Axy, Bxy0, mpc.hp, mpc.hc, mpc.Q_xy, mpc.R_xy, mpc.G_xy);
+  roll_.configure(att.roll, att.period_s);
+  pitch_.configure(att.pitch, att.period_s);
+  yaw_.configure(att.yaw, att.period_s);
+  Xr_z_.setZero(2 * mpc.hp);
+  Ur_z_.setZero(mpc.hc);
+  Xr_xy_.setZero(4 * mpc.hp);
+  Ur_xy_.setZero(2 * mpc.hc);
+}
+
+void MpcController::mpcSample(const State& s, double t, const ReferenceSettings& refs,
+                              MpcMemory& mem, ControlCounters& counters) const {
+  const double m = v_.mass_kg, g = v_.gravity_mps2, dt = s_.dt_s;
+  const ReferenceSample r = evaluateReference(refs, t);
+  const bool printed = s_.reference_mode == MpcReferenceMode::kAsPrinted;
+  ++counters.mpc_steps;
+
+  // z subsystem. Error state (4.8) against the moving reference; the angles are frozen
+  // parameters over the horizon (§4.2).
+  double cc = std::cos(s[ix::theta]) * std::cos(s[ix::phi]);
+  if (cc < 0.05) {
+    cc = 0.05;
+    ++counters.u1r_guards;
+  }
+  const Eigen::Vector2d x_z(s[ix::z] - r.pos_m.z(), s[ix::vz] - r.vel_mps.z());
+  const double beta_z = dt * cc / m;                      // (4.10)
+  const double U1r = m * (r.acc_mps2.z() + g) / cc;       // (4.5)
+  double u_z;
+  if (!printed) {
+    u_z = z_.firstMove(beta_z, x_z)[0];
+  } else {
+    // (4.13)/(4.14) as printed: differences of the reference state from time k, and of the
+    // reference input from time k-1 (the first sample uses U1r(k) for U1r(k-1)).
+    const double U1r_prev = mem.has_previous ? mem.U1r_previous : U1r;
+    for (int j = 1; j <= s_.hp; ++j) {
+      const ReferenceSample rj = evaluateReference(refs, t + j * dt);
+      Xr_z_[2 * (j - 1)] = rj.pos_m.z() - r.pos_m.z();
+      Xr_z_[2 * (j - 1) + 1] = rj.vel_mps.z() - r.vel_mps.z();
+    }
+    for (int j = 0; j < s_.hc; ++j) {
+      const ReferenceSample rj = evaluateReference(refs, t + j * dt);
+      Ur_z_[j] = m * (rj.acc_mps2.z() + g) / cc - U1r_prev;
+    }
+    u_z = z_.firstMove(beta_z, x_z, Xr_z_, Ur_z_, Xr_z_.tail<2>())[0];
+  }
+  const double U1 = u_z + U1r;  // (4.14)
+
+  // x-y subsystem with this sample's U1 (4.20).
+  const Eigen::Vector4d x_xy(s[ix::x] - r.pos_m.x(), s[ix::vx] - r.vel_mps.x(),
+                             s[ix::y] - r.pos_m.y(), s[ix::vy] - r.vel_mps.y());
+  const double beta_xy = dt * U1 / m;
+  const double inv_U1 = std::abs(U1) > 1e-9 ? 1.0 / U1 : 0.0;
+  const Eigen::Vector2d uxy_r = m * inv_U1 * r.acc_mps2.head<2>();  // (4.16)
+  Eigen::Vector2d u_xy_tilde;
+  if (!printed) {
+    u_xy_tilde = xy_.firstMove(beta_xy, x_xy);
+  } else {
+    const Eigen::Vector2d uxy_r_prev = mem.has_previous ? mem.uxy_r_previous : uxy_r;
+    for (int j = 1; j <= s_.hp; ++j) {
+      const ReferenceSample rj = evaluateReference(refs, t + j * dt);
+      Xr_xy_.segment<4>(4 * (j - 1)) << rj.pos_m.x() - r.pos_m.x(),
+          rj.vel_mps.x() - r.vel_mps.x(), rj.pos_m.y() - r.pos_m.y(),
+          rj.vel_mps.y() - r.vel_mps.y();
+    }
+    for (int j = 0; j < s_.hc; ++j) {
+      const ReferenceSample rj = evaluateReference(refs, t + j * dt);
+      Ur_xy_.segment<2>(2 * j) = m * inv_U1 * rj.acc_mps2.head<2>() - uxy_r_prev;
+    }
+    u_xy_tilde = xy_.firstMove(beta_xy, x_xy, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>());
+  }
+  const Eigen::Vector2d u_xy = u_xy_tilde + uxy_r;  // (4.22)
+
+  // Reference angles (4.24)/(4.25), asin arguments clipped to [-1, 1], then the tilt limit.
+  const double psi_r = r.euler_rad[2];
+  auto clippedAsin = [&](double a) {
+    if (a > 1 || a < -1) {
+      ++counters.asin_clips;
+      a = std::clamp(a, -1.0, 1.0);
+    }
+    return std::asin(a);
+  };
+  double phi_r = clippedAsin(u_xy[0] * std::sin(psi_r) - u_xy[1] * std::cos(psi_r));
+  double theta_r =
+      clippedAsin((u_xy[0] * std::cos(psi_r) + u_xy[1] * std::sin(psi_r)) / std::cos(phi_r));
+  if (std::isfinite(s_.tilt_limit_rad)) {
+    const double lim = s_.tilt_limit_rad;
+    if (std::abs(phi_r) > lim || std::abs(theta_r) > lim) ++counters.tilt_limited;
+    phi_r = std::clamp(phi_r, -lim, lim);
+    theta_r = std::clamp(theta_r, -lim, lim);
+  }
+
+  mem.held.U1 = U1;
+  mem.held.U1r = U1r;
+  mem.held.u_xy = u_xy;
+  mem.held.phi_r = phi_r;
+  mem.held.theta_r = theta_r;
+  mem.held.psi_r = psi_r;
+  mem.U1r_previous = U1r;
+  mem.uxy_r_previous = uxy_r;
+  mem.has_previous = true;
+}
+
+ControlOutput MpcController::attitudeSample(const State& s, const ReferenceSample& r,
+                                            MpcMemory& mem) const {
+  const MpcHeld& h = mem.held;
+  ControlOutput out;
+  out.pos_ref = r.pos_m;
+  out.euler_ref = Eigen::Vector3d(h.phi_r, h.theta_r, h.psi_r);
+  out.U_cmd[0] = h.U1;                                                              // (4.14)
+  out.U_cmd[1] = v_.Ixx_kgm2 * roll_.update(mem.roll, h.phi_r, s[ix::phi]);         // (4.29)
+  out.U_cmd[2] = v_.Iyy_kgm2 * pitch_.update(mem.pitch, h.theta_r, s[ix::theta]);
+  out.U_cmd[3] = v_.Izz_kgm2 * yaw_.update(mem.yaw, h.psi_r, s[ix::psi]);
+  return out;
+}
+
+}  // namespace quadtrack

@@ -1,0 +1,71 @@
+#include "quadtrack/vehicle.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace quadtrack {
+
+Issues VehicleParams::validate(const std::string& prefix) const {
+  Checker c(prefix);
+  c.positive("arm_length", arm_length_m, "m");
+  c.positive("mass", mass_kg, "kg");
+  c.positive("Ixx", Ixx_kgm2, "kg m^2");
+  c.positive("Iyy", Iyy_kgm2, "kg m^2");
+  c.positive("Izz", Izz_kgm2, "kg m^2");
+  c.nonNegative("Ir", Ir_kgm2, "kg m^2");
+  c.positive("thrust_coeff", thrust_coeff, "N s^2");
+  c.positive("drag_coeff", drag_coeff, "N m s^2");
+  c.positive("gravity", gravity_mps2, "m/s^2");
+  c.nonNegative("omega_min", omega_min_radps, "rad/s");
+  if (std::isnan(omega_max_radps) || omega_max_radps <= 0) {
+    c.fail("omega_max", formatNumber(omega_max_radps), "must be > 0 rad/s, or \"none\"");
+  } else if (std::isfinite(omega_min_radps) && omega_max_radps <= omega_min_radps) {
+    c.fail("omega_max", formatNumber(omega_max_radps),
+           "must be greater than omega_min = " + formatNumber(omega_min_radps) + " rad/s");
+  }
+  return c.take();
+}
+
+double VehicleParams::hoverSpeed() const {
+  return std::sqrt(mass_kg * gravity_mps2 / (4.0 * thrust_coeff));
+}
+
+Commands mixSquared(const VehicleParams& p, const Vec4& w2) {
+  const double b = p.thrust_coeff, l = p.arm_length_m, d = p.drag_coeff;
+  return Commands(b * (w2[0] + w2[1] + w2[2] + w2[3]),  // (2.12) total thrust
+                  l * b * (w2[3] - w2[1]),              // (2.14) roll torque, rotors 2/4
+                  l * b * (w2[2] - w2[0]),              // (2.14) pitch torque, rotors 1/3
+                  d * (w2[1] + w2[3] - w2[0] - w2[2]));  // (2.14) yaw (drag) torque
+}
+
+Vec4 inverseMixSquared(const VehicleParams& p, const Commands& U) {
+  const double b = p.thrust_coeff, l = p.arm_length_m, d = p.drag_coeff;
+  const double t = U[0] / (4 * b), r = U[1] / (2 * b * l), q = U[2] / (2 * b * l),
+               y = U[3] / (4 * d);
+  return Vec4(t - q - y,   // (3.6) W1^2
+              t - r + y,   // W2^2
+              t + q - y,   // W3^2
+              t + r + y);  // W4^2
+}
+
+RotorCommand commandRotors(const VehicleParams& p, const Commands& U) {
+  const Vec4 w2 = inverseMixSquared(p, U);
+  const double lo = p.omega_min_radps * p.omega_min_radps;
+  const double hi = p.omega_max_radps * p.omega_max_radps;  // inf stays inf
+  RotorCommand out;
+  out.clamped = false;
+  Vec4 w2c;
+  for (int i = 0; i < 4; ++i) {
+    // NaN commands are clamped to the lower limit, so a broken controller cannot poison the plant
+    // silently; the run still diverges visibly because the state stops making sense.
+    const double v = std::isnan(w2[i]) ? lo : std::clamp(w2[i], lo, hi);
+    out.clamped = out.clamped || v != w2[i];
+    w2c[i] = v;
+    out.omega_radps[i] = std::sqrt(v);
+  }
+  // The plant sees the forces of the clamped speeds, not the commanded ones.
+  out.applied = mixSquared(p, w2c);
+  return out;
+}
+
+}  // namespace quadtrack
