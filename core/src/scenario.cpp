@@ -431,6 +431,9 @@ json parseText(const std::string& text, const std::string& source) {
     if (pos != std::string::npos) what = what.substr(pos);
     throw InputError({{source, "", "malformed JSON at line " + std::to_string(line) +
                                        ", column " + std::to_string(col) + ": " + what}});
+  } catch (const json::exception& e) {
+    // E.g. a number literal that overflows a double (1e999).
+    throw InputError({{source, "", std::string("invalid JSON: ") + e.what()}});
   }
 }
 }  // namespace
@@ -541,8 +544,8 @@ Scenario applyOverride(const Scenario& s, const std::string& assignment) {
   json value;
   try {
     value = json::parse(text);
-  } catch (const json::parse_error&) {
-    value = text;  // a bare word, e.g. mpc.reference_mode=zero
+  } catch (const json::exception&) {
+    value = text;  // a bare word (mpc.reference_mode=zero), or a literal JSON cannot hold (1e999)
   }
   json j = json::parse(scenarioToJson(s));
   // Walk the dotted path, with optional [i] indices; every part must exist already.

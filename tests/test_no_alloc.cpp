@@ -1,0 +1,52 @@
+// The simulation loop allocates nothing on the heap once a run is set up (style guide:
+// "no allocation inside a step", cf. Drake's limit-malloc tests).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}
+
+void* operator new(std::size_t n) {
+  ++g_allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace quadtrack;
+
+TEST(NoAlloc, SimulationLoopDoesNotAllocate) {
+  for (const char* name : {"mpc-circle", "mpc-setpoint", "pid-combined", "openloop-roll"}) {
+    Scenario sc = *preset(name);
+    if (sc.controller == ControllerType::kMpc) sc.duration_s = 10;
+    Simulation sim(sc);
+    sim.advance(1);  // first tick outside the window (lazy one-time set-up is allowed)
+    const long before = g_allocations.load();
+    const RunStatus st = sim.advance(-1);
+    const long during = g_allocations.load() - before;
+    EXPECT_EQ(st, RunStatus::kFinished) << name;
+    EXPECT_EQ(during, 0) << name << " allocated " << during << " times";
+  }
+}
+
+TEST(NoAlloc, AsPrintedReferenceModeDoesNotAllocateEither) {
+  Scenario sc = *preset("mpc-helix");
+  sc.duration_s = 5;
+  sc.mpc.reference_mode = MpcReferenceMode::kAsPrinted;
+  Simulation sim(sc);
+  sim.advance(1);
+  const long before = g_allocations.load();
+  sim.run();
+  EXPECT_EQ(g_allocations.load() - before, 0);
+}

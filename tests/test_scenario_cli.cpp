@@ -1,0 +1,274 @@
+// Scenario JSON, --set overrides and the headless command line: every class of bad input
+// exits 2 with a message naming the field; outputs are written atomically.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "quadtrack/cli.h"
+#include "quadtrack/output.h"
+#include "quadtrack/scenario.h"
+
+using namespace quadtrack;
+namespace fs = std::filesystem;
+
+namespace {
+struct CliResult {
+  int code;
+  std::string out, err;
+};
+CliResult cli(std::vector<std::string> args) {
+  std::ostringstream out, err;
+  const int code = runHeadless(args, out, err);
+  return {code, out.str(), err.str()};
+}
+fs::path tempDir() {
+  const fs::path d = fs::temp_directory_path() /
+                     ("quadtrack_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+                      "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+std::string readFile(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+void writeFile(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
+}  // namespace
+
+TEST(ScenarioJson, EveryPresetRoundTripsThroughJson) {
+  for (const auto& name : presetNames()) {
+    const Scenario s = *preset(name);
+    const std::string j1 = scenarioToJson(s);
+    const Scenario back = scenarioFromJson(j1);
+    EXPECT_EQ(scenarioToJson(back), j1) << name;
+  }
+}
+
+TEST(ScenarioJson, DumpedPresetLoadsAgainFromAFile) {
+  const fs::path d = tempDir();
+  const CliResult dump = cli({"--dump-scenario", "mpc-helix"});
+  ASSERT_EQ(dump.code, 0);
+  writeFile(d / "helix.json", dump.out);
+  const CliResult run = cli({"--headless", "--scenario", (d / "helix.json").string(), "--duration",
+                             "1", "--summary", "-"});
+  EXPECT_EQ(run.code, 0) << run.err;
+  EXPECT_EQ(nlohmann::json::parse(run.out)["status"], "finished");
+}
+
+TEST(ScenarioJson, MalformedJsonReportsLineAndColumn) {
+  try {
+    scenarioFromJson("{\n  \"controller\": \"mpc\",\n  \"duration\": 4,,\n}", "bad.json");
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("bad.json"), std::string::npos) << m;
+    EXPECT_NE(m.find("line 3"), std::string::npos) << m;
+    EXPECT_NE(m.find("column 17"), std::string::npos) << m;
+  }
+}
+
+TEST(ScenarioJson, UnknownFieldSuggestsTheClosestName) {
+  try {
+    scenarioFromJson(R"({"controller": "mpc", "duration": 4, "vehicle": {"mas": 1.2}})");
+    FAIL();
+  } catch (const InputError& e) {
+    ASSERT_EQ(e.issues().size(), 1u);
+    EXPECT_EQ(e.issues()[0].field, "vehicle.mas");
+    EXPECT_NE(e.issues()[0].allowed.find("\"mass\""), std::string::npos);
+  }
+}
+
+TEST(ScenarioJson, MissingRequiredFieldAndWrongTypeAreNamed) {
+  try {
+    scenarioFromJson(R"({"duration": "long", "mpc": {"hp": 18.5}})");
+    FAIL();
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("controller: missing required field"), std::string::npos) << m;
+    EXPECT_NE(m.find("duration: got string \"long\""), std::string::npos) << m;
+    EXPECT_NE(m.find("mpc.hp: got 18.5, wrong type: expected an integer"), std::string::npos) << m;
+  }
+}
+
+TEST(ScenarioJson, TableRowsReplaceTheGains) {
+  const Scenario s = applyOverride(*preset("pid-altitude"), "pid.table_row=row1");
+  EXPECT_DOUBLE_EQ(s.pid.z.P, 1);
+  EXPECT_DOUBLE_EQ(s.pid.z.N, 20);
+  EXPECT_DOUBLE_EQ(s.pid.roll.P, 0.19);
+}
+
+TEST(Override, RequiredPathsExistAndApply) {
+  Scenario s = *preset("mpc-circle");
+  s = applyOverride(s, "duration=12");
+  s = applyOverride(s, "vehicle.mass=1.2");
+  s = applyOverride(s, "mpc.dt=0.05");
+  s = applyOverride(s, "mpc.hp=20");
+  s = applyOverride(s, "mpc.hc=10");
+  s = applyOverride(s, "mpc.tilt_limit=none");
+  s = applyOverride(s, "mpc.reference_mode=as_printed");
+  s = applyOverride(s, "attitude.period=0.0005");
+  s = applyOverride(s, "mpc.Q_xy[2]=55");
+  EXPECT_EQ(s.duration_s, 12);
+  EXPECT_EQ(s.vehicle.mass_kg, 1.2);
+  EXPECT_EQ(s.mpc.dt_s, 0.05);
+  EXPECT_EQ(s.mpc.hp, 20);
+  EXPECT_EQ(s.mpc.hc, 10);
+  EXPECT_TRUE(std::isinf(s.mpc.tilt_limit_rad));
+  EXPECT_EQ(s.mpc.reference_mode, MpcReferenceMode::kAsPrinted);
+  EXPECT_EQ(s.attitude.period_s, 0.0005);
+  EXPECT_EQ(s.mpc.Q_xy[2], 55);
+}
+
+// One row per class of bad input: the --set, the field the message must name, and a phrase.
+struct BadInput {
+  std::string set;
+  std::string field;
+  std::string phrase;
+};
+void PrintTo(const BadInput& b, std::ostream* os) { *os << "--set " << b.set; }
+class CliBadInput : public ::testing::TestWithParam<BadInput> {};
+
+TEST_P(CliBadInput, ExitsTwoAndNamesTheField) {
+  const BadInput& b = GetParam();
+  const CliResult r = cli({"--headless", "--scenario", "mpc-circle", "--set", b.set, "--summary", "-"});
+  EXPECT_EQ(r.code, kExitBadInput) << r.err;
+  EXPECT_NE(r.err.find(b.field), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(b.phrase), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty());
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    EveryClass, CliBadInput,
+    ::testing::Values(
+        BadInput{"vehicle.mass=\"heavy\"", "vehicle.mass", "expected a number"},  // wrong type
+        BadInput{"vehicle.mass=-1", "vehicle.mass", "> 0"},                       // non-positive
+        BadInput{"vehicle.mass=0", "vehicle.mass", "> 0"},
+        BadInput{"vehicle.Ixx=0", "vehicle.Ixx", "> 0"},
+        BadInput{"vehicle.thrust_coeff=-5e-5", "vehicle.thrust_coeff", "> 0"},
+        BadInput{"mpc.hp=0", "mpc.hp", "[1, 500]"},
+        BadInput{"mpc.hc=0", "mpc.hc", "[1, 500]"},
+        BadInput{"mpc.hc=19", "mpc.hc", "<= hp = 18"},
+        BadInput{"mpc.dt=0", "mpc.dt", "within"},
+        BadInput{"mpc.dt=-0.1", "mpc.dt", "within"},
+        BadInput{"mpc.dt=0.1005", "mpc.dt", "multiple of attitude.period"},
+        BadInput{"mpc.Q_z[0]=-1", "mpc.Q_z[0]", ">= 0"},
+        BadInput{"mpc.R_xy[1]=0", "mpc.R_xy[1]", "> 0"},
+        BadInput{"mpc.dt=nan", "mpc.dt", "expected a number"},                // NaN
+        BadInput{"vehicle.mass=1e999", "vehicle.mass", "expected a number"},  // overflows to inf
+        BadInput{"duration=0", "duration", "within"},
+        BadInput{"duration=1e9", "duration", "within"},                       // absurdly large
+        BadInput{"mpc.reference_mode=zeroo", "mpc.reference_mode", "did you mean \"zero\""},
+        BadInput{"mpc.tilt_limit=2", "mpc.tilt_limit", "pi/2"},
+        BadInput{"vehicel.mass=2", "vehicel", "did you mean \"vehicle\""},    // unknown field
+        BadInput{"mpc.dtt=0.1", "mpc.dtt", "did you mean \"mpc.dt\""},
+        BadInput{"attitude.period=0", "attitude.period", "within"},
+        BadInput{"log_interval=0.0015", "log_interval", "multiple of the controller period"},
+        BadInput{"mpc.Q_z=[1]", "mpc.Q_z", "array of 2 numbers"},
+        BadInput{"mpc", "--set", "KEY=VALUE"}),
+    [](const ::testing::TestParamInfo<BadInput>& param_info) {
+      std::string n = std::to_string(param_info.index) + "_";
+      for (char c : param_info.param.set) n += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+      return n;
+    });
+
+TEST(Cli, MissingScenarioUnknownOptionAndUnknownPresetAreBadInput) {
+  CliResult r = cli({"--headless"});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("--scenario"), std::string::npos);
+  r = cli({"--headless", "--scenario", "mpc-circle", "--csvv", "x.csv"});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("did you mean --csv"), std::string::npos) << r.err;
+  r = cli({"--headless", "--scenario", "mpc-circel"});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("did you mean \"mpc-circle\""), std::string::npos) << r.err;
+}
+
+TEST(Cli, CsvHasTheDocumentedHeaderAndOneRowPerLogInterval) {
+  const fs::path d = tempDir();
+  const CliResult r = cli({"--headless", "--scenario", "mpc-circle", "--duration", "2", "--csv",
+                           (d / "run.csv").string(), "--summary", (d / "sum.json").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::istringstream csv(readFile(d / "run.csv"));
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line,
+            "t,x,y,z,vx,vy,vz,phi,theta,psi,phi_dot,theta_dot,psi_dot,x_ref,y_ref,z_ref,phi_ref,"
+            "theta_ref,psi_ref,omega1,omega2,omega3,omega4,U1,U2,U3,U4");
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 201);  // 0, 0.01, ..., 2.00
+  const auto sum = nlohmann::json::parse(readFile(d / "sum.json"));
+  for (const char* k : {"status", "reason", "t_end", "rmse_pos", "rmse_pos_last_half", "mpc_steps",
+                        "rotor_clamp_count", "wall_time_s", "realtime_factor"})
+    EXPECT_TRUE(sum.contains(k)) << k;
+  for (const char* k : {"rmse", "max_abs_error", "overshoot_pct", "settling_time_s", "sse",
+                        "sse_interval_s"})
+    EXPECT_TRUE(sum["z"].contains(k)) << k;
+  EXPECT_EQ(sum["mpc_steps"], 20);
+}
+
+TEST(Cli, OpenLoopRowsLeaveTheReferencesEmpty) {
+  const fs::path d = tempDir();
+  ASSERT_EQ(cli({"--headless", "--scenario", "openloop-roll", "--csv", (d / "o.csv").string()}).code, 0);
+  std::istringstream csv(readFile(d / "o.csv"));
+  std::string header, row;
+  std::getline(csv, header);
+  std::getline(csv, row);
+  EXPECT_NE(row.find(",,,,,,"), std::string::npos) << row;  // six empty *_ref cells
+}
+
+TEST(Cli, DivergedRunExitsThreeAndStillWritesTheCsv) {
+  const fs::path d = tempDir();
+  const CliResult r = cli({"--headless", "--scenario", "mpc-setpoint", "--set",
+                           "mpc.tilt_limit=none", "--csv", (d / "div.csv").string(), "--summary",
+                           (d / "div.json").string()});
+  EXPECT_EQ(r.code, kExitDiverged);
+  EXPECT_NE(r.err.find("diverged"), std::string::npos);
+  const auto sum = nlohmann::json::parse(readFile(d / "div.json"));
+  EXPECT_EQ(sum["status"], "diverged");
+  EXPECT_LT(sum["t_end"].get<double>(), 20.0);
+  EXPECT_GT(readFile(d / "div.csv").size(), 1000u);
+}
+
+TEST(Cli, BadInputNeverTouchesAnExistingOutputFile) {
+  const fs::path d = tempDir();
+  writeFile(d / "keep.csv", "precious\n");
+  const CliResult r = cli({"--headless", "--scenario", "mpc-circle", "--set", "mpc.hc=99", "--csv",
+                           (d / "keep.csv").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_EQ(readFile(d / "keep.csv"), "precious\n");
+}
+
+TEST(Cli, UnwritableOutputIsBadInputAndLeavesNoFile) {
+  const CliResult r = cli({"--headless", "--scenario", "mpc-circle", "--duration", "0.5", "--csv",
+                           "/nonexistent-dir/run.csv"});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("--csv"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists("/nonexistent-dir/run.csv"));
+}
+
+TEST(AtomicWrite, ReplacesWholeFilesAndLeavesNoTemporaries) {
+  const fs::path d = tempDir();
+  EXPECT_EQ(writeFileAtomic((d / "a.txt").string(), "one"), "");
+  EXPECT_EQ(writeFileAtomic((d / "a.txt").string(), "two"), "");
+  EXPECT_EQ(readFile(d / "a.txt"), "two");
+  EXPECT_NE(writeFileAtomic(d.string(), "x"), "");  // a directory is refused
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(d)) files += e.is_regular_file();
+  EXPECT_EQ(files, 1);
+}
+
+TEST(Cli, HelpAndListScenarios) {
+  CliResult r = cli({"--help"});
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("--set KEY=VALUE"), std::string::npos);
+  r = cli({"--list-scenarios"});
+  EXPECT_EQ(r.code, 0);
+  for (const auto& n : presetNames()) EXPECT_NE(r.out.find(n), std::string::npos) << n;
+}
