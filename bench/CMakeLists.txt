@@ -1,1 +1,2 @@
-
+add_executable(quadtrack_bench bench_main.cpp)
+target_link_libraries(quadtrack_bench PRIVATE quadtrack_core quadtrack_warnings)

@@ -27,7 +27,9 @@ const AxisMetrics& axis(const Summary& s, const std::string& name) {
     if (a.axis == name) return a;
   throw std::runtime_error("no axis " + name);
 }
-Scenario load(const std::string& name) { return *preset(name); }
+Scenario load(const std::string& name) {
+  return *preset(name);
+}
 }  // namespace
 
 TEST(Presets, AllTwelveLoadAndRunToTheirEnd) {
@@ -49,7 +51,8 @@ TEST(OpenLoop, ThrottleRisesWithConstantAcceleration) {
   const double zdd = 4 * p.thrust_coeff * 250.0 * 250.0 / p.mass_kg - p.gravity_mps2;
   const Sample& end = r.sim.log().back();
   EXPECT_NEAR(end.s[ix::z], 0.5 * zdd * 25, 1e-6);  // closed form, 5 s
-  for (int i : {ix::x, ix::y, ix::phi, ix::theta, ix::psi}) EXPECT_EQ(end.s[i], 0.0);
+  for (int i : {ix::x, ix::y, ix::phi, ix::theta, ix::psi})
+    EXPECT_EQ(end.s[i], 0.0);
 }
 
 TEST(OpenLoop, RollTumblesAndDriftsInY) {
@@ -73,7 +76,7 @@ TEST(OpenLoop, PitchTumblesAndDriftsInX) {
   const VehicleParams& p = r.sc.vehicle;
   const double tdd = p.arm_length_m * p.thrust_coeff * (216.0 * 216 - 210.0 * 210) / p.Iyy_kgm2;
   EXPECT_NEAR(end.s[ix::theta], 0.5 * tdd, 0.01 * 0.5 * tdd);
-  EXPECT_GT(end.s[ix::x], 0.1);  // theta > 0 tilts the thrust towards +x
+  EXPECT_GT(end.s[ix::x], 0.1);               // theta > 0 tilts the thrust towards +x
   EXPECT_LT(std::abs(end.s[ix::phi]), 0.01);  // coupling only, as for roll
 }
 
@@ -83,10 +86,12 @@ TEST(OpenLoop, YawTurnsAndClimbsSlowly) {
   const VehicleParams& p = r.sc.vehicle;
   const Sample& end = r.sim.log().back();
   const double pdd = p.drag_coeff * 2 * (215.0 * 215 - 211.0 * 211) / p.Izz_kgm2;
-  const double zdd = p.thrust_coeff * (2 * 211.0 * 211 + 2 * 215.0 * 215) / p.mass_kg - p.gravity_mps2;
+  const double zdd =
+      p.thrust_coeff * (2 * 211.0 * 211 + 2 * 215.0 * 215) / p.mass_kg - p.gravity_mps2;
   EXPECT_NEAR(end.s[ix::psi], 0.5 * pdd * 25, 1e-6);
   EXPECT_NEAR(end.s[ix::z], 0.5 * zdd * 25, 1e-6);
-  for (int i : {ix::x, ix::y, ix::phi, ix::theta}) EXPECT_NEAR(end.s[i], 0.0, 1e-12);
+  for (int i : {ix::x, ix::y, ix::phi, ix::theta})
+    EXPECT_NEAR(end.s[i], 0.0, 1e-12);
 }
 
 TEST(PidSetpoint, EachStepScenarioReachesItsTarget) {
@@ -144,8 +149,10 @@ TEST(MpcSetpoint, ReachesTheTargetWithNoOvershootAndNoOscillation) {
       }
     }
   }
-  EXPECT_LT((Eigen::Vector3d(r.sim.state()[ix::x], r.sim.state()[ix::y], r.sim.state()[ix::z]) -
-             target).norm(), 1e-3);
+  EXPECT_LT(
+      (Eigen::Vector3d(r.sim.state()[ix::x], r.sim.state()[ix::y], r.sim.state()[ix::z]) - target)
+          .norm(),
+      1e-3);
 }
 
 TEST(MpcTracking, CircleAndHelixAreTrackedAfterAShortTransient) {
@@ -160,11 +167,13 @@ TEST(MpcTracking, CircleAndHelixAreTrackedAfterAShortTransient) {
     double worst_after_5s = 0;
     for (const Sample& s : r.sim.log())
       if (s.t >= 5)
-        worst_after_5s = std::max(
-            worst_after_5s, (Eigen::Vector3d(s.s[ix::x], s.s[ix::y], s.s[ix::z]) - s.pos_ref).norm());
+        worst_after_5s =
+            std::max(worst_after_5s,
+                     (Eigen::Vector3d(s.s[ix::x], s.s[ix::y], s.s[ix::z]) - s.pos_ref).norm());
     EXPECT_LT(worst_after_5s, 0.01) << name;
     // psi "remains close to reference value".
-    for (const Sample& s : r.sim.log()) EXPECT_LT(std::abs(s.s[ix::psi]), 1e-3);
+    for (const Sample& s : r.sim.log())
+      EXPECT_LT(std::abs(s.s[ix::psi]), 1e-3);
   }
 }
 

@@ -118,7 +118,8 @@ TEST(Dynamics, OpenLoopThrottleAcceleration) {
   EXPECT_NEAR(ds[ix::vz], zdd, 1e-12);
   const State after = integrate(p, State::Zero(), Vec4::Constant(W), 5.0);
   EXPECT_NEAR(after[ix::z], 0.5 * zdd * 25, 1e-8);
-  for (int i : {ix::x, ix::y, ix::phi, ix::theta, ix::psi}) EXPECT_EQ(after[i], 0.0);
+  for (int i : {ix::x, ix::y, ix::phi, ix::theta, ix::psi})
+    EXPECT_EQ(after[i], 0.0);
 }
 
 TEST(Dynamics, SectionFiveOneCommandsGiveMixerAngularAccelerations) {
@@ -147,10 +148,10 @@ TEST(Dynamics, GyroscopicTermFollowsEquation220AndItsPrintedSignFlips) {
   VehicleParams p;
   p.Ir_kgm2 = 1e-3;  // exaggerated so the term dominates
   State s = State::Zero();
-  s[ix::dtheta] = 0.5;  // q
+  s[ix::dtheta] = 0.5;               // q
   const Vec4 w(230, 200, 230, 200);  // w_G = +60 rad/s, no torques about x from the mixer
   const double expected = -(p.Ir_kgm2 / p.Ixx_kgm2) * 0.5 * 60;  // (2.20): -Ir/Ixx q w_G
-  const double mixer_roll = 0;  // rotors 2 and 4 equal
+  const double mixer_roll = 0;                                   // rotors 2 and 4 equal
   EXPECT_NEAR(stateDerivative(p, s, makePlantInput(p, w))[ix::dphi], expected + mixer_roll, 1e-12);
   p.gyro_sign = GyroSign::kAsPrinted2_24;
   EXPECT_NEAR(stateDerivative(p, s, makePlantInput(p, w))[ix::dphi], -expected, 1e-12);

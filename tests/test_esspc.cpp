@@ -14,8 +14,9 @@ namespace {
 template <int NX, int NU>
 double costByRollout(const Esspc<NX, NU>& mpc, double beta, const Eigen::Matrix<double, NX, 1>& x0,
                      const Eigen::VectorXd& U, const Eigen::VectorXd& Xr, const Eigen::VectorXd& Ur,
-                     const Eigen::Matrix<double, NX, 1>& xr_hp, const Eigen::Matrix<double, NX, 1>& q,
-                     const Eigen::Matrix<double, NU, 1>& r, const Eigen::Matrix<double, NX, 1>& g) {
+                     const Eigen::Matrix<double, NX, 1>& xr_hp,
+                     const Eigen::Matrix<double, NX, 1>& q, const Eigen::Matrix<double, NU, 1>& r,
+                     const Eigen::Matrix<double, NX, 1>& g) {
   Eigen::Matrix<double, NX, 1> x = x0;
   double J = 0;
   for (int j = 0; j < mpc.hp(); ++j) {
@@ -52,13 +53,16 @@ void checkRandomInstances(int hp, int hc, unsigned seed) {
       x0[i] = sym(rng);
       xr_hp[i] = sym(rng);
     }
-    for (int i = 0; i < NU; ++i) r[i] = uni(rng);
+    for (int i = 0; i < NU; ++i)
+      r[i] = uni(rng);
     Esspc<NX, NU> mpc;
     mpc.configure(A, B0, hp, hc, q, r, g);
     const double beta = dt * uni(rng) * 10;
     Eigen::VectorXd Xr(NX * hp), Ur(NU * hc);
-    for (int i = 0; i < Xr.size(); ++i) Xr[i] = sym(rng);
-    for (int i = 0; i < Ur.size(); ++i) Ur[i] = sym(rng);
+    for (int i = 0; i < Xr.size(); ++i)
+      Xr[i] = sym(rng);
+    for (int i = 0; i < Ur.size(); ++i)
+      Ur[i] = sym(rng);
 
     // Direct minimisation: J is quadratic in U, so its gradient and Hessian follow exactly
     // from finite differences with unit steps; the minimiser solves Hess dU = -grad.
@@ -77,7 +81,8 @@ void checkRandomInstances(int hp, int hc, unsigned seed) {
     }
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < n; ++j)
-        Hess(i, j) = J(Eigen::VectorXd::Unit(n, i) + Eigen::VectorXd::Unit(n, j)) - Jp[i] - Jp[j] + J0;
+        Hess(i, j) =
+            J(Eigen::VectorXd::Unit(n, i) + Eigen::VectorXd::Unit(n, j)) - Jp[i] - Jp[j] + J0;
     const Eigen::VectorXd U_direct = Hess.ldlt().solve(-grad);
 
     const Eigen::VectorXd U_plain = mpc.solvePlain(beta, x0, Xr, Ur, xr_hp);
@@ -99,8 +104,12 @@ void checkRandomInstances(int hp, int hc, unsigned seed) {
 }
 }  // namespace
 
-TEST(Esspc, ClosedFormEqualsDirectMinimisationZSubsystem) { checkRandomInstances<2, 1>(18, 18, 1); }
-TEST(Esspc, ClosedFormEqualsDirectMinimisationXySubsystem) { checkRandomInstances<4, 2>(18, 18, 2); }
+TEST(Esspc, ClosedFormEqualsDirectMinimisationZSubsystem) {
+  checkRandomInstances<2, 1>(18, 18, 1);
+}
+TEST(Esspc, ClosedFormEqualsDirectMinimisationXySubsystem) {
+  checkRandomInstances<4, 2>(18, 18, 2);
+}
 TEST(Esspc, ControlHorizonShorterThanPredictionHoldsTheLastMove) {
   checkRandomInstances<2, 1>(12, 4, 3);
   checkRandomInstances<4, 2>(10, 1, 4);
@@ -112,7 +121,8 @@ TEST(Esspc, PredictionMatricesMatchTheThesis) {
   A << 1, 0.1, 0, 1;
   const Eigen::Vector2d B(0, 1);
   Esspc<2, 1> mpc;
-  mpc.configure(A, B, 3, 3, Eigen::Vector2d(1, 1), Eigen::Matrix<double, 1, 1>(1), Eigen::Vector2d(1, 1));
+  mpc.configure(A, B, 3, 3, Eigen::Vector2d(1, 1), Eigen::Matrix<double, 1, 1>(1),
+                Eigen::Vector2d(1, 1));
   EXPECT_LT((mpc.P().block<2, 2>(4, 0) - A * A * A).norm(), 1e-15);
   EXPECT_LT((mpc.H0().block<2, 1>(4, 0) - A * A * B).norm(), 1e-15);
   EXPECT_LT((mpc.H0().block<2, 1>(2, 1) - B).norm(), 1e-15);

@@ -59,16 +59,15 @@ TEST(DormandPrince, ErrorShrinksAtItsOrderAsTolerancesTighten) {
 TEST(DormandPrince, AgreesWithTightToleranceSolutionOnANonlinearOscillator) {
   // Van der Pol (mu = 1): default tolerances vs 1e-12, stopping at 1 ms "samples" like the
   // simulator does.
-  const auto f = [](double, const V2& y) {
-    return V2(y[1], (1 - y[0] * y[0]) * y[1] - y[0]);
-  };
+  const auto f = [](double, const V2& y) { return V2(y[1], (1 - y[0] * y[0]) * y[1] - y[0]); };
   auto run = [&](double rtol, double atol) {
     IntegratorSettings s;
     s.rel_tol = rtol;
     s.abs_tol = atol;
     DormandPrince45<2> dp(s);
     V2 y(2.0, 0.0);
-    for (int k = 0; k < 5000; ++k) dp.integrate(f, k * 1e-3, (k + 1) * 1e-3, y);
+    for (int k = 0; k < 5000; ++k)
+      dp.integrate(f, k * 1e-3, (k + 1) * 1e-3, y);
     return y;
   };
   const V2 ref = run(1e-12, 1e-14), def = run(1e-6, 1e-8);

@@ -79,7 +79,8 @@ TEST(Pid, IntegratorClampLimitsTheIntegralTerm) {
   Pid pid(g, 0.01);
   PidState st;
   double u = 0;
-  for (int k = 0; k < 1000; ++k) u = pid.update(st, 1.0, 0.0);
+  for (int k = 0; k < 1000; ++k)
+    u = pid.update(st, 1.0, 0.0);
   EXPECT_NEAR(u, 0.5, 1e-12);
 }
 

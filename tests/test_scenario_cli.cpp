@@ -25,9 +25,10 @@ CliResult cli(std::vector<std::string> args) {
   return {code, out.str(), err.str()};
 }
 fs::path tempDir() {
-  const fs::path d = fs::temp_directory_path() /
-                     ("quadtrack_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-                      "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  const fs::path d =
+      fs::temp_directory_path() /
+      ("quadtrack_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+       ::testing::UnitTest::GetInstance()->current_test_info()->name());
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
@@ -38,7 +39,9 @@ std::string readFile(const fs::path& p) {
   ss << in.rdbuf();
   return ss.str();
 }
-void writeFile(const fs::path& p, const std::string& s) { std::ofstream(p, std::ios::binary) << s; }
+void writeFile(const fs::path& p, const std::string& s) {
+  std::ofstream(p, std::ios::binary) << s;
+}
 }  // namespace
 
 TEST(ScenarioJson, EveryPresetRoundTripsThroughJson) {
@@ -131,12 +134,15 @@ struct BadInput {
   std::string field;
   std::string phrase;
 };
-void PrintTo(const BadInput& b, std::ostream* os) { *os << "--set " << b.set; }
+void PrintTo(const BadInput& b, std::ostream* os) {
+  *os << "--set " << b.set;
+}
 class CliBadInput : public ::testing::TestWithParam<BadInput> {};
 
 TEST_P(CliBadInput, ExitsTwoAndNamesTheField) {
   const BadInput& b = GetParam();
-  const CliResult r = cli({"--headless", "--scenario", "mpc-circle", "--set", b.set, "--summary", "-"});
+  const CliResult r =
+      cli({"--headless", "--scenario", "mpc-circle", "--set", b.set, "--summary", "-"});
   EXPECT_EQ(r.code, kExitBadInput) << r.err;
   EXPECT_NE(r.err.find(b.field), std::string::npos) << r.err;
   EXPECT_NE(r.err.find(b.phrase), std::string::npos) << r.err;
@@ -151,10 +157,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"vehicle.mass=0", "vehicle.mass", "> 0"},
         BadInput{"vehicle.Ixx=0", "vehicle.Ixx", "> 0"},
         BadInput{"vehicle.thrust_coeff=-5e-5", "vehicle.thrust_coeff", "> 0"},
-        BadInput{"mpc.hp=0", "mpc.hp", "[1, 500]"},
-        BadInput{"mpc.hc=0", "mpc.hc", "[1, 500]"},
-        BadInput{"mpc.hc=19", "mpc.hc", "<= hp = 18"},
-        BadInput{"mpc.dt=0", "mpc.dt", "within"},
+        BadInput{"mpc.hp=0", "mpc.hp", "[1, 500]"}, BadInput{"mpc.hc=0", "mpc.hc", "[1, 500]"},
+        BadInput{"mpc.hc=19", "mpc.hc", "<= hp = 18"}, BadInput{"mpc.dt=0", "mpc.dt", "within"},
         BadInput{"mpc.dt=-0.1", "mpc.dt", "within"},
         BadInput{"mpc.dt=0.1005", "mpc.dt", "multiple of attitude.period"},
         BadInput{"mpc.Q_z[0]=-1", "mpc.Q_z[0]", ">= 0"},
@@ -162,10 +166,10 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"mpc.dt=nan", "mpc.dt", "expected a number"},                // NaN
         BadInput{"vehicle.mass=1e999", "vehicle.mass", "expected a number"},  // overflows to inf
         BadInput{"duration=0", "duration", "within"},
-        BadInput{"duration=1e9", "duration", "within"},                       // absurdly large
+        BadInput{"duration=1e9", "duration", "within"},  // absurdly large
         BadInput{"mpc.reference_mode=zeroo", "mpc.reference_mode", "did you mean \"zero\""},
         BadInput{"mpc.tilt_limit=2", "mpc.tilt_limit", "pi/2"},
-        BadInput{"vehicel.mass=2", "vehicel", "did you mean \"vehicle\""},    // unknown field
+        BadInput{"vehicel.mass=2", "vehicel", "did you mean \"vehicle\""},  // unknown field
         BadInput{"mpc.dtt=0.1", "mpc.dtt", "did you mean \"mpc.dt\""},
         BadInput{"attitude.period=0", "attitude.period", "within"},
         BadInput{"log_interval=0.0015", "log_interval", "multiple of the controller period"},
@@ -173,7 +177,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"mpc", "--set", "KEY=VALUE"}),
     [](const ::testing::TestParamInfo<BadInput>& param_info) {
       std::string n = std::to_string(param_info.index) + "_";
-      for (char c : param_info.param.set) n += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+      for (char c : param_info.param.set)
+        n += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
       return n;
     });
 
@@ -201,21 +206,23 @@ TEST(Cli, CsvHasTheDocumentedHeaderAndOneRowPerLogInterval) {
             "t,x,y,z,vx,vy,vz,phi,theta,psi,phi_dot,theta_dot,psi_dot,x_ref,y_ref,z_ref,phi_ref,"
             "theta_ref,psi_ref,omega1,omega2,omega3,omega4,U1,U2,U3,U4");
   int rows = 0;
-  while (std::getline(csv, line)) ++rows;
+  while (std::getline(csv, line))
+    ++rows;
   EXPECT_EQ(rows, 201);  // 0, 0.01, ..., 2.00
   const auto sum = nlohmann::json::parse(readFile(d / "sum.json"));
   for (const char* k : {"status", "reason", "t_end", "rmse_pos", "rmse_pos_last_half", "mpc_steps",
                         "rotor_clamp_count", "wall_time_s", "realtime_factor"})
     EXPECT_TRUE(sum.contains(k)) << k;
-  for (const char* k : {"rmse", "max_abs_error", "overshoot_pct", "settling_time_s", "sse",
-                        "sse_interval_s"})
+  for (const char* k :
+       {"rmse", "max_abs_error", "overshoot_pct", "settling_time_s", "sse", "sse_interval_s"})
     EXPECT_TRUE(sum["z"].contains(k)) << k;
   EXPECT_EQ(sum["mpc_steps"], 20);
 }
 
 TEST(Cli, OpenLoopRowsLeaveTheReferencesEmpty) {
   const fs::path d = tempDir();
-  ASSERT_EQ(cli({"--headless", "--scenario", "openloop-roll", "--csv", (d / "o.csv").string()}).code, 0);
+  ASSERT_EQ(
+      cli({"--headless", "--scenario", "openloop-roll", "--csv", (d / "o.csv").string()}).code, 0);
   std::istringstream csv(readFile(d / "o.csv"));
   std::string header, row;
   std::getline(csv, header);
@@ -225,9 +232,9 @@ TEST(Cli, OpenLoopRowsLeaveTheReferencesEmpty) {
 
 TEST(Cli, DivergedRunExitsThreeAndStillWritesTheCsv) {
   const fs::path d = tempDir();
-  const CliResult r = cli({"--headless", "--scenario", "mpc-setpoint", "--set",
-                           "mpc.tilt_limit=none", "--csv", (d / "div.csv").string(), "--summary",
-                           (d / "div.json").string()});
+  const CliResult r =
+      cli({"--headless", "--scenario", "mpc-setpoint", "--set", "mpc.tilt_limit=none", "--csv",
+           (d / "div.csv").string(), "--summary", (d / "div.json").string()});
   EXPECT_EQ(r.code, kExitDiverged);
   EXPECT_NE(r.err.find("diverged"), std::string::npos);
   const auto sum = nlohmann::json::parse(readFile(d / "div.json"));
@@ -260,7 +267,8 @@ TEST(AtomicWrite, ReplacesWholeFilesAndLeavesNoTemporaries) {
   EXPECT_EQ(readFile(d / "a.txt"), "two");
   EXPECT_NE(writeFileAtomic(d.string(), "x"), "");  // a directory is refused
   int files = 0;
-  for (const auto& e : fs::directory_iterator(d)) files += e.is_regular_file();
+  for (const auto& e : fs::directory_iterator(d))
+    files += e.is_regular_file();
   EXPECT_EQ(files, 1);
 }
 
@@ -270,5 +278,6 @@ TEST(Cli, HelpAndListScenarios) {
   EXPECT_NE(r.out.find("--set KEY=VALUE"), std::string::npos);
   r = cli({"--list-scenarios"});
   EXPECT_EQ(r.code, 0);
-  for (const auto& n : presetNames()) EXPECT_NE(r.out.find(n), std::string::npos) << n;
+  for (const auto& n : presetNames())
+    EXPECT_NE(r.out.find(n), std::string::npos) << n;
 }

@@ -13,10 +13,16 @@ namespace quadtrack {
 
 std::string headlessUsage(const std::string& program) {
   return "Usage:\n"
-         "  " + program + " --headless --scenario NAME|FILE.json [--duration S]\n"
+         "  " +
+         program +
+         " --headless --scenario NAME|FILE.json [--duration S]\n"
          "        [--set KEY=VALUE]... [--csv OUT.csv] [--summary OUT.json|-]\n"
-         "  " + program + " --list-scenarios\n"
-         "  " + program + " --dump-scenario NAME\n"
+         "  " +
+         program +
+         " --list-scenarios\n"
+         "  " +
+         program +
+         " --dump-scenario NAME\n"
          "\n"
          "Runs a QuadTrack scenario without a window.\n"
          "  --scenario X      a bundled preset (see --list-scenarios) or a scenario JSON file\n"
@@ -24,7 +30,8 @@ std::string headlessUsage(const std::string& program) {
          "  --set KEY=VALUE   override a scenario field by its JSON path, e.g.\n"
          "                    --set mpc.dt=0.05  --set vehicle.mass=1.2  --set mpc.hc=10\n"
          "                    --set mpc.tilt_limit=none  --set mpc.reference_mode=as_printed\n"
-         "                    --set mpc.Q_z=[35,5]  --set mpc.Q_xy[0]=50  --set pid.table_row=row3\n"
+         "                    --set mpc.Q_z=[35,5]  --set mpc.Q_xy[0]=50  --set "
+         "pid.table_row=row3\n"
          "                    VALUE is JSON; a bare word is taken as a string.\n"
          "  --csv OUT.csv     write the time series (one row per log_interval), atomically\n"
          "  --summary OUT     write the summary JSON to OUT, or to stdout with '-'\n"
@@ -54,9 +61,9 @@ struct Options {
 
 Options parse(const std::vector<std::string>& args) {
   Options o;
-  const std::vector<std::string> flags = {"--headless", "--scenario",       "--duration",
-                                          "--set",      "--csv",            "--summary",
-                                          "--help",     "--list-scenarios", "--dump-scenario"};
+  const std::vector<std::string> flags = {
+      "--headless", "--scenario", "--duration",       "--set",          "--csv",
+      "--summary",  "--help",     "--list-scenarios", "--dump-scenario"};
   for (std::size_t i = 0; i < args.size(); ++i) {
     std::string a = args[i];
     std::string value;
@@ -92,10 +99,10 @@ Options parse(const std::vector<std::string>& args) {
       o.summary = need();
     } else {
       const std::string near = closestName(a, flags);
-      throw InputError({{"command line", a,
-                         "unknown option" +
-                             (near.empty() ? std::string() : ", did you mean " + near + "?") +
-                             " (see --help)"}});
+      throw InputError(
+          {{"command line", a,
+            "unknown option" + (near.empty() ? std::string() : ", did you mean " + near + "?") +
+                " (see --help)"}});
     }
   }
   return o;
@@ -133,7 +140,8 @@ int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::os
     if (o.scenario.empty())
       throw InputError({{"--scenario", "", "is required: a preset name or a JSON file"}});
     Scenario sc = loadScenario(o.scenario);
-    for (const auto& s : o.sets) sc = applyOverride(sc, s);
+    for (const auto& s : o.sets)
+      sc = applyOverride(sc, s);
 
     // The simulation loop alone is timed (no file I/O).
     Simulation sim(sc);
@@ -160,7 +168,8 @@ int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::os
     }
     return kExitFinished;
   } catch (const InputError& e) {
-    for (const auto& i : e.issues()) err << program << ": error: " << i.message() << "\n";
+    for (const auto& i : e.issues())
+      err << program << ": error: " << i.message() << "\n";
     return kExitBadInput;
   }
 }

@@ -31,13 +31,20 @@ const TableRow kTable52[] = {
 constexpr int kTableRows = sizeof(kTable52) / sizeof(kTable52[0]);
 }  // namespace
 
-PidGains tableHeightGains() { return kTable52[kTableRows - 1].z; }
-PidGains tableRollPitchGains() { return kTable52[kTableRows - 1].rp; }
-PidGains tableYawGains() { return kTable52[kTableRows - 1].yaw; }
+PidGains tableHeightGains() {
+  return kTable52[kTableRows - 1].z;
+}
+PidGains tableRollPitchGains() {
+  return kTable52[kTableRows - 1].rp;
+}
+PidGains tableYawGains() {
+  return kTable52[kTableRows - 1].yaw;
+}
 
 std::vector<std::string> tableRowNames() {
   std::vector<std::string> names;
-  for (int i = 1; i <= kTableRows; ++i) names.push_back("row" + std::to_string(i));
+  for (int i = 1; i <= kTableRows; ++i)
+    names.push_back("row" + std::to_string(i));
   names.push_back("best");
   return names;
 }
@@ -151,10 +158,10 @@ ControlOutput PidSetpointController::update(const State& s, const ReferenceSampl
     ++counters.u1r_guards;
   }
   const double a_z = z_.update(mem.z, r.pos_m.z(), s[ix::z]);
-  out.U_cmd[0] = v_.mass_kg * (v_.gravity_mps2 + a_z) / tilt;                        // (3.5)
-  out.U_cmd[1] = v_.Ixx_kgm2 * roll_.update(mem.roll, r.euler_rad[0], s[ix::phi]);     // Fig 3.3
-  out.U_cmd[2] = v_.Iyy_kgm2 * pitch_.update(mem.pitch, r.euler_rad[1], s[ix::theta]); // Fig 3.4
-  out.U_cmd[3] = v_.Izz_kgm2 * yaw_.update(mem.yaw, r.euler_rad[2], s[ix::psi]);       // Fig 3.5
+  out.U_cmd[0] = v_.mass_kg * (v_.gravity_mps2 + a_z) / tilt;                           // (3.5)
+  out.U_cmd[1] = v_.Ixx_kgm2 * roll_.update(mem.roll, r.euler_rad[0], s[ix::phi]);      // Fig 3.3
+  out.U_cmd[2] = v_.Iyy_kgm2 * pitch_.update(mem.pitch, r.euler_rad[1], s[ix::theta]);  // Fig 3.4
+  out.U_cmd[3] = v_.Izz_kgm2 * yaw_.update(mem.yaw, r.euler_rad[2], s[ix::psi]);        // Fig 3.5
   return out;
 }
 
@@ -202,8 +209,8 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
     ++counters.u1r_guards;
   }
   const Eigen::Vector2d x_z(s[ix::z] - r.pos_m.z(), s[ix::vz] - r.vel_mps.z());
-  const double beta_z = dt * cc / m;                      // (4.10)
-  const double U1r = m * (r.acc_mps2.z() + g) / cc;       // (4.5)
+  const double beta_z = dt * cc / m;                 // (4.10)
+  const double U1r = m * (r.acc_mps2.z() + g) / cc;  // (4.5)
   double u_z;
   if (!printed) {
     u_z = z_.firstMove(beta_z, x_z)[0];
@@ -237,9 +244,8 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
     const Eigen::Vector2d uxy_r_prev = mem.has_previous ? mem.uxy_r_previous : uxy_r;
     for (int j = 1; j <= s_.hp; ++j) {
       const ReferenceSample rj = evaluateReference(refs, t + j * dt);
-      Xr_xy_.segment<4>(4 * (j - 1)) << rj.pos_m.x() - r.pos_m.x(),
-          rj.vel_mps.x() - r.vel_mps.x(), rj.pos_m.y() - r.pos_m.y(),
-          rj.vel_mps.y() - r.vel_mps.y();
+      Xr_xy_.segment<4>(4 * (j - 1)) << rj.pos_m.x() - r.pos_m.x(), rj.vel_mps.x() - r.vel_mps.x(),
+          rj.pos_m.y() - r.pos_m.y(), rj.vel_mps.y() - r.vel_mps.y();
     }
     for (int j = 0; j < s_.hc; ++j) {
       const ReferenceSample rj = evaluateReference(refs, t + j * dt);
@@ -285,8 +291,8 @@ ControlOutput MpcController::attitudeSample(const State& s, const ReferenceSampl
   ControlOutput out;
   out.pos_ref = r.pos_m;
   out.euler_ref = Eigen::Vector3d(h.phi_r, h.theta_r, h.psi_r);
-  out.U_cmd[0] = h.U1;                                                              // (4.14)
-  out.U_cmd[1] = v_.Ixx_kgm2 * roll_.update(mem.roll, h.phi_r, s[ix::phi]);         // (4.29)
+  out.U_cmd[0] = h.U1;                                                       // (4.14)
+  out.U_cmd[1] = v_.Ixx_kgm2 * roll_.update(mem.roll, h.phi_r, s[ix::phi]);  // (4.29)
   out.U_cmd[2] = v_.Iyy_kgm2 * pitch_.update(mem.pitch, h.theta_r, s[ix::theta]);
   out.U_cmd[3] = v_.Izz_kgm2 * yaw_.update(mem.yaw, h.psi_r, s[ix::psi]);
   return out;

@@ -73,10 +73,10 @@ State stateDerivative(const RigidBodyCoefficients& c, const State& s, const Plan
   ds[ix::theta] = q_rate;
   ds[ix::psi] = r_rate;
   // (2.20): Euler's equations with the rotor gyroscopic term, torques U2..U4.
-  ds[ix::dphi] = q_rate * r_rate * c.a_phi - c.gyro_phi * q_rate * in.omega_gamma +
-                 in.U[1] * c.inv_Ixx;
-  ds[ix::dtheta] = p_rate * r_rate * c.a_theta + c.gyro_theta * p_rate * in.omega_gamma +
-                   in.U[2] * c.inv_Iyy;
+  ds[ix::dphi] =
+      q_rate * r_rate * c.a_phi - c.gyro_phi * q_rate * in.omega_gamma + in.U[1] * c.inv_Ixx;
+  ds[ix::dtheta] =
+      p_rate * r_rate * c.a_theta + c.gyro_theta * p_rate * in.omega_gamma + in.U[2] * c.inv_Iyy;
   ds[ix::dpsi] = p_rate * q_rate * c.a_psi + in.U[3] * c.inv_Izz;
   return ds;
 }

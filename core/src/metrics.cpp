@@ -80,7 +80,8 @@ Summary summarize(const Simulation& sim, double wall_time_s) {
 
   // Euclidean position error over the axes that have a reference.
   bool has[3];
-  for (int i = 0; i < 3; ++i) has[i] = !std::isnan(smp.front().pos_ref[i]);
+  for (int i = 0; i < 3; ++i)
+    has[i] = !std::isnan(smp.front().pos_ref[i]);
   if (has[0] || has[1] || has[2]) {
     double all = 0, late = 0;
     long n_late = 0;

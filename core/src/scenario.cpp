@@ -49,7 +49,8 @@ class Reader {
     if (!j_) return;
     for (auto it = j_->begin(); it != j_->end(); ++it) {
       bool known = false;
-      for (const auto& k : known_) known = known || k == it.key();
+      for (const auto& k : known_)
+        known = known || k == it.key();
       if (known) continue;
       const std::string near = closestName(it.key(), known_);
       issues_.push_back({field(it.key()), "",
@@ -84,8 +85,8 @@ class Reader {
   void integer(const char* key, int& out) {
     const json* v = get(key);
     if (!v) return;
-    if (v->is_number_integer() || (v->is_number_float() && std::floor(v->get<double>()) ==
-                                                               v->get<double>())) {
+    if (v->is_number_integer() ||
+        (v->is_number_float() && std::floor(v->get<double>()) == v->get<double>())) {
       const double d = v->get<double>();
       if (std::abs(d) < 1e9) {
         out = static_cast<int>(d);
@@ -127,7 +128,8 @@ class Reader {
     const json* v = get(key, required);
     if (!v) return;
     std::vector<std::string> names;
-    for (const auto& o : options) names.push_back(o.first);
+    for (const auto& o : options)
+      names.push_back(o.first);
     if (v->is_string()) {
       for (const auto& o : options)
         if (o.first == v->get<std::string>()) {
@@ -136,7 +138,8 @@ class Reader {
         }
     }
     std::string allowed = "must be one of";
-    for (const auto& n : names) allowed += " \"" + n + "\"";
+    for (const auto& n : names)
+      allowed += " \"" + n + "\"";
     if (v->is_string()) {
       const std::string near = closestName(v->get<std::string>(), names);
       if (!near.empty()) allowed += " (did you mean \"" + near + "\"?)";
@@ -157,13 +160,14 @@ class Reader {
       out = kInf;
       return;
     }
-    issues_.push_back({f, describe(v),
-                       nullable ? "wrong type: expected a number or \"none\""
-                                : "wrong type: expected a number"});
+    issues_.push_back(
+        {f, describe(v),
+         nullable ? "wrong type: expected a number or \"none\"" : "wrong type: expected a number"});
   }
   std::string list() const {
     std::string s;
-    for (const auto& k : known_) s += (s.empty() ? "" : ", ") + k;
+    for (const auto& k : known_)
+      s += (s.empty() ? "" : ", ") + k;
     return s;
   }
 
@@ -197,11 +201,14 @@ std::string nameOf(E e, const std::vector<std::pair<std::string, E>>& options) {
   return "?";
 }
 
-ordered num(double v) { return std::isinf(v) ? ordered("none") : ordered(v); }
+ordered num(double v) {
+  return std::isinf(v) ? ordered("none") : ordered(v);
+}
 template <class V>
 ordered arr(const V& v) {
   ordered a = ordered::array();
-  for (int i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  for (int i = 0; i < v.size(); ++i)
+    a.push_back(v[i]);
   return a;
 }
 
@@ -297,7 +304,8 @@ void readScenario(const json& j, Scenario& s, Issues& issues) {
     r.string("table_row", row);
     if (!row.empty() && !tableRow(row, s.pid)) {
       std::string allowed = "must be one of";
-      for (const auto& n : tableRowNames()) allowed += " \"" + n + "\"";
+      for (const auto& n : tableRowNames())
+        allowed += " \"" + n + "\"";
       issues.push_back({"pid.table_row", row, allowed + " (Table 5.2, top to bottom)"});
     }
     // Explicit gains override the table row.
@@ -352,12 +360,18 @@ ordered toOrderedJson(const Scenario& s) {
   j["duration"] = s.duration_s;
   j["log_interval"] = s.log_interval_s;
   j["sse_interval"] = s.sse_interval_s;
-  j["vehicle"] = {{"arm_length", v.arm_length_m},    {"mass", v.mass_kg},
-                  {"Ixx", v.Ixx_kgm2},               {"Iyy", v.Iyy_kgm2},
-                  {"Izz", v.Izz_kgm2},               {"Ir", v.Ir_kgm2},
-                  {"thrust_coeff", v.thrust_coeff},  {"drag_coeff", v.drag_coeff},
-                  {"gravity", v.gravity_mps2},       {"omega_min", v.omega_min_radps},
-                  {"omega_max", num(v.omega_max_radps)}, {"gyro_sign", nameOf(v.gyro_sign, kGyro)}};
+  j["vehicle"] = {{"arm_length", v.arm_length_m},
+                  {"mass", v.mass_kg},
+                  {"Ixx", v.Ixx_kgm2},
+                  {"Iyy", v.Iyy_kgm2},
+                  {"Izz", v.Izz_kgm2},
+                  {"Ir", v.Ir_kgm2},
+                  {"thrust_coeff", v.thrust_coeff},
+                  {"drag_coeff", v.drag_coeff},
+                  {"gravity", v.gravity_mps2},
+                  {"omega_min", v.omega_min_radps},
+                  {"omega_max", num(v.omega_max_radps)},
+                  {"gyro_sign", nameOf(v.gyro_sign, kGyro)}};
   j["integrator"] = {{"method", nameOf(s.integrator.method, kMethods)},
                      {"rel_tol", s.integrator.rel_tol},
                      {"abs_tol", s.integrator.abs_tol},
@@ -366,7 +380,8 @@ ordered toOrderedJson(const Scenario& s) {
   const ReferenceSettings& r = s.reference;
   j["reference"] = {
       {"type", nameOf(r.type, kRefTypes)},
-      {"setpoint", {{"position", arr(r.setpoint.position_m)}, {"euler", arr(r.setpoint.euler_rad)}}},
+      {"setpoint",
+       {{"position", arr(r.setpoint.position_m)}, {"euler", arr(r.setpoint.euler_rad)}}},
       {"circle",
        {{"center", arr(r.circle.center_m)},
         {"radius", r.circle.radius_m},
@@ -429,8 +444,9 @@ json parseText(const std::string& text, const std::string& source) {
     std::string what = e.what();
     const auto pos = what.find("syntax error");
     if (pos != std::string::npos) what = what.substr(pos);
-    throw InputError({{source, "", "malformed JSON at line " + std::to_string(line) +
-                                       ", column " + std::to_string(col) + ": " + what}});
+    throw InputError({{source, "",
+                       "malformed JSON at line " + std::to_string(line) + ", column " +
+                           std::to_string(col) + ": " + what}});
   } catch (const json::exception& e) {
     // E.g. a number literal that overflows a double (1e999).
     throw InputError({{source, "", std::string("invalid JSON: ") + e.what()}});
@@ -524,7 +540,9 @@ Issues Scenario::validate() const {
   return out;
 }
 
-std::string scenarioToJson(const Scenario& s) { return toOrderedJson(s).dump(2) + "\n"; }
+std::string scenarioToJson(const Scenario& s) {
+  return toOrderedJson(s).dump(2) + "\n";
+}
 
 Scenario scenarioFromJson(const std::string& text, const std::string& source) {
   const json j = parseText(text, source);
@@ -569,22 +587,24 @@ Scenario applyOverride(const Scenario& s, const std::string& assignment) {
     if (!node->is_object() || !node->contains(part)) {
       std::vector<std::string> names;
       if (node->is_object())
-        for (auto it = node->begin(); it != node->end(); ++it) names.push_back(it.key());
+        for (auto it = node->begin(); it != node->end(); ++it)
+          names.push_back(it.key());
       if (walked == "pid") names.push_back("table_row");
       if (walked == "pid" && part == "table_row") {
         // A Table 5.2 row replaces the explicit gains.
-        for (const char* k : {"z", "roll", "pitch", "yaw"}) node->erase(k);
+        for (const char* k : {"z", "roll", "pitch", "yaw"})
+          node->erase(k);
         (*node)["table_row"] = value;
         node = nullptr;
         break;
       }
       const std::string near = closestName(part, names);
-      throw InputError({{here, "", "unknown field in --set" +
-                                       (near.empty() ? std::string()
-                                                     : ", did you mean \"" +
-                                                           (walked.empty() ? near
-                                                                           : walked + "." + near) +
-                                                           "\"?")}});
+      throw InputError(
+          {{here, "",
+            "unknown field in --set" +
+                (near.empty() ? std::string()
+                              : ", did you mean \"" +
+                                    (walked.empty() ? near : walked + "." + near) + "\"?")}});
     }
     node = &(*node)[part];
     if (index >= 0) {
@@ -600,8 +620,9 @@ Scenario applyOverride(const Scenario& s, const std::string& assignment) {
   }
   if (node) {
     if (node->is_object())
-      throw InputError({{key, text, "is a section; set one of its fields, e.g. " + key + "." +
-                                        node->begin().key()}});
+      throw InputError(
+          {{key, text,
+            "is a section; set one of its fields, e.g. " + key + "." + node->begin().key()}});
     *node = value;
   }
   return scenarioFromJson(j.dump(), "--set " + key);
@@ -609,7 +630,8 @@ Scenario applyOverride(const Scenario& s, const std::string& assignment) {
 
 std::vector<std::string> presetNames() {
   std::vector<std::string> names;
-  for (const auto& p : detail::kPresets) names.emplace_back(p.name);
+  for (const auto& p : detail::kPresets)
+    names.emplace_back(p.name);
   return names;
 }
 
@@ -630,12 +652,13 @@ Scenario loadScenario(const std::string& name_or_path) {
   std::ifstream in(name_or_path, std::ios::binary);
   if (!in) {
     std::string names;
-    for (const auto& n : presetNames()) names += (names.empty() ? "" : ", ") + n;
+    for (const auto& n : presetNames())
+      names += (names.empty() ? "" : ", ") + n;
     const std::string near = closestName(name_or_path, presetNames());
-    throw InputError({{"--scenario", name_or_path,
-                       "is neither a bundled preset nor a readable file" +
-                           (near.empty() ? "" : " (did you mean \"" + near + "\"?)") +
-                           "; presets: " + names}});
+    throw InputError(
+        {{"--scenario", name_or_path,
+          "is neither a bundled preset nor a readable file" +
+              (near.empty() ? "" : " (did you mean \"" + near + "\"?)") + "; presets: " + names}});
   }
   std::stringstream ss;
   ss << in.rdbuf();

@@ -9,10 +9,14 @@ namespace quadtrack {
 namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-long ratio(double a, double b) { return std::max(1L, std::lround(a / b)); }
+long ratio(double a, double b) {
+  return std::max(1L, std::lround(a / b));
+}
 
 /// Number of grid instants j*L in [0, T].
-long gridRows(double T, double L) { return static_cast<long>(std::floor(T / L + 1e-9)) + 1; }
+long gridRows(double T, double L) {
+  return static_cast<long>(std::floor(T / L + 1e-9)) + 1;
+}
 }  // namespace
 
 const char* toString(RunStatus s) {
@@ -216,20 +220,22 @@ void Simulation::checkDivergence() {
     if (std::abs(x_[i]) > lim) {
       status_ = RunStatus::kDiverged;
       reason_ = std::string(i == ix::phi ? "|phi|" : "|theta|") + " = " +
-                formatNumber(std::abs(x_[i])) + " rad exceeds divergence.max_tilt = " +
-                formatNumber(lim) + " rad at t = " + formatNumber(t_) + " s";
+                formatNumber(std::abs(x_[i])) +
+                " rad exceeds divergence.max_tilt = " + formatNumber(lim) +
+                " rad at t = " + formatNumber(t_) + " s";
       return;
     }
   }
   const ReferenceSample& r = referenceNow();
   const Eigen::Vector3d p(x_[ix::x], x_[ix::y], x_[ix::z]);
-  const double dist = sc_.controller == ControllerType::kMpc ? (p - r.pos_m).norm()
-                                                             : std::abs(p.z() - r.pos_m.z());
+  const double dist =
+      sc_.controller == ControllerType::kMpc ? (p - r.pos_m).norm() : std::abs(p.z() - r.pos_m.z());
   if (dist > sc_.divergence.max_distance_m) {
     status_ = RunStatus::kDiverged;
-    reason_ = "distance from the reference " + formatNumber(dist) +
-              " m exceeds divergence.max_distance = " +
-              formatNumber(sc_.divergence.max_distance_m) + " m at t = " + formatNumber(t_) + " s";
+    reason_ =
+        "distance from the reference " + formatNumber(dist) +
+        " m exceeds divergence.max_distance = " + formatNumber(sc_.divergence.max_distance_m) +
+        " m at t = " + formatNumber(t_) + " s";
   }
 }
 

@@ -35,7 +35,8 @@ std::string formatNumber(double v) {
 
 std::size_t editDistance(std::string_view a, std::string_view b) {
   std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (std::size_t j = 0; j <= b.size(); ++j)
+    prev[j] = j;
   for (std::size_t i = 1; i <= a.size(); ++i) {
     cur[0] = i;
     for (std::size_t j = 1; j <= b.size(); ++j) {
@@ -77,7 +78,8 @@ static std::string withUnit(std::string s, std::string_view unit) {
 
 void Checker::positive(std::string_view field, double v, std::string_view unit) {
   if (!std::isfinite(v) || v <= 0)
-    issues_.push_back({path(field), formatNumber(v), withUnit("must be a finite number > 0", unit)});
+    issues_.push_back(
+        {path(field), formatNumber(v), withUnit("must be a finite number > 0", unit)});
 }
 
 void Checker::nonNegative(std::string_view field, double v, std::string_view unit) {
@@ -89,10 +91,9 @@ void Checker::nonNegative(std::string_view field, double v, std::string_view uni
 void Checker::inRange(std::string_view field, double v, double lo, double hi,
                       std::string_view unit) {
   if (!std::isfinite(v) || v < lo || v > hi)
-    issues_.push_back({path(field), formatNumber(v),
-                       withUnit("must be within [" + formatNumber(lo) + ", " + formatNumber(hi) +
-                                    "]",
-                                unit)});
+    issues_.push_back(
+        {path(field), formatNumber(v),
+         withUnit("must be within [" + formatNumber(lo) + ", " + formatNumber(hi) + "]", unit)});
 }
 
 void Checker::finite(std::string_view field, double v) {

@@ -32,9 +32,9 @@ double VehicleParams::hoverSpeed() const {
 
 Commands mixSquared(const VehicleParams& p, const Vec4& w2) {
   const double b = p.thrust_coeff, l = p.arm_length_m, d = p.drag_coeff;
-  return Commands(b * (w2[0] + w2[1] + w2[2] + w2[3]),  // (2.12) total thrust
-                  l * b * (w2[3] - w2[1]),              // (2.14) roll torque, rotors 2/4
-                  l * b * (w2[2] - w2[0]),              // (2.14) pitch torque, rotors 1/3
+  return Commands(b * (w2[0] + w2[1] + w2[2] + w2[3]),   // (2.12) total thrust
+                  l * b * (w2[3] - w2[1]),               // (2.14) roll torque, rotors 2/4
+                  l * b * (w2[2] - w2[0]),               // (2.14) pitch torque, rotors 1/3
                   d * (w2[1] + w2[3] - w2[0] - w2[2]));  // (2.14) yaw (drag) torque
 }
 

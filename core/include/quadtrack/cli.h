@@ -12,8 +12,8 @@ namespace quadtrack {
 /// Exit codes of the headless run.
 enum ExitCode : int {
   kExitFinished = 0,
-  kExitBadInput = 2,   ///< message on stderr names the field, the value and what is allowed
-  kExitDiverged = 3,   ///< the CSV up to that time is still written
+  kExitBadInput = 2,  ///< message on stderr names the field, the value and what is allowed
+  kExitDiverged = 3,  ///< the CSV up to that time is still written
 };
 
 /// Usage text for --help.

@@ -68,13 +68,13 @@ struct MpcSettings {
   int hp = 18;        ///< prediction horizon [steps]
   int hc = 18;        ///< control horizon [steps], hc <= hp
   MpcReferenceMode reference_mode = MpcReferenceMode::kZero;
-  double tilt_limit_rad = 0.3;  ///< |phi_r|, |theta_r| limit; inf = none (the printed law)
-  Eigen::Vector2d Q_z{35, 5};   ///< per-step weight on (z, z') error
-  double R_z = 0.01;            ///< per-move weight on U1 - U1r
-  Eigen::Vector2d G_z{50, 5};   ///< terminal weight on (z, z') error
-  Eigen::Vector4d Q_xy{40, 8, 40, 8};     ///< per-step weight on (x, x', y, y') error
-  Eigen::Vector2d R_xy{5, 5};             ///< per-move weight on (u_x, u_y) - reference
-  Eigen::Vector4d G_xy{100, 10, 100, 10}; ///< terminal weight on (x, x', y, y') error
+  double tilt_limit_rad = 0.3;         ///< |phi_r|, |theta_r| limit; inf = none (the printed law)
+  Eigen::Vector2d Q_z{35, 5};          ///< per-step weight on (z, z') error
+  double R_z = 0.01;                   ///< per-move weight on U1 - U1r
+  Eigen::Vector2d G_z{50, 5};          ///< terminal weight on (z, z') error
+  Eigen::Vector4d Q_xy{40, 8, 40, 8};  ///< per-step weight on (x, x', y, y') error
+  Eigen::Vector2d R_xy{5, 5};          ///< per-move weight on (u_x, u_y) - reference
+  Eigen::Vector4d G_xy{100, 10, 100, 10};  ///< terminal weight on (x, x', y, y') error
   Issues validate(double attitude_period_s, const std::string& prefix = "mpc") const;
 };
 
@@ -96,9 +96,9 @@ struct ControlOutput {
 /// Event counters of a closed-loop run.
 struct ControlCounters {
   long mpc_steps = 0;
-  long asin_clips = 0;      ///< (4.24)/(4.25) arguments clipped to [-1, 1]
-  long tilt_limited = 0;    ///< reference angles limited by tilt_limit
-  long u1r_guards = 0;      ///< cos(theta) cos(phi) < 0.05 in (4.5)
+  long asin_clips = 0;    ///< (4.24)/(4.25) arguments clipped to [-1, 1]
+  long tilt_limited = 0;  ///< reference angles limited by tilt_limit
+  long u1r_guards = 0;    ///< cos(theta) cos(phi) < 0.05 in (4.5)
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -126,21 +126,21 @@ class PidSetpointController {
 
 /// Output of one MPC sample, held until the next (zero-order hold).
 struct MpcHeld {
-  double U1 = 0;        ///< thrust (4.14) [N]
-  double phi_r = 0;     ///< (4.24) [rad]
-  double theta_r = 0;   ///< (4.25) [rad]
-  double psi_r = 0;     ///< from the reference
-  double U1r = 0;       ///< (4.5), for diagnostics
+  double U1 = 0;                                   ///< thrust (4.14) [N]
+  double phi_r = 0;                                ///< (4.24) [rad]
+  double theta_r = 0;                              ///< (4.25) [rad]
+  double psi_r = 0;                                ///< from the reference
+  double U1r = 0;                                  ///< (4.5), for diagnostics
   Eigen::Vector2d u_xy = Eigen::Vector2d::Zero();  ///< (4.22)
   double solve_time_ns = 0;  ///< wall time of the last MPC sample (filled by the simulation)
 };
 
 struct MpcMemory {
-  bool has_previous = false;      ///< false before the first sample
-  double U1r_previous = 0;        ///< U1r(k-1), for the as-printed U~^r
+  bool has_previous = false;  ///< false before the first sample
+  double U1r_previous = 0;    ///< U1r(k-1), for the as-printed U~^r
   Eigen::Vector2d uxy_r_previous = Eigen::Vector2d::Zero();
   MpcHeld held;
-  PidState roll, pitch, yaw;      ///< attitude loop memory
+  PidState roll, pitch, yaw;  ///< attitude loop memory
 };
 
 class MpcController {

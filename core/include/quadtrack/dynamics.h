@@ -28,8 +28,8 @@ Eigen::Matrix3d rotationWB(double phi, double theta, double psi);
 
 /// Plant input held constant over one integration interval (zero-order hold).
 struct PlantInput {
-  Commands U;            ///< U1..U4 applied (from the clamped rotor speeds)
-  double omega_gamma;    ///< w_G = W1 - W2 + W3 - W4 [rad/s], signed per VehicleParams::gyro_sign
+  Commands U;          ///< U1..U4 applied (from the clamped rotor speeds)
+  double omega_gamma;  ///< w_G = W1 - W2 + W3 - W4 [rad/s], signed per VehicleParams::gyro_sign
 };
 
 /// Builds the held input from applied rotor speeds.
@@ -39,8 +39,8 @@ PlantInput makePlantInput(const VehicleParams& p, const Vec4& omega_radps);
 struct RigidBodyCoefficients {
   explicit RigidBodyCoefficients(const VehicleParams& p);
   double g, inv_m;
-  double a_phi, a_theta, a_psi;    ///< (Iyy-Izz)/Ixx, (Izz-Ixx)/Iyy, (Ixx-Iyy)/Izz
-  double gyro_phi, gyro_theta;     ///< Ir/Ixx, Ir/Iyy
+  double a_phi, a_theta, a_psi;  ///< (Iyy-Izz)/Ixx, (Izz-Ixx)/Iyy, (Ixx-Iyy)/Izz
+  double gyro_phi, gyro_theta;   ///< Ir/Ixx, Ir/Iyy
   double inv_Ixx, inv_Iyy, inv_Izz;
 };
 

@@ -23,8 +23,8 @@ enum class IntegratorMethod { kDormandPrince45, kRk4 };
 /// in any case bounded by the controller sample time.
 struct IntegratorSettings {
   IntegratorMethod method = IntegratorMethod::kDormandPrince45;
-  double rel_tol = 1e-6;   ///< relative tolerance (Dormand-Prince)
-  double abs_tol = 1e-8;   ///< absolute tolerance (Dormand-Prince)
+  double rel_tol = 1e-6;  ///< relative tolerance (Dormand-Prince)
+  double abs_tol = 1e-8;  ///< absolute tolerance (Dormand-Prince)
   double max_step_s = std::numeric_limits<double>::infinity();  ///< upper bound on a step [s]
   double rk4_step_s = 1e-3;  ///< RK4: largest step [s]; each interval is split evenly
 
@@ -65,8 +65,8 @@ class DormandPrince45 {
     constexpr double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
     constexpr double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561,
                      a54 = -212.0 / 729;
-    constexpr double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247,
-                     a64 = 49.0 / 176, a65 = -5103.0 / 18656;
+    constexpr double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247, a64 = 49.0 / 176,
+                     a65 = -5103.0 / 18656;
     constexpr double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192, b5 = -2187.0 / 6784,
                      b6 = 11.0 / 84;
     // e = b(5th order) - b(4th order), the embedded error estimate.
@@ -104,8 +104,8 @@ class DormandPrince45 {
       // Mixed absolute/relative error, infinity norm (as ode45).
       double err = 0;
       for (int i = 0; i < y.size(); ++i) {
-        const double ei = h * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] +
-                               e7 * k7[i]);
+        const double ei =
+            h * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] + e7 * k7[i]);
         const double sc = s_.abs_tol + s_.rel_tol * std::max(std::abs(y[i]), std::abs(ynew[i]));
         err = std::max(err, std::abs(ei) / sc);
       }

@@ -11,11 +11,11 @@
 namespace quadtrack {
 
 struct AxisMetrics {
-  std::string axis;                     ///< "x", "y", "z", "phi", "theta", "psi"
-  double rmse = 0;                      ///< root mean square of the error
+  std::string axis;  ///< "x", "y", "z", "phi", "theta", "psi"
+  double rmse = 0;   ///< root mean square of the error
   double max_abs_error = 0;
-  double sse = 0;                       ///< (5.1), samples every sse_interval
-  std::optional<double> overshoot_pct;  ///< set-point steps only: peak beyond target / step
+  double sse = 0;                         ///< (5.1), samples every sse_interval
+  std::optional<double> overshoot_pct;    ///< set-point steps only: peak beyond target / step
   std::optional<double> settling_time_s;  ///< set-point steps only: last exit from +-2 % band
 };
 
@@ -23,10 +23,10 @@ struct Summary {
   RunStatus status = RunStatus::kRunning;
   std::string reason;
   double t_end = 0;
-  std::vector<AxisMetrics> axes;          ///< axes that have a reference
-  std::optional<double> rmse_pos;         ///< Euclidean position error, whole run
+  std::vector<AxisMetrics> axes;             ///< axes that have a reference
+  std::optional<double> rmse_pos;            ///< Euclidean position error, whole run
   std::optional<double> rmse_pos_last_half;  ///< t >= duration/2
-  std::optional<double> time_to_track_s;  ///< error stays < 0.05 m from here on
+  std::optional<double> time_to_track_s;     ///< error stays < 0.05 m from here on
   double sse_interval_s = 0.01;
   long mpc_steps = 0;
   long rotor_clamp_count = 0;

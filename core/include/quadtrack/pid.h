@@ -11,17 +11,17 @@ namespace quadtrack {
 
 /// Where the derivative branch looks.
 enum class DerivativeOn {
-  kError,        ///< v = e = r - y (Simulink's default; a step gives the "derivative kick" D N e(0))
+  kError,  ///< v = e = r - y (Simulink's default; a step gives the "derivative kick" D N e(0))
   kMeasurement,  ///< v = -y (no kick on set-point steps)
 };
 
 /// Gains of one PID loop. Units depend on the loop (e.g. 1/s^2 for the attitude loops, whose
 /// output is an angular acceleration that (3.5) multiplies by the inertia).
 struct PidGains {
-  double P = 0;   ///< proportional gain
-  double I = 0;   ///< integral gain [1/s]
-  double D = 0;   ///< derivative gain [s]
-  double N = 100; ///< derivative filter coefficient [1/s]
+  double P = 0;    ///< proportional gain
+  double I = 0;    ///< integral gain [1/s]
+  double D = 0;    ///< derivative gain [s]
+  double N = 100;  ///< derivative filter coefficient [1/s]
   DerivativeOn derivative_on = DerivativeOn::kError;
   /// Clamp on the integral term |I * integral(e)| (anti-windup); inf = no clamp.
   double integrator_limit = std::numeric_limits<double>::infinity();

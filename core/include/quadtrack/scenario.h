@@ -22,7 +22,7 @@ const char* toString(ControllerType c);
 struct InitialState {
   Eigen::Vector3d position_m{0, 0, 0};
   Eigen::Vector3d velocity_mps{0, 0, 0};
-  Eigen::Vector3d euler_rad{0, 0, 0};        ///< (phi, theta, psi)
+  Eigen::Vector3d euler_rad{0, 0, 0};  ///< (phi, theta, psi)
   Eigen::Vector3d euler_rates_radps{0, 0, 0};
   Issues validate(const std::string& prefix = "initial_state") const;
 };
@@ -48,9 +48,9 @@ struct Scenario {
   AttitudeSettings attitude;
   InitialState initial_state;
   DivergenceSettings divergence;
-  double duration_s = 40.0;       ///< simulated time [s], (0, 1e6]
-  double log_interval_s = 0.01;   ///< CSV row spacing [s]; a multiple of the controller period
-  double sse_interval_s = 0.01;   ///< sampling of the metrics, SSE (5.1) included [s]
+  double duration_s = 40.0;      ///< simulated time [s], (0, 1e6]
+  double log_interval_s = 0.01;  ///< CSV row spacing [s]; a multiple of the controller period
+  double sse_interval_s = 0.01;  ///< sampling of the metrics, SSE (5.1) included [s]
 
   /// Every problem of every field; empty when the scenario can run.
   Issues validate() const;

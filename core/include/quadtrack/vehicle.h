@@ -22,16 +22,16 @@ enum class GyroSign {
 
 /// Physical description of the quadrotor. Defaults are Table 5.1 of the thesis.
 struct VehicleParams {
-  double arm_length_m = 0.24;      ///< l, rotor centre to vehicle centre [m]
-  double mass_kg = 1.0;            ///< m [kg]
-  double Ixx_kgm2 = 8e-3;          ///< body inertia about x_B [kg m^2]
-  double Iyy_kgm2 = 8e-3;          ///< body inertia about y_B [kg m^2]
-  double Izz_kgm2 = 14.2e-3;       ///< body inertia about z_B [kg m^2]
-  double Ir_kgm2 = 1.08e-6;        ///< rotor inertia [kg m^2]
-  double thrust_coeff = 54.2e-6;   ///< b (the thesis's k == b): f_i = b W_i^2 [N s^2]
-  double drag_coeff = 1.1e-6;      ///< d: tau_i = d W_i^2 [N m s^2]
-  double gravity_mps2 = 9.81;      ///< g [m/s^2]
-  double omega_min_radps = 0.0;    ///< lowest rotor speed; squared speeds below are clamped
+  double arm_length_m = 0.24;     ///< l, rotor centre to vehicle centre [m]
+  double mass_kg = 1.0;           ///< m [kg]
+  double Ixx_kgm2 = 8e-3;         ///< body inertia about x_B [kg m^2]
+  double Iyy_kgm2 = 8e-3;         ///< body inertia about y_B [kg m^2]
+  double Izz_kgm2 = 14.2e-3;      ///< body inertia about z_B [kg m^2]
+  double Ir_kgm2 = 1.08e-6;       ///< rotor inertia [kg m^2]
+  double thrust_coeff = 54.2e-6;  ///< b (the thesis's k == b): f_i = b W_i^2 [N s^2]
+  double drag_coeff = 1.1e-6;     ///< d: tau_i = d W_i^2 [N m s^2]
+  double gravity_mps2 = 9.81;     ///< g [m/s^2]
+  double omega_min_radps = 0.0;   ///< lowest rotor speed; squared speeds below are clamped
   double omega_max_radps = std::numeric_limits<double>::infinity();  ///< inf = no upper limit
   GyroSign gyro_sign = GyroSign::kEquation2_20;
 
@@ -55,9 +55,9 @@ Vec4 inverseMixSquared(const VehicleParams& p, const Commands& U);
 
 /// Result of turning commanded U1..U4 into rotor speeds that the rotors can actually spin.
 struct RotorCommand {
-  Vec4 omega_radps = Vec4::Zero();   ///< applied rotor speeds (after clamping)
+  Vec4 omega_radps = Vec4::Zero();      ///< applied rotor speeds (after clamping)
   Commands applied = Commands::Zero();  ///< U1..U4 recomputed from the applied speeds
-  bool clamped = false;  ///< true when at least one rotor hit a speed limit
+  bool clamped = false;                 ///< true when at least one rotor hit a speed limit
 };
 
 /// (3.6), then each W_i^2 clamped to [W_min^2, W_max^2], then U recomputed with (3.4).
