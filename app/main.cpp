@@ -1,14 +1,51 @@
-// quadtrack: the headless command line today; the desktop window when ui/ is built.
+// quadtrack: the desktop window, or the headless command line (--headless, see --help).
 #include <iostream>
 #include <string>
 #include <vector>
 
 #include "quadtrack/cli.h"
 
+#ifdef QUADTRACK_HAVE_UI
+#include <QApplication>
+#include <QCommandLineParser>
+#include <QTimer>
+
+#include "main_window.h"
+#endif
+
 int main(int argc, char** argv) {
   const std::vector<std::string> args(argv + 1, argv + argc);
   if (quadtrack::wantsHeadless(args)) return quadtrack::runHeadless(args, std::cout, std::cerr);
-  std::cerr << "quadtrack: the desktop window is not part of this build yet; "
+#ifdef QUADTRACK_HAVE_UI
+  // The Qt 3D RHI renderer crashes without a GPU surface (offscreen); OpenGL works everywhere.
+  if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
+  QApplication app(argc, argv);
+  QApplication::setOrganizationName(QStringLiteral("QuadTrack"));
+  QApplication::setApplicationName(QStringLiteral("QuadTrack"));
+  QCommandLineParser parser;
+  parser.setApplicationDescription(QStringLiteral(
+      "Fly and tune a simulated quadrotor (thesis E-SSPC). Headless runs: quadtrack --help."));
+  parser.addHelpOption();
+  QCommandLineOption scenario(QStringLiteral("scenario"),
+                              QStringLiteral("Bundled preset or scenario JSON to open."),
+                              QStringLiteral("NAME|FILE.json"));
+  QCommandLineOption run(QStringLiteral("run"), QStringLiteral("Start the run at once."));
+  parser.addOption(scenario);
+  parser.addOption(run);
+  parser.process(app);
+
+  quadtrack::ui::MainWindow w;
+  if (parser.isSet(scenario)) {
+    if (!w.openScenario(parser.value(scenario))) return quadtrack::kExitBadInput;
+  } else {
+    w.openInitialScenario();
+  }
+  w.show();
+  if (parser.isSet(run)) QTimer::singleShot(0, &w, [&w] { w.run(); });
+  return app.exec();
+#else
+  std::cerr << "quadtrack: built without the desktop front end (Qt 6 was not found); "
                "run with --headless (see --help).\n";
   return quadtrack::kExitBadInput;
+#endif
 }

@@ -25,3 +25,30 @@ set_tests_properties(app_smoke_headless_circle PROPERTIES LABELS core
                      PASS_REGULAR_EXPRESSION "\"status\": \"finished\"")
 add_test(NAME app_smoke_bad_input COMMAND quadtrack --headless --scenario mpc-circle --set mpc.hc=0)
 set_tests_properties(app_smoke_bad_input PROPERTIES LABELS core WILL_FAIL TRUE)
+
+# Desktop tests (Qt, offscreen): only when the UI is built.
+if(TARGET quadtrack_ui)
+  find_package(Qt6 REQUIRED COMPONENTS Test)
+  add_executable(test_ui test_ui.cpp ui_test_main.cpp)
+  target_link_libraries(test_ui PRIVATE quadtrack_ui quadtrack_core GTest::gtest Qt6::Test
+                                        nlohmann_json::nlohmann_json quadtrack_warnings)
+  gtest_discover_tests(test_ui DISCOVERY_TIMEOUT 120
+    PROPERTIES LABELS ui ENVIRONMENT "QT_QPA_PLATFORM=offscreen;QT3D_RENDERER=opengl")
+
+  # Real pixels: the window under Xvfb with software OpenGL (skips without an X server).
+  add_executable(test_ui_screenshot test_ui_screenshot.cpp ui_test_main.cpp)
+  target_link_libraries(test_ui_screenshot PRIVATE quadtrack_ui quadtrack_core GTest::gtest
+                                                   Qt6::Test quadtrack_warnings)
+  target_compile_definitions(test_ui_screenshot PRIVATE QUADTRACK_SCREENSHOT_TEST=1)
+  set(QUADTRACK_ARTIFACTS "${CMAKE_BINARY_DIR}/artifacts")
+  find_program(XVFB_RUN xvfb-run)
+  if(XVFB_RUN)
+    add_test(NAME ui_screenshot
+             COMMAND ${XVFB_RUN} -a -s "-screen 0 1600x1000x24" $<TARGET_FILE:test_ui_screenshot>)
+  else()
+    add_test(NAME ui_screenshot COMMAND test_ui_screenshot)
+  endif()
+  set_tests_properties(ui_screenshot PROPERTIES LABELS ui TIMEOUT 300
+    ENVIRONMENT "QT_QPA_PLATFORM=xcb;LIBGL_ALWAYS_SOFTWARE=1;QT3D_RENDERER=opengl;QUADTRACK_ARTIFACTS=${QUADTRACK_ARTIFACTS};QT_LOGGING_RULES=qt3d.*=false"
+    SKIP_RETURN_CODE 77)
+endif()

@@ -22,8 +22,11 @@ double refOf(const Sample& s, const AxisDef& a) {
 }  // namespace
 
 Summary summarize(const Simulation& sim, double wall_time_s) {
+  return summarize(sim, sim.metricSamples(), wall_time_s);
+}
+
+Summary summarize(const Simulation& sim, const std::vector<Sample>& smp, double wall_time_s) {
   const Scenario& sc = sim.scenario();
-  const std::vector<Sample>& smp = sim.metricSamples();
   Summary out;
   out.status = sim.status();
   out.reason = sim.reason();

@@ -72,6 +72,8 @@ void Simulation::reset() {
   rotor_clamps_ = 0;
   has_pending_ = false;
   last_update_tick_ = -1;
+  rows_logged_ = 0;
+  metric_rows_logged_ = 0;
   rows_expected_ = gridRows(sc_.duration_s, sc_.log_interval_s);
   metric_rows_expected_ = gridRows(sc_.duration_s, sc_.sse_interval_s);
   // Reserve everything the loop will append, so that it never allocates.
@@ -108,7 +110,13 @@ IntegratorStats Simulation::integratorStats() const {
   return sc_.integrator.method == IntegratorMethod::kRk4 ? rk4_.stats() : dopri_.stats();
 }
 
-void Simulation::record(std::vector<Sample>& into) const {
+void Simulation::takeLog(std::vector<Sample>& out) {
+  out.insert(out.end(), log_.begin(), log_.end());
+  log_.clear();
+}
+
+void Simulation::record(std::vector<Sample>& into, long& counter) const {
+  ++counter;
   Sample smp;
   smp.t = t_;
   smp.s = x_;
@@ -123,9 +131,9 @@ RunStatus Simulation::advance(long max_ticks) {
   for (long n = 0; status_ == RunStatus::kRunning && (max_ticks < 0 || n < max_ticks); ++n) {
     if (t_ >= sc_.duration_s) {
       // Final instant: log it if it lies on the grid; the inputs shown are the last ones held.
-      if (static_cast<long>(log_.size()) < rows_expected_) record(log_);
-      if (!same_grid_ && static_cast<long>(metric_log_.size()) < metric_rows_expected_)
-        record(metric_log_);
+      if (rows_logged_ < rows_expected_) record(log_, rows_logged_);
+      if (!same_grid_ && metric_rows_logged_ < metric_rows_expected_)
+        record(metric_log_, metric_rows_logged_);
       status_ = RunStatus::kFinished;
       break;
     }
@@ -180,8 +188,8 @@ void Simulation::tick() {
   if (held_rotors_.clamped) ++rotor_clamps_;
 
   // 5. Log.
-  if (k_ % n_log_ == 0) record(log_);
-  if (!same_grid_ && k_ % n_metric_ == 0) record(metric_log_);
+  if (k_ % n_log_ == 0) record(log_, rows_logged_);
+  if (!same_grid_ && k_ % n_metric_ == 0) record(metric_log_, metric_rows_logged_);
 
   // 6. Integrate to the next sample under the held input.
   const double t_next = std::min(static_cast<double>(k_ + 1) * Ts_, sc_.duration_s);

@@ -39,8 +39,11 @@ struct Summary {
   double realtime_factor = 0;  ///< t_end / wall_time_s
 };
 
-/// Metrics of a finished (or diverged) simulation.
+/// Metrics of a finished (or diverged) simulation, from its metric samples.
 Summary summarize(const Simulation& sim, double wall_time_s);
+/// The same, from samples kept elsewhere (taken with Simulation::takeLog()), which must lie
+/// on the scenario's sse_interval grid.
+Summary summarize(const Simulation& sim, const std::vector<Sample>& samples, double wall_time_s);
 
 /// The summary JSON of the headless run (keys as in the README).
 std::string summaryToJson(const Summary& s, const std::string& scenario_name);

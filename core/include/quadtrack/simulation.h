@@ -68,8 +68,13 @@ class Simulation {
   const State& state() const { return x_; }
   const Scenario& scenario() const { return sc_; }
 
-  /// Full-resolution log at log_interval.
+  /// Full-resolution log at log_interval (what has not been taken with takeLog()).
   const std::vector<Sample>& log() const { return log_; }
+  /// Moves the samples logged since the last call to the end of `out` (for a consumer that
+  /// keeps its own history, e.g. the desktop worker). Keeps the log's capacity.
+  void takeLog(std::vector<Sample>& out);
+  /// Rows logged so far, taken or not.
+  long rowsLogged() const { return rows_logged_; }
   /// Samples at sse_interval (the same vector as log() when the intervals are equal).
   const std::vector<Sample>& metricSamples() const { return same_grid_ ? log_ : metric_log_; }
 
@@ -85,7 +90,7 @@ class Simulation {
  private:
   void configure();
   void tick();
-  void record(std::vector<Sample>& into) const;
+  void record(std::vector<Sample>& into, long& counter) const;
   void checkDivergence();
   /// The reference at t_, evaluated once per instant (divergence check and next tick share it).
   const ReferenceSample& referenceNow();
@@ -98,6 +103,7 @@ class Simulation {
   double Ts_ = 1e-3;
   long n_mpc_ = 1, n_log_ = 1, n_metric_ = 1;
   long rows_expected_ = 0, metric_rows_expected_ = 0;
+  long rows_logged_ = 0, metric_rows_logged_ = 0;
   bool same_grid_ = true;
 
   RigidBodyCoefficients coeffs_{VehicleParams{}};

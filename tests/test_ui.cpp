@@ -1,0 +1,383 @@
+// The desktop application under QT_QPA_PLATFORM=offscreen: whole runs in the real window,
+// live tuning through a slider, export, undo/redo, invalid input and faults.
+#include <gtest/gtest.h>
+
+#include <QDir>
+#include <QFile>
+#include <QSignalSpy>
+#include <QTemporaryDir>
+#include <QTest>
+#include <cmath>
+#include <sstream>
+
+#include "main_window.h"
+#include "quadtrack/cli.h"
+#include "quadtrack/dynamics.h"
+#include "quadtrack/output.h"
+#include "quadtrack/scenario.h"
+
+using namespace quadtrack;
+using namespace quadtrack::ui;
+
+namespace {
+/// Runs the loaded scenario at full speed to its end, pumping the event loop like a user's
+/// session would (the repaint timer pulls the samples).
+bool runToEnd(MainWindow& w, int timeout_ms = 120000) {
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  QElapsedTimer clock;
+  clock.start();
+  while (!w.runEnded() && clock.elapsed() < timeout_ms)
+    QTest::qWait(5);
+  w.repaintNow();
+  return w.runEnded();
+}
+bool waitPaused(MainWindow& w, double t, int timeout_ms = 60000) {
+  QElapsedTimer clock;
+  clock.start();
+  while (clock.elapsed() < timeout_ms) {
+    QTest::qWait(5);
+    w.repaintNow();
+    if (!w.status().running && w.status().t >= t - 1e-9) return true;
+  }
+  return false;
+}
+QByteArray readAll(const QString& path) {
+  QFile f(path);
+  return f.open(QIODevice::ReadOnly) ? f.readAll() : QByteArray();
+}
+struct Captured {
+  QString title, text;
+  int count = 0;
+};
+void captureErrors(MainWindow& w, Captured& c) {
+  w.errorSink = [&c](const QString& title, const QString& text) {
+    c.title = title;
+    c.text = text;
+    ++c.count;
+  };
+  w.confirmDiscard = [] { return true; };
+}
+}  // namespace
+
+TEST(DesktopRun, EveryPresetRunsToItsEndInTheWindow) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.resize(1400, 900);
+  w.show();
+  for (const std::string& name : presetNames()) {
+    SCOPED_TRACE(name);
+    ASSERT_TRUE(w.openScenario(QString::fromStdString(name)));
+    ASSERT_TRUE(runToEnd(w));
+    const Scenario sc = *preset(name);
+    // The run in the window is the headless run (same core, same samples).
+    Simulation headless(sc);
+    headless.run();
+    const std::vector<Sample>& got = w.store().samples();
+    ASSERT_EQ(got.size(), headless.log().size());
+    EXPECT_EQ(got.back().s, headless.log().back().s);
+    EXPECT_EQ(w.status().status, RunStatus::kFinished);
+
+    // The charts: never more points than the chart has pixel columns (the code budgets the
+    // plot-area width); the last plotted point is the final state.
+    for (int c = 0; c < w.plots()->chartCount(); ++c)
+      for (QLineSeries* s : w.plots()->series(c))
+        EXPECT_LE(s->count(), w.plots()->view(c)->width()) << s->name().toStdString();
+    const State& fin = got.back().s;
+    const auto pos = w.plots()->series(0);
+    ASSERT_GE(pos.size(), 3u);
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_GT(pos[i]->count(), 0);
+      EXPECT_EQ(pos[i]->at(pos[i]->count() - 1).y(), fin[2 * i]);
+      EXPECT_EQ(pos[i]->at(pos[i]->count() - 1).x(), got.back().t);
+    }
+    const auto att = w.plots()->series(1);
+    EXPECT_EQ(att[0]->at(att[0]->count() - 1).y(), fin[ix::phi]);
+
+    // The 3D scene: the flown path has the run's points, the vehicle sits at the final pose.
+    EXPECT_EQ(static_cast<std::size_t>(w.scene()->flownPathPoints()), got.size());
+    const QMatrix4x4 m = w.scene()->vehicleTransform();
+    const Eigen::Matrix3d R = rotationWB(fin[ix::phi], fin[ix::theta], fin[ix::psi]);
+    for (int r = 0; r < 3; ++r) {
+      EXPECT_NEAR(m(r, 3), fin[2 * r], 1e-5 * std::max(1.0, std::abs(fin[2 * r])));
+      for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR(m(r, c), R(r, c), 1e-6);
+    }
+  }
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+TEST(DesktopRun, AMidRunSliderChangeTakesEffectAtTheNextControllerSample) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.stopAt(10.0);
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  ASSERT_TRUE(waitPaused(w, 10.0));
+  ASSERT_NEAR(w.status().t, 10.0, 1e-9);
+  const long tick_at_change = w.status().ticks;
+  ASSERT_EQ(tick_at_change, 10000);
+
+  // Drag the Q_xy x-position weight slider as a user would.
+  NumberEditor* ed = w.controllerPanel()->editor("mpc.Q_xy[0]");
+  ASSERT_NE(ed, nullptr);
+  emit ed->slider()->sliderPressed();
+  ed->slider()->setValue(ed->slider()->value() + 120);
+  emit ed->slider()->sliderReleased();
+  const double new_q = w.model()->scenario().mpc.Q_xy[0];
+  ASSERT_NE(new_q, 40.0);
+  QTest::qWait(50);  // the change travels to the worker thread
+  ASSERT_TRUE(runToEnd(w));
+  EXPECT_EQ(w.status().last_update_tick, tick_at_change) << "applied at the next sample";
+
+  // Reference runs: unchanged, and changed exactly at tick 10000.
+  const Scenario base = *preset("mpc-circle");
+  Scenario changed = base;
+  changed.mpc.Q_xy[0] = new_q;
+  Simulation unchanged(base), expected(base);
+  unchanged.run();
+  expected.advance(tick_at_change);
+  ASSERT_TRUE(expected.scheduleUpdate(changed).empty());
+  expected.run();
+  const std::vector<Sample>& got = w.store().samples();
+  ASSERT_EQ(got.size(), unchanged.log().size());
+  bool differs_after = false;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    ASSERT_EQ(got[i].s, expected.log()[i].s) << "t = " << got[i].t;
+    if (got[i].t <= 10.0) {
+      ASSERT_EQ(got[i].s, unchanged.log()[i].s) << "changed before the edit, t = " << got[i].t;
+    } else if (got[i].s != unchanged.log()[i].s) {
+      differs_after = true;
+    }
+  }
+  EXPECT_TRUE(differs_after);
+  // The first row after 10 s already differs (the next MPC sample used the new weight).
+  EXPECT_NE(got[1001].s, unchanged.log()[1001].s);
+}
+
+TEST(DesktopExport, CsvEqualsTheHeadlessCsvByteForByte) {
+  QTemporaryDir dir;
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-helix")));
+  ASSERT_TRUE(runToEnd(w));
+  const QString gui = dir.filePath(QStringLiteral("gui.csv"));
+  const QString headless = dir.filePath(QStringLiteral("headless.csv"));
+  ASSERT_TRUE(w.exportCsv(gui).isEmpty());
+  std::ostringstream out, err;
+  ASSERT_EQ(runHeadless({"--headless", "--scenario", "mpc-helix", "--csv", headless.toStdString()},
+                        out, err),
+            0);
+  const QByteArray a = readAll(gui), b = readAll(headless);
+  EXPECT_GT(a.size(), 100000);
+  EXPECT_TRUE(a == b);
+}
+
+TEST(DesktopExport, PlotsToPngSvgPdfWithTitlesAndUnwritablePathsFailCleanly) {
+  QTemporaryDir dir;
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.resize(1400, 900);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(runToEnd(w));
+  for (int chart : {-1, 0, 3}) {
+    for (const char* ext : {"png", "svg", "pdf"}) {
+      const QString f =
+          dir.filePath(QStringLiteral("plot%1.%2").arg(chart).arg(QLatin1String(ext)));
+      ASSERT_TRUE(w.exportPlot(chart, f).isEmpty()) << f.toStdString();
+      const QByteArray bytes = readAll(f);
+      EXPECT_GT(bytes.size(), 5000) << f.toStdString();
+      const QLatin1String e(ext);
+      if (e == QLatin1String("png")) {
+        EXPECT_TRUE(bytes.startsWith("\x89PNG"));
+      } else if (e == QLatin1String("pdf")) {
+        EXPECT_TRUE(bytes.startsWith("%PDF"));
+      } else {
+        EXPECT_TRUE(bytes.contains("time [s]")) << "x axis title in the SVG text";
+        if (chart <= 0) {
+          EXPECT_TRUE(bytes.contains("position [m]"));
+        }
+        if (chart == 3 || chart < 0) {
+          EXPECT_TRUE(bytes.contains("error [m]"));
+        }
+      }
+    }
+  }
+  // An unwritable destination: an error naming the file, and no file at all.
+  errors.count = 0;
+  const QString bad = QStringLiteral("/nonexistent-quadtrack-dir/plot.png");
+  EXPECT_FALSE(w.exportPlot(0, bad).isEmpty());
+  EXPECT_FALSE(w.exportCsv(QStringLiteral("/nonexistent-quadtrack-dir/run.csv")).isEmpty());
+  EXPECT_EQ(errors.count, 2);
+  EXPECT_TRUE(errors.text.contains(QStringLiteral("/nonexistent-quadtrack-dir/run.csv")));
+  EXPECT_FALSE(QFile::exists(bad));
+  // Offscreen, Qt 3D draws nothing: the 3D export says so instead of writing a blank file.
+  const QString shot = dir.filePath(QStringLiteral("view.png"));
+  if (QGuiApplication::platformName() == QLatin1String("offscreen")) {
+    EXPECT_FALSE(w.export3d(shot).isEmpty());
+    EXPECT_FALSE(QFile::exists(shot));
+  }
+}
+
+TEST(DesktopEdit, UndoRedoAndOneUndoStepPerSliderDrag) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  NumberEditor* mass = w.vehiclePanel()->editor("vehicle.mass");
+  ASSERT_NE(mass, nullptr);
+  mass->commitText(QStringLiteral("1.2"));
+  EXPECT_EQ(w.model()->scenario().vehicle.mass_kg, 1.2);
+  EXPECT_TRUE(w.model()->isDirty());
+  EXPECT_TRUE(w.windowTitle().contains(QStringLiteral("mpc-circle")));
+  // The hover speed is derived live: sqrt(1.2 * 9.81 / (4 * 54.2e-6)) = 233.02 rad/s.
+  EXPECT_TRUE(w.vehiclePanel()->hoverLabel()->text().startsWith(QStringLiteral("233.0")))
+      << w.vehiclePanel()->hoverLabel()->text().toStdString();
+  w.model()->undoStack()->undo();
+  EXPECT_EQ(w.model()->scenario().vehicle.mass_kg, 1.0);
+  EXPECT_EQ(mass->field()->text(), QStringLiteral("1"));  // the editor follows the undo
+  EXPECT_TRUE(w.vehiclePanel()->hoverLabel()->text().startsWith(QStringLiteral("212.718")));
+  w.model()->undoStack()->redo();
+  EXPECT_EQ(w.model()->scenario().vehicle.mass_kg, 1.2);
+
+  const int before = w.model()->undoStack()->count();
+  NumberEditor* r = w.controllerPanel()->editor("mpc.R_xy[0]");
+  emit r->slider()->sliderPressed();
+  for (int k = 1; k <= 5; ++k)
+    r->slider()->setValue(r->slider()->value() + 20);
+  emit r->slider()->sliderReleased();
+  EXPECT_EQ(w.model()->undoStack()->count(), before + 1) << "a drag is one undo step";
+  w.model()->undoStack()->undo();
+  EXPECT_EQ(w.model()->scenario().mpc.R_xy[0], 5.0);
+}
+
+TEST(DesktopEdit, InvalidInputIsMarkedExplainedAndNotApplied) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  struct Case {
+    std::string path;
+    QString text;
+    QString phrase;
+  };
+  for (const Case& c :
+       {Case{"vehicle.mass", QStringLiteral("-1"), QStringLiteral("> 0")},
+        Case{"vehicle.Ixx", QStringLiteral("0"), QStringLiteral("> 0")},
+        Case{"vehicle.mass", QStringLiteral("nan"), QStringLiteral("expected a number")},
+        Case{"vehicle.mass", QString(), QStringLiteral("empty")},
+        Case{"mpc.hc", QStringLiteral("40"), QStringLiteral("hp = 18")},
+        Case{"mpc.Q_z[0]", QStringLiteral("-3"), QStringLiteral(">= 0")}}) {
+    SCOPED_TRACE(c.path + " = " + c.text.toStdString());
+    NumberEditor* e = w.vehiclePanel()->editor(c.path);
+    if (!e) e = w.controllerPanel()->editor(c.path);
+    ASSERT_NE(e, nullptr);
+    const std::string before = scenarioToJson(w.model()->scenario());
+    e->commitText(c.text);
+    EXPECT_TRUE(e->isInvalid());
+    EXPECT_TRUE(e->property("invalid").toBool());
+    EXPECT_TRUE(e->field()->toolTip().contains(QString::fromStdString(c.path)))
+        << e->field()->toolTip().toStdString();
+    EXPECT_TRUE(e->field()->toolTip().contains(c.phrase)) << e->field()->toolTip().toStdString();
+    EXPECT_EQ(scenarioToJson(w.model()->scenario()), before) << "the last valid value is kept";
+    e->refresh();
+    EXPECT_FALSE(e->isInvalid());
+  }
+}
+
+TEST(DesktopFaults, ABadScenarioFileShowsFileFieldAndReasonAndChangesNothing) {
+  QTemporaryDir dir;
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-helix")));
+  const QString bad = dir.filePath(QStringLiteral("bad.json"));
+  QFile f(bad);
+  ASSERT_TRUE(f.open(QIODevice::WriteOnly));
+  f.write(R"({"controller": "mpc", "duration": 10, "mpc": {"hp": 5, "hc": 9}})");
+  f.close();
+  EXPECT_FALSE(w.openScenario(bad));
+  EXPECT_EQ(errors.count, 1);
+  EXPECT_TRUE(errors.text.contains(bad));
+  EXPECT_TRUE(errors.text.contains(QStringLiteral("mpc.hc")));
+  EXPECT_TRUE(errors.text.contains(QStringLiteral("<= hp = 5")));
+  EXPECT_EQ(w.model()->scenario().name, "mpc-helix");
+}
+
+TEST(DesktopFaults, ADivergingRunStopsWithItsReasonAndAMarker) {
+  QTemporaryDir dir;
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-setpoint")));
+  w.controllerPanel()->editor("mpc.tilt_limit")->commitText(QStringLiteral("none"));
+  ASSERT_TRUE(std::isinf(w.model()->scenario().mpc.tilt_limit_rad));
+  ASSERT_TRUE(runToEnd(w));
+  EXPECT_EQ(w.status().status, RunStatus::kDiverged);
+  EXPECT_TRUE(w.statusText().startsWith(QStringLiteral("diverged at t = ")))
+      << w.statusText().toStdString();
+  EXPECT_LT(w.status().t, 20.0);
+  // The marker: a vertical segment at the divergence time in every chart.
+  for (int c = 0; c < w.plots()->chartCount(); ++c) {
+    QChart* chart = w.plots()->chart(c);
+    bool found = false;
+    for (QAbstractSeries* s : chart->series()) {
+      auto* line = qobject_cast<QLineSeries*>(s);
+      if (line && line->name().startsWith(QStringLiteral("diverged at t ="))) {
+        found = line->count() == 2 && std::abs(line->at(0).x() - w.status().t) < 1e-9;
+      }
+    }
+    EXPECT_TRUE(found) << "chart " << c;
+  }
+  // The data up to that point can be exported.
+  EXPECT_TRUE(w.exportCsv(dir.filePath(QStringLiteral("div.csv"))).isEmpty());
+}
+
+TEST(DesktopFaults, QuittingWithUnsavedChangesAsksFirst) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-yaw")));
+  int asked = 0;
+  w.confirmDiscard = [&] {
+    ++asked;
+    return w.model()->isDirty() ? false : true;  // the user picks "Cancel"
+  };
+  w.vehiclePanel()->editor("vehicle.mass")->commitText(QStringLiteral("1.1"));
+  EXPECT_FALSE(w.close());
+  EXPECT_EQ(asked, 1);
+  EXPECT_TRUE(w.isVisible());
+  QTemporaryDir dir;
+  ASSERT_TRUE(w.saveScenario(dir.filePath(QStringLiteral("s.json"))).isEmpty());
+  EXPECT_FALSE(w.model()->isDirty());
+  EXPECT_TRUE(w.close());
+}
+
+TEST(DesktopRun, PacingHoldsRealTimeAndPauseStops) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setPacing(10);
+  w.run();
+  QTest::qWait(600);
+  w.pause();
+  QTest::qWait(50);
+  w.repaintNow();
+  // 10x real time for ~0.6 s: about 6 s of flight (generous band for a loaded CI machine).
+  EXPECT_GT(w.status().t, 3.0);
+  EXPECT_LT(w.status().t, 7.5);
+  const double t = w.status().t;
+  QTest::qWait(200);
+  w.repaintNow();
+  EXPECT_EQ(w.status().t, t) << "paused";
+  EXPECT_FALSE(w.status().running);
+}

@@ -1,0 +1,133 @@
+// Real pixels: the whole window under Xvfb (QT_QPA_PLATFORM=xcb, software OpenGL, Qt 3D on
+// OpenGL). Runs the circle, grabs the window from the screen (QWidget::grab misses the 3D
+// area), saves the screenshots as test artifacts, and counts coloured pixels: the flown path
+// and the vehicle in the 3D view, the curves in the plots.
+#include <gtest/gtest.h>
+
+#include <QDir>
+#include <QScreen>
+#include <QTest>
+#include <QWindow>
+
+#include "main_window.h"
+
+using namespace quadtrack::ui;
+
+namespace {
+/// Pixels in `rect` that are clearly coloured (saturated), e.g. curves, paths, rotors.
+int colouredPixels(const QImage& img, const QRect& rect, int min_saturation = 90) {
+  int n = 0;
+  const QRect r = rect.intersected(img.rect());
+  for (int y = r.top(); y <= r.bottom(); ++y)
+    for (int x = r.left(); x <= r.right(); ++x) {
+      const QColor c = img.pixelColor(x, y);
+      if (c.hsvSaturation() >= min_saturation && c.value() > 60) ++n;
+    }
+  return n;
+}
+/// Blue-dominated pixels (the flown path, #106ed8, antialiased and blended).
+int bluePixels(const QImage& img, const QRect& rect) {
+  int n = 0;
+  const QRect r = rect.intersected(img.rect());
+  for (int y = r.top(); y <= r.bottom(); ++y)
+    for (int x = r.left(); x <= r.right(); ++x) {
+      const QColor c = img.pixelColor(x, y);
+      if (c.blue() > c.red() + 50 && c.blue() > c.green() + 20) ++n;
+    }
+  return n;
+}
+/// Curve pixels: saturated or dark (the grid is light grey, the background white).
+int curvePixels(const QImage& img, const QRect& rect) {
+  int n = 0;
+  const QRect r = rect.intersected(img.rect());
+  for (int y = r.top(); y <= r.bottom(); ++y)
+    for (int x = r.left(); x <= r.right(); ++x) {
+      const QColor c = img.pixelColor(x, y);
+      if (c.hsvSaturation() >= 90 || c.value() < 110) ++n;
+    }
+  return n;
+}
+/// Pixels close to a given colour.
+int pixelsNear(const QImage& img, const QRect& rect, const QColor& target, int tol = 60) {
+  int n = 0;
+  const QRect r = rect.intersected(img.rect());
+  for (int y = r.top(); y <= r.bottom(); ++y)
+    for (int x = r.left(); x <= r.right(); ++x) {
+      const QColor c = img.pixelColor(x, y);
+      if (std::abs(c.red() - target.red()) + std::abs(c.green() - target.green()) +
+              std::abs(c.blue() - target.blue()) <
+          tol)
+        ++n;
+    }
+  return n;
+}
+QString artifactDir() {
+  QString d = qEnvironmentVariable("QUADTRACK_ARTIFACTS");
+  if (d.isEmpty()) d = QDir::currentPath() + QStringLiteral("/artifacts");
+  QDir().mkpath(d);
+  return d;
+}
+}  // namespace
+
+TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
+  ASSERT_EQ(QGuiApplication::platformName(), QStringLiteral("xcb"));
+  MainWindow w;
+  w.errorSink = [](const QString& t, const QString& m) {
+    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
+  };
+  w.confirmDiscard = [] { return true; };
+  w.resize(1560, 960);
+  w.move(0, 0);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  QElapsedTimer clock;
+  clock.start();
+  while (!w.runEnded() && clock.elapsed() < 60000)
+    QTest::qWait(10);
+  w.repaintNow();
+  ASSERT_TRUE(w.runEnded());
+  QTest::qWait(1500);  // let Qt 3D (software GL) draw a few frames
+
+  const QImage shot =
+      w.screen()->grabWindow(w.winId()).toImage().convertToFormat(QImage::Format_RGB32);
+  ASSERT_FALSE(shot.isNull());
+  const QString dir = artifactDir();
+  ASSERT_TRUE(shot.save(dir + QStringLiteral("/quadtrack-window.png")));
+
+  // The 3D area, mapped into window coordinates.
+  QWidget* view = w.scene()->container();
+  const QRect area3d(view->mapTo(&w, QPoint(0, 0)), view->size());
+  ASSERT_GT(area3d.width(), 200);
+  ASSERT_TRUE(shot.copy(area3d).save(dir + QStringLiteral("/quadtrack-3d.png")));
+  // Flown path (blue #106ed8) and the red nose rotor / x axis are drawn.
+  const int blue = bluePixels(shot, area3d);
+  const int red = pixelsNear(shot, area3d, QColor(0xe0, 0x30, 0x30), 120);
+  const int grey_vehicle = pixelsNear(shot, area3d, QColor(0x50, 0x55, 0x5c), 60);
+  EXPECT_GT(blue, 300) << "flown path pixels";
+  EXPECT_GT(red, 10) << "red pixels (nose rotor, x axis)";
+  EXPECT_GT(grey_vehicle, 10) << "vehicle arms";
+  std::printf("3D area %dx%d: %d path, %d red, %d arm pixels\n", area3d.width(), area3d.height(),
+              blue, red, grey_vehicle);
+
+  // Each plot shows curves inside its plot area (the frame, the labels and the legend excluded).
+  for (int c = 0; c < w.plots()->chartCount(); ++c) {
+    PlotView* pv = w.plots()->view(c);
+    const QRectF pa = w.plots()->chart(c)->plotArea().adjusted(2, 2, -2, -2);
+    const QPoint tl =
+        pv->mapTo(&w, pv->mapFromScene(w.plots()->chart(c)->mapToScene(pa.topLeft())));
+    const QRect r(tl, pa.size().toSize());
+    const int n = curvePixels(shot, r);
+    const int coloured = colouredPixels(shot, r);
+    EXPECT_GT(n, 400) << "plot " << c << " curve pixels";
+    EXPECT_GT(coloured, 60) << "plot " << c << " coloured curve pixels";
+    std::printf("plot %d: %d curve pixels, %d coloured\n", c, n, coloured);
+  }
+  // The 3D export works with a display.
+  EXPECT_TRUE(w.export3d(dir + QStringLiteral("/quadtrack-3d-export.png")).isEmpty());
+  const QImage exported(dir + QStringLiteral("/quadtrack-3d-export.png"));
+  EXPECT_GT(bluePixels(exported, exported.rect()), 150);
+  std::printf("screenshots in %s\n", dir.toLocal8Bit().constData());
+}

@@ -1,0 +1,483 @@
+#include "main_window.h"
+
+#include <QApplication>
+#include <QCloseEvent>
+#include <QFileDialog>
+#include <QFileInfo>
+#include <QMenuBar>
+#include <QMessageBox>
+#include <QSettings>
+#include <QSplitter>
+#include <QStatusBar>
+#include <QStyle>
+#include <QToolBar>
+
+#include "quadtrack/output.h"
+
+namespace quadtrack::ui {
+
+namespace {
+constexpr int kRepaintMs = 33;  // ~30 fps
+constexpr int kMaxRecent = 8;
+struct PacingChoice {
+  const char* label;
+  double factor;
+};
+const PacingChoice kPacing[] = {{"1×", 1},   {"2×", 2},     {"5×", 5},
+                                {"10×", 10}, {"100×", 100}, {"as fast as possible", 0}};
+QString q(const std::string& s) {
+  return QString::fromStdString(s);
+}
+}  // namespace
+
+template <class F>
+void MainWindow::toWorker(F&& f) {
+  QMetaObject::invokeMethod(worker_, std::forward<F>(f), Qt::QueuedConnection);
+}
+
+MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
+  setObjectName(QStringLiteral("QuadTrackMainWindow"));
+  errorSink = [this](const QString& title, const QString& text) {
+    QMessageBox::critical(this, title, text);
+  };
+  confirmDiscard = [this] { return askDiscard(); };
+
+  worker_ = new SimulationWorker;
+  worker_->moveToThread(&thread_);
+  connect(&thread_, &QThread::finished, worker_, &QObject::deleteLater);
+  connect(worker_, &SimulationWorker::samplesReady, this, &MainWindow::onSamplesReady,
+          Qt::QueuedConnection);
+  thread_.setObjectName(QStringLiteral("simulation"));
+  thread_.start();
+
+  repaint_.setSingleShot(true);
+  repaint_.setInterval(kRepaintMs);
+  connect(&repaint_, &QTimer::timeout, this, &MainWindow::repaintNow);
+
+  plots_ = new PlotPanel(this);
+  plots_->setStore(&store_);
+  setCentralWidget(plots_);
+  scene_ = new SceneView(this);
+
+  scenario_panel_ = new ScenarioPanel(&model_, this);
+  vehicle_panel_ = new VehiclePanel(&model_, this);
+  controller_panel_ = new ControllerPanel(&model_, this);
+  buildDocks();
+  buildActions();
+
+  time_label_ = new QLabel(this);
+  rtf_label_ = new QLabel(this);
+  mpc_label_ = new QLabel(this);
+  state_label_ = new QLabel(this);
+  for (QLabel* l : {state_label_, time_label_, rtf_label_, mpc_label_}) {
+    l->setMinimumWidth(120);
+    statusBar()->addPermanentWidget(l);
+  }
+
+  connect(&model_, &ScenarioModel::replaced, this, &MainWindow::onScenarioReplaced);
+  connect(&model_, &ScenarioModel::changed, this, &MainWindow::onValueChanged);
+  connect(&model_, &ScenarioModel::dirtyChanged, this, [this] { updateTitle(); });
+  connect(scenario_panel_, &ScenarioPanel::presetChosen, this, [this](const QString& n) {
+    if (confirmDiscard())
+      openScenario(n);
+    else
+      scenario_panel_->refreshAll();
+  });
+  connect(scenario_panel_, &ScenarioPanel::openRequested, this, [this] {
+    if (!confirmDiscard()) return;
+    const QString f =
+        QFileDialog::getOpenFileName(this, tr("Open scenario"), QString(), tr("Scenario (*.json)"));
+    if (!f.isEmpty()) openScenario(f);
+  });
+  connect(scenario_panel_, &ScenarioPanel::saveRequested, this, [this] {
+    const QString f = QFileDialog::getSaveFileName(this, tr("Save scenario"),
+                                                   model_.displayName() + QStringLiteral(".json"),
+                                                   tr("Scenario (*.json)"));
+    if (!f.isEmpty()) saveScenario(f);
+  });
+
+  QSettings settings;
+  restoreGeometry(settings.value(QStringLiteral("window/geometry")).toByteArray());
+  restoreState(settings.value(QStringLiteral("window/state")).toByteArray());
+  if (!settings.contains(QStringLiteral("window/geometry"))) resize(1500, 950);
+  onScenarioReplaced();
+}
+
+MainWindow::~MainWindow() {
+  thread_.quit();
+  thread_.wait();
+}
+
+void MainWindow::buildDocks() {
+  auto dock = [this](QWidget* w, const QString& title, const QString& name, Qt::DockWidgetArea a) {
+    auto* d = new QDockWidget(title, this);
+    d->setObjectName(name);
+    d->setWidget(w);
+    d->setFeatures(QDockWidget::DockWidgetClosable | QDockWidget::DockWidgetMovable |
+                   QDockWidget::DockWidgetFloatable);
+    addDockWidget(a, d);
+    return d;
+  };
+  scenario_dock_ =
+      dock(scenario_panel_, tr("Scenario"), QStringLiteral("scenarioDock"), Qt::LeftDockWidgetArea);
+  vehicle_dock_ =
+      dock(vehicle_panel_, tr("Vehicle"), QStringLiteral("vehicleDock"), Qt::LeftDockWidgetArea);
+  controller_dock_ = dock(controller_panel_, tr("Controller"), QStringLiteral("controllerDock"),
+                          Qt::LeftDockWidgetArea);
+  tabifyDockWidget(scenario_dock_, vehicle_dock_);
+  tabifyDockWidget(vehicle_dock_, controller_dock_);
+  scenario_dock_->raise();
+  scene_dock_ = dock(scene_, tr("3D view"), QStringLiteral("sceneDock"), Qt::RightDockWidgetArea);
+  scene_dock_->setMinimumWidth(420);
+}
+
+void MainWindow::buildActions() {
+  QMenu* file = menuBar()->addMenu(tr("&File"));
+  file->addAction(tr("&Open scenario…"), QKeySequence::Open, this, [this] {
+    if (!confirmDiscard()) return;
+    const QString f =
+        QFileDialog::getOpenFileName(this, tr("Open scenario"), QString(), tr("Scenario (*.json)"));
+    if (!f.isEmpty()) openScenario(f);
+  });
+  recent_menu_ = file->addMenu(tr("Open &recent"));
+  rebuildRecentMenu();
+  file->addAction(tr("&Save scenario"), QKeySequence::Save, this, [this] {
+    QString f = model_.filePath();
+    if (f.isEmpty())
+      f = QFileDialog::getSaveFileName(this, tr("Save scenario"),
+                                       model_.displayName() + QStringLiteral(".json"),
+                                       tr("Scenario (*.json)"));
+    if (!f.isEmpty()) saveScenario(f);
+  });
+  file->addAction(tr("Save scenario &as…"), QKeySequence::SaveAs, this, [this] {
+    const QString f = QFileDialog::getSaveFileName(this, tr("Save scenario"),
+                                                   model_.displayName() + QStringLiteral(".json"),
+                                                   tr("Scenario (*.json)"));
+    if (!f.isEmpty()) saveScenario(f);
+  });
+  file->addSeparator();
+  file->addAction(tr("Export time series (&CSV)…"), this, [this] {
+    const QString f = QFileDialog::getSaveFileName(
+        this, tr("Export CSV"), model_.displayName() + QStringLiteral(".csv"), tr("CSV (*.csv)"));
+    if (!f.isEmpty()) exportCsv(f);
+  });
+  QMenu* plots = file->addMenu(tr("Export &plots"));
+  plots->addAction(tr("All plots on one sheet…"), this, [this] { exportPlotsInteractive(-1); });
+  for (int i = 0; i < plots_->chartCount(); ++i)
+    plots->addAction(plots_->chartTitle(i) + QStringLiteral("…"), this,
+                     [this, i] { exportPlotsInteractive(i); });
+  file->addAction(tr("Export &3D view (PNG)…"), this, [this] {
+    const QString f = QFileDialog::getSaveFileName(this, tr("Export 3D view"),
+                                                   model_.displayName() + QStringLiteral("-3d.png"),
+                                                   tr("PNG (*.png)"));
+    if (!f.isEmpty()) export3d(f);
+  });
+  file->addSeparator();
+  file->addAction(tr("&Quit"), QKeySequence::Quit, this, &QWidget::close);
+
+  QMenu* edit = menuBar()->addMenu(tr("&Edit"));
+  QAction* undo = model_.undoStack()->createUndoAction(this, tr("&Undo"));
+  undo->setShortcut(QKeySequence::Undo);
+  QAction* redo = model_.undoStack()->createRedoAction(this, tr("&Redo"));
+  redo->setShortcut(QKeySequence::Redo);
+  edit->addAction(undo);
+  edit->addAction(redo);
+
+  QMenu* runm = menuBar()->addMenu(tr("&Run"));
+  run_act_ = runm->addAction(tr("&Run"), QKeySequence(Qt::Key_F5), this, &MainWindow::run);
+  pause_act_ = runm->addAction(tr("&Pause"), QKeySequence(Qt::Key_F6), this, &MainWindow::pause);
+  step_act_ =
+      runm->addAction(tr("&Single step"), QKeySequence(Qt::Key_F10), this, &MainWindow::stepOnce);
+  reset_act_ = runm->addAction(tr("R&eset"), QKeySequence(Qt::CTRL | Qt::Key_R), this,
+                               &MainWindow::resetRun);
+  run_act_->setIcon(style()->standardIcon(QStyle::SP_MediaPlay));
+  pause_act_->setIcon(style()->standardIcon(QStyle::SP_MediaPause));
+  step_act_->setIcon(style()->standardIcon(QStyle::SP_MediaSkipForward));
+  reset_act_->setIcon(style()->standardIcon(QStyle::SP_BrowserReload));
+  run_act_->setToolTip(tr("Run (F5)"));
+  step_act_->setToolTip(tr("Advance one log interval (F10)"));
+  QMenu* pacing = runm->addMenu(tr("Pa&cing"));
+  auto* group = new QActionGroup(this);
+  pacing_ = new QComboBox(this);
+  pacing_->setToolTip(tr("Pacing: simulated seconds per wall-clock second"));
+  for (const PacingChoice& p : kPacing) {
+    QAction* a = pacing->addAction(QString::fromUtf8(p.label));
+    a->setCheckable(true);
+    a->setChecked(p.factor == 1);
+    group->addAction(a);
+    const double f = p.factor;
+    connect(a, &QAction::triggered, this, [this, f] { setPacing(f); });
+    pacing_->addItem(QString::fromUtf8(p.label), f);
+  }
+  connect(pacing_, &QComboBox::activated, this,
+          [this](int i) { setPacing(pacing_->itemData(i).toDouble()); });
+
+  QMenu* view = menuBar()->addMenu(tr("&View"));
+  for (QDockWidget* d : {scenario_dock_, vehicle_dock_, controller_dock_, scene_dock_})
+    view->addAction(d->toggleViewAction());
+  view->addSeparator();
+  freeze_act_ = view->addAction(tr("&Freeze plot axes"));
+  freeze_act_->setCheckable(true);
+  connect(freeze_act_, &QAction::toggled, plots_, &PlotPanel::setFrozen);
+  view->addAction(tr("Reset plot &zoom"), plots_, &PlotPanel::resetZoom);
+  follow_act_ = view->addAction(tr("F&ollow vehicle"));
+  follow_act_->setCheckable(true);
+  connect(follow_act_, &QAction::toggled, scene_, &SceneView::setFollow);
+  view->addAction(tr("Reset 3D &view"), scene_, &SceneView::resetView);
+
+  QToolBar* tb = addToolBar(tr("Transport"));
+  tb->setObjectName(QStringLiteral("transportToolbar"));
+  tb->setToolButtonStyle(Qt::ToolButtonTextBesideIcon);
+  tb->addAction(run_act_);
+  tb->addAction(pause_act_);
+  tb->addAction(step_act_);
+  tb->addAction(reset_act_);
+  tb->addWidget(pacing_);
+  tb->addSeparator();
+  tb->addAction(undo);
+  tb->addAction(redo);
+  tb->addSeparator();
+  tb->addAction(freeze_act_);
+  tb->addAction(follow_act_);
+}
+
+bool MainWindow::openScenario(const QString& name_or_path) {
+  try {
+    const Scenario sc = loadScenario(name_or_path.toStdString());
+    const bool is_preset = preset(name_or_path.toStdString()).has_value();
+    model_.replace(sc, is_preset ? QString() : QFileInfo(name_or_path).absoluteFilePath());
+    QSettings().setValue(QStringLiteral("lastScenario"),
+                         is_preset ? name_or_path : QFileInfo(name_or_path).absoluteFilePath());
+    if (!is_preset) addRecent(QFileInfo(name_or_path).absoluteFilePath());
+    return true;
+  } catch (const InputError& e) {
+    QString text = tr("File: %1\n\n").arg(name_or_path);
+    for (const Issue& i : e.issues())
+      text += q(i.message()) + QLatin1Char('\n');
+    text += tr("\nThe current scenario is unchanged.");
+    showError(tr("Cannot open scenario"), text);
+    return false;
+  }
+}
+
+void MainWindow::openInitialScenario() {
+  const QString last =
+      QSettings().value(QStringLiteral("lastScenario"), QStringLiteral("mpc-circle")).toString();
+  if (!openScenario(last)) openScenario(QStringLiteral("mpc-circle"));
+}
+
+void MainWindow::onScenarioReplaced() {
+  const Scenario sc = model_.scenario();
+  store_.clear();
+  plots_->clear(sc);
+  scene_->clear(sc);
+  divergence_marked_ = false;
+  started_ = false;
+  status_ = WorkerStatus{};
+  toWorker([w = worker_, sc] { w->load(sc); });
+  scenario_panel_->refreshAll();
+  vehicle_panel_->refreshAll();
+  controller_panel_->refreshAll();
+  updateTitle();
+  updateStatusBar();
+}
+
+void MainWindow::onValueChanged(const QString& path) {
+  // Keep every editor in step (undo/redo change values behind their back).
+  scenario_panel_->refreshAll();
+  vehicle_panel_->refreshAll();
+  controller_panel_->refreshAll();
+  const Scenario sc = model_.scenario();
+  if (!started_) {
+    // Not started yet: the run simply starts from the new description.
+    store_.clear();
+    plots_->clear(sc);
+    scene_->clear(sc);
+    toWorker([w = worker_, sc] { w->load(sc); });
+  } else {
+    toWorker([w = worker_, sc] { w->update(sc); });
+    statusBar()->showMessage(tr("%1 changed: applied at the next controller sample").arg(path),
+                             3000);
+  }
+}
+
+void MainWindow::run() {
+  started_ = true;
+  toWorker([w = worker_] { w->start(); });
+}
+void MainWindow::pause() {
+  toWorker([w = worker_] { w->pause(); });
+}
+void MainWindow::stepOnce() {
+  started_ = true;
+  toWorker([w = worker_] { w->step(); });
+}
+void MainWindow::resetRun() {
+  // Start over from t = 0 with the current description (structural edits take effect here).
+  onScenarioReplaced();
+}
+void MainWindow::setPacing(double factor) {
+  for (int i = 0; i < pacing_->count(); ++i)
+    if (pacing_->itemData(i).toDouble() == factor) pacing_->setCurrentIndex(i);
+  toWorker([w = worker_, factor] { w->setPacing(factor); });
+}
+void MainWindow::stopAt(double t) {
+  toWorker([w = worker_, t] { w->setStopAt(t); });
+}
+
+void MainWindow::onSamplesReady() {
+  if (!repaint_.isActive()) repaint_.start();
+}
+
+void MainWindow::repaintNow() {
+  std::vector<Sample> batch;
+  worker_->take(batch, status_);
+  for (const Sample& s : batch)
+    store_.append(s);
+  plots_->append(batch);
+  scene_->append(batch);
+  if (status_.status == RunStatus::kDiverged && !divergence_marked_) {
+    divergence_marked_ = true;
+    plots_->markDivergence(status_.t, q(status_.reason));
+  }
+  plots_->redraw();
+  scene_->redraw();
+  if (!status_.rejected.empty())
+    statusBar()->showMessage(
+        tr("Not applied during the run (press Reset): %1").arg(q(status_.rejected)), 6000);
+  updateStatusBar();
+}
+
+QString MainWindow::statusText() const {
+  if (status_.status == RunStatus::kDiverged)
+    return tr("diverged at t = %1 s: %2").arg(status_.t, 0, 'f', 2).arg(q(status_.reason));
+  if (status_.status == RunStatus::kFinished) return tr("finished");
+  if (status_.running) return tr("running");
+  return status_.t > 0 ? tr("paused") : tr("ready");
+}
+
+void MainWindow::updateStatusBar() {
+  state_label_->setText(statusText());
+  state_label_->setToolTip(statusText());
+  state_label_->setStyleSheet(status_.status == RunStatus::kDiverged
+                                  ? QStringLiteral("color: #c00; font-weight: bold;")
+                                  : QString());
+  time_label_->setText(
+      tr("t = %1 / %2 s").arg(status_.t, 0, 'f', 2).arg(model_.scenario().duration_s, 0, 'g', 6));
+  rtf_label_->setText(status_.realtime_factor > 0
+                          ? tr("%1× real time").arg(status_.realtime_factor, 0, 'f', 1)
+                          : tr("—× real time"));
+  mpc_label_->setText(model_.scenario().controller == ControllerType::kMpc
+                          ? tr("MPC solve %1 µs").arg(status_.last_mpc_us, 0, 'f', 2)
+                          : QString());
+  run_act_->setEnabled(!runEnded() && !status_.running);
+  pause_act_->setEnabled(status_.running);
+  step_act_->setEnabled(!runEnded());
+}
+
+void MainWindow::updateTitle() {
+  setWindowTitle(QStringLiteral("QuadTrack — %1[*]").arg(model_.displayName()));
+  setWindowModified(model_.isDirty());
+}
+
+QString MainWindow::exportCsv(const QString& path) {
+  QString error;
+  if (!store_.fullResolution()) {
+    error = tr("this run is longer than the %1 rows kept at full resolution, so the GUI holds only "
+               "every %2th row; run it headless for the full CSV (quadtrack --headless --csv)")
+                .arg(store_.cap())
+                .arg(store_.stride());
+  } else {
+    error = q(writeFileAtomic(path.toStdString(), samplesToCsv(store_.samples())));
+  }
+  if (!error.isEmpty()) showError(tr("CSV export failed"), tr("File: %1\n\n%2").arg(path, error));
+  return error;
+}
+
+QString MainWindow::exportPlot(int chart, const QString& path) {
+  const QString error = plots_->exportTo(chart, path);
+  if (!error.isEmpty()) showError(tr("Plot export failed"), tr("File: %1\n\n%2").arg(path, error));
+  return error;
+}
+
+void MainWindow::exportPlotsInteractive(int chart) {
+  const QString base = model_.displayName() + (chart < 0 ? QStringLiteral("-plots")
+                                                         : QStringLiteral("-plot%1").arg(chart));
+  const QString f =
+      QFileDialog::getSaveFileName(this, tr("Export plots"), base + QStringLiteral(".png"),
+                                   tr("PNG (*.png);;SVG (*.svg);;PDF (*.pdf)"));
+  if (!f.isEmpty()) exportPlot(chart, f);
+}
+
+QString MainWindow::export3d(const QString& path) {
+  const QString error = scene_->exportPng(path);
+  if (!error.isEmpty()) showError(tr("3D export failed"), tr("File: %1\n\n%2").arg(path, error));
+  return error;
+}
+
+QString MainWindow::saveScenario(const QString& path) {
+  const QString error = q(writeFileAtomic(path.toStdString(), scenarioToJson(model_.scenario())));
+  if (!error.isEmpty()) {
+    showError(tr("Save failed"), tr("File: %1\n\n%2").arg(path, error));
+    return error;
+  }
+  model_.markSaved(QFileInfo(path).absoluteFilePath());
+  QSettings().setValue(QStringLiteral("lastScenario"), QFileInfo(path).absoluteFilePath());
+  addRecent(QFileInfo(path).absoluteFilePath());
+  updateTitle();
+  return {};
+}
+
+void MainWindow::addRecent(const QString& path) {
+  QSettings s;
+  QStringList list = s.value(QStringLiteral("recentFiles")).toStringList();
+  list.removeAll(path);
+  list.prepend(path);
+  while (list.size() > kMaxRecent)
+    list.removeLast();
+  s.setValue(QStringLiteral("recentFiles"), list);
+  rebuildRecentMenu();
+}
+
+void MainWindow::rebuildRecentMenu() {
+  recent_menu_->clear();
+  const QStringList list = QSettings().value(QStringLiteral("recentFiles")).toStringList();
+  for (const QString& f : list)
+    recent_menu_->addAction(f, this, [this, f] {
+      if (confirmDiscard()) openScenario(f);
+    });
+  recent_menu_->setEnabled(!list.isEmpty());
+}
+
+bool MainWindow::askDiscard() {
+  if (!model_.isDirty()) return true;
+  const auto answer = QMessageBox::question(
+      this, tr("Unsaved changes"),
+      tr("The scenario \"%1\" has unsaved changes. Save them first?").arg(model_.displayName()),
+      QMessageBox::Save | QMessageBox::Discard | QMessageBox::Cancel, QMessageBox::Save);
+  if (answer == QMessageBox::Cancel) return false;
+  if (answer == QMessageBox::Discard) return true;
+  QString f = model_.filePath();
+  if (f.isEmpty())
+    f = QFileDialog::getSaveFileName(this, tr("Save scenario"),
+                                     model_.displayName() + QStringLiteral(".json"),
+                                     tr("Scenario (*.json)"));
+  return !f.isEmpty() && saveScenario(f).isEmpty();
+}
+
+void MainWindow::showError(const QString& title, const QString& text) {
+  if (errorSink) errorSink(title, text);
+}
+
+void MainWindow::closeEvent(QCloseEvent* e) {
+  if (!confirmDiscard()) {
+    e->ignore();
+    return;
+  }
+  QSettings s;
+  s.setValue(QStringLiteral("window/geometry"), saveGeometry());
+  s.setValue(QStringLiteral("window/state"), saveState());
+  e->accept();
+}
+
+}  // namespace quadtrack::ui

@@ -1,0 +1,115 @@
+#pragma once
+// The main window: toolbar and menus, dockable panels (scenario, vehicle, controller, 3D view)
+// around the plots, transport with pacing, status bar, export. The simulation runs in a
+// SimulationWorker on its own thread; samples come back in batches and the repaint is
+// coalesced on a ~30 fps timer.
+
+#include <QActionGroup>
+#include <QComboBox>
+#include <QDockWidget>
+#include <QLabel>
+#include <QMainWindow>
+#include <QThread>
+#include <QTimer>
+#include <functional>
+
+#include "panels.h"
+#include "plot_panel.h"
+#include "run_history.h"
+#include "scenario_model.h"
+#include "scene_view.h"
+#include "simulation_worker.h"
+
+namespace quadtrack::ui {
+
+class MainWindow : public QMainWindow {
+  Q_OBJECT
+ public:
+  explicit MainWindow(QWidget* parent = nullptr);
+  ~MainWindow() override;
+
+  /// Loads a bundled preset or a scenario file (name or path). On failure reports through
+  /// errorSink and leaves the current scenario untouched; returns false.
+  bool openScenario(const QString& name_or_path);
+  /// The last scenario of the previous session, or mpc-circle on first launch.
+  void openInitialScenario();
+
+  // Transport.
+  void run();
+  void pause();
+  void stepOnce();
+  void resetRun();
+  /// Real-time multiple; SimulationWorker::kAsFastAsPossible for no pacing.
+  void setPacing(double factor);
+  /// Pauses the run when the simulation time reaches t.
+  void stopAt(double t);
+
+  /// Pulls pending samples and repaints now (the timer does this ~30 times a second).
+  void repaintNow();
+
+  // Export. Each returns an empty string on success, else the reason (also shown to the user).
+  QString exportCsv(const QString& path);
+  QString exportPlot(int chart, const QString& path);  ///< chart < 0: all four on one sheet
+  QString export3d(const QString& path);
+  QString saveScenario(const QString& path);
+
+  // For tests and the status bar.
+  ScenarioModel* model() { return &model_; }
+  PlotPanel* plots() { return plots_; }
+  SceneView* scene() { return scene_; }
+  ControllerPanel* controllerPanel() { return controller_panel_; }
+  VehiclePanel* vehiclePanel() { return vehicle_panel_; }
+  ScenarioPanel* scenarioPanel() { return scenario_panel_; }
+  const SampleStore& store() const { return store_; }
+  const WorkerStatus& status() const { return status_; }
+  QString statusText() const;
+  /// True once the run has finished or diverged.
+  bool runEnded() const { return status_.status != RunStatus::kRunning; }
+
+  /// Where error messages go (default: a message box). Tests capture them.
+  std::function<void(const QString& title, const QString& text)> errorSink;
+  /// Asked before unsaved changes are dropped: returns true to go on (default: a dialog that
+  /// offers to save).
+  std::function<bool()> confirmDiscard;
+
+ protected:
+  void closeEvent(QCloseEvent* e) override;
+
+ private:
+  void buildActions();
+  void buildDocks();
+  void onScenarioReplaced();
+  void onValueChanged(const QString& path);
+  void onSamplesReady();
+  void updateTitle();
+  void updateStatusBar();
+  void addRecent(const QString& path);
+  void rebuildRecentMenu();
+  bool askDiscard();
+  void showError(const QString& title, const QString& text);
+  void exportPlotsInteractive(int chart);
+  template <class F>
+  void toWorker(F&& f);
+
+  ScenarioModel model_;
+  QThread thread_;
+  SimulationWorker* worker_;
+  SampleStore store_;
+  WorkerStatus status_;
+  bool divergence_marked_ = false;
+  bool started_ = false;
+  QTimer repaint_;
+
+  PlotPanel* plots_;
+  SceneView* scene_;
+  ScenarioPanel* scenario_panel_;
+  VehiclePanel* vehicle_panel_;
+  ControllerPanel* controller_panel_;
+  QDockWidget *scenario_dock_, *vehicle_dock_, *controller_dock_, *scene_dock_;
+  QMenu* recent_menu_ = nullptr;
+  QComboBox* pacing_ = nullptr;
+  QLabel *time_label_, *rtf_label_, *mpc_label_, *state_label_;
+  QAction *run_act_, *pause_act_, *step_act_, *reset_act_, *freeze_act_, *follow_act_;
+};
+
+}  // namespace quadtrack::ui

@@ -1,0 +1,166 @@
+#include "number_editor.h"
+
+#include <QHBoxLayout>
+#include <QSignalBlocker>
+#include <cmath>
+
+namespace quadtrack::ui {
+
+int NumberEditor::next_drag_id_ = 1;
+
+namespace {
+constexpr int kSliderSteps = 1000;
+QString rangeText(const NumberSpec& s) {
+  QString t = QStringLiteral("Slider range %1 to %2 %3")
+                  .arg(s.slider_min)
+                  .arg(s.slider_max)
+                  .arg(s.unit)
+                  .trimmed();
+  if (s.log_scale) t += QStringLiteral(" (log scale)");
+  if (s.allow_none) t += QStringLiteral("; type \"none\" for no limit");
+  return t;
+}
+}  // namespace
+
+NumberEditor::NumberEditor(ScenarioModel* model, NumberSpec spec, QWidget* parent)
+    : QWidget(parent), model_(model), spec_(std::move(spec)) {
+  auto* lay = new QHBoxLayout(this);
+  lay->setContentsMargins(0, 0, 0, 0);
+  edit_ = new QLineEdit(this);
+  edit_->setMinimumWidth(80);
+  edit_->setMaximumWidth(110);
+  slider_ = new QSlider(Qt::Horizontal, this);
+  slider_->setRange(0, kSliderSteps);
+  slider_->setMinimumWidth(90);
+  unit_ = new QLabel(spec_.unit, this);
+  unit_->setMinimumWidth(40);
+  lay->addWidget(edit_);
+  lay->addWidget(slider_, 1);
+  lay->addWidget(unit_);
+  setObjectName(QString::fromStdString(spec_.path));
+  const QString tip = QStringLiteral("%1\n%2\nField: %3")
+                          .arg(spec_.help, rangeText(spec_), QString::fromStdString(spec_.path));
+  edit_->setToolTip(tip.trimmed());
+  slider_->setToolTip(tip.trimmed());
+
+  connect(edit_, &QLineEdit::editingFinished, this, [this] { commitText(edit_->text()); });
+  connect(slider_, &QSlider::sliderPressed, this, [this] { drag_id_ = next_drag_id_++; });
+  connect(slider_, &QSlider::sliderReleased, this, [this] { drag_id_ = 0; });
+  connect(slider_, &QSlider::valueChanged, this, &NumberEditor::onSlider);
+  refresh();
+}
+
+int NumberEditor::sliderPosition(double v) const {
+  double f;
+  if (spec_.log_scale) {
+    if (!(v > 0)) return 0;
+    f = std::log(v / spec_.slider_min) / std::log(spec_.slider_max / spec_.slider_min);
+  } else {
+    f = (v - spec_.slider_min) / (spec_.slider_max - spec_.slider_min);
+  }
+  return static_cast<int>(std::lround(std::clamp(f, 0.0, 1.0) * kSliderSteps));
+}
+
+double NumberEditor::sliderValue(int pos) const {
+  const double f = static_cast<double>(pos) / kSliderSteps;
+  double v = spec_.log_scale ? spec_.slider_min * std::pow(spec_.slider_max / spec_.slider_min, f)
+                             : spec_.slider_min + f * (spec_.slider_max - spec_.slider_min);
+  if (spec_.integer) return std::round(v);
+  // Three significant digits are what a slider can really set.
+  const double mag = std::pow(10.0, std::floor(std::log10(std::abs(v) > 0 ? std::abs(v) : 1)) - 2);
+  return std::round(v / mag) * mag;
+}
+
+void NumberEditor::refresh() {
+  const nlohmann::json v = model_->valueAt(spec_.path);
+  const QSignalBlocker b1(edit_), b2(slider_);
+  if (v.is_number()) {
+    edit_->setText(QString::fromStdString(formatNumber(v.get<double>())));
+    edit_->setCursorPosition(0);  // long values show their leading digits
+    slider_->setValue(sliderPosition(v.get<double>()));
+  } else if (v.is_string()) {
+    edit_->setText(QString::fromStdString(v.get<std::string>()));
+    slider_->setValue(kSliderSteps);
+  }
+  setInvalid({});
+}
+
+void NumberEditor::commitText(const QString& raw) {
+  const QString text = raw.trimmed();
+  edit_->setText(text);
+  if (text.isEmpty()) {
+    setInvalid({{spec_.path, "", "is empty: enter a number"}});
+    return;
+  }
+  std::string value = text.toStdString();
+  if (text == QStringLiteral("none")) value = "\"none\"";
+  const nlohmann::json current = model_->valueAt(spec_.path);
+  if (current.dump() == value ||
+      (current.is_number() && formatNumber(current.get<double>()) == value)) {
+    setInvalid({});
+    return;  // nothing changed
+  }
+  const Issues issues = model_->edit(spec_.path, value);
+  setInvalid(issues);
+}
+
+void NumberEditor::onSlider(int pos) {
+  const double v = sliderValue(pos);
+  const std::string value = formatNumber(v);
+  {
+    const QSignalBlocker b(edit_);
+    edit_->setText(QString::fromStdString(value));
+  }
+  setInvalid(model_->edit(spec_.path, value, drag_id_ > 0 ? drag_id_ : 0));
+}
+
+void NumberEditor::setInvalid(const Issues& issues) {
+  invalid_ = !issues.empty();
+  setProperty("invalid", invalid_);
+  if (invalid_) {
+    QString tip;
+    for (const Issue& i : issues)
+      tip += QString::fromStdString(i.message()) + QLatin1Char('\n');
+    tip += rangeText(spec_);
+    edit_->setToolTip(tip);
+    edit_->setStyleSheet(
+        QStringLiteral("QLineEdit { background: #ffd6d6; border: 1px solid #c00; }"));
+  } else {
+    edit_->setToolTip(QStringLiteral("%1\n%2\nField: %3")
+                          .arg(spec_.help, rangeText(spec_), QString::fromStdString(spec_.path))
+                          .trimmed());
+    edit_->setStyleSheet(QString());
+  }
+}
+
+ChoiceEditor::ChoiceEditor(ScenarioModel* model, std::string path, QString label,
+                           std::vector<std::pair<QString, std::string>> options, QWidget* parent)
+    : QWidget(parent), model_(model), path_(std::move(path)), options_(std::move(options)) {
+  auto* lay = new QHBoxLayout(this);
+  lay->setContentsMargins(0, 0, 0, 0);
+  combo_ = new QComboBox(this);
+  for (const auto& o : options_)
+    combo_->addItem(o.first);
+  combo_->setToolTip(label + QStringLiteral("\nField: ") + QString::fromStdString(path_));
+  lay->addWidget(combo_, 1);
+  setObjectName(QString::fromStdString(path_));
+  connect(combo_, &QComboBox::currentIndexChanged, this, [this](int i) {
+    if (i < 0) return;
+    const Issues issues = model_->edit(path_, nlohmann::json(options_[i].second).dump());
+    if (!issues.empty()) {
+      refresh();
+      combo_->setToolTip(QString::fromStdString(issues.front().message()));
+    }
+  });
+  refresh();
+}
+
+void ChoiceEditor::refresh() {
+  const nlohmann::json v = model_->valueAt(path_);
+  const QSignalBlocker b(combo_);
+  for (std::size_t i = 0; i < options_.size(); ++i)
+    if (v.is_string() && v.get<std::string>() == options_[i].second)
+      combo_->setCurrentIndex(static_cast<int>(i));
+}
+
+}  // namespace quadtrack::ui

@@ -1,0 +1,75 @@
+#pragma once
+// Editors bound to one scenario field by its JSON path. A numeric editor is a text field (so
+// that any input, even an invalid one, can be typed and explained) plus a slider (log-scaled
+// where the range spans decades). Invalid input is marked with the reason and the allowed
+// range as a tooltip and is not applied: the model keeps the last valid value.
+
+#include <QComboBox>
+#include <QLabel>
+#include <QLineEdit>
+#include <QSlider>
+#include <QWidget>
+#include <string>
+#include <vector>
+
+#include "scenario_model.h"
+
+namespace quadtrack::ui {
+
+struct NumberSpec {
+  std::string path;  ///< e.g. "mpc.Q_xy[0]"
+  QString label;     ///< e.g. "Q x"
+  QString unit;      ///< e.g. "m", shown after the field
+  double slider_min = 0;
+  double slider_max = 1;
+  bool log_scale = false;  ///< slider maps logarithmically (weights, tolerances)
+  bool integer = false;
+  bool allow_none = false;  ///< "none" is a valid entry (no limit)
+  QString help;             ///< one sentence for the tooltip
+};
+
+class NumberEditor : public QWidget {
+  Q_OBJECT
+ public:
+  NumberEditor(ScenarioModel* model, NumberSpec spec, QWidget* parent = nullptr);
+  const NumberSpec& spec() const { return spec_; }
+  /// Re-reads the value from the model (no signals are emitted back).
+  void refresh();
+  bool isInvalid() const { return invalid_; }
+  QLineEdit* field() { return edit_; }
+  QSlider* slider() { return slider_; }
+  /// Types `text` into the field and commits it, as a user would (also used by tests).
+  void commitText(const QString& text);
+
+ private:
+  void setInvalid(const Issues& issues);
+  int sliderPosition(double v) const;
+  double sliderValue(int pos) const;
+  void onSlider(int pos);
+
+  ScenarioModel* model_;
+  NumberSpec spec_;
+  QLineEdit* edit_;
+  QSlider* slider_;
+  QLabel* unit_;
+  bool invalid_ = false;
+  int drag_id_ = 0;
+  static int next_drag_id_;
+};
+
+class ChoiceEditor : public QWidget {
+  Q_OBJECT
+ public:
+  ChoiceEditor(ScenarioModel* model, std::string path, QString label,
+               std::vector<std::pair<QString, std::string>> options, QWidget* parent = nullptr);
+  void refresh();
+  QComboBox* combo() { return combo_; }
+
+ private:
+  ScenarioModel* model_;
+  std::string path_;
+  std::vector<std::pair<QString, std::string>> options_;
+  QComboBox* combo_;
+};
+
+}  // namespace quadtrack::ui

@@ -1,0 +1,82 @@
+#pragma once
+// The three editor panels: scenario (preset, reference, duration, initial state), vehicle
+// (Table 5.1 and rotor limits, hover speed derived live) and controller (PID gains, MPC
+// horizons/sample time/weights, attitude loops). Every numeric value has a field and a slider.
+
+#include <QComboBox>
+#include <QFormLayout>
+#include <QGroupBox>
+#include <QLabel>
+#include <QPushButton>
+#include <QScrollArea>
+#include <vector>
+
+#include "number_editor.h"
+#include "scenario_model.h"
+
+namespace quadtrack::ui {
+
+class EditorPanel : public QScrollArea {
+  Q_OBJECT
+ public:
+  explicit EditorPanel(ScenarioModel* model, QWidget* parent = nullptr);
+  /// Re-reads every editor from the model and shows the groups that apply.
+  virtual void refreshAll();
+  /// The numeric editor of a JSON path, or nullptr.
+  NumberEditor* editor(const std::string& path) const;
+
+ protected:
+  QGroupBox* addGroup(const QString& title);
+  NumberEditor* addNumber(QGroupBox* group, NumberSpec spec);
+  ChoiceEditor* addChoice(QGroupBox* group, const std::string& path, const QString& label,
+                          std::vector<std::pair<QString, std::string>> options);
+  /// Hook for the panels that show or hide groups by the scenario's type.
+  virtual void updateVisibility() {}
+
+  ScenarioModel* model_;
+  QWidget* body_;
+  std::vector<NumberEditor*> numbers_;
+  std::vector<ChoiceEditor*> choices_;
+};
+
+class ScenarioPanel : public EditorPanel {
+  Q_OBJECT
+ public:
+  explicit ScenarioPanel(ScenarioModel* model, QWidget* parent = nullptr);
+  QComboBox* presetCombo() { return presets_; }
+  void refreshAll() override;
+
+ signals:
+  void presetChosen(const QString& name);
+  void openRequested();
+  void saveRequested();
+
+ private:
+  void updateVisibility() override;
+  QComboBox* presets_;
+  QLabel* description_;
+  QGroupBox *setpoint_, *circle_, *helix_, *reference_, *open_loop_;
+};
+
+class VehiclePanel : public EditorPanel {
+  Q_OBJECT
+ public:
+  explicit VehiclePanel(ScenarioModel* model, QWidget* parent = nullptr);
+  void refreshAll() override;
+  QLabel* hoverLabel() { return hover_; }
+
+ private:
+  QLabel* hover_;
+};
+
+class ControllerPanel : public EditorPanel {
+  Q_OBJECT
+ public:
+  explicit ControllerPanel(ScenarioModel* model, QWidget* parent = nullptr);
+
+ private:
+  void updateVisibility() override;
+  QGroupBox *mpc_, *attitude_, *pid_;
+};
+
+}  // namespace quadtrack::ui

@@ -1,0 +1,370 @@
+#include "plot_panel.h"
+
+#include <QBuffer>
+#include <QFileInfo>
+#include <QGridLayout>
+#include <QGuiApplication>
+#include <QLegendMarker>
+#include <QPainter>
+#include <QPdfWriter>
+#include <QSaveFile>
+#include <QSvgGenerator>
+#include <QWheelEvent>
+#include <algorithm>
+#include <cmath>
+
+namespace quadtrack::ui {
+
+// ---------------------------------------------------------------------------------------------
+// PlotView
+
+PlotView::PlotView(QChart* chart, QWidget* parent) : QChartView(chart, parent) {
+  setRenderHint(QPainter::Antialiasing);
+  setRubberBand(QChartView::RectangleRubberBand);
+  setMouseTracking(true);
+  cross_ = new QGraphicsLineItem(chart);
+  cross_->setPen(QPen(QColor(80, 80, 80, 160), 1, Qt::DashLine));
+  cross_->setZValue(20);
+  cross_->hide();
+  label_ = new QGraphicsSimpleTextItem(chart);
+  label_->setZValue(21);
+  label_->setBrush(QColor(30, 30, 30));
+  label_->hide();
+  setMinimumSize(320, 200);
+}
+
+void PlotView::wheelEvent(QWheelEvent* e) {
+  chart()->zoom(e->angleDelta().y() > 0 ? 1.25 : 0.8);
+  emit userZoomed();
+  e->accept();
+}
+
+void PlotView::mousePressEvent(QMouseEvent* e) {
+  if (e->button() == Qt::MiddleButton) {
+    panning_ = true;
+    last_ = e->position();
+    e->accept();
+    return;
+  }
+  QChartView::mousePressEvent(e);
+}
+
+void PlotView::mouseMoveEvent(QMouseEvent* e) {
+  if (panning_) {
+    const QPointF d = e->position() - last_;
+    chart()->scroll(-d.x(), d.y());
+    last_ = e->position();
+    emit userZoomed();
+    e->accept();
+    return;
+  }
+  const QRectF area = chart()->plotArea();
+  const QPointF pos = chart()->mapFromScene(mapToScene(e->position().toPoint()));
+  if (area.contains(pos) && readout) {
+    const double t = chart()->mapToValue(pos).x();
+    const QString text = readout(t);
+    if (!text.isEmpty()) {
+      cross_->setLine(QLineF(pos.x(), area.top(), pos.x(), area.bottom()));
+      label_->setText(text);
+      const double x = pos.x() + 8 + label_->boundingRect().width() > area.right()
+                           ? pos.x() - 8 - label_->boundingRect().width()
+                           : pos.x() + 8;
+      label_->setPos(x, area.top() + 4);
+      cross_->show();
+      label_->show();
+    }
+  } else {
+    cross_->hide();
+    label_->hide();
+  }
+  QChartView::mouseMoveEvent(e);
+}
+
+void PlotView::mouseReleaseEvent(QMouseEvent* e) {
+  if (e->button() == Qt::MiddleButton) {
+    panning_ = false;
+    e->accept();
+    return;
+  }
+  const bool band = e->button() == Qt::LeftButton;
+  QChartView::mouseReleaseEvent(e);
+  if (band) emit userZoomed();
+}
+
+void PlotView::mouseDoubleClickEvent(QMouseEvent* e) {
+  emit resetRequested();
+  e->accept();
+}
+
+void PlotView::leaveEvent(QEvent* e) {
+  cross_->hide();
+  label_->hide();
+  QChartView::leaveEvent(e);
+}
+
+// ---------------------------------------------------------------------------------------------
+// PlotPanel
+
+namespace {
+const QColor kX(0x1f, 0x77, 0xb4), kY(0xd6, 0x27, 0x28), kZ(0x2c, 0xa0, 0x2c), kN(0x44, 0x44, 0x44);
+const QColor kRotor[4] = {QColor(0x1f, 0x77, 0xb4), QColor(0xff, 0x7f, 0x0e),
+                          QColor(0x2c, 0xa0, 0x2c), QColor(0x94, 0x67, 0xbd)};
+double posErr(const Sample& s, int i) {
+  return s.s[2 * i] - s.pos_ref[i];
+}
+}  // namespace
+
+PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
+  auto* grid = new QGridLayout(this);
+  grid->setContentsMargins(2, 2, 2, 2);
+  grid->setSpacing(2);
+  const char* titles[] = {"Position", "Attitude", "Rotor speeds", "Position error"};
+  const char* ytitles[] = {"position [m]", "angle [rad]", "rotor speed [rad/s]", "error [m]"};
+  for (int i = 0; i < 4; ++i) {
+    auto* chart = new QChart;
+    chart->setTitle(QString::fromUtf8(titles[i]));
+    chart->legend()->setAlignment(Qt::AlignBottom);
+    chart->setMargins(QMargins(4, 4, 4, 4));
+    auto* x = new QValueAxis;
+    x->setTitleText(QStringLiteral("time [s]"));
+    x->setLabelFormat(QStringLiteral("%.4g"));
+    auto* y = new QValueAxis;
+    y->setTitleText(QString::fromUtf8(ytitles[i]));
+    y->setLabelFormat(QStringLiteral("%.4g"));
+    chart->addAxis(x, Qt::AlignBottom);
+    chart->addAxis(y, Qt::AlignLeft);
+    auto* view = new PlotView(chart, this);
+    view->setObjectName(QStringLiteral("plot%1").arg(i));
+    views_.push_back(view);
+    xaxes_.push_back(x);
+    yaxes_.push_back(y);
+    grid->addWidget(view, i / 2, i % 2);
+    connect(view, &PlotView::userZoomed, this, [this] { zoomed_ = true; });
+    connect(view, &PlotView::resetRequested, this, &PlotPanel::resetZoom);
+    view->readout = [this, i](double t) -> QString {
+      if (!store_ || store_->samples().empty()) return {};
+      const Sample& s = store_->samples()[store_->nearest(t)];
+      QString text = QStringLiteral("t = %1 s").arg(s.t, 0, 'f', 3);
+      for (const Signal& sig : signals_) {
+        if (sig.chart != i) continue;
+        const double v = sig.value(s);
+        if (!std::isnan(v))
+          text += QStringLiteral("\n%1 = %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
+      }
+      return text;
+    };
+  }
+  const char* xyz[] = {"x", "y", "z"};
+  const QColor cols[] = {kX, kY, kZ};
+  const char* eul[] = {"φ", "θ", "ψ"};
+  for (int i = 0; i < 3; ++i)
+    addSignal(0, QString::fromUtf8(xyz[i]), cols[i], false,
+              [i](const Sample& s) { return s.s[2 * i]; });
+  for (int i = 0; i < 3; ++i)
+    addSignal(0, QString::fromUtf8(xyz[i]) + QStringLiteral("_ref"), cols[i], true,
+              [i](const Sample& s) { return s.pos_ref[i]; });
+  for (int i = 0; i < 3; ++i)
+    addSignal(1, QString::fromUtf8(eul[i]), cols[i], false,
+              [i](const Sample& s) { return s.s[ix::phi + 2 * i]; });
+  for (int i = 0; i < 3; ++i)
+    addSignal(1, QString::fromUtf8(eul[i]) + QStringLiteral("_ref"), cols[i], true,
+              [i](const Sample& s) { return s.euler_ref[i]; });
+  for (int i = 0; i < 4; ++i)
+    addSignal(2, QStringLiteral("Ω%1").arg(i + 1), kRotor[i], false,
+              [i](const Sample& s) { return s.omega[i]; });
+  for (int i = 0; i < 3; ++i)
+    addSignal(3, QStringLiteral("e_") + QString::fromUtf8(xyz[i]), cols[i], false,
+              [i](const Sample& s) { return posErr(s, i); });
+  addSignal(3, QStringLiteral("|e|"), kN, false, [](const Sample& s) {
+    double e2 = 0;
+    bool any = false;
+    for (int i = 0; i < 3; ++i)
+      if (!std::isnan(s.pos_ref[i])) {
+        e2 += posErr(s, i) * posErr(s, i);
+        any = true;
+      }
+    return any ? std::sqrt(e2) : std::nan("");
+  });
+  for (int i = 0; i < 4; ++i) {
+    auto* m = new QLineSeries;
+    m->setName(QStringLiteral("diverged"));
+    m->setPen(QPen(QColor(200, 0, 0), 2));
+    chart(i)->addSeries(m);
+    m->attachAxis(xaxes_[i]);
+    m->attachAxis(yaxes_[i]);
+    markers_.push_back(m);
+    for (QLegendMarker* lm : chart(i)->legend()->markers(m))
+      lm->setVisible(false);
+  }
+}
+
+void PlotPanel::addSignal(int c, const QString& name, QColor color, bool dashed,
+                          std::function<double(const Sample&)> value) {
+  auto* s = new QLineSeries;
+  s->setName(name);
+  QPen pen(color, dashed ? 1.5 : 2.0);
+  if (dashed) pen.setStyle(Qt::DashLine);
+  s->setPen(pen);
+  chart(c)->addSeries(s);
+  s->attachAxis(xaxes_[c]);
+  s->attachAxis(yaxes_[c]);
+  signals_.push_back({c, s, std::move(value), {}});
+}
+
+QString PlotPanel::chartTitle(int i) const {
+  return chart(i)->title();
+}
+
+std::vector<QLineSeries*> PlotPanel::series(int i) const {
+  std::vector<QLineSeries*> out;
+  for (const Signal& s : signals_)
+    if (s.chart == i) out.push_back(s.series);
+  return out;
+}
+
+int PlotPanel::pointBudget(int i) const {
+  return std::max(64, static_cast<int>(chart(i)->plotArea().width()));
+}
+
+void PlotPanel::clear(const Scenario& sc) {
+  duration_ = sc.duration_s;
+  diverged_t_ = -1;
+  zoomed_ = false;
+  for (Signal& s : signals_) {
+    s.dec.clear();
+    s.series->clear();
+  }
+  for (int i = 0; i < chartCount(); ++i) {
+    markers_[i]->clear();
+    for (QLegendMarker* lm : chart(i)->legend()->markers(markers_[i]))
+      lm->setVisible(false);
+    chart(i)->zoomReset();
+    xaxes_[i]->setRange(0, duration_);
+  }
+}
+
+void PlotPanel::append(const std::vector<Sample>& batch) {
+  for (Signal& s : signals_)
+    for (const Sample& smp : batch)
+      s.dec.append(smp.t, s.value(smp));
+}
+
+void PlotPanel::redraw() {
+  for (int c = 0; c < chartCount(); ++c) {
+    const std::size_t budget = static_cast<std::size_t>(pointBudget(c));
+    double lo = 0, hi = 0;
+    bool any = false;
+    for (Signal& s : signals_) {
+      if (s.chart != c) continue;
+      QList<QPointF> pts;
+      const auto dec = s.dec.points(budget);
+      pts.reserve(static_cast<qsizetype>(dec.size()));
+      for (const auto& p : dec)
+        pts.append(QPointF(p.t, p.v));
+      s.series->replace(pts);
+      for (QLegendMarker* lm : chart(c)->legend()->markers(s.series))
+        lm->setVisible(!s.dec.empty());
+      if (s.dec.empty()) continue;
+      lo = any ? std::min(lo, s.dec.min()) : s.dec.min();
+      hi = any ? std::max(hi, s.dec.max()) : s.dec.max();
+      any = true;
+    }
+    if (any && !frozen_ && !zoomed_) {
+      const double span = std::max(hi - lo, 1e-3 * std::max(1.0, std::abs(hi)));
+      yaxes_[c]->setRange(lo - 0.05 * span, hi + 0.05 * span);
+      yaxes_[c]->applyNiceNumbers();
+      xaxes_[c]->setRange(0, duration_);
+      xaxes_[c]->applyNiceNumbers();
+    }
+    if (diverged_t_ >= 0) {
+      markers_[c]->replace(
+          QList<QPointF>{{diverged_t_, yaxes_[c]->min()}, {diverged_t_, yaxes_[c]->max()}});
+    }
+  }
+}
+
+void PlotPanel::markDivergence(double t, const QString& reason) {
+  diverged_t_ = t;
+  for (int c = 0; c < chartCount(); ++c) {
+    markers_[c]->setName(QStringLiteral("diverged at t = %1 s").arg(t, 0, 'f', 2));
+    markers_[c]->setProperty("reason", reason);
+    for (QLegendMarker* lm : chart(c)->legend()->markers(markers_[c]))
+      lm->setVisible(true);
+  }
+  redraw();
+}
+
+void PlotPanel::setFrozen(bool frozen) {
+  frozen_ = frozen;
+  if (!frozen_) redraw();
+}
+
+void PlotPanel::resetZoom() {
+  zoomed_ = false;
+  for (int c = 0; c < chartCount(); ++c)
+    chart(c)->zoomReset();
+  redraw();
+}
+
+void PlotPanel::render(QPainter& p, int i, const QRectF& target) const {
+  views_[i]->render(&p, target, views_[i]->viewport()->rect());
+}
+
+QString PlotPanel::exportTo(int i, const QString& path) const {
+  const QString suffix = QFileInfo(path).suffix().toLower();
+  const QSize one = views_[std::max(i, 0)]->size().expandedTo(QSize(640, 420));
+  const QSize size = i < 0 ? QSize(2 * one.width(), 2 * one.height()) : one;
+  auto paint = [&](QPainter& p, const QRectF& area) {
+    p.fillRect(area, Qt::white);
+    if (i >= 0) {
+      render(p, i, area);
+      return;
+    }
+    const double w = area.width() / 2, h = area.height() / 2;
+    for (int c = 0; c < chartCount(); ++c)
+      render(p, c, QRectF(area.left() + (c % 2) * w, area.top() + (c / 2) * h, w, h));
+  };
+  QByteArray bytes;
+  QBuffer buffer(&bytes);
+  buffer.open(QIODevice::WriteOnly);
+  if (suffix == QLatin1String("png")) {
+    QImage img(size * 2, QImage::Format_ARGB32);  // 2x for print
+    img.setDevicePixelRatio(2);
+    QPainter p(&img);
+    p.setRenderHint(QPainter::Antialiasing);
+    paint(p, QRectF(QPointF(0, 0), QSizeF(size)));
+    p.end();
+    if (!img.save(&buffer, "PNG")) return tr("could not encode the PNG image");
+  } else if (suffix == QLatin1String("svg")) {
+    QSvgGenerator gen;
+    gen.setOutputDevice(&buffer);
+    gen.setSize(size);
+    gen.setViewBox(QRect(QPoint(0, 0), size));
+    gen.setTitle(i < 0 ? tr("QuadTrack plots") : chartTitle(i));
+    QPainter p(&gen);
+    paint(p, QRectF(QPointF(0, 0), QSizeF(size)));
+    p.end();
+  } else if (suffix == QLatin1String("pdf")) {
+    QPdfWriter pdf(&buffer);
+    pdf.setTitle(i < 0 ? tr("QuadTrack plots") : chartTitle(i));
+    pdf.setPageSize(QPageSize(QSizeF(size) * 0.75, QPageSize::Point));  // 96 dpi px -> pt
+    pdf.setPageMargins(QMarginsF(0, 0, 0, 0));
+    pdf.setResolution(96);
+    QPainter p(&pdf);
+    paint(p, QRectF(QPointF(0, 0), QSizeF(size)));
+    p.end();
+  } else {
+    return tr("unknown image format '%1': use .png, .svg or .pdf").arg(suffix);
+  }
+  buffer.close();
+  QSaveFile out(path);
+  if (!out.open(QIODevice::WriteOnly)) return out.errorString();
+  if (out.write(bytes) != bytes.size()) {
+    out.cancelWriting();
+    return out.errorString();
+  }
+  if (!out.commit()) return out.errorString();
+  return {};
+}
+
+}  // namespace quadtrack::ui

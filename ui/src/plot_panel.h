@@ -1,0 +1,104 @@
+#pragma once
+// Time plots (Qt Charts): position, attitude, rotor speeds and position error, each with its
+// references, legends and axis titles with units. Series are fed through min/max decimators
+// and updated with replace() at most once per repaint, never with more points than the plot
+// area has pixel columns. Mouse: rubber-band zoom, wheel zoom, middle-drag pan, double-click to
+// reset; a crosshair reads out time and values.
+
+#include <QChartView>
+#include <QGraphicsLineItem>
+#include <QGraphicsSimpleTextItem>
+#include <QLineSeries>
+#include <QValueAxis>
+#include <QWidget>
+#include <functional>
+#include <vector>
+
+#include "run_history.h"
+
+namespace quadtrack::ui {
+
+class PlotView : public QChartView {
+  Q_OBJECT
+ public:
+  explicit PlotView(QChart* chart, QWidget* parent = nullptr);
+  /// Text for the crosshair at time t (empty: hide).
+  std::function<QString(double)> readout;
+
+ signals:
+  /// The user zoomed or panned (auto-range is then suspended).
+  void userZoomed();
+  void resetRequested();
+
+ protected:
+  void wheelEvent(QWheelEvent* e) override;
+  void mousePressEvent(QMouseEvent* e) override;
+  void mouseMoveEvent(QMouseEvent* e) override;
+  void mouseReleaseEvent(QMouseEvent* e) override;
+  void mouseDoubleClickEvent(QMouseEvent* e) override;
+  void leaveEvent(QEvent* e) override;
+
+ private:
+  QGraphicsLineItem* cross_;
+  QGraphicsSimpleTextItem* label_;
+  bool panning_ = false;
+  QPointF last_;
+};
+
+class PlotPanel : public QWidget {
+  Q_OBJECT
+ public:
+  explicit PlotPanel(QWidget* parent = nullptr);
+
+  /// Starts a new run: clears the series, sets the time axis to [0, duration].
+  void clear(const Scenario& scenario);
+  /// Feeds new samples to the decimators (cheap; no chart work).
+  void append(const std::vector<Sample>& batch);
+  /// Pushes decimated copies into the series and updates the ranges.
+  void redraw();
+  /// Vertical marker and legend entry at the divergence time.
+  void markDivergence(double t, const QString& reason);
+  /// Freeze the axes (no auto-range).
+  void setFrozen(bool frozen);
+  bool isFrozen() const { return frozen_; }
+  void resetZoom();
+
+  /// The crosshair reads values from here.
+  void setStore(const SampleStore* store) { store_ = store; }
+
+  int chartCount() const { return static_cast<int>(views_.size()); }
+  PlotView* view(int i) const { return views_[i]; }
+  QChart* chart(int i) const { return views_[i]->chart(); }
+  QString chartTitle(int i) const;
+  /// Series of chart i in legend order (signals first, then references, then the marker).
+  std::vector<QLineSeries*> series(int i) const;
+  /// Largest number of points a series of chart i may receive (its plot-area width).
+  int pointBudget(int i) const;
+
+  /// Renders chart i (or all, i < 0, as a 2 x 2 sheet) to PNG, SVG or PDF by the file suffix,
+  /// written atomically. Returns an empty string on success, else the reason.
+  QString exportTo(int i, const QString& path) const;
+
+ private:
+  struct Signal {
+    int chart;
+    QLineSeries* series;
+    std::function<double(const Sample&)> value;
+    MinMaxDecimator dec;
+  };
+  void addSignal(int chart, const QString& name, QColor color, bool dashed,
+                 std::function<double(const Sample&)> value);
+  void render(QPainter& p, int i, const QRectF& target) const;
+
+  std::vector<PlotView*> views_;
+  std::vector<QValueAxis*> xaxes_, yaxes_;
+  std::vector<Signal> signals_;
+  std::vector<QLineSeries*> markers_;
+  const SampleStore* store_ = nullptr;
+  double duration_ = 1;
+  double diverged_t_ = -1;
+  bool frozen_ = false;
+  bool zoomed_ = false;
+};
+
+}  // namespace quadtrack::ui

@@ -1,0 +1,111 @@
+#include "run_history.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace quadtrack::ui {
+
+void MinMaxDecimator::clear() {
+  buckets_.clear();
+  width_ = 1;
+  samples_ = 0;
+  min_ = max_ = 0;
+}
+
+void MinMaxDecimator::append(double t, double v) {
+  if (std::isnan(v)) return;
+  const Point p{t, v};
+  if (samples_ == 0) {
+    min_ = max_ = v;
+  } else {
+    min_ = std::min(min_, v);
+    max_ = std::max(max_, v);
+  }
+  ++samples_;
+  last_ = p;
+  if (buckets_.empty() || buckets_.back().n >= width_) {
+    if (buckets_.size() >= kMaxBuckets) mergePairs();
+    if (buckets_.empty() || buckets_.back().n >= width_) {
+      buckets_.push_back({p, p, 1});
+      return;
+    }
+  }
+  Bucket& b = buckets_.back();
+  if (v < b.lo.v) b.lo = p;
+  if (v > b.hi.v) b.hi = p;
+  ++b.n;
+}
+
+void MinMaxDecimator::mergePairs() {
+  std::vector<Bucket> merged;
+  merged.reserve(buckets_.size() / 2 + 1);
+  for (std::size_t i = 0; i < buckets_.size(); i += 2) {
+    Bucket b = buckets_[i];
+    if (i + 1 < buckets_.size()) {
+      const Bucket& c = buckets_[i + 1];
+      if (c.lo.v < b.lo.v) b.lo = c.lo;
+      if (c.hi.v > b.hi.v) b.hi = c.hi;
+      b.n += c.n;
+    }
+    merged.push_back(b);
+  }
+  buckets_.swap(merged);
+  width_ *= 2;
+}
+
+std::vector<MinMaxDecimator::Point> MinMaxDecimator::points(std::size_t budget) const {
+  std::vector<Point> out;
+  if (samples_ == 0) return out;
+  budget = std::max<std::size_t>(budget, 4);
+  // Each output bucket gives two points; one slot is kept for the exact last sample.
+  const std::size_t groups = (budget - 1) / 2;
+  const std::size_t per = (buckets_.size() + groups - 1) / groups;
+  out.reserve(2 * groups + 1);
+  for (std::size_t i = 0; i < buckets_.size(); i += per) {
+    Point lo = buckets_[i].lo, hi = buckets_[i].hi;
+    for (std::size_t j = i + 1; j < std::min(buckets_.size(), i + per); ++j) {
+      if (buckets_[j].lo.v < lo.v) lo = buckets_[j].lo;
+      if (buckets_[j].hi.v > hi.v) hi = buckets_[j].hi;
+    }
+    if (lo.t <= hi.t) {
+      out.push_back(lo);
+      if (hi.t != lo.t) out.push_back(hi);
+    } else {
+      out.push_back(hi);
+      out.push_back(lo);
+    }
+  }
+  if (out.back().t != last_.t) out.push_back(last_);
+  return out;
+}
+
+void SampleStore::clear() {
+  samples_.clear();
+  stride_ = 1;
+  seen_ = 0;
+}
+
+void SampleStore::append(const Sample& s) {
+  if (seen_++ % stride_ != 0) return;
+  if (samples_.size() >= cap_) {
+    // Keep every other sample: the history still spans the whole run at half the density.
+    std::size_t w = 0;
+    for (std::size_t r = 0; r < samples_.size(); r += 2)
+      samples_[w++] = samples_[r];
+    samples_.resize(w);
+    stride_ *= 2;
+    if ((seen_ - 1) % stride_ != 0) return;
+  }
+  samples_.push_back(s);
+}
+
+std::size_t SampleStore::nearest(double t) const {
+  const auto it = std::lower_bound(samples_.begin(), samples_.end(), t,
+                                   [](const Sample& s, double v) { return s.t < v; });
+  if (it == samples_.end()) return samples_.size() - 1;
+  const std::size_t i = static_cast<std::size_t>(it - samples_.begin());
+  if (i > 0 && std::abs(samples_[i - 1].t - t) < std::abs(it->t - t)) return i - 1;
+  return i;
+}
+
+}  // namespace quadtrack::ui

@@ -1,0 +1,71 @@
+#pragma once
+// The UI thread's copy of a run: a bounded full-resolution store (for CSV export and the
+// crosshair readout) and per-signal min/max decimators (for the charts).
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "quadtrack/simulation.h"
+
+namespace quadtrack::ui {
+
+/// Min/max decimation of one signal into at most `kMaxBuckets` time buckets; the bucket width
+/// doubles when they fill, so memory is bounded and appends are O(1) amortised. points()
+/// merges further down to a pixel budget and always ends on the last sample exactly.
+class MinMaxDecimator {
+ public:
+  struct Point {
+    double t, v;
+  };
+  void clear();
+  void append(double t, double v);
+  /// At most `budget` points (>= 4) in time order, peaks preserved, ending on the last sample.
+  std::vector<Point> points(std::size_t budget) const;
+  std::size_t samples() const { return samples_; }
+  bool empty() const { return samples_ == 0; }
+  double min() const { return min_; }
+  double max() const { return max_; }
+  Point last() const { return last_; }
+
+  static constexpr std::size_t kMaxBuckets = 4096;
+
+ private:
+  struct Bucket {
+    Point lo, hi;  // the smallest and the largest sample of the bucket
+    std::size_t n = 0;
+  };
+  void mergePairs();
+  std::vector<Bucket> buckets_;
+  std::size_t width_ = 1;  // samples per bucket
+  std::size_t samples_ = 0;
+  double min_ = 0, max_ = 0;
+  Point last_{0, 0};
+};
+
+/// Full-resolution samples up to a cap; beyond it every other sample is dropped and the stride
+/// doubles, so a 1-hour run at maximum speed stays bounded.
+class SampleStore {
+ public:
+  explicit SampleStore(std::size_t cap = kDefaultCap) : cap_(cap) {}
+  void clear();
+  void append(const Sample& s);
+  const std::vector<Sample>& samples() const { return samples_; }
+  /// 1 while every logged row is kept; 2, 4, ... once the cap forced thinning.
+  std::size_t stride() const { return stride_; }
+  bool fullResolution() const { return stride_ == 1; }
+  std::size_t cap() const { return cap_; }
+  /// Index of the sample nearest to time t (samples must be non-empty).
+  std::size_t nearest(double t) const;
+
+  /// 400 000 rows: 66 minutes at the default 0.01 s log interval, about 90 MB.
+  static constexpr std::size_t kDefaultCap = 400000;
+
+ private:
+  std::vector<Sample> samples_;
+  std::size_t cap_;
+  std::size_t stride_ = 1;
+  std::size_t seen_ = 0;
+};
+
+}  // namespace quadtrack::ui

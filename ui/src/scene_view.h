@@ -1,0 +1,103 @@
+#pragma once
+// The 3D view (Qt 3D): ground grid and axes, the reference path, the flown path and the vehicle
+// (two arms, four rotors, rotor 1 in red marks the nose) posed by position and attitude.
+// Left drag orbits about the world z axis, right drag pans, the wheel zooms; "follow" keeps the
+// vehicle at the view centre. World frame z-up, as in the model.
+
+#include <QMatrix4x4>
+#include <QVector3D>
+#include <QWidget>
+#include <vector>
+
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+
+namespace Qt3DCore {
+class QEntity;
+class QTransform;
+class QBuffer;
+class QAttribute;
+}  // namespace Qt3DCore
+namespace Qt3DRender {
+class QGeometryRenderer;
+class QRenderCapture;
+class QCamera;
+}  // namespace Qt3DRender
+namespace Qt3DExtras {
+class Qt3DWindow;
+}
+
+namespace quadtrack::ui {
+
+/// A polyline whose vertices live in one Qt 3D buffer, re-uploaded on update().
+class LineGeometry {
+ public:
+  LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool strip);
+  void setPoints(const std::vector<QVector3D>& pts);
+  int vertexCount() const;
+  Qt3DCore::QEntity* entity() const { return entity_; }
+
+ private:
+  Qt3DCore::QEntity* entity_;
+  Qt3DCore::QBuffer* buffer_;
+  Qt3DCore::QBuffer* color_buffer_;
+  Qt3DCore::QAttribute* attribute_;
+  Qt3DCore::QAttribute* color_attribute_;
+  QColor color_;
+  Qt3DRender::QGeometryRenderer* renderer_;
+};
+
+class SceneView : public QWidget {
+  Q_OBJECT
+ public:
+  explicit SceneView(QWidget* parent = nullptr);
+  ~SceneView() override;
+
+  /// New run: reference path from the scenario, empty flown path, vehicle at the start.
+  void clear(const Scenario& scenario);
+  /// New samples (the flown path grows; the vehicle takes the last pose). Cheap.
+  void append(const std::vector<Sample>& batch);
+  /// Uploads the flown path and moves the camera when following.
+  void redraw();
+
+  void setFollow(bool follow);
+  bool follow() const { return follow_; }
+  void resetView();
+
+  /// Scene model, for tests and for the status bar.
+  int flownPathPoints() const;
+  int referencePathPoints() const;
+  /// The vehicle entity's transform (body to world, positioned).
+  QMatrix4x4 vehicleTransform() const;
+  /// Flown path points held in the scene (decimated beyond kMaxPathPoints).
+  const std::vector<QVector3D>& flownPath() const { return flown_; }
+
+  /// Renders the view to a PNG file (needs a real display; under the offscreen platform
+  /// nothing is drawn). Returns an empty string on success, else the reason.
+  QString exportPng(const QString& path);
+  Qt3DExtras::Qt3DWindow* window3d() const { return window_; }
+  QWidget* container() const { return container_; }
+
+  static constexpr std::size_t kMaxPathPoints = 200000;
+
+ private:
+  void setPose(const State& s);
+  void buildStatic();
+
+  Qt3DExtras::Qt3DWindow* window_;
+  QWidget* container_;
+  Qt3DCore::QEntity* root_;
+  Qt3DCore::QTransform* vehicle_tf_;
+  Qt3DRender::QRenderCapture* capture_;
+  LineGeometry* grid_ = nullptr;
+  LineGeometry* axes_[3] = {nullptr, nullptr, nullptr};
+  LineGeometry* reference_ = nullptr;
+  LineGeometry* flown_line_ = nullptr;
+  std::vector<QVector3D> flown_;
+  std::size_t stride_ = 1, seen_ = 0;
+  bool path_dirty_ = false;
+  bool follow_ = false;
+  QVector3D home_pos_, home_center_, last_vehicle_;
+};
+
+}  // namespace quadtrack::ui

@@ -1,0 +1,94 @@
+#pragma once
+// The worker that owns the core Simulation on its own QThread. The UI thread never runs the
+// simulation: it sends commands through queued slot calls, and the worker hands samples back
+// through a mutex-protected buffer plus one queued signal per batch (PlotJuggler's pattern).
+
+#include <QElapsedTimer>
+#include <QObject>
+#include <QString>
+#include <QTimer>
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+
+namespace quadtrack::ui {
+
+/// What the status bar shows; copied out under the lock with the samples.
+struct WorkerStatus {
+  RunStatus status = RunStatus::kRunning;
+  bool running = false;        ///< advancing (not paused)
+  double t = 0;                ///< simulation time [s]
+  double realtime_factor = 0;  ///< measured over the last ~0.5 s
+  double last_mpc_us = 0;      ///< wall time of the last MPC sample
+  long ticks = 0;
+  long last_update_tick = -1;  ///< tick at which the last live change took effect
+  std::string reason;          ///< for diverged runs
+  std::string rejected;        ///< last live change that could not be applied, and why
+};
+
+class SimulationWorker : public QObject {
+  Q_OBJECT
+ public:
+  explicit SimulationWorker(QObject* parent = nullptr);
+  ~SimulationWorker() override;
+
+  /// Called from the UI thread: moves the samples produced since the last call into `out`
+  /// and copies the status. Cheap: swaps a vector under the lock.
+  void take(std::vector<Sample>& out, WorkerStatus& status);
+
+  /// Pacing value for "as fast as possible".
+  static constexpr double kAsFastAsPossible = 0;
+
+ public slots:
+  /// Replaces the run with a new scenario at t = 0 (paused).
+  void load(const quadtrack::Scenario& scenario);
+  void start();
+  void pause();
+  /// Advances one log interval and pauses.
+  void step();
+  void reset();
+  /// Real-time multiple (1, 2, 5, ...); kAsFastAsPossible for no pacing.
+  void setPacing(double factor);
+  /// Pauses when the simulation time reaches t (<= 0: no such stop).
+  void setStopAt(double t);
+  /// A parameter change: applied at the next controller sample when compatible.
+  void update(const quadtrack::Scenario& scenario);
+
+ signals:
+  /// Emitted once per batch when the buffer goes from empty to non-empty.
+  void samplesReady();
+  /// Finished, diverged, paused or started.
+  void stateChanged();
+
+ private:
+  void chunk();
+  void publish(bool state_changed);
+
+  std::unique_ptr<Simulation> sim_;
+  Scenario scenario_;
+  QTimer* timer_ = nullptr;
+  double pacing_ = 1.0;
+  double stop_at_ = -1;
+  bool running_ = false;
+  long step_target_ = -1;
+  // Pacing: the simulation time and the wall clock when the run was last resumed.
+  QElapsedTimer wall_;
+  double t_resume_ = 0;
+  // Real-time factor over a sliding window.
+  QElapsedTimer rtf_wall_;
+  double rtf_t0_ = 0;
+  double rtf_ = 0;
+
+  std::mutex mutex_;
+  std::vector<Sample> buffer_;
+  WorkerStatus status_;
+  bool signal_pending_ = false;
+};
+
+}  // namespace quadtrack::ui
+
+Q_DECLARE_METATYPE(quadtrack::Scenario)
