@@ -8,6 +8,7 @@
 #ifdef QUADTRACK_HAVE_UI
 #include <QApplication>
 #include <QCommandLineParser>
+#include <QLoggingCategory>
 #include <QTimer>
 
 #include "main_window.h"
@@ -20,6 +21,11 @@ int main(int argc, char** argv) {
   // The Qt 3D RHI renderer crashes without a GPU surface (offscreen); OpenGL works everywhere.
   if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
   QApplication app(argc, argv);
+  if (QGuiApplication::platformName() == QLatin1String("offscreen") &&
+      qEnvironmentVariableIsEmpty("QT_LOGGING_RULES")) {
+    // Offscreen, Qt 3D has no GL context and warns on every frame; nothing is drawn anyway.
+    QLoggingCategory::setFilterRules(QStringLiteral("Qt3D.*=false"));
+  }
   QApplication::setOrganizationName(QStringLiteral("QuadTrack"));
   QApplication::setApplicationName(QStringLiteral("QuadTrack"));
   QCommandLineParser parser;

@@ -16,7 +16,7 @@ int main(int argc, char** argv) {
 #endif
   if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
   if (qEnvironmentVariableIsEmpty("QT_LOGGING_RULES"))
-    qputenv("QT_LOGGING_RULES", "qt3d.*=false;Qt3D.Renderer.OpenGL.Backend.warning=false");
+    qputenv("QT_LOGGING_RULES", "Qt3D.*=false;qt.qpa.*=false");
   ::testing::InitGoogleTest(&argc, argv);
 #ifdef QUADTRACK_SCREENSHOT_TEST
   if (qEnvironmentVariableIsEmpty("DISPLAY")) {

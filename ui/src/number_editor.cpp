@@ -1,7 +1,9 @@
 #include "number_editor.h"
 
 #include <QHBoxLayout>
+#include <QKeyEvent>
 #include <QSignalBlocker>
+#include <QWheelEvent>
 #include <cmath>
 
 namespace quadtrack::ui {
@@ -44,6 +46,7 @@ NumberEditor::NumberEditor(ScenarioModel* model, NumberSpec spec, QWidget* paren
   slider_->setToolTip(tip.trimmed());
 
   connect(edit_, &QLineEdit::editingFinished, this, [this] { commitText(edit_->text()); });
+  edit_->installEventFilter(this);
   connect(slider_, &QSlider::sliderPressed, this, [this] { drag_id_ = next_drag_id_++; });
   connect(slider_, &QSlider::sliderReleased, this, [this] { drag_id_ = 0; });
   connect(slider_, &QSlider::valueChanged, this, &NumberEditor::onSlider);
@@ -102,6 +105,37 @@ void NumberEditor::commitText(const QString& raw) {
   }
   const Issues issues = model_->edit(spec_.path, value);
   setInvalid(issues);
+}
+
+bool NumberEditor::eventFilter(QObject* watched, QEvent* event) {
+  if (watched == edit_ && event->type() == QEvent::KeyPress) {
+    auto* k = static_cast<QKeyEvent*>(event);
+    if (k->key() == Qt::Key_Up || k->key() == Qt::Key_Down) {
+      stepBy(k->key() == Qt::Key_Up ? 1 : -1, k->modifiers() & Qt::ShiftModifier);
+      return true;
+    }
+  } else if (watched == edit_ && event->type() == QEvent::Wheel && edit_->hasFocus()) {
+    auto* w = static_cast<QWheelEvent*>(event);
+    stepBy(w->angleDelta().y() > 0 ? 1 : -1, w->modifiers() & Qt::ShiftModifier);
+    return true;
+  }
+  return QWidget::eventFilter(watched, event);
+}
+
+void NumberEditor::stepBy(int steps, bool coarse) {
+  const nlohmann::json cur = model_->valueAt(spec_.path);
+  if (!cur.is_number()) return;
+  const double v = cur.get<double>();
+  const int n = coarse ? 10 * steps : steps;
+  double next;
+  if (spec_.integer) {
+    next = v + n;
+  } else if (spec_.log_scale && v > 0) {
+    next = v * std::pow(1.05, n);
+  } else {
+    next = v + n * (spec_.slider_max - spec_.slider_min) / 100.0;
+  }
+  commitText(QString::fromStdString(formatNumber(next)));
 }
 
 void NumberEditor::onSlider(int pos) {

@@ -41,7 +41,13 @@ class NumberEditor : public QWidget {
   /// Types `text` into the field and commits it, as a user would (also used by tests).
   void commitText(const QString& text);
 
+ protected:
+  /// Up/Down arrows and the mouse wheel over the field step the value, as in a spin box:
+  /// by 1/100 of the slider range (x1.05 on log scales), x10 with Shift.
+  bool eventFilter(QObject* watched, QEvent* event) override;
+
  private:
+  void stepBy(int steps, bool coarse);
   void setInvalid(const Issues& issues);
   int sliderPosition(double v) const;
   double sliderValue(int pos) const;

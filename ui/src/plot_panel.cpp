@@ -19,7 +19,8 @@ namespace quadtrack::ui {
 // PlotView
 
 PlotView::PlotView(QChart* chart, QWidget* parent) : QChartView(chart, parent) {
-  setRenderHint(QPainter::Antialiasing);
+  // Live views are drawn without antialiasing (it doubles the repaint cost); exports use it.
+  setRenderHint(QPainter::Antialiasing, false);
   setRubberBand(QChartView::RectangleRubberBand);
   setMouseTracking(true);
   cross_ = new QGraphicsLineItem(chart);
@@ -111,6 +112,24 @@ const QColor kRotor[4] = {QColor(0x1f, 0x77, 0xb4), QColor(0xff, 0x7f, 0x0e),
                           QColor(0x2c, 0xa0, 0x2c), QColor(0x94, 0x67, 0xbd)};
 double posErr(const Sample& s, int i) {
   return s.s[2 * i] - s.pos_ref[i];
+}
+
+/// Widens [lo, hi] to round tick values (1, 2, 2.5 or 5 times a power of ten, ~5 ticks), like
+/// QValueAxis::applyNiceNumbers but without touching the axis: every range change relayouts
+/// all series of the chart synchronously (17 ms for the four plots), so the axes are touched
+/// only when their range really changes.
+std::pair<double, double> niceRange(double lo, double hi, int ticks = 5) {
+  const double raw = (hi - lo) / std::max(1, ticks - 1);
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = mag;
+  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0}) {
+    step = m * mag;
+    if (step >= raw) break;
+  }
+  return {std::floor(lo / step) * step, std::ceil(hi / step) * step};
+}
+void setRangeIfChanged(QValueAxis* axis, double lo, double hi) {
+  if (axis->min() != lo || axis->max() != hi) axis->setRange(lo, hi);
 }
 }  // namespace
 
@@ -233,13 +252,15 @@ void PlotPanel::clear(const Scenario& sc) {
   for (Signal& s : signals_) {
     s.dec.clear();
     s.series->clear();
+    s.shown = true;
   }
   for (int i = 0; i < chartCount(); ++i) {
     markers_[i]->clear();
     for (QLegendMarker* lm : chart(i)->legend()->markers(markers_[i]))
       lm->setVisible(false);
     chart(i)->zoomReset();
-    xaxes_[i]->setRange(0, duration_);
+    const auto [xlo, xhi] = niceRange(0, duration_);
+    xaxes_[i]->setRange(xlo, xhi);
   }
 }
 
@@ -271,10 +292,10 @@ void PlotPanel::redraw() {
     }
     if (any && !frozen_ && !zoomed_) {
       const double span = std::max(hi - lo, 1e-3 * std::max(1.0, std::abs(hi)));
-      yaxes_[c]->setRange(lo - 0.05 * span, hi + 0.05 * span);
-      yaxes_[c]->applyNiceNumbers();
-      xaxes_[c]->setRange(0, duration_);
-      xaxes_[c]->applyNiceNumbers();
+      const auto [ylo, yhi] = niceRange(lo - 0.05 * span, hi + 0.05 * span);
+      setRangeIfChanged(yaxes_[c], ylo, yhi);
+      const auto [xlo, xhi] = niceRange(0, duration_);
+      setRangeIfChanged(xaxes_[c], xlo, xhi);
     }
     if (diverged_t_ >= 0) {
       markers_[c]->replace(
@@ -307,7 +328,11 @@ void PlotPanel::resetZoom() {
 }
 
 void PlotPanel::render(QPainter& p, int i, const QRectF& target) const {
+  p.setRenderHint(QPainter::Antialiasing, true);
+  p.setRenderHint(QPainter::TextAntialiasing, true);
+  views_[i]->setRenderHint(QPainter::Antialiasing, true);
   views_[i]->render(&p, target, views_[i]->viewport()->rect());
+  views_[i]->setRenderHint(QPainter::Antialiasing, false);
 }
 
 QString PlotPanel::exportTo(int i, const QString& path) const {

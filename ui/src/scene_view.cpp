@@ -229,6 +229,14 @@ void SceneView::clear(const Scenario& sc) {
   stride_ = 1;
   seen_ = 0;
   path_dirty_ = true;
+  setReference(sc);
+  const InitialState& is = sc.initial_state;
+  setPose(makeState(is.position_m, is.velocity_mps, is.euler_rad, is.euler_rates_radps));
+  resetView();
+  redraw();
+}
+
+void SceneView::setReference(const Scenario& sc) {
   // Reference path, sampled analytically (none for open loop).
   std::vector<QVector3D> ref;
   QVector3D lo(-1, -1, 0), hi(1, 1, 1);
@@ -262,10 +270,6 @@ void SceneView::clear(const Scenario& sc) {
   const float extent = std::max({hi.x() - lo.x(), hi.y() - lo.y(), hi.z() - lo.z(), 1.0f});
   home_center_ = center;
   home_pos_ = center + QVector3D(1.1f, -1.6f, 0.9f).normalized() * (1.6f * extent + 2.0f);
-  const InitialState& is = sc.initial_state;
-  setPose(makeState(is.position_m, is.velocity_mps, is.euler_rad, is.euler_rates_radps));
-  resetView();
-  redraw();
 }
 
 void SceneView::setPose(const State& s) {

@@ -55,6 +55,8 @@ class SceneView : public QWidget {
 
   /// New run: reference path from the scenario, empty flown path, vehicle at the start.
   void clear(const Scenario& scenario);
+  /// Redraws the reference path only (a reference edit during a run).
+  void setReference(const Scenario& scenario);
   /// New samples (the flown path grows; the vehicle takes the last pose). Cheap.
   void append(const std::vector<Sample>& batch);
   /// Uploads the flown path and moves the camera when following.

@@ -1,0 +1,143 @@
+// quadtrack_ui_bench: responsiveness and memory of the desktop app, printed (not asserted).
+//   1. UI event-loop latency while the circle runs "as fast as possible" (a 5 ms timer probe);
+//   2. the cost of repainting all four plots holding the whole 40 s circle;
+//   3. memory over a 1-hour circle at maximum speed (bounded history).
+// Runs on the offscreen platform unless QT_QPA_PLATFORM says otherwise.
+#include <QApplication>
+#include <QElapsedTimer>
+#include <QFile>
+#include <QTimer>
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include "main_window.h"
+
+using namespace quadtrack;
+using namespace quadtrack::ui;
+
+namespace {
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5))];
+}
+double rssMiB() {
+  QFile f(QStringLiteral("/proc/self/statm"));
+  if (!f.open(QIODevice::ReadOnly)) return 0;
+  const QList<QByteArray> parts = f.readAll().split(' ');
+  return parts.size() > 1 ? parts[1].toDouble() * 4096.0 / (1024 * 1024) : 0;
+}
+void spin(int ms) {
+  QElapsedTimer t;
+  t.start();
+  while (t.elapsed() < ms)
+    QApplication::processEvents(QEventLoop::AllEvents, 5);
+}
+bool runToEnd(MainWindow& w, int timeout_ms) {
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  QElapsedTimer t;
+  t.start();
+  while (!w.runEnded() && t.elapsed() < timeout_ms)
+    QApplication::processEvents(QEventLoop::AllEvents, 5);
+  w.repaintNow();
+  return w.runEnded();
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (qEnvironmentVariableIsEmpty("QT_QPA_PLATFORM")) qputenv("QT_QPA_PLATFORM", "offscreen");
+  if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
+  qputenv("QT_LOGGING_RULES", "Qt3D.*=false;qt.qpa.*=false");
+  QApplication app(argc, argv);
+  QApplication::setOrganizationName(QStringLiteral("QuadTrackBench"));
+  MainWindow w;
+  w.errorSink = [](const QString&, const QString& m) {
+    std::fprintf(stderr, "%s\n", qPrintable(m));
+  };
+  w.confirmDiscard = [] { return true; };
+  w.resize(1560, 960);
+  w.show();
+  spin(200);
+  std::printf("QuadTrack UI benchmark (platform %s)\n",
+              qPrintable(QGuiApplication::platformName()));
+
+  // 1. Event-loop latency: a 5 ms probe timer while the circle runs flat out, restarted at its
+  // end, for 4 s of wall time.
+  w.openScenario(QStringLiteral("mpc-circle"));
+  std::vector<double> late_ms;
+  QElapsedTimer probe_clock;
+  double expected = 0;
+  QTimer probe;
+  probe.setTimerType(Qt::PreciseTimer);
+  QObject::connect(&probe, &QTimer::timeout, [&] {
+    const double now = probe_clock.nsecsElapsed() * 1e-6;
+    late_ms.push_back(std::max(0.0, now - expected));
+    expected = now + 5;
+  });
+  probe_clock.start();
+  expected = 5;
+  probe.start(5);
+  QElapsedTimer wall;
+  wall.start();
+  int runs = 0;
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  while (wall.elapsed() < 4000) {
+    QApplication::processEvents(QEventLoop::AllEvents, 5);
+    if (w.runEnded()) {
+      ++runs;
+      w.resetRun();
+      w.run();
+    }
+  }
+  probe.stop();
+  std::printf("\nevent-loop latency, circle at maximum speed (%d runs in 4 s, %zu probes)\n", runs,
+              late_ms.size());
+  std::printf("  p50 %6.2f ms   p99 %6.2f ms   max %6.2f ms   (goal < 50 ms)\n",
+              percentile(late_ms, 0.5), percentile(late_ms, 0.99),
+              *std::max_element(late_ms.begin(), late_ms.end()));
+
+  // 2. Repaint of all plots with the whole 40 s circle (4001 rows, 20 series).
+  w.resetRun();
+  runToEnd(w, 60000);
+  std::vector<double> repaint_ms, update_ms, paint_ms;
+  for (int k = 0; k < 30; ++k) {
+    QElapsedTimer t;
+    t.start();
+    w.plots()->redraw();
+    const double u = t.nsecsElapsed() * 1e-6;
+    for (int c = 0; c < w.plots()->chartCount(); ++c)
+      w.plots()->view(c)->viewport()->repaint();
+    repaint_ms.push_back(t.nsecsElapsed() * 1e-6);
+    update_ms.push_back(u);
+    paint_ms.push_back(repaint_ms.back() - u);
+  }
+  int points = 0;
+  for (int c = 0; c < w.plots()->chartCount(); ++c)
+    for (auto* s : w.plots()->series(c))
+      points += s->count();
+  std::printf("\nrepaint of all 4 plots, 40 s circle (%zu rows, %d points drawn)\n",
+              w.store().samples().size(), points);
+  std::printf("  median %6.2f ms   max %6.2f ms   (goal < 16 ms)\n", percentile(repaint_ms, 0.5),
+              *std::max_element(repaint_ms.begin(), repaint_ms.end()));
+  std::printf("  of which series update (decimate + replace + ranges) %.2f ms, painting %.2f ms\n",
+              percentile(update_ms, 0.5), percentile(paint_ms, 0.5));
+
+  // 3. One hour of flight at maximum speed: the history stays bounded.
+  const double rss0 = rssMiB();
+  w.controllerPanel();  // (the scenario panel edits the duration like a user would)
+  w.model()->edit("duration", "3600");
+  w.resetRun();
+  QElapsedTimer hour;
+  hour.start();
+  runToEnd(w, 600000);
+  std::printf("\n1-hour circle at maximum speed: %.1f s wall, status %s\n", hour.elapsed() * 1e-3,
+              qPrintable(w.statusText()));
+  std::printf("  rows kept %zu (cap %zu, stride %zu), flown-path points %d\n",
+              w.store().samples().size(), w.store().cap(), w.store().stride(),
+              w.scene()->flownPathPoints());
+  std::printf("  resident memory %.0f MiB before, %.0f MiB after\n", rss0, rssMiB());
+  return 0;
+}
