@@ -15,6 +15,7 @@ quadtrack_core_test(test_pid test_pid.cpp)
 quadtrack_core_test(test_esspc test_esspc.cpp)
 quadtrack_core_test(test_closed_loop test_closed_loop.cpp)
 quadtrack_core_test(test_scenario_cli test_scenario_cli.cpp)
+quadtrack_core_test(test_tuning test_tuning.cpp)
 # Replaces the global operator new, so it gets an executable of its own.
 quadtrack_core_test(test_no_alloc test_no_alloc.cpp)
 

@@ -8,6 +8,10 @@
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
+#include "quadtrack/tuning.h"
+
+#include <fstream>
+#include <sstream>
 
 namespace quadtrack {
 
@@ -36,6 +40,10 @@ std::string headlessUsage(const std::string& program) {
          "  --csv OUT.csv     write the time series (one row per log_interval), atomically\n"
          "  --summary OUT     write the summary JSON to OUT, or to stdout with '-'\n"
          "                    (default: stdout when no --csv is given)\n"
+         "  --tune SPEC       particle swarm tuning of the parameters listed in SPEC (see the\n"
+         "                    README); writes the tuned scenario to --out (atomically) and the\n"
+         "                    report (costs, parameters, history) to --report or stdout\n"
+         "  --sweep SPEC      runs a grid of one or two parameters; one CSV row per run\n"
          "  --list-scenarios  list the bundled presets with their descriptions\n"
          "  --dump-scenario N print preset N as JSON (loadable again with --scenario)\n"
          "  --help            this text\n"
@@ -47,7 +55,7 @@ std::string headlessUsage(const std::string& program) {
 bool wantsHeadless(const std::vector<std::string>& args) {
   for (const auto& a : args)
     if (a == "--headless" || a == "--list-scenarios" || a == "--dump-scenario" || a == "--help" ||
-        a == "-h")
+        a == "-h" || a == "--tune" || a == "--sweep")
       return true;
   return false;
 }
@@ -55,7 +63,7 @@ bool wantsHeadless(const std::vector<std::string>& args) {
 namespace {
 struct Options {
   bool headless = false, list = false, help = false;
-  std::string dump, scenario, csv, summary;
+  std::string dump, scenario, csv, summary, tune, sweep, out, report;
   std::vector<std::string> sets;
 };
 
@@ -97,6 +105,14 @@ Options parse(const std::vector<std::string>& args) {
       o.csv = need();
     } else if (a == "--summary") {
       o.summary = need();
+    } else if (a == "--tune") {
+      o.tune = need();
+    } else if (a == "--sweep") {
+      o.sweep = need();
+    } else if (a == "--out") {
+      o.out = need();
+    } else if (a == "--report") {
+      o.report = need();
     } else {
       const std::string near = closestName(a, flags);
       throw InputError(
@@ -106,6 +122,80 @@ Options parse(const std::vector<std::string>& args) {
     }
   }
   return o;
+}
+std::string readSpec(const std::string& flag, const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError({{flag, path, "cannot be read (no such file?)"}});
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+/// A one-line progress bar; redrawn in place (\r) so a terminal shows one moving line.
+void progressBar(std::ostream& err, const std::string& what, long done, long total, double best) {
+  const int width = 30;
+  const int filled = total > 0 ? static_cast<int>(width * done / total) : width;
+  err << "\r" << what << " [" << std::string(filled, '#') << std::string(width - filled, '.')
+      << "] " << done << "/" << total;
+  if (!std::isnan(best)) err << "  best cost " << formatNumber(best);
+  err << "   " << std::flush;
+}
+
+int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostream& err,
+            const std::string& program) {
+  if (o.out.empty())
+    throw InputError({{"--out", "", "is required with --tune: the file for the tuned scenario"}});
+  const TuneSpec spec = tuneSpecFromJson(readSpec("--tune", o.tune), o.tune);
+  Issues issues = spec.validate(sc);
+  if (!issues.empty()) {
+    for (Issue& i : issues)
+      i.field = o.tune + ": " + i.field;
+    throw InputError(std::move(issues));
+  }
+  const TuneResult r = tune(sc, spec, [&](const PsoProgress& p) {
+    progressBar(err, "tuning", p.iteration, p.iterations, p.best_cost);
+  });
+  err << "\n";
+  Scenario best = r.best;
+  best.description = sc.description + " [tuned by PSO: cost " + formatNumber(r.initial_cost) +
+                     " -> " + formatNumber(r.best_cost) + "]";
+  const std::string why = writeFileAtomic(o.out, scenarioToJson(best));
+  if (!why.empty()) throw InputError({{"--out", o.out, "cannot be written: " + why}});
+  const std::string report = tuneResultToJson(r, spec);
+  if (o.report.empty() || o.report == "-") {
+    out << report;
+  } else {
+    const std::string w = writeFileAtomic(o.report, report);
+    if (!w.empty()) throw InputError({{"--report", o.report, "cannot be written: " + w}});
+  }
+  err << program << ": cost " << formatNumber(r.initial_cost) << " -> " << formatNumber(r.best_cost)
+      << " after " << r.evaluations << " runs (" << r.penalised << " penalised); tuned scenario in "
+      << o.out << "\n";
+  return kExitFinished;
+}
+
+int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std::string& program) {
+  if (o.csv.empty()) throw InputError({{"--csv", "", "is required with --sweep"}});
+  const SweepSpec spec = sweepSpecFromJson(readSpec("--sweep", o.sweep), o.sweep);
+  for (std::size_t i = 0; i < spec.axes.size(); ++i) {
+    try {
+      applyOverride(sc, spec.axes[i].path + "=" + formatNumber(spec.axes[i].values.front()));
+    } catch (const InputError& e) {
+      const std::string m = e.issues().front().allowed;
+      if (m.find("unknown field") != std::string::npos || m.find("expected") != std::string::npos)
+        throw InputError(
+            {{o.sweep + ": parameters[" + std::to_string(i) + "].path", spec.axes[i].path,
+              "is not a numeric scenario field: " + e.issues().front().message()}});
+    }
+  }
+  const auto points = sweep(sc, spec, [&](long done, long total) {
+    progressBar(err, "sweep", done, total, std::nan(""));
+  });
+  err << "\n";
+  const std::string why = writeFileAtomic(o.csv, sweepToCsv(spec, points));
+  if (!why.empty()) throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
+  err << program << ": " << points.size() << " runs written to " << o.csv << "\n";
+  return kExitFinished;
 }
 }  // namespace
 
@@ -142,6 +232,8 @@ int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::os
     Scenario sc = loadScenario(o.scenario);
     for (const auto& s : o.sets)
       sc = applyOverride(sc, s);
+    if (!o.tune.empty()) return runTune(o, sc, out, err, program);
+    if (!o.sweep.empty()) return runSweep(o, sc, err, program);
 
     // The simulation loop alone is timed (no file I/O).
     Simulation sim(sc);

@@ -45,6 +45,12 @@ Summary summarize(const Simulation& sim, const std::vector<Sample>& smp, double 
   out.realtime_factor = wall_time_s > 0 ? out.t_end / wall_time_s : 0;
   if (smp.empty()) return out;
 
+  const double WH = sc.vehicle.hoverSpeed();
+  double effort = 0;
+  for (const Sample& s : smp)
+    effort += (s.omega.array() - WH).square().sum();
+  out.control_effort = std::sqrt(effort / (4.0 * static_cast<double>(smp.size()))) / WH;
+
   const bool setpoint = sc.reference.type == ReferenceType::kSetpoint;
   // Angle metrics for PID runs only: in MPC runs phi_r, theta_r are internal signals.
   const bool angles = sc.controller == ControllerType::kPid;
@@ -138,6 +144,7 @@ std::string summaryToJson(const Summary& s, const std::string& scenario_name) {
   j["rmse_pos"] = opt(s.rmse_pos);
   j["rmse_pos_last_half"] = opt(s.rmse_pos_last_half);
   j["time_to_track_s"] = opt(s.time_to_track_s);
+  j["control_effort"] = s.control_effort;
   j["mpc_steps"] = s.mpc_steps;
   j["rotor_clamp_count"] = s.rotor_clamp_count;
   j["asin_clip_count"] = s.asin_clips;

@@ -118,7 +118,11 @@ double posErr(const Sample& s, int i) {
 /// QValueAxis::applyNiceNumbers but without touching the axis: every range change relayouts
 /// all series of the chart synchronously (17 ms for the four plots), so the axes are touched
 /// only when their range really changes.
-std::pair<double, double> niceRange(double lo, double hi, int ticks = 5) {
+struct NiceRange {
+  double lo, hi;
+  int ticks;
+};
+NiceRange niceRange(double lo, double hi, int ticks = 5) {
   const double raw = (hi - lo) / std::max(1, ticks - 1);
   const double mag = std::pow(10.0, std::floor(std::log10(raw)));
   double step = mag;
@@ -126,10 +130,14 @@ std::pair<double, double> niceRange(double lo, double hi, int ticks = 5) {
     step = m * mag;
     if (step >= raw) break;
   }
-  return {std::floor(lo / step) * step, std::ceil(hi / step) * step};
+  const double a = std::floor(lo / step) * step, b = std::ceil(hi / step) * step;
+  return {a, b, static_cast<int>(std::lround((b - a) / step)) + 1};
 }
-void setRangeIfChanged(QValueAxis* axis, double lo, double hi) {
-  if (axis->min() != lo || axis->max() != hi) axis->setRange(lo, hi);
+void setRangeIfChanged(QValueAxis* axis, const NiceRange& r) {
+  if (axis->min() != r.lo || axis->max() != r.hi) {
+    axis->setRange(r.lo, r.hi);
+    axis->setTickCount(std::clamp(r.ticks, 2, 11));  // ticks on the round values
+  }
 }
 }  // namespace
 
@@ -259,8 +267,9 @@ void PlotPanel::clear(const Scenario& sc) {
     for (QLegendMarker* lm : chart(i)->legend()->markers(markers_[i]))
       lm->setVisible(false);
     chart(i)->zoomReset();
-    const auto [xlo, xhi] = niceRange(0, duration_);
-    xaxes_[i]->setRange(xlo, xhi);
+    const NiceRange x = niceRange(0, duration_);
+    xaxes_[i]->setRange(x.lo, x.hi);
+    xaxes_[i]->setTickCount(std::clamp(x.ticks, 2, 11));
   }
 }
 
@@ -292,10 +301,8 @@ void PlotPanel::redraw() {
     }
     if (any && !frozen_ && !zoomed_) {
       const double span = std::max(hi - lo, 1e-3 * std::max(1.0, std::abs(hi)));
-      const auto [ylo, yhi] = niceRange(lo - 0.05 * span, hi + 0.05 * span);
-      setRangeIfChanged(yaxes_[c], ylo, yhi);
-      const auto [xlo, xhi] = niceRange(0, duration_);
-      setRangeIfChanged(xaxes_[c], xlo, xhi);
+      setRangeIfChanged(yaxes_[c], niceRange(lo - 0.05 * span, hi + 0.05 * span));
+      setRangeIfChanged(xaxes_[c], niceRange(0, duration_));
     }
     if (diverged_t_ >= 0) {
       markers_[c]->replace(

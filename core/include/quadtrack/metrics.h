@@ -28,6 +28,9 @@ struct Summary {
   std::optional<double> rmse_pos_last_half;  ///< t >= duration/2
   std::optional<double> time_to_track_s;     ///< error stays < 0.05 m from here on
   double sse_interval_s = 0.01;
+  /// RMS deviation of the rotor speeds from hover, relative to hover speed:
+  /// sqrt(mean_t(sum_i (W_i - W_H)^2) / 4) / W_H (0 when hovering).
+  double control_effort = 0;
   long mpc_steps = 0;
   long rotor_clamp_count = 0;
   long asin_clips = 0;

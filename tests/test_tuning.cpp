@@ -1,0 +1,244 @@
+// Automatic tuning (PSO) and sweeps: known minima, determinism, cancellation, penalties,
+// spec validation and the headless --tune/--sweep commands.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "quadtrack/cli.h"
+#include "quadtrack/tuning.h"
+
+using namespace quadtrack;
+namespace fs = std::filesystem;
+
+namespace {
+double rosenbrock(const std::vector<double>& x) {
+  return 100 * std::pow(x[1] - x[0] * x[0], 2) + std::pow(1 - x[0], 2);
+}
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+fs::path tempDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("quadtrack_tuning_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+}  // namespace
+
+TEST(Pso, FindsTheMinimumOfTheRosenbrockFunction) {
+  // Global minimum 0 at (1, 1), in a long curved valley: a standard PSO benchmark.
+  PsoSettings s;
+  s.swarm = 30;
+  s.iterations = 300;
+  s.seed = 7;
+  s.threads = 1;
+  const PsoResult r = particleSwarm(rosenbrock, {-2, -2}, {2, 2}, s);
+  EXPECT_LT(r.best_cost, 1e-6);
+  EXPECT_NEAR(r.best_x[0], 1.0, 2e-3);
+  EXPECT_NEAR(r.best_x[1], 1.0, 4e-3);
+  EXPECT_EQ(r.history.size(), 301u);
+  for (std::size_t i = 1; i < r.history.size(); ++i)
+    EXPECT_LE(r.history[i], r.history[i - 1]);
+}
+
+TEST(Pso, SameSeedSameResultWhateverTheThreadCount) {
+  auto sphere = [](const std::vector<double>& x) {
+    double s = 0;
+    for (std::size_t i = 0; i < x.size(); ++i)
+      s += (x[i] - 0.3 * i) * (x[i] - 0.3 * i);
+    return s;
+  };
+  PsoSettings s;
+  s.swarm = 12;
+  s.iterations = 25;
+  s.seed = 42;
+  s.threads = 1;
+  const std::vector<double> lo(4, -5), hi(4, 5);
+  const PsoResult a = particleSwarm(sphere, lo, hi, s);
+  s.threads = 2;
+  const PsoResult b = particleSwarm(sphere, lo, hi, s);
+  EXPECT_EQ(a.best_x, b.best_x);
+  EXPECT_EQ(a.history, b.history);
+  s.seed = 43;
+  const PsoResult c = particleSwarm(sphere, lo, hi, s);
+  EXPECT_NE(a.best_x, c.best_x);
+}
+
+TEST(Tune, APidStepScenarioEndsNoWorseThanItStartsAndIsReproducible) {
+  Scenario sc = *preset("pid-altitude");
+  sc.duration_s = 10;
+  TuneSpec spec;
+  spec.params = {{"pid.z.P", 0.05, 20, true, false}, {"pid.z.D", 0.05, 20, true, false}};
+  spec.cost.kind = CostKind::kSse;
+  spec.cost.axes = {"z"};
+  spec.pso.swarm = 8;
+  spec.pso.iterations = 4;
+  ASSERT_TRUE(spec.validate(sc).empty());
+  const TuneResult r = tune(sc, spec);
+  EXPECT_FALSE(r.cancelled);
+  EXPECT_LE(r.best_cost, r.initial_cost);
+  EXPECT_EQ(r.initial_values, (std::vector<double>{0.39, 0.78}));
+  // The tuned scenario has the best values and reproduces the best cost.
+  EXPECT_EQ(r.best.pid.z.P, r.best_values[0]);
+  EXPECT_EQ(evaluateCost(r.best, spec.cost).cost, r.best_cost);
+  const TuneResult again = tune(sc, spec);
+  EXPECT_EQ(again.best_values, r.best_values);
+  EXPECT_EQ(again.history, r.history);
+}
+
+TEST(Tune, CancelStopsWithinASecond) {
+  const Scenario sc = *preset("mpc-circle");
+  TuneSpec spec;
+  spec.params = {{"mpc.Q_xy[0]", 1, 1000, true, false}, {"mpc.R_xy[0]", 0.1, 100, true, false}};
+  spec.cost.kind = CostKind::kRmse;
+  spec.pso.swarm = 30;
+  spec.pso.iterations = 40;
+  std::atomic<bool> cancel{false};
+  TuneResult r;
+  std::thread worker([&] { r = tune(sc, spec, {}, &cancel); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const auto t0 = std::chrono::steady_clock::now();
+  cancel = true;
+  worker.join();
+  const double waited =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_LT(waited, 1.0);
+  EXPECT_TRUE(r.cancelled);
+  EXPECT_LT(r.evaluations, 1201);
+}
+
+TEST(Tune, InvalidAndDivergingCandidatesArePenalisedAndTheRunGoesOn) {
+  // hc above hp = 18 is invalid: those candidates cost the penalty, the others are real runs.
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 4;
+  TuneSpec spec;
+  spec.params = {{"mpc.hc", 1, 40, false, true}};
+  spec.cost.kind = CostKind::kRmse;
+  spec.pso.swarm = 6;
+  spec.pso.iterations = 3;
+  ASSERT_TRUE(spec.validate(sc).empty());
+  const TuneResult r = tune(sc, spec);
+  EXPECT_GT(r.penalised, 0);
+  EXPECT_LT(r.best_cost, spec.cost.divergence_penalty);
+  EXPECT_LE(r.best_values[0], 18);
+  // Every candidate diverges (the reference is 1.1 m away and the limit is 1 cm): all penalised.
+  TuneSpec all = spec;
+  all.params = {{"divergence.max_distance", 0.001, 0.01, true, false}};
+  Scenario tight = sc;
+  tight.divergence.max_distance_m = 0.005;  // the start diverges too
+  const TuneResult d = tune(tight, all);
+  EXPECT_EQ(d.penalised, d.evaluations);
+  EXPECT_EQ(d.best_cost, spec.cost.divergence_penalty);
+  EXPECT_FALSE(d.cancelled);
+}
+
+TEST(TuneSpecJson, BadSpecsNameTheirFields) {
+  const Scenario sc = *preset("mpc-circle");
+  auto issuesOf = [&](const std::string& text) {
+    try {
+      return tuneSpecFromJson(text).validate(sc);
+    } catch (const InputError& e) {
+      return e.issues();
+    }
+  };
+  auto has = [](const Issues& is, const std::string& field, const std::string& phrase) {
+    for (const Issue& i : is)
+      if (i.field == field && i.message().find(phrase) != std::string::npos) return true;
+    return false;
+  };
+  Issues is = issuesOf(R"({"parameters": []})");
+  EXPECT_TRUE(has(is, "parameters", "at least one")) << is.front().message();
+  is = issuesOf(R"({"parameters": [{"path": "mpc.R_z", "lower": 5, "upper": 1}]})");
+  EXPECT_TRUE(has(is, "parameters[0].lower", "below upper"));
+  is = issuesOf(R"({"parameters": [{"path": "mpc.R_z", "lower": 0, "upper": 1, "log": true}]})");
+  EXPECT_TRUE(has(is, "parameters[0].lower", "log scale"));
+  is = issuesOf(R"({"parameters": [{"path": "mpc.Rz", "lower": 0.1, "upper": 1}]})");
+  EXPECT_TRUE(has(is, "parameters[0].path", "did you mean \"mpc.R_z\""));
+  is = issuesOf(R"({"parameters": [{"path": "mpc.R_z", "lower": 0.1, "upper": 1}], "psoo": {}})");
+  EXPECT_TRUE(has(is, "psoo", "did you mean \"pso\""));
+  is = issuesOf(
+      R"({"parameters": [{"path": "mpc.R_z", "lower": 0.1, "upper": 1}], "pso": {"swarm": 1}})");
+  EXPECT_TRUE(has(is, "pso.swarm", "[2, 10000]"));
+  is = issuesOf(
+      R"({"parameters": [{"path": "mpc.R_z", "lower": 0.1, "upper": 1}], "cost": {"kind": "sser"}})");
+  EXPECT_TRUE(has(is, "cost.kind", "did you mean \"sse\""));
+}
+
+TEST(Sweep, OneAndTwoParameterGridsAndTheRunCap) {
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 4;
+  const SweepSpec one = sweepSpecFromJson(
+      R"({"parameters": [{"path": "mpc.dt", "values": [0.05, 0.1]}], "cost": {"kind": "rmse"}})");
+  const auto p1 = sweep(sc, one);
+  ASSERT_EQ(p1.size(), 2u);
+  for (const auto& p : p1)
+    EXPECT_FALSE(p.cost.diverged);
+  // Each cell equals a direct evaluation of the same scenario.
+  Scenario direct = sc;
+  direct.mpc.dt_s = 0.05;
+  EXPECT_EQ(p1[0].cost.cost, evaluateCost(direct, one.cost).cost);
+  const SweepSpec two = sweepSpecFromJson(R"({"parameters": [
+      {"path": "mpc.hp", "values": [6, 18]},
+      {"path": "mpc.R_xy[0]", "from": 1, "to": 25, "steps": 3, "log": true}]})");
+  const auto p2 = sweep(sc, two);
+  ASSERT_EQ(p2.size(), 6u);
+  EXPECT_DOUBLE_EQ(p2[1].values[1], 5.0);  // log grid 1, 5, 25
+  const std::string csv = sweepToCsv(two, p2);
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "mpc.hp,mpc.R_xy[0],cost,status,reason");
+  try {
+    sweepSpecFromJson(R"({"parameters": [{"path": "mpc.hp", "from": 1, "to": 100, "steps": 100},
+                                          {"path": "mpc.hc", "from": 1, "to": 100, "steps": 100}]})");
+    FAIL() << "10000 runs accepted without confirmation";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("confirm_large"), std::string::npos);
+  }
+}
+
+TEST(TuneCli, WritesTheTunedScenarioAtomicallyAndReportsProgress) {
+  const fs::path d = tempDir("cli");
+  std::ofstream(d / "spec.json")
+      << R"({"parameters": [{"path": "pid.z.P", "lower": 0.1, "upper": 5, "log": true}],
+      "cost": {"kind": "sse", "axes": ["z"]}, "pso": {"swarm": 4, "iterations": 2, "seed": 3}})";
+  std::ostringstream out, err;
+  const int code = runHeadless({"--tune", (d / "spec.json").string(), "--scenario", "pid-altitude",
+                                "--set", "duration=5", "--out", (d / "best.json").string()},
+                               out, err);
+  ASSERT_EQ(code, 0) << err.str();
+  EXPECT_NE(err.str().find("tuning ["), std::string::npos);
+  EXPECT_NE(out.str().find("\"best_cost\""), std::string::npos);
+  const Scenario best = loadScenario((d / "best.json").string());
+  EXPECT_EQ(best.duration_s, 5);
+  EXPECT_NE(best.description.find("tuned by PSO"), std::string::npos);
+
+  std::ofstream(d / "bad.json")
+      << R"({"parameters": [{"path": "pid.z.P", "lower": 3, "upper": 1}]})";
+  std::ostringstream out2, err2;
+  EXPECT_EQ(runHeadless({"--tune", (d / "bad.json").string(), "--scenario", "pid-altitude", "--out",
+                         (d / "x.json").string()},
+                        out2, err2),
+            kExitBadInput);
+  EXPECT_NE(err2.str().find("parameters[0].lower"), std::string::npos) << err2.str();
+  EXPECT_FALSE(fs::exists(d / "x.json"));
+}
+
+TEST(SweepCli, WritesOneRowPerRun) {
+  const fs::path d = tempDir("sweep");
+  std::ofstream(d / "sweep.json")
+      << R"({"parameters": [{"path": "mpc.R_xy[0]", "values": [2, 5, 10]}]})";
+  std::ostringstream out, err;
+  ASSERT_EQ(runHeadless({"--sweep", (d / "sweep.json").string(), "--scenario", "mpc-circle",
+                         "--set", "duration=3", "--csv", (d / "out.csv").string()},
+                        out, err),
+            0)
+      << err.str();
+  const std::string csv = slurp(d / "out.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 4);
+}
