@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "main_window.h"
+#include "number_editor.h"
 
 using namespace quadtrack;
 using namespace quadtrack::ui;
@@ -125,7 +126,36 @@ int main(int argc, char** argv) {
   std::printf("  of which series update (decimate + replace + ranges) %.2f ms, painting %.2f ms\n",
               percentile(update_ms, 0.5), percentile(paint_ms, 0.5));
 
-  // 3. One hour of flight at maximum speed: the history stays bounded.
+  // 3. Instant what-if: a scripted drag of 100 values of an MPC weight slider on the 40 s circle;
+  // from the value change to the repainted plots (the run, the hand-off, the series update and
+  // the painting of all four charts).
+  w.openScenario(QStringLiteral("mpc-circle"));
+  w.setInstant(true);
+  while (w.instantShown() != w.instantRequested())
+    QApplication::processEvents();
+  NumberEditor* ed = w.controllerPanel()->editor("mpc.Q_xy[0]");
+  std::vector<double> whatif_ms;
+  emit ed->slider()->sliderPressed();
+  for (int k = 0; k < 100; ++k) {
+    QElapsedTimer t;
+    t.start();
+    ed->slider()->setValue(300 + 4 * k);
+    while (w.instantShown() != w.instantRequested())
+      QApplication::processEvents(QEventLoop::AllEvents, 1);
+    for (int c = 0; c < w.plots()->chartCount(); ++c)
+      w.plots()->view(c)->viewport()->repaint();
+    whatif_ms.push_back(t.nsecsElapsed() * 1e-6);
+  }
+  emit ed->slider()->sliderReleased();
+  std::printf("\ninstant what-if, 40 s circle, scripted drag of %zu values\n", whatif_ms.size());
+  std::printf(
+      "  slider change -> redrawn plots: median %6.2f ms   p95 %6.2f ms   max %6.2f ms   (goal <= "
+      "50 ms)\n",
+      percentile(whatif_ms, 0.5), percentile(whatif_ms, 0.95),
+      *std::max_element(whatif_ms.begin(), whatif_ms.end()));
+  w.setInstant(false);
+
+  // 4. One hour of flight at maximum speed: the history stays bounded.
   const double rss0 = rssMiB();
   w.controllerPanel();  // (the scenario panel edits the duration like a user would)
   w.model()->edit("duration", "3600");

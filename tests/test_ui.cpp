@@ -381,3 +381,59 @@ TEST(DesktopRun, PacingHoldsRealTimeAndPauseStops) {
   EXPECT_EQ(w.status().t, t) << "paused";
   EXPECT_FALSE(w.status().running);
 }
+
+namespace {
+bool waitInstant(MainWindow& w, int timeout_ms = 30000) {
+  QElapsedTimer clock;
+  clock.start();
+  while (w.instantShown() != w.instantRequested() && clock.elapsed() < timeout_ms)
+    QTest::qWait(2);
+  return w.instantShown() == w.instantRequested();
+}
+}  // namespace
+
+TEST(InstantWhatIf, TheDrawnRunEqualsAFreshHeadlessRunWithTheSameParameters) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setInstant(true);
+  ASSERT_TRUE(waitInstant(w));
+  EXPECT_EQ(w.store().samples().size(), 4001u);  // the whole 40 s at once
+  w.controllerPanel()->editor("mpc.Q_xy[0]")->commitText(QStringLiteral("60"));
+  ASSERT_TRUE(waitInstant(w));
+  Scenario expected = *preset("mpc-circle");
+  expected.mpc.Q_xy[0] = 60;
+  Simulation fresh(expected);
+  fresh.run();
+  ASSERT_EQ(w.store().samples().size(), fresh.log().size());
+  for (std::size_t i = 0; i < fresh.log().size(); ++i)
+    ASSERT_EQ(w.store().samples()[i].s, fresh.log()[i].s) << i;
+  EXPECT_EQ(w.scene()->flownPathPoints(), 4001);
+  EXPECT_EQ(w.status().status, RunStatus::kFinished);
+}
+
+TEST(InstantWhatIf, StaleRunsAreAbandonedAndOnlyTheNewestValueIsDrawn) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-helix")));
+  w.setInstant(true);
+  ASSERT_TRUE(waitInstant(w));
+  // A fast drag: 25 values without the event loop running in between.
+  NumberEditor* ed = w.controllerPanel()->editor("mpc.R_xy[1]");
+  emit ed->slider()->sliderPressed();
+  for (int k = 0; k < 25; ++k)
+    ed->slider()->setValue(400 + 12 * k);
+  emit ed->slider()->sliderReleased();
+  const double last = w.model()->scenario().mpc.R_xy[1];
+  ASSERT_TRUE(waitInstant(w));
+  EXPECT_GE(w.worker()->instantRunsAbandoned(), 20) << "stale requests were not simulated";
+  Scenario expected = *preset("mpc-helix");
+  expected.mpc.R_xy[1] = last;
+  Simulation fresh(expected);
+  fresh.run();
+  ASSERT_EQ(w.store().samples().size(), fresh.log().size());
+  EXPECT_EQ(w.store().samples().back().s, fresh.log().back().s);
+  EXPECT_EQ(w.model()->undoStack()->count(), 1) << "the drag is one undo step";
+}

@@ -220,6 +220,12 @@ void MainWindow::buildActions() {
   freeze_act_->setCheckable(true);
   connect(freeze_act_, &QAction::toggled, plots_, &PlotPanel::setFrozen);
   view->addAction(tr("Reset plot &zoom"), plots_, &PlotPanel::resetZoom);
+  instant_act_ = runm->addAction(tr("&Instant what-if"));
+  instant_act_->setCheckable(true);
+  instant_act_->setToolTip(tr("Re-simulate the whole scenario on every edit and redraw"));
+  connect(instant_act_, &QAction::toggled, this, [this](bool on) {
+    if (on != instant_) setInstant(on);
+  });
   follow_act_ = view->addAction(tr("F&ollow vehicle"));
   follow_act_->setCheckable(true);
   connect(follow_act_, &QAction::toggled, scene_, &SceneView::setFollow);
@@ -233,6 +239,7 @@ void MainWindow::buildActions() {
   tb->addAction(step_act_);
   tb->addAction(reset_act_);
   tb->addWidget(pacing_);
+  tb->addAction(instant_act_);
   tb->addSeparator();
   tb->addAction(undo);
   tb->addAction(redo);
@@ -288,6 +295,10 @@ void MainWindow::onValueChanged(const QString& path) {
   vehicle_panel_->refreshAll();
   controller_panel_->refreshAll();
   const Scenario sc = model_.scenario();
+  if (instant_) {
+    requestInstantRun();
+    return;
+  }
   if (!started_) {
     // Not started yet: the run simply starts from the new description.
     store_.clear();
@@ -299,6 +310,23 @@ void MainWindow::onValueChanged(const QString& path) {
     statusBar()->showMessage(tr("%1 changed: applied at the next controller sample").arg(path),
                              3000);
   }
+}
+
+void MainWindow::setInstant(bool on) {
+  instant_ = on;
+  if (instant_act_->isChecked() != on) instant_act_->setChecked(on);
+  if (on) {
+    requestInstantRun();
+  } else {
+    resetRun();
+  }
+}
+
+void MainWindow::requestInstantRun() {
+  const long gen = ++instant_gen_;
+  worker_->requestGeneration(gen);  // marks queued and running older requests stale at once
+  const Scenario sc = model_.scenario();
+  toWorker([w = worker_, sc, gen] { w->runInstant(sc, gen); });
 }
 
 void MainWindow::run() {
@@ -326,12 +354,26 @@ void MainWindow::stopAt(double t) {
 }
 
 void MainWindow::onSamplesReady() {
+  if (instant_) {
+    repaintNow();  // a what-if run arrives whole: draw it at once
+    return;
+  }
   if (!repaint_.isActive()) repaint_.start();
 }
 
 void MainWindow::repaintNow() {
   std::vector<Sample> batch;
   worker_->take(batch, status_);
+  if (status_.run_id != shown_run_id_) {
+    // A new run (load, reset or what-if): start the history, plots and path afresh.
+    shown_run_id_ = status_.run_id;
+    const Scenario sc = model_.scenario();
+    store_.clear();
+    plots_->clear(sc);
+    scene_->clear(sc);
+    divergence_marked_ = false;
+  }
+  if (status_.instant_generation >= 0) shown_instant_gen_ = status_.instant_generation;
   for (const Sample& s : batch)
     store_.append(s);
   plots_->append(batch);

@@ -47,6 +47,15 @@ class MainWindow : public QMainWindow {
   /// Pulls pending samples and repaints now (the timer does this ~30 times a second).
   void repaintNow();
 
+  /// Instant what-if: every edit re-simulates the whole scenario from t = 0 in the background
+  /// and the plots and the 3D path redraw with the new run; stale runs are abandoned.
+  void setInstant(bool on);
+  bool instant() const { return instant_; }
+  /// The newest what-if request, and the one whose run is on screen.
+  long instantRequested() const { return instant_gen_; }
+  long instantShown() const { return shown_instant_gen_; }
+  SimulationWorker* worker() { return worker_; }
+
   // Export. Each returns an empty string on success, else the reason (also shown to the user).
   QString exportCsv(const QString& path);
   QString exportPlot(int chart, const QString& path);  ///< chart < 0: all four on one sheet
@@ -97,6 +106,11 @@ class MainWindow : public QMainWindow {
   SampleStore store_;
   WorkerStatus status_;
   bool divergence_marked_ = false;
+  bool instant_ = false;
+  long instant_gen_ = 0;
+  long shown_instant_gen_ = -1;
+  long shown_run_id_ = -1;
+  void requestInstantRun();
   bool started_ = false;
   QTimer repaint_;
 
@@ -109,7 +123,8 @@ class MainWindow : public QMainWindow {
   QMenu* recent_menu_ = nullptr;
   QComboBox* pacing_ = nullptr;
   QLabel *time_label_, *rtf_label_, *mpc_label_, *state_label_;
-  QAction *run_act_, *pause_act_, *step_act_, *reset_act_, *freeze_act_, *follow_act_;
+  QAction *run_act_, *pause_act_, *step_act_, *reset_act_, *freeze_act_, *follow_act_,
+      *instant_act_;
 };
 
 }  // namespace quadtrack::ui

@@ -39,6 +39,39 @@ void SimulationWorker::load(const quadtrack::Scenario& scenario) {
   }
   step_target_ = -1;
   rtf_ = 0;
+  ++run_id_;
+  instant_generation_ = -1;
+  publish(true);
+}
+
+void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long generation) {
+  if (generation != latest_generation_.load()) {
+    ++abandoned_;  // a newer value is already queued behind this one
+    return;
+  }
+  timer_->stop();
+  running_ = false;
+  auto sim = std::make_unique<Simulation>(scenario);
+  std::vector<Sample> rows;
+  rows.reserve(sim->log().capacity());
+  while (sim->status() == RunStatus::kRunning) {
+    sim->advance(2000);  // ~1 ms of work between checks for a newer request
+    sim->takeLog(rows);
+    if (generation != latest_generation_.load()) {
+      ++abandoned_;
+      return;
+    }
+  }
+  scenario_ = scenario;
+  sim_ = std::move(sim);
+  {
+    // The rows and the id of the run they belong to change together.
+    std::lock_guard<std::mutex> lock(mutex_);
+    buffer_.swap(rows);
+    instant_generation_ = generation;
+    status_.run_id = ++run_id_;
+    status_.instant_generation = generation;
+  }
   publish(true);
 }
 
@@ -137,6 +170,8 @@ void SimulationWorker::publish(bool state_changed) {
       status_.last_mpc_us = sim_->mpcSolveNs().empty() ? 0 : sim_->mpcSolveNs().back() * 1e-3;
     }
     status_.running = running_;
+    status_.run_id = run_id_;
+    status_.instant_generation = instant_generation_;
     status_.realtime_factor = rtf_;
     if (!signal_pending_ && (!buffer_.empty() || state_changed)) {
       signal_pending_ = true;

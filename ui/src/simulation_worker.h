@@ -25,9 +25,11 @@ struct WorkerStatus {
   double realtime_factor = 0;  ///< measured over the last ~0.5 s
   double last_mpc_us = 0;      ///< wall time of the last MPC sample
   long ticks = 0;
-  long last_update_tick = -1;  ///< tick at which the last live change took effect
-  std::string reason;          ///< for diverged runs
-  std::string rejected;        ///< last live change that could not be applied, and why
+  long last_update_tick = -1;    ///< tick at which the last live change took effect
+  std::string reason;            ///< for diverged runs
+  std::string rejected;          ///< last live change that could not be applied, and why
+  long run_id = 0;               ///< increments with every new run (load, reset, instant run)
+  long instant_generation = -1;  ///< the what-if request this run answers (-1: a normal run)
 };
 
 class SimulationWorker : public QObject {
@@ -57,6 +59,14 @@ class SimulationWorker : public QObject {
   void setStopAt(double t);
   /// A parameter change: applied at the next controller sample when compatible.
   void update(const quadtrack::Scenario& scenario);
+  /// Instant what-if: simulates `scenario` from t = 0 to its end in one go and publishes the
+  /// whole run. Skipped, or abandoned mid-run, as soon as a newer generation is requested.
+  void runInstant(const quadtrack::Scenario& scenario, long generation);
+
+ public:
+  /// Called from the UI thread before posting runInstant(): marks older requests stale.
+  void requestGeneration(long generation) { latest_generation_.store(generation); }
+  long instantRunsAbandoned() const { return abandoned_.load(); }
 
  signals:
   /// Emitted once per batch when the buffer goes from empty to non-empty.
@@ -82,6 +92,11 @@ class SimulationWorker : public QObject {
   QElapsedTimer rtf_wall_;
   double rtf_t0_ = 0;
   double rtf_ = 0;
+
+  std::atomic<long> latest_generation_{-1};
+  std::atomic<long> abandoned_{0};
+  long run_id_ = 0;
+  long instant_generation_ = -1;
 
   std::mutex mutex_;
   std::vector<Sample> buffer_;
