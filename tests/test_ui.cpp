@@ -437,3 +437,88 @@ TEST(InstantWhatIf, StaleRunsAreAbandonedAndOnlyTheNewestValueIsDrawn) {
   EXPECT_EQ(w.store().samples().back().s, fresh.log().back().s);
   EXPECT_EQ(w.model()->undoStack()->count(), 1) << "the drag is one undo step";
 }
+
+namespace {
+bool waitTuning(TuningDialog* d, int timeout_ms = 60000) {
+  QElapsedTimer clock;
+  clock.start();
+  while (d->isRunning() && clock.elapsed() < timeout_ms)
+    QTest::qWait(5);
+  return !d->isRunning();
+}
+}  // namespace
+
+TEST(TuningStudio, TuneApplyAndUndoInOneStep) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-altitude")));
+  ASSERT_TRUE(w.model()->edit("duration", "6").empty());
+  TuningDialog* d = w.tuningDialog();
+  d->reload();
+  d->selectOnly({"pid.z.P", "pid.z.D"});
+  d->swarm()->setValue(6);
+  d->iterations()->setValue(3);
+  ASSERT_TRUE(d->start());
+  ASSERT_TRUE(waitTuning(d));
+  ASSERT_TRUE(d->result().has_value());
+  const TuneResult& r = *d->result();
+  EXPECT_FALSE(r.cancelled);
+  EXPECT_LE(r.best_cost, r.initial_cost);
+  EXPECT_TRUE(d->statusText().startsWith(QStringLiteral("Finished")))
+      << d->statusText().toStdString();
+  // The dialog's result is the core's: the same spec tuned headless gives the same values.
+  EXPECT_EQ(tune(w.model()->scenario(), d->spec()).best_values, r.best_values);
+  if (r.best_cost < r.initial_cost) {
+    const int steps = w.model()->undoStack()->count();
+    ASSERT_TRUE(d->apply());
+    EXPECT_EQ(w.model()->scenario().pid.z.P, r.best_values[0]);
+    EXPECT_EQ(w.model()->scenario().pid.z.D, r.best_values[1]);
+    EXPECT_EQ(w.model()->undoStack()->count(), steps + 1) << "Apply is one undo step";
+    w.model()->undoStack()->undo();
+    EXPECT_EQ(w.model()->scenario().pid.z.P, 0.39);
+    EXPECT_EQ(w.model()->scenario().pid.z.D, 0.78);
+  }
+}
+
+TEST(TuningStudio, CancelStopsWithinASecondAndLeavesTheParametersUntouched) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  const std::string before = scenarioToJson(w.model()->scenario());
+  TuningDialog* d = w.tuningDialog();
+  d->reload();  // the MPC weights are ticked by default
+  ASSERT_TRUE(d->start());
+  QTest::qWait(300);
+  ASSERT_TRUE(d->isRunning());
+  QElapsedTimer clock;
+  clock.start();
+  d->cancel();
+  ASSERT_TRUE(waitTuning(d, 5000));
+  EXPECT_LT(clock.elapsed(), 1000);
+  EXPECT_TRUE(d->result()->cancelled);
+  EXPECT_FALSE(d->apply());
+  EXPECT_EQ(scenarioToJson(w.model()->scenario()), before);
+}
+
+TEST(TuningStudio, InvalidBoundsAreRefusedWithTheField) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-roll")));
+  TuningDialog* d = w.tuningDialog();
+  d->reload();
+  d->selectOnly({"pid.roll.P"});
+  for (int r = 0; r < d->table()->rowCount(); ++r)
+    if (d->table()->item(r, 1)->text() == QStringLiteral("pid.roll.P")) {
+      d->table()->item(r, 3)->setText(QStringLiteral("5"));
+      d->table()->item(r, 4)->setText(QStringLiteral("1"));
+    }
+  EXPECT_FALSE(d->start());
+  EXPECT_TRUE(d->statusText().contains(QStringLiteral("parameters[0].lower")))
+      << d->statusText().toStdString();
+  d->selectOnly({});
+  EXPECT_FALSE(d->start());
+  EXPECT_TRUE(d->statusText().contains(QStringLiteral("at least one parameter")));
+}

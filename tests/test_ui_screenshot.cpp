@@ -131,3 +131,29 @@ TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
   EXPECT_GT(bluePixels(exported, exported.rect()), 150);
   std::printf("screenshots in %s\n", dir.toLocal8Bit().constData());
 }
+
+TEST(Screenshot, TuningDialogShowsProgressAndTheBestCostCurve) {
+  MainWindow w;
+  w.errorSink = [](const QString& t, const QString& m) {
+    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
+  };
+  w.confirmDiscard = [] { return true; };
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-altitude")));
+  TuningDialog* d = w.tuningDialog();
+  d->reload();
+  d->swarm()->setValue(12);
+  d->iterations()->setValue(15);
+  d->show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(d));
+  ASSERT_TRUE(d->start());
+  QElapsedTimer clock;
+  clock.start();
+  while (d->isRunning() && clock.elapsed() < 60000)
+    QTest::qWait(10);
+  QTest::qWait(300);
+  const QImage shot = d->grab().toImage();
+  ASSERT_TRUE(shot.save(artifactDir() + QStringLiteral("/quadtrack-tuning.png")));
+  EXPECT_TRUE(d->statusText().startsWith(QStringLiteral("Finished")));
+  EXPECT_GT(colouredPixels(shot, shot.rect()), 200) << "the progress bar and the cost curve";
+}

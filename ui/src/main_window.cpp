@@ -212,6 +212,14 @@ void MainWindow::buildActions() {
   connect(pacing_, &QComboBox::activated, this,
           [this](int i) { setPacing(pacing_->itemData(i).toDouble()); });
 
+  QMenu* tools = menuBar()->addMenu(tr("&Tools"));
+  tools->addAction(tr("&Automatic tuning (PSO)…"), this, [this] {
+    TuningDialog* d = tuningDialog();
+    if (!d->isRunning()) d->reload();
+    d->show();
+    d->raise();
+  });
+
   QMenu* view = menuBar()->addMenu(tr("&View"));
   for (QDockWidget* d : {scenario_dock_, vehicle_dock_, controller_dock_, scene_dock_})
     view->addAction(d->toggleViewAction());
@@ -310,6 +318,11 @@ void MainWindow::onValueChanged(const QString& path) {
     statusBar()->showMessage(tr("%1 changed: applied at the next controller sample").arg(path),
                              3000);
   }
+}
+
+TuningDialog* MainWindow::tuningDialog() {
+  if (!tuning_) tuning_ = new TuningDialog(&model_, this);
+  return tuning_;
 }
 
 void MainWindow::setInstant(bool on) {

@@ -19,6 +19,7 @@
 #include "scenario_model.h"
 #include "scene_view.h"
 #include "simulation_worker.h"
+#include "tuning_dialog.h"
 
 namespace quadtrack::ui {
 
@@ -55,6 +56,8 @@ class MainWindow : public QMainWindow {
   long instantRequested() const { return instant_gen_; }
   long instantShown() const { return shown_instant_gen_; }
   SimulationWorker* worker() { return worker_; }
+  /// The automatic-tuning dialog (created on first use).
+  TuningDialog* tuningDialog();
 
   // Export. Each returns an empty string on success, else the reason (also shown to the user).
   QString exportCsv(const QString& path);
@@ -121,6 +124,7 @@ class MainWindow : public QMainWindow {
   ControllerPanel* controller_panel_;
   QDockWidget *scenario_dock_, *vehicle_dock_, *controller_dock_, *scene_dock_;
   QMenu* recent_menu_ = nullptr;
+  TuningDialog* tuning_ = nullptr;
   QComboBox* pacing_ = nullptr;
   QLabel *time_label_, *rtf_label_, *mpc_label_, *state_label_;
   QAction *run_act_, *pause_act_, *step_act_, *reset_act_, *freeze_act_, *follow_act_,
