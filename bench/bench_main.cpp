@@ -10,10 +10,12 @@
 #include <numeric>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
+#include "quadtrack/tuning.h"
 
 using namespace quadtrack;
 using Clock = std::chrono::steady_clock;
@@ -91,6 +93,36 @@ int main(int argc, char** argv) {
     std::printf("  precomputed fast path %8.3f us   fresh build + LU solve %8.2f us   (%.0fx)\n",
                 fast_ns * 1e-3, plain_ns * 1e-3, plain_ns / fast_ns);
     if (sink == 12345.678) std::printf(" ");  // keep the loops from being optimised away
+  }
+
+  // Automatic tuning: 30 particles x 40 iterations on the 40 s circle, the 15 E-SSPC weights on
+  // log scales two decades either side of the published values, cost SSE (5.1) of x, y, z.
+  if (sc->controller == ControllerType::kMpc) {
+    TuneSpec spec;
+    const std::vector<std::string> paths = {"mpc.Q_z[0]",  "mpc.Q_z[1]",  "mpc.R_z",     "mpc.G_z[0]",
+                                            "mpc.G_z[1]",  "mpc.Q_xy[0]", "mpc.Q_xy[1]", "mpc.Q_xy[2]",
+                                            "mpc.Q_xy[3]", "mpc.R_xy[0]", "mpc.R_xy[1]", "mpc.G_xy[0]",
+                                            "mpc.G_xy[1]", "mpc.G_xy[2]", "mpc.G_xy[3]"};
+    const std::vector<double> now = paramValues(*sc, [&] {
+      std::vector<TunableParam> ps;
+      for (const auto& p : paths) ps.push_back({p, 0, 1, false, false});
+      return ps;
+    }());
+    for (std::size_t i = 0; i < paths.size(); ++i)
+      spec.params.push_back({paths[i], now[i] / 100, now[i] * 100, true, false});
+    spec.cost.kind = CostKind::kSse;
+    spec.cost.axes = {"x", "y", "z"};
+    spec.pso.swarm = 30;
+    spec.pso.iterations = 40;
+    const auto t0 = Clock::now();
+    const TuneResult r = tune(*sc, spec);
+    const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+    std::printf("\nPSO tuning, %d particles x %d iterations, %zu weights, %u threads\n",
+                spec.pso.swarm, spec.pso.iterations, spec.params.size(),
+                std::max(1u, std::thread::hardware_concurrency()));
+    std::printf("  %ld runs in %.1f s (goal < 60 s); SSE %.4g -> %.4g (-%.1f %%), %ld penalised\n",
+                r.evaluations, s, r.initial_cost, r.best_cost,
+                100 * (1 - r.best_cost / r.initial_cost), r.penalised);
   }
   return 0;
 }
