@@ -25,10 +25,10 @@ CliResult cli(std::vector<std::string> args) {
   return {code, out.str(), err.str()};
 }
 fs::path tempDir() {
+  // One folder per test name, emptied first (tests of one name never run concurrently).
   const fs::path d =
-      fs::temp_directory_path() /
-      ("quadtrack_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
-       ::testing::UnitTest::GetInstance()->current_test_info()->name());
+      fs::temp_directory_path() / (std::string("quadtrack_test_") +
+                                   ::testing::UnitTest::GetInstance()->current_test_info()->name());
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

@@ -4,6 +4,7 @@
 
 #include <QDir>
 #include <QFile>
+#include <QLegendMarker>
 #include <QSignalSpy>
 #include <QTemporaryDir>
 #include <QTest>
@@ -521,4 +522,80 @@ TEST(TuningStudio, InvalidBoundsAreRefusedWithTheField) {
   d->selectOnly({});
   EXPECT_FALSE(d->start());
   EXPECT_TRUE(d->statusText().contains(QStringLiteral("at least one parameter")));
+}
+
+TEST(CompareRuns, PinnedRunsAreOverlaidAndTheTableEqualsTheCoreMetrics) {
+  QTemporaryDir dir;
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.resize(1560, 960);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(runToEnd(w));
+  ASSERT_TRUE(w.pinCurrentRun(QStringLiteral("published")));
+  ASSERT_TRUE(w.model()->edit("mpc.Q_xy[0]", "100").empty());
+  w.resetRun();
+  ASSERT_TRUE(runToEnd(w));
+  ASSERT_TRUE(w.pinCurrentRun(QStringLiteral("Qx100")));
+  ASSERT_EQ(w.pinned().size(), 2u);
+
+  // Each pinned run's metrics are the core's summary of the same run, computed headless.
+  Scenario changed = *preset("mpc-circle");
+  changed.mpc.Q_xy[0] = 100;
+  const Scenario scenarios[2] = {*preset("mpc-circle"), changed};
+  QTableWidget* t = w.comparePanel()->table();
+  for (int r = 0; r < 2; ++r) {
+    Simulation sim(scenarios[r]);
+    sim.run();
+    const Summary core = summarize(sim, 0);
+    const Summary& pinned = w.pinned()[r].summary;
+    ASSERT_EQ(pinned.axes.size(), core.axes.size());
+    for (std::size_t a = 0; a < core.axes.size(); ++a) {
+      EXPECT_EQ(pinned.axes[a].rmse, core.axes[a].rmse);
+      EXPECT_EQ(pinned.axes[a].sse, core.axes[a].sse);
+      EXPECT_EQ(pinned.axes[a].max_abs_error, core.axes[a].max_abs_error);
+    }
+    EXPECT_EQ(pinned.control_effort, core.control_effort);
+    EXPECT_EQ(w.pinned()[r].rotor_hits, core.rotor_clamp_count);
+    // The table shows them: rows 0-2 are the current run, then 3 rows per pinned run.
+    for (std::size_t a = 0; a < 3; ++a) {
+      const int row = 3 + 3 * r + static_cast<int>(a);
+      EXPECT_EQ(t->item(row, ComparePanel::kRun)->text(), w.pinned()[r].name);
+      EXPECT_EQ(t->item(row, ComparePanel::kAxis)->text().toStdString(), core.axes[a].axis);
+      EXPECT_EQ(t->item(row, ComparePanel::kRmse)->text(),
+                QString::number(core.axes[a].rmse, 'g', 4));
+      EXPECT_EQ(t->item(row, ComparePanel::kSse)->text(),
+                QString::number(core.axes[a].sse, 'g', 6));
+    }
+  }
+  EXPECT_EQ(t->rowCount(), 9);
+  EXPECT_TRUE(
+      t->item(6, ComparePanel::kDiffers)->text().contains(QStringLiteral("mpc.Q_xy[0]: 40 → 100")))
+      << t->item(6, ComparePanel::kDiffers)->text().toStdString();
+  EXPECT_EQ(t->item(3, ComparePanel::kDiffers)->text(), QStringLiteral("(baseline)"));
+
+  // Overlays: per pinned run x, y, z, φ, θ, ψ, Ω1..4 and |e|; one 3D path each.
+  EXPECT_EQ(w.plots()->overlaySeriesCount(), 2 * 11);
+  EXPECT_EQ(w.scene()->overlayCount(), 2);
+
+  // The pinned set side by side in one CSV.
+  const QString csv = dir.filePath(QStringLiteral("pinned.csv"));
+  ASSERT_TRUE(w.exportPinnedCsv(csv).isEmpty());
+  const QByteArray bytes = readAll(csv);
+  EXPECT_TRUE(bytes.startsWith("published.t,published.x,published.y,published.z"));
+  EXPECT_TRUE(bytes.contains(",Qx100.t,Qx100.x,"));
+  EXPECT_EQ(bytes.count('\n'), 4002);
+  // Each chart names one overlay series after each pinned run: its legend entry (the others are
+  // "run: y", ... with their legend entries hidden). Seen on screen in the README screenshot.
+  for (int c = 0; c < w.plots()->chartCount(); ++c) {
+    int named = 0;
+    for (QAbstractSeries* s : w.plots()->chart(c)->series())
+      if (s->name() == QStringLiteral("published") || s->name() == QStringLiteral("Qx100")) ++named;
+    EXPECT_EQ(named, 2) << "chart " << c;
+  }
+  ASSERT_TRUE(w.exportPlot(-1, dir.filePath(QStringLiteral("pinned.png"))).isEmpty());
+  w.clearPins();
+  EXPECT_EQ(w.plots()->overlaySeriesCount(), 0);
+  EXPECT_FALSE(w.exportPinnedCsv(csv).isEmpty());
 }

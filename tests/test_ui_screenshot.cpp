@@ -157,3 +157,35 @@ TEST(Screenshot, TuningDialogShowsProgressAndTheBestCostCurve) {
   EXPECT_TRUE(d->statusText().startsWith(QStringLiteral("Finished")));
   EXPECT_GT(colouredPixels(shot, shot.rect()), 200) << "the progress bar and the cost curve";
 }
+
+TEST(Screenshot, PinnedRunsAreOverlaidAndTabulated) {
+  MainWindow w;
+  w.errorSink = [](const QString& t, const QString& m) {
+    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
+  };
+  w.confirmDiscard = [] { return true; };
+  w.resize(1560, 960);
+  w.move(0, 0);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-setpoint")));
+  w.setInstant(true);
+  auto settle = [&] {
+    QElapsedTimer c;
+    c.start();
+    while (w.instantShown() != w.instantRequested() && c.elapsed() < 30000)
+      QTest::qWait(10);
+  };
+  settle();
+  ASSERT_TRUE(w.pinCurrentRun(QStringLiteral("dt 0.1 s")));
+  ASSERT_TRUE(w.model()->edit("mpc.dt", "0.05").empty());
+  settle();
+  ASSERT_TRUE(w.pinCurrentRun(QStringLiteral("dt 0.05 s")));
+  ASSERT_TRUE(w.model()->edit("mpc.dt", "0.2").empty());
+  settle();
+  w.refreshComparison();
+  QTest::qWait(1500);
+  const QImage shot = w.screen()->grabWindow(w.winId()).toImage();
+  ASSERT_TRUE(shot.save(artifactDir() + QStringLiteral("/quadtrack-compare.png")));
+  EXPECT_EQ(w.comparePanel()->table()->rowCount(), 9);
+}

@@ -16,6 +16,7 @@ add_library(quadtrack_ui STATIC
   src/plot_panel.h src/plot_panel.cpp
   src/scene_view.h src/scene_view.cpp
   src/tuning_dialog.h src/tuning_dialog.cpp
+  src/compare_panel.h src/compare_panel.cpp
   src/main_window.h src/main_window.cpp)
 target_include_directories(quadtrack_ui PUBLIC src)
 target_compile_definitions(quadtrack_ui PUBLIC QT_NO_CAST_FROM_ASCII QT_NO_FOREACH)

@@ -26,13 +26,11 @@ Summary summarize(const Simulation& sim, double wall_time_s) {
 }
 
 Summary summarize(const Simulation& sim, const std::vector<Sample>& smp, double wall_time_s) {
-  const Scenario& sc = sim.scenario();
-  Summary out;
+  Summary out = summarizeSamples(sim.scenario(), smp);
   out.status = sim.status();
   out.reason = sim.reason();
   if (out.status == RunStatus::kFinished) out.reason = "reached the end of the scenario";
   out.t_end = sim.time();
-  out.sse_interval_s = sc.sse_interval_s;
   out.mpc_steps = sim.counters().mpc_steps;
   out.rotor_clamp_count = sim.rotorClampCount();
   out.asin_clips = sim.counters().asin_clips;
@@ -43,6 +41,13 @@ Summary summarize(const Simulation& sim, const std::vector<Sample>& smp, double 
   out.integrator_evaluations = st.evaluations;
   out.wall_time_s = wall_time_s;
   out.realtime_factor = wall_time_s > 0 ? out.t_end / wall_time_s : 0;
+  return out;
+}
+
+Summary summarizeSamples(const Scenario& sc, const std::vector<Sample>& smp) {
+  Summary out;
+  out.sse_interval_s = sc.sse_interval_s;
+  if (!smp.empty()) out.t_end = smp.back().t;
   if (smp.empty()) return out;
 
   const double WH = sc.vehicle.hoverSpeed();

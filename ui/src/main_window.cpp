@@ -128,6 +128,17 @@ void MainWindow::buildDocks() {
   tabifyDockWidget(vehicle_dock_, controller_dock_);
   scenario_dock_->raise();
   scene_dock_ = dock(scene_, tr("3D view"), QStringLiteral("sceneDock"), Qt::RightDockWidgetArea);
+  compare_ = new ComparePanel(this);
+  compare_dock_ =
+      dock(compare_, tr("Compare runs"), QStringLiteral("compareDock"), Qt::BottomDockWidgetArea);
+  connect(compare_, &ComparePanel::pinRequested, this, [this] { pinCurrentRun(); });
+  connect(compare_, &ComparePanel::removeLastRequested, this, &MainWindow::unpinLast);
+  connect(compare_, &ComparePanel::clearRequested, this, &MainWindow::clearPins);
+  connect(compare_, &ComparePanel::exportRequested, this, [this] {
+    const QString f = QFileDialog::getSaveFileName(
+        this, tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
+    if (!f.isEmpty()) exportPinnedCsv(f);
+  });
   scene_dock_->setMinimumWidth(420);
 }
 
@@ -166,6 +177,11 @@ void MainWindow::buildActions() {
   for (int i = 0; i < plots_->chartCount(); ++i)
     plots->addAction(plots_->chartTitle(i) + QStringLiteral("…"), this,
                      [this, i] { exportPlotsInteractive(i); });
+  file->addAction(tr("Export pi&nned runs (CSV)…"), this, [this] {
+    const QString f = QFileDialog::getSaveFileName(
+        this, tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
+    if (!f.isEmpty()) exportPinnedCsv(f);
+  });
   file->addAction(tr("Export &3D view (PNG)…"), this, [this] {
     const QString f = QFileDialog::getSaveFileName(this, tr("Export 3D view"),
                                                    model_.displayName() + QStringLiteral("-3d.png"),
@@ -228,6 +244,9 @@ void MainWindow::buildActions() {
   freeze_act_->setCheckable(true);
   connect(freeze_act_, &QAction::toggled, plots_, &PlotPanel::setFrozen);
   view->addAction(tr("Reset plot &zoom"), plots_, &PlotPanel::resetZoom);
+  QAction* pin = runm->addAction(tr("P&in run for comparison"), QKeySequence(Qt::CTRL | Qt::Key_P),
+                                 this, [this] { pinCurrentRun(); });
+  pin->setToolTip(tr("Keep this run as a baseline: overlaid in every plot and in the 3D view"));
   instant_act_ = runm->addAction(tr("&Instant what-if"));
   instant_act_->setCheckable(true);
   instant_act_->setToolTip(tr("Re-simulate the whole scenario on every edit and redraw"));
@@ -248,10 +267,17 @@ void MainWindow::buildActions() {
   tb->addAction(reset_act_);
   tb->addWidget(pacing_);
   tb->addAction(instant_act_);
-  tb->addSeparator();
-  tb->addAction(undo);
-  tb->addAction(redo);
-  tb->addSeparator();
+  // Undo/Redo texts name the change ("Undo Change mpc.dt"): icons here, the text as tooltip.
+  QToolBar* eb = addToolBar(tr("Edit"));
+  eb->setObjectName(QStringLiteral("editToolbar"));
+  eb->setToolButtonStyle(Qt::ToolButtonIconOnly);
+  undo->setIcon(style()->standardIcon(QStyle::SP_ArrowBack));
+  redo->setIcon(style()->standardIcon(QStyle::SP_ArrowForward));
+  eb->addAction(undo);
+  eb->addAction(redo);
+  tb = addToolBar(tr("View"));
+  tb->setObjectName(QStringLiteral("viewToolbar"));
+  tb->setToolButtonStyle(Qt::ToolButtonTextBesideIcon);
   tb->addAction(freeze_act_);
   tb->addAction(follow_act_);
 }
@@ -320,6 +346,81 @@ void MainWindow::onValueChanged(const QString& path) {
   }
 }
 
+bool MainWindow::pinCurrentRun(const QString& name) {
+  if (store_.samples().empty()) {
+    statusBar()->showMessage(tr("Nothing to pin yet: run the scenario first"), 4000);
+    return false;
+  }
+  static const QColor palette[] = {QColor(0x8c, 0x56, 0x4b), QColor(0xe3, 0x77, 0xc2),
+                                   QColor(0x7f, 0x7f, 0x7f), QColor(0xbc, 0xbd, 0x22),
+                                   QColor(0x17, 0xbe, 0xcf), QColor(0xff, 0x7f, 0x0e)};
+  PinnedRun p;
+  p.name = name.isEmpty() ? tr("run %1").arg(++pin_counter_) : name;
+  p.color = palette[pinned_.size() % (sizeof(palette) / sizeof(palette[0]))];
+  p.scenario = model_.scenario();
+  p.samples = store_.samples();
+  p.summary = summarizeSamples(p.scenario, p.samples);
+  p.rotor_hits = status_.rotor_clamp_count;
+  pinned_.push_back(std::move(p));
+  applyOverlays();
+  refreshComparison();
+  statusBar()->showMessage(tr("Pinned as \"%1\"").arg(pinned_.back().name), 3000);
+  return true;
+}
+
+void MainWindow::unpinLast() {
+  if (pinned_.empty()) return;
+  pinned_.pop_back();
+  applyOverlays();
+  refreshComparison();
+}
+
+void MainWindow::clearPins() {
+  pinned_.clear();
+  applyOverlays();
+  refreshComparison();
+}
+
+void MainWindow::applyOverlays() {
+  std::vector<PlotPanel::Overlay> plots;
+  std::vector<std::pair<std::vector<QVector3D>, QColor>> paths;
+  for (const PinnedRun& p : pinned_) {
+    plots.push_back({p.name, p.color, &p.samples});
+    std::vector<QVector3D> pts;
+    const std::size_t stride =
+        std::max<std::size_t>(1, p.samples.size() / SceneView::kMaxPathPoints + 1);
+    for (std::size_t i = 0; i < p.samples.size(); i += stride)
+      pts.emplace_back(static_cast<float>(p.samples[i].s[ix::x]),
+                       static_cast<float>(p.samples[i].s[ix::y]),
+                       static_cast<float>(p.samples[i].s[ix::z]));
+    paths.emplace_back(std::move(pts), p.color);
+  }
+  plots_->setOverlays(plots);
+  scene_->setOverlays(paths);
+}
+
+void MainWindow::refreshComparison() {
+  PinnedRun current;
+  current.name = tr("current");
+  current.color = palette().color(QPalette::WindowText);
+  current.scenario = model_.scenario();
+  current.summary = summarizeSamples(current.scenario, store_.samples());
+  current.rotor_hits = status_.rotor_clamp_count;
+  compare_->show(store_.samples().empty() ? nullptr : &current, pinned_);
+}
+
+QString MainWindow::exportPinnedCsv(const QString& path) {
+  QString error;
+  if (pinned_.empty()) {
+    error = tr("no run is pinned (Run → Pin run for comparison)");
+  } else {
+    error = q(writeFileAtomic(path.toStdString(), pinnedRunsToCsv(pinned_)));
+  }
+  if (!error.isEmpty())
+    showError(tr("Export of the pinned runs failed"), tr("File: %1\n\n%2").arg(path, error));
+  return error;
+}
+
 TuningDialog* MainWindow::tuningDialog() {
   if (!tuning_) tuning_ = new TuningDialog(&model_, this);
   return tuning_;
@@ -385,6 +486,7 @@ void MainWindow::repaintNow() {
     plots_->clear(sc);
     scene_->clear(sc);
     divergence_marked_ = false;
+    comparison_fresh_ = false;
   }
   if (status_.instant_generation >= 0) shown_instant_gen_ = status_.instant_generation;
   for (const Sample& s : batch)
@@ -397,6 +499,10 @@ void MainWindow::repaintNow() {
   }
   plots_->redraw();
   scene_->redraw();
+  if (runEnded() && !comparison_fresh_) {
+    comparison_fresh_ = true;
+    refreshComparison();
+  }
   if (!status_.rejected.empty())
     statusBar()->showMessage(
         tr("Not applied during the run (press Reset): %1").arg(q(status_.rejected)), 6000);

@@ -13,6 +13,7 @@
 #include <QTimer>
 #include <functional>
 
+#include "compare_panel.h"
 #include "panels.h"
 #include "plot_panel.h"
 #include "run_history.h"
@@ -56,6 +57,17 @@ class MainWindow : public QMainWindow {
   long instantRequested() const { return instant_gen_; }
   long instantShown() const { return shown_instant_gen_; }
   SimulationWorker* worker() { return worker_; }
+  // Compare runs.
+  /// Pins the current run (its samples, scenario and metrics) with a name and a colour.
+  bool pinCurrentRun(const QString& name = QString());
+  void unpinLast();
+  void clearPins();
+  const std::vector<PinnedRun>& pinned() const { return pinned_; }
+  ComparePanel* comparePanel() { return compare_; }
+  /// Rebuilds the comparison table (the current run and the pinned ones).
+  void refreshComparison();
+  QString exportPinnedCsv(const QString& path);
+
   /// The automatic-tuning dialog (created on first use).
   TuningDialog* tuningDialog();
 
@@ -125,6 +137,12 @@ class MainWindow : public QMainWindow {
   QDockWidget *scenario_dock_, *vehicle_dock_, *controller_dock_, *scene_dock_;
   QMenu* recent_menu_ = nullptr;
   TuningDialog* tuning_ = nullptr;
+  std::vector<PinnedRun> pinned_;
+  ComparePanel* compare_ = nullptr;
+  QDockWidget* compare_dock_ = nullptr;
+  int pin_counter_ = 0;
+  bool comparison_fresh_ = false;
+  void applyOverlays();
   QComboBox* pacing_ = nullptr;
   QLabel *time_label_, *rtf_label_, *mpc_label_, *state_label_;
   QAction *run_act_, *pause_act_, *step_act_, *reset_act_, *freeze_act_, *follow_act_,

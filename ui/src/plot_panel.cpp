@@ -273,6 +273,45 @@ void PlotPanel::clear(const Scenario& sc) {
   }
 }
 
+void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
+  for (OverlaySeries& o : overlay_series_) {
+    chart(o.chart)->removeSeries(o.series);
+    delete o.series;
+  }
+  overlay_series_.clear();
+  const Qt::PenStyle styles[4] = {Qt::SolidLine, Qt::DashLine, Qt::DotLine, Qt::DashDotLine};
+  for (const Overlay& ov : overlays) {
+    // The same signals as the live run (the first signals of each chart), decimated once.
+    int per_chart[4] = {0, 0, 0, 0};
+    for (const Signal& sig : signals_) {
+      const bool ref = sig.series->name().endsWith(QStringLiteral("_ref"));
+      const bool component_error = sig.chart == 3 && sig.series->name() != QStringLiteral("|e|");
+      if (ref || component_error) continue;
+      MinMaxDecimator dec;
+      for (const Sample& smp : *ov.samples)
+        dec.append(smp.t, sig.value(smp));
+      if (dec.empty()) continue;
+      auto* s = new QLineSeries;
+      const int k = per_chart[sig.chart]++;
+      s->setName(k == 0 ? ov.name : ov.name + QStringLiteral(": ") + sig.series->name());
+      QPen pen(ov.color, 1.3);
+      pen.setStyle(styles[k % 4]);
+      s->setPen(pen);
+      QList<QPointF> pts;
+      for (const auto& p : dec.points(static_cast<std::size_t>(pointBudget(sig.chart))))
+        pts.append(QPointF(p.t, p.v));
+      s->replace(pts);
+      chart(sig.chart)->addSeries(s);
+      s->attachAxis(xaxes_[sig.chart]);
+      s->attachAxis(yaxes_[sig.chart]);
+      for (QLegendMarker* lm : chart(sig.chart)->legend()->markers(s))
+        lm->setVisible(k == 0);
+      overlay_series_.push_back({sig.chart, s, dec.min(), dec.max()});
+    }
+  }
+  redraw();
+}
+
 void PlotPanel::append(const std::vector<Sample>& batch) {
   for (Signal& s : signals_)
     for (const Sample& smp : batch)
@@ -297,6 +336,12 @@ void PlotPanel::redraw() {
       if (s.dec.empty()) continue;
       lo = any ? std::min(lo, s.dec.min()) : s.dec.min();
       hi = any ? std::max(hi, s.dec.max()) : s.dec.max();
+      any = true;
+    }
+    for (const OverlaySeries& o : overlay_series_) {
+      if (o.chart != c) continue;
+      lo = any ? std::min(lo, o.lo) : o.lo;
+      hi = any ? std::max(hi, o.hi) : o.hi;
       any = true;
     }
     if (any && !frozen_ && !zoomed_) {

@@ -63,6 +63,16 @@ class PlotPanel : public QWidget {
   bool isFrozen() const { return frozen_; }
   void resetZoom();
 
+  /// Pinned runs drawn behind the live run: position, attitude, rotor speeds and |e| of each,
+  /// in the run's colour (x solid, y dashed, z dotted), one legend entry per run and chart.
+  struct Overlay {
+    QString name;
+    QColor color;
+    const std::vector<Sample>* samples;
+  };
+  void setOverlays(const std::vector<Overlay>& overlays);
+  int overlaySeriesCount() const { return static_cast<int>(overlay_series_.size()); }
+
   /// The crosshair reads values from here.
   void setStore(const SampleStore* store) { store_ = store; }
 
@@ -95,6 +105,12 @@ class PlotPanel : public QWidget {
   std::vector<QValueAxis*> xaxes_, yaxes_;
   std::vector<Signal> signals_;
   std::vector<QLineSeries*> markers_;
+  struct OverlaySeries {
+    int chart;
+    QLineSeries* series;
+    double lo, hi;
+  };
+  std::vector<OverlaySeries> overlay_series_;
   const SampleStore* store_ = nullptr;
   double duration_ = 1;
   double diverged_t_ = -1;

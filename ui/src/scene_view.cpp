@@ -319,6 +319,19 @@ void SceneView::redraw() {
   }
 }
 
+void SceneView::setOverlays(const std::vector<std::pair<std::vector<QVector3D>, QColor>>& paths) {
+  for (LineGeometry* g : overlays_) {
+    delete g->entity();  // its components and geometry are its children
+    delete g;
+  }
+  overlays_.clear();
+  for (const auto& [pts, color] : paths) {
+    auto* g = new LineGeometry(root_, color, true);
+    if (pts.size() >= 2) g->setPoints(pts);
+    overlays_.push_back(g);
+  }
+}
+
 void SceneView::setFollow(bool follow) {
   follow_ = follow;
   redraw();

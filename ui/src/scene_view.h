@@ -62,6 +62,10 @@ class SceneView : public QWidget {
   /// Uploads the flown path and moves the camera when following.
   void redraw();
 
+  /// Flown paths of pinned runs, each in its colour.
+  void setOverlays(const std::vector<std::pair<std::vector<QVector3D>, QColor>>& paths);
+  int overlayCount() const { return static_cast<int>(overlays_.size()); }
+
   void setFollow(bool follow);
   bool follow() const { return follow_; }
   void resetView();
@@ -96,6 +100,7 @@ class SceneView : public QWidget {
   LineGeometry* reference_ = nullptr;
   LineGeometry* flown_line_ = nullptr;
   std::vector<QVector3D> flown_;
+  std::vector<LineGeometry*> overlays_;
   std::size_t stride_ = 1, seen_ = 0;
   bool path_dirty_ = false;
   bool follow_ = false;

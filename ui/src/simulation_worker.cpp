@@ -165,6 +165,7 @@ void SimulationWorker::publish(bool state_changed) {
       status_.status = sim_->status();
       status_.t = sim_->time();
       status_.ticks = sim_->ticks();
+      status_.rotor_clamp_count = sim_->rotorClampCount();
       status_.reason = sim_->reason();
       status_.last_update_tick = sim_->lastUpdateTick();
       status_.last_mpc_us = sim_->mpcSolveNs().empty() ? 0 : sim_->mpcSolveNs().back() * 1e-3;

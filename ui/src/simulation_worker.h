@@ -25,6 +25,7 @@ struct WorkerStatus {
   double realtime_factor = 0;  ///< measured over the last ~0.5 s
   double last_mpc_us = 0;      ///< wall time of the last MPC sample
   long ticks = 0;
+  long rotor_clamp_count = 0;    ///< controller samples with a clamped rotor so far
   long last_update_tick = -1;    ///< tick at which the last live change took effect
   std::string reason;            ///< for diverged runs
   std::string rejected;          ///< last live change that could not be applied, and why

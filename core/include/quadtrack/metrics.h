@@ -48,6 +48,10 @@ Summary summarize(const Simulation& sim, double wall_time_s);
 /// on the scenario's sse_interval grid.
 Summary summarize(const Simulation& sim, const std::vector<Sample>& samples, double wall_time_s);
 
+/// Metrics of samples alone (axis metrics, position RMSE, time to track, control effort): what
+/// a stored or pinned run can be measured by. Status, counters and timing are left default.
+Summary summarizeSamples(const Scenario& sc, const std::vector<Sample>& samples);
+
 /// The summary JSON of the headless run (keys as in the README).
 std::string summaryToJson(const Summary& s, const std::string& scenario_name);
 
