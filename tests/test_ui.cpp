@@ -599,3 +599,77 @@ TEST(CompareRuns, PinnedRunsAreOverlaidAndTheTableEqualsTheCoreMetrics) {
   EXPECT_EQ(w.plots()->overlaySeriesCount(), 0);
   EXPECT_FALSE(w.exportPinnedCsv(csv).isEmpty());
 }
+
+namespace {
+bool waitSweep(SweepDialog* d, int timeout_ms = 60000) {
+  QElapsedTimer clock;
+  clock.start();
+  while (d->isRunning() && clock.elapsed() < timeout_ms)
+    QTest::qWait(5);
+  return !d->isRunning();
+}
+}  // namespace
+
+TEST(SweepStudio, AHeatMapOfTwoParametersWhoseCellsLoadTheirRun) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(w.model()->edit("duration", "4").empty());
+  SweepDialog* d = w.sweepDialog();
+  d->reload();
+  d->setSecondAxisEnabled(true);
+  d->setAxis(0, "mpc.hc", 6, 18, 3, false);  // hc <= hp = 18 stays valid
+  d->setAxis(1, "mpc.R_xy[0]", 1, 25, 3, true);
+  d->resize(700, 800);
+  d->show();
+  ASSERT_TRUE(d->start());
+  ASSERT_TRUE(waitSweep(d));
+  ASSERT_EQ(d->points().size(), 9u);
+  // Cells are core evaluations of the same scenarios.
+  const SweepSpec spec = d->spec();
+  for (int idx : {0, 4, 8}) {
+    Scenario s = w.model()->scenario();
+    s.mpc.hc = static_cast<int>(d->points()[idx].values[0]);
+    ASSERT_TRUE(s.validate().empty());
+    s.mpc.R_xy[0] = d->points()[idx].values[1];
+    EXPECT_EQ(d->points()[idx].cost.cost, evaluateCost(s, spec.cost).cost) << idx;
+  }
+  // The heat map's cells map back to grid indices; a click loads (hc = 18, R_xy[0] = 5).
+  HeatMap* h = d->heatMap();
+  const QRect cell = h->cellRect(2, 1);
+  EXPECT_EQ(h->cellAt(cell.center()), std::make_pair(2, 1));
+  const int steps = w.model()->undoStack()->count();
+  const QRect low = h->cellRect(0, 2);  // hc = 6, R_xy[0] = 25
+  QTest::mouseClick(h, Qt::LeftButton, Qt::NoModifier, low.center());
+  EXPECT_EQ(w.model()->scenario().mpc.hc, 6);
+  EXPECT_DOUBLE_EQ(w.model()->scenario().mpc.R_xy[0], 25.0);
+  EXPECT_EQ(w.model()->undoStack()->count(), steps + 1);
+  w.model()->undoStack()->undo();  // one step back to the preset's values
+  EXPECT_EQ(w.model()->scenario().mpc.hc, 18);
+  EXPECT_DOUBLE_EQ(w.model()->scenario().mpc.R_xy[0], 5.0);
+}
+
+TEST(SweepStudio, LargeSweepsNeedConfirmationAndBadPathsAreNamed) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  SweepDialog* d = w.sweepDialog();
+  d->reload();
+  d->setSecondAxisEnabled(true);
+  d->setAxis(0, "mpc.hp", 1, 100, 100, false);
+  d->setAxis(1, "mpc.hc", 1, 100, 100, false);
+  long asked = 0;
+  d->confirmLarge = [&](long runs) {
+    asked = runs;
+    return false;
+  };
+  EXPECT_FALSE(d->start());
+  EXPECT_EQ(asked, 10000);
+  EXPECT_FALSE(d->isRunning());
+  d->setSecondAxisEnabled(false);
+  d->setAxis(0, "mpc.hpp", 1, 10, 5, false);
+  EXPECT_FALSE(d->start());
+  EXPECT_TRUE(d->statusText().contains(QStringLiteral("mpc.hp"))) << d->statusText().toStdString();
+}

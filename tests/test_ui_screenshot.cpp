@@ -189,3 +189,28 @@ TEST(Screenshot, PinnedRunsAreOverlaidAndTabulated) {
   ASSERT_TRUE(shot.save(artifactDir() + QStringLiteral("/quadtrack-compare.png")));
   EXPECT_EQ(w.comparePanel()->table()->rowCount(), 9);
 }
+
+TEST(Screenshot, SweepHeatMap) {
+  MainWindow w;
+  w.errorSink = [](const QString& t, const QString& m) {
+    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
+  };
+  w.confirmDiscard = [] { return true; };
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  SweepDialog* d = w.sweepDialog();
+  d->reload();
+  d->setSecondAxisEnabled(true);  // default grid: hp 18..40 x R_xy[0] 0.5..50 (log), 12 x 12
+  d->show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(d));
+  ASSERT_TRUE(d->start());
+  QElapsedTimer clock;
+  clock.start();
+  while (d->isRunning() && clock.elapsed() < 120000)
+    QTest::qWait(10);
+  QTest::qWait(300);
+  const QImage shot = d->grab().toImage();
+  ASSERT_TRUE(shot.save(artifactDir() + QStringLiteral("/quadtrack-sweep.png")));
+  EXPECT_EQ(d->points().size(), 144u);
+  EXPECT_GT(colouredPixels(shot, shot.rect()), 20000) << "the heat map cells";
+}

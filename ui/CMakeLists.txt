@@ -17,10 +17,12 @@ add_library(quadtrack_ui STATIC
   src/scene_view.h src/scene_view.cpp
   src/tuning_dialog.h src/tuning_dialog.cpp
   src/compare_panel.h src/compare_panel.cpp
+  src/sweep_dialog.h src/sweep_dialog.cpp
   src/main_window.h src/main_window.cpp)
 target_include_directories(quadtrack_ui PUBLIC src)
 target_compile_definitions(quadtrack_ui PUBLIC QT_NO_CAST_FROM_ASCII QT_NO_FOREACH)
 target_link_libraries(quadtrack_ui
   PUBLIC quadtrack_core Qt6::Widgets Qt6::Charts Qt6::Svg Qt6::3DCore Qt6::3DRender
          Qt6::3DExtras Qt6::3DInput Qt6::3DLogic
-  PRIVATE nlohmann_json::nlohmann_json quadtrack_warnings)
+  PUBLIC nlohmann_json::nlohmann_json
+  PRIVATE quadtrack_warnings)

@@ -235,6 +235,12 @@ void MainWindow::buildActions() {
     d->show();
     d->raise();
   });
+  tools->addAction(tr("Parameter &sweep…"), this, [this] {
+    SweepDialog* d = sweepDialog();
+    if (!d->isRunning()) d->reload();
+    d->show();
+    d->raise();
+  });
 
   QMenu* view = menuBar()->addMenu(tr("&View"));
   for (QDockWidget* d : {scenario_dock_, vehicle_dock_, controller_dock_, scene_dock_})
@@ -419,6 +425,11 @@ QString MainWindow::exportPinnedCsv(const QString& path) {
   if (!error.isEmpty())
     showError(tr("Export of the pinned runs failed"), tr("File: %1\n\n%2").arg(path, error));
   return error;
+}
+
+SweepDialog* MainWindow::sweepDialog() {
+  if (!sweep_) sweep_ = new SweepDialog(&model_, this);
+  return sweep_;
 }
 
 TuningDialog* MainWindow::tuningDialog() {

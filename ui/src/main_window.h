@@ -20,6 +20,7 @@
 #include "scenario_model.h"
 #include "scene_view.h"
 #include "simulation_worker.h"
+#include "sweep_dialog.h"
 #include "tuning_dialog.h"
 
 namespace quadtrack::ui {
@@ -70,6 +71,8 @@ class MainWindow : public QMainWindow {
 
   /// The automatic-tuning dialog (created on first use).
   TuningDialog* tuningDialog();
+  /// The sweep dialog (created on first use).
+  SweepDialog* sweepDialog();
 
   // Export. Each returns an empty string on success, else the reason (also shown to the user).
   QString exportCsv(const QString& path);
@@ -137,6 +140,7 @@ class MainWindow : public QMainWindow {
   QDockWidget *scenario_dock_, *vehicle_dock_, *controller_dock_, *scene_dock_;
   QMenu* recent_menu_ = nullptr;
   TuningDialog* tuning_ = nullptr;
+  SweepDialog* sweep_ = nullptr;
   std::vector<PinnedRun> pinned_;
   ComparePanel* compare_ = nullptr;
   QDockWidget* compare_dock_ = nullptr;
