@@ -162,6 +162,10 @@ TEST(TuneSpecJson, BadSpecsNameTheirFields) {
   EXPECT_TRUE(has(is, "parameters[0].lower", "log scale"));
   is = issuesOf(R"({"parameters": [{"path": "mpc.Rz", "lower": 0.1, "upper": 1}]})");
   EXPECT_TRUE(has(is, "parameters[0].path", "did you mean \"mpc.R_z\""));
+  is = issuesOf(R"({"parameters": [{"path": "mpc.reference_mode", "lower": 0, "upper": 1}]})");
+  EXPECT_TRUE(has(is, "parameters[0].path", "not a numeric scenario field"));
+  is = issuesOf(R"({"parameters": [{"path": "mpc.tilt_limit", "lower": 0.1, "upper": 1}]})");
+  EXPECT_TRUE(is.empty()) << "a field that may be \"none\" is numeric";
   is = issuesOf(R"({"parameters": [{"path": "mpc.R_z", "lower": 0.1, "upper": 1}], "psoo": {}})");
   EXPECT_TRUE(has(is, "psoo", "did you mean \"pso\""));
   is = issuesOf(

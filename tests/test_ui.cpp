@@ -384,12 +384,17 @@ TEST(DesktopRun, PacingHoldsRealTimeAndPauseStops) {
 }
 
 namespace {
-bool waitInstant(MainWindow& w, int timeout_ms = 30000) {
+/// Pumps the event loop until `done()` holds or the timeout passes; returns done().
+template <class F>
+bool waitUntil(F done, int timeout_ms = 60000) {
   QElapsedTimer clock;
   clock.start();
-  while (w.instantShown() != w.instantRequested() && clock.elapsed() < timeout_ms)
+  while (!done() && clock.elapsed() < timeout_ms)
     QTest::qWait(2);
-  return w.instantShown() == w.instantRequested();
+  return done();
+}
+bool waitInstant(MainWindow& w) {
+  return waitUntil([&] { return w.instantShown() == w.instantRequested(); }, 30000);
 }
 }  // namespace
 
@@ -441,11 +446,7 @@ TEST(InstantWhatIf, StaleRunsAreAbandonedAndOnlyTheNewestValueIsDrawn) {
 
 namespace {
 bool waitTuning(TuningDialog* d, int timeout_ms = 60000) {
-  QElapsedTimer clock;
-  clock.start();
-  while (d->isRunning() && clock.elapsed() < timeout_ms)
-    QTest::qWait(5);
-  return !d->isRunning();
+  return waitUntil([d] { return !d->isRunning(); }, timeout_ms);
 }
 }  // namespace
 
@@ -601,12 +602,8 @@ TEST(CompareRuns, PinnedRunsAreOverlaidAndTheTableEqualsTheCoreMetrics) {
 }
 
 namespace {
-bool waitSweep(SweepDialog* d, int timeout_ms = 60000) {
-  QElapsedTimer clock;
-  clock.start();
-  while (d->isRunning() && clock.elapsed() < timeout_ms)
-    QTest::qWait(5);
-  return !d->isRunning();
+bool waitSweep(SweepDialog* d) {
+  return waitUntil([d] { return !d->isRunning(); });
 }
 }  // namespace
 

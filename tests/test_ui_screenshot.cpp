@@ -67,15 +67,19 @@ QString artifactDir() {
   QDir().mkpath(d);
   return d;
 }
+/// A main window as the screenshot tests use it: errors fail the test, no dialogs.
+void prepare(MainWindow& w) {
+  w.errorSink = [](const QString& t, const QString& m) {
+    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
+  };
+  w.confirmDiscard = [] { return true; };
+}
 }  // namespace
 
 TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
   ASSERT_EQ(QGuiApplication::platformName(), QStringLiteral("xcb"));
   MainWindow w;
-  w.errorSink = [](const QString& t, const QString& m) {
-    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
-  };
-  w.confirmDiscard = [] { return true; };
+  prepare(w);
   w.resize(1560, 960);
   w.move(0, 0);
   w.show();
@@ -134,10 +138,7 @@ TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
 
 TEST(Screenshot, TuningDialogShowsProgressAndTheBestCostCurve) {
   MainWindow w;
-  w.errorSink = [](const QString& t, const QString& m) {
-    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
-  };
-  w.confirmDiscard = [] { return true; };
+  prepare(w);
   w.show();
   ASSERT_TRUE(w.openScenario(QStringLiteral("pid-altitude")));
   TuningDialog* d = w.tuningDialog();
@@ -160,10 +161,7 @@ TEST(Screenshot, TuningDialogShowsProgressAndTheBestCostCurve) {
 
 TEST(Screenshot, PinnedRunsAreOverlaidAndTabulated) {
   MainWindow w;
-  w.errorSink = [](const QString& t, const QString& m) {
-    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
-  };
-  w.confirmDiscard = [] { return true; };
+  prepare(w);
   w.resize(1560, 960);
   w.move(0, 0);
   w.show();
@@ -192,10 +190,7 @@ TEST(Screenshot, PinnedRunsAreOverlaidAndTabulated) {
 
 TEST(Screenshot, SweepHeatMap) {
   MainWindow w;
-  w.errorSink = [](const QString& t, const QString& m) {
-    ADD_FAILURE() << t.toStdString() << ": " << m.toStdString();
-  };
-  w.confirmDiscard = [] { return true; };
+  prepare(w);
   w.show();
   ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
   SweepDialog* d = w.sweepDialog();

@@ -177,17 +177,11 @@ int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostrea
 int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std::string& program) {
   if (o.csv.empty()) throw InputError({{"--csv", "", "is required with --sweep"}});
   const SweepSpec spec = sweepSpecFromJson(readSpec("--sweep", o.sweep), o.sweep);
-  for (std::size_t i = 0; i < spec.axes.size(); ++i) {
-    try {
-      applyOverride(sc, spec.axes[i].path + "=" + formatNumber(spec.axes[i].values.front()));
-    } catch (const InputError& e) {
-      const std::string m = e.issues().front().allowed;
-      if (m.find("unknown field") != std::string::npos || m.find("expected") != std::string::npos)
-        throw InputError(
-            {{o.sweep + ": parameters[" + std::to_string(i) + "].path", spec.axes[i].path,
-              "is not a numeric scenario field: " + e.issues().front().message()}});
-    }
-  }
+  Issues issues;
+  for (std::size_t i = 0; i < spec.axes.size(); ++i)
+    append(issues, checkNumericPath(sc, spec.axes[i].path,
+                                    o.sweep + ": parameters[" + std::to_string(i) + "].path"));
+  if (!issues.empty()) throw InputError(std::move(issues));
   const auto points = sweep(sc, spec, [&](long done, long total) {
     progressBar(err, "sweep", done, total, std::nan(""));
   });

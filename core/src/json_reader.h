@@ -89,6 +89,16 @@ class Reader {
     issues_.push_back({field(key), describe(*v), "wrong type: expected an integer"});
   }
 
+  void boolean(const char* key, bool& out) {
+    const json* v = get(key);
+    if (!v) return;
+    if (v->is_boolean()) {
+      out = v->get<bool>();
+    } else {
+      issues_.push_back({field(key), describe(*v), "wrong type: expected true or false"});
+    }
+  }
+
   void string(const char* key, std::string& out, bool required = false) {
     const json* v = get(key, required);
     if (!v) return;

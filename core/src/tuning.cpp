@@ -44,6 +44,29 @@ void parallelFor(int n, int threads, const std::function<void(int)>& f) {
     th.join();
 }
 
+/// The JSON node at a dotted path with [i] indices, or nullptr.
+const json* nodeAt(const json& root, const std::string& path) {
+  const json* node = &root;
+  std::size_t pos = 0;
+  while (node && pos <= path.size()) {
+    const std::size_t dot = path.find('.', pos);
+    std::string part = path.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos);
+    int index = -1;
+    if (const auto br = part.find('['); br != std::string::npos) {
+      index = std::atoi(part.c_str() + br + 1);
+      part = part.substr(0, br);
+    }
+    node = node->is_object() && node->contains(part) ? &(*node)[part] : nullptr;
+    if (node && index >= 0)
+      node = node->is_array() && index < static_cast<int>(node->size())
+                 ? &(*node)[static_cast<std::size_t>(index)]
+                 : nullptr;
+    if (dot == std::string::npos) break;
+    pos = dot + 1;
+  }
+  return node;
+}
+
 void readCost(Reader& parent, const char* key, CostSpec& c) {
   Reader r(parent.object(key), parent.field(key), parent.issues());
   r.choice("kind", c.kind, kCostKinds);
@@ -94,20 +117,9 @@ Issues TuneSpec::validate(const Scenario& base) const {
     if (p.log_scale && !(p.lower > 0))
       k.fail("lower", formatNumber(p.lower), "must be > 0 on a log scale");
     append(out, k.take());
-    // The path must name a numeric field of the scenario.
-    try {
-      applyOverride(base, p.path + "=" + formatNumber(std::isfinite(p.lower) ? p.lower : 0));
-    } catch (const InputError& e) {
-      const Issue& first = e.issues().front();
-      if (first.allowed.find("unknown field") != std::string::npos ||
-          first.allowed.find("section") != std::string::npos ||
-          first.allowed.find("index") != std::string::npos ||
-          first.allowed.find("expected") != std::string::npos) {
-        out.push_back({f + ".path", p.path, "is not a numeric scenario field: " + first.message()});
-      }
-      // Other issues (e.g. the lower bound itself is out of the field's range) are found per
-      // candidate and penalised, so the bounds may be generous.
-    }
+    // The path must name a numeric field. Values out of the field's own range are not an
+    // error here: such candidates are penalised, so the bounds may be generous.
+    append(out, checkNumericPath(base, p.path, f + ".path"));
   }
   Checker k("pso");
   if (pso.swarm < 2 || pso.swarm > 10000)
@@ -140,20 +152,8 @@ TuneSpec tuneSpecFromJson(const std::string& text, const std::string& source) {
           r.string("path", p.path, true);
           r.number("lower", p.lower, false, true);
           r.number("upper", p.upper, false, true);
-          if (const json* l = r.get("log")) {
-            if (l->is_boolean())
-              p.log_scale = l->get<bool>();
-            else
-              issues.push_back(
-                  {r.field("log"), detail::describe(*l), "wrong type: expected true or false"});
-          }
-          if (const json* l = r.get("integer")) {
-            if (l->is_boolean())
-              p.integer = l->get<bool>();
-            else
-              issues.push_back(
-                  {r.field("integer"), detail::describe(*l), "wrong type: expected true or false"});
-          }
+          r.boolean("log", p.log_scale);
+          r.boolean("integer", p.integer);
           spec.params.push_back(p);
         }
       }
@@ -233,26 +233,30 @@ Scenario withParams(const Scenario& base, const std::vector<TunableParam>& param
   return s;
 }
 
+Issues checkNumericPath(const Scenario& s, const std::string& path, const std::string& field) {
+  // Unknown names, sections and bad indices are what --set itself reports.
+  try {
+    applyOverride(s, path + "=0");
+  } catch (const InputError& e) {
+    const Issue& first = e.issues().front();
+    const bool structural = first.allowed.find("unknown field") != std::string::npos ||
+                            first.allowed.find("section") != std::string::npos ||
+                            first.allowed.find("index") != std::string::npos;
+    if (structural) return {{field, path, "is not a numeric scenario field: " + first.message()}};
+  }
+  // A number, or "none" where a field allows "no limit" (tilt_limit, omega_max, ...).
+  const json j = json::parse(scenarioToJson(s));
+  const json* node = nodeAt(j, path);
+  if (node && !node->is_number() && !(node->is_string() && node->get<std::string>() == "none"))
+    return {{field, path, "is not a numeric scenario field (it holds " + node->dump() + ")"}};
+  return {};
+}
+
 std::vector<double> paramValues(const Scenario& s, const std::vector<TunableParam>& params) {
   const json j = json::parse(scenarioToJson(s));
   std::vector<double> out;
   for (const TunableParam& p : params) {
-    const json* node = &j;
-    std::size_t pos = 0;
-    while (node && pos <= p.path.size()) {
-      const std::size_t dot = p.path.find('.', pos);
-      std::string part =
-          p.path.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos);
-      int index = -1;
-      if (const auto br = part.find('['); br != std::string::npos) {
-        index = std::stoi(part.substr(br + 1));
-        part = part.substr(0, br);
-      }
-      node = node->contains(part) ? &(*node)[part] : nullptr;
-      if (node && index >= 0) node = &(*node)[static_cast<std::size_t>(index)];
-      if (dot == std::string::npos) break;
-      pos = dot + 1;
-    }
+    const json* node = nodeAt(j, p.path);
     out.push_back(node && node->is_number() ? node->get<double>() : std::nan(""));
   }
   return out;
@@ -444,7 +448,7 @@ SweepSpec sweepSpecFromJson(const std::string& text, const std::string& source) 
           r.number("from", from);
           r.number("to", to);
           r.integer("steps", steps);
-          if (const json* l = r.get("log")) log = l->is_boolean() && l->get<bool>();
+          r.boolean("log", log);
           if (a.values.empty() && !r.get("values")) {
             if (steps < 2 || steps > 10000) {
               issues.push_back({f + ".steps", std::to_string(steps),
@@ -466,8 +470,7 @@ SweepSpec sweepSpecFromJson(const std::string& text, const std::string& source) 
       }
     }
     readCost(top, "cost", spec.cost);
-    if (const json* c = top.get("confirm_large"))
-      spec.confirm_large = c->is_boolean() && c->get<bool>();
+    top.boolean("confirm_large", spec.confirm_large);
     top.integer("threads", spec.threads);
   }
   long runs = 1;

@@ -88,11 +88,7 @@ void SampleStore::clear() {
 void SampleStore::append(const Sample& s) {
   if (seen_++ % stride_ != 0) return;
   if (samples_.size() >= cap_) {
-    // Keep every other sample: the history still spans the whole run at half the density.
-    std::size_t w = 0;
-    for (std::size_t r = 0; r < samples_.size(); r += 2)
-      samples_[w++] = samples_[r];
-    samples_.resize(w);
+    keepEveryOther(samples_);
     stride_ *= 2;
     if ((seen_ - 1) % stride_ != 0) return;
   }

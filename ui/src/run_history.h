@@ -10,6 +10,16 @@
 
 namespace quadtrack::ui {
 
+/// Drops every other element in place (keeps indices 0, 2, 4, ...): how the bounded histories
+/// halve their density when they reach their cap, still spanning the whole run.
+template <class T>
+void keepEveryOther(std::vector<T>& v) {
+  std::size_t w = 0;
+  for (std::size_t r = 0; r < v.size(); r += 2)
+    v[w++] = v[r];
+  v.resize(w);
+}
+
 /// Min/max decimation of one signal into at most `kMaxBuckets` time buckets; the bucket width
 /// doubles when they fill, so memory is bounded and appends are O(1) amortised. points()
 /// merges further down to a pixel budget and always ends on the last sample exactly.

@@ -26,6 +26,7 @@
 #include <cmath>
 
 #include "quadtrack/dynamics.h"
+#include "run_history.h"
 
 namespace quadtrack::ui {
 
@@ -289,10 +290,7 @@ void SceneView::append(const std::vector<Sample>& batch) {
   for (const Sample& smp : batch) {
     if (seen_++ % stride_ != 0) continue;
     if (flown_.size() >= kMaxPathPoints) {
-      std::size_t w = 0;
-      for (std::size_t r = 0; r < flown_.size(); r += 2)
-        flown_[w++] = flown_[r];
-      flown_.resize(w);
+      keepEveryOther(flown_);
       stride_ *= 2;
     }
     flown_.push_back(toQ(smp.s[ix::x], smp.s[ix::y], smp.s[ix::z]));

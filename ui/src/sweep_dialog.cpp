@@ -314,16 +314,11 @@ bool SweepDialog::start() {
   base_ = model_->scenario();
   try {
     spec_ = spec();
-    for (std::size_t i = 0; i < spec_.axes.size(); ++i) {
-      try {
-        applyOverride(base_, spec_.axes[i].path + "=" + formatNumber(spec_.axes[i].values.front()));
-      } catch (const InputError& e) {
-        const std::string m = e.issues().front().allowed;
-        if (m.find("unknown field") != std::string::npos || m.find("expected") != std::string::npos)
-          throw InputError({{"parameter " + std::to_string(i + 1), spec_.axes[i].path,
-                             "is not a numeric scenario field: " + e.issues().front().message()}});
-      }
-    }
+    Issues issues;
+    for (std::size_t i = 0; i < spec_.axes.size(); ++i)
+      append(issues,
+             checkNumericPath(base_, spec_.axes[i].path, "parameter " + std::to_string(i + 1)));
+    if (!issues.empty()) throw InputError(std::move(issues));
   } catch (const InputError& e) {
     status_->setText(tr("Not started:\n") + QString::fromStdString(e.what()));
     return false;

@@ -74,6 +74,10 @@ CostResult evaluateCost(const Scenario& s, const CostSpec& c,
 /// when the result is not a valid scenario (e.g. hc > hp).
 Scenario withParams(const Scenario& base, const std::vector<TunableParam>& params,
                     const std::vector<double>& values);
+/// Empty when `path` names a numeric field of `s` (a number, or "none" where that is allowed);
+/// otherwise one issue on `field` saying why, with the closest valid name for a typo.
+Issues checkNumericPath(const Scenario& s, const std::string& path, const std::string& field);
+
 /// Current values of the parameters in `s`.
 std::vector<double> paramValues(const Scenario& s, const std::vector<TunableParam>& params);
 
