@@ -74,13 +74,13 @@ TEST(Pso, SameSeedSameResultWhateverTheThreadCount) {
 
 TEST(Tune, APidStepScenarioEndsNoWorseThanItStartsAndIsReproducible) {
   Scenario sc = *preset("pid-altitude");
-  sc.duration_s = 10;
+  sc.duration_s = 5;  // kept short: this test also runs under the sanitizers
   TuneSpec spec;
   spec.params = {{"pid.z.P", 0.05, 20, true, false}, {"pid.z.D", 0.05, 20, true, false}};
   spec.cost.kind = CostKind::kSse;
   spec.cost.axes = {"z"};
-  spec.pso.swarm = 8;
-  spec.pso.iterations = 4;
+  spec.pso.swarm = 6;
+  spec.pso.iterations = 3;
   ASSERT_TRUE(spec.validate(sc).empty());
   const TuneResult r = tune(sc, spec);
   EXPECT_FALSE(r.cancelled);

@@ -44,9 +44,10 @@ void parallelFor(int n, int threads, const std::function<void(int)>& f) {
     th.join();
 }
 
-/// The JSON node at a dotted path with [i] indices, or nullptr.
-const json* nodeAt(const json& root, const std::string& path) {
-  const json* node = &root;
+/// The JSON node at a dotted path with [i] indices, or nullptr (const or mutable).
+template <class J>
+J* nodeAt(J& root, const std::string& path) {
+  J* node = &root;
   std::size_t pos = 0;
   while (node && pos <= path.size()) {
     const std::size_t dot = path.find('.', pos);
@@ -225,12 +226,14 @@ CostResult evaluateCost(const Scenario& s, const CostSpec& c, const std::atomic<
 
 Scenario withParams(const Scenario& base, const std::vector<TunableParam>& params,
                     const std::vector<double>& values) {
-  Scenario s = base;
+  // One JSON round trip for all the values, then one full validation.
+  json j = json::parse(scenarioToJson(base));
   for (std::size_t i = 0; i < params.size(); ++i) {
-    const double v = params[i].integer ? std::round(values[i]) : values[i];
-    s = applyOverride(s, params[i].path + "=" + formatNumber(v));
+    json* node = nodeAt(j, params[i].path);
+    if (!node) return applyOverride(base, params[i].path + "=0");  // throws the --set message
+    *node = params[i].integer ? std::round(values[i]) : values[i];
   }
-  return s;
+  return scenarioFromJson(j.dump(), "tuning candidate");
 }
 
 Issues checkNumericPath(const Scenario& s, const std::string& path, const std::string& field) {
@@ -363,6 +366,7 @@ TuneResult tune(const Scenario& base, const TuneSpec& spec,
     return vals;
   };
   auto cost = [&](const std::vector<double>& xs) {
+    if (cancel && cancel->load(std::memory_order_relaxed)) return spec.cost.divergence_penalty;
     try {
       const CostResult c =
           evaluateCost(withParams(base, spec.params, natural(xs)), spec.cost, cancel);
