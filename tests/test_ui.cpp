@@ -477,6 +477,13 @@ TEST(TuningStudio, TuneApplyAndUndoInOneStep) {
     EXPECT_EQ(w.model()->scenario().pid.z.P, r.best_values[0]);
     EXPECT_EQ(w.model()->scenario().pid.z.D, r.best_values[1]);
     EXPECT_EQ(w.model()->undoStack()->count(), steps + 1) << "Apply is one undo step";
+    // The tuned run is shown at once.
+    ASSERT_TRUE(waitInstant(w));
+    w.repaintNow();
+    Simulation tuned(w.model()->scenario());
+    tuned.run();
+    ASSERT_EQ(w.store().samples().size(), tuned.log().size());
+    EXPECT_EQ(w.store().samples().back().s, tuned.log().back().s);
     w.model()->undoStack()->undo();
     EXPECT_EQ(w.model()->scenario().pid.z.P, 0.39);
     EXPECT_EQ(w.model()->scenario().pid.z.D, 0.78);
@@ -641,6 +648,13 @@ TEST(SweepStudio, AHeatMapOfTwoParametersWhoseCellsLoadTheirRun) {
   QTest::mouseClick(h, Qt::LeftButton, Qt::NoModifier, low.center());
   EXPECT_EQ(w.model()->scenario().mpc.hc, 6);
   EXPECT_DOUBLE_EQ(w.model()->scenario().mpc.R_xy[0], 25.0);
+  // ... and the window shows that run at once, the same as a headless run of those values.
+  ASSERT_TRUE(waitInstant(w));
+  w.repaintNow();
+  Simulation loaded(w.model()->scenario());
+  loaded.run();
+  ASSERT_EQ(w.store().samples().size(), loaded.log().size());
+  EXPECT_EQ(w.store().samples().back().s, loaded.log().back().s);
   EXPECT_EQ(w.model()->undoStack()->count(), steps + 1);
   w.model()->undoStack()->undo();  // one step back to the preset's values
   EXPECT_EQ(w.model()->scenario().mpc.hc, 18);

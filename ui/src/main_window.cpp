@@ -428,13 +428,24 @@ QString MainWindow::exportPinnedCsv(const QString& path) {
 }
 
 SweepDialog* MainWindow::sweepDialog() {
-  if (!sweep_) sweep_ = new SweepDialog(&model_, this);
+  if (!sweep_) {
+    sweep_ = new SweepDialog(&model_, this);
+    connect(sweep_, &SweepDialog::pointLoaded, this, &MainWindow::showRunOfCurrentValues);
+  }
   return sweep_;
 }
 
 TuningDialog* MainWindow::tuningDialog() {
-  if (!tuning_) tuning_ = new TuningDialog(&model_, this);
+  if (!tuning_) {
+    tuning_ = new TuningDialog(&model_, this);
+    connect(tuning_, &TuningDialog::applied, this, &MainWindow::showRunOfCurrentValues);
+  }
   return tuning_;
+}
+
+void MainWindow::showRunOfCurrentValues() {
+  started_ = true;  // later edits go to this run as live changes, or wait for Reset
+  requestInstantRun();
 }
 
 void MainWindow::setInstant(bool on) {

@@ -129,6 +129,9 @@ class MainWindow : public QMainWindow {
   long shown_instant_gen_ = -1;
   long shown_run_id_ = -1;
   void requestInstantRun();
+  /// Shows the run of the current values at once (after a sweep point or a tuning result is
+  /// loaded): a one-off what-if run, whatever the instant mode.
+  void showRunOfCurrentValues();
   bool started_ = false;
   QTimer repaint_;
 

@@ -437,6 +437,7 @@ bool SweepDialog::loadPoint(int i, int k) {
   status_->setText(
       status_->text().section(QStringLiteral(". Loaded"), 0, 0) +
       tr(". Loaded point %1 (cost %2).").arg(idx + 1).arg(points_[idx].cost.cost, 0, 'g', 6));
+  if (ok) emit pointLoaded();
   return ok;
 }
 

@@ -73,6 +73,8 @@ class SweepDialog : public QDialog {
 
  signals:
   void finished();
+  /// A grid point's values were loaded into the scenario (the window then shows its run).
+  void pointLoaded();
 
  private:
   struct AxisWidgets {

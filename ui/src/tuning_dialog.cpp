@@ -343,6 +343,7 @@ bool TuningDialog::apply() {
   model_->undoStack()->endMacro();
   status_->setText(status_->text() + tr("\nApplied (Edit → Undo reverts it)."));
   apply_->setEnabled(false);
+  emit applied();
   return true;
 }
 

@@ -53,6 +53,8 @@ class TuningDialog : public QDialog {
 
  signals:
   void finished();
+  /// The best parameters were applied to the scenario (the window then shows their run).
+  void applied();
 
  private:
   void onProgress(const PsoProgress& p);
