@@ -6,6 +6,7 @@
 #include <QFile>
 #include <QLegendMarker>
 #include <QSignalSpy>
+#include <QStatusBar>
 #include <QTemporaryDir>
 #include <QTest>
 #include <cmath>
@@ -683,4 +684,28 @@ TEST(SweepStudio, LargeSweepsNeedConfirmationAndBadPathsAreNamed) {
   d->setAxis(0, "mpc.hpp", 1, 10, 5, false);
   EXPECT_FALSE(d->start());
   EXPECT_TRUE(d->statusText().contains(QStringLiteral("mpc.hp"))) << d->statusText().toStdString();
+}
+
+TEST(DesktopRun, AnEditAfterTheRunEndedWaitsForResetAndSaysSo) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-yaw")));
+  ASSERT_TRUE(w.model()->edit("duration", "2").empty());
+  ASSERT_TRUE(runToEnd(w));
+  const State end = w.store().samples().back().s;
+  w.vehiclePanel()->editor("vehicle.mass")->commitText(QStringLiteral("1.3"));
+  EXPECT_TRUE(w.statusBar()->currentMessage().contains(QStringLiteral("press Reset")))
+      << w.statusBar()->currentMessage().toStdString();
+  QTest::qWait(50);
+  w.repaintNow();
+  EXPECT_EQ(w.store().samples().back().s, end) << "the finished run is kept";
+  w.resetRun();
+  ASSERT_TRUE(runToEnd(w));
+  Scenario heavier = *preset("pid-yaw");
+  heavier.duration_s = 2;
+  heavier.vehicle.mass_kg = 1.3;
+  Simulation fresh(heavier);
+  fresh.run();
+  EXPECT_EQ(w.store().samples().back().s, fresh.log().back().s) << "Reset flies the new value";
 }

@@ -345,8 +345,13 @@ void MainWindow::onValueChanged(const QString& path) {
     plots_->clear(sc);
     scene_->clear(sc);
     toWorker([w = worker_, sc] { w->load(sc); });
+  } else if (runEnded()) {
+    statusBar()->showMessage(
+        tr("%1 changed; the run has ended: press Reset (Ctrl+R) to fly again with it").arg(path),
+        6000);
   } else {
     toWorker([w = worker_, sc] { w->update(sc); });
+    if (path.startsWith(QStringLiteral("reference."))) scene_->setReference(sc);
     statusBar()->showMessage(tr("%1 changed: applied at the next controller sample").arg(path),
                              3000);
   }

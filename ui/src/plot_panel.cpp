@@ -145,7 +145,10 @@ PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
   auto* grid = new QGridLayout(this);
   grid->setContentsMargins(2, 2, 2, 2);
   grid->setSpacing(2);
-  const char* titles[] = {"Position", "Attitude", "Rotor speeds", "Position error"};
+  // References are dashed in the same colour as their signal; their legend entries are left out
+  // (the titles say so), which keeps the legends readable when runs are pinned.
+  const char* titles[] = {"Position (dashed: reference)", "Attitude (dashed: reference)",
+                          "Rotor speeds", "Position error"};
   const char* ytitles[] = {"position [m]", "angle [rad]", "rotor speed [rad/s]", "error [m]"};
   for (int i = 0; i < 4; ++i) {
     auto* chart = new QChart;
@@ -260,7 +263,6 @@ void PlotPanel::clear(const Scenario& sc) {
   for (Signal& s : signals_) {
     s.dec.clear();
     s.series->clear();
-    s.shown = true;
   }
   for (int i = 0; i < chartCount(); ++i) {
     markers_[i]->clear();
@@ -331,8 +333,10 @@ void PlotPanel::redraw() {
       for (const auto& p : dec)
         pts.append(QPointF(p.t, p.v));
       s.series->replace(pts);
+      // References share their signal's colour, dashed; their legend entries are left out.
+      const bool in_legend = !s.dec.empty() && !s.series->name().endsWith(QStringLiteral("_ref"));
       for (QLegendMarker* lm : chart(c)->legend()->markers(s.series))
-        lm->setVisible(!s.dec.empty());
+        lm->setVisible(in_legend);
       if (s.dec.empty()) continue;
       lo = any ? std::min(lo, s.dec.min()) : s.dec.min();
       hi = any ? std::max(hi, s.dec.max()) : s.dec.max();

@@ -95,7 +95,6 @@ class PlotPanel : public QWidget {
     QLineSeries* series;
     std::function<double(const Sample&)> value;
     MinMaxDecimator dec;
-    bool shown = true;  // legend entry visible
   };
   void addSignal(int chart, const QString& name, QColor color, bool dashed,
                  std::function<double(const Sample&)> value);
