@@ -37,7 +37,6 @@ void SimulationWorker::load(const quadtrack::Scenario& scenario) {
     std::lock_guard<std::mutex> lock(mutex_);
     buffer_.clear();
   }
-  step_target_ = -1;
   rtf_ = 0;
   ++run_id_;
   instant_generation_ = -1;

@@ -85,7 +85,6 @@ class SimulationWorker : public QObject {
   double pacing_ = 1.0;
   double stop_at_ = -1;
   bool running_ = false;
-  long step_target_ = -1;
   // Pacing: the simulation time and the wall clock when the run was last resumed.
   QElapsedTimer wall_;
   double t_resume_ = 0;

@@ -204,8 +204,7 @@ void TuningDialog::reload() {
     if (on) pick.push_back(c.path);
   }
   selectOnly(pick);
-  const bool pid = s.controller == ControllerType::kPid;
-  cost_->setCurrentIndex(pid ? 0 : 0);
+  cost_->setCurrentIndex(0);  // SSE (5.1), the thesis's criterion
   start_->setEnabled(!cands.empty());
   if (cands.empty()) status_->setText(tr("Open-loop scenarios have nothing to tune."));
 }
