@@ -99,13 +99,14 @@ int main(int argc, char** argv) {
   // log scales two decades either side of the published values, cost SSE (5.1) of x, y, z.
   if (sc->controller == ControllerType::kMpc) {
     TuneSpec spec;
-    const std::vector<std::string> paths = {"mpc.Q_z[0]",  "mpc.Q_z[1]",  "mpc.R_z",     "mpc.G_z[0]",
-                                            "mpc.G_z[1]",  "mpc.Q_xy[0]", "mpc.Q_xy[1]", "mpc.Q_xy[2]",
-                                            "mpc.Q_xy[3]", "mpc.R_xy[0]", "mpc.R_xy[1]", "mpc.G_xy[0]",
-                                            "mpc.G_xy[1]", "mpc.G_xy[2]", "mpc.G_xy[3]"};
+    const std::vector<std::string> paths = {
+        "mpc.Q_z[0]",  "mpc.Q_z[1]",  "mpc.R_z",     "mpc.G_z[0]",  "mpc.G_z[1]",
+        "mpc.Q_xy[0]", "mpc.Q_xy[1]", "mpc.Q_xy[2]", "mpc.Q_xy[3]", "mpc.R_xy[0]",
+        "mpc.R_xy[1]", "mpc.G_xy[0]", "mpc.G_xy[1]", "mpc.G_xy[2]", "mpc.G_xy[3]"};
     const std::vector<double> now = paramValues(*sc, [&] {
       std::vector<TunableParam> ps;
-      for (const auto& p : paths) ps.push_back({p, 0, 1, false, false});
+      for (const auto& p : paths)
+        ps.push_back({p, 0, 1, false, false});
       return ps;
     }());
     for (std::size_t i = 0; i < paths.size(); ++i)

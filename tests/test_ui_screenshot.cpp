@@ -67,6 +67,15 @@ QString artifactDir() {
   QDir().mkpath(d);
   return d;
 }
+/// Pumps the event loop until `done()` holds or the timeout passes.
+template <class F>
+void waitUntil(F done, int timeout_ms = 60000) {
+  QElapsedTimer clock;
+  clock.start();
+  while (!done() && clock.elapsed() < timeout_ms)
+    QTest::qWait(10);
+}
+
 /// A main window as the screenshot tests use it: errors fail the test, no dialogs.
 void prepare(MainWindow& w) {
   w.errorSink = [](const QString& t, const QString& m) {
@@ -87,10 +96,7 @@ TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
   ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
   w.setPacing(SimulationWorker::kAsFastAsPossible);
   w.run();
-  QElapsedTimer clock;
-  clock.start();
-  while (!w.runEnded() && clock.elapsed() < 60000)
-    QTest::qWait(10);
+  waitUntil([&] { return w.runEnded(); });
   w.repaintNow();
   ASSERT_TRUE(w.runEnded());
   QTest::qWait(1500);  // let Qt 3D (software GL) draw a few frames
@@ -148,10 +154,7 @@ TEST(Screenshot, TuningDialogShowsProgressAndTheBestCostCurve) {
   d->show();
   ASSERT_TRUE(QTest::qWaitForWindowExposed(d));
   ASSERT_TRUE(d->start());
-  QElapsedTimer clock;
-  clock.start();
-  while (d->isRunning() && clock.elapsed() < 60000)
-    QTest::qWait(10);
+  waitUntil([d] { return !d->isRunning(); }, 60000);
   QTest::qWait(300);
   const QImage shot = d->grab().toImage();
   ASSERT_TRUE(shot.save(artifactDir() + QStringLiteral("/quadtrack-tuning.png")));
@@ -168,12 +171,7 @@ TEST(Screenshot, PinnedRunsAreOverlaidAndTabulated) {
   ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
   ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-setpoint")));
   w.setInstant(true);
-  auto settle = [&] {
-    QElapsedTimer c;
-    c.start();
-    while (w.instantShown() != w.instantRequested() && c.elapsed() < 30000)
-      QTest::qWait(10);
-  };
+  auto settle = [&] { waitUntil([&] { return w.instantShown() == w.instantRequested(); }, 30000); };
   settle();
   ASSERT_TRUE(w.pinCurrentRun(QStringLiteral("dt 0.1 s")));
   ASSERT_TRUE(w.model()->edit("mpc.dt", "0.05").empty());
@@ -199,10 +197,7 @@ TEST(Screenshot, SweepHeatMap) {
   d->show();
   ASSERT_TRUE(QTest::qWaitForWindowExposed(d));
   ASSERT_TRUE(d->start());
-  QElapsedTimer clock;
-  clock.start();
-  while (d->isRunning() && clock.elapsed() < 120000)
-    QTest::qWait(10);
+  waitUntil([d] { return !d->isRunning(); }, 120000);
   QTest::qWait(300);
   const QImage shot = d->grab().toImage();
   ASSERT_TRUE(shot.save(artifactDir() + QStringLiteral("/quadtrack-sweep.png")));
