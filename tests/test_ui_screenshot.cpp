@@ -14,52 +14,40 @@
 using namespace quadtrack::ui;
 
 namespace {
-/// Pixels in `rect` that are clearly coloured (saturated), e.g. curves, paths, rotors.
-int colouredPixels(const QImage& img, const QRect& rect, int min_saturation = 90) {
+/// Pixels of `rect` for which `pick(colour)` holds.
+template <class Pick>
+int countPixels(const QImage& img, const QRect& rect, Pick pick) {
   int n = 0;
   const QRect r = rect.intersected(img.rect());
   for (int y = r.top(); y <= r.bottom(); ++y)
-    for (int x = r.left(); x <= r.right(); ++x) {
-      const QColor c = img.pixelColor(x, y);
-      if (c.hsvSaturation() >= min_saturation && c.value() > 60) ++n;
-    }
+    for (int x = r.left(); x <= r.right(); ++x)
+      n += pick(img.pixelColor(x, y)) ? 1 : 0;
   return n;
+}
+/// Clearly coloured (saturated) pixels, e.g. curves, paths, rotors.
+int colouredPixels(const QImage& img, const QRect& rect, int min_saturation = 90) {
+  return countPixels(img, rect, [&](const QColor& c) {
+    return c.hsvSaturation() >= min_saturation && c.value() > 60;
+  });
 }
 /// Blue-dominated pixels (the flown path, #106ed8, antialiased and blended).
 int bluePixels(const QImage& img, const QRect& rect) {
-  int n = 0;
-  const QRect r = rect.intersected(img.rect());
-  for (int y = r.top(); y <= r.bottom(); ++y)
-    for (int x = r.left(); x <= r.right(); ++x) {
-      const QColor c = img.pixelColor(x, y);
-      if (c.blue() > c.red() + 50 && c.blue() > c.green() + 20) ++n;
-    }
-  return n;
+  return countPixels(img, rect, [](const QColor& c) {
+    return c.blue() > c.red() + 50 && c.blue() > c.green() + 20;
+  });
 }
 /// Curve pixels: saturated or dark (the grid is light grey, the background white).
 int curvePixels(const QImage& img, const QRect& rect) {
-  int n = 0;
-  const QRect r = rect.intersected(img.rect());
-  for (int y = r.top(); y <= r.bottom(); ++y)
-    for (int x = r.left(); x <= r.right(); ++x) {
-      const QColor c = img.pixelColor(x, y);
-      if (c.hsvSaturation() >= 90 || c.value() < 110) ++n;
-    }
-  return n;
+  return countPixels(img, rect,
+                     [](const QColor& c) { return c.hsvSaturation() >= 90 || c.value() < 110; });
 }
 /// Pixels close to a given colour.
 int pixelsNear(const QImage& img, const QRect& rect, const QColor& target, int tol = 60) {
-  int n = 0;
-  const QRect r = rect.intersected(img.rect());
-  for (int y = r.top(); y <= r.bottom(); ++y)
-    for (int x = r.left(); x <= r.right(); ++x) {
-      const QColor c = img.pixelColor(x, y);
-      if (std::abs(c.red() - target.red()) + std::abs(c.green() - target.green()) +
-              std::abs(c.blue() - target.blue()) <
-          tol)
-        ++n;
-    }
-  return n;
+  return countPixels(img, rect, [&](const QColor& c) {
+    return std::abs(c.red() - target.red()) + std::abs(c.green() - target.green()) +
+               std::abs(c.blue() - target.blue()) <
+           tol;
+  });
 }
 QString artifactDir() {
   QString d = qEnvironmentVariable("QUADTRACK_ARTIFACTS");
