@@ -26,10 +26,11 @@ add_library(quadtrack_core STATIC
   src/validation.cpp
   src/vehicle.cpp
   src/dynamics.cpp
-  src/integrator.cpp
   src/pid.cpp
   src/reference.cpp
   src/controllers.cpp
+  src/parameters.cpp
+  src/param_json.cpp
   src/scenario.cpp
   src/simulation.cpp
   src/metrics.cpp

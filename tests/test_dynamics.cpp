@@ -6,6 +6,7 @@
 
 #include "quadtrack/dynamics.h"
 #include "quadtrack/integrator.h"
+#include "quadtrack/scenario.h"
 #include "quadtrack/vehicle.h"
 
 using namespace quadtrack;
@@ -30,12 +31,13 @@ TEST(Vehicle, HoverSpeedMatchesSection512) {
 }
 
 TEST(Vehicle, DefaultsAreValidAndBadFieldsAreNamed) {
-  EXPECT_TRUE(VehicleParams{}.validate().empty());
-  VehicleParams p;
+  EXPECT_TRUE(Scenario{}.validate().empty());
+  Scenario s;
+  VehicleParams& p = s.vehicle;
   p.mass_kg = -1;
   p.Izz_kgm2 = 0;
   p.thrust_coeff = std::nan("");
-  const Issues issues = p.validate();
+  const Issues issues = s.validate();
   ASSERT_EQ(issues.size(), 3u);
   EXPECT_EQ(issues[0].field, "vehicle.mass");
   EXPECT_EQ(issues[0].value, "-1");

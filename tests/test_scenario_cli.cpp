@@ -95,7 +95,7 @@ TEST(ScenarioJson, MissingRequiredFieldAndWrongTypeAreNamed) {
     const std::string m = e.what();
     EXPECT_NE(m.find("controller: missing required field"), std::string::npos) << m;
     EXPECT_NE(m.find("duration: got string \"long\""), std::string::npos) << m;
-    EXPECT_NE(m.find("mpc.hp: got 18.5, wrong type: expected an integer"), std::string::npos) << m;
+    EXPECT_NE(m.find("mpc.hp: got 18.5, must be an integer in [1, 500]"), std::string::npos) << m;
   }
 }
 
@@ -158,7 +158,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"vehicle.Ixx=0", "vehicle.Ixx", "> 0"},
         BadInput{"vehicle.thrust_coeff=-5e-5", "vehicle.thrust_coeff", "> 0"},
         BadInput{"mpc.hp=0", "mpc.hp", "[1, 500]"}, BadInput{"mpc.hc=0", "mpc.hc", "[1, 500]"},
-        BadInput{"mpc.hc=19", "mpc.hc", "<= hp = 18"}, BadInput{"mpc.dt=0", "mpc.dt", "within"},
+        BadInput{"mpc.hc=19", "mpc.hc", "<= mpc.hp = 18"}, BadInput{"mpc.dt=0", "mpc.dt", "within"},
         BadInput{"mpc.dt=-0.1", "mpc.dt", "within"},
         BadInput{"mpc.dt=0.1005", "mpc.dt", "multiple of attitude.period"},
         BadInput{"mpc.Q_z[0]=-1", "mpc.Q_z[0]", ">= 0"},
@@ -169,7 +169,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"duration=1e9", "duration", "within"},  // absurdly large
         BadInput{"mpc.reference_mode=zeroo", "mpc.reference_mode", "did you mean \"zero\""},
         BadInput{"mpc.tilt_limit=2", "mpc.tilt_limit", "pi/2"},
-        BadInput{"vehicel.mass=2", "vehicel", "did you mean \"vehicle\""},  // unknown field
+        BadInput{"vehicel.mass=2", "vehicel.mass",
+                 "did you mean \"vehicle.mass\""},  // unknown field
         BadInput{"mpc.dtt=0.1", "mpc.dtt", "did you mean \"mpc.dt\""},
         BadInput{"attitude.period=0", "attitude.period", "within"},
         BadInput{"log_interval=0.0015", "log_interval", "multiple of the controller period"},

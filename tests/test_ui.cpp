@@ -309,7 +309,7 @@ TEST(DesktopFaults, ABadScenarioFileShowsFileFieldAndReasonAndChangesNothing) {
   EXPECT_EQ(errors.count, 1);
   EXPECT_TRUE(errors.text.contains(bad));
   EXPECT_TRUE(errors.text.contains(QStringLiteral("mpc.hc")));
-  EXPECT_TRUE(errors.text.contains(QStringLiteral("<= hp = 5")));
+  EXPECT_TRUE(errors.text.contains(QStringLiteral("<= mpc.hp = 5")));
   EXPECT_EQ(w.model()->scenario().name, "mpc-helix");
 }
 

@@ -10,8 +10,12 @@
 #include "quadtrack/simulation.h"
 #include "quadtrack/tuning.h"
 
+#include <algorithm>
+#include <charconv>
 #include <fstream>
 #include <sstream>
+
+#include "param_json.h"
 
 namespace quadtrack {
 
@@ -20,7 +24,8 @@ std::string headlessUsage(const std::string& program) {
          "  " +
          program +
          " --headless --scenario NAME|FILE.json [--duration S]\n"
-         "        [--set KEY=VALUE]... [--csv OUT.csv] [--summary OUT.json|-]\n"
+         "        [--set KEY=VALUE]... [--at T:KEY=VALUE]... [--csv OUT.csv]\n"
+         "        [--summary OUT.json|-]\n"
          "  " +
          program +
          " --list-scenarios\n"
@@ -36,7 +41,11 @@ std::string headlessUsage(const std::string& program) {
          "                    --set mpc.tilt_limit=none  --set mpc.reference_mode=as_printed\n"
          "                    --set mpc.Q_z=[35,5]  --set mpc.Q_xy[0]=50  --set "
          "pid.table_row=row3\n"
-         "                    VALUE is JSON; a bare word is taken as a string.\n"
+         "                    VALUE is JSON; a bare word is taken as a string. All --set are\n"
+         "                    applied first and then validated together.\n"
+         "  --at T:KEY=VALUE  a timed change: at the first controller tick at or after T\n"
+         "                    seconds, e.g. --at 10:vehicle.mass=1.5 (a payload picked up);\n"
+         "                    several --at with one T are one transaction\n"
          "  --csv OUT.csv     write the time series (one row per log_interval), atomically\n"
          "  --summary OUT     write the summary JSON to OUT, or to stdout with '-'\n"
          "                    (default: stdout when no --csv is given)\n"
@@ -46,6 +55,7 @@ std::string headlessUsage(const std::string& program) {
          "  --sweep SPEC      runs a grid of one or two parameters; one CSV row per run\n"
          "  --list-scenarios  list the bundled presets with their descriptions\n"
          "  --dump-scenario N print preset N as JSON (loadable again with --scenario)\n"
+         "  --list-parameters every scenario field: path, unit, range, default, update class\n"
          "  --help            this text\n"
          "\n"
          "Exit codes: 0 finished, 2 bad input (the message names the field, the value and what\n"
@@ -55,23 +65,62 @@ std::string headlessUsage(const std::string& program) {
 bool wantsHeadless(const std::vector<std::string>& args) {
   for (const auto& a : args)
     if (a == "--headless" || a == "--list-scenarios" || a == "--dump-scenario" || a == "--help" ||
-        a == "-h" || a == "--tune" || a == "--sweep")
+        a == "-h" || a == "--tune" || a == "--sweep" || a == "--list-parameters")
       return true;
   return false;
 }
 
 namespace {
 struct Options {
-  bool headless = false, list = false, help = false;
+  bool headless = false, list = false, help = false, list_params = false;
   std::string dump, scenario, csv, summary, tune, sweep, out, report;
   std::vector<std::string> sets;
+  std::vector<std::string> ats;  ///< T:KEY=VALUE
 };
+
+/// --at T:KEY=VALUE, grouped by T: all changes at one instant are one event (one transaction).
+void addTimedChanges(const std::vector<std::string>& ats, Scenario& sc) {
+  Issues issues;
+  std::vector<ScenarioEvent> events;
+  for (const std::string& at : ats) {
+    const auto colon = at.find(':');
+    double t = 0;
+    const char* first = at.data();
+    const auto res = colon == std::string::npos
+                         ? std::from_chars_result{first, std::errc::invalid_argument}
+                         : std::from_chars(first, first + colon, t);
+    if (colon == std::string::npos || res.ec != std::errc() || res.ptr != first + colon ||
+        !std::isfinite(t)) {
+      issues.push_back({"--at", detail::printable(at),
+                        "must have the form T:KEY=VALUE with T in seconds, e.g. "
+                        "--at 10:vehicle.mass=1.5"});
+      continue;
+    }
+    try {
+      const Assignment a = parseAssignment(at.substr(colon + 1), "--at");
+      auto it = std::find_if(events.begin(), events.end(),
+                             [t](const ScenarioEvent& e) { return e.t_s == t; });
+      if (it == events.end()) {
+        events.push_back({t, {}});
+        it = events.end() - 1;
+      }
+      it->set.push_back(a);
+    } catch (const InputError& e) {
+      append(issues, e.issues());
+    }
+  }
+  if (!issues.empty()) throw InputError(std::move(issues));
+  for (ScenarioEvent& e : events)
+    sc.events.push_back(std::move(e));
+  if (Issues bad = sc.validate(); !bad.empty()) throw InputError(std::move(bad));
+}
 
 Options parse(const std::vector<std::string>& args) {
   Options o;
   const std::vector<std::string> flags = {
-      "--headless", "--scenario", "--duration",       "--set",          "--csv",
-      "--summary",  "--help",     "--list-scenarios", "--dump-scenario"};
+      "--headless", "--scenario", "--duration",       "--set",           "--at",
+      "--csv",      "--summary",  "--help",           "--tune",          "--sweep",
+      "--out",      "--report",   "--list-scenarios", "--dump-scenario", "--list-parameters"};
   for (std::size_t i = 0; i < args.size(); ++i) {
     std::string a = args[i];
     std::string value;
@@ -101,6 +150,10 @@ Options parse(const std::vector<std::string>& args) {
       o.sets.push_back("duration=" + need());
     } else if (a == "--set") {
       o.sets.push_back(need());
+    } else if (a == "--at") {
+      o.ats.push_back(need());
+    } else if (a == "--list-parameters") {
+      o.list_params = true;
     } else if (a == "--csv") {
       o.csv = need();
     } else if (a == "--summary") {
@@ -209,6 +262,10 @@ int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::os
       }
       return kExitFinished;
     }
+    if (o.list_params) {
+      out << parameterTableMarkdown();
+      return kExitFinished;
+    }
     if (!o.dump.empty()) {
       const auto p = preset(o.dump);
       if (!p) {
@@ -223,9 +280,9 @@ int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::os
     }
     if (o.scenario.empty())
       throw InputError({{"--scenario", "", "is required: a preset name or a JSON file"}});
-    Scenario sc = loadScenario(o.scenario);
-    for (const auto& s : o.sets)
-      sc = applyOverride(sc, s);
+    // All --set are one transaction (validated together), then the --at events join it.
+    Scenario sc = applyOverrides(loadScenario(o.scenario), o.sets);
+    addTimedChanges(o.ats, sc);
     if (!o.tune.empty()) return runTune(o, sc, out, err, program);
     if (!o.sweep.empty()) return runSweep(o, sc, err, program);
 

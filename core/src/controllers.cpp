@@ -9,12 +9,6 @@ namespace quadtrack {
 namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-/// Tolerant "a is an integer multiple of b" for sample times given in decimal seconds.
-bool isMultiple(double a, double b) {
-  const double n = std::round(a / b);
-  return n >= 1 && std::abs(a - n * b) <= 1e-9 * std::max(1.0, a);
-}
-
 struct TableRow {
   PidGains z, rp, yaw;
 };
@@ -61,63 +55,6 @@ bool tableRow(const std::string& name, PidSetpointSettings& out) {
   out.pitch = r.rp;
   out.yaw = r.yaw;
   return true;
-}
-
-Issues OpenLoopSettings::validate(const std::string& prefix) const {
-  Checker c(prefix);
-  for (int i = 0; i < 4; ++i)
-    c.nonNegative("omega[" + std::to_string(i) + "]", omega_radps[i], "rad/s");
-  c.inRange("period", period_s, 1e-6, 1.0, "s");
-  return c.take();
-}
-
-Issues PidSetpointSettings::validate(const std::string& prefix) const {
-  Checker c(prefix);
-  c.inRange("period", period_s, 1e-6, 0.1, "s");
-  Issues out = c.take();
-  append(out, z.validate(prefix + ".z"));
-  append(out, roll.validate(prefix + ".roll"));
-  append(out, pitch.validate(prefix + ".pitch"));
-  append(out, yaw.validate(prefix + ".yaw"));
-  return out;
-}
-
-Issues AttitudeSettings::validate(const std::string& prefix) const {
-  Checker c(prefix);
-  c.inRange("period", period_s, 1e-6, 0.1, "s");
-  Issues out = c.take();
-  append(out, roll.validate(prefix + ".roll"));
-  append(out, pitch.validate(prefix + ".pitch"));
-  append(out, yaw.validate(prefix + ".yaw"));
-  return out;
-}
-
-Issues MpcSettings::validate(double attitude_period_s, const std::string& prefix) const {
-  Checker c(prefix);
-  c.inRange("dt", dt_s, 1e-4, 10.0, "s");
-  if (std::isfinite(dt_s) && dt_s > 0 && std::isfinite(attitude_period_s) &&
-      attitude_period_s > 0 && !isMultiple(dt_s, attitude_period_s))
-    c.fail("dt", formatNumber(dt_s),
-           "must be an integer multiple of attitude.period = " + formatNumber(attitude_period_s) +
-               " s");
-  if (hp < 1 || hp > 500) c.fail("hp", std::to_string(hp), "must be an integer in [1, 500]");
-  if (hc < 1 || hc > 500) c.fail("hc", std::to_string(hc), "must be an integer in [1, 500]");
-  if (hc >= 1 && hp >= 1 && hc > hp)
-    c.fail("hc", std::to_string(hc), "must be <= hp = " + std::to_string(hp));
-  if (std::isnan(tilt_limit_rad) || tilt_limit_rad <= 0 ||
-      (std::isfinite(tilt_limit_rad) && tilt_limit_rad > std::numbers::pi / 2))
-    c.fail("tilt_limit", formatNumber(tilt_limit_rad), "must be in (0, pi/2] rad, or \"none\"");
-  for (int i = 0; i < 2; ++i) {
-    c.nonNegative("Q_z[" + std::to_string(i) + "]", Q_z[i]);
-    c.nonNegative("G_z[" + std::to_string(i) + "]", G_z[i]);
-    c.positive("R_xy[" + std::to_string(i) + "]", R_xy[i]);
-  }
-  c.positive("R_z", R_z);
-  for (int i = 0; i < 4; ++i) {
-    c.nonNegative("Q_xy[" + std::to_string(i) + "]", Q_xy[i]);
-    c.nonNegative("G_xy[" + std::to_string(i) + "]", G_xy[i]);
-  }
-  return c.take();
 }
 
 MpcSettings setpointMpcSettings() {

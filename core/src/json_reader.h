@@ -15,7 +15,8 @@ using nlohmann::json;
 inline constexpr double kInf = std::numeric_limits<double>::infinity();
 
 inline std::string describe(const json& v) {
-  std::string d = v.dump();
+  // Replace invalid UTF-8 instead of throwing: the text is only shown to the user.
+  std::string d = v.dump(-1, ' ', false, json::error_handler_t::replace);
   if (d.size() > 60) d = d.substr(0, 57) + "...";
   const char* kind = v.is_string()    ? "string "
                      : v.is_boolean() ? "boolean "

@@ -26,7 +26,13 @@ Summary summarize(const Simulation& sim, double wall_time_s) {
 }
 
 Summary summarize(const Simulation& sim, const std::vector<Sample>& smp, double wall_time_s) {
-  Summary out = summarizeSamples(sim.scenario(), smp);
+  Summary out = summarizeSamples(sim.initialScenario(), smp);
+  for (const AppliedChange& c : sim.appliedChanges()) {
+    ChangeRecord r{c.t, c.tick, c.source, {}};
+    for (const ParamDiff& d : c.diffs)
+      r.changes.push_back(d.text());
+    out.changes_applied.push_back(std::move(r));
+  }
   out.status = sim.status();
   out.reason = sim.reason();
   if (out.status == RunStatus::kFinished) out.reason = "reached the end of the scenario";
@@ -157,6 +163,10 @@ std::string summaryToJson(const Summary& s, const std::string& scenario_name) {
   j["integrator"] = {{"steps", s.integrator_steps},
                      {"rejected", s.integrator_rejected},
                      {"evaluations", s.integrator_evaluations}};
+  J changes = J::array();
+  for (const ChangeRecord& c : s.changes_applied)
+    changes.push_back({{"t", c.t}, {"tick", c.tick}, {"source", c.source}, {"changes", c.changes}});
+  j["changes_applied"] = changes;
   j["wall_time_s"] = s.wall_time_s;
   j["realtime_factor"] = s.realtime_factor;
   return j.dump(2) + "\n";

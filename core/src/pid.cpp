@@ -5,17 +5,6 @@
 
 namespace quadtrack {
 
-Issues PidGains::validate(const std::string& prefix) const {
-  Checker c(prefix);
-  c.finite("P", P);
-  c.finite("I", I);
-  c.finite("D", D);
-  c.positive("N", N, "1/s");
-  if (std::isnan(integrator_limit) || integrator_limit < 0)
-    c.fail("integrator_limit", formatNumber(integrator_limit), "must be >= 0, or \"none\"");
-  return c.take();
-}
-
 void Pid::configure(const PidGains& g, double Ts) {
   g_ = g;
   Ts_ = Ts;

@@ -17,47 +17,6 @@ const char* toString(ReferenceType t) {
   return "?";
 }
 
-Issues ReferenceSettings::validate(const std::string& prefix) const {
-  Issues out;
-  switch (type) {
-    case ReferenceType::kSetpoint: {
-      Checker c(prefix + ".setpoint");
-      for (int i = 0; i < 3; ++i) {
-        c.finite("position[" + std::to_string(i) + "]", setpoint.position_m[i]);
-        c.inRange("euler[" + std::to_string(i) + "]", setpoint.euler_rad[i], -std::numbers::pi,
-                  std::numbers::pi, "rad");
-      }
-      out = c.take();
-      break;
-    }
-    case ReferenceType::kCircle: {
-      Checker c(prefix + ".circle");
-      c.finite("center[0]", circle.center_m.x());
-      c.finite("center[1]", circle.center_m.y());
-      c.nonNegative("radius", circle.radius_m, "m");
-      c.inRange("period", circle.period_s, 0.1, 1e6, "s");
-      c.finite("z_mean", circle.z_mean_m);
-      c.finite("z_amplitude", circle.z_amplitude_m);
-      c.inRange("yaw", circle.yaw_rad, -std::numbers::pi, std::numbers::pi, "rad");
-      out = c.take();
-      break;
-    }
-    case ReferenceType::kHelix: {
-      Checker c(prefix + ".helix");
-      c.finite("center[0]", helix.center_m.x());
-      c.finite("center[1]", helix.center_m.y());
-      c.nonNegative("radius", helix.radius_m, "m");
-      c.inRange("period", helix.period_s, 0.1, 1e6, "s");
-      c.finite("z_start", helix.z_start_m);
-      c.finite("climb_rate", helix.climb_rate_mps);
-      c.inRange("yaw", helix.yaw_rad, -std::numbers::pi, std::numbers::pi, "rad");
-      out = c.take();
-      break;
-    }
-  }
-  return out;
-}
-
 namespace {
 /// Horizontal circle of radius r and angular rate w about a centre, with derivatives.
 void circleXY(const Eigen::Vector2d& c, double r, double w, double t, ReferenceSample& s) {

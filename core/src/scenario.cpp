@@ -1,5 +1,6 @@
 #include "quadtrack/scenario.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -7,6 +8,7 @@
 #include <sstream>
 
 #include "json_reader.h"
+#include "param_json.h"
 #include "presets.h"
 
 namespace quadtrack {
@@ -24,253 +26,185 @@ bool isMultiple(double a, double b) {
   return n >= 1 && std::abs(a - n * b) <= 1e-9 * std::max(1.0, a);
 }
 
-const std::vector<std::pair<std::string, ControllerType>> kControllers = {
-    {"open_loop", ControllerType::kOpenLoop},
-    {"pid", ControllerType::kPid},
-    {"mpc", ControllerType::kMpc}};
-const std::vector<std::pair<std::string, ReferenceType>> kRefTypes = {
-    {"setpoint", ReferenceType::kSetpoint},
-    {"circle", ReferenceType::kCircle},
-    {"helix", ReferenceType::kHelix}};
-const std::vector<std::pair<std::string, GyroSign>> kGyro = {
-    {"eq_2_20", GyroSign::kEquation2_20}, {"as_printed_2_24", GyroSign::kAsPrinted2_24}};
-const std::vector<std::pair<std::string, IntegratorMethod>> kMethods = {
-    {"dopri45", IntegratorMethod::kDormandPrince45}, {"rk4", IntegratorMethod::kRk4}};
-const std::vector<std::pair<std::string, MpcReferenceMode>> kRefModes = {
-    {"zero", MpcReferenceMode::kZero}, {"as_printed", MpcReferenceMode::kAsPrinted}};
-const std::vector<std::pair<std::string, DerivativeOn>> kDerivOn = {
-    {"error", DerivativeOn::kError}, {"measurement", DerivativeOn::kMeasurement}};
+/// A value of the JSON tree, collected while walking it, applied in registry order.
+struct Found {
+  const json* value;
+  std::string field;
+};
 
-template <class E>
-std::string nameOf(E e, const std::vector<std::pair<std::string, E>>& options) {
-  for (const auto& o : options)
-    if (o.second == e) return o.first;
-  return "?";
+/// Walks one object of the scenario JSON: known fields are collected, sections are walked,
+/// anything else is an unknown field (with the closest valid name).
+void walk(const json& node, const std::string& prefix, std::vector<const ParamSpec*>& specs,
+          std::vector<Found>& found, const json*& events, Issues& issues) {
+  for (auto it = node.begin(); it != node.end(); ++it) {
+    const std::string path = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (prefix.empty() && it.key() == "events") {
+      events = &it.value();
+    } else if (const ParamSpec* p = findParam(path)) {
+      specs.push_back(p);
+      found.push_back({&it.value(), path});
+    } else if (detail::isSection(path)) {
+      if (!it.value().is_object()) {
+        issues.push_back({path, describe(it.value()), "wrong type: expected an object {...}"});
+      } else {
+        walk(it.value(), path, specs, found, events, issues);
+      }
+    } else {
+      const std::vector<std::string> names = detail::childNames(prefix);
+      const std::string near = closestName(it.key(), names);
+      std::string list;
+      for (const auto& n : names)
+        list += (list.empty() ? "" : ", ") + n;
+      issues.push_back({path, "",
+                        "unknown field" + (near.empty() ? " (valid: " + list + ")"
+                                                        : ", did you mean \"" + near + "\"?")});
+    }
+  }
 }
 
-ordered num(double v) {
-  return std::isinf(v) ? ordered("none") : ordered(v);
-}
-template <class V>
-ordered arr(const V& v) {
-  ordered a = ordered::array();
-  for (int i = 0; i < v.size(); ++i)
-    a.push_back(v[i]);
-  return a;
-}
-
-ordered pidToJson(const PidGains& g) {
-  return {{"P", g.P},
-          {"I", g.I},
-          {"D", g.D},
-          {"N", g.N},
-          {"derivative_on", nameOf(g.derivative_on, kDerivOn)},
-          {"integrator_limit", num(g.integrator_limit)}};
-}
-
-void readPid(Reader& parent, const char* key, PidGains& g) {
-  Reader r(parent.object(key), parent.field(key), parent.issues());
-  r.number("P", g.P);
-  r.number("I", g.I);
-  r.number("D", g.D);
-  r.number("N", g.N);
-  r.choice("derivative_on", g.derivative_on, kDerivOn);
-  r.number("integrator_limit", g.integrator_limit, true);
+void readEvents(const json& j, Scenario& s, Issues& issues) {
+  if (!j.is_array()) {
+    issues.push_back({"events", describe(j),
+                      "wrong type: expected an array of {\"t\": seconds, \"set\": {...}}"});
+    return;
+  }
+  for (std::size_t i = 0; i < j.size(); ++i) {
+    const std::string f = "events[" + std::to_string(i) + "]";
+    ScenarioEvent e;
+    Reader r(&j[i], f, issues);
+    r.number("t", e.t_s, false, true);
+    if (const json* set = r.get("set", true)) {
+      if (!set->is_object() || set->empty()) {
+        issues.push_back(
+            {f + ".set", describe(*set), "must be an object of one or more \"path\": value pairs"});
+      } else {
+        for (auto it = set->begin(); it != set->end(); ++it)
+          e.set.push_back({it.key(), it.value().dump()});
+      }
+    }
+    s.events.push_back(std::move(e));
+  }
 }
 
 void readScenario(const json& j, Scenario& s, Issues& issues) {
-  Reader top(&j, "", issues);
-  top.string("name", s.name);
-  top.string("description", s.description);
-  top.choice("controller", s.controller, kControllers, true);
-  top.number("duration", s.duration_s, false, true);
-  top.number("log_interval", s.log_interval_s);
-  top.number("sse_interval", s.sse_interval_s);
-  {
-    Reader r(top.object("vehicle"), "vehicle", issues);
-    VehicleParams& v = s.vehicle;
-    r.number("arm_length", v.arm_length_m);
-    r.number("mass", v.mass_kg);
-    r.number("Ixx", v.Ixx_kgm2);
-    r.number("Iyy", v.Iyy_kgm2);
-    r.number("Izz", v.Izz_kgm2);
-    r.number("Ir", v.Ir_kgm2);
-    r.number("thrust_coeff", v.thrust_coeff);
-    r.number("drag_coeff", v.drag_coeff);
-    r.number("gravity", v.gravity_mps2);
-    r.number("omega_min", v.omega_min_radps);
-    r.number("omega_max", v.omega_max_radps, true);
-    r.choice("gyro_sign", v.gyro_sign, kGyro);
+  if (!j.is_object()) {
+    issues.push_back({"(top level)", describe(j), "wrong type: expected an object {...}"});
+    return;
   }
-  {
-    Reader r(top.object("integrator"), "integrator", issues);
-    r.choice("method", s.integrator.method, kMethods);
-    r.number("rel_tol", s.integrator.rel_tol);
-    r.number("abs_tol", s.integrator.abs_tol);
-    r.number("max_step", s.integrator.max_step_s, true);
-    r.number("rk4_step", s.integrator.rk4_step_s);
+  std::vector<const ParamSpec*> specs;
+  std::vector<Found> found;
+  const json* events = nullptr;
+  walk(j, "", specs, found, events, issues);
+  // Applied in registry order, not file order: pid.table_row comes before the explicit gains.
+  for (const ParamSpec& p : parameterRegistry()) {
+    bool seen = false;
+    for (std::size_t i = 0; i < specs.size(); ++i)
+      if (specs[i] == &p) {
+        detail::readParamValue({&p, -1}, *found[i].value, found[i].field, s, issues);
+        seen = true;
+      }
+    if (p.required && !seen) issues.push_back({p.path, "", "missing required field"});
   }
-  {
-    Reader r(top.object("reference"), "reference", issues);
-    r.choice("type", s.reference.type, kRefTypes);
-    {
-      Reader p(r.object("setpoint"), "reference.setpoint", issues);
-      p.vector("position", s.reference.setpoint.position_m);
-      p.vector("euler", s.reference.setpoint.euler_rad);
-    }
-    {
-      Reader c(r.object("circle"), "reference.circle", issues);
-      CircleRef& k = s.reference.circle;
-      c.vector("center", k.center_m);
-      c.number("radius", k.radius_m);
-      c.number("period", k.period_s);
-      c.number("z_mean", k.z_mean_m);
-      c.number("z_amplitude", k.z_amplitude_m);
-      c.number("yaw", k.yaw_rad);
-    }
-    {
-      Reader c(r.object("helix"), "reference.helix", issues);
-      HelixRef& k = s.reference.helix;
-      c.vector("center", k.center_m);
-      c.number("radius", k.radius_m);
-      c.number("period", k.period_s);
-      c.number("z_start", k.z_start_m);
-      c.number("climb_rate", k.climb_rate_mps);
-      c.number("yaw", k.yaw_rad);
-    }
-  }
-  {
-    Reader r(top.object("open_loop"), "open_loop", issues);
-    r.vector("omega", s.open_loop.omega_radps);
-    r.number("period", s.open_loop.period_s);
-  }
-  {
-    Reader r(top.object("pid"), "pid", issues);
-    r.number("period", s.pid.period_s);
-    std::string row;
-    r.string("table_row", row);
-    if (!row.empty() && !tableRow(row, s.pid)) {
-      std::string allowed = "must be one of";
-      for (const auto& n : tableRowNames())
-        allowed += " \"" + n + "\"";
-      issues.push_back({"pid.table_row", row, allowed + " (Table 5.2, top to bottom)"});
-    }
-    // Explicit gains override the table row.
-    readPid(r, "z", s.pid.z);
-    readPid(r, "roll", s.pid.roll);
-    readPid(r, "pitch", s.pid.pitch);
-    readPid(r, "yaw", s.pid.yaw);
-  }
-  {
-    Reader r(top.object("mpc"), "mpc", issues);
-    MpcSettings& m = s.mpc;
-    r.number("dt", m.dt_s);
-    r.integer("hp", m.hp);
-    r.integer("hc", m.hc);
-    r.choice("reference_mode", m.reference_mode, kRefModes);
-    r.number("tilt_limit", m.tilt_limit_rad, true);
-    r.vector("Q_z", m.Q_z);
-    r.number("R_z", m.R_z);
-    r.vector("G_z", m.G_z);
-    r.vector("Q_xy", m.Q_xy);
-    r.vector("R_xy", m.R_xy);
-    r.vector("G_xy", m.G_xy);
-  }
-  {
-    Reader r(top.object("attitude"), "attitude", issues);
-    r.number("period", s.attitude.period_s);
-    readPid(r, "roll", s.attitude.roll);
-    readPid(r, "pitch", s.attitude.pitch);
-    readPid(r, "yaw", s.attitude.yaw);
-  }
-  {
-    Reader r(top.object("initial_state"), "initial_state", issues);
-    r.vector("position", s.initial_state.position_m);
-    r.vector("velocity", s.initial_state.velocity_mps);
-    r.vector("euler", s.initial_state.euler_rad);
-    r.vector("euler_rates", s.initial_state.euler_rates_radps);
-  }
-  {
-    Reader r(top.object("divergence"), "divergence", issues);
-    r.number("max_tilt", s.divergence.max_tilt_rad);
-    r.number("max_distance", s.divergence.max_distance_m, true);
-  }
+  if (events) readEvents(*events, s, issues);
 }
 
 ordered toOrderedJson(const Scenario& s) {
-  const VehicleParams& v = s.vehicle;
-  const MpcSettings& m = s.mpc;
-  ordered j;
-  j["name"] = s.name;
-  j["description"] = s.description;
-  j["controller"] = nameOf(s.controller, kControllers);
-  j["duration"] = s.duration_s;
-  j["log_interval"] = s.log_interval_s;
-  j["sse_interval"] = s.sse_interval_s;
-  j["vehicle"] = {{"arm_length", v.arm_length_m},
-                  {"mass", v.mass_kg},
-                  {"Ixx", v.Ixx_kgm2},
-                  {"Iyy", v.Iyy_kgm2},
-                  {"Izz", v.Izz_kgm2},
-                  {"Ir", v.Ir_kgm2},
-                  {"thrust_coeff", v.thrust_coeff},
-                  {"drag_coeff", v.drag_coeff},
-                  {"gravity", v.gravity_mps2},
-                  {"omega_min", v.omega_min_radps},
-                  {"omega_max", num(v.omega_max_radps)},
-                  {"gyro_sign", nameOf(v.gyro_sign, kGyro)}};
-  j["integrator"] = {{"method", nameOf(s.integrator.method, kMethods)},
-                     {"rel_tol", s.integrator.rel_tol},
-                     {"abs_tol", s.integrator.abs_tol},
-                     {"max_step", num(s.integrator.max_step_s)},
-                     {"rk4_step", s.integrator.rk4_step_s}};
-  const ReferenceSettings& r = s.reference;
-  j["reference"] = {
-      {"type", nameOf(r.type, kRefTypes)},
-      {"setpoint",
-       {{"position", arr(r.setpoint.position_m)}, {"euler", arr(r.setpoint.euler_rad)}}},
-      {"circle",
-       {{"center", arr(r.circle.center_m)},
-        {"radius", r.circle.radius_m},
-        {"period", r.circle.period_s},
-        {"z_mean", r.circle.z_mean_m},
-        {"z_amplitude", r.circle.z_amplitude_m},
-        {"yaw", r.circle.yaw_rad}}},
-      {"helix",
-       {{"center", arr(r.helix.center_m)},
-        {"radius", r.helix.radius_m},
-        {"period", r.helix.period_s},
-        {"z_start", r.helix.z_start_m},
-        {"climb_rate", r.helix.climb_rate_mps},
-        {"yaw", r.helix.yaw_rad}}}};
-  j["open_loop"] = {{"omega", arr(s.open_loop.omega_radps)}, {"period", s.open_loop.period_s}};
-  j["pid"] = {{"period", s.pid.period_s},
-              {"z", pidToJson(s.pid.z)},
-              {"roll", pidToJson(s.pid.roll)},
-              {"pitch", pidToJson(s.pid.pitch)},
-              {"yaw", pidToJson(s.pid.yaw)}};
-  j["mpc"] = {{"dt", m.dt_s},
-              {"hp", m.hp},
-              {"hc", m.hc},
-              {"reference_mode", nameOf(m.reference_mode, kRefModes)},
-              {"tilt_limit", num(m.tilt_limit_rad)},
-              {"Q_z", arr(m.Q_z)},
-              {"R_z", m.R_z},
-              {"G_z", arr(m.G_z)},
-              {"Q_xy", arr(m.Q_xy)},
-              {"R_xy", arr(m.R_xy)},
-              {"G_xy", arr(m.G_xy)}};
-  j["attitude"] = {{"period", s.attitude.period_s},
-                   {"roll", pidToJson(s.attitude.roll)},
-                   {"pitch", pidToJson(s.attitude.pitch)},
-                   {"yaw", pidToJson(s.attitude.yaw)}};
-  j["initial_state"] = {{"position", arr(s.initial_state.position_m)},
-                        {"velocity", arr(s.initial_state.velocity_mps)},
-                        {"euler", arr(s.initial_state.euler_rad)},
-                        {"euler_rates", arr(s.initial_state.euler_rates_radps)}};
-  j["divergence"] = {{"max_tilt", s.divergence.max_tilt_rad},
-                     {"max_distance", num(s.divergence.max_distance_m)}};
+  ordered j = ordered::object();
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (!p.written) continue;
+    ordered* node = &j;
+    std::size_t pos = 0;
+    for (std::size_t dot; (dot = p.path.find('.', pos)) != std::string::npos; pos = dot + 1)
+      node = &(*node)[p.path.substr(pos, dot - pos)];
+    (*node)[p.path.substr(pos)] = detail::paramToJson(p, s);
+  }
+  ordered events = ordered::array();
+  for (const ScenarioEvent& e : s.events) {
+    ordered set = ordered::object();
+    for (const Assignment& a : e.set)
+      set[a.key] = ordered::parse(detail::parseValueText(a.value).dump());
+    events.push_back({{"t", e.t_s}, {"set", set}});
+  }
+  j["events"] = events;
   return j;
+}
+
+/// The cross-field rules; `with_events` also checks the timed changes.
+Issues crossFieldIssues(const Scenario& s);
+Issues eventIssues(const Scenario& s);
+
+Issues validateScenario(const Scenario& s, bool with_events) {
+  Issues out = rangeIssues(s);
+  append(out, crossFieldIssues(s));
+  if (with_events) append(out, eventIssues(s));
+  return out;
+}
+
+Issues crossFieldIssues(const Scenario& s) {
+  Checker c("");
+  if (s.name.empty()) c.fail("name", "\"\"", "must not be empty");
+  const VehicleParams& v = s.vehicle;
+  if (std::isfinite(v.omega_min_radps) && v.omega_max_radps > 0 &&
+      v.omega_max_radps <= v.omega_min_radps)
+    c.fail(
+        "vehicle.omega_max", formatNumber(v.omega_max_radps),
+        "must be greater than vehicle.omega_min = " + formatNumber(v.omega_min_radps) + " rad/s");
+  const MpcSettings& m = s.mpc;
+  if (m.hc >= 1 && m.hp >= 1 && m.hc > m.hp)
+    c.fail("mpc.hc", std::to_string(m.hc), "must be <= mpc.hp = " + std::to_string(m.hp));
+  const double Ta = s.attitude.period_s;
+  if (std::isfinite(m.dt_s) && m.dt_s > 0 && std::isfinite(Ta) && Ta > 0 && !isMultiple(m.dt_s, Ta))
+    c.fail("mpc.dt", formatNumber(m.dt_s),
+           "must be an integer multiple of attitude.period = " + formatNumber(Ta) + " s");
+  const double Ts = s.controllerPeriod();
+  for (const auto& [field, iv] : {std::pair<const char*, double>{"log_interval", s.log_interval_s},
+                                  {"sse_interval", s.sse_interval_s}}) {
+    if (!std::isfinite(iv) || iv <= 0) continue;  // a range issue already
+    if (std::isfinite(Ts) && Ts > 0 && !isMultiple(iv, Ts)) {
+      c.fail(field, formatNumber(iv),
+             "must be an integer multiple of the controller period " + formatNumber(Ts) + " s");
+    } else if (std::isfinite(s.duration_s) && s.duration_s > 0 && s.duration_s / iv > 5e7) {
+      c.fail(field, formatNumber(iv),
+             "too fine for duration " + formatNumber(s.duration_s) + " s (at most 5e7 rows)");
+    }
+  }
+  return c.take();
+}
+
+Issues eventIssues(const Scenario& s) {
+  Issues out;
+  // Each event is applied on top of the description that the events before it left.
+  std::vector<std::size_t> order(s.events.size());
+  for (std::size_t i = 0; i < order.size(); ++i)
+    order[i] = i;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return s.events[a].t_s < s.events[b].t_s; });
+  Scenario cur = s;
+  for (std::size_t i : order) {
+    const ScenarioEvent& e = s.events[i];
+    const std::string f = "events[" + std::to_string(i) + "]";
+    if (!std::isfinite(e.t_s) || e.t_s < 0 || e.t_s > s.duration_s) {
+      out.push_back({f + ".t", formatNumber(e.t_s),
+                     "must be within [0, duration = " + formatNumber(s.duration_s) + "] s"});
+      continue;
+    }
+    if (e.set.empty()) {
+      out.push_back({f + ".set", "{}", "must change at least one field"});
+      continue;
+    }
+    Issues here;
+    Scenario next = cur;
+    detail::applyAssignments(next, e.set, "", f + ".set.", true, here);
+    if (here.empty()) {
+      for (Issue& is : validateScenario(next, false)) {
+        is.field = f + ": after it, " + is.field;
+        here.push_back(std::move(is));
+      }
+    }
+    if (here.empty()) cur = std::move(next);
+    append(out, std::move(here));
+  }
+  return out;
 }
 
 }  // namespace
@@ -314,24 +248,11 @@ const char* toString(ControllerType c) {
   return "?";
 }
 
-Issues InitialState::validate(const std::string& prefix) const {
-  Checker c(prefix);
-  for (int i = 0; i < 3; ++i) {
-    const std::string k = "[" + std::to_string(i) + "]";
-    c.inRange("position" + k, position_m[i], -1e5, 1e5, "m");
-    c.inRange("velocity" + k, velocity_mps[i], -1e3, 1e3, "m/s");
-    c.inRange("euler" + k, euler_rad[i], -std::numbers::pi, std::numbers::pi, "rad");
-    c.inRange("euler_rates" + k, euler_rates_radps[i], -100, 100, "rad/s");
-  }
-  return c.take();
-}
-
-Issues DivergenceSettings::validate(const std::string& prefix) const {
-  Checker c(prefix);
-  c.inRange("max_tilt", max_tilt_rad, 0.01, std::numbers::pi, "rad");
-  if (std::isnan(max_distance_m) || max_distance_m <= 0)
-    c.fail("max_distance", formatNumber(max_distance_m), "must be > 0 m, or \"none\"");
-  return c.take();
+bool ScenarioEvent::operator==(const ScenarioEvent& o) const {
+  if (t_s != o.t_s || set.size() != o.set.size()) return false;
+  for (std::size_t i = 0; i < set.size(); ++i)
+    if (set[i].key != o.set[i].key || set[i].value != o.set[i].value) return false;
+  return true;
 }
 
 double Scenario::controllerPeriod() const {
@@ -346,45 +267,14 @@ double Scenario::controllerPeriod() const {
   return attitude.period_s;
 }
 
-Issues Scenario::validate() const {
-  Issues out;
-  Checker c("");
-  if (name.empty()) c.fail("name", "\"\"", "must not be empty");
-  c.inRange("duration", duration_s, 1e-3, kMaxDuration, "s");
-  out = c.take();
-  append(out, vehicle.validate());
-  append(out, integrator.validate());
-  append(out, initial_state.validate());
-  append(out, divergence.validate());
-  switch (controller) {
-    case ControllerType::kOpenLoop:
-      append(out, open_loop.validate());
-      break;
-    case ControllerType::kPid:
-      append(out, pid.validate());
-      append(out, reference.validate());
-      break;
-    case ControllerType::kMpc:
-      append(out, attitude.validate());
-      append(out, mpc.validate(attitude.period_s));
-      append(out, reference.validate());
-      break;
-  }
-  const double Ts = controllerPeriod();
-  Checker g("");
-  for (const auto& [field, v] : {std::pair<const char*, double>{"log_interval", log_interval_s},
-                                 {"sse_interval", sse_interval_s}}) {
-    if (!std::isfinite(v) || v <= 0) {
-      g.fail(field, formatNumber(v), "must be a finite number > 0 s");
-    } else if (std::isfinite(Ts) && Ts > 0 && !isMultiple(v, Ts)) {
-      g.fail(field, formatNumber(v),
-             "must be an integer multiple of the controller period " + formatNumber(Ts) + " s");
-    } else if (std::isfinite(duration_s) && duration_s > 0 && duration_s / v > 5e7) {
-      g.fail(field, formatNumber(v),
-             "too fine for duration " + formatNumber(duration_s) + " s (at most 5e7 rows)");
-    }
-  }
-  append(out, g.take());
+Issues Scenario::validate(bool with_events) const {
+  return validateScenario(*this, with_events);
+}
+
+std::vector<ScenarioEvent> Scenario::eventsByTime() const {
+  std::vector<ScenarioEvent> out = events;
+  std::stable_sort(out.begin(), out.end(),
+                   [](const ScenarioEvent& a, const ScenarioEvent& b) { return a.t_s < b.t_s; });
   return out;
 }
 
@@ -403,77 +293,21 @@ Scenario scenarioFromJson(const std::string& text, const std::string& source) {
 }
 
 Scenario applyOverride(const Scenario& s, const std::string& assignment) {
-  const auto eq = assignment.find('=');
-  if (eq == std::string::npos || eq == 0)
-    throw InputError({{"--set", assignment, "must have the form KEY=VALUE, e.g. mpc.dt=0.05"}});
-  const std::string key = assignment.substr(0, eq), text = assignment.substr(eq + 1);
-  json value;
-  try {
-    value = json::parse(text);
-  } catch (const json::exception&) {
-    value = text;  // a bare word (mpc.reference_mode=zero), or a literal JSON cannot hold (1e999)
-  }
-  json j = json::parse(scenarioToJson(s));
-  // Walk the dotted path, with optional [i] indices; every part must exist already.
-  json* node = &j;
-  std::string walked;
-  std::size_t pos = 0;
-  while (pos <= key.size()) {
-    const std::size_t dot = key.find('.', pos);
-    std::string part = key.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos);
-    int index = -1;
-    const auto br = part.find('[');
-    if (br != std::string::npos && part.back() == ']') {
-      try {
-        index = std::stoi(part.substr(br + 1, part.size() - br - 2));
-      } catch (...) {
-        throw InputError({{key, "", "bad index in --set key"}});
-      }
-      part = part.substr(0, br);
+  return applyOverrides(s, {assignment});
+}
+
+Scenario applyOverrides(const Scenario& s, const std::vector<std::string>& assignments) {
+  std::vector<Assignment> changes;
+  Issues issues;
+  for (const std::string& a : assignments) {
+    try {
+      changes.push_back(parseAssignment(a, "--set"));
+    } catch (const InputError& e) {
+      append(issues, e.issues());
     }
-    const std::string here = walked.empty() ? part : walked + "." + part;
-    if (!node->is_object() || !node->contains(part)) {
-      std::vector<std::string> names;
-      if (node->is_object())
-        for (auto it = node->begin(); it != node->end(); ++it)
-          names.push_back(it.key());
-      if (walked == "pid") names.push_back("table_row");
-      if (walked == "pid" && part == "table_row") {
-        // A Table 5.2 row replaces the explicit gains.
-        for (const char* k : {"z", "roll", "pitch", "yaw"})
-          node->erase(k);
-        (*node)["table_row"] = value;
-        node = nullptr;
-        break;
-      }
-      const std::string near = closestName(part, names);
-      throw InputError(
-          {{here, "",
-            "unknown field in --set" +
-                (near.empty() ? std::string()
-                              : ", did you mean \"" +
-                                    (walked.empty() ? near : walked + "." + near) + "\"?")}});
-    }
-    node = &(*node)[part];
-    if (index >= 0) {
-      if (!node->is_array() || index >= static_cast<int>(node->size()))
-        throw InputError({{here, std::to_string(index),
-                           "index out of range (size " +
-                               std::to_string(node->is_array() ? node->size() : 0) + ")"}});
-      node = &(*node)[static_cast<std::size_t>(index)];
-    }
-    walked = here;
-    if (dot == std::string::npos) break;
-    pos = dot + 1;
   }
-  if (node) {
-    if (node->is_object())
-      throw InputError(
-          {{key, text,
-            "is a section; set one of its fields, e.g. " + key + "." + node->begin().key()}});
-    *node = value;
-  }
-  return scenarioFromJson(j.dump(), "--set " + key);
+  if (!issues.empty()) throw InputError(std::move(issues));
+  return applyChanges(s, changes, "--set");
 }
 
 std::vector<std::string> presetNames() {

@@ -1,8 +1,9 @@
 #include "quadtrack/simulation.h"
 
-#include <cassert>
 #include <cmath>
 #include <limits>
+
+#include "param_json.h"
 
 namespace quadtrack {
 
@@ -16,6 +17,12 @@ long ratio(double a, double b) {
 /// Number of grid instants j*L in [0, T].
 long gridRows(double T, double L) {
   return static_cast<long>(std::floor(T / L + 1e-9)) + 1;
+}
+
+const Scenario& checked(const Scenario& s) {
+  Issues issues = s.validate();
+  if (!issues.empty()) throw InputError(std::move(issues));
+  return s;
 }
 }  // namespace
 
@@ -31,19 +38,21 @@ const char* toString(RunStatus s) {
   return "?";
 }
 
-Simulation::Simulation(const Scenario& scenario) : sc_(scenario) {
-  assert(scenario.validate().empty());
-  reset();
+// ---------------------------------------------------------------------------------------------
+
+System::System(const Scenario& sc) : sc_(sc) {
+  build();
 }
 
-void Simulation::configure() {
+void System::update(const Scenario& sc, bool controllers) {
+  sc_ = sc;
+  if (controllers) build();
+}
+
+void System::build() {
   Ts_ = sc_.controllerPeriod();
-  n_log_ = ratio(sc_.log_interval_s, Ts_);
-  n_metric_ = ratio(sc_.sse_interval_s, Ts_);
-  same_grid_ = n_log_ == n_metric_;
   n_mpc_ = ratio(sc_.mpc.dt_s, Ts_);
   coeffs_ = RigidBodyCoefficients(sc_.vehicle);
-  ref_now_t_ = -1;  // the reference description may have changed
   switch (sc_.controller) {
     case ControllerType::kPid:
       pid_.configure(sc_.pid, sc_.vehicle);
@@ -56,58 +65,107 @@ void Simulation::configure() {
   }
 }
 
+// ---------------------------------------------------------------------------------------------
+
+PlantIntegrator::PlantIntegrator(const IntegratorSettings& s)
+    : method_(s.method), dopri_(s), rk4_(s) {}
+
+void PlantIntegrator::configure(const IntegratorSettings& s) {
+  if (s.method != method_) dopri_.reset();  // a proposal from before the switch is stale
+  method_ = s.method;
+  dopri_.setSettings(s);
+  rk4_.setSettings(s);
+}
+
+StepStatus PlantIntegrator::integrate(const QuadrotorOde& ode, double t0, double t1, State& x) {
+  return method_ == IntegratorMethod::kRk4 ? rk4_.integrate(ode, t0, t1, x)
+                                           : dopri_.integrate(ode, t0, t1, x);
+}
+
+IntegratorStats PlantIntegrator::stats() const {
+  const IntegratorStats& a = dopri_.stats();
+  const IntegratorStats& b = rk4_.stats();
+  return {a.steps + b.steps, a.rejected + b.rejected, a.evaluations + b.evaluations};
+}
+
+// ---------------------------------------------------------------------------------------------
+
+Simulation::Simulation(const Scenario& scenario)
+    : initial_(checked(scenario)), sys_(initial_), integrator_(initial_.integrator) {
+  reset();
+}
+
 void Simulation::reset() {
-  configure();
-  dopri_ = DormandPrince45<12>(sc_.integrator);
-  rk4_ = Rk4<12>(sc_.integrator);
-  const InitialState& is = sc_.initial_state;
-  x_ = makeState(is.position_m, is.velocity_mps, is.euler_rad, is.euler_rates_radps);
-  t_ = 0;
-  k_ = 0;
-  status_ = RunStatus::kRunning;
-  reason_.clear();
-  pid_mem_ = {};
-  mpc_mem_ = {};
-  counters_ = {};
-  rotor_clamps_ = 0;
-  has_pending_ = false;
-  last_update_tick_ = -1;
+  const Scenario& sc = initial_;
+  sys_ = System(sc);
+  integrator_ = PlantIntegrator(sc.integrator);
+  ctx_ = Context{};
+  const InitialState& is = sc.initial_state;
+  ctx_.x = makeState(is.position_m, is.velocity_mps, is.euler_rad, is.euler_rates_radps);
+  ref_now_t_ = -1;
+
+  events_ = sc.eventsByTime();
+  event_ticks_.clear();
+  for (const ScenarioEvent& e : events_)
+    event_ticks_.push_back(static_cast<long>(std::ceil(e.t_s / sys_.Ts() - 1e-9)));
+  next_event_ = 0;
+  last_sent_ = sc;
+  pending_.clear();
+  applied_.clear();
+  applied_.reserve(events_.size() + 16);
+  rejection_.clear();
+
+  n_log_ = ratio(sc.log_interval_s, sys_.Ts());
+  n_metric_ = ratio(sc.sse_interval_s, sys_.Ts());
+  same_grid_ = n_log_ == n_metric_;
   rows_logged_ = 0;
   metric_rows_logged_ = 0;
-  rows_expected_ = gridRows(sc_.duration_s, sc_.log_interval_s);
-  metric_rows_expected_ = gridRows(sc_.duration_s, sc_.sse_interval_s);
+  rows_expected_ = gridRows(sc.duration_s, sc.log_interval_s);
+  metric_rows_expected_ = gridRows(sc.duration_s, sc.sse_interval_s);
   // Reserve everything the loop will append, so that it never allocates.
   log_.clear();
   log_.reserve(rows_expected_ + 1);
   metric_log_.clear();
   if (!same_grid_) metric_log_.reserve(metric_rows_expected_ + 1);
   mpc_ns_.clear();
-  mpc_ns_.reserve(static_cast<std::size_t>(sc_.duration_s / sc_.mpc.dt_s) + 2);
+  mpc_ns_.reserve(static_cast<std::size_t>(sc.duration_s / sc.mpc.dt_s) + 2);
 }
 
-Issues Simulation::scheduleUpdate(const Scenario& s) {
-  Issues issues = s.validate();
+Issues Simulation::scheduleUpdate(const Scenario& edited) {
+  Issues issues = edited.validate();
   if (!issues.empty()) return issues;
-  Checker c("");
-  if (s.controller != sc_.controller)
-    c.fail("controller", toString(s.controller),
-           std::string("cannot change during a run (running ") + toString(sc_.controller) + ")");
-  if (s.controllerPeriod() != Ts_)
-    c.fail("period", formatNumber(s.controllerPeriod()),
-           "cannot change during a run (running " + formatNumber(Ts_) + " s)");
-  if (s.log_interval_s != sc_.log_interval_s || s.sse_interval_s != sc_.sse_interval_s ||
-      s.duration_s != sc_.duration_s)
-    c.fail("log_interval/sse_interval/duration", "", "cannot change during a run; reset instead");
-  issues = c.take();
-  if (issues.empty()) {
-    pending_ = s;
-    has_pending_ = true;
+  // What the editor changed since it last sent a description: only those fields change, so a
+  // live edit never undoes what an event changed in the meantime.
+  std::vector<ParamRef> live;
+  for (const ParamDiff& d : differences(last_sent_, edited, true)) {
+    if (d.ref.spec->update == UpdateClass::kNeedsReset) {
+      issues.push_back(
+          {d.ref.path(), d.after,
+           "cannot change during a run (running " + d.before + "); it applies at Reset"});
+    } else {
+      live.push_back(d.ref);
+    }
   }
+  for (const ParamRef& r : live) {
+    bool known = false;
+    for (const ParamRef& p : pending_)
+      known = known || (p.spec == r.spec && p.index == r.index);
+    if (!known) pending_.push_back(r);
+  }
+  // The editor's newest description holds the newest value of every pending field; the run's
+  // description with them must be valid.
+  Scenario next = scenario();
+  for (const ParamRef& r : pending_)
+    copyParam(next, edited, r);
+  if (Issues invalid = next.validate(false); !invalid.empty()) {
+    pending_.resize(pending_.size() - live.size());  // drop what this edit added
+    for (Issue& i : invalid)
+      i.allowed += " (with the run's current values)";
+    return invalid;
+  }
+  pending_from_ = edited;
+  last_sent_ = edited;
   return issues;
-}
-
-IntegratorStats Simulation::integratorStats() const {
-  return sc_.integrator.method == IntegratorMethod::kRk4 ? rk4_.stats() : dopri_.stats();
 }
 
 void Simulation::takeLog(std::vector<Sample>& out) {
@@ -118,133 +176,182 @@ void Simulation::takeLog(std::vector<Sample>& out) {
 void Simulation::record(std::vector<Sample>& into, long& counter) const {
   ++counter;
   Sample smp;
-  smp.t = t_;
-  smp.s = x_;
-  smp.pos_ref = held_out_.pos_ref;
-  smp.euler_ref = held_out_.euler_ref;
-  smp.omega = held_rotors_.omega_radps;
-  smp.U = held_rotors_.applied;
+  smp.t = ctx_.t;
+  smp.s = ctx_.x;
+  smp.pos_ref = ctx_.held_out.pos_ref;
+  smp.euler_ref = ctx_.held_out.euler_ref;
+  smp.omega = ctx_.held_rotors.omega_radps;
+  smp.U = ctx_.held_rotors.applied;
   into.push_back(smp);
 }
 
 RunStatus Simulation::advance(long max_ticks) {
-  for (long n = 0; status_ == RunStatus::kRunning && (max_ticks < 0 || n < max_ticks); ++n) {
-    if (t_ >= sc_.duration_s) {
+  for (long n = 0; ctx_.status == RunStatus::kRunning && (max_ticks < 0 || n < max_ticks); ++n) {
+    if (ctx_.t >= scenario().duration_s) {
       // Final instant: log it if it lies on the grid; the inputs shown are the last ones held.
       if (rows_logged_ < rows_expected_) record(log_, rows_logged_);
       if (!same_grid_ && metric_rows_logged_ < metric_rows_expected_)
         record(metric_log_, metric_rows_logged_);
-      status_ = RunStatus::kFinished;
+      ctx_.status = RunStatus::kFinished;
       break;
     }
     tick();
   }
-  return status_;
+  return ctx_.status;
+}
+
+void Simulation::applyDueChanges() {
+  Scenario next = scenario();
+  std::vector<AppliedChange> done;
+  if (!pending_.empty()) {
+    Scenario edited = next;
+    for (const ParamRef& r : pending_)
+      copyParam(edited, pending_from_, r);
+    pending_.clear();
+    if (const Issues issues = edited.validate(false); !issues.empty()) {
+      rejection_ = "live edit not applied at t = " + formatNumber(ctx_.t) +
+                   " s: " + issues.front().message();
+    } else if (auto diffs = differences(next, edited, true); !diffs.empty()) {
+      done.push_back({ctx_.k, ctx_.t, "live edit", std::move(diffs)});
+      next = std::move(edited);
+    }
+  }
+  while (next_event_ < events_.size() && event_ticks_[next_event_] <= ctx_.k) {
+    const ScenarioEvent& e = events_[next_event_];
+    const std::string source = "event at t = " + formatNumber(e.t_s) + " s";
+    ++next_event_;
+    Scenario changed = next;
+    Issues issues;
+    detail::applyAssignments(changed, e.set, source, "", true, issues);
+    if (issues.empty()) issues = changed.validate(false);
+    if (!issues.empty()) {
+      // Valid on its own (checked at load), but not on top of a live edit made since.
+      rejection_ = source + " not applied: " + issues.front().message();
+      continue;
+    }
+    done.push_back({ctx_.k, ctx_.t, source, differences(next, changed, true)});
+    next = std::move(changed);
+  }
+  bool controllers = false, integrator = false;
+  for (const AppliedChange& c : done)
+    for (const ParamDiff& d : c.diffs) {
+      controllers = controllers || d.ref.spec->update == UpdateClass::kRebuildController;
+      integrator = integrator || d.ref.spec->update == UpdateClass::kRebuildIntegrator;
+    }
+  if (done.empty()) return;
+  sys_.update(next, controllers);
+  if (integrator) integrator_.configure(next.integrator);
+  ref_now_t_ = -1;  // the reference description may have changed
+  for (AppliedChange& c : done)
+    applied_.push_back(std::move(c));
 }
 
 void Simulation::tick() {
-  // 1. Live parameter change at the boundary.
-  if (has_pending_) {
-    sc_ = pending_;
-    has_pending_ = false;
-    configure();
-    last_update_tick_ = k_;
-  }
+  // 1. Changes due at this boundary (a live edit, then the events).
+  if (!pending_.empty() || (next_event_ < events_.size() && event_ticks_[next_event_] <= ctx_.k))
+    applyDueChanges();
+  const Scenario& sc = scenario();
   const ReferenceSample ref = referenceNow();
 
   // 2.-3. Controller samples.
   ControlOutput out;
-  switch (sc_.controller) {
+  switch (sc.controller) {
     case ControllerType::kOpenLoop: {
       out.pos_ref.setConstant(kNaN);
       out.euler_ref.setConstant(kNaN);
       // Open loop commands speeds directly; the limits still apply.
-      const Vec4 w = sc_.open_loop.omega_radps.cwiseMax(sc_.vehicle.omega_min_radps)
-                         .cwiseMin(sc_.vehicle.omega_max_radps);
-      held_rotors_.omega_radps = w;
-      held_rotors_.applied = mixSquared(sc_.vehicle, w.cwiseProduct(w));
-      held_rotors_.clamped = w != sc_.open_loop.omega_radps;
-      out.U_cmd = held_rotors_.applied;
+      const Vec4 w = sc.open_loop.omega_radps.cwiseMax(sc.vehicle.omega_min_radps)
+                         .cwiseMin(sc.vehicle.omega_max_radps);
+      ctx_.held_rotors.omega_radps = w;
+      ctx_.held_rotors.applied = mixSquared(sc.vehicle, w.cwiseProduct(w));
+      ctx_.held_rotors.clamped = w != sc.open_loop.omega_radps;
+      out.U_cmd = ctx_.held_rotors.applied;
       break;
     }
     case ControllerType::kPid:
-      out = pid_.update(x_, ref, pid_mem_, counters_);
-      held_rotors_ = commandRotors(sc_.vehicle, out.U_cmd);  // 4.
+      out = sys_.pid().update(ctx_.x, ref, ctx_.pid, ctx_.counters);
+      ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.
       break;
     case ControllerType::kMpc:
-      if (k_ % n_mpc_ == 0) {
+      if (ctx_.k % sys_.mpcRatio() == 0) {
         const auto t0 = std::chrono::steady_clock::now();
-        mpc_.mpcSample(x_, t_, sc_.reference, mpc_mem_, counters_);
+        sys_.mpc().mpcSample(ctx_.x, ctx_.t, sc.reference, ctx_.mpc, ctx_.counters);
         const auto t1 = std::chrono::steady_clock::now();
         const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count();
-        mpc_mem_.held.solve_time_ns = ns;
+        ctx_.mpc.held.solve_time_ns = ns;
         if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
       }
-      out = mpc_.attitudeSample(x_, ref, mpc_mem_);
-      held_rotors_ = commandRotors(sc_.vehicle, out.U_cmd);  // 4.
+      out = sys_.mpc().attitudeSample(ctx_.x, ref, ctx_.mpc);
+      ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.
       break;
   }
-  held_out_ = out;
-  if (held_rotors_.clamped) ++rotor_clamps_;
+  ctx_.held_out = out;
+  if (ctx_.held_rotors.clamped) ++ctx_.rotor_clamps;
 
   // 5. Log.
-  if (k_ % n_log_ == 0) record(log_, rows_logged_);
-  if (!same_grid_ && k_ % n_metric_ == 0) record(metric_log_, metric_rows_logged_);
+  if (ctx_.k % n_log_ == 0) record(log_, rows_logged_);
+  if (!same_grid_ && ctx_.k % n_metric_ == 0) record(metric_log_, metric_rows_logged_);
 
   // 6. Integrate to the next sample under the held input.
-  const double t_next = std::min(static_cast<double>(k_ + 1) * Ts_, sc_.duration_s);
-  const QuadrotorOde ode{&coeffs_, makePlantInput(sc_.vehicle, held_rotors_.omega_radps), &trig_};
-  const StepStatus st = sc_.integrator.method == IntegratorMethod::kRk4
-                            ? rk4_.integrate(ode, t_, t_next, x_)
-                            : dopri_.integrate(ode, t_, t_next, x_);
-  ++k_;
-  t_ = t_next;
-  if (st == StepStatus::kStepSizeUnderflow) {
-    status_ = RunStatus::kDiverged;
-    reason_ = "integrator step size underflow at t = " + formatNumber(t_) + " s";
+  const double t_next = std::min(static_cast<double>(ctx_.k + 1) * sys_.Ts(), sc.duration_s);
+  const QuadrotorOde ode{&sys_.coefficients(),
+                         makePlantInput(sc.vehicle, ctx_.held_rotors.omega_radps), &trig_};
+  const StepStatus st = integrator_.integrate(ode, ctx_.t, t_next, ctx_.x);
+  if (st == StepStatus::kNonFinite) {
+    // The state did not advance: the run ends here, at t_k.
+    diverge("the state derivative is not finite (NaN or inf) at t = " + formatNumber(ctx_.t) +
+            " s: the description gives the plant no finite motion");
     return;
   }
+  if (st == StepStatus::kStepSizeUnderflow) {
+    diverge("integrator step size underflow in [" + formatNumber(ctx_.t) + ", " +
+            formatNumber(t_next) + "] s");
+    return;
+  }
+  ++ctx_.k;
+  ctx_.t = t_next;
   // 7.
   checkDivergence();
 }
 
+void Simulation::diverge(std::string why) {
+  ctx_.status = RunStatus::kDiverged;
+  ctx_.reason = std::move(why);
+}
+
 const ReferenceSample& Simulation::referenceNow() {
-  if (ref_now_t_ != t_) {
-    ref_now_ = evaluateReference(sc_.reference, t_);
-    ref_now_t_ = t_;
+  if (ref_now_t_ != ctx_.t) {
+    ref_now_ = evaluateReference(scenario().reference, ctx_.t);
+    ref_now_t_ = ctx_.t;
   }
   return ref_now_;
 }
 
 void Simulation::checkDivergence() {
-  if (!isFiniteState(x_)) {
-    status_ = RunStatus::kDiverged;
-    reason_ = "non-finite state (NaN, inf or |value| >= 1e6) at t = " + formatNumber(t_) + " s";
+  const Scenario& sc = scenario();
+  const State& x = ctx_.x;
+  if (!isFiniteState(x)) {
+    diverge("non-finite state (NaN, inf or |value| >= 1e6) at t = " + formatNumber(ctx_.t) + " s");
     return;
   }
-  if (sc_.controller == ControllerType::kOpenLoop) return;
-  const double lim = sc_.divergence.max_tilt_rad;
+  if (sc.controller == ControllerType::kOpenLoop) return;
+  const double lim = sc.divergence.max_tilt_rad;
   for (int i : {ix::phi, ix::theta}) {
-    if (std::abs(x_[i]) > lim) {
-      status_ = RunStatus::kDiverged;
-      reason_ = std::string(i == ix::phi ? "|phi|" : "|theta|") + " = " +
-                formatNumber(std::abs(x_[i])) +
-                " rad exceeds divergence.max_tilt = " + formatNumber(lim) +
-                " rad at t = " + formatNumber(t_) + " s";
+    if (std::abs(x[i]) > lim) {
+      diverge(std::string(i == ix::phi ? "|phi|" : "|theta|") + " = " +
+              formatNumber(std::abs(x[i])) + " rad exceeds divergence.max_tilt = " +
+              formatNumber(lim) + " rad at t = " + formatNumber(ctx_.t) + " s");
       return;
     }
   }
   const ReferenceSample& r = referenceNow();
-  const Eigen::Vector3d p(x_[ix::x], x_[ix::y], x_[ix::z]);
+  const Eigen::Vector3d p(x[ix::x], x[ix::y], x[ix::z]);
   const double dist =
-      sc_.controller == ControllerType::kMpc ? (p - r.pos_m).norm() : std::abs(p.z() - r.pos_m.z());
-  if (dist > sc_.divergence.max_distance_m) {
-    status_ = RunStatus::kDiverged;
-    reason_ =
-        "distance from the reference " + formatNumber(dist) +
-        " m exceeds divergence.max_distance = " + formatNumber(sc_.divergence.max_distance_m) +
-        " m at t = " + formatNumber(t_) + " s";
-  }
+      sc.controller == ControllerType::kMpc ? (p - r.pos_m).norm() : std::abs(p.z() - r.pos_m.z());
+  if (dist > sc.divergence.max_distance_m)
+    diverge("distance from the reference " + formatNumber(dist) +
+            " m exceeds divergence.max_distance = " + formatNumber(sc.divergence.max_distance_m) +
+            " m at t = " + formatNumber(ctx_.t) + " s");
 }
 
 }  // namespace quadtrack

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
@@ -42,30 +43,6 @@ void parallelFor(int n, int threads, const std::function<void(int)>& f) {
     });
   for (auto& th : pool)
     th.join();
-}
-
-/// The JSON node at a dotted path with [i] indices, or nullptr (const or mutable).
-template <class J>
-J* nodeAt(J& root, const std::string& path) {
-  J* node = &root;
-  std::size_t pos = 0;
-  while (node && pos <= path.size()) {
-    const std::size_t dot = path.find('.', pos);
-    std::string part = path.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos);
-    int index = -1;
-    if (const auto br = part.find('['); br != std::string::npos) {
-      index = std::atoi(part.c_str() + br + 1);
-      part = part.substr(0, br);
-    }
-    node = node->is_object() && node->contains(part) ? &(*node)[part] : nullptr;
-    if (node && index >= 0)
-      node = node->is_array() && index < static_cast<int>(node->size())
-                 ? &(*node)[static_cast<std::size_t>(index)]
-                 : nullptr;
-    if (dot == std::string::npos) break;
-    pos = dot + 1;
-  }
-  return node;
 }
 
 void readCost(Reader& parent, const char* key, CostSpec& c) {
@@ -155,6 +132,7 @@ TuneSpec tuneSpecFromJson(const std::string& text, const std::string& source) {
           r.number("upper", p.upper, false, true);
           r.boolean("log", p.log_scale);
           r.boolean("integer", p.integer);
+          p.integer = p.integer || isIntegerParam(p.path);  // horizons stay integers
           spec.params.push_back(p);
         }
       }
@@ -226,43 +204,48 @@ CostResult evaluateCost(const Scenario& s, const CostSpec& c, const std::atomic<
 
 Scenario withParams(const Scenario& base, const std::vector<TunableParam>& params,
                     const std::vector<double>& values) {
-  // One JSON round trip for all the values, then one full validation.
-  json j = json::parse(scenarioToJson(base));
-  for (std::size_t i = 0; i < params.size(); ++i) {
-    json* node = nodeAt(j, params[i].path);
-    if (!node) return applyOverride(base, params[i].path + "=0");  // throws the --set message
-    *node = params[i].integer ? std::round(values[i]) : values[i];
-  }
-  return scenarioFromJson(j.dump(), "tuning candidate");
+  // One transaction for all the values (integer fields are rounded), then one validation.
+  std::vector<std::pair<ParamRef, double>> set;
+  for (std::size_t i = 0; i < params.size(); ++i)
+    set.emplace_back(resolveParam(params[i].path, "parameter"),
+                     params[i].integer ? std::round(values[i]) : values[i]);
+  return withNumbers(base, set);
 }
 
-Issues checkNumericPath(const Scenario& s, const std::string& path, const std::string& field) {
-  // Unknown names, sections and bad indices are what --set itself reports.
+Issues checkNumericPath(const Scenario&, const std::string& path, const std::string& field) {
   try {
-    applyOverride(s, path + "=0");
+    const ParamRef r = resolveParam(path, field);
+    if (!r.spec->numeric())
+      return {{field, path,
+               "is not a numeric scenario field (it holds a " +
+                   std::string(r.spec->kind == ParamKind::kChoice ? "choice" : "text") + ")"}};
+    if (r.index < 0 && r.spec->size > 1)
+      return {{field, path, "is an array: name one element, e.g. " + r.spec->elementPath(0)}};
+    return {};
   } catch (const InputError& e) {
     const Issue& first = e.issues().front();
-    const bool structural = first.allowed.find("unknown field") != std::string::npos ||
-                            first.allowed.find("section") != std::string::npos ||
-                            first.allowed.find("index") != std::string::npos;
-    if (structural) return {{field, path, "is not a numeric scenario field: " + first.message()}};
+    return {{field, path, "is not a numeric scenario field: " + first.allowed}};
   }
-  // A number, or "none" where a field allows "no limit" (tilt_limit, omega_max, ...).
-  const json j = json::parse(scenarioToJson(s));
-  const json* node = nodeAt(j, path);
-  if (node && !node->is_number() && !(node->is_string() && node->get<std::string>() == "none"))
-    return {{field, path, "is not a numeric scenario field (it holds " + node->dump() + ")"}};
-  return {};
 }
 
 std::vector<double> paramValues(const Scenario& s, const std::vector<TunableParam>& params) {
-  const json j = json::parse(scenarioToJson(s));
   std::vector<double> out;
   for (const TunableParam& p : params) {
-    const json* node = nodeAt(j, p.path);
-    out.push_back(node && node->is_number() ? node->get<double>() : std::nan(""));
+    try {
+      out.push_back(paramNumber(s, resolveParam(p.path)));
+    } catch (const InputError&) {
+      out.push_back(std::nan(""));
+    }
   }
   return out;
+}
+
+bool isIntegerParam(const std::string& path) {
+  try {
+    return resolveParam(path).spec->kind == ParamKind::kInteger;
+  } catch (const InputError&) {
+    return false;
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -469,6 +452,12 @@ SweepSpec sweepSpecFromJson(const std::string& text, const std::string& source) 
               }
             }
           }
+          if (isIntegerParam(a.path)) {
+            // An integer field takes integer values: round, and drop the repeats that makes.
+            for (double& v : a.values)
+              v = std::round(v);
+            a.values.erase(std::unique(a.values.begin(), a.values.end()), a.values.end());
+          }
           spec.axes.push_back(a);
         }
       }
@@ -503,8 +492,9 @@ std::vector<SweepPoint> sweep(const Scenario& base, const SweepSpec& spec,
     }
   std::vector<TunableParam> params;
   for (const auto& a : spec.axes)
-    params.push_back({a.path, 0, 1, false, false});
+    params.push_back({a.path, 0, 1, false, isIntegerParam(a.path)});
   std::atomic<long> done{0};
+  std::mutex progress_mutex;  // the callback runs on one thread at a time
   const long total = static_cast<long>(points.size());
   parallelFor(static_cast<int>(points.size()), threadCount(spec.threads), [&](int i) {
     if (cancel && cancel->load()) {
@@ -517,7 +507,10 @@ std::vector<SweepPoint> sweep(const Scenario& base, const SweepSpec& spec,
       points[i].cost = {spec.cost.divergence_penalty, true, false, e.issues().front().message()};
     }
     const long d = ++done;
-    if (progress) progress(d, total);
+    if (progress) {
+      const std::lock_guard<std::mutex> lock(progress_mutex);
+      progress(d, total);
+    }
   });
   return points;
 }

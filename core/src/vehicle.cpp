@@ -5,27 +5,6 @@
 
 namespace quadtrack {
 
-Issues VehicleParams::validate(const std::string& prefix) const {
-  Checker c(prefix);
-  c.positive("arm_length", arm_length_m, "m");
-  c.positive("mass", mass_kg, "kg");
-  c.positive("Ixx", Ixx_kgm2, "kg m^2");
-  c.positive("Iyy", Iyy_kgm2, "kg m^2");
-  c.positive("Izz", Izz_kgm2, "kg m^2");
-  c.nonNegative("Ir", Ir_kgm2, "kg m^2");
-  c.positive("thrust_coeff", thrust_coeff, "N s^2");
-  c.positive("drag_coeff", drag_coeff, "N m s^2");
-  c.positive("gravity", gravity_mps2, "m/s^2");
-  c.nonNegative("omega_min", omega_min_radps, "rad/s");
-  if (std::isnan(omega_max_radps) || omega_max_radps <= 0) {
-    c.fail("omega_max", formatNumber(omega_max_radps), "must be > 0 rad/s, or \"none\"");
-  } else if (std::isfinite(omega_min_radps) && omega_max_radps <= omega_min_radps) {
-    c.fail("omega_max", formatNumber(omega_max_radps),
-           "must be greater than omega_min = " + formatNumber(omega_min_radps) + " rad/s");
-  }
-  return c.take();
-}
-
 double VehicleParams::hoverSpeed() const {
   return std::sqrt(mass_kg * gravity_mps2 / (4.0 * thrust_coeff));
 }

@@ -22,9 +22,8 @@ namespace quadtrack {
 
 /// §5.1: constant rotor speeds.
 struct OpenLoopSettings {
-  Vec4 omega_radps = Vec4::Constant(212.71829351558504);  ///< W1..W4 [rad/s]
+  Vec4 omega_radps = Vec4::Constant(VehicleParams{}.hoverSpeed());  ///< W1..W4 [rad/s]: hover
   double period_s = 1e-3;  ///< event spacing of the loop (the speeds never change)
-  Issues validate(const std::string& prefix = "open_loop") const;
 };
 
 /// Table 5.2, last row (the lowest SSE), the defaults of the §5.2 experiments.
@@ -39,7 +38,6 @@ struct PidSetpointSettings {
   PidGains roll = tableRollPitchGains();
   PidGains pitch = tableRollPitchGains();
   PidGains yaw = tableYawGains();
-  Issues validate(const std::string& prefix = "pid") const;
 };
 
 /// The rows of Table 5.2 by name: "row1".."row7" ("row7" = "best", the last row).
@@ -52,7 +50,6 @@ struct AttitudeSettings {
   PidGains roll{1, 0, 19, 16};
   PidGains pitch{1, 0, 19, 16};
   PidGains yaw{1, 0, 18, 16};
-  Issues validate(const std::string& prefix = "attitude") const;
 };
 
 /// How the reference vectors X^r, U~^r of (4.13)/(4.14) are read (design notes §7).
@@ -75,7 +72,6 @@ struct MpcSettings {
   Eigen::Vector4d Q_xy{40, 8, 40, 8};  ///< per-step weight on (x, x', y, y') error
   Eigen::Vector2d R_xy{5, 5};          ///< per-move weight on (u_x, u_y) - reference
   Eigen::Vector4d G_xy{100, 10, 100, 10};  ///< terminal weight on (x, x', y, y') error
-  Issues validate(double attitude_period_s, const std::string& prefix = "mpc") const;
 };
 
 /// The §5.3.1 set-point tuning (reading (ii) of notes §9).

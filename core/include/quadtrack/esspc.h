@@ -15,7 +15,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
-#include <cassert>
+#include <stdexcept>
 #include <vector>
 
 namespace quadtrack {
@@ -34,8 +34,11 @@ class Esspc {
   /// Q = diag(q,...,q) (hp blocks), R = diag(r,...,r) (hc blocks, r > 0), G = diag(g).
   void configure(const StateMat& A, const InputMat& B0, int hp, int hc, const StateVec& q,
                  const InputVec& r, const StateVec& g) {
-    assert(hp >= 1 && hc >= 1 && hc <= hp);
-    assert((r.array() > 0).all());
+    // Invariants of every build type: a scenario that passed validation never violates them.
+    if (!(hp >= 1 && hc >= 1 && hc <= hp))
+      throw std::invalid_argument("Esspc::configure: horizons must satisfy hp >= hc >= 1");
+    if (!(r.array() > 0).all())
+      throw std::invalid_argument("Esspc::configure: input weights R must be > 0");
     A_ = A;
     B0_ = B0;
     hp_ = hp;

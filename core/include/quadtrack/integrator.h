@@ -27,8 +27,6 @@ struct IntegratorSettings {
   double abs_tol = 1e-8;  ///< absolute tolerance (Dormand-Prince)
   double max_step_s = std::numeric_limits<double>::infinity();  ///< upper bound on a step [s]
   double rk4_step_s = 1e-3;  ///< RK4: largest step [s]; each interval is split evenly
-
-  Issues validate(const std::string& prefix = "integrator") const;
 };
 
 /// Counters, as ode45 reports them.
@@ -52,6 +50,8 @@ class DormandPrince45 {
 
   /// Forgets the step-size proposal (e.g. after a reset of the simulation).
   void reset() { h_ = 0; }
+  /// New tolerances or step bound; the counters and the step proposal carry on.
+  void setSettings(const IntegratorSettings& s) { s_ = s; }
   const IntegratorStats& stats() const { return stats_; }
   double proposedStep() const { return h_; }
 
@@ -168,6 +168,8 @@ class Rk4 {
   using Vec = Eigen::Matrix<double, N, 1>;
   explicit Rk4(const IntegratorSettings& s = {}) : s_(s) {}
   void reset() {}
+  /// A new step bound; the counters carry on.
+  void setSettings(const IntegratorSettings& s) { s_ = s; }
   const IntegratorStats& stats() const { return stats_; }
 
   template <class F>

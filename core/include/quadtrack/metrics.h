@@ -19,6 +19,14 @@ struct AxisMetrics {
   std::optional<double> settling_time_s;  ///< set-point steps only: last exit from +-2 % band
 };
 
+/// A change of the description during the run (an event or a live edit), as applied.
+struct ChangeRecord {
+  double t = 0;  ///< the tick boundary it took effect at [s]
+  long tick = 0;
+  std::string source;                ///< "event at t = 10 s", "live edit"
+  std::vector<std::string> changes;  ///< "vehicle.mass: 1 -> 1.5"
+};
+
 struct Summary {
   RunStatus status = RunStatus::kRunning;
   std::string reason;
@@ -38,6 +46,7 @@ struct Summary {
   long integrator_steps = 0;
   long integrator_rejected = 0;
   long integrator_evaluations = 0;
+  std::vector<ChangeRecord> changes_applied;
   double wall_time_s = 0;      ///< the simulation loop alone, no file I/O
   double realtime_factor = 0;  ///< t_end / wall_time_s
 };

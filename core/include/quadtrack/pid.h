@@ -25,8 +25,6 @@ struct PidGains {
   DerivativeOn derivative_on = DerivativeOn::kError;
   /// Clamp on the integral term |I * integral(e)| (anti-windup); inf = no clamp.
   double integrator_limit = std::numeric_limits<double>::infinity();
-
-  Issues validate(const std::string& prefix) const;
 };
 
 /// Mutable memory of one PID loop.

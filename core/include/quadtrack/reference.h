@@ -47,8 +47,6 @@ struct ReferenceSettings {
   SetpointRef setpoint;
   CircleRef circle;
   HelixRef helix;
-
-  Issues validate(const std::string& prefix = "reference") const;
 };
 
 /// What the controllers track at one instant.

@@ -1,11 +1,19 @@
 #pragma once
 /// \file simulation.h
-/// The simulation loop. A Scenario is the immutable description; a Simulation holds the mutable
-/// state (time, plant state, integrator proposal, controller memory, logs), like Drake's
-/// System/Context split.
+/// The simulator, split as Drake splits it:
+///   - a Scenario is the immutable description a user edits;
+///   - a System is that description built for stepping (plant coefficients, controllers with
+///     their prediction matrices, sample ratios); it is const during a tick;
+///   - a Context is the mutable state of one run: t, the plant state, every controller memory,
+///     the held (zero-order-hold) inputs and the counters;
+///   - the Simulation owns the three, the plant integrator and the event schedule (timed
+///     changes of the scenario and live edits), and logs the run.
 ///
 /// Step order of one controller tick k, t_k = k Ts (Ts = Scenario::controllerPeriod()):
-///   1. Apply a pending description change (live tuning takes effect at this boundary).
+///   1. Changes due at this boundary are applied as one transaction: first a pending live edit,
+///      then the scenario's events due at t_k (the first tick at or after their t). Exactly what
+///      their update class names is rebuilt (controller, integrator); the plant state and the
+///      controller memories are kept, so a change is bumpless.
 ///   2. If t_k is an MPC sample (k mod (dt/Ts) == 0): the E-SSPC computes U1, phi_r, theta_r,
 ///      which are then held (zero-order hold) until the next MPC sample.
 ///   3. Controller sample: the PID loops (set point) or the attitude loops (MPC) compute the
@@ -14,7 +22,8 @@
 ///      The rotor speeds are held constant over [t_k, t_k+1].
 ///   5. If t_k is a log instant: record a Sample (the state at t_k and what is held from t_k).
 ///   6. Integrate the plant from t_k to t_k+1 (adaptive Dormand-Prince or RK4); no step ever
-///      crosses a controller sample.
+///      crosses a controller sample. An integrator that cannot go on (a non-finite derivative,
+///      a step-size underflow) ends the run as diverged at t_k, with the reason.
 ///   7. Check for divergence on the new state (non-finite; closed loop: flipped or too far).
 /// The run ends at t = duration (a final Sample is logged when duration is on the log grid) or
 /// at divergence (the log then ends at the last grid instant before it).
@@ -26,6 +35,7 @@
 #include "quadtrack/controllers.h"
 #include "quadtrack/dynamics.h"
 #include "quadtrack/integrator.h"
+#include "quadtrack/parameters.h"
 #include "quadtrack/scenario.h"
 
 namespace quadtrack {
@@ -43,30 +53,106 @@ struct Sample {
 enum class RunStatus { kRunning, kFinished, kDiverged };
 const char* toString(RunStatus s);
 
+/// A description built for stepping. Rebuilt in parts when a change's update class says so.
+class System {
+ public:
+  explicit System(const Scenario& sc);
+  /// Replaces the description; rebuilds the controllers and the plant coefficients when
+  /// `controllers` (the sample grid and the logging never change here: they need a Reset).
+  void update(const Scenario& sc, bool controllers);
+
+  const Scenario& scenario() const { return sc_; }
+  double Ts() const { return Ts_; }
+  long mpcRatio() const { return n_mpc_; }
+  const RigidBodyCoefficients& coefficients() const { return coeffs_; }
+  const PidSetpointController& pid() const { return pid_; }
+  const MpcController& mpc() const { return mpc_; }
+
+ private:
+  void build();
+  Scenario sc_;
+  double Ts_ = 1e-3;
+  long n_mpc_ = 1;
+  RigidBodyCoefficients coeffs_{VehicleParams{}};
+  PidSetpointController pid_;
+  MpcController mpc_;
+};
+
+/// The mutable state of one run.
+struct Context {
+  double t = 0;
+  long k = 0;  ///< controller ticks done
+  State x = State::Zero();
+  PidSetpointMemory pid;
+  MpcMemory mpc;
+  ControlOutput held_out;    ///< what the controllers commanded at the last tick
+  RotorCommand held_rotors;  ///< rotor speeds held over the current interval
+  ControlCounters counters;
+  long rotor_clamps = 0;
+  RunStatus status = RunStatus::kRunning;
+  std::string reason;  ///< why a run diverged
+};
+
+/// The plant integrator behind one interface: advances the state from t0 to exactly t1 under
+/// the held input, may shrink or reject steps inside, and counts like ode45.
+class PlantIntegrator {
+ public:
+  explicit PlantIntegrator(const IntegratorSettings& s = {});
+  /// New settings at a tick boundary: the counters carry on; Dormand-Prince keeps its step
+  /// proposal unless it was not the method in use.
+  void configure(const IntegratorSettings& s);
+  StepStatus integrate(const QuadrotorOde& ode, double t0, double t1, State& x);
+  /// Counters summed over both methods (a run may switch between them).
+  IntegratorStats stats() const;
+
+ private:
+  IntegratorMethod method_;
+  DormandPrince45<12> dopri_;
+  Rk4<12> rk4_;
+};
+
+/// One change of the description during a run, as it was applied.
+struct AppliedChange {
+  long tick = 0;       ///< it took effect at the start of this tick
+  double t = 0;        ///< = tick * Ts
+  std::string source;  ///< "live edit" or "events[i]"
+  std::vector<ParamDiff> diffs;
+};
+
 class Simulation {
  public:
-  /// Precondition: scenario.validate() is empty (asserted).
+  /// Throws InputError when the scenario is not valid (in every build type).
   explicit Simulation(const Scenario& scenario);
 
-  /// Back to t = 0 with the current description.
+  /// Back to t = 0 with the description the run started from.
   void reset();
 
-  /// Schedules a new description for the next tick boundary, keeping the state and the
-  /// controller memory (bumpless live tuning). Only parameter values may change: the controller
-  /// type and the sample periods must stay; otherwise the issues say why and nothing changes.
-  Issues scheduleUpdate(const Scenario& scenario);
+  /// A live edit: `edited` is the editor's whole description. The fields that differ from the
+  /// last description sent (or the start) are applied at the next tick boundary as one
+  /// transaction, keeping the state and the controller memories (bumpless live tuning).
+  /// Returns the problems: changes that need a Reset (they wait for it; the others go ahead),
+  /// or an invalid result (then nothing is scheduled).
+  Issues scheduleUpdate(const Scenario& edited);
 
   /// Runs at most max_ticks controller ticks; stops early when finished or diverged.
   RunStatus advance(long max_ticks);
   /// Runs to the end.
   RunStatus run() { return advance(-1); }
 
-  RunStatus status() const { return status_; }
-  const std::string& reason() const { return reason_; }
-  double time() const { return t_; }
-  long ticks() const { return k_; }
-  const State& state() const { return x_; }
-  const Scenario& scenario() const { return sc_; }
+  RunStatus status() const { return ctx_.status; }
+  const std::string& reason() const { return ctx_.reason; }
+  double time() const { return ctx_.t; }
+  long ticks() const { return ctx_.k; }
+  const State& state() const { return ctx_.x; }
+  const Context& context() const { return ctx_; }
+  /// The description in force now (after the changes applied so far).
+  const Scenario& scenario() const { return sys_.scenario(); }
+  /// The description the run started from.
+  const Scenario& initialScenario() const { return initial_; }
+  /// Every change applied so far, in order.
+  const std::vector<AppliedChange>& appliedChanges() const { return applied_; }
+  /// Why the last live edit or event could not be applied at its tick (empty when it was).
+  const std::string& lastRejection() const { return rejection_; }
 
   /// Full-resolution log at log_interval (what has not been taken with takeLog()).
   const std::vector<Sample>& log() const { return log_; }
@@ -78,55 +164,49 @@ class Simulation {
   /// Samples at sse_interval (the same vector as log() when the intervals are equal).
   const std::vector<Sample>& metricSamples() const { return same_grid_ ? log_ : metric_log_; }
 
-  const ControlCounters& counters() const { return counters_; }
-  long rotorClampCount() const { return rotor_clamps_; }
-  IntegratorStats integratorStats() const;
+  const ControlCounters& counters() const { return ctx_.counters; }
+  long rotorClampCount() const { return ctx_.rotor_clamps; }
+  IntegratorStats integratorStats() const { return integrator_.stats(); }
   /// Wall time of each MPC sample [ns], in order.
   const std::vector<double>& mpcSolveNs() const { return mpc_ns_; }
-  const MpcController& mpcController() const { return mpc_; }
-  /// Description in force when the tick at index `tick` ran: the update log, for live tuning.
-  long lastUpdateTick() const { return last_update_tick_; }
+  const MpcController& mpcController() const { return sys_.mpc(); }
+  /// Tick at which the last change took effect (-1: none yet).
+  long lastUpdateTick() const { return applied_.empty() ? -1 : applied_.back().tick; }
 
  private:
-  void configure();
   void tick();
+  void applyDueChanges();
   void record(std::vector<Sample>& into, long& counter) const;
   void checkDivergence();
-  /// The reference at t_, evaluated once per instant (divergence check and next tick share it).
+  void diverge(std::string why);
+  /// The reference at t, evaluated once per instant (divergence check and next tick share it).
   const ReferenceSample& referenceNow();
 
-  Scenario sc_;
-  Scenario pending_;
-  bool has_pending_ = false;
-  long last_update_tick_ = -1;
+  Scenario initial_;
+  System sys_;
+  Context ctx_;
+  PlantIntegrator integrator_;
 
-  double Ts_ = 1e-3;
-  long n_mpc_ = 1, n_log_ = 1, n_metric_ = 1;
+  // Event schedule: the scenario's events in time order with the tick each applies at.
+  std::vector<ScenarioEvent> events_;
+  std::vector<long> event_ticks_;
+  std::size_t next_event_ = 0;
+  // A pending live edit: the fields to copy from `pending_from_` at the next tick;
+  // `last_sent_` is the editor's description the last edit was computed against.
+  Scenario last_sent_;
+  Scenario pending_from_;
+  std::vector<ParamRef> pending_;
+  std::vector<AppliedChange> applied_;
+  std::string rejection_;
+
+  long n_log_ = 1, n_metric_ = 1;
   long rows_expected_ = 0, metric_rows_expected_ = 0;
   long rows_logged_ = 0, metric_rows_logged_ = 0;
   bool same_grid_ = true;
 
-  RigidBodyCoefficients coeffs_{VehicleParams{}};
-  EulerTrig trig_;
-  PidSetpointController pid_;
-  MpcController mpc_;
-  DormandPrince45<12> dopri_;
-  Rk4<12> rk4_;
-
-  // Mutable state.
-  double t_ = 0;
-  long k_ = 0;
-  State x_;
-  RunStatus status_ = RunStatus::kRunning;
-  std::string reason_;
-  PidSetpointMemory pid_mem_;
-  MpcMemory mpc_mem_;
-  ControlOutput held_out_;
-  RotorCommand held_rotors_;
-  ControlCounters counters_;
-  long rotor_clamps_ = 0;
   std::vector<Sample> log_, metric_log_;
   std::vector<double> mpc_ns_;
+  EulerTrig trig_;  // a cache of sin/cos (bit-identical either way, dynamics.h)
   ReferenceSample ref_now_;
   double ref_now_t_ = -1;
 };

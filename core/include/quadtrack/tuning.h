@@ -80,6 +80,8 @@ Issues checkNumericPath(const Scenario& s, const std::string& path, const std::s
 
 /// Current values of the parameters in `s`.
 std::vector<double> paramValues(const Scenario& s, const std::vector<TunableParam>& params);
+/// True when `path` names an integer field (its values are rounded: horizons stay integers).
+bool isIntegerParam(const std::string& path);
 
 struct PsoProgress {
   int iteration = 0;  ///< 0 = the initial swarm

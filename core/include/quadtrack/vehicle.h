@@ -35,9 +35,6 @@ struct VehicleParams {
   double omega_max_radps = std::numeric_limits<double>::infinity();  ///< inf = no upper limit
   GyroSign gyro_sign = GyroSign::kEquation2_20;
 
-  /// Every bad field with its value and the allowed range; empty when valid.
-  Issues validate(const std::string& prefix = "vehicle") const;
-
   /// Hover speed W_H = sqrt(m g / (4 b)); 212.718 rad/s for Table 5.1.
   double hoverSpeed() const;
 };

@@ -1,0 +1,994 @@
+#include "quadtrack/parameters.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <type_traits>
+
+#include "param_json.h"
+#include "quadtrack/scenario.h"
+
+namespace quadtrack {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kPi = std::numbers::pi;
+using S = Scenario;
+
+/// Fluent declaration of one entry; the accessor is a generic lambda returning a reference to
+/// the member, so that one lambda serves both the const reader and the writer.
+class Decl {
+ public:
+  explicit Decl(ParamSpec p) : p_(std::move(p)) {}
+  Decl& unit(std::string u) {
+    p_.unit = std::move(u);
+    return *this;
+  }
+  /// Closed range [lo, hi].
+  Decl& range(double lo, double hi) {
+    p_.min = lo;
+    p_.max = hi;
+    return *this;
+  }
+  /// Finite and > 0.
+  Decl& positive() {
+    p_.min = 0;
+    p_.min_open = true;
+    p_.max = kInf;
+    p_.max_open = true;
+    return *this;
+  }
+  /// Finite and >= 0.
+  Decl& nonNegative() {
+    p_.min = 0;
+    p_.max = kInf;
+    p_.max_open = true;
+    return *this;
+  }
+  /// Any finite number.
+  Decl& finite() {
+    p_.min = -kInf;
+    p_.max = kInf;
+    p_.min_open = p_.max_open = true;
+    return *this;
+  }
+  Decl& openBelow() {
+    p_.min_open = true;
+    return *this;
+  }
+  Decl& noneAllowed() {
+    p_.none_allowed = true;
+    return *this;
+  }
+  Decl& slider(double lo, double hi, bool log = false) {
+    p_.slider_min = lo;
+    p_.slider_max = hi;
+    p_.log_scale = log;
+    return *this;
+  }
+  Decl& tunable() {
+    p_.tunable = true;
+    return *this;
+  }
+  Decl& update(UpdateClass u) {
+    p_.update = u;
+    return *this;
+  }
+  Decl& label(std::string l, std::vector<std::string> elements = {}) {
+    p_.label = std::move(l);
+    p_.elements = std::move(elements);
+    return *this;
+  }
+  Decl& help(std::string h) {
+    p_.help = std::move(h);
+    return *this;
+  }
+  Decl& required() {
+    p_.required = true;
+    return *this;
+  }
+  Decl& inputOnly() {
+    p_.written = false;
+    return *this;
+  }
+  ParamSpec take() { return std::move(p_); }
+
+ private:
+  ParamSpec p_;
+};
+
+template <class Acc>
+Decl real(std::string path, Acc acc) {
+  ParamSpec p;
+  p.path = std::move(path);
+  p.kind = ParamKind::kReal;
+  using T = std::remove_cvref_t<decltype(acc(std::declval<S&>()))>;
+  if constexpr (std::is_same_v<T, double>) {
+    p.size = 1;
+    p.get_number = [acc](const S& s, int) { return acc(s); };
+    p.set_number = [acc](S& s, int, double v) { acc(s) = v; };
+  } else {
+    p.size = static_cast<int>(T::SizeAtCompileTime);
+    p.get_number = [acc](const S& s, int i) { return acc(s)[i]; };
+    p.set_number = [acc](S& s, int i, double v) { acc(s)[i] = v; };
+  }
+  return Decl(std::move(p));
+}
+
+template <class Acc>
+Decl integer(std::string path, Acc acc) {
+  ParamSpec p;
+  p.path = std::move(path);
+  p.kind = ParamKind::kInteger;
+  p.get_number = [acc](const S& s, int) { return static_cast<double>(acc(s)); };
+  p.set_number = [acc](S& s, int, double v) { acc(s) = static_cast<int>(std::lround(v)); };
+  return Decl(std::move(p));
+}
+
+template <class E, class Acc>
+Decl choice(std::string path, Acc acc, std::vector<std::pair<std::string, E>> options) {
+  ParamSpec p;
+  p.path = std::move(path);
+  p.kind = ParamKind::kChoice;
+  for (const auto& o : options)
+    p.choices.push_back(o.first);
+  p.get_text = [acc, options](const S& s) {
+    for (const auto& o : options)
+      if (o.second == acc(s)) return o.first;
+    return std::string("?");
+  };
+  p.set_text = [acc, options](S& s, const std::string& name) {
+    for (const auto& o : options)
+      if (o.first == name) acc(s) = o.second;
+  };
+  return Decl(std::move(p));
+}
+
+template <class Acc>
+Decl text(std::string path, Acc acc) {
+  ParamSpec p;
+  p.path = std::move(path);
+  p.kind = ParamKind::kText;
+  p.get_text = [acc](const S& s) { return acc(s); };
+  p.set_text = [acc](S& s, const std::string& v) { acc(s) = v; };
+  return Decl(std::move(p));
+}
+
+/// The six fields of one PID loop (Simulink's parallel form, pid.h).
+template <class Acc>
+void pidLoop(std::vector<ParamSpec>& out, const std::string& prefix, const std::string& loop,
+             Acc acc, bool with_integral) {
+  using U = UpdateClass;
+  out.push_back(real(
+                    prefix + ".P", [acc](auto& s) -> auto& { return acc(s).P; })
+                    .finite()
+                    .slider(0.01, 100, true)
+                    .tunable()
+                    .update(U::kRebuildController)
+                    .label(loop + (with_integral ? " P" : " Kp"))
+                    .help("Proportional gain.")
+                    .take());
+  out.push_back(real(
+                    prefix + ".I", [acc](auto& s) -> auto& { return acc(s).I; })
+                    .unit("1/s")
+                    .finite()
+                    .slider(0, 1)
+                    .tunable()
+                    .update(U::kRebuildController)
+                    .label(loop + " I")
+                    .help("Integral gain.")
+                    .take());
+  out.push_back(real(
+                    prefix + ".D", [acc](auto& s) -> auto& { return acc(s).D; })
+                    .unit("s")
+                    .finite()
+                    .slider(0.01, 100, true)
+                    .tunable()
+                    .update(U::kRebuildController)
+                    .label(loop + (with_integral ? " D" : " Kd"))
+                    .help("Derivative gain.")
+                    .take());
+  out.push_back(real(
+                    prefix + ".N", [acc](auto& s) -> auto& { return acc(s).N; })
+                    .unit("1/s")
+                    .positive()
+                    .slider(0.1, 1000, true)
+                    .tunable()
+                    .update(U::kRebuildController)
+                    .label(loop + " N")
+                    .help("Derivative filter coefficient.")
+                    .take());
+  out.push_back(
+      choice(
+          prefix + ".derivative_on", [acc](auto& s) -> auto& { return acc(s).derivative_on; },
+          std::vector<std::pair<std::string, DerivativeOn>>{
+              {"error", DerivativeOn::kError}, {"measurement", DerivativeOn::kMeasurement}})
+          .update(U::kRebuildController)
+          .label(loop + " derivative on")
+          .help("\"error\" (Simulink's default, a step kicks) or \"measurement\".")
+          .take());
+  out.push_back(
+      real(
+          prefix + ".integrator_limit", [acc](auto& s) -> auto& { return acc(s).integrator_limit; })
+          .nonNegative()
+          .noneAllowed()
+          .slider(0.1, 100, true)
+          .update(U::kRebuildController)
+          .label(loop + " integral clamp")
+          .help("Clamp on |I * integral(e)| (anti-windup); \"none\" for no clamp.")
+          .take());
+}
+
+std::vector<ParamSpec> buildRegistry() {
+  using U = UpdateClass;
+  std::vector<ParamSpec> r;
+  auto add = [&r](Decl d) { r.push_back(d.take()); };
+  const std::vector<std::string> xyz = {"x", "y", "z"}, euler = {"φ", "θ", "ψ"},
+                                 rotors = {"Ω1", "Ω2", "Ω3", "Ω4"};
+
+  add(text(
+          "name", [](auto& s) -> auto& { return s.name; })
+          .label("Name"));
+  add(text(
+          "description", [](auto& s) -> auto& { return s.description; })
+          .label("Description"));
+  add(choice(
+          "controller", [](auto& s) -> auto& { return s.controller; },
+          std::vector<std::pair<std::string, ControllerType>>{
+              {"open_loop", ControllerType::kOpenLoop},
+              {"pid", ControllerType::kPid},
+              {"mpc", ControllerType::kMpc}})
+          .required()
+          .update(U::kNeedsReset)
+          .label("Controller")
+          .help("E-SSPC + PD attitude (§4.2), PID set point (§3) or open loop (§5.1)."));
+  add(real(
+          "duration", [](auto& s) -> auto& { return s.duration_s; })
+          .unit("s")
+          .range(1e-3, kMaxDuration)
+          .required()
+          .slider(0.5, 3600, true)
+          .update(U::kNeedsReset)
+          .label("Duration")
+          .help("Simulated time."));
+  add(real(
+          "log_interval", [](auto& s) -> auto& { return s.log_interval_s; })
+          .unit("s")
+          .positive()
+          .slider(0.001, 1, true)
+          .update(U::kNeedsReset)
+          .label("Log interval")
+          .help("Spacing of the CSV rows; a multiple of the controller period."));
+  add(real(
+          "sse_interval", [](auto& s) -> auto& { return s.sse_interval_s; })
+          .unit("s")
+          .positive()
+          .slider(0.001, 1, true)
+          .update(U::kNeedsReset)
+          .label("Metric interval")
+          .help("Sampling of the metrics and of SSE (5.1); a multiple of the controller period."));
+
+  // Vehicle (Table 5.1): the plant and every controller read it.
+  auto vehicle = [&](const char* key, auto acc, const char* unit, const char* label, double lo,
+                     double hi, const char* help) {
+    add(real(std::string("vehicle.") + key, acc)
+            .unit(unit)
+            .positive()
+            .slider(lo, hi, true)
+            .tunable()
+            .update(U::kRebuildController)
+            .label(label)
+            .help(help));
+  };
+  vehicle(
+      "arm_length", [](auto& s) -> auto& { return s.vehicle.arm_length_m; }, "m", "Arm length l",
+      0.05, 1, "Rotor centre to vehicle centre.");
+  vehicle(
+      "mass", [](auto& s) -> auto& { return s.vehicle.mass_kg; }, "kg", "Mass m", 0.1, 10,
+      "Vehicle mass.");
+  vehicle(
+      "Ixx", [](auto& s) -> auto& { return s.vehicle.Ixx_kgm2; }, "kg m^2", "Inertia Ixx", 1e-4,
+      0.1, "Body inertia about x_B.");
+  vehicle(
+      "Iyy", [](auto& s) -> auto& { return s.vehicle.Iyy_kgm2; }, "kg m^2", "Inertia Iyy", 1e-4,
+      0.1, "Body inertia about y_B.");
+  vehicle(
+      "Izz", [](auto& s) -> auto& { return s.vehicle.Izz_kgm2; }, "kg m^2", "Inertia Izz", 1e-4,
+      0.1, "Body inertia about z_B.");
+  add(real(
+          "vehicle.Ir", [](auto& s) -> auto& { return s.vehicle.Ir_kgm2; })
+          .unit("kg m^2")
+          .nonNegative()
+          .slider(1e-8, 1e-4, true)
+          .tunable()
+          .update(U::kRebuildController)
+          .label("Rotor inertia Ir")
+          .help("Rotor inertia of the gyroscopic term (2.20)."));
+  vehicle(
+      "thrust_coeff", [](auto& s) -> auto& { return s.vehicle.thrust_coeff; }, "N s^2",
+      "Thrust coeff. b", 1e-6, 1e-3, "f_i = b Ω_i² (the thesis's k ≡ b).");
+  vehicle(
+      "drag_coeff", [](auto& s) -> auto& { return s.vehicle.drag_coeff; }, "N m s^2",
+      "Drag coeff. d", 1e-8, 1e-4, "τ_i = d Ω_i².");
+  add(real(
+          "vehicle.gravity", [](auto& s) -> auto& { return s.vehicle.gravity_mps2; })
+          .unit("m/s^2")
+          .positive()
+          .slider(0.1, 20)
+          .update(U::kRebuildController)
+          .label("Gravity g"));
+  add(real(
+          "vehicle.omega_min", [](auto& s) -> auto& { return s.vehicle.omega_min_radps; })
+          .unit("rad/s")
+          .nonNegative()
+          .slider(0, 300)
+          .update(U::kRebuildController)
+          .label("Ω min")
+          .help("Lowest rotor speed; squared speeds below are clamped."));
+  add(real(
+          "vehicle.omega_max", [](auto& s) -> auto& { return s.vehicle.omega_max_radps; })
+          .unit("rad/s")
+          .positive()
+          .noneAllowed()
+          .slider(100, 2000)
+          .update(U::kRebuildController)
+          .label("Ω max")
+          .help("Highest rotor speed; \"none\" as in the thesis."));
+  add(choice(
+          "vehicle.gyro_sign", [](auto& s) -> auto& { return s.vehicle.gyro_sign; },
+          std::vector<std::pair<std::string, GyroSign>>{
+              {"eq_2_20", GyroSign::kEquation2_20}, {"as_printed_2_24", GyroSign::kAsPrinted2_24}})
+          .update(U::kRebuildController)
+          .label("Gyroscopic sign")
+          .help("(2.20): ω_Γ = Ω1 − Ω2 + Ω3 − Ω4, or (2.24) as printed."));
+
+  // Integrator.
+  add(choice(
+          "integrator.method", [](auto& s) -> auto& { return s.integrator.method; },
+          std::vector<std::pair<std::string, IntegratorMethod>>{
+              {"dopri45", IntegratorMethod::kDormandPrince45}, {"rk4", IntegratorMethod::kRk4}})
+          .update(U::kRebuildIntegrator)
+          .label("Integrator")
+          .help("Adaptive Dormand-Prince 5(4) (ode45) or fixed-step RK4."));
+  add(real(
+          "integrator.rel_tol", [](auto& s) -> auto& { return s.integrator.rel_tol; })
+          .range(1e-13, 0.1)
+          .slider(1e-12, 1e-2, true)
+          .update(U::kRebuildIntegrator)
+          .label("Relative tolerance"));
+  add(real(
+          "integrator.abs_tol", [](auto& s) -> auto& { return s.integrator.abs_tol; })
+          .range(1e-16, 1.0)
+          .slider(1e-14, 1e-2, true)
+          .update(U::kRebuildIntegrator)
+          .label("Absolute tolerance"));
+  add(real(
+          "integrator.max_step", [](auto& s) -> auto& { return s.integrator.max_step_s; })
+          .unit("s")
+          .positive()
+          .noneAllowed()
+          .slider(1e-5, 0.1, true)
+          .update(U::kRebuildIntegrator)
+          .label("Maximum step")
+          .help("Upper bound on a Dormand-Prince step; \"none\" for no bound."));
+  add(real(
+          "integrator.rk4_step", [](auto& s) -> auto& { return s.integrator.rk4_step_s; })
+          .unit("s")
+          .range(1e-7, 1.0)
+          .slider(1e-5, 0.01, true)
+          .update(U::kRebuildIntegrator)
+          .label("RK4 step")
+          .help("Largest RK4 step; each controller interval is split evenly."));
+
+  // Reference (§5.3): evaluated at every tick.
+  add(choice(
+          "reference.type", [](auto& s) -> auto& { return s.reference.type; },
+          std::vector<std::pair<std::string, ReferenceType>>{{"setpoint", ReferenceType::kSetpoint},
+                                                             {"circle", ReferenceType::kCircle},
+                                                             {"helix", ReferenceType::kHelix}})
+          .label("Reference"));
+  add(real(
+          "reference.setpoint.position",
+          [](auto& s) -> auto& { return s.reference.setpoint.position_m; })
+          .unit("m")
+          .finite()
+          .slider(-20, 20)
+          .label("Target", xyz));
+  add(real(
+          "reference.setpoint.euler",
+          [](auto& s) -> auto& { return s.reference.setpoint.euler_rad; })
+          .unit("rad")
+          .range(-kPi, kPi)
+          .slider(-1.5, 1.5)
+          .label("Target", euler)
+          .help("PID runs track all three angles; the MPC uses ψ as ψ_r."));
+  auto trajectory = [&](const std::string& p, auto get) {
+    add(real(
+            p + ".center", [get](auto& s) -> auto& { return get(s).center_m; })
+            .unit("m")
+            .finite()
+            .slider(-10, 10)
+            .label("Centre", {"x", "y"}));
+    add(real(
+            p + ".radius", [get](auto& s) -> auto& { return get(s).radius_m; })
+            .unit("m")
+            .nonNegative()
+            .slider(0, 5)
+            .label("Radius r"));
+    add(real(
+            p + ".period", [get](auto& s) -> auto& { return get(s).period_s; })
+            .unit("s")
+            .range(0.1, 1e6)
+            .slider(1, 200, true)
+            .label("Period 2π/ω"));
+  };
+  trajectory(
+      "reference.circle", [](auto& s) -> auto& { return s.reference.circle; });
+  add(real(
+          "reference.circle.z_mean", [](auto& s) -> auto& { return s.reference.circle.z_mean_m; })
+          .unit("m")
+          .finite()
+          .slider(0, 20)
+          .label("Mean height z̄"));
+  add(real(
+          "reference.circle.z_amplitude",
+          [](auto& s) -> auto& { return s.reference.circle.z_amplitude_m; })
+          .unit("m")
+          .finite()
+          .slider(-10, 10)
+          .label("Height amplitude a"));
+  add(real(
+          "reference.circle.yaw", [](auto& s) -> auto& { return s.reference.circle.yaw_rad; })
+          .unit("rad")
+          .range(-kPi, kPi)
+          .slider(-3.14, 3.14)
+          .label("Yaw ψ_r"));
+  trajectory(
+      "reference.helix", [](auto& s) -> auto& { return s.reference.helix; });
+  add(real(
+          "reference.helix.z_start", [](auto& s) -> auto& { return s.reference.helix.z_start_m; })
+          .unit("m")
+          .finite()
+          .slider(0, 20)
+          .label("Start height z0"));
+  add(real(
+          "reference.helix.climb_rate",
+          [](auto& s) -> auto& { return s.reference.helix.climb_rate_mps; })
+          .unit("m/s")
+          .finite()
+          .slider(-1, 1)
+          .label("Climb rate c"));
+  add(real(
+          "reference.helix.yaw", [](auto& s) -> auto& { return s.reference.helix.yaw_rad; })
+          .unit("rad")
+          .range(-kPi, kPi)
+          .slider(-3.14, 3.14)
+          .label("Yaw ψ_r"));
+
+  // Open loop (§5.1).
+  add(real(
+          "open_loop.omega", [](auto& s) -> auto& { return s.open_loop.omega_radps; })
+          .unit("rad/s")
+          .nonNegative()
+          .slider(150, 300)
+          .label("Rotor speed", rotors)
+          .help("Commanded rotor speeds, held for the whole run."));
+  add(real(
+          "open_loop.period", [](auto& s) -> auto& { return s.open_loop.period_s; })
+          .unit("s")
+          .range(1e-6, 1.0)
+          .slider(1e-4, 0.01, true)
+          .update(U::kNeedsReset)
+          .label("Period")
+          .help("Event spacing of the open loop (the speeds never change)."));
+
+  // PID set point (§3, Table 5.2).
+  add(real(
+          "pid.period", [](auto& s) -> auto& { return s.pid.period_s; })
+          .unit("s")
+          .range(1e-6, 0.1)
+          .slider(0.0002, 0.01, true)
+          .update(U::kNeedsReset)
+          .label("Period")
+          .help("Sample time of the four PID loops."));
+  {
+    ParamSpec row;
+    row.path = "pid.table_row";
+    row.kind = ParamKind::kChoice;
+    row.choices = tableRowNames();
+    row.written = false;
+    row.update = U::kRebuildController;
+    row.label = "Table 5.2 row";
+    row.help =
+        "Sets all PID gains to a row of Table 5.2 (row1..row7, best = row7); "
+        "explicit gains in the same file override it.";
+    row.get_text = [](const S&) { return std::string(); };
+    row.set_text = [](S& s, const std::string& name) { tableRow(name, s.pid); };
+    r.push_back(std::move(row));
+  }
+  pidLoop(
+      r, "pid.z", "z", [](auto& s) -> auto& { return s.pid.z; }, true);
+  pidLoop(
+      r, "pid.roll", "roll", [](auto& s) -> auto& { return s.pid.roll; }, true);
+  pidLoop(
+      r, "pid.pitch", "pitch", [](auto& s) -> auto& { return s.pid.pitch; }, true);
+  pidLoop(
+      r, "pid.yaw", "yaw", [](auto& s) -> auto& { return s.pid.yaw; }, true);
+
+  // E-SSPC (§4.2.1, §5.3).
+  add(real(
+          "mpc.dt", [](auto& s) -> auto& { return s.mpc.dt_s; })
+          .unit("s")
+          .range(1e-4, 10.0)
+          .slider(0.005, 0.5, true)
+          .update(U::kRebuildController)
+          .label("Sample time Δt")
+          .help("A multiple of the attitude period."));
+  add(integer(
+          "mpc.hp", [](auto& s) -> auto& { return s.mpc.hp; })
+          .range(1, 500)
+          .slider(1, 60)
+          .tunable()
+          .update(U::kRebuildController)
+          .label("Prediction horizon hp")
+          .help("Steps of Δt."));
+  add(integer(
+          "mpc.hc", [](auto& s) -> auto& { return s.mpc.hc; })
+          .range(1, 500)
+          .slider(1, 60)
+          .tunable()
+          .update(U::kRebuildController)
+          .label("Control horizon hc")
+          .help("hc ≤ hp; later moves are held."));
+  add(choice(
+          "mpc.reference_mode", [](auto& s) -> auto& { return s.mpc.reference_mode; },
+          std::vector<std::pair<std::string, MpcReferenceMode>>{
+              {"zero", MpcReferenceMode::kZero}, {"as_printed", MpcReferenceMode::kAsPrinted}})
+          .update(U::kRebuildController)
+          .label("Reference vectors")
+          .help("X^r, U~^r of (4.13)/(4.14): zero (consistent) or as printed."));
+  add(real(
+          "mpc.tilt_limit", [](auto& s) -> auto& { return s.mpc.tilt_limit_rad; })
+          .unit("rad")
+          .range(0, kPi / 2)
+          .openBelow()
+          .noneAllowed()
+          .slider(0.05, 1.5707963, false)
+          .tunable()
+          .update(U::kRebuildController)
+          .label("Tilt limit")
+          .help("Limit on φ_r, θ_r; \"none\" is the printed law."));
+  auto weight = [&](const char* key, auto acc, bool positive, const char* label,
+                    std::vector<std::string> elements, const char* help) {
+    Decl d = real(std::string("mpc.") + key, acc);
+    if (positive)
+      d.positive();
+    else
+      d.nonNegative();
+    add(d.slider(positive ? 0.001 : 0.01, positive ? 100 : 1000, true)
+            .tunable()
+            .update(U::kRebuildController)
+            .label(label, std::move(elements))
+            .help(help));
+  };
+  weight(
+      "Q_z", [](auto& s) -> auto& { return s.mpc.Q_z; }, false, "Q_z", {"z", "ż"},
+      "Per prediction step, on the (z, ż) error.");
+  weight(
+      "R_z", [](auto& s) -> auto& { return s.mpc.R_z; }, true, "R_z (U1)", {},
+      "Per move, on U1 − U1r; > 0.");
+  weight(
+      "G_z", [](auto& s) -> auto& { return s.mpc.G_z; }, false, "G_z", {"z", "ż"},
+      "Terminal, on the (z, ż) error.");
+  weight(
+      "Q_xy", [](auto& s) -> auto& { return s.mpc.Q_xy; }, false, "Q_xy", {"x", "ẋ", "y", "ẏ"},
+      "Per prediction step, on the (x, ẋ, y, ẏ) error.");
+  weight(
+      "R_xy", [](auto& s) -> auto& { return s.mpc.R_xy; }, true, "R_xy", {"u_x", "u_y"},
+      "Per move, on (u_x, u_y) − reference; > 0.");
+  weight(
+      "G_xy", [](auto& s) -> auto& { return s.mpc.G_xy; }, false, "G_xy", {"x", "ẋ", "y", "ẏ"},
+      "Terminal, on the (x, ẋ, y, ẏ) error.");
+
+  // PD attitude loops (§4.2.2).
+  add(real(
+          "attitude.period", [](auto& s) -> auto& { return s.attitude.period_s; })
+          .unit("s")
+          .range(1e-6, 0.1)
+          .slider(0.0002, 0.01, true)
+          .update(U::kNeedsReset)
+          .label("Period")
+          .help("Sample time of the attitude loops; must divide mpc.dt."));
+  pidLoop(
+      r, "attitude.roll", "roll", [](auto& s) -> auto& { return s.attitude.roll; }, false);
+  pidLoop(
+      r, "attitude.pitch", "pitch", [](auto& s) -> auto& { return s.attitude.pitch; }, false);
+  pidLoop(
+      r, "attitude.yaw", "yaw", [](auto& s) -> auto& { return s.attitude.yaw; }, false);
+
+  // Initial state: where the run starts (only t = 0 reads it).
+  add(real(
+          "initial_state.position", [](auto& s) -> auto& { return s.initial_state.position_m; })
+          .unit("m")
+          .range(-1e5, 1e5)
+          .slider(-20, 20)
+          .update(U::kNeedsReset)
+          .label("Position", xyz));
+  add(real(
+          "initial_state.velocity", [](auto& s) -> auto& { return s.initial_state.velocity_mps; })
+          .unit("m/s")
+          .range(-1e3, 1e3)
+          .slider(-5, 5)
+          .update(U::kNeedsReset)
+          .label("Velocity", xyz));
+  add(real(
+          "initial_state.euler", [](auto& s) -> auto& { return s.initial_state.euler_rad; })
+          .unit("rad")
+          .range(-kPi, kPi)
+          .slider(-1, 1)
+          .update(U::kNeedsReset)
+          .label("Angle", euler));
+  add(real(
+          "initial_state.euler_rates",
+          [](auto& s) -> auto& { return s.initial_state.euler_rates_radps; })
+          .unit("rad/s")
+          .range(-100, 100)
+          .slider(-5, 5)
+          .update(U::kNeedsReset)
+          .label("Angle rate", euler));
+
+  // Divergence: checked after every tick.
+  add(real(
+          "divergence.max_tilt", [](auto& s) -> auto& { return s.divergence.max_tilt_rad; })
+          .unit("rad")
+          .range(0.01, kPi)
+          .slider(0.1, 3.14)
+          .label("Maximum tilt")
+          .help("A closed-loop run with |φ| or |θ| beyond this has diverged."));
+  add(real(
+          "divergence.max_distance", [](auto& s) -> auto& { return s.divergence.max_distance_m; })
+          .unit("m")
+          .positive()
+          .noneAllowed()
+          .slider(1, 1000, true)
+          .label("Maximum distance")
+          .help("MPC: from the reference; PID: |z − z_ref|; \"none\" for no limit."));
+  return r;
+}
+
+/// Bounds print as the user would write them: pi and pi/2 by name.
+std::string trimmedNumber(double v) {
+  if (v == kPi) return "pi";
+  if (v == -kPi) return "-pi";
+  if (v == kPi / 2) return "pi/2";
+  return formatNumber(v);
+}
+
+bool isDigits(std::string_view s) {
+  return !s.empty() && s.size() <= 6 &&
+         std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+}  // namespace
+
+const char* toString(UpdateClass u) {
+  switch (u) {
+    case UpdateClass::kNextSample:
+      return "next sample";
+    case UpdateClass::kRebuildController:
+      return "rebuilds the controller";
+    case UpdateClass::kRebuildIntegrator:
+      return "rebuilds the integrator";
+    case UpdateClass::kNeedsReset:
+      return "needs Reset";
+  }
+  return "?";
+}
+
+std::string ParamSpec::elementPath(int i) const {
+  return size > 1 ? path + "[" + std::to_string(i) + "]" : path;
+}
+
+std::string ParamSpec::elementLabel(int i) const {
+  if (size <= 1 || i < 0) return label;
+  const std::string e =
+      i < static_cast<int>(elements.size()) ? elements[i] : "[" + std::to_string(i) + "]";
+  return label + " " + e;
+}
+
+bool ParamSpec::inRange(double v) const {
+  if (none_allowed && v == kInf) return true;
+  if (!std::isfinite(v)) return false;
+  if (min_open ? !(v > min) : !(v >= min)) return false;
+  if (max_open ? !(v < max) : !(v <= max)) return false;
+  return true;
+}
+
+std::string ParamSpec::allowedText() const {
+  std::string t;
+  if (kind == ParamKind::kInteger) {
+    t = "must be an integer in [" + trimmedNumber(min) + ", " + trimmedNumber(max) + "]";
+  } else if (std::isinf(min) && std::isinf(max)) {
+    t = "must be a finite number";
+  } else if (std::isinf(max)) {
+    t = std::string("must be a finite number ") + (min_open ? "> " : ">= ") + trimmedNumber(min);
+  } else if (std::isinf(min)) {
+    t = std::string("must be a finite number ") + (max_open ? "< " : "<= ") + trimmedNumber(max);
+  } else {
+    t = std::string("must be within ") + (min_open ? "(" : "[") + trimmedNumber(min) + ", " +
+        trimmedNumber(max) + (max_open ? ")" : "]");
+  }
+  if (!unit.empty()) t += " " + unit;
+  if (none_allowed) t += ", or \"none\"";
+  return t;
+}
+
+const std::vector<ParamSpec>& parameterRegistry() {
+  static const std::vector<ParamSpec> registry = buildRegistry();
+  return registry;
+}
+
+const ParamSpec* findParam(std::string_view path) {
+  for (const ParamSpec& p : parameterRegistry())
+    if (p.path == path) return &p;
+  return nullptr;
+}
+
+std::vector<std::string> detail::childNames(std::string_view prefix) {
+  std::vector<std::string> out;
+  const std::string pre = prefix.empty() ? std::string() : std::string(prefix) + ".";
+  auto addName = [&out](std::string n) {
+    if (std::find(out.begin(), out.end(), n) == out.end()) out.push_back(std::move(n));
+  };
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (p.path.compare(0, pre.size(), pre) != 0) continue;
+    const std::string rest = p.path.substr(pre.size());
+    addName(rest.substr(0, rest.find('.')));
+  }
+  if (prefix.empty()) addName("events");
+  return out;
+}
+
+bool detail::isSection(std::string_view path) {
+  const std::string pre = std::string(path) + ".";
+  for (const ParamSpec& p : parameterRegistry())
+    if (p.path.compare(0, pre.size(), pre) == 0) return true;
+  return false;
+}
+
+ParamRef resolveParam(const std::string& key, const std::string& context) {
+  // From an option (--set, --at) the issue names the key; elsewhere the context is the field.
+  const bool option = context.rfind("--", 0) == 0;
+  const std::string field = option ? detail::printable(key) : context;
+  const std::string in = option ? " in " + context : std::string();
+  std::string base = key;
+  int index = -1;
+  if (const auto br = key.find('['); br != std::string::npos) {
+    const std::string inside =
+        key.back() == ']' ? key.substr(br + 1, key.size() - br - 2) : std::string();
+    if (key.back() != ']' || !isDigits(inside))
+      throw InputError({{field, "",
+                         "bad index" + in +
+                             ": write one element as PATH[i] with i a non-negative integer, "
+                             "e.g. mpc.Q_xy[2]"}});
+    index = std::stoi(inside);
+    base = key.substr(0, br);
+  }
+  const ParamSpec* spec = findParam(base);
+  if (!spec) {
+    if (detail::isSection(base)) {
+      const std::vector<std::string> kids = detail::childNames(base);
+      throw InputError({{field, "",
+                         "is a section" + in + "; set one of its fields, e.g. " + base + "." +
+                             (kids.empty() ? std::string("...") : kids.front())}});
+    }
+    std::vector<std::string> names;
+    for (const ParamSpec& p : parameterRegistry())
+      names.push_back(p.path);
+    const std::string near = closestName(base, names);
+    throw InputError({{field, "",
+                       "unknown field" + in +
+                           (near.empty() ? std::string(" (see docs/parameters.md)")
+                                         : ", did you mean \"" + near + "\"?")}});
+  }
+  if (index >= 0) {
+    if (spec->size <= 1)
+      throw InputError({{field, "", "is not an array: write " + base + " without an index"}});
+    if (index >= spec->size)
+      throw InputError({{field, "",
+                         "index out of range: " + base + " has " + std::to_string(spec->size) +
+                             " elements, [0] to [" + std::to_string(spec->size - 1) + "]"}});
+  }
+  return {spec, index};
+}
+
+double paramNumber(const Scenario& s, const ParamRef& r) {
+  return r.spec->get_number(s, r.element());
+}
+
+std::string paramText(const Scenario& s, const ParamRef& r) {
+  if (!r.spec->numeric()) return r.spec->get_text(s);
+  auto one = [&](int i) {
+    const double v = r.spec->get_number(s, i);
+    return (r.spec->none_allowed && v == kInf) ? std::string("none") : formatNumber(v);
+  };
+  if (r.index >= 0 || r.spec->size <= 1) return one(r.element());
+  std::string t = "[";
+  for (int i = 0; i < r.spec->size; ++i)
+    t += (i ? ", " : "") + one(i);
+  return t + "]";
+}
+
+Assignment parseAssignment(const std::string& kv, const std::string& option) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw InputError(
+        {{option, detail::printable(kv), "must have the form KEY=VALUE, e.g. mpc.dt=0.05"}});
+  return {kv.substr(0, eq), kv.substr(eq + 1)};
+}
+
+void detail::applyAssignments(Scenario& s, const std::vector<Assignment>& changes,
+                              const std::string& source, const std::string& prefix, bool live_only,
+                              Issues& issues) {
+  for (const Assignment& a : changes) {
+    const std::string field = prefix.empty() ? source : prefix + a.key;
+    ParamRef ref;
+    try {
+      ref = resolveParam(a.key, field);
+    } catch (const InputError& e) {
+      append(issues, e.issues());
+      continue;
+    }
+    if (live_only && (ref.spec->update == UpdateClass::kNeedsReset || !ref.spec->written)) {
+      issues.push_back({field, detail::printable(a.value),
+                        std::string("cannot change during a run (") +
+                            (ref.spec->written ? "it needs a Reset" : "an input-only macro") +
+                            "): set it in the scenario itself"});
+      continue;
+    }
+    readParamValue(ref, parseValueText(a.value), prefix.empty() ? ref.path() : field, s, issues);
+  }
+}
+
+Scenario applyChanges(const Scenario& s, const std::vector<Assignment>& changes,
+                      const std::string& source) {
+  Scenario out = s;
+  Issues issues;
+  detail::applyAssignments(out, changes, source, "", false, issues);
+  if (issues.empty()) issues = out.validate();
+  if (!issues.empty()) throw InputError(std::move(issues));
+  return out;
+}
+
+Scenario withNumbers(const Scenario& s, const std::vector<std::pair<ParamRef, double>>& values) {
+  Scenario out = s;
+  Issues issues;
+  for (const auto& [ref, v0] : values) {
+    const ParamSpec& p = *ref.spec;
+    if (!p.numeric()) {
+      issues.push_back({ref.path(), "", "is not a numeric field"});
+      continue;
+    }
+    const double v = p.kind == ParamKind::kInteger ? std::round(v0) : v0;
+    if (p.kind == ParamKind::kInteger && !p.inRange(v)) {
+      issues.push_back({ref.path(), formatNumber(v), p.allowedText()});
+      continue;
+    }
+    if (ref.index < 0) {
+      for (int i = 0; i < p.size; ++i)
+        p.set_number(out, i, v);
+    } else {
+      p.set_number(out, ref.index, v);
+    }
+  }
+  if (issues.empty()) issues = out.validate();
+  if (!issues.empty()) throw InputError(std::move(issues));
+  return out;
+}
+
+std::vector<ParamDiff> differences(const Scenario& a, const Scenario& b, bool with_metadata) {
+  std::vector<ParamDiff> out;
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (!p.written) continue;
+    if (!with_metadata && (p.path == "name" || p.path == "description")) continue;
+    if (p.numeric()) {
+      for (int i = 0; i < p.size; ++i) {
+        const double va = p.get_number(a, i), vb = p.get_number(b, i);
+        if (va == vb || (std::isnan(va) && std::isnan(vb))) continue;
+        const ParamRef ref{&p, p.size > 1 ? i : -1};
+        out.push_back({ref, paramText(a, ref), paramText(b, ref)});
+      }
+    } else if (p.get_text(a) != p.get_text(b)) {
+      const ParamRef ref{&p, -1};
+      out.push_back({ref, p.get_text(a), p.get_text(b)});
+    }
+  }
+  return out;
+}
+
+UpdateClass strongestUpdate(const std::vector<ParamDiff>& diffs) {
+  UpdateClass u = UpdateClass::kNextSample;
+  for (const ParamDiff& d : diffs)
+    u = std::max(u, d.ref.spec->update);
+  return u;
+}
+
+void copyParam(Scenario& to, const Scenario& from, const ParamRef& r) {
+  const ParamSpec& p = *r.spec;
+  if (!p.numeric()) {
+    p.set_text(to, p.get_text(from));
+  } else if (r.index >= 0) {
+    p.set_number(to, r.index, p.get_number(from, r.index));
+  } else {
+    for (int i = 0; i < p.size; ++i)
+      p.set_number(to, i, p.get_number(from, i));
+  }
+}
+
+Issues rangeIssues(const Scenario& s) {
+  Issues out;
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (!p.numeric()) continue;
+    for (int i = 0; i < p.size; ++i) {
+      const double v = p.get_number(s, i);
+      if (!p.inRange(v)) out.push_back({p.elementPath(i), formatNumber(v), p.allowedText()});
+    }
+  }
+  return out;
+}
+
+std::string parameterTableMarkdown() {
+  const Scenario defaults;
+  std::string t =
+      "| path | kind | unit | valid | default | live change | tunable | meaning |\n"
+      "|---|---|---|---|---|---|---|---|\n";
+  for (const ParamSpec& p : parameterRegistry()) {
+    std::string kind, valid, def;
+    switch (p.kind) {
+      case ParamKind::kReal:
+        kind = p.size > 1 ? "real[" + std::to_string(p.size) + "]" : "real";
+        valid = p.allowedText();
+        break;
+      case ParamKind::kInteger:
+        kind = "integer";
+        valid = p.allowedText();
+        break;
+      case ParamKind::kChoice: {
+        kind = "choice";
+        for (const auto& c : p.choices)
+          valid += (valid.empty() ? "" : ", ") + ("`" + c + "`");
+        break;
+      }
+      case ParamKind::kText:
+        kind = "text";
+        valid = p.path == "name" ? "not empty" : "any";
+        break;
+    }
+    if (valid.rfind("must be ", 0) == 0) valid = valid.substr(8);
+    if (!p.written) {
+      def = "(input only)";
+    } else if (p.kind == ParamKind::kText) {
+      def = p.path == "name" ? "`" + defaults.name + "`" : "\"\"";
+    } else {
+      def = "`" + paramText(defaults, {&p, -1}) + "`";
+    }
+    std::string meaning = p.label;
+    if (p.size > 1 && !p.elements.empty()) {
+      meaning += " (";
+      for (std::size_t i = 0; i < p.elements.size(); ++i)
+        meaning += (i ? ", " : "") + p.elements[i];
+      meaning += ")";
+    }
+    if (!p.help.empty()) meaning += ". " + p.help;
+    if (p.required) meaning += " **Required.**";
+    std::replace(valid.begin(), valid.end(), '|', '/');
+    t += "| `" + p.path + "` | " + kind + " | " + (p.unit.empty() ? "" : p.unit) + " | " + valid +
+         " | " + def + " | " + toString(p.update) + " | " + (p.tunable ? "yes" : "") + " | " +
+         meaning + " |\n";
+  }
+  return t;
+}
+
+}  // namespace quadtrack
