@@ -16,6 +16,9 @@ quadtrack_core_test(test_esspc test_esspc.cpp)
 quadtrack_core_test(test_closed_loop test_closed_loop.cpp)
 quadtrack_core_test(test_scenario_cli test_scenario_cli.cpp)
 quadtrack_core_test(test_tuning test_tuning.cpp)
+quadtrack_core_test(test_registry test_registry.cpp)
+target_compile_definitions(test_registry PRIVATE QUADTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+quadtrack_core_test(test_live_update test_live_update.cpp)
 # Replaces the global operator new, so it gets an executable of its own.
 quadtrack_core_test(test_no_alloc test_no_alloc.cpp)
 
@@ -24,8 +27,24 @@ add_test(NAME app_smoke_headless_circle
          COMMAND quadtrack --headless --scenario mpc-circle --duration 2 --summary -)
 set_tests_properties(app_smoke_headless_circle PROPERTIES LABELS core
                      PASS_REGULAR_EXPRESSION "\"status\": \"finished\"")
-add_test(NAME app_smoke_bad_input COMMAND quadtrack --headless --scenario mpc-circle --set mpc.hc=0)
-set_tests_properties(app_smoke_bad_input PROPERTIES LABELS core WILL_FAIL TRUE)
+# The presets' CSVs, byte for byte (tests/golden/presets.sha256).
+add_test(NAME presets_golden_csv
+         COMMAND ${CMAKE_COMMAND} -DQUADTRACK=$<TARGET_FILE:quadtrack>
+                 -DGOLDEN=${CMAKE_CURRENT_SOURCE_DIR}/golden/presets.sha256
+                 -DWORK=${CMAKE_CURRENT_BINARY_DIR}/golden -P ${CMAKE_CURRENT_SOURCE_DIR}/check_golden.cmake)
+set_tests_properties(presets_golden_csv PROPERTIES LABELS core)
+# Bad input exits 2 exactly, naming the field (a crash would exit otherwise and fail).
+add_test(NAME app_smoke_bad_input
+         COMMAND ${CMAKE_COMMAND} -DEXPECT=2 "-DSTDERR_MATCHES=mpc\\.hc: got 0"
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exit.cmake --
+                 $<TARGET_FILE:quadtrack> --headless --scenario mpc-circle --set mpc.hc=0)
+set_tests_properties(app_smoke_bad_input PROPERTIES LABELS core)
+add_test(NAME app_smoke_diverged
+         COMMAND ${CMAKE_COMMAND} -DEXPECT=3 "-DSTDERR_MATCHES=diverged: .*not finite"
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exit.cmake --
+                 $<TARGET_FILE:quadtrack> --headless --scenario mpc-circle
+                 --set vehicle.thrust_coeff=1e-308 --summary -)
+set_tests_properties(app_smoke_diverged PROPERTIES LABELS core)
 
 # Desktop tests (Qt, offscreen): only when the UI is built.
 if(TARGET quadtrack_ui)

@@ -256,3 +256,14 @@ TEST(Divergence, ClosedLoopFlipIsReportedWithItsReason) {
   EXPECT_NE(sim.reason().find("|phi|"), std::string::npos) << sim.reason();
   EXPECT_FALSE(sim.log().empty());
 }
+
+TEST(Presets, OpenLoopHoverSpeedsAreTheExactHoverSpeed) {
+  // §5.1.2/§5.1.3 hold two rotors at Omega_H = sqrt(m g / 4 b); the presets once carried
+  // 212.71829351558503, 1.2e-5 rad/s below it.
+  const double WH = VehicleParams{}.hoverSpeed();
+  EXPECT_EQ(load("openloop-roll").open_loop.omega_radps[0], WH);
+  EXPECT_EQ(load("openloop-roll").open_loop.omega_radps[2], WH);
+  EXPECT_EQ(load("openloop-pitch").open_loop.omega_radps[1], WH);
+  EXPECT_EQ(load("openloop-pitch").open_loop.omega_radps[3], WH);
+  EXPECT_EQ(OpenLoopSettings{}.omega_radps[0], WH);
+}

@@ -95,6 +95,17 @@ Simulation::Simulation(const Scenario& scenario)
   reset();
 }
 
+Simulation::Simulation(const Scenario& scenario, const Context& ctx,
+                       const PlantIntegrator& integrator)
+    : Simulation(scenario) {
+  ctx_ = ctx;
+  integrator_ = integrator;
+  while (next_event_ < events_.size() && event_ticks_[next_event_] < ctx_.k)
+    ++next_event_;
+  rows_logged_ = (ctx_.k + n_log_ - 1) / n_log_;
+  metric_rows_logged_ = (ctx_.k + n_metric_ - 1) / n_metric_;
+}
+
 void Simulation::reset() {
   const Scenario& sc = initial_;
   sys_ = System(sc);

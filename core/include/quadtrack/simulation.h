@@ -124,6 +124,12 @@ class Simulation {
   /// Throws InputError when the scenario is not valid (in every build type).
   explicit Simulation(const Scenario& scenario);
 
+  /// Resumes a run at `ctx` (its tick, time, state and controller memories) with `integrator`
+  /// (its counters and step proposal) under the description `scenario`: what a change at
+  /// ctx.t does, built by hand. Events before ctx.t are taken as applied; the log starts at
+  /// ctx.k. Throws InputError when the scenario is not valid.
+  Simulation(const Scenario& scenario, const Context& ctx, const PlantIntegrator& integrator);
+
   /// Back to t = 0 with the description the run started from.
   void reset();
 
@@ -145,6 +151,7 @@ class Simulation {
   long ticks() const { return ctx_.k; }
   const State& state() const { return ctx_.x; }
   const Context& context() const { return ctx_; }
+  const PlantIntegrator& integrator() const { return integrator_; }
   /// The description in force now (after the changes applied so far).
   const Scenario& scenario() const { return sys_.scenario(); }
   /// The description the run started from.

@@ -1,0 +1,241 @@
+// The parameter registry and what derives from it: JSON round trips, range validation of every
+// field, transactions (--set applied as a whole), resolving paths, timed changes (events and
+// --at), and the generated table in docs/parameters.md.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "quadtrack/cli.h"
+#include "quadtrack/parameters.h"
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+
+using namespace quadtrack;
+
+namespace {
+std::string issuesText(const InputError& e) {
+  return e.what();
+}
+/// A value inside the valid range of `p`, different from `current` where the range allows.
+double otherValidValue(const ParamSpec& p, double current) {
+  const double lo = std::isfinite(p.min) ? p.min : -10, hi = std::isfinite(p.max) ? p.max : 10;
+  double v = lo + 0.37 * (std::min(hi, lo + 100) - lo);
+  if (p.kind == ParamKind::kInteger) v = std::round(v);
+  if (v == current) v = p.kind == ParamKind::kInteger ? v + 1 : v * 1.1 + 0.01;
+  return v;
+}
+}  // namespace
+
+TEST(Registry, PathsAreUniqueAndEveryEntryIsComplete) {
+  std::set<std::string> paths;
+  for (const ParamSpec& p : parameterRegistry()) {
+    EXPECT_TRUE(paths.insert(p.path).second) << "duplicate " << p.path;
+    EXPECT_FALSE(p.label.empty()) << p.path;
+    if (p.numeric()) {
+      EXPECT_TRUE(p.get_number && p.set_number) << p.path;
+      EXPECT_LT(p.slider_min, p.slider_max) << p.path;
+      if (p.log_scale) EXPECT_GT(p.slider_min, 0) << p.path;
+      if (p.size > 1 && !p.elements.empty())
+        EXPECT_EQ(static_cast<int>(p.elements.size()), p.size) << p.path;
+    } else {
+      EXPECT_TRUE(p.get_text && p.set_text) << p.path;
+      EXPECT_FALSE(p.tunable) << p.path << ": only numbers can be tuned";
+    }
+  }
+  // No path is both a field and a section.
+  for (const std::string& a : paths)
+    for (const std::string& b : paths)
+      EXPECT_NE(b.rfind(a + ".", 0), 0u) << a << " is a field and a section (" << b << ")";
+}
+
+TEST(Registry, DefaultsAreValidAndEveryDefaultLiesInItsRange) {
+  const Scenario s;
+  EXPECT_TRUE(s.validate().empty());
+  for (const ParamSpec& p : parameterRegistry())
+    if (p.numeric())
+      for (int i = 0; i < p.size; ++i)
+        EXPECT_TRUE(p.inRange(p.get_number(s, i))) << p.elementPath(i);
+}
+
+TEST(Registry, EveryPresetRoundTripsThroughJsonExactly) {
+  for (const std::string& name : presetNames()) {
+    const Scenario a = *preset(name);
+    const std::string text = scenarioToJson(a);
+    const Scenario b = scenarioFromJson(text, name);
+    EXPECT_TRUE(differences(a, b, true).empty()) << name;
+    EXPECT_EQ(scenarioToJson(b), text) << name << ": writing is stable";
+  }
+}
+
+TEST(Registry, EveryNumericFieldIsReadWrittenAndResolvedByItsPath) {
+  // Set each element to another valid value through --set, read it back from the struct and
+  // through a JSON round trip: the accessor, the reader and the writer agree for every field.
+  const Scenario base;
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (!p.numeric()) continue;
+    for (int i = 0; i < p.size; ++i) {
+      const ParamRef ref = resolveParam(p.elementPath(i));
+      ASSERT_EQ(ref.spec, &p);
+      const double v = otherValidValue(p, p.get_number(base, i));
+      Scenario s = base;
+      p.set_number(s, i, v);
+      if (!s.validate().empty()) continue;  // a cross-field rule (hc <= hp, multiples) says no
+      const Scenario t = applyOverride(base, p.elementPath(i) + "=" + formatNumber(v));
+      EXPECT_EQ(paramNumber(t, ref), v) << p.elementPath(i);
+      const Scenario u = scenarioFromJson(scenarioToJson(t));
+      EXPECT_EQ(paramNumber(u, ref), v) << p.elementPath(i);
+      const auto d = differences(base, t);
+      ASSERT_EQ(d.size(), 1u) << p.elementPath(i);
+      EXPECT_EQ(d[0].ref.path(), p.elementPath(i));
+    }
+  }
+}
+
+TEST(Registry, BadPathsAreRefusedWithTheReason) {
+  struct Case {
+    const char* key;
+    const char* phrase;
+  };
+  for (const Case& c :
+       {Case{"mpc.Q_z[1abc]", "bad index"}, Case{"vehicle.mass[-3]", "bad index"},
+        Case{"vehicle.mass[0]", "is not an array"}, Case{"mpc.Q_z[2]", "index out of range"},
+        Case{"mpc.Q_z[", "bad index"}, Case{"vehicle", "is a section"},
+        Case{"mpc.hpp", "did you mean \"mpc.hp\""}, Case{"pid.z", "is a section"}}) {
+    try {
+      resolveParam(c.key);
+      ADD_FAILURE() << c.key << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(issuesText(e).find(c.phrase), std::string::npos) << c.key << ": " << e.what();
+    }
+  }
+}
+
+TEST(Registry, IntegersStayIntegers) {
+  // 18.5 is not a horizon; 1e12 is not in range (and must not overflow an int).
+  EXPECT_THROW(applyOverride(Scenario{}, "mpc.hp=18.5"), InputError);
+  EXPECT_THROW(applyOverride(Scenario{}, "mpc.hp=1e12"), InputError);
+  // A tuner's candidate 22.4 is rounded to 22.
+  const Scenario s = withNumbers(Scenario{}, {{resolveParam("mpc.hp"), 22.4}});
+  EXPECT_EQ(s.mpc.hp, 22);
+}
+
+TEST(Transactions, AllSetsApplyThenValidateInEitherOrder) {
+  const Scenario base = *preset("mpc-circle");  // hp = hc = 18
+  const Scenario a = applyOverrides(base, {"mpc.hp=10", "mpc.hc=5"});
+  const Scenario b = applyOverrides(base, {"mpc.hc=5", "mpc.hp=10"});
+  EXPECT_EQ(a.mpc.hp, 10);
+  EXPECT_EQ(a.mpc.hc, 5);
+  EXPECT_TRUE(differences(a, b).empty());
+  // hp/hc 18/18 -> 10/8 as one transaction (Apply best, Load point).
+  const Scenario c = withNumbers(base, {{resolveParam("mpc.hp"), 10}, {resolveParam("mpc.hc"), 8}});
+  EXPECT_EQ(c.mpc.hp, 10);
+  EXPECT_EQ(c.mpc.hc, 8);
+}
+
+TEST(Transactions, AnInvalidTransactionChangesNothingAndNamesEveryProblem) {
+  const Scenario base = *preset("mpc-circle");
+  try {
+    applyOverrides(base, {"mpc.hp=10", "vehicle.mass=-1", "mpc.dt=abc"});
+    FAIL();
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("mpc.dt"), std::string::npos) << m;
+    // The type error is found while applying; range and cross-field rules follow once all
+    // values read, so the mass is reported in a second round, never silently dropped.
+  }
+  try {
+    applyOverrides(base, {"mpc.hp=10", "vehicle.mass=-1"});
+    FAIL();
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("vehicle.mass: got -1"), std::string::npos) << m;
+    EXPECT_NE(m.find("mpc.hc: got 18, must be <= mpc.hp = 10"), std::string::npos) << m;
+  }
+  EXPECT_EQ(base.mpc.hp, 18);
+}
+
+TEST(Transactions, InactiveSectionsAreValidatedToo) {
+  // A PID run with a broken MPC section would break when the controller is switched.
+  EXPECT_THROW(applyOverride(*preset("pid-combined"), "mpc.dt=-1"), InputError);
+}
+
+TEST(Events, AreReadWrittenAndAppliedAtTheirTick) {
+  Scenario s = *preset("mpc-circle");
+  s.duration_s = 2;
+  const std::string text = R"({"name": "payload", "controller": "mpc", "duration": 2,
+    "events": [{"t": 1.0, "set": {"vehicle.mass": 1.5, "mpc.Q_xy[0]": 80}},
+               {"t": 0.5, "set": {"reference.circle.radius": 0.8}}]})";
+  const Scenario e = scenarioFromJson(text);
+  ASSERT_EQ(e.events.size(), 2u);
+  EXPECT_EQ(e.events[0].set.size(), 2u);
+  const Scenario back = scenarioFromJson(scenarioToJson(e));
+  EXPECT_TRUE(back.events == e.events);
+  Simulation sim(e);
+  sim.run();
+  ASSERT_EQ(sim.appliedChanges().size(), 2u);
+  EXPECT_EQ(sim.appliedChanges()[0].tick, 500);  // in time order, at t / Ts
+  EXPECT_EQ(sim.appliedChanges()[1].tick, 1000);
+  EXPECT_EQ(sim.appliedChanges()[1].diffs.size(), 2u);
+  EXPECT_EQ(sim.scenario().vehicle.mass_kg, 1.5);
+  EXPECT_EQ(sim.initialScenario().vehicle.mass_kg, 1.0);
+}
+
+TEST(Events, StructuralOrInvalidEventsAreRefusedAtLoad) {
+  auto refused = [](const std::string& events, const std::string& phrase) {
+    try {
+      scenarioFromJson(R"({"controller": "mpc", "duration": 5, "events": )" + events + "}");
+      ADD_FAILURE() << events << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(phrase), std::string::npos) << e.what();
+    }
+  };
+  refused(R"([{"t": 1, "set": {"duration": 9}}])", "needs a Reset");
+  refused(R"([{"t": 1, "set": {"controller": "pid"}}])", "needs a Reset");
+  refused(R"([{"t": 6, "set": {"vehicle.mass": 2}}])", "events[0].t");
+  refused(R"([{"t": 1, "set": {"vehicle.mas": 2}}])", "did you mean \"vehicle.mass\"");
+  refused(R"([{"t": 1, "set": {}}])", "events[0].set");
+  refused(R"([{"t": 1, "set": {"mpc.hc": 30}}])", "after it, mpc.hc");
+  refused(R"([{"set": {"mpc.hc": 3}}])", "events[0].t: missing required field");
+  // A chain: hp drops at 2 s, so hc must already have dropped at 1 s.
+  EXPECT_NO_THROW(scenarioFromJson(
+      R"({"controller": "mpc", "duration": 5, "events": [{"t": 2, "set": {"mpc.hp": 10}},
+          {"t": 1, "set": {"mpc.hc": 10}}]})"));
+  refused(R"([{"t": 1, "set": {"mpc.hp": 10}}, {"t": 2, "set": {"mpc.hc": 10}}])",
+          "mpc.hc: got 18, must be <= mpc.hp = 10");
+}
+
+TEST(Events, AtOptionGroupsChangesOfOneInstantIntoOneTransaction) {
+  std::ostringstream out, err;
+  // hp and hc drop together at 1 s: one after the other would be invalid (hc 18 > hp 10).
+  const int code = runHeadless({"--headless", "--scenario", "mpc-circle", "--duration", "2", "--at",
+                                "1:mpc.hp=10", "--at", "1:mpc.hc=10", "--summary", "-"},
+                               out, err);
+  ASSERT_EQ(code, kExitFinished) << err.str();
+  EXPECT_NE(out.str().find("\"mpc.hp: 18 -> 10\""), std::string::npos) << out.str();
+  EXPECT_NE(out.str().find("\"tick\": 1000"), std::string::npos) << out.str();
+  std::ostringstream out2, err2;
+  EXPECT_EQ(
+      runHeadless({"--headless", "--scenario", "mpc-circle", "--at", "x:mpc.hp=10"}, out2, err2),
+      kExitBadInput);
+  EXPECT_NE(err2.str().find("T:KEY=VALUE"), std::string::npos) << err2.str();
+}
+
+TEST(Docs, TheParameterTableIsGeneratedFromTheRegistry) {
+  // docs/parameters.md holds the generated table between two markers; regenerate it with
+  // `quadtrack --list-parameters` when a field changes.
+  std::ifstream in(QUADTRACK_SOURCE_DIR "/docs/parameters.md");
+  ASSERT_TRUE(in) << "docs/parameters.md is missing";
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string doc = ss.str();
+  const std::string begin = "<!-- BEGIN GENERATED TABLE -->\n",
+                    end = "<!-- END GENERATED TABLE -->";
+  const auto a = doc.find(begin), b = doc.find(end);
+  ASSERT_NE(a, std::string::npos);
+  ASSERT_NE(b, std::string::npos);
+  EXPECT_EQ(doc.substr(a + begin.size(), b - a - begin.size()), parameterTableMarkdown())
+      << "docs/parameters.md is stale: regenerate it with quadtrack --list-parameters";
+}
