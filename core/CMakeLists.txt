@@ -35,6 +35,7 @@ add_library(quadtrack_core STATIC
   src/simulation.cpp
   src/metrics.cpp
   src/output.cpp
+  src/run_history.cpp
   src/cli.cpp
   src/tuning.cpp
   "${CMAKE_CURRENT_BINARY_DIR}/generated/presets_data.cpp")

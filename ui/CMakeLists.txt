@@ -8,7 +8,6 @@ endif()
 set(CMAKE_AUTOMOC ON)
 
 add_library(quadtrack_ui STATIC
-  src/run_history.h src/run_history.cpp
   src/simulation_worker.h src/simulation_worker.cpp
   src/scenario_model.h src/scenario_model.cpp
   src/number_editor.h src/number_editor.cpp

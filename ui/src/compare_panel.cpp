@@ -4,86 +4,23 @@
 #include <QHeaderView>
 #include <QVBoxLayout>
 #include <algorithm>
-#include <map>
-#include <nlohmann/json.hpp>
 
 #include "quadtrack/output.h"
+#include "quadtrack/run_history.h"
 
 namespace quadtrack::ui {
 
 namespace {
-void flatten(const nlohmann::json& j, const std::string& prefix,
-             std::map<std::string, std::string>& out) {
-  if (j.is_object()) {
-    for (auto it = j.begin(); it != j.end(); ++it)
-      flatten(it.value(), prefix.empty() ? it.key() : prefix + "." + it.key(), out);
-  } else if (j.is_array()) {
-    for (std::size_t i = 0; i < j.size(); ++i)
-      flatten(j[i], prefix + "[" + std::to_string(i) + "]", out);
-  } else {
-    out[prefix] = j.is_number() ? formatNumber(j.get<double>()) : j.dump();
-  }
-}
 QString num(double v, int prec = 4) {
   return QString::number(v, 'g', prec);
 }
 }  // namespace
 
-QStringList differingParameters(const Scenario& baseline, const Scenario& other) {
-  std::map<std::string, std::string> a, b;
-  flatten(nlohmann::json::parse(scenarioToJson(baseline)), "", a);
-  flatten(nlohmann::json::parse(scenarioToJson(other)), "", b);
-  QStringList out;
-  for (const auto& [k, v] : b) {
-    if (k == "name" || k == "description") continue;
-    const auto it = a.find(k);
-    if (it == a.end() || it->second != v)
-      out << QStringLiteral("%1: %2 → %3")
-                 .arg(QString::fromStdString(k),
-                      QString::fromStdString(it == a.end() ? "" : it->second),
-                      QString::fromStdString(v));
-  }
-  return out;
-}
-
 std::string pinnedRunsToCsv(const std::vector<PinnedRun>& runs) {
-  std::vector<std::vector<std::string>> lines(runs.size());
-  std::size_t rows = 0;
-  for (std::size_t r = 0; r < runs.size(); ++r) {
-    const std::string csv = samplesToCsv(runs[r].samples);
-    std::size_t pos = 0;
-    while (pos < csv.size()) {
-      const std::size_t nl = csv.find('\n', pos);
-      lines[r].push_back(csv.substr(pos, nl - pos));
-      pos = nl + 1;
-    }
-    rows = std::max(rows, lines[r].size());
-  }
-  const std::string header = csvHeader();
-  const std::string empty_row(std::count(header.begin(), header.end(), ','), ',');  // blank cells
-  std::string out;
-  for (std::size_t i = 0; i < rows; ++i) {
-    for (std::size_t r = 0; r < runs.size(); ++r) {
-      if (r) out += ',';
-      if (i == 0) {
-        // Header: every column prefixed by the run's name.
-        const std::string name = runs[r].name.toStdString();
-        std::string h = csvHeader(), pref;
-        std::size_t p = 0;
-        while (true) {
-          const std::size_t c = h.find(',', p);
-          pref += (p ? "," : "") + name + "." + h.substr(p, c == std::string::npos ? c : c - p);
-          if (c == std::string::npos) break;
-          p = c + 1;
-        }
-        out += pref;
-      } else {
-        out += i < lines[r].size() ? lines[r][i] : empty_row;
-      }
-    }
-    out += '\n';
-  }
-  return out;
+  std::vector<NamedSamples> named;
+  for (const PinnedRun& r : runs)
+    named.push_back({r.name.toStdString(), &r.samples});
+  return runsSideBySideCsv(named);
 }
 
 ComparePanel::ComparePanel(QWidget* parent) : QWidget(parent) {
@@ -127,7 +64,9 @@ void ComparePanel::show(const PinnedRun* current, const std::vector<PinnedRun>& 
   for (const PinnedRun* r : runs) {
     QString diff;
     if (baseline && r != &pinned.front()) {
-      const QStringList d = differingParameters(*baseline, r->scenario);
+      QStringList d;
+      for (const std::string& t : differingParameters(*baseline, r->scenario))
+        d << QString::fromStdString(t).replace(QStringLiteral(" -> "), QStringLiteral(" → "));
       diff = d.isEmpty() ? tr("(same parameters)") : d.join(QStringLiteral("; "));
     } else if (baseline) {
       diff = tr("(baseline)");

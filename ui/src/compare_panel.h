@@ -26,11 +26,7 @@ struct PinnedRun {
   long rotor_hits = 0;  ///< controller samples with a clamped rotor
 };
 
-/// "path: a -> b" for every scenario value that differs (name and description ignored).
-QStringList differingParameters(const Scenario& baseline, const Scenario& other);
-
-/// The pinned runs side by side: each run contributes all the CSV columns, prefixed by its
-/// name ("run 1.t", "run 1.x", ...); rows are aligned by index, shorter runs leave cells empty.
+/// The pinned runs side by side (runsSideBySideCsv() of quadtrack/run_history.h).
 std::string pinnedRunsToCsv(const std::vector<PinnedRun>& runs);
 
 class ComparePanel : public QWidget {

@@ -365,12 +365,14 @@ bool MainWindow::pinCurrentRun(const QString& name) {
   static const QColor palette[] = {QColor(0x8c, 0x56, 0x4b), QColor(0xe3, 0x77, 0xc2),
                                    QColor(0x7f, 0x7f, 0x7f), QColor(0xbc, 0xbd, 0x22),
                                    QColor(0x17, 0xbe, 0xcf), QColor(0xff, 0x7f, 0x0e)};
+  if (!status_.scenario) return false;
   PinnedRun p;
   p.name = name.isEmpty() ? tr("run %1").arg(++pin_counter_) : name;
   p.color = palette[pinned_.size() % (sizeof(palette) / sizeof(palette[0]))];
-  p.scenario = model_.scenario();
+  // The run's own description: the one in force at its end (live edits included).
+  p.scenario = *status_.current;
   p.samples = store_.samples();
-  p.summary = summarizeSamples(p.scenario, p.samples);
+  p.summary = summarizeSamples(*status_.scenario, p.samples);
   p.rotor_hits = status_.rotor_clamp_count;
   pinned_.push_back(std::move(p));
   applyOverlays();
@@ -412,12 +414,15 @@ void MainWindow::applyOverlays() {
 
 void MainWindow::refreshComparison() {
   PinnedRun current;
-  current.name = tr("current");
+  const bool have = status_.scenario && !store_.samples().empty();
+  current.name = runEnded() ? tr("current") : tr("current (partial)");
   current.color = palette().color(QPalette::WindowText);
-  current.scenario = model_.scenario();
-  current.summary = summarizeSamples(current.scenario, store_.samples());
+  if (have) {
+    current.scenario = *status_.current;
+    current.summary = summarizeSamples(*status_.scenario, store_.samples());
+  }
   current.rotor_hits = status_.rotor_clamp_count;
-  compare_->show(store_.samples().empty() ? nullptr : &current, pinned_);
+  compare_->show(have ? &current : nullptr, pinned_);
 }
 
 QString MainWindow::exportPinnedCsv(const QString& path) {
@@ -505,15 +510,18 @@ void MainWindow::onSamplesReady() {
 void MainWindow::repaintNow() {
   std::vector<Sample> batch;
   worker_->take(batch, status_);
-  if (status_.run_id != shown_run_id_) {
-    // A new run (load, reset or what-if): start the history, plots and path afresh.
+  if (status_.run_id != shown_run_id_ && status_.scenario) {
+    // A new run (load, reset or what-if): start the history, plots and path afresh, from the
+    // run's own description (the editor may already hold a newer one).
     shown_run_id_ = status_.run_id;
-    const Scenario sc = model_.scenario();
+    const Scenario& sc = *status_.scenario;
     store_.clear();
     plots_->clear(sc);
     scene_->clear(sc);
     divergence_marked_ = false;
     comparison_fresh_ = false;
+    shown_rejection_.clear();
+    refreshComparison();  // the table shows this run (partial) from its start
   }
   if (status_.instant_generation >= 0) shown_instant_gen_ = status_.instant_generation;
   for (const Sample& s : batch)
@@ -530,9 +538,11 @@ void MainWindow::repaintNow() {
     comparison_fresh_ = true;
     refreshComparison();
   }
-  if (!status_.rejected.empty())
+  if (!status_.rejected.empty() && status_.rejected != shown_rejection_) {
+    shown_rejection_ = status_.rejected;
     statusBar()->showMessage(
-        tr("Not applied during the run (press Reset): %1").arg(q(status_.rejected)), 6000);
+        tr("Not applied during the run (press Reset): %1").arg(q(status_.rejected)), 8000);
+  }
   updateStatusBar();
 }
 
@@ -545,17 +555,19 @@ QString MainWindow::statusText() const {
 }
 
 void MainWindow::updateStatusBar() {
+  // The run's own description; before the first batch of a run, the editor's.
+  const Scenario& run = status_.scenario ? *status_.scenario : model_.scenario();
   state_label_->setText(statusText());
   state_label_->setToolTip(statusText());
   state_label_->setStyleSheet(status_.status == RunStatus::kDiverged
                                   ? QStringLiteral("color: #c00; font-weight: bold;")
                                   : QString());
   time_label_->setText(
-      tr("t = %1 / %2 s").arg(status_.t, 0, 'f', 2).arg(model_.scenario().duration_s, 0, 'g', 6));
+      tr("t = %1 / %2 s").arg(status_.t, 0, 'f', 2).arg(run.duration_s, 0, 'g', 6));
   rtf_label_->setText(status_.realtime_factor > 0
                           ? tr("%1× real time").arg(status_.realtime_factor, 0, 'f', 1)
                           : tr("—× real time"));
-  mpc_label_->setText(model_.scenario().controller == ControllerType::kMpc
+  mpc_label_->setText(run.controller == ControllerType::kMpc
                           ? tr("MPC solve %1 µs").arg(status_.last_mpc_us, 0, 'f', 2)
                           : QString());
   run_act_->setEnabled(!runEnded() && !status_.running);

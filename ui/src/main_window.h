@@ -16,7 +16,7 @@
 #include "compare_panel.h"
 #include "panels.h"
 #include "plot_panel.h"
-#include "run_history.h"
+#include "quadtrack/run_history.h"
 #include "scenario_model.h"
 #include "scene_view.h"
 #include "simulation_worker.h"
@@ -124,6 +124,7 @@ class MainWindow : public QMainWindow {
   SampleStore store_;
   WorkerStatus status_;
   bool divergence_marked_ = false;
+  std::string shown_rejection_;
   bool instant_ = false;
   long instant_gen_ = 0;
   long shown_instant_gen_ = -1;

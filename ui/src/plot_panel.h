@@ -14,7 +14,7 @@
 #include <functional>
 #include <vector>
 
-#include "run_history.h"
+#include "quadtrack/run_history.h"
 
 namespace quadtrack::ui {
 

@@ -26,7 +26,7 @@
 #include <cmath>
 
 #include "quadtrack/dynamics.h"
-#include "run_history.h"
+#include "quadtrack/run_history.h"
 
 namespace quadtrack::ui {
 
@@ -167,7 +167,7 @@ void SceneView::buildStatic() {
   light_entity->addComponent(light);
 
   // Ground grid, 1 m spacing.
-  grid_ = new LineGeometry(root_, QColor(0xc8, 0xcc, 0xd2), false);
+  grid_ = std::make_unique<LineGeometry>(root_, QColor(0xc8, 0xcc, 0xd2), false);
   std::vector<QVector3D> g;
   for (int i = -10; i <= 10; ++i) {
     g.push_back(toQ(i, -10, 0));
@@ -178,14 +178,14 @@ void SceneView::buildStatic() {
   grid_->setPoints(g);
   const QColor axis_colors[3] = {QColor(220, 40, 40), QColor(40, 170, 40), QColor(40, 80, 220)};
   for (int a = 0; a < 3; ++a) {
-    axes_[a] = new LineGeometry(root_, axis_colors[a], false);
+    axes_[a] = std::make_unique<LineGeometry>(root_, axis_colors[a], false);
     QVector3D e;
     e[a] = 1.0f;
     axes_[a]->setPoints({QVector3D(), e});
   }
   // Dashed (every other segment), as in the plots, so the flown path shows where they coincide.
-  reference_ = new LineGeometry(root_, QColor(0x90, 0x90, 0x90), false);
-  flown_line_ = new LineGeometry(root_, QColor(0x10, 0x6e, 0xd8), true);
+  reference_ = std::make_unique<LineGeometry>(root_, QColor(0x90, 0x90, 0x90), false);
+  flown_line_ = std::make_unique<LineGeometry>(root_, QColor(0x10, 0x6e, 0xd8), true);
 
   // The vehicle: rotors 1/3 on the body x axis (1 at +x, the nose), 2/4 on y (4 at +y), as the
   // mixer (3.4) places them.
@@ -318,15 +318,13 @@ void SceneView::redraw() {
 }
 
 void SceneView::setOverlays(const std::vector<std::pair<std::vector<QVector3D>, QColor>>& paths) {
-  for (LineGeometry* g : overlays_) {
+  for (const auto& g : overlays_)
     delete g->entity();  // its components and geometry are its children
-    delete g;
-  }
   overlays_.clear();
   for (const auto& [pts, color] : paths) {
-    auto* g = new LineGeometry(root_, color, true);
+    auto g = std::make_unique<LineGeometry>(root_, color, true);
     if (pts.size() >= 2) g->setPoints(pts);
-    overlays_.push_back(g);
+    overlays_.push_back(std::move(g));
   }
 }
 

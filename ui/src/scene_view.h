@@ -7,6 +7,7 @@
 #include <QMatrix4x4>
 #include <QVector3D>
 #include <QWidget>
+#include <memory>
 #include <vector>
 
 #include "quadtrack/scenario.h"
@@ -95,12 +96,13 @@ class SceneView : public QWidget {
   Qt3DCore::QEntity* root_;
   Qt3DCore::QTransform* vehicle_tf_;
   Qt3DRender::QRenderCapture* capture_;
-  LineGeometry* grid_ = nullptr;
-  LineGeometry* axes_[3] = {nullptr, nullptr, nullptr};
-  LineGeometry* reference_ = nullptr;
-  LineGeometry* flown_line_ = nullptr;
+  // The wrappers are owned here; their entities belong to the Qt 3D scene under root_.
+  std::unique_ptr<LineGeometry> grid_;
+  std::unique_ptr<LineGeometry> axes_[3];
+  std::unique_ptr<LineGeometry> reference_;
+  std::unique_ptr<LineGeometry> flown_line_;
   std::vector<QVector3D> flown_;
-  std::vector<LineGeometry*> overlays_;
+  std::vector<std::unique_ptr<LineGeometry>> overlays_;
   std::size_t stride_ = 1, seen_ = 0;
   bool path_dirty_ = false;
   bool follow_ = false;

@@ -28,18 +28,23 @@ void SimulationWorker::take(std::vector<Sample>& out, WorkerStatus& status) {
   signal_pending_ = false;
 }
 
+void SimulationWorker::beginRun(std::unique_ptr<Simulation> sim, long instant_generation) {
+  sim_ = std::move(sim);
+  run_scenario_ = std::make_shared<const Scenario>(sim_->initialScenario());
+  run_current_ = run_scenario_;
+  run_changes_ = 0;
+  ++run_id_;
+  instant_generation_ = instant_generation;
+  rtf_ = 0;
+  std::lock_guard<std::mutex> lock(mutex_);
+  buffer_.clear();
+  status_ = WorkerStatus{};  // nothing of the previous run (e.g. a rejected edit) carries over
+}
+
 void SimulationWorker::load(const quadtrack::Scenario& scenario) {
   timer_->stop();
   running_ = false;
-  scenario_ = scenario;
-  sim_ = std::make_unique<Simulation>(scenario_);
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    buffer_.clear();
-  }
-  rtf_ = 0;
-  ++run_id_;
-  instant_generation_ = -1;
+  beginRun(std::make_unique<Simulation>(scenario), -1);
   publish(true);
 }
 
@@ -61,30 +66,26 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
       return;
     }
   }
-  scenario_ = scenario;
-  sim_ = std::move(sim);
+  beginRun(std::move(sim), generation);
   {
-    // The rows and the id of the run they belong to change together.
+    // The rows and the run they belong to are published together (publish() below).
     std::lock_guard<std::mutex> lock(mutex_);
     buffer_.swap(rows);
-    instant_generation_ = generation;
-    status_.run_id = ++run_id_;
-    status_.instant_generation = generation;
   }
   publish(true);
 }
 
 void SimulationWorker::reset() {
-  if (sim_) load(sim_->scenario());
+  if (sim_) load(sim_->initialScenario());
 }
 
 void SimulationWorker::start() {
   if (!sim_ || sim_->status() != RunStatus::kRunning) return;
   if (stop_at_ > 0 && sim_->time() >= stop_at_ - 1e-12) stop_at_ = -1;  // resuming past it
   running_ = true;
-  wall_.start();
+  pacing_clock_.restart(sim_->time(), pacing_);
   rtf_wall_.start();
-  t_resume_ = rtf_t0_ = sim_->time();
+  rtf_t0_ = sim_->time();
   timer_->start(pacing_ == kAsFastAsPossible ? 0 : kPacedIntervalMs);
   publish(true);
 }
@@ -108,8 +109,7 @@ void SimulationWorker::step() {
 void SimulationWorker::setPacing(double factor) {
   pacing_ = factor;
   if (running_ && sim_) {
-    wall_.restart();
-    t_resume_ = sim_->time();
+    pacing_clock_.restart(sim_->time(), pacing_);
     timer_->start(pacing_ == kAsFastAsPossible ? 0 : kPacedIntervalMs);
   }
 }
@@ -121,8 +121,15 @@ void SimulationWorker::setStopAt(double t) {
 void SimulationWorker::update(const quadtrack::Scenario& scenario) {
   if (!sim_) return;
   const Issues issues = sim_->scheduleUpdate(scenario);
-  std::lock_guard<std::mutex> lock(mutex_);
-  status_.rejected = issues.empty() ? std::string() : issues.front().message();
+  bool notify = false;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    status_.rejected = issues.empty() ? std::string() : issues.front().message();
+    // Tell the window at once (a paused run would not publish until it resumes).
+    notify = !issues.empty() && !signal_pending_;
+    signal_pending_ = signal_pending_ || notify;
+  }
+  if (notify) emit samplesReady();
 }
 
 void SimulationWorker::chunk() {
@@ -131,9 +138,7 @@ void SimulationWorker::chunk() {
   long ticks = kMaxTicksPerChunk;
   if (pacing_ != kAsFastAsPossible) {
     // Advance to where the paced clock says the simulation should be.
-    const double target = t_resume_ + pacing_ * (wall_.nsecsElapsed() * 1e-9);
-    ticks = std::clamp(static_cast<long>(std::floor((target - sim_->time()) / Ts)), 0L,
-                       kMaxTicksPerChunk);
+    ticks = pacing_clock_.ticksDue(sim_->time(), Ts, kMaxTicksPerChunk);
   }
   if (stop_at_ > 0 && sim_->time() < stop_at_)
     ticks = std::min(ticks, std::max(1L, std::lround((stop_at_ - sim_->time()) / Ts)));
@@ -160,6 +165,11 @@ void SimulationWorker::publish(bool state_changed) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (sim_) {
+      if (sim_->appliedChanges().size() != run_changes_) {
+        // A live edit or an event changed the run's description: a new immutable snapshot.
+        run_changes_ = sim_->appliedChanges().size();
+        run_current_ = std::make_shared<const Scenario>(sim_->scenario());
+      }
       sim_->takeLog(buffer_);
       status_.status = sim_->status();
       status_.t = sim_->time();
@@ -168,7 +178,11 @@ void SimulationWorker::publish(bool state_changed) {
       status_.reason = sim_->reason();
       status_.last_update_tick = sim_->lastUpdateTick();
       status_.last_mpc_us = sim_->mpcSolveNs().empty() ? 0 : sim_->mpcSolveNs().back() * 1e-3;
+      if (!sim_->lastRejection().empty()) status_.rejected = sim_->lastRejection();
     }
+    status_.scenario = run_scenario_;
+    status_.current = run_current_;
+    status_.changes_applied = static_cast<long>(run_changes_);
     status_.running = running_;
     status_.run_id = run_id_;
     status_.instant_generation = instant_generation_;

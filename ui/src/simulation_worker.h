@@ -12,12 +12,16 @@
 #include <mutex>
 #include <vector>
 
+#include "quadtrack/run_history.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
 
 namespace quadtrack::ui {
 
-/// What the status bar shows; copied out under the lock with the samples.
+/// What the status bar shows and whose samples these are; copied out under the lock with the
+/// samples, so a batch and its run always travel together. Everything that describes a run
+/// (plots, metrics, pins, exports, "differs") reads the run's own description from here, never
+/// the editor's.
 struct WorkerStatus {
   RunStatus status = RunStatus::kRunning;
   bool running = false;        ///< advancing (not paused)
@@ -31,6 +35,11 @@ struct WorkerStatus {
   std::string rejected;          ///< last live change that could not be applied, and why
   long run_id = 0;               ///< increments with every new run (load, reset, instant run)
   long instant_generation = -1;  ///< the what-if request this run answers (-1: a normal run)
+  /// The description the run started from, and the one in force now (after live edits and
+  /// events); both immutable, shared with every batch of the run.
+  std::shared_ptr<const Scenario> scenario;
+  std::shared_ptr<const Scenario> current;
+  long changes_applied = 0;  ///< live edits and events applied so far
 };
 
 class SimulationWorker : public QObject {
@@ -78,16 +87,17 @@ class SimulationWorker : public QObject {
  private:
   void chunk();
   void publish(bool state_changed);
+  /// A new run: its id and its description, published with its first batch.
+  void beginRun(std::unique_ptr<Simulation> sim, long instant_generation);
 
   std::unique_ptr<Simulation> sim_;
-  Scenario scenario_;
+  std::shared_ptr<const Scenario> run_scenario_, run_current_;
+  std::size_t run_changes_ = 0;
   QTimer* timer_ = nullptr;
   double pacing_ = 1.0;
   double stop_at_ = -1;
   bool running_ = false;
-  // Pacing: the simulation time and the wall clock when the run was last resumed.
-  QElapsedTimer wall_;
-  double t_resume_ = 0;
+  PacingClock pacing_clock_;
   // Real-time factor over a sliding window.
   QElapsedTimer rtf_wall_;
   double rtf_t0_ = 0;

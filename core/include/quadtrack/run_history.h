@@ -1,14 +1,19 @@
 #pragma once
-// The UI thread's copy of a run: a bounded full-resolution store (for CSV export and the
-// crosshair readout) and per-signal min/max decimators (for the charts).
+/// \file run_history.h
+/// What a viewer keeps of a run, Qt-free: a bounded full-resolution store (for CSV export, the
+/// crosshair readout and replay), per-signal min/max decimators (for charts), the comparison
+/// of runs (differing parameters, side-by-side CSV) and the pacing clock of a run shown in
+/// real time. The desktop app uses them; tests use them alone.
 
+#include <chrono>
 #include <cstddef>
 #include <string>
 #include <vector>
 
+#include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
 
-namespace quadtrack::ui {
+namespace quadtrack {
 
 /// Drops every other element in place (keeps indices 0, 2, 4, ...): how the bounded histories
 /// halve their density when they reach their cap, still spanning the whole run.
@@ -78,4 +83,34 @@ class SampleStore {
   std::size_t seen_ = 0;
 };
 
-}  // namespace quadtrack::ui
+/// "path: before -> after" for every value that differs between two descriptions (name and
+/// description left out), in registry order.
+std::vector<std::string> differingParameters(const Scenario& baseline, const Scenario& other);
+
+/// Runs side by side in one CSV: each run contributes all the CSV columns, prefixed by its name
+/// ("run 1.t", "run 1.x", ...); rows are aligned by index, shorter runs leave cells empty.
+struct NamedSamples {
+  std::string name;
+  const std::vector<Sample>* samples;
+};
+std::string runsSideBySideCsv(const std::vector<NamedSamples>& runs);
+
+/// Paces a run against the wall clock: how many controller ticks are due now so that the
+/// simulation time follows factor x real time from the instant it was (re)started.
+class PacingClock {
+ public:
+  using Clock = std::chrono::steady_clock;
+  /// (Re)starts the clock at simulation time t_sim.
+  void restart(double t_sim, double factor, Clock::time_point now = Clock::now());
+  /// Ticks of length Ts due at `now` for a simulation at t_sim, within [0, max_ticks].
+  long ticksDue(double t_sim, double Ts, long max_ticks,
+                Clock::time_point now = Clock::now()) const;
+  double factor() const { return factor_; }
+
+ private:
+  Clock::time_point wall0_{};
+  double t0_ = 0;
+  double factor_ = 1;
+};
+
+}  // namespace quadtrack

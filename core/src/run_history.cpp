@@ -1,9 +1,12 @@
-#include "run_history.h"
+#include "quadtrack/run_history.h"
 
 #include <algorithm>
 #include <cmath>
 
-namespace quadtrack::ui {
+#include "quadtrack/output.h"
+#include "quadtrack/parameters.h"
+
+namespace quadtrack {
 
 void MinMaxDecimator::clear() {
   buckets_.clear();
@@ -104,4 +107,66 @@ std::size_t SampleStore::nearest(double t) const {
   return i;
 }
 
-}  // namespace quadtrack::ui
+std::vector<std::string> differingParameters(const Scenario& baseline, const Scenario& other) {
+  std::vector<std::string> out;
+  for (const ParamDiff& d : differences(baseline, other))
+    out.push_back(d.text());
+  if (!(baseline.events == other.events))
+    out.push_back("events: " + std::to_string(baseline.events.size()) + " -> " +
+                  std::to_string(other.events.size()) + " timed changes");
+  return out;
+}
+
+std::string runsSideBySideCsv(const std::vector<NamedSamples>& runs) {
+  std::vector<std::vector<std::string>> lines(runs.size());
+  std::size_t rows = 0;
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    const std::string csv = samplesToCsv(*runs[r].samples);
+    std::size_t pos = 0;
+    while (pos < csv.size()) {
+      const std::size_t nl = csv.find('\n', pos);
+      lines[r].push_back(csv.substr(pos, nl - pos));
+      pos = nl + 1;
+    }
+    rows = std::max(rows, lines[r].size());
+  }
+  const std::string header = csvHeader();
+  const std::string empty_row(std::count(header.begin(), header.end(), ','), ',');  // blank cells
+  std::string out;
+  for (std::size_t i = 0; i < rows; ++i) {
+    for (std::size_t r = 0; r < runs.size(); ++r) {
+      if (r) out += ',';
+      if (i == 0) {
+        // Header: every column prefixed by the run's name.
+        const std::string& name = runs[r].name;
+        std::string h = csvHeader(), pref;
+        std::size_t p = 0;
+        while (true) {
+          const std::size_t c = h.find(',', p);
+          pref += (p ? "," : "") + name + "." + h.substr(p, c == std::string::npos ? c : c - p);
+          if (c == std::string::npos) break;
+          p = c + 1;
+        }
+        out += pref;
+      } else {
+        out += i < lines[r].size() ? lines[r][i] : empty_row;
+      }
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+void PacingClock::restart(double t_sim, double factor, Clock::time_point now) {
+  wall0_ = now;
+  t0_ = t_sim;
+  factor_ = factor;
+}
+
+long PacingClock::ticksDue(double t_sim, double Ts, long max_ticks, Clock::time_point now) const {
+  const double wall = std::chrono::duration<double>(now - wall0_).count();
+  const double target = t0_ + factor_ * wall;
+  return std::clamp(static_cast<long>(std::floor((target - t_sim) / Ts)), 0L, max_ticks);
+}
+
+}  // namespace quadtrack
