@@ -19,6 +19,7 @@ quadtrack_core_test(test_tuning test_tuning.cpp)
 quadtrack_core_test(test_registry test_registry.cpp)
 target_compile_definitions(test_registry PRIVATE QUADTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 quadtrack_core_test(test_live_update test_live_update.cpp)
+quadtrack_core_test(test_run_history test_run_history.cpp)
 # Replaces the global operator new, so it gets an executable of its own.
 quadtrack_core_test(test_no_alloc test_no_alloc.cpp)
 

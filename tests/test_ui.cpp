@@ -709,3 +709,79 @@ TEST(DesktopRun, AnEditAfterTheRunEndedWaitsForResetAndSaysSo) {
   fresh.run();
   EXPECT_EQ(w.store().samples().back().s, fresh.log().back().s) << "Reset flies the new value";
 }
+
+TEST(RunsOwnTheirData, APinAfterAnEditThatWaitsForResetGetsTheRunsOwnScenario) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-altitude")));
+  ASSERT_TRUE(w.model()->edit("duration", "3").empty());
+  ASSERT_TRUE(runToEnd(w));
+  // After the run: the editor changes, the run on screen does not.
+  ASSERT_TRUE(w.model()->edit("pid.z.P", "2").empty());
+  ASSERT_TRUE(w.pinCurrentRun(QStringLiteral("flown")));
+  const PinnedRun& p = w.pinned().front();
+  EXPECT_EQ(p.scenario.pid.z.P, preset("pid-altitude")->pid.z.P) << "the run's gain, not the edit";
+  EXPECT_EQ(p.scenario.duration_s, 3);
+  // Its metrics are the core's of that run.
+  Scenario flown = *preset("pid-altitude");
+  flown.duration_s = 3;
+  Simulation sim(flown);
+  sim.run();
+  ASSERT_EQ(p.summary.axes.size(), summarize(sim, 0).axes.size());
+  EXPECT_EQ(p.summary.axes[0].sse, summarize(sim, 0).axes[0].sse);
+}
+
+TEST(RunsOwnTheirData, TheMetricsTableShowsTheRunOnScreenAndMarksItPartialWhileRunning) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-roll")));
+  ASSERT_TRUE(w.model()->edit("duration", "2").empty());
+  ASSERT_TRUE(runToEnd(w));
+  QTableWidget* t = w.comparePanel()->table();
+  ASSERT_GT(t->rowCount(), 0);
+  // Switch to an open-loop preset (no references: no axis metrics) and start it, paced.
+  ASSERT_TRUE(w.openScenario(QStringLiteral("openloop-roll")));
+  w.setPacing(1);
+  w.run();
+  ASSERT_TRUE(waitUntil([&] {
+    w.repaintNow();
+    return w.status().t > 0.05;
+  }));
+  // While it runs, the table shows this run, marked partial; never pid-roll's numbers.
+  for (int r = 0; r < t->rowCount(); ++r) {
+    ASSERT_NE(t->item(r, ComparePanel::kRun), nullptr);
+    EXPECT_NE(t->item(r, ComparePanel::kAxis)->text(), QStringLiteral("phi"))
+        << "row " << r << " shows the previous run";
+  }
+  ASSERT_GT(t->rowCount(), 0);  // one row for a run without tracked axes
+  EXPECT_EQ(t->item(0, ComparePanel::kRun)->text(), QStringLiteral("current (partial)"));
+  ASSERT_TRUE(runToEnd(w));
+  const Summary core = summarizeSamples(*preset("openloop-roll"), w.store().samples());
+  EXPECT_EQ(core.axes.size(), 0u);
+  EXPECT_EQ(w.status().scenario->name, "openloop-roll");
+}
+
+TEST(RunsOwnTheirData, ARejectedLiveEditDoesNotOutliveItsRun) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.stopAt(1.0);
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  ASSERT_TRUE(waitPaused(w, 1.0));
+  ASSERT_TRUE(w.model()->edit("duration", "30").empty());  // needs Reset
+  ASSERT_TRUE(waitUntil([&] {
+    w.repaintNow();
+    return !w.status().rejected.empty();
+  }));
+  EXPECT_NE(w.status().rejected.find("duration"), std::string::npos) << w.status().rejected;
+  w.resetRun();
+  ASSERT_TRUE(waitUntil([&] {
+    w.repaintNow();
+    return w.status().scenario && w.status().scenario->duration_s == 30;
+  }));
+  EXPECT_TRUE(w.status().rejected.empty()) << w.status().rejected;
+}

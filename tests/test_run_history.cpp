@@ -1,0 +1,116 @@
+// What a viewer keeps of a run (quadtrack/run_history.h), without Qt: the min/max decimator
+// keeps every peak within a bounded memory, the sample store thins itself past its cap and
+// still spans the run, runs compare by the registry, and the pacing clock follows real time.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "quadtrack/output.h"
+#include "quadtrack/run_history.h"
+#include "quadtrack/scenario.h"
+
+using namespace quadtrack;
+
+TEST(MinMaxDecimator, KeepsEveryPeakAndEndsOnTheLastSample) {
+  MinMaxDecimator d;
+  const int n = 1000000;  // far more than kMaxBuckets: the buckets merge
+  double lo = 1e9, hi = -1e9;
+  for (int i = 0; i < n; ++i) {
+    const double t = i * 1e-3;
+    double v = std::sin(t);
+    if (i == 123457) v = 5;  // a one-sample spike must survive
+    if (i == 765431) v = -7;
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+    d.append(t, v);
+  }
+  EXPECT_EQ(d.samples(), static_cast<std::size_t>(n));
+  EXPECT_EQ(d.min(), lo);
+  EXPECT_EQ(d.max(), hi);
+  for (std::size_t budget : {16u, 500u, 2000u}) {
+    const auto pts = d.points(budget);
+    ASSERT_LE(pts.size(), budget) << budget;
+    double plo = 1e9, phi = -1e9;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      plo = std::min(plo, pts[i].v);
+      phi = std::max(phi, pts[i].v);
+      if (i) EXPECT_LE(pts[i - 1].t, pts[i].t) << "points in time order";
+    }
+    EXPECT_EQ(plo, -7);
+    EXPECT_EQ(phi, 5);
+    EXPECT_EQ(pts.back().t, (n - 1) * 1e-3);
+  }
+}
+
+TEST(MinMaxDecimator, SkipsNaNs) {
+  MinMaxDecimator d;
+  d.append(0, std::nan(""));
+  EXPECT_TRUE(d.empty());
+  d.append(1, 2);
+  EXPECT_EQ(d.samples(), 1u);
+}
+
+TEST(SampleStore, ThinsPastItsCapAndStillSpansTheRun) {
+  SampleStore store(1000);
+  Sample s{};
+  for (int i = 0; i < 5000; ++i) {
+    s.t = i * 0.01;
+    store.append(s);
+  }
+  EXPECT_LE(store.samples().size(), 1000u);
+  EXPECT_GE(store.samples().size(), 500u);
+  EXPECT_EQ(store.stride(), 8u);  // 5000 rows in at most 1000: every 8th kept
+  EXPECT_FALSE(store.fullResolution());
+  EXPECT_EQ(store.samples().front().t, 0);
+  for (std::size_t i = 1; i < store.samples().size(); ++i)
+    EXPECT_NEAR(store.samples()[i].t - store.samples()[i - 1].t, 0.08, 1e-9);
+  EXPECT_NEAR(store.samples()[store.nearest(20.03)].t, 20.0, 1e-9);
+  EXPECT_EQ(store.nearest(1e9), store.samples().size() - 1);
+}
+
+TEST(Comparison, DifferingParametersComeFromTheRegistry) {
+  const Scenario a = *preset("mpc-circle");
+  Scenario b = a;
+  b.name = "other";  // metadata is not a difference
+  b.mpc.hp = 10;
+  b.mpc.hc = 8;
+  b.mpc.tilt_limit_rad = std::numeric_limits<double>::infinity();
+  const auto d = differingParameters(a, b);
+  ASSERT_EQ(d.size(), 3u);
+  EXPECT_EQ(d[0], "mpc.hp: 18 -> 10");
+  EXPECT_EQ(d[1], "mpc.hc: 18 -> 8");
+  EXPECT_EQ(d[2], "mpc.tilt_limit: 0.3 -> none");
+  EXPECT_TRUE(differingParameters(a, a).empty());
+}
+
+TEST(Comparison, SideBySideCsvPrefixesEveryColumnAndPadsShorterRuns) {
+  std::vector<Sample> one(2), two(3);
+  for (std::size_t i = 0; i < two.size(); ++i) {
+    two[i] = Sample{};
+    two[i].t = 0.1 * i;
+    if (i < one.size()) one[i] = two[i];
+  }
+  const std::string csv = runsSideBySideCsv({{"a", &one}, {"b", &two}});
+  const std::string header = csv.substr(0, csv.find('\n'));
+  EXPECT_EQ(header.rfind("a.t,a.x,", 0), 0u);
+  EXPECT_NE(header.find(",b.t,b.x,"), std::string::npos);
+  int lines = 0;
+  for (char c : csv)
+    lines += c == '\n';
+  EXPECT_EQ(lines, 4);  // header + 3 rows
+  const std::string last = csv.substr(csv.rfind('\n', csv.size() - 2) + 1);
+  const std::string cols = csvHeader();
+  const auto commas = std::count(cols.begin(), cols.end(), ',');
+  EXPECT_EQ(last.substr(0, commas + 1), std::string(commas + 1, ','));  // a's cells empty
+}
+
+TEST(PacingClock, FollowsTheWallClockAtItsFactor) {
+  PacingClock c;
+  const auto t0 = PacingClock::Clock::now();
+  c.restart(2.0, 5.0, t0);
+  // 0.1 s of wall time at 5x is 0.5 s of simulation: 500 ticks of 1 ms due from t = 2 s.
+  EXPECT_EQ(c.ticksDue(2.0, 1e-3, 100000, t0 + std::chrono::milliseconds(100)), 500);
+  EXPECT_EQ(c.ticksDue(2.4, 1e-3, 100000, t0 + std::chrono::milliseconds(100)), 100);
+  EXPECT_EQ(c.ticksDue(2.6, 1e-3, 100000, t0 + std::chrono::milliseconds(100)), 0);  // ahead
+  EXPECT_EQ(c.ticksDue(2.0, 1e-3, 50, t0 + std::chrono::milliseconds(100)), 50);     // capped
+}
