@@ -289,9 +289,48 @@ TEST(DesktopEdit, InvalidInputIsMarkedExplainedAndNotApplied) {
         << e->field()->toolTip().toStdString();
     EXPECT_TRUE(e->field()->toolTip().contains(c.phrase)) << e->field()->toolTip().toStdString();
     EXPECT_EQ(scenarioToJson(w.model()->scenario()), before) << "the last valid value is kept";
-    e->refresh();
+    e->refresh();  // e.g. after another field changed
+    if (!c.text.isEmpty()) {
+      EXPECT_TRUE(e->isInvalid()) << "a refused edit stays marked, never silently dropped";
+      EXPECT_EQ(e->field()->text(), c.text);
+    }
+    // Typing the value in force again withdraws it.
+    e->commitText(QString::fromStdString(w.model()->valueText(c.path)));
     EXPECT_FALSE(e->isInvalid());
+    EXPECT_FALSE(w.model()->hasPending());
   }
+}
+
+TEST(DesktopEdit, ARefusedValueJoinsTheNextEditWhenTheyFitTogether) {
+  // hc = 25 is refused while hp = 18; raising hp to 30 applies both, as one undo step.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  NumberEditor* hc = w.controllerPanel()->editor("mpc.hc");
+  NumberEditor* hp = w.controllerPanel()->editor("mpc.hp");
+  ASSERT_TRUE(hc && hp);
+  hc->commitText(QStringLiteral("25"));
+  EXPECT_TRUE(hc->isInvalid());
+  EXPECT_TRUE(hc->field()->toolTip().contains(QStringLiteral("<= mpc.hp = 18")));
+  const int steps = w.model()->undoStack()->count();
+  hp->commitText(QStringLiteral("30"));
+  EXPECT_EQ(w.model()->scenario().mpc.hp, 30);
+  EXPECT_EQ(w.model()->scenario().mpc.hc, 25) << "the waiting value was applied, not dropped";
+  EXPECT_FALSE(hc->isInvalid());
+  EXPECT_EQ(hc->field()->text(), QStringLiteral("25"));
+  EXPECT_EQ(w.model()->undoStack()->count(), steps + 1);
+  w.model()->undoStack()->undo();
+  EXPECT_EQ(w.model()->scenario().mpc.hp, 18);
+  EXPECT_EQ(w.model()->scenario().mpc.hc, 18);
+  // Apply best / Load point: several fields as one transaction (18/18 -> 10/8 in one go).
+  ASSERT_TRUE(
+      w.model()->editMany({{"mpc.hp", "10"}, {"mpc.hc", "8"}}, QStringLiteral("test")).empty());
+  EXPECT_EQ(w.model()->scenario().mpc.hp, 10);
+  EXPECT_EQ(w.model()->scenario().mpc.hc, 8);
+  EXPECT_FALSE(
+      w.model()->editMany({{"mpc.hp", "5"}, {"mpc.R_z", "-1"}}, QStringLiteral("t")).empty());
+  EXPECT_EQ(w.model()->scenario().mpc.hp, 10) << "all or nothing";
 }
 
 TEST(DesktopFaults, ABadScenarioFileShowsFileFieldAndReasonAndChangesNothing) {
@@ -752,7 +791,8 @@ TEST(RunsOwnTheirData, TheMetricsTableShowsTheRunOnScreenAndMarksItPartialWhileR
   // While it runs, the table shows this run, marked partial; never pid-roll's numbers.
   for (int r = 0; r < t->rowCount(); ++r) {
     ASSERT_NE(t->item(r, ComparePanel::kRun), nullptr);
-    EXPECT_NE(t->item(r, ComparePanel::kAxis)->text(), QStringLiteral("phi"))
+    const QTableWidgetItem* axis = t->item(r, ComparePanel::kAxis);
+    EXPECT_TRUE(!axis || axis->text() != QStringLiteral("phi"))
         << "row " << r << " shows the previous run";
   }
   ASSERT_GT(t->rowCount(), 0);  // one row for a run without tracked axes

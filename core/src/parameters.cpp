@@ -277,7 +277,6 @@ std::vector<ParamSpec> buildRegistry() {
             .unit(unit)
             .positive()
             .slider(lo, hi, true)
-            .tunable()
             .update(U::kRebuildController)
             .label(label)
             .help(help));
@@ -523,6 +522,7 @@ std::vector<ParamSpec> buildRegistry() {
           .unit("s")
           .range(1e-4, 10.0)
           .slider(0.005, 0.5, true)
+          .tunable()
           .update(U::kRebuildController)
           .label("Sample time Δt")
           .help("A multiple of the attitude period."));
@@ -925,6 +925,25 @@ void copyParam(Scenario& to, const Scenario& from, const ParamRef& r) {
     for (int i = 0; i < p.size; ++i)
       p.set_number(to, i, p.get_number(from, i));
   }
+}
+
+std::vector<ParamRef> tunableParams(const Scenario& s, bool with_plant) {
+  auto under = [](const std::string& path, const char* prefix) {
+    return path.rfind(prefix, 0) == 0;
+  };
+  std::vector<ParamRef> out;
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (!p.numeric()) continue;
+    const bool controller =
+        p.tunable && ((s.controller == ControllerType::kPid && under(p.path, "pid.")) ||
+                      (s.controller == ControllerType::kMpc &&
+                       (under(p.path, "mpc.") || under(p.path, "attitude."))));
+    const bool plant = with_plant && under(p.path, "vehicle.") && p.path != "vehicle.gravity";
+    if (!controller && !plant) continue;
+    for (int i = 0; i < p.size; ++i)
+      out.push_back({&p, p.size > 1 ? i : -1});
+  }
+  return out;
 }
 
 Issues rangeIssues(const Scenario& s) {

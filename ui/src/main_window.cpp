@@ -413,6 +413,7 @@ void MainWindow::applyOverlays() {
 }
 
 void MainWindow::refreshComparison() {
+  comparison_clock_.start();
   PinnedRun current;
   const bool have = status_.scenario && !store_.samples().empty();
   current.name = runEnded() ? tr("current") : tr("current (partial)");
@@ -423,6 +424,7 @@ void MainWindow::refreshComparison() {
   }
   current.rotor_hits = status_.rotor_clamp_count;
   compare_->show(have ? &current : nullptr, pinned_);
+  comparison_has_current_ = have;
 }
 
 QString MainWindow::exportPinnedCsv(const QString& path) {
@@ -537,6 +539,9 @@ void MainWindow::repaintNow() {
   if (runEnded() && !comparison_fresh_) {
     comparison_fresh_ = true;
     refreshComparison();
+  } else if (!runEnded() && !batch.empty() &&
+             (!comparison_has_current_ || comparison_clock_.elapsed() > 1000)) {
+    refreshComparison();  // the running run's metrics so far, marked partial, once a second
   }
   if (!status_.rejected.empty() && status_.rejected != shown_rejection_) {
     shown_rejection_ = status_.rejected;

@@ -7,6 +7,7 @@
 #include <QActionGroup>
 #include <QComboBox>
 #include <QDockWidget>
+#include <QElapsedTimer>
 #include <QLabel>
 #include <QMainWindow>
 #include <QThread>
@@ -150,6 +151,8 @@ class MainWindow : public QMainWindow {
   QDockWidget* compare_dock_ = nullptr;
   int pin_counter_ = 0;
   bool comparison_fresh_ = false;
+  QElapsedTimer comparison_clock_;  // when the table was last rebuilt
+  bool comparison_has_current_ = false;
   void applyOverlays();
   QComboBox* pacing_ = nullptr;
   QLabel *time_label_, *rtf_label_, *mpc_label_, *state_label_;

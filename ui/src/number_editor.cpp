@@ -24,6 +24,28 @@ QString rangeText(const NumberSpec& s) {
 }
 }  // namespace
 
+QString displayUnit(const std::string& unit) {
+  QString u = QString::fromStdString(unit);
+  u.replace(QStringLiteral("^2"), QStringLiteral("²"));
+  return u;
+}
+
+NumberSpec numberSpec(const std::string& path) {
+  const ParamRef r = resolveParam(path);
+  const ParamSpec& p = *r.spec;
+  NumberSpec s;
+  s.path = path;
+  s.label = QString::fromStdString(p.elementLabel(r.index));
+  s.unit = displayUnit(p.unit);
+  s.slider_min = p.slider_min;
+  s.slider_max = p.slider_max;
+  s.log_scale = p.log_scale;
+  s.integer = p.kind == ParamKind::kInteger;
+  s.allow_none = p.none_allowed;
+  s.help = QString::fromStdString(p.help);
+  return s;
+}
+
 NumberEditor::NumberEditor(ScenarioModel* model, NumberSpec spec, QWidget* parent)
     : QWidget(parent), model_(model), spec_(std::move(spec)) {
   auto* lay = new QHBoxLayout(this);
@@ -75,16 +97,17 @@ double NumberEditor::sliderValue(int pos) const {
 }
 
 void NumberEditor::refresh() {
-  const nlohmann::json v = model_->valueAt(spec_.path);
   const QSignalBlocker b1(edit_), b2(slider_);
-  if (v.is_number()) {
-    edit_->setText(QString::fromStdString(formatNumber(v.get<double>())));
-    edit_->setCursorPosition(0);  // long values show their leading digits
-    slider_->setValue(sliderPosition(v.get<double>()));
-  } else if (v.is_string()) {
-    edit_->setText(QString::fromStdString(v.get<std::string>()));
-    slider_->setValue(kSliderSteps);
+  if (const ScenarioModel::Pending* p = model_->pending(spec_.path)) {
+    // A refused edit is kept as typed, with its reason, until it fits or is replaced.
+    edit_->setText(QString::fromStdString(p->text == "\"none\"" ? "none" : p->text));
+    setInvalid(p->issues);
+    return;
   }
+  const double v = model_->number(spec_.path);
+  edit_->setText(QString::fromStdString(model_->valueText(spec_.path)));
+  edit_->setCursorPosition(0);  // long values show their leading digits
+  slider_->setValue(std::isinf(v) ? kSliderSteps : sliderPosition(v));
   setInvalid({});
 }
 
@@ -97,9 +120,8 @@ void NumberEditor::commitText(const QString& raw) {
   }
   std::string value = text.toStdString();
   if (text == QStringLiteral("none")) value = "\"none\"";
-  const nlohmann::json current = model_->valueAt(spec_.path);
-  if (current.dump() == value ||
-      (current.is_number() && formatNumber(current.get<double>()) == value)) {
+  if (model_->valueText(spec_.path) == text.toStdString()) {
+    model_->dropPending(spec_.path);  // back to the value in force: nothing waits
     setInvalid({});
     return;  // nothing changed
   }
@@ -123,9 +145,8 @@ bool NumberEditor::eventFilter(QObject* watched, QEvent* event) {
 }
 
 void NumberEditor::stepBy(int steps, bool coarse) {
-  const nlohmann::json cur = model_->valueAt(spec_.path);
-  if (!cur.is_number()) return;
-  const double v = cur.get<double>();
+  const double v = model_->number(spec_.path);
+  if (!std::isfinite(v)) return;
   const int n = coarse ? 10 * steps : steps;
   double next;
   if (spec_.integer) {
@@ -180,7 +201,7 @@ ChoiceEditor::ChoiceEditor(ScenarioModel* model, std::string path, QString label
   setObjectName(QString::fromStdString(path_));
   connect(combo_, &QComboBox::currentIndexChanged, this, [this](int i) {
     if (i < 0) return;
-    const Issues issues = model_->edit(path_, nlohmann::json(options_[i].second).dump());
+    const Issues issues = model_->edit(path_, options_[i].second);  // a bare word is a name
     if (!issues.empty()) {
       refresh();
       combo_->setToolTip(QString::fromStdString(issues.front().message()));
@@ -190,11 +211,10 @@ ChoiceEditor::ChoiceEditor(ScenarioModel* model, std::string path, QString label
 }
 
 void ChoiceEditor::refresh() {
-  const nlohmann::json v = model_->valueAt(path_);
+  const std::string v = model_->valueText(path_);
   const QSignalBlocker b(combo_);
   for (std::size_t i = 0; i < options_.size(); ++i)
-    if (v.is_string() && v.get<std::string>() == options_[i].second)
-      combo_->setCurrentIndex(static_cast<int>(i));
+    if (v == options_[i].second) combo_->setCurrentIndex(static_cast<int>(i));
 }
 
 }  // namespace quadtrack::ui

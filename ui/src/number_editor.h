@@ -16,6 +16,7 @@
 
 namespace quadtrack::ui {
 
+/// How an editor shows one number; numberSpec() derives it from the parameter registry.
 struct NumberSpec {
   std::string path;  ///< e.g. "mpc.Q_xy[0]"
   QString label;     ///< e.g. "Q x"
@@ -27,6 +28,12 @@ struct NumberSpec {
   bool allow_none = false;  ///< "none" is a valid entry (no limit)
   QString help;             ///< one sentence for the tooltip
 };
+
+/// The editor spec of a field element ("mpc.Q_xy[2]") from the registry: label, unit, slider
+/// range and scale, integer, "none" allowed, help.
+NumberSpec numberSpec(const std::string& path);
+/// A unit as it reads on screen ("kg m^2" -> "kg m²").
+QString displayUnit(const std::string& unit);
 
 class NumberEditor : public QWidget {
   Q_OBJECT

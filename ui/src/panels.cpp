@@ -7,35 +7,6 @@
 
 namespace quadtrack::ui {
 
-namespace {
-QString q(const char* s) {
-  return QString::fromUtf8(s);
-}
-NumberSpec num(std::string path, const char* label, const char* unit, double lo, double hi,
-               bool log = false, const char* help = "") {
-  NumberSpec s;
-  s.path = std::move(path);
-  s.label = q(label);
-  s.unit = q(unit);
-  s.slider_min = lo;
-  s.slider_max = hi;
-  s.log_scale = log;
-  s.help = q(help);
-  return s;
-}
-NumberSpec integer(std::string path, const char* label, double lo, double hi, const char* help) {
-  NumberSpec s = num(std::move(path), label, "", lo, hi, false, help);
-  s.integer = true;
-  return s;
-}
-NumberSpec noneAllowed(NumberSpec s) {
-  s.allow_none = true;
-  return s;
-}
-const char* kAxes3[] = {"x", "y", "z"};
-const char* kEuler3[] = {"φ", "θ", "ψ"};
-}  // namespace
-
 EditorPanel::EditorPanel(ScenarioModel* model, QWidget* parent)
     : QScrollArea(parent), model_(model) {
   body_ = new QWidget(this);
@@ -53,12 +24,20 @@ QGroupBox* EditorPanel::addGroup(const QString& title) {
   return g;
 }
 
-NumberEditor* EditorPanel::addNumber(QGroupBox* group, NumberSpec spec) {
+NumberEditor* EditorPanel::addNumber(QGroupBox* group, const std::string& path) {
+  NumberSpec spec = numberSpec(path);  // label, unit, slider and help from the registry
   const QString label = spec.label;
   auto* e = new NumberEditor(model_, std::move(spec), group);
   static_cast<QFormLayout*>(group->layout())->addRow(label, e);
   numbers_.push_back(e);
   return e;
+}
+
+void EditorPanel::addNumbers(QGroupBox* group, const std::string& path) {
+  const ParamSpec* p = findParam(path);
+  const int n = p ? p->size : 1;
+  for (int i = 0; i < n; ++i)
+    addNumber(group, p && p->size > 1 ? p->elementPath(i) : path);
 }
 
 ChoiceEditor* EditorPanel::addChoice(QGroupBox* group, const std::string& path,
@@ -116,10 +95,8 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
             {{tr("E-SSPC + PD attitude (§4.2)"), "mpc"},
              {tr("PID set point (§3, §5.2)"), "pid"},
              {tr("Open loop (§5.1)"), "open_loop"}});
-  addNumber(run, num("duration", "Duration", "s", 0.5, 3600, true, "Simulated time."));
-  addNumber(run,
-            num("log_interval", "Log interval", "s", 0.001, 1, true,
-                "Spacing of the plotted and exported rows; a multiple of the controller period."));
+  addNumber(run, "duration");
+  addNumber(run, "log_interval");
 
   reference_ = addGroup(tr("Reference"));
   addChoice(reference_, "reference.type", tr("Type"),
@@ -127,45 +104,21 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
              {tr("Circle (§5.3.2.1)"), "circle"},
              {tr("Helix (§5.3.2.2)"), "helix"}});
   setpoint_ = addGroup(tr("Set point"));
-  for (int i = 0; i < 3; ++i)
-    addNumber(setpoint_, num("reference.setpoint.position[" + std::to_string(i) + "]",
-                             (std::string("Target ") + kAxes3[i]).c_str(), "m", -20, 20));
-  for (int i = 0; i < 3; ++i)
-    addNumber(setpoint_, num("reference.setpoint.euler[" + std::to_string(i) + "]",
-                             (std::string("Target ") + kEuler3[i]).c_str(), "rad", -1.5, 1.5, false,
-                             "PID runs track all three angles; the MPC uses ψ as ψ_r."));
+  addNumbers(setpoint_, "reference.setpoint.position");
+  addNumbers(setpoint_, "reference.setpoint.euler");
   circle_ = addGroup(tr("Circle: x = r cos ωt, y = r sin ωt, z = z̄ − a cos ωt"));
-  addNumber(circle_, num("reference.circle.radius", "Radius r", "m", 0, 5));
-  addNumber(circle_, num("reference.circle.period", "Period 2π/ω", "s", 1, 200, true));
-  addNumber(circle_, num("reference.circle.z_mean", "Mean height z̄", "m", 0, 20));
-  addNumber(circle_, num("reference.circle.z_amplitude", "Height amplitude a", "m", -10, 10));
-  addNumber(circle_, num("reference.circle.center[0]", "Centre x", "m", -10, 10));
-  addNumber(circle_, num("reference.circle.center[1]", "Centre y", "m", -10, 10));
-  addNumber(circle_, num("reference.circle.yaw", "Yaw ψ_r", "rad", -3.14, 3.14));
+  for (const char* f : {"radius", "period", "z_mean", "z_amplitude", "center", "yaw"})
+    addNumbers(circle_, std::string("reference.circle.") + f);
   helix_ = addGroup(tr("Helix: x = r cos ωt, y = r sin ωt, z = z0 + c t"));
-  addNumber(helix_, num("reference.helix.radius", "Radius r", "m", 0, 5));
-  addNumber(helix_, num("reference.helix.period", "Period 2π/ω", "s", 1, 200, true));
-  addNumber(helix_, num("reference.helix.z_start", "Start height z0", "m", 0, 20));
-  addNumber(helix_, num("reference.helix.climb_rate", "Climb rate c", "m/s", -1, 1));
-  addNumber(helix_, num("reference.helix.center[0]", "Centre x", "m", -10, 10));
-  addNumber(helix_, num("reference.helix.center[1]", "Centre y", "m", -10, 10));
-  addNumber(helix_, num("reference.helix.yaw", "Yaw ψ_r", "rad", -3.14, 3.14));
+  for (const char* f : {"radius", "period", "z_start", "climb_rate", "center", "yaw"})
+    addNumbers(helix_, std::string("reference.helix.") + f);
 
   open_loop_ = addGroup(tr("Open-loop rotor speeds"));
-  for (int i = 0; i < 4; ++i)
-    addNumber(open_loop_, num("open_loop.omega[" + std::to_string(i) + "]",
-                              ("Ω" + std::to_string(i + 1)).c_str(), "rad/s", 150, 300));
+  addNumbers(open_loop_, "open_loop.omega");
 
   QGroupBox* init = addGroup(tr("Initial state"));
-  for (int i = 0; i < 3; ++i)
-    addNumber(init, num("initial_state.position[" + std::to_string(i) + "]",
-                        (std::string("Position ") + kAxes3[i]).c_str(), "m", -20, 20));
-  for (int i = 0; i < 3; ++i)
-    addNumber(init, num("initial_state.velocity[" + std::to_string(i) + "]",
-                        (std::string("Velocity ") + kAxes3[i]).c_str(), "m/s", -5, 5));
-  for (int i = 0; i < 3; ++i)
-    addNumber(init, num("initial_state.euler[" + std::to_string(i) + "]",
-                        (std::string("Angle ") + kEuler3[i]).c_str(), "rad", -1, 1));
+  for (const char* f : {"position", "velocity", "euler"})
+    addNumbers(init, std::string("initial_state.") + f);
   static_cast<QVBoxLayout*>(body_->layout())->addStretch(1);
   refreshAll();
 }
@@ -192,20 +145,12 @@ void ScenarioPanel::updateVisibility() {
 
 VehiclePanel::VehiclePanel(ScenarioModel* model, QWidget* parent) : EditorPanel(model, parent) {
   QGroupBox* g = addGroup(tr("Table 5.1"));
-  addNumber(g, num("vehicle.arm_length", "Arm length l", "m", 0.05, 1));
-  addNumber(g, num("vehicle.mass", "Mass m", "kg", 0.1, 10, true));
-  addNumber(g, num("vehicle.Ixx", "Inertia Ixx", "kg m²", 1e-4, 0.1, true));
-  addNumber(g, num("vehicle.Iyy", "Inertia Iyy", "kg m²", 1e-4, 0.1, true));
-  addNumber(g, num("vehicle.Izz", "Inertia Izz", "kg m²", 1e-4, 0.1, true));
-  addNumber(g, num("vehicle.Ir", "Rotor inertia Ir", "kg m²", 1e-8, 1e-4, true));
-  addNumber(g, num("vehicle.thrust_coeff", "Thrust coeff. b", "N s²", 1e-6, 1e-3, true,
-                   "f_i = b Ω_i² (the thesis's k ≡ b)"));
-  addNumber(g, num("vehicle.drag_coeff", "Drag coeff. d", "N m s²", 1e-8, 1e-4, true));
-  addNumber(g, num("vehicle.gravity", "Gravity g", "m/s²", 0, 20));
+  for (const char* f :
+       {"arm_length", "mass", "Ixx", "Iyy", "Izz", "Ir", "thrust_coeff", "drag_coeff", "gravity"})
+    addNumber(g, std::string("vehicle.") + f);
   QGroupBox* r = addGroup(tr("Rotor limits"));
-  addNumber(r, num("vehicle.omega_min", "Ω min", "rad/s", 0, 300));
-  addNumber(r, noneAllowed(num("vehicle.omega_max", "Ω max", "rad/s", 100, 2000, false,
-                               "Upper rotor speed; \"none\" as in the thesis.")));
+  addNumber(r, "vehicle.omega_min");
+  addNumber(r, "vehicle.omega_max");
   addChoice(r, "vehicle.gyro_sign", tr("Gyroscopic sign"),
             {{tr("(2.20): ω_Γ = Ω1 − Ω2 + Ω3 − Ω4"), "eq_2_20"},
              {tr("(2.24) as printed"), "as_printed_2_24"}});
@@ -228,44 +173,20 @@ void VehiclePanel::refreshAll() {
 ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
     : EditorPanel(model, parent) {
   mpc_ = addGroup(tr("E-SSPC position control (§4.2.1)"));
-  addNumber(mpc_, num("mpc.dt", "Sample time Δt", "s", 0.005, 0.5, true,
-                      "A multiple of the attitude period."));
-  addNumber(mpc_, integer("mpc.hp", "Prediction horizon hp", 1, 60, "Steps of Δt."));
-  addNumber(mpc_, integer("mpc.hc", "Control horizon hc", 1, 60, "hc ≤ hp; later moves are held."));
+  addNumber(mpc_, "mpc.dt");
+  addNumber(mpc_, "mpc.hp");
+  addNumber(mpc_, "mpc.hc");
   addChoice(mpc_, "mpc.reference_mode", tr("Reference vectors"),
             {{tr("zero (consistent)"), "zero"}, {tr("as printed (4.13)/(4.14)"), "as_printed"}});
-  addNumber(mpc_, noneAllowed(num("mpc.tilt_limit", "Tilt limit", "rad", 0.05, 1.5707963, false,
-                                  "Limit on φ_r, θ_r; \"none\" is the printed law.")));
-  const char* zs[] = {"z", "ż"};
-  const char* xys[] = {"x", "ẋ", "y", "ẏ"};
-  for (int i = 0; i < 2; ++i)
-    addNumber(mpc_, num("mpc.Q_z[" + std::to_string(i) + "]", (std::string("Q_z ") + zs[i]).c_str(),
-                        "", 0.01, 1000, true, "Per prediction step."));
-  addNumber(mpc_, num("mpc.R_z", "R_z (U1)", "", 0.001, 100, true, "Per move; > 0."));
-  for (int i = 0; i < 2; ++i)
-    addNumber(mpc_, num("mpc.G_z[" + std::to_string(i) + "]", (std::string("G_z ") + zs[i]).c_str(),
-                        "", 0.01, 1000, true, "Terminal."));
-  for (int i = 0; i < 4; ++i)
-    addNumber(mpc_,
-              num("mpc.Q_xy[" + std::to_string(i) + "]", (std::string("Q_xy ") + xys[i]).c_str(),
-                  "", 0.01, 1000, true, "Per prediction step."));
-  addNumber(mpc_, num("mpc.R_xy[0]", "R_xy u_x", "", 0.01, 100, true, "Per move; > 0."));
-  addNumber(mpc_, num("mpc.R_xy[1]", "R_xy u_y", "", 0.01, 100, true, "Per move; > 0."));
-  for (int i = 0; i < 4; ++i)
-    addNumber(mpc_,
-              num("mpc.G_xy[" + std::to_string(i) + "]", (std::string("G_xy ") + xys[i]).c_str(),
-                  "", 0.01, 1000, true, "Terminal."));
+  addNumber(mpc_, "mpc.tilt_limit");
+  for (const char* w : {"Q_z", "R_z", "G_z", "Q_xy", "R_xy", "G_xy"})
+    addNumbers(mpc_, std::string("mpc.") + w);
 
   attitude_ = addGroup(tr("PD attitude loops (§4.2.2)"));
-  addNumber(attitude_, num("attitude.period", "Period", "s", 0.0002, 0.01, true));
-  for (const char* loop : {"roll", "pitch", "yaw"}) {
-    const std::string p = std::string("attitude.") + loop;
-    addNumber(attitude_,
-              num(p + ".P", (std::string(loop) + " Kp").c_str(), "1/s²", 0.01, 100, true));
-    addNumber(attitude_,
-              num(p + ".D", (std::string(loop) + " Kd").c_str(), "1/s", 0.01, 100, true));
-    addNumber(attitude_, num(p + ".N", (std::string(loop) + " N").c_str(), "1/s", 0.1, 1000, true));
-  }
+  addNumber(attitude_, "attitude.period");
+  for (const char* loop : {"roll", "pitch", "yaw"})
+    for (const char* g : {"P", "D", "N"})
+      addNumber(attitude_, std::string("attitude.") + loop + "." + g);
 
   pid_ = addGroup(tr("PID set point (§3, Table 5.2)"));
   auto* rows = new QComboBox(pid_);
@@ -275,18 +196,13 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
     rows->addItem(QString::fromStdString(n));
   static_cast<QFormLayout*>(pid_->layout())->addRow(tr("Table 5.2"), rows);
   connect(rows, &QComboBox::activated, this, [this, rows](int i) {
-    if (i > 0)
-      model_->edit("pid.table_row", nlohmann::json(rows->itemText(i).toStdString()).dump());
+    if (i > 0) model_->edit("pid.table_row", rows->itemText(i).toStdString());
     rows->setCurrentIndex(0);
   });
-  addNumber(pid_, num("pid.period", "Period", "s", 0.0002, 0.01, true));
-  for (const char* loop : {"z", "roll", "pitch", "yaw"}) {
-    const std::string p = std::string("pid.") + loop;
-    addNumber(pid_, num(p + ".P", (std::string(loop) + " P").c_str(), "", 0.01, 100, true));
-    addNumber(pid_, num(p + ".I", (std::string(loop) + " I").c_str(), "1/s", 0, 1));
-    addNumber(pid_, num(p + ".D", (std::string(loop) + " D").c_str(), "s", 0.01, 100, true));
-    addNumber(pid_, num(p + ".N", (std::string(loop) + " N").c_str(), "1/s", 0.1, 1000, true));
-  }
+  addNumber(pid_, "pid.period");
+  for (const char* loop : {"z", "roll", "pitch", "yaw"})
+    for (const char* g : {"P", "I", "D", "N"})
+      addNumber(pid_, std::string("pid.") + loop + "." + g);
   static_cast<QVBoxLayout*>(body_->layout())->addStretch(1);
   refreshAll();
 }

@@ -27,7 +27,10 @@ class EditorPanel : public QScrollArea {
 
  protected:
   QGroupBox* addGroup(const QString& title);
-  NumberEditor* addNumber(QGroupBox* group, NumberSpec spec);
+  /// A field element's editor, described by the registry.
+  NumberEditor* addNumber(QGroupBox* group, const std::string& path);
+  /// One editor per element of an array field (or the scalar itself).
+  void addNumbers(QGroupBox* group, const std::string& path);
   ChoiceEditor* addChoice(QGroupBox* group, const std::string& path, const QString& label,
                           std::vector<std::pair<QString, std::string>> options);
   /// Hook for the panels that show or hide groups by the scenario's type.

@@ -2,71 +2,69 @@
 
 #include <QFileInfo>
 #include <QUndoCommand>
+#include <cmath>
 
 namespace quadtrack::ui {
 
 namespace {
-class ChangeValue : public QUndoCommand {
+/// One transaction: the description before and after it.
+class ChangeScenario : public QUndoCommand {
  public:
-  ChangeValue(ScenarioModel* m, std::string path, std::string before, std::string after,
-              int merge_id)
+  ChangeScenario(ScenarioModel* m, Scenario before, Scenario after, QString paths, QString text,
+                 int merge_id)
       : m_(m),
-        path_(std::move(path)),
         before_(std::move(before)),
         after_(std::move(after)),
+        paths_(std::move(paths)),
         merge_id_(merge_id) {
-    setText(QStringLiteral("Change %1").arg(QString::fromStdString(path_)));
+    setText(text);
   }
-  void redo() override { m_->applyValue(path_, after_); }
-  void undo() override { m_->applyValue(path_, before_); }
+  void redo() override { m_->applyScenario(after_, paths_); }
+  void undo() override { m_->applyScenario(before_, paths_); }
   int id() const override { return merge_id_ > 0 ? 0x5154 : -1; }
   bool mergeWith(const QUndoCommand* other) override {
-    const auto* o = dynamic_cast<const ChangeValue*>(other);
-    if (!o || o->merge_id_ != merge_id_ || o->path_ != path_) return false;
+    const auto* o = dynamic_cast<const ChangeScenario*>(other);
+    if (!o || o->merge_id_ != merge_id_ || o->paths_ != paths_) return false;
     after_ = o->after_;
+    setText(o->text());
     return true;
   }
 
  private:
   ScenarioModel* m_;
-  std::string path_, before_, after_;
+  Scenario before_, after_;
+  QString paths_;
   int merge_id_;
 };
+
+QString joined(const std::vector<std::string>& paths) {
+  QStringList l;
+  for (const auto& p : paths)
+    l << QString::fromStdString(p);
+  return l.join(QStringLiteral(", "));
+}
 }  // namespace
 
 ScenarioModel::ScenarioModel(QObject* parent) : QObject(parent) {
   scenario_ = *preset("mpc-circle");
-  preset_ = QStringLiteral("mpc-circle");
-  refreshJson();
   connect(&undo_, &QUndoStack::cleanChanged, this, [this] { emit dirtyChanged(isDirty()); });
 }
 
-void ScenarioModel::refreshJson() {
-  json_ = nlohmann::json::parse(scenarioToJson(scenario_));
+std::string ScenarioModel::valueText(const std::string& path) const {
+  try {
+    return paramText(scenario_, resolveParam(path));
+  } catch (const InputError&) {
+    return {};
+  }
 }
 
-nlohmann::json ScenarioModel::valueAt(const std::string& path) const {
-  const nlohmann::json* node = &json_;
-  std::size_t pos = 0;
-  while (pos <= path.size()) {
-    const std::size_t dot = path.find('.', pos);
-    std::string part = path.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos);
-    int index = -1;
-    const auto br = part.find('[');
-    if (br != std::string::npos) {
-      index = std::stoi(part.substr(br + 1));
-      part = part.substr(0, br);
-    }
-    if (!node->is_object() || !node->contains(part)) return nullptr;
-    node = &(*node)[part];
-    if (index >= 0) {
-      if (!node->is_array() || index >= static_cast<int>(node->size())) return nullptr;
-      node = &(*node)[static_cast<std::size_t>(index)];
-    }
-    if (dot == std::string::npos) break;
-    pos = dot + 1;
+double ScenarioModel::number(const std::string& path) const {
+  try {
+    const ParamRef r = resolveParam(path);
+    return r.spec->numeric() ? paramNumber(scenario_, r) : std::nan("");
+  } catch (const InputError&) {
+    return std::nan("");
   }
-  return *node;
 }
 
 QString ScenarioModel::displayName() const {
@@ -76,25 +74,89 @@ QString ScenarioModel::displayName() const {
 
 Issues ScenarioModel::check(const std::string& path, const std::string& value) const {
   try {
-    applyOverride(scenario_, path + "=" + value);
+    applyChanges(scenario_, {{path, value}});
     return {};
   } catch (const InputError& e) {
     return e.issues();
   }
 }
 
-Issues ScenarioModel::edit(const std::string& path, const std::string& value, int merge_id) {
-  Issues issues = check(path, value);
-  if (!issues.empty()) return issues;
-  const nlohmann::json before = valueAt(path);
-  undo_.push(new ChangeValue(this, path, before.dump(), value, merge_id));
-  return {};
+const ScenarioModel::Pending* ScenarioModel::pending(const std::string& path) const {
+  const auto it = pending_.find(path);
+  return it == pending_.end() ? nullptr : &it->second;
 }
 
-void ScenarioModel::applyValue(const std::string& path, const std::string& value) {
-  scenario_ = applyOverride(scenario_, path + "=" + value);  // validated when pushed
-  refreshJson();
-  emit changed(QString::fromStdString(path));
+void ScenarioModel::dropPending(const std::string& path) {
+  pending_.erase(path);
+}
+
+void ScenarioModel::recheckPending(const Scenario& s) {
+  for (auto& [path, p] : pending_) {
+    try {
+      applyChanges(s, {{path, p.text}});
+    } catch (const InputError& e) {
+      p.issues = e.issues();  // still refused: say why against the new values
+    }
+  }
+}
+
+Issues ScenarioModel::edit(const std::string& path, const std::string& value, int merge_id) {
+  std::vector<Assignment> with_pending = {{path, value}};
+  std::vector<std::string> paths = {path};
+  for (const auto& [p, pe] : pending_)
+    if (p != path) {
+      with_pending.push_back({p, pe.text});
+      paths.push_back(p);
+    }
+  const QString text = QStringLiteral("Change %1 to %2")
+                           .arg(QString::fromStdString(path), QString::fromStdString(value));
+  // Pending edits are settled before the push: its change signal refreshes every editor.
+  if (with_pending.size() > 1) {
+    try {
+      const Scenario after = applyChanges(scenario_, with_pending);
+      pending_.clear();
+      push(after, paths, text, 0);
+      return {};
+    } catch (const InputError&) {
+      // The waiting values still do not fit: try this edit alone.
+    }
+  }
+  try {
+    const Scenario after = applyChanges(scenario_, {{path, value}});
+    pending_.erase(path);
+    recheckPending(after);
+    push(after, {path}, text, merge_id);
+    return {};
+  } catch (const InputError& e) {
+    pending_[path] = {value, e.issues()};
+    return e.issues();
+  }
+}
+
+Issues ScenarioModel::editMany(const std::vector<Assignment>& changes, const QString& text) {
+  try {
+    const Scenario after = applyChanges(scenario_, changes);
+    std::vector<std::string> paths;
+    for (const Assignment& a : changes) {
+      paths.push_back(a.key);
+      pending_.erase(a.key);
+    }
+    recheckPending(after);
+    push(after, paths, text, 0);
+    return {};
+  } catch (const InputError& e) {
+    return e.issues();
+  }
+}
+
+void ScenarioModel::push(const Scenario& after, const std::vector<std::string>& paths,
+                         const QString& text, int merge_id) {
+  undo_.push(new ChangeScenario(this, scenario_, after, joined(paths), text, merge_id));
+}
+
+void ScenarioModel::applyScenario(const Scenario& s, const QString& paths) {
+  scenario_ = s;
+  emit changed(paths);
   emit dirtyChanged(isDirty());
 }
 
@@ -102,7 +164,7 @@ void ScenarioModel::replace(const Scenario& s, const QString& file_path, bool di
   scenario_ = s;
   file_ = file_path;
   dirty_replaced_ = dirty;
-  refreshJson();
+  pending_.clear();
   undo_.clear();
   emit replaced();
   emit dirtyChanged(isDirty());

@@ -1,13 +1,22 @@
 #pragma once
 // The scenario being edited: the current description, its file, the unsaved mark and the undo
-// stack. Every edit goes through a QUndoCommand; repeated edits of one value from one slider
-// drag merge into a single undo step (Tiled's ChangeValue::mergeWith).
+// stack. Every change is a transaction (parameters.h: all values applied, then validated once)
+// and one QUndoCommand holding the description before and after; repeated edits of one value
+// from one slider press merge into a single undo step (Tiled's ChangeValue::mergeWith).
+//
+// An edit that is refused stays *pending*: its editor keeps the typed text, marked with the
+// reason, and the value joins the next transaction when the combination becomes valid (type
+// hc = 25 with hp = 18, then hp = 30: both apply, as one step). Nothing typed is dropped
+// silently.
 
 #include <QObject>
 #include <QString>
 #include <QUndoStack>
-#include <nlohmann/json.hpp>
+#include <map>
+#include <optional>
+#include <vector>
 
+#include "quadtrack/parameters.h"
 #include "quadtrack/scenario.h"
 
 namespace quadtrack::ui {
@@ -18,10 +27,10 @@ class ScenarioModel : public QObject {
   explicit ScenarioModel(QObject* parent = nullptr);
 
   const Scenario& scenario() const { return scenario_; }
-  /// The scenario as JSON (cached), for editors that read values by path.
-  const nlohmann::json& json() const { return json_; }
-  /// Value at a JSON path like "mpc.Q_xy[2]" (null when absent).
-  nlohmann::json valueAt(const std::string& path) const;
+  /// The value of a field element as text ("0.5", "none", "mpc"); empty for an unknown path.
+  std::string valueText(const std::string& path) const;
+  /// The number of a numeric field element (NaN for an unknown path).
+  double number(const std::string& path) const;
 
   QUndoStack* undoStack() { return &undo_; }
   bool isDirty() const { return !undo_.isClean() || dirty_replaced_; }
@@ -32,32 +41,50 @@ class ScenarioModel : public QObject {
   /// Checks an edit without applying it: empty when `value` (JSON text or bare word) is valid
   /// for `path`, else the issues naming the field, the value and the allowed range.
   Issues check(const std::string& path, const std::string& value) const;
-  /// Validates and, when valid, pushes an undoable edit. `merge_id` > 0 merges consecutive edits
-  /// with the same id and path (one slider drag). Returns the issues when refused.
+  /// One field: validated with the pending edits of other fields (they join when the whole is
+  /// valid), else alone. When valid, pushes one undoable step; `merge_id` > 0 merges
+  /// consecutive edits with the same id and path (one slider press). When refused, the edit
+  /// stays pending and its issues are returned.
   Issues edit(const std::string& path, const std::string& value, int merge_id = 0);
+  /// Several fields as one transaction and one undo step named `text` (Apply best, Load
+  /// point). All or nothing: returns the issues and changes nothing when refused.
+  Issues editMany(const std::vector<Assignment>& changes, const QString& text);
 
-  /// Replaces the whole scenario (preset pick, file open): clears the undo history.
+  struct Pending {
+    std::string text;  ///< as typed
+    Issues issues;     ///< why it is not applied (against the current values)
+  };
+  /// The refused edit waiting at `path`, if any.
+  const Pending* pending(const std::string& path) const;
+  /// Forgets a refused edit (the user typed the current value again).
+  void dropPending(const std::string& path);
+  bool hasPending() const { return !pending_.empty(); }
+
+  /// Replaces the whole scenario (preset pick, file open): clears the undo history and every
+  /// pending edit.
   void replace(const Scenario& s, const QString& file_path, bool dirty = false);
   /// Marks the current state as saved to `file_path`.
   void markSaved(const QString& file_path);
 
-  /// Applies a value without the undo stack (used by the undo commands).
-  void applyValue(const std::string& path, const std::string& value);
+  /// Sets the description without the undo stack (used by the undo commands); `paths` names
+  /// what changed.
+  void applyScenario(const Scenario& s, const QString& paths);
 
  signals:
-  /// A value changed (through an edit, undo or redo).
+  /// Values changed (through an edit, undo or redo); `path` lists them, comma-separated.
   void changed(const QString& path);
   /// The whole scenario was replaced.
   void replaced();
   void dirtyChanged(bool dirty);
 
  private:
-  void refreshJson();
+  void push(const Scenario& after, const std::vector<std::string>& paths, const QString& text,
+            int merge_id);
+  void recheckPending(const Scenario& s);
   Scenario scenario_;
-  nlohmann::json json_;
   QString file_;
-  QString preset_;
   bool dirty_replaced_ = false;
+  std::map<std::string, Pending> pending_;
   QUndoStack undo_;
 };
 

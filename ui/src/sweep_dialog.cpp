@@ -1,5 +1,7 @@
 #include "sweep_dialog.h"
 
+#include <nlohmann/json.hpp>
+
 #include <QFormLayout>
 #include <QHBoxLayout>
 #include <QLogValueAxis>
@@ -28,23 +30,11 @@ QColor ramp(double t) {
                 mix(stops[i].green(), stops[i + 1].green()),
                 mix(stops[i].blue(), stops[i + 1].blue()));
 }
+/// The registry's tunable fields for the active controller, then the vehicle's (robustness).
 QStringList candidatePaths(const Scenario& s) {
   QStringList out;
-  if (s.controller == ControllerType::kMpc) {
-    out << QStringLiteral("mpc.hp") << QStringLiteral("mpc.hc") << QStringLiteral("mpc.dt")
-        << QStringLiteral("mpc.tilt_limit");
-    for (const char* w :
-         {"Q_z[0]", "Q_z[1]", "R_z", "G_z[0]", "G_z[1]", "Q_xy[0]", "Q_xy[1]", "Q_xy[2]", "Q_xy[3]",
-          "R_xy[0]", "R_xy[1]", "G_xy[0]", "G_xy[1]", "G_xy[2]", "G_xy[3]"})
-      out << QStringLiteral("mpc.") + QString::fromLatin1(w);
-    for (const char* g : {"roll.P", "roll.D", "pitch.P", "pitch.D", "yaw.P", "yaw.D"})
-      out << QStringLiteral("attitude.") + QString::fromLatin1(g);
-  } else if (s.controller == ControllerType::kPid) {
-    for (const char* loop : {"z", "roll", "pitch", "yaw"})
-      for (const char* g : {"P", "I", "D", "N"})
-        out << QStringLiteral("pid.%1.%2").arg(QLatin1String(loop), QLatin1String(g));
-  }
-  out << QStringLiteral("vehicle.mass") << QStringLiteral("vehicle.Ixx");
+  for (const ParamRef& r : tunableParams(s, true))
+    out << QString::fromStdString(r.path());
   return out;
 }
 }  // namespace
@@ -429,14 +419,18 @@ bool SweepDialog::loadPoint(int i, int k) {
   const int n1 = spec_.axes.size() > 1 ? static_cast<int>(spec_.axes[1].values.size()) : 1;
   const int idx = i * n1 + k;
   if (idx < 0 || idx >= static_cast<int>(points_.size())) return false;
-  model_->undoStack()->beginMacro(tr("Load sweep point"));
-  bool ok = true;
+  // One transaction and one undo step: both values or neither.
+  std::vector<Assignment> changes;
   for (std::size_t a = 0; a < spec_.axes.size(); ++a)
-    ok = model_->edit(spec_.axes[a].path, formatNumber(points_[idx].values[a])).empty() && ok;
-  model_->undoStack()->endMacro();
+    changes.push_back({spec_.axes[a].path, formatNumber(points_[idx].values[a])});
+  const Issues issues = model_->editMany(changes, tr("Load sweep point"));
+  const bool ok = issues.empty();
   status_->setText(
       status_->text().section(QStringLiteral(". Loaded"), 0, 0) +
-      tr(". Loaded point %1 (cost %2).").arg(idx + 1).arg(points_[idx].cost.cost, 0, 'g', 6));
+      (ok ? tr(". Loaded point %1 (cost %2).").arg(idx + 1).arg(points_[idx].cost.cost, 0, 'g', 6)
+          : tr(". Point %1 not loaded: %2")
+                .arg(idx + 1)
+                .arg(QString::fromStdString(issues.front().message()))));
   if (ok) emit pointLoaded();
   return ok;
 }

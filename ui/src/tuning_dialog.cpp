@@ -27,23 +27,11 @@ double round3(double v) {
   return std::round(v / mag) * mag;
 }
 
+/// The registry's tunable fields for the active controller, with their scale and kind.
 std::vector<Candidate> candidates(const Scenario& s) {
   std::vector<Candidate> c;
-  if (s.controller == ControllerType::kPid) {
-    for (const char* loop : {"z", "roll", "pitch", "yaw"})
-      for (const char* g : {"P", "I", "D", "N"})
-        c.push_back({std::string("pid.") + loop + "." + g, std::string(g) != "I", false});
-  } else if (s.controller == ControllerType::kMpc) {
-    for (const char* w :
-         {"Q_z[0]", "Q_z[1]", "R_z", "G_z[0]", "G_z[1]", "Q_xy[0]", "Q_xy[1]", "Q_xy[2]", "Q_xy[3]",
-          "R_xy[0]", "R_xy[1]", "G_xy[0]", "G_xy[1]", "G_xy[2]", "G_xy[3]"})
-      c.push_back({std::string("mpc.") + w, true, false});
-    c.push_back({"mpc.hp", false, true});
-    c.push_back({"mpc.hc", false, true});
-    for (const char* loop : {"roll", "pitch", "yaw"})
-      for (const char* g : {"P", "D"})
-        c.push_back({std::string("attitude.") + loop + "." + g, true, false});
-  }
+  for (const ParamRef& r : tunableParams(s))
+    c.push_back({r.path(), r.spec->log_scale, r.spec->kind == ParamKind::kInteger});
   return c;
 }
 }  // namespace
@@ -160,7 +148,7 @@ void TuningDialog::reload() {
   table_->setRowCount(static_cast<int>(cands.size()));
   for (int r = 0; r < static_cast<int>(cands.size()); ++r) {
     const Candidate& c = cands[r];
-    const double v = paramValues(s, {{c.path, 0, 1, false, false}})[0];
+    const double v = model_->number(c.path);
     auto* tick = new QTableWidgetItem;
     tick->setCheckState(Qt::Unchecked);
     tick->setData(Qt::UserRole, c.integer);
@@ -168,7 +156,7 @@ void TuningDialog::reload() {
     auto* path = new QTableWidgetItem(QString::fromStdString(c.path));
     path->setFlags(path->flags() & ~Qt::ItemIsEditable);
     table_->setItem(r, kPath, path);
-    auto* cur = new QTableWidgetItem(QString::fromStdString(formatNumber(v)));
+    auto* cur = new QTableWidgetItem(QString::fromStdString(model_->valueText(c.path)));
     cur->setFlags(cur->flags() & ~Qt::ItemIsEditable);
     table_->setItem(r, kCurrent, cur);
     double lo, hi;
@@ -192,7 +180,9 @@ void TuningDialog::reload() {
   std::vector<std::string> pick;
   for (const Candidate& c : cands) {
     if (s.controller == ControllerType::kMpc) {
-      if (c.path.rfind("mpc.", 0) == 0 && !c.integer) pick.push_back(c.path);
+      // The weights Q, R, G of both subsystems.
+      for (const char* w : {"mpc.Q_", "mpc.R_", "mpc.G_"})
+        if (c.path.rfind(w, 0) == 0) pick.push_back(c.path);
       continue;
     }
     const auto& e = s.reference.setpoint.euler_rad;
@@ -336,10 +326,21 @@ void TuningDialog::onDone(const TuneResult& r) {
 
 bool TuningDialog::apply() {
   if (!result_ || result_->cancelled) return false;
-  model_->undoStack()->beginMacro(tr("Apply tuned parameters"));
+  // One transaction: every tuned value or none (hp and hc may fall together).
+  std::vector<Assignment> changes;
   for (std::size_t i = 0; i < spec_.params.size(); ++i)
-    model_->edit(spec_.params[i].path, formatNumber(result_->best_values[i]));
-  model_->undoStack()->endMacro();
+    changes.push_back({spec_.params[i].path, formatNumber(result_->best_values[i])});
+  const Issues issues = model_->editMany(changes, tr("Apply tuned parameters"));
+  if (!issues.empty()) {
+    status_->setText(status_->text() +
+                     tr("\nNot applied: %1").arg(QString::fromStdString(issues.front().message())));
+    return false;
+  }
+  // The "Current" column shows the values in force now.
+  for (int r = 0; r < table_->rowCount(); ++r)
+    table_->item(r, kCurrent)
+        ->setText(QString::fromStdString(
+            model_->valueText(table_->item(r, kPath)->text().toStdString())));
   status_->setText(status_->text() + tr("\nApplied (Edit → Undo reverts it)."));
   apply_->setEnabled(false);
   emit applied();

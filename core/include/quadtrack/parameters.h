@@ -134,6 +134,11 @@ UpdateClass strongestUpdate(const std::vector<ParamDiff>& diffs);
 /// Copies the value of one field element (or a whole scalar/choice/text) from `from` to `to`.
 void copyParam(Scenario& to, const Scenario& from, const ParamRef& r);
 
+/// What a tuner may vary for the active controller, one entry per element, in registry order:
+/// the PID gains for "pid"; the MPC sample time, horizons, tilt limit, weights and the attitude
+/// loops' P and D for "mpc". With `with_plant`, the vehicle parameters too (sweeps: robustness).
+std::vector<ParamRef> tunableParams(const Scenario& s, bool with_plant = false);
+
 /// Range problems of every field of `s`, whatever controller is active.
 Issues rangeIssues(const Scenario& s);
 
