@@ -1,23 +1,64 @@
-// quadtrack: the desktop window, or the headless command line (--headless, see --help).
+// quadtrack: the desktop window, or a headless run (see --help). One parser reads the command
+// line of both modes (command_line.h); --help, --version and headless runs never start Qt.
+#include <cstdlib>
 #include <iostream>
 #include <string>
 #include <vector>
 
-#include "quadtrack/cli.h"
+#include "command_line.h"
 
 #ifdef QUADTRACK_HAVE_UI
 #include <QApplication>
-#include <QCommandLineParser>
 #include <QLoggingCategory>
 #include <QTimer>
 
 #include "main_window.h"
 #endif
 
+namespace {
+/// Why the window cannot open here, or empty: Qt aborts without a display, so say it first.
+std::string missingDisplay() {
+  const auto set = [](const char* v) { return std::getenv(v) && *std::getenv(v); };
+  const std::string platform = set("QT_QPA_PLATFORM") ? std::getenv("QT_QPA_PLATFORM") : "";
+  if (!platform.empty() && platform.rfind("xcb", 0) != 0 && platform.rfind("wayland", 0) != 0)
+    return {};  // offscreen, vnc, ...: Qt needs no display server
+  if (set("DISPLAY") || set("WAYLAND_DISPLAY")) return {};
+  return "the window needs a display, but neither DISPLAY nor WAYLAND_DISPLAY is set";
+}
+}  // namespace
+
 int main(int argc, char** argv) {
+  using quadtrack::app::CommandLine;
   const std::vector<std::string> args(argv + 1, argv + argc);
-  if (quadtrack::wantsHeadless(args)) return quadtrack::runHeadless(args, std::cout, std::cerr);
+  CommandLine cl;
+  try {
+    cl = quadtrack::app::parseCommandLine(args);
+  } catch (const quadtrack::InputError& e) {
+    for (const auto& i : e.issues())
+      std::cerr << "quadtrack: error: " << i.message() << "\n";
+    return quadtrack::kExitBadInput;
+  }
+  switch (cl.mode) {
+    case CommandLine::Mode::kHelp:
+      std::cout << quadtrack::app::usage("quadtrack");
+      return quadtrack::kExitFinished;
+    case CommandLine::Mode::kVersion:
+      std::cout << quadtrack::app::versionText() << "\n";
+      return quadtrack::kExitFinished;
+    case CommandLine::Mode::kHeadless:
+      return quadtrack::runHeadless(cl.headless, std::cout, std::cerr);
+    case CommandLine::Mode::kWindow:
+      break;
+  }
 #ifdef QUADTRACK_HAVE_UI
+  if (const std::string why = missingDisplay(); !why.empty()) {
+    std::cerr << "quadtrack: error: " << why
+              << ".\n  Run headless instead: quadtrack --headless --scenario "
+              << (cl.scenario.empty() ? "mpc-circle" : cl.scenario)
+              << " --summary -   (see --help)\n"
+                 "  or open the window on a virtual display: xvfb-run -a quadtrack ...\n";
+    return quadtrack::kExitBadInput;
+  }
   // The Qt 3D RHI renderer crashes without a GPU surface (offscreen); OpenGL works everywhere.
   if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
   QApplication app(argc, argv);
@@ -28,26 +69,16 @@ int main(int argc, char** argv) {
   }
   QApplication::setOrganizationName(QStringLiteral("QuadTrack"));
   QApplication::setApplicationName(QStringLiteral("QuadTrack"));
-  QCommandLineParser parser;
-  parser.setApplicationDescription(QStringLiteral(
-      "Fly and tune a simulated quadrotor (thesis E-SSPC). Headless runs: quadtrack --help."));
-  parser.addHelpOption();
-  QCommandLineOption scenario(QStringLiteral("scenario"),
-                              QStringLiteral("Bundled preset or scenario JSON to open."),
-                              QStringLiteral("NAME|FILE.json"));
-  QCommandLineOption run(QStringLiteral("run"), QStringLiteral("Start the run at once."));
-  parser.addOption(scenario);
-  parser.addOption(run);
-  parser.process(app);
+  QApplication::setApplicationVersion(QStringLiteral(QUADTRACK_VERSION_STRING));
 
   quadtrack::ui::MainWindow w;
-  if (parser.isSet(scenario)) {
-    if (!w.openScenario(parser.value(scenario))) return quadtrack::kExitBadInput;
+  if (!cl.scenario.empty()) {
+    if (!w.openScenario(QString::fromStdString(cl.scenario))) return quadtrack::kExitBadInput;
   } else {
     w.openInitialScenario();
   }
   w.show();
-  if (parser.isSet(run)) QTimer::singleShot(0, &w, [&w] { w.run(); });
+  if (cl.run) QTimer::singleShot(0, &w, [&w] { w.run(); });
   return app.exec();
 #else
   std::cerr << "quadtrack: built without the desktop front end (Qt 6 was not found); "

@@ -17,6 +17,10 @@ quadtrack_core_test(test_closed_loop test_closed_loop.cpp)
 quadtrack_core_test(test_scenario_cli test_scenario_cli.cpp)
 quadtrack_core_test(test_tuning test_tuning.cpp)
 quadtrack_core_test(test_registry test_registry.cpp)
+# These drive the command line in-process: they link its parser (app/) too.
+target_link_libraries(test_scenario_cli PRIVATE quadtrack_cli)
+target_link_libraries(test_tuning PRIVATE quadtrack_cli)
+target_link_libraries(test_registry PRIVATE quadtrack_cli)
 target_compile_definitions(test_registry PRIVATE QUADTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 quadtrack_core_test(test_live_update test_live_update.cpp)
 quadtrack_core_test(test_run_history test_run_history.cpp)
@@ -47,11 +51,21 @@ add_test(NAME app_smoke_diverged
                  --set vehicle.thrust_coeff=1e-308 --summary -)
 set_tests_properties(app_smoke_diverged PROPERTIES LABELS core)
 
+# The window without a display: a clear message and exit 2 (not Qt's abort).
+if(TARGET quadtrack_ui)
+  add_test(NAME app_window_without_display
+           COMMAND ${CMAKE_COMMAND} -DEXPECT=2 "-DSTDERR_MATCHES=needs a display.*--headless.*xvfb-run"
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exit.cmake --
+                   $<TARGET_FILE:quadtrack> --scenario mpc-circle)
+  set_tests_properties(app_window_without_display PROPERTIES LABELS core
+                       ENVIRONMENT "DISPLAY=;WAYLAND_DISPLAY=;QT_QPA_PLATFORM=")
+endif()
+
 # Desktop tests (Qt, offscreen): only when the UI is built.
 if(TARGET quadtrack_ui)
   find_package(Qt6 REQUIRED COMPONENTS Test)
   add_executable(test_ui test_ui.cpp ui_test_main.cpp)
-  target_link_libraries(test_ui PRIVATE quadtrack_ui quadtrack_core GTest::gtest Qt6::Test
+  target_link_libraries(test_ui PRIVATE quadtrack_ui quadtrack_cli quadtrack_core GTest::gtest Qt6::Test
                                         nlohmann_json::nlohmann_json quadtrack_warnings)
   gtest_discover_tests(test_ui DISCOVERY_TIMEOUT 120
     PROPERTIES LABELS ui ENVIRONMENT "QT_QPA_PLATFORM=offscreen;QT3D_RENDERER=opengl")

@@ -8,7 +8,7 @@
 #include <set>
 #include <sstream>
 
-#include "quadtrack/cli.h"
+#include "command_line.h"
 #include "quadtrack/parameters.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"

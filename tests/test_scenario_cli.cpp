@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "quadtrack/cli.h"
+#include "command_line.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
 
@@ -281,4 +281,38 @@ TEST(Cli, HelpAndListScenarios) {
   EXPECT_EQ(r.code, 0);
   for (const auto& n : presetNames())
     EXPECT_NE(r.out.find(n), std::string::npos) << n;
+}
+
+TEST(CommandLine, OneParserForBothModes) {
+  // --help documents the window mode too; --version answers without a scenario.
+  CliResult r = cli({"--help"});
+  EXPECT_EQ(r.code, kExitFinished);
+  EXPECT_NE(r.out.find("quadtrack [--scenario NAME|FILE.json] [--run]"), std::string::npos);
+  EXPECT_NE(r.out.find("--at T:KEY=VALUE"), std::string::npos);
+  r = cli({"--version"});
+  EXPECT_EQ(r.code, kExitFinished);
+  EXPECT_EQ(r.out.rfind("quadtrack ", 0), 0u) << r.out;
+  // A repeated value, options of the other mode and conflicting studies are refused.
+  struct Case {
+    std::vector<std::string> args;
+    const char* phrase;
+  };
+  for (const Case& c : {Case{{"--headless", "--scenario", "mpc-circle", "--scenario", "pid-roll"},
+                             "more than once"},
+                        Case{{"--headless", "--scenario", "mpc-circle", "--csv", "a", "--csv", "b"},
+                             "more than once"},
+                        Case{{"--scenario", "mpc-circle", "--csv", "x.csv"}, "add --headless"},
+                        Case{{"--headless", "--scenario", "mpc-circle", "--run"}, "--run"},
+                        Case{{"--tune", "a.json", "--sweep", "b.json", "--scenario", "mpc-circle"},
+                             "cannot go with --tune"},
+                        Case{{"--headless", "--scenario"}, "--scenario"},
+                        Case{{"--headless", "--scenrio", "x"}, "did you mean --scenario"}}) {
+    r = cli(c.args);
+    EXPECT_EQ(r.code, kExitBadInput) << c.args.back();
+    EXPECT_NE(r.err.find(c.phrase), std::string::npos) << r.err;
+  }
+  // Inline values and "-" for stdout still work.
+  r = cli({"--headless", "--scenario=mpc-circle", "--duration=0.5", "--summary", "-"});
+  EXPECT_EQ(r.code, kExitFinished) << r.err;
+  EXPECT_NE(r.out.find("\"t_end\": 0.5"), std::string::npos) << r.out;
 }

@@ -9,7 +9,7 @@
 #include <sstream>
 #include <thread>
 
-#include "quadtrack/cli.h"
+#include "command_line.h"
 #include "quadtrack/tuning.h"
 
 using namespace quadtrack;

@@ -13,7 +13,7 @@
 #include <sstream>
 
 #include "main_window.h"
-#include "quadtrack/cli.h"
+#include "command_line.h"
 #include "quadtrack/dynamics.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"

@@ -19,64 +19,8 @@
 
 namespace quadtrack {
 
-std::string headlessUsage(const std::string& program) {
-  return "Usage:\n"
-         "  " +
-         program +
-         " --headless --scenario NAME|FILE.json [--duration S]\n"
-         "        [--set KEY=VALUE]... [--at T:KEY=VALUE]... [--csv OUT.csv]\n"
-         "        [--summary OUT.json|-]\n"
-         "  " +
-         program +
-         " --list-scenarios\n"
-         "  " +
-         program +
-         " --dump-scenario NAME\n"
-         "\n"
-         "Runs a QuadTrack scenario without a window.\n"
-         "  --scenario X      a bundled preset (see --list-scenarios) or a scenario JSON file\n"
-         "  --duration S      simulated time in seconds (same as --set duration=S)\n"
-         "  --set KEY=VALUE   override a scenario field by its JSON path, e.g.\n"
-         "                    --set mpc.dt=0.05  --set vehicle.mass=1.2  --set mpc.hc=10\n"
-         "                    --set mpc.tilt_limit=none  --set mpc.reference_mode=as_printed\n"
-         "                    --set mpc.Q_z=[35,5]  --set mpc.Q_xy[0]=50  --set "
-         "pid.table_row=row3\n"
-         "                    VALUE is JSON; a bare word is taken as a string. All --set are\n"
-         "                    applied first and then validated together.\n"
-         "  --at T:KEY=VALUE  a timed change: at the first controller tick at or after T\n"
-         "                    seconds, e.g. --at 10:vehicle.mass=1.5 (a payload picked up);\n"
-         "                    several --at with one T are one transaction\n"
-         "  --csv OUT.csv     write the time series (one row per log_interval), atomically\n"
-         "  --summary OUT     write the summary JSON to OUT, or to stdout with '-'\n"
-         "                    (default: stdout when no --csv is given)\n"
-         "  --tune SPEC       particle swarm tuning of the parameters listed in SPEC (see the\n"
-         "                    README); writes the tuned scenario to --out (atomically) and the\n"
-         "                    report (costs, parameters, history) to --report or stdout\n"
-         "  --sweep SPEC      runs a grid of one or two parameters; one CSV row per run\n"
-         "  --list-scenarios  list the bundled presets with their descriptions\n"
-         "  --dump-scenario N print preset N as JSON (loadable again with --scenario)\n"
-         "  --list-parameters every scenario field: path, unit, range, default, update class\n"
-         "  --help            this text\n"
-         "\n"
-         "Exit codes: 0 finished, 2 bad input (the message names the field, the value and what\n"
-         "is allowed), 3 diverged (the CSV up to that time is still written).\n";
-}
-
-bool wantsHeadless(const std::vector<std::string>& args) {
-  for (const auto& a : args)
-    if (a == "--headless" || a == "--list-scenarios" || a == "--dump-scenario" || a == "--help" ||
-        a == "-h" || a == "--tune" || a == "--sweep" || a == "--list-parameters")
-      return true;
-  return false;
-}
-
 namespace {
-struct Options {
-  bool headless = false, list = false, help = false, list_params = false;
-  std::string dump, scenario, csv, summary, tune, sweep, out, report;
-  std::vector<std::string> sets;
-  std::vector<std::string> ats;  ///< T:KEY=VALUE
-};
+using Options = HeadlessOptions;
 
 /// --at T:KEY=VALUE, grouped by T: all changes at one instant are one event (one transaction).
 void addTimedChanges(const std::vector<std::string>& ats, Scenario& sc) {
@@ -115,67 +59,6 @@ void addTimedChanges(const std::vector<std::string>& ats, Scenario& sc) {
   if (Issues bad = sc.validate(); !bad.empty()) throw InputError(std::move(bad));
 }
 
-Options parse(const std::vector<std::string>& args) {
-  Options o;
-  const std::vector<std::string> flags = {
-      "--headless", "--scenario", "--duration",       "--set",           "--at",
-      "--csv",      "--summary",  "--help",           "--tune",          "--sweep",
-      "--out",      "--report",   "--list-scenarios", "--dump-scenario", "--list-parameters"};
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    std::string a = args[i];
-    std::string value;
-    bool inline_value = false;
-    if (a.rfind("--", 0) == 0 && a.find('=') != std::string::npos) {
-      value = a.substr(a.find('=') + 1);
-      a = a.substr(0, a.find('='));
-      inline_value = true;
-    }
-    auto need = [&]() -> std::string {
-      if (inline_value) return value;
-      if (i + 1 >= args.size() || (args[i + 1].rfind("--", 0) == 0 && args[i + 1] != "-"))
-        throw InputError({{a, "", "needs a value"}});
-      return args[++i];
-    };
-    if (a == "--headless") {
-      o.headless = true;
-    } else if (a == "--help" || a == "-h") {
-      o.help = true;
-    } else if (a == "--list-scenarios") {
-      o.list = true;
-    } else if (a == "--dump-scenario") {
-      o.dump = need();
-    } else if (a == "--scenario") {
-      o.scenario = need();
-    } else if (a == "--duration") {
-      o.sets.push_back("duration=" + need());
-    } else if (a == "--set") {
-      o.sets.push_back(need());
-    } else if (a == "--at") {
-      o.ats.push_back(need());
-    } else if (a == "--list-parameters") {
-      o.list_params = true;
-    } else if (a == "--csv") {
-      o.csv = need();
-    } else if (a == "--summary") {
-      o.summary = need();
-    } else if (a == "--tune") {
-      o.tune = need();
-    } else if (a == "--sweep") {
-      o.sweep = need();
-    } else if (a == "--out") {
-      o.out = need();
-    } else if (a == "--report") {
-      o.report = need();
-    } else {
-      const std::string near = closestName(a, flags);
-      throw InputError(
-          {{"command line", a,
-            "unknown option" + (near.empty() ? std::string() : ", did you mean " + near + "?") +
-                " (see --help)"}});
-    }
-  }
-  return o;
-}
 std::string readSpec(const std::string& flag, const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError({{flag, path, "cannot be read (no such file?)"}});
@@ -246,15 +129,10 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
 }
 }  // namespace
 
-int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::ostream& err,
+int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
                 const std::string& program) {
   try {
-    const Options o = parse(args);
-    if (o.help) {
-      out << headlessUsage(program);
-      return kExitFinished;
-    }
-    if (o.list) {
+    if (o.list_scenarios) {
       for (const auto& n : presetNames()) {
         const auto p = preset(n);
         out << n << (n.size() < 18 ? std::string(18 - n.size(), ' ') : " ") << p->description
@@ -262,7 +140,7 @@ int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::os
       }
       return kExitFinished;
     }
-    if (o.list_params) {
+    if (o.list_parameters) {
       out << parameterTableMarkdown();
       return kExitFinished;
     }

@@ -1,7 +1,8 @@
 #pragma once
 /// \file cli.h
-/// The headless command line: parse arguments, run a scenario, write CSV and summary.
-/// Kept in the core (no Qt) so that tests drive it in-process.
+/// The headless runs behind the command line: a scenario with its overrides and timed changes,
+/// a tuning, a sweep, or a listing. The options arrive parsed (app/command_line.h parses the one
+/// command line of both modes); kept in the core, without Qt, so that tests drive it in-process.
 
 #include <iosfwd>
 #include <string>
@@ -16,15 +17,21 @@ enum ExitCode : int {
   kExitDiverged = 3,  ///< the CSV up to that time is still written
 };
 
-/// Usage text for --help.
-std::string headlessUsage(const std::string& program);
+/// What a headless command asks for (the command line's options, parsed).
+struct HeadlessOptions {
+  bool list_scenarios = false;    ///< --list-scenarios
+  bool list_parameters = false;   ///< --list-parameters
+  std::string dump;               ///< --dump-scenario NAME
+  std::string scenario;           ///< --scenario NAME|FILE.json
+  std::vector<std::string> sets;  ///< --set KEY=VALUE (and --duration S as duration=S)
+  std::vector<std::string> ats;   ///< --at T:KEY=VALUE
+  std::string csv, summary;       ///< --csv, --summary (OUT or "-")
+  std::string tune, sweep;        ///< --tune SPEC, --sweep SPEC
+  std::string out, report;        ///< --out (tuned scenario), --report (tuning report)
+};
 
-/// True when the arguments ask for the headless path (any of --headless, --list-scenarios,
-/// --dump-scenario, --help), i.e. no window is needed.
-bool wantsHeadless(const std::vector<std::string>& args);
-
-/// Runs the headless command line (args without the program name).
-int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::ostream& err,
+/// Runs a headless command; returns the exit code. Messages go to `err`.
+int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
                 const std::string& program = "quadtrack");
 
 }  // namespace quadtrack

@@ -1,0 +1,208 @@
+#include "command_line.h"
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <ostream>
+
+#include "quadtrack/validation.h"
+
+namespace quadtrack::app {
+
+namespace {
+// Every option, for "did you mean": the parser knows them too, this list only names them.
+const std::vector<std::string> kOptions = {"--help",
+                                           "--version",
+                                           "--headless",
+                                           "--scenario",
+                                           "--run",
+                                           "--duration",
+                                           "--set",
+                                           "--at",
+                                           "--csv",
+                                           "--summary",
+                                           "--tune",
+                                           "--sweep",
+                                           "--out",
+                                           "--report",
+                                           "--list-scenarios",
+                                           "--dump-scenario",
+                                           "--list-parameters"};
+// Options that only a headless run reads.
+const std::vector<std::string> kHeadlessOnly = {"--duration", "--set", "--at",    "--csv",
+                                                "--summary",  "--out", "--report"};
+
+std::string optionName(const std::string& arg) {
+  return arg.substr(0, arg.find('='));
+}
+}  // namespace
+
+std::string versionText() {
+  return std::string("quadtrack ") + QUADTRACK_VERSION;
+}
+
+std::string usage(const std::string& program) {
+  const std::string p = "  " + program;
+  return "Usage:\n" + p + " [--scenario NAME|FILE.json] [--run]\n" + p +
+         " --headless --scenario NAME|FILE.json [--duration S] [--set KEY=VALUE]...\n"
+         "        [--at T:KEY=VALUE]... [--csv OUT.csv] [--summary OUT.json|-]\n" +
+         p + " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" +
+         p + " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv\n" + p +
+         " --list-scenarios | --list-parameters | --dump-scenario NAME | --help | --version\n"
+         "\n"
+         "Fly, tune and study a simulated quadrotor tracking references with E-SSPC model\n"
+         "predictive control (docs/model.md).\n"
+         "\n"
+         "The window (needs a display; under a virtual one: xvfb-run -a " +
+         program +
+         " ...):\n"
+         "  --scenario X      open a bundled preset (see --list-scenarios) or a scenario file;\n"
+         "                    without it, the last scenario of the previous session\n"
+         "  --run             start the run at once\n"
+         "\n"
+         "Headless runs (no window, no Qt):\n"
+         "  --headless        run the scenario without a window\n"
+         "  --scenario X      a bundled preset or a scenario JSON file\n"
+         "  --duration S      simulated time in seconds (same as --set duration=S)\n"
+         "  --set KEY=VALUE   override a scenario field by its JSON path, e.g.\n"
+         "                    --set mpc.dt=0.05  --set vehicle.mass=1.2  --set mpc.hc=10\n"
+         "                    --set mpc.tilt_limit=none  --set mpc.reference_mode=as_printed\n"
+         "                    --set mpc.Q_z=[35,5]  --set mpc.Q_xy[0]=50  --set "
+         "pid.table_row=row3\n"
+         "                    VALUE is JSON; a bare word is taken as a string. All --set are\n"
+         "                    applied first and then validated together (docs/parameters.md\n"
+         "                    lists every field, or --list-parameters).\n"
+         "  --at T:KEY=VALUE  a timed change: at the first controller tick at or after T\n"
+         "                    seconds, e.g. --at 10:vehicle.mass=1.5 (a payload picked up);\n"
+         "                    several --at with one T are one transaction\n"
+         "  --csv OUT.csv     write the time series (one row per log_interval), atomically\n"
+         "  --summary OUT     write the summary JSON to OUT, or to stdout with '-'\n"
+         "                    (default: stdout when no --csv is given)\n"
+         "  --tune SPEC       particle swarm tuning of the parameters listed in SPEC (see the\n"
+         "                    README); writes the tuned scenario to --out (atomically) and the\n"
+         "                    report (costs, parameters, history) to --report or stdout\n"
+         "  --sweep SPEC      runs a grid of one or two parameters; one CSV row per run\n"
+         "  --list-scenarios  list the bundled presets with their descriptions\n"
+         "  --list-parameters every scenario field: path, unit, range, default, update class\n"
+         "  --dump-scenario N print preset N as JSON (loadable again with --scenario)\n"
+         "  --help            this text\n"
+         "  --version         the version\n"
+         "\n"
+         "Exit codes: 0 finished, 2 bad input (the message names the field or option, the value\n"
+         "and what is allowed), 3 diverged (the CSV up to that time is still written).\n";
+}
+
+CommandLine parseCommandLine(const std::vector<std::string>& args) {
+  CommandLine c;
+  HeadlessOptions& h = c.headless;
+  // Unknown options first, with the closest name (CLI11 only says "not expected").
+  for (const std::string& a : args) {
+    if (a.rfind("--", 0) != 0 && a != "-h") continue;  // values, "-" and negative numbers
+    const std::string name = optionName(a);
+    if (name == "-h" || std::find(kOptions.begin(), kOptions.end(), name) != kOptions.end())
+      continue;
+    const std::string near = closestName(name, kOptions);
+    throw InputError(
+        {{"command line", name,
+          "unknown option" + (near.empty() ? std::string() : ", did you mean " + near + "?") +
+              " (see --help)"}});
+  }
+
+  CLI::App app{"quadtrack"};
+  app.set_help_flag();  // our own --help text
+  app.allow_extras(false);
+  bool help = false, version = false, headless = false;
+  std::string duration;
+  app.add_flag("--help,-h", help);
+  app.add_flag("--version", version);
+  app.add_flag("--headless", headless);
+  app.add_option("--scenario", h.scenario);
+  app.add_flag("--run", c.run);
+  app.add_option("--duration", duration);
+  app.add_option("--set", h.sets)->allow_extra_args(false);
+  app.add_option("--at", h.ats)->allow_extra_args(false);
+  app.add_option("--csv", h.csv);
+  app.add_option("--summary", h.summary);
+  app.add_option("--tune", h.tune);
+  app.add_option("--sweep", h.sweep);
+  app.add_option("--out", h.out);
+  app.add_option("--report", h.report);
+  app.add_flag("--list-scenarios", h.list_scenarios);
+  app.add_flag("--list-parameters", h.list_parameters);
+  app.add_option("--dump-scenario", h.dump);
+  try {
+    std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 pops from the back
+    app.parse(reversed);
+  } catch (const CLI::ParseError& e) {
+    std::string what = e.what();
+    // "--scenario: At Most 1 required but received 2" reads better as:
+    if (what.find("At Most 1 required") != std::string::npos)
+      what = what.substr(0, what.find(':')) + ": given more than once; give it once";
+    throw InputError({{"command line", "", what + " (see --help)"}});
+  }
+  if (help) {
+    c.mode = CommandLine::Mode::kHelp;
+    return c;
+  }
+  if (version) {
+    c.mode = CommandLine::Mode::kVersion;
+    return c;
+  }
+  if (!duration.empty()) h.sets.insert(h.sets.begin(), "duration=" + duration);
+
+  const bool action = h.list_scenarios || h.list_parameters || !h.dump.empty() || !h.tune.empty() ||
+                      !h.sweep.empty();
+  Issues issues;
+  auto given = [&](const std::string& opt) {
+    for (const std::string& a : args)
+      if (optionName(a) == opt) return true;
+    return false;
+  };
+  if (!headless && !action) {
+    // The window: headless-only options would be ignored, so they are refused.
+    for (const std::string& opt : kHeadlessOnly)
+      if (given(opt))
+        issues.push_back({opt, "",
+                          "is an option of the headless runs: add --headless (the "
+                          "window reads only --scenario and --run)"});
+    if (!issues.empty()) throw InputError(std::move(issues));
+    c.scenario = h.scenario;
+    c.mode = CommandLine::Mode::kWindow;
+    return c;
+  }
+  if (c.run) issues.push_back({"--run", "", "starts the window's run; a headless run always runs"});
+  if (!h.tune.empty() && !h.sweep.empty())
+    issues.push_back({"--sweep", h.sweep, "cannot go with --tune: run one study at a time"});
+  if (!issues.empty()) throw InputError(std::move(issues));
+  c.mode = CommandLine::Mode::kHeadless;
+  return c;
+}
+
+}  // namespace quadtrack::app
+
+namespace quadtrack {
+
+int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::ostream& err,
+                const std::string& program) {
+  try {
+    const app::CommandLine c = app::parseCommandLine(args);
+    switch (c.mode) {
+      case app::CommandLine::Mode::kHelp:
+        out << app::usage(program);
+        return kExitFinished;
+      case app::CommandLine::Mode::kVersion:
+        out << app::versionText() << "\n";
+        return kExitFinished;
+      case app::CommandLine::Mode::kWindow:
+        throw InputError({{"command line", "", "asks for the window; add --headless"}});
+      case app::CommandLine::Mode::kHeadless:
+        break;
+    }
+    return runHeadless(c.headless, out, err, program);
+  } catch (const InputError& e) {
+    for (const auto& i : e.issues())
+      err << program << ": error: " << i.message() << "\n";
+    return kExitBadInput;
+  }
+}
+
+}  // namespace quadtrack

@@ -1,0 +1,41 @@
+#pragma once
+// The one command line of both modes, parsed by one parser (CLI11): the window
+// (quadtrack [--scenario X] [--run]) and the headless runs (--headless and the listings,
+// --tune, --sweep). Kept out of the core (the core takes HeadlessOptions) and out of the
+// window (so --help and headless runs never touch Qt).
+
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "quadtrack/cli.h"
+
+namespace quadtrack::app {
+
+struct CommandLine {
+  enum class Mode { kWindow, kHeadless, kHelp, kVersion };
+  Mode mode = Mode::kWindow;
+  HeadlessOptions headless;
+  // Window mode.
+  std::string scenario;  ///< --scenario (empty: the last one of the previous session)
+  bool run = false;      ///< --run: start at once
+};
+
+/// The usage text of both modes.
+std::string usage(const std::string& program);
+/// "quadtrack 0.1.0".
+std::string versionText();
+
+/// Parses the arguments (without the program name). Throws InputError naming the option: an
+/// unknown one (with the closest name), a missing or repeated value, an option of the other
+/// mode (--csv without --headless, --run with --headless), a conflict (--tune with --sweep).
+CommandLine parseCommandLine(const std::vector<std::string>& args);
+
+}  // namespace quadtrack::app
+
+namespace quadtrack {
+/// Parses and runs a headless command line (what the tests drive in-process); the window
+/// mode is refused here. Returns the exit code.
+int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::ostream& err,
+                const std::string& program = "quadtrack");
+}  // namespace quadtrack
