@@ -12,6 +12,7 @@ endif()
 
 option(QUADTRACK_WERROR "Treat warnings as errors" OFF)
 option(QUADTRACK_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(QUADTRACK_TSAN "Build with ThreadSanitizer (the worker/UI hand-off, tuning threads)" OFF)
 option(QUADTRACK_BUILD_UI "Build the Qt desktop front end (needs Qt 6)" ON)
 option(QUADTRACK_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(QUADTRACK_BUILD_BENCH "Build quadtrack_bench" ON)
@@ -30,6 +31,10 @@ if(QUADTRACK_SANITIZE)
   target_compile_options(quadtrack_warnings INTERFACE
     -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   target_link_options(quadtrack_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+if(QUADTRACK_TSAN)
+  target_compile_options(quadtrack_warnings INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(quadtrack_warnings INTERFACE -fsanitize=thread)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)

@@ -62,7 +62,7 @@ TEST(OpenLoop, RollTumblesAndDriftsInY) {
   PresetRun r(load("openloop-roll"));
   const Sample& end = r.sim.log().back();
   EXPECT_NEAR(end.s[ix::phi], 0.5 * 2.7711 * 1.0, 0.014);
-  EXPECT_GT(end.s[ix::phi], 1.0);  // "tumble past 1 rad within 1 s" (notes §10)
+  EXPECT_GT(end.s[ix::phi], 1.0);  // "tumble past 1 rad within 1 s" (docs/model.md §10)
   EXPECT_LT(end.s[ix::y], -0.1);   // phi > 0 tilts the thrust towards -y
   // "theta, psi remain almost unchanged": only the small yaw torque of W2 != W4 and the
   // phi'-psi' inertial coupling move them, by a few mrad in 1 s.
@@ -134,7 +134,7 @@ TEST(MpcSetpoint, ReachesTheTargetWithNoOvershootAndNoOscillation) {
   for (const char* name : {"x", "y", "z"}) {
     const AxisMetrics& a = axis(r.summary, name);
     ASSERT_TRUE(a.overshoot_pct && a.settling_time_s) << name;
-    EXPECT_LT(*a.overshoot_pct, 0.1) << name;  // notes §9 measured <= 0.03 %
+    EXPECT_LT(*a.overshoot_pct, 0.1) << name;  // docs/model.md §9 measured <= 0.03 %
     EXPECT_LT(*a.settling_time_s, 10.0) << name;
   }
   // No oscillation: each coordinate approaches its target monotonically, so its velocity

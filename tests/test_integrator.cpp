@@ -1,4 +1,4 @@
-// Integrators: exactness, order of convergence and agreement (design notes §5).
+// Integrators: exactness, order of convergence and agreement (docs/model.md §5).
 #include <gtest/gtest.h>
 
 #include <cmath>

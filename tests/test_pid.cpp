@@ -1,4 +1,4 @@
-// The discrete Simulink-form PID against its continuous-time analytic response (notes §6).
+// The discrete Simulink-form PID against its continuous-time analytic response (docs/model.md §6).
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>

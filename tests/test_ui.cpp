@@ -12,8 +12,8 @@
 #include <cmath>
 #include <sstream>
 
-#include "main_window.h"
 #include "command_line.h"
+#include "main_window.h"
 #include "quadtrack/dynamics.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
@@ -824,4 +824,28 @@ TEST(RunsOwnTheirData, ARejectedLiveEditDoesNotOutliveItsRun) {
     return w.status().scenario && w.status().scenario->duration_s == 30;
   }));
   EXPECT_TRUE(w.status().rejected.empty()) << w.status().rejected;
+}
+
+TEST(SweepStudio, IntegerAxesStayIntegersAndGreyCellsSayWhy) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(w.model()->edit("duration", "1").empty());
+  SweepDialog* d = w.sweepDialog();
+  d->reload();
+  d->setSecondAxisEnabled(true);
+  d->setAxis(0, "mpc.hp", 12, 22, 4, false);  // 12, 15.3, 18.7, 22 -> 12, 15, 19, 22
+  d->setAxis(1, "mpc.R_xy[0]", 1, 25, 2, true);
+  ASSERT_TRUE(d->start());
+  ASSERT_TRUE(waitSweep(d));
+  const SweepSpec spec = d->spec();
+  ASSERT_EQ(spec.axes[0].values, (std::vector<double>{12, 15, 19, 22}));
+  // hp = 12 < hc = 18 is invalid: grey, and the tooltip gives the reason.
+  ASSERT_TRUE(d->points()[0].cost.diverged);
+  const QString tip = d->heatMap()->cellText(0, 0);
+  EXPECT_TRUE(tip.contains(QStringLiteral("penalised"))) << tip.toStdString();
+  EXPECT_TRUE(tip.contains(QStringLiteral("mpc.hc"))) << tip.toStdString();
+  EXPECT_FALSE(d->points()[4].cost.diverged);  // hp = 19 is fine
+  EXPECT_TRUE(d->heatMap()->cellText(2, 0).contains(QStringLiteral("cost")));
 }

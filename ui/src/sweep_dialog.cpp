@@ -4,11 +4,13 @@
 
 #include <QFormLayout>
 #include <QHBoxLayout>
+#include <QHelpEvent>
 #include <QLogValueAxis>
 #include <QMessageBox>
 #include <QMouseEvent>
 #include <QPainter>
 #include <QScatterSeries>
+#include <QToolTip>
 #include <QVBoxLayout>
 #include <QValueAxis>
 #include <cmath>
@@ -78,6 +80,36 @@ std::pair<int, int> HeatMap::cellAt(const QPoint& pos) const {
     for (int k = 0; k < static_cast<int>(spec_->axes[1].values.size()); ++k)
       if (cellRect(i, k).contains(pos)) return {i, k};
   return {-1, -1};
+}
+
+QString HeatMap::cellText(int i, int k) const {
+  if (!spec_ || spec_->axes.size() < 2) return {};
+  const int n1 = static_cast<int>(spec_->axes[1].values.size());
+  const std::size_t idx = static_cast<std::size_t>(i * n1 + k);
+  if (i < 0 || k < 0 || idx >= points_.size()) return {};
+  const SweepPoint& p = points_[idx];
+  QString t = QStringLiteral("%1 = %2\n%3 = %4\n")
+                  .arg(QString::fromStdString(spec_->axes[0].path))
+                  .arg(p.values[0], 0, 'g', 6)
+                  .arg(QString::fromStdString(spec_->axes[1].path))
+                  .arg(p.values[1], 0, 'g', 6);
+  if (p.cost.cancelled) return t + tr("cancelled");
+  if (p.cost.diverged) return t + tr("penalised: %1").arg(QString::fromStdString(p.cost.reason));
+  return t + tr("cost %1 (click to load)").arg(p.cost.cost, 0, 'g', 6);
+}
+
+bool HeatMap::event(QEvent* e) {
+  if (e->type() == QEvent::ToolTip) {
+    auto* h = static_cast<QHelpEvent*>(e);
+    const auto [i, k] = cellAt(h->pos());
+    const QString text = cellText(i, k);
+    if (text.isEmpty())
+      QToolTip::hideText();
+    else
+      QToolTip::showText(h->globalPos(), text, this);
+    return true;
+  }
+  return QWidget::event(e);
 }
 
 void HeatMap::paintEvent(QPaintEvent*) {
@@ -366,15 +398,19 @@ void SweepDialog::onDone(std::vector<SweepPoint> points) {
 void SweepDialog::showResult() {
   long penalised = 0, cancelled = 0;
   int best = -1;
+  std::string first_reason;
   for (int i = 0; i < static_cast<int>(points_.size()); ++i) {
     const CostResult& c = points_[i].cost;
-    if (c.cancelled)
+    if (c.cancelled) {
       ++cancelled;
-    else if (c.diverged)
+    } else if (c.diverged) {
       ++penalised;
-    else if (best < 0 || c.cost < points_[best].cost.cost)
+      if (first_reason.empty()) first_reason = c.reason;
+    } else if (best < 0 || c.cost < points_[best].cost.cost) {
       best = i;
+    }
   }
+  if (!first_reason.empty()) first_reason = " — e.g. " + first_reason;
   if (spec_.axes.size() == 2) {
     heat_->setData(spec_, points_);
   } else {
@@ -401,7 +437,10 @@ void SweepDialog::showResult() {
     }
   }
   QString text = tr("%1 runs").arg(points_.size());
-  if (penalised) text += tr(", %1 penalised (diverged or invalid, grey)").arg(penalised);
+  if (penalised)
+    text += tr(", %1 penalised (diverged or invalid, grey; hover for the reason%2)")
+                .arg(penalised)
+                .arg(QString::fromStdString(first_reason));
   if (cancelled) text += tr(", %1 cancelled").arg(cancelled);
   if (best >= 0) {
     text += tr(". Best cost %1 at").arg(points_[best].cost.cost, 0, 'g', 6);

@@ -33,6 +33,8 @@ class HeatMap : public QWidget {
   void clear();
   /// Cell (i along parameter 1, k along parameter 2) at a widget position, or {-1, -1}.
   std::pair<int, int> cellAt(const QPoint& pos) const;
+  /// The text of the tooltip over cell (i, k).
+  QString cellText(int i, int k) const;
   QRect cellRect(int i, int k) const;
 
  signals:
@@ -41,6 +43,8 @@ class HeatMap : public QWidget {
  protected:
   void paintEvent(QPaintEvent*) override;
   void mousePressEvent(QMouseEvent* e) override;
+  /// Tooltips name a cell's values, its cost and, for a grey cell, why it was penalised.
+  bool event(QEvent* e) override;
 
  private:
   QRect plotArea() const;

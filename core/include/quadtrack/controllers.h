@@ -52,16 +52,16 @@ struct AttitudeSettings {
   PidGains yaw{1, 0, 18, 16};
 };
 
-/// How the reference vectors X^r, U~^r of (4.13)/(4.14) are read (design notes §7).
+/// How the reference vectors X^r, U~^r of (4.13)/(4.14) are read (docs/model.md §7).
 enum class MpcReferenceMode {
   kZero,       ///< X^r = 0, U~^r = 0: the error state already measures against the reference
   kAsPrinted,  ///< X^r(j) = xi_r(k+j) - xi_r(k), U~^r(j) = U_r(k+j) - U_r(k-1)
 };
 
 /// §4.2.1, §5.3: E-SSPC settings. Defaults: the trajectory-tracking tuning of §5.3.2 as read in
-/// design notes §9 (Q per step, R per move, G terminal, each per state of the subsystem).
+/// docs/model.md §9 (Q per step, R per move, G terminal, each per state of the subsystem).
 struct MpcSettings {
-  double dt_s = 0.1;  ///< MPC sample time Delta t [s] (not printed; notes §12)
+  double dt_s = 0.1;  ///< MPC sample time Delta t [s] (not printed; docs/model.md §12)
   int hp = 18;        ///< prediction horizon [steps]
   int hc = 18;        ///< control horizon [steps], hc <= hp
   MpcReferenceMode reference_mode = MpcReferenceMode::kZero;
@@ -74,7 +74,7 @@ struct MpcSettings {
   Eigen::Vector4d G_xy{100, 10, 100, 10};  ///< terminal weight on (x, x', y, y') error
 };
 
-/// The §5.3.1 set-point tuning (reading (ii) of notes §9).
+/// The §5.3.1 set-point tuning (reading (ii) of docs/model.md §9).
 MpcSettings setpointMpcSettings();
 
 // ---------------------------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 #pragma once
 /// \file dynamics.h
-/// The 12-state Newton-Euler model (2.24), corrected as in the design notes §4.
+/// The 12-state Newton-Euler model (2.24), corrected as in docs/model.md §4.
 
 #include <Eigen/Core>
 
@@ -59,7 +59,7 @@ class EulerTrig {
 /// Right-hand side of (2.24), corrected: returns ds/dt.
 /// Steps: translational acceleration from the thrust along the third column of R_WB (2.22);
 /// rotational acceleration from Euler's equations with the gyroscopic rotor term (2.20),
-/// using U2..U4 as torques (no extra arm length, notes §4).
+/// using U2..U4 as torques (no extra arm length, docs/model.md §4).
 State stateDerivative(const RigidBodyCoefficients& c, const State& s, const PlantInput& in,
                       EulerTrig& trig);
 /// Convenience overload (computes the coefficients each call; for tests and tools).
@@ -75,7 +75,7 @@ struct QuadrotorOde {
   }
 };
 
-/// True when every entry is finite and below 1e6 in magnitude (notes §11).
+/// True when every entry is finite and below 1e6 in magnitude (docs/model.md §11).
 bool isFiniteState(const State& s);
 
 }  // namespace quadtrack

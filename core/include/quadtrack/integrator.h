@@ -19,7 +19,7 @@ namespace quadtrack {
 enum class IntegratorMethod { kDormandPrince45, kRk4 };
 
 /// Integrator settings. MATLAB ode45's own defaults are RelTol = 1e-3, AbsTol = 1e-6 and
-/// MaxStep = (tf - t0)/10; QuadTrack's defaults are tighter (design notes §5), and the step is
+/// MaxStep = (tf - t0)/10; QuadTrack's defaults are tighter (docs/model.md §5), and the step is
 /// in any case bounded by the controller sample time.
 struct IntegratorSettings {
   IntegratorMethod method = IntegratorMethod::kDormandPrince45;

@@ -1,6 +1,6 @@
 #pragma once
 /// \file metrics.h
-/// Run summary: per-axis error metrics (design notes §11), SSE (5.1) and run counters.
+/// Run summary: per-axis error metrics (docs/model.md §11), SSE (5.1) and run counters.
 
 #include <optional>
 #include <string>

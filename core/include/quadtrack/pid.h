@@ -1,6 +1,6 @@
 #pragma once
 /// \file pid.h
-/// Discrete PID in Simulink's parallel form C(s) = P + I/s + D N s / (s + N) (design notes §6).
+/// Discrete PID in Simulink's parallel form C(s) = P + I/s + D N s / (s + N) (docs/model.md §6).
 
 #include <limits>
 #include <string>

@@ -27,7 +27,7 @@ struct InitialState {
   Eigen::Vector3d euler_rates_radps{0, 0, 0};
 };
 
-/// When a closed-loop run counts as diverged (design notes §11). Open-loop runs tumble on
+/// When a closed-loop run counts as diverged (docs/model.md §11). Open-loop runs tumble on
 /// purpose (§5.1), so for them only a non-finite state counts.
 struct DivergenceSettings {
   double max_tilt_rad = std::numbers::pi / 2;  ///< |phi| or |theta| beyond this

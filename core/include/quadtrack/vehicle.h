@@ -11,7 +11,7 @@ namespace quadtrack {
 
 using Vec4 = Eigen::Matrix<double, 4, 1>;
 
-/// Sign convention of the gyroscopic rotor term (design notes §4).
+/// Sign convention of the gyroscopic rotor term (docs/model.md §4).
 enum class GyroSign {
   /// (2.19)/(2.20)/(3.3): p' contains -(Ir/Ixx) q w_G with w_G = W1 - W2 + W3 - W4 (default,
   /// the physically consistent one).
