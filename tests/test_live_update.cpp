@@ -132,7 +132,7 @@ INSTANTIATE_TEST_SUITE_P(
                   "mpc-circle",
                   {{"integrator.max_step", "0.0004"}},
                   UpdateClass::kRebuildIntegrator}),
-    [](const ::testing::TestParamInfo<ClassCase>& info) { return std::string(info.param.name); });
+    [](const ::testing::TestParamInfo<ClassCase>& p) { return std::string(p.param.name); });
 
 TEST(LiveUpdate, AnIntegratorSwitchMidRunTakesEffect) {
   // A switch to RK4 at 0.25 ms must take four steps per 1 ms interval from then on.

@@ -37,9 +37,12 @@ TEST(Registry, PathsAreUniqueAndEveryEntryIsComplete) {
     if (p.numeric()) {
       EXPECT_TRUE(p.get_number && p.set_number) << p.path;
       EXPECT_LT(p.slider_min, p.slider_max) << p.path;
-      if (p.log_scale) EXPECT_GT(p.slider_min, 0) << p.path;
-      if (p.size > 1 && !p.elements.empty())
+      if (p.log_scale) {
+        EXPECT_GT(p.slider_min, 0) << p.path;
+      }
+      if (p.size > 1 && !p.elements.empty()) {
         EXPECT_EQ(static_cast<int>(p.elements.size()), p.size) << p.path;
+      }
     } else {
       EXPECT_TRUE(p.get_text && p.set_text) << p.path;
       EXPECT_FALSE(p.tunable) << p.path << ": only numbers can be tuned";
@@ -54,10 +57,12 @@ TEST(Registry, PathsAreUniqueAndEveryEntryIsComplete) {
 TEST(Registry, DefaultsAreValidAndEveryDefaultLiesInItsRange) {
   const Scenario s;
   EXPECT_TRUE(s.validate().empty());
-  for (const ParamSpec& p : parameterRegistry())
-    if (p.numeric())
-      for (int i = 0; i < p.size; ++i)
-        EXPECT_TRUE(p.inRange(p.get_number(s, i))) << p.elementPath(i);
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (!p.numeric()) continue;
+    for (int i = 0; i < p.size; ++i) {
+      EXPECT_TRUE(p.inRange(p.get_number(s, i))) << p.elementPath(i);
+    }
+  }
 }
 
 TEST(Registry, EveryPresetRoundTripsThroughJsonExactly) {

@@ -11,6 +11,20 @@
 
 using namespace quadtrack;
 
+namespace {
+/// A sample at time t with every value set (Eigen leaves fixed-size vectors uninitialised).
+Sample sampleAt(double t) {
+  Sample s;
+  s.t = t;
+  s.s.setZero();
+  s.pos_ref.setZero();
+  s.euler_ref.setZero();
+  s.omega.setZero();
+  s.U.setZero();
+  return s;
+}
+}  // namespace
+
 TEST(MinMaxDecimator, KeepsEveryPeakAndEndsOnTheLastSample) {
   MinMaxDecimator d;
   const int n = 1000000;  // far more than kMaxBuckets: the buckets merge
@@ -34,7 +48,9 @@ TEST(MinMaxDecimator, KeepsEveryPeakAndEndsOnTheLastSample) {
     for (std::size_t i = 0; i < pts.size(); ++i) {
       plo = std::min(plo, pts[i].v);
       phi = std::max(phi, pts[i].v);
-      if (i) EXPECT_LE(pts[i - 1].t, pts[i].t) << "points in time order";
+      if (i) {
+        EXPECT_LE(pts[i - 1].t, pts[i].t) << "points in time order";
+      }
     }
     EXPECT_EQ(plo, -7);
     EXPECT_EQ(phi, 5);
@@ -52,11 +68,8 @@ TEST(MinMaxDecimator, SkipsNaNs) {
 
 TEST(SampleStore, ThinsPastItsCapAndStillSpansTheRun) {
   SampleStore store(1000);
-  Sample s{};
-  for (int i = 0; i < 5000; ++i) {
-    s.t = i * 0.01;
-    store.append(s);
-  }
+  for (int i = 0; i < 5000; ++i)
+    store.append(sampleAt(i * 0.01));
   EXPECT_LE(store.samples().size(), 1000u);
   EXPECT_GE(store.samples().size(), 500u);
   EXPECT_EQ(store.stride(), 8u);  // 5000 rows in at most 1000: every 8th kept
@@ -84,11 +97,10 @@ TEST(Comparison, DifferingParametersComeFromTheRegistry) {
 }
 
 TEST(Comparison, SideBySideCsvPrefixesEveryColumnAndPadsShorterRuns) {
-  std::vector<Sample> one(2), two(3);
-  for (std::size_t i = 0; i < two.size(); ++i) {
-    two[i] = Sample{};
-    two[i].t = 0.1 * i;
-    if (i < one.size()) one[i] = two[i];
+  std::vector<Sample> one, two;
+  for (int i = 0; i < 3; ++i) {
+    two.push_back(sampleAt(0.1 * i));
+    if (i < 2) one.push_back(two.back());
   }
   const std::string csv = runsSideBySideCsv({{"a", &one}, {"b", &two}});
   const std::string header = csv.substr(0, csv.find('\n'));

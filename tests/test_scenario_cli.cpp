@@ -175,7 +175,13 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"attitude.period=0", "attitude.period", "within"},
         BadInput{"log_interval=0.0015", "log_interval", "multiple of the controller period"},
         BadInput{"mpc.Q_z=[1]", "mpc.Q_z", "array of 2 numbers"},
-        BadInput{"mpc", "--set", "KEY=VALUE"}),
+        BadInput{"mpc", "--set", "KEY=VALUE"},
+        // Not valid UTF-8 (once an uncaught exception, exit 134): a clear error, every kind.
+        BadInput{"name=\xff", "name", "valid UTF-8"},
+        BadInput{"mpc.hp=\xff", "mpc.hp", "expected an integer"},
+        BadInput{"vehicle.ma\xffss=1", "vehicle.ma", "did you mean \"vehicle.mass\""},
+        BadInput{"mpc.Q_z[1abc]=3", "mpc.Q_z[1abc]", "bad index"},
+        BadInput{"vehicle.mass[-3]=1.5", "vehicle.mass[-3]", "bad index"}),
     [](const ::testing::TestParamInfo<BadInput>& param_info) {
       std::string n = std::to_string(param_info.index) + "_";
       for (char c : param_info.param.set)

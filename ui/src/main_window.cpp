@@ -12,6 +12,7 @@
 #include <QStyle>
 #include <QToolBar>
 
+#include "handoff.h"
 #include "quadtrack/output.h"
 
 namespace quadtrack::ui {
@@ -32,7 +33,7 @@ QString q(const std::string& s) {
 
 template <class F>
 void MainWindow::toWorker(F&& f) {
-  QMetaObject::invokeMethod(worker_, std::forward<F>(f), Qt::QueuedConnection);
+  postTo(worker_, std::forward<F>(f));
 }
 
 MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {

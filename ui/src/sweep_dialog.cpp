@@ -15,6 +15,8 @@
 #include <QValueAxis>
 #include <cmath>
 
+#include "handoff.h"
+
 namespace quadtrack::ui {
 
 namespace {
@@ -369,14 +371,10 @@ bool SweepDialog::start() {
     auto pts = sweep(
         base, spec,
         [this](long done, long) {
-          QMetaObject::invokeMethod(
-              this, [this, done] { progress_->setValue(static_cast<int>(done)); },
-              Qt::QueuedConnection);
+          postTo(this, [this, done] { progress_->setValue(static_cast<int>(done)); });
         },
         &cancel_flag_);
-    QMetaObject::invokeMethod(
-        this, [this, pts = std::move(pts)]() mutable { onDone(std::move(pts)); },
-        Qt::QueuedConnection);
+    postTo(this, [this, pts = std::move(pts)]() mutable { onDone(std::move(pts)); });
   });
   return true;
 }

@@ -9,6 +9,8 @@
 #include <QVBoxLayout>
 #include <cmath>
 
+#include "handoff.h"
+
 namespace quadtrack::ui {
 
 namespace {
@@ -262,14 +264,9 @@ bool TuningDialog::start() {
                        .arg(spec_.pso.iterations));
   thread_ = std::thread([this, base = base_, spec = spec_] {
     const TuneResult r = tune(
-        base, spec,
-        [this](const PsoProgress& p) {
-          QMetaObject::invokeMethod(
-              this, [this, p] { onProgress(p); }, Qt::QueuedConnection);
-        },
+        base, spec, [this](const PsoProgress& p) { postTo(this, [this, p] { onProgress(p); }); },
         &cancel_flag_);
-    QMetaObject::invokeMethod(
-        this, [this, r] { onDone(r); }, Qt::QueuedConnection);
+    postTo(this, [this, r] { onDone(r); });
   });
   return true;
 }
