@@ -2,6 +2,11 @@
 // exits 2 with a message naming the field; outputs are written atomically.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <sys/sysmacros.h>
+
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -321,4 +326,74 @@ TEST(CommandLine, OneParserForBothModes) {
   r = cli({"--headless", "--scenario=mpc-circle", "--duration=0.5", "--summary", "-"});
   EXPECT_EQ(r.code, kExitFinished) << r.err;
   EXPECT_NE(r.out.find("\"t_end\": 0.5"), std::string::npos) << r.out;
+}
+
+namespace {
+/// Files in `d` whose name marks a temporary of ours (".NAME.tmp-...").
+int litter(const fs::path& d) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(d))
+    n += e.path().filename().string().find(".tmp-") != std::string::npos;
+  return n;
+}
+}  // namespace
+
+TEST(Outputs, AFailingOutputLeavesEveryOtherOutputUntouched) {
+  const fs::path d = tempDir();
+  std::ofstream(d / "keep.csv") << "old csv\n";
+  fs::create_directories(d / "adir");
+  // The summary cannot be written (a directory): refused before the run, the CSV untouched.
+  const CliResult r = cli({"--headless", "--scenario", "mpc-circle", "--duration", "0.5", "--csv",
+                           (d / "keep.csv").string(), "--summary", (d / "adir").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("--summary"), std::string::npos) << r.err;
+  EXPECT_EQ(readFile(d / "keep.csv"), "old csv\n");
+  EXPECT_EQ(litter(d), 0);
+  // One file for two outputs is refused (the summary would overwrite the CSV).
+  const CliResult same = cli({"--headless", "--scenario", "mpc-circle", "--duration", "0.5",
+                              "--csv", (d / "x").string(), "--summary", (d / "x").string()});
+  EXPECT_EQ(same.code, kExitBadInput);
+  EXPECT_NE(same.err.find("its own file"), std::string::npos) << same.err;
+  EXPECT_FALSE(fs::exists(d / "x"));
+  // A folder that does not exist is named before any work.
+  const CliResult missing = cli({"--headless", "--scenario", "mpc-circle", "--csv",
+                                 (d / "no" / "such" / "out.csv").string()});
+  EXPECT_EQ(missing.code, kExitBadInput);
+  EXPECT_NE(missing.err.find("does not exist"), std::string::npos) << missing.err;
+  // Success writes both and leaves no temporary behind.
+  const CliResult ok = cli({"--headless", "--scenario", "mpc-circle", "--duration", "0.5", "--csv",
+                            (d / "keep.csv").string(), "--summary", (d / "s.json").string()});
+  ASSERT_EQ(ok.code, kExitFinished) << ok.err;
+  EXPECT_EQ(readFile(d / "keep.csv").rfind("t,x,y,z", 0), 0u);
+  EXPECT_NE(readFile(d / "s.json").find("\"finished\""), std::string::npos);
+  EXPECT_EQ(litter(d), 0);
+}
+
+TEST(Outputs, TuningChecksItsOutputsBeforeItTunes) {
+  const fs::path d = tempDir();
+  std::ofstream(d / "spec.json")
+      << R"({"parameters": [{"path": "pid.z.P", "lower": 0.1, "upper": 2}],
+            "pso": {"swarm": 4, "iterations": 1}})";
+  fs::create_directories(d / "adir");
+  const CliResult r = cli({"--tune", (d / "spec.json").string(), "--scenario", "pid-altitude",
+                           "--out", (d / "adir").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("--out"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("tuning ["), std::string::npos) << "no progress: it did not tune first";
+}
+
+TEST(Outputs, ADeviceIsWrittenInPlaceNeverReplaced) {
+  // As root a rename onto /dev/null would replace the machine's null device; use a node of our
+  // own with the same numbers (char 1:3) and check it is still a device afterwards.
+  const fs::path d = tempDir();
+  const fs::path node = d / "null";
+  if (::mknod(node.c_str(), S_IFCHR | 0666, makedev(1, 3)) != 0)
+    GTEST_SKIP() << "mknod needs root: " << std::strerror(errno);
+  const CliResult r = cli({"--headless", "--scenario", "mpc-circle", "--duration", "0.2", "--csv",
+                           node.string(), "--summary", "-"});
+  EXPECT_EQ(r.code, kExitFinished) << r.err;
+  struct stat st {};
+  ASSERT_EQ(::stat(node.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISCHR(st.st_mode)) << "the device node was replaced by a file";
+  EXPECT_EQ(litter(d), 0);
 }

@@ -14,6 +14,7 @@
 #include <charconv>
 #include <fstream>
 #include <sstream>
+#include <tuple>
 
 #include "param_json.h"
 
@@ -59,6 +60,33 @@ void addTimedChanges(const std::vector<std::string>& ats, Scenario& sc) {
   if (Issues bad = sc.validate(); !bad.empty()) throw InputError(std::move(bad));
 }
 
+/// Every output of the command, checked before any work: writable, and no file named twice.
+void checkOutputs(const std::vector<std::pair<std::string, std::string>>& outputs) {
+  Issues issues;
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    const auto& [option, path] = outputs[i];
+    if (path.empty() || path == "-") continue;
+    for (std::size_t j = 0; j < i; ++j)
+      if (outputs[j].second == path)
+        issues.push_back(
+            {option, path,
+             "is also the file of " + outputs[j].first + ": give each output its own file"});
+    if (const std::string why = OutputTransaction::checkWritable(path); !why.empty())
+      issues.push_back({option, path, "cannot be written: " + why});
+  }
+  if (!issues.empty()) throw InputError(std::move(issues));
+}
+
+/// Stages every (option, path, content) and commits them together: none is touched unless all
+/// can be written.
+void writeOutputs(const std::vector<std::tuple<std::string, std::string, std::string>>& files) {
+  OutputTransaction t;
+  for (const auto& [option, path, content] : files)
+    if (const std::string why = t.stage(path, content); !why.empty())
+      throw InputError({{option, path, "cannot be written: " + why + " (no output was changed)"}});
+  if (const std::string why = t.commit(); !why.empty()) throw InputError({{"output", "", why}});
+}
+
 std::string readSpec(const std::string& flag, const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError({{flag, path, "cannot be read (no such file?)"}});
@@ -81,6 +109,7 @@ int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostrea
             const std::string& program) {
   if (o.out.empty())
     throw InputError({{"--out", "", "is required with --tune: the file for the tuned scenario"}});
+  checkOutputs({{"--out", o.out}, {"--report", o.report}});
   const TuneSpec spec = tuneSpecFromJson(readSpec("--tune", o.tune), o.tune);
   Issues issues = spec.validate(sc);
   if (!issues.empty()) {
@@ -95,15 +124,13 @@ int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostrea
   Scenario best = r.best;
   best.description = sc.description + " [tuned by PSO: cost " + formatNumber(r.initial_cost) +
                      " -> " + formatNumber(r.best_cost) + "]";
-  const std::string why = writeFileAtomic(o.out, scenarioToJson(best));
-  if (!why.empty()) throw InputError({{"--out", o.out, "cannot be written: " + why}});
   const std::string report = tuneResultToJson(r, spec);
-  if (o.report.empty() || o.report == "-") {
-    out << report;
-  } else {
-    const std::string w = writeFileAtomic(o.report, report);
-    if (!w.empty()) throw InputError({{"--report", o.report, "cannot be written: " + w}});
-  }
+  const bool report_to_stdout = o.report.empty() || o.report == "-";
+  std::vector<std::tuple<std::string, std::string, std::string>> files = {
+      {"--out", o.out, scenarioToJson(best)}};
+  if (!report_to_stdout) files.emplace_back("--report", o.report, report);
+  writeOutputs(files);
+  if (report_to_stdout) out << report;
   err << program << ": cost " << formatNumber(r.initial_cost) << " -> " << formatNumber(r.best_cost)
       << " after " << r.evaluations << " runs (" << r.penalised << " penalised); tuned scenario in "
       << o.out << "\n";
@@ -112,6 +139,7 @@ int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostrea
 
 int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std::string& program) {
   if (o.csv.empty()) throw InputError({{"--csv", "", "is required with --sweep"}});
+  checkOutputs({{"--csv", o.csv}});
   const SweepSpec spec = sweepSpecFromJson(readSpec("--sweep", o.sweep), o.sweep);
   Issues issues;
   for (std::size_t i = 0; i < spec.axes.size(); ++i)
@@ -122,8 +150,7 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
     progressBar(err, "sweep", done, total, std::nan(""));
   });
   err << "\n";
-  const std::string why = writeFileAtomic(o.csv, sweepToCsv(spec, points));
-  if (!why.empty()) throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
+  writeOutputs({{"--csv", o.csv, sweepToCsv(spec, points)}});
   err << program << ": " << points.size() << " runs written to " << o.csv << "\n";
   return kExitFinished;
 }
@@ -164,6 +191,7 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
     if (!o.tune.empty()) return runTune(o, sc, out, err, program);
     if (!o.sweep.empty()) return runSweep(o, sc, err, program);
 
+    checkOutputs({{"--csv", o.csv}, {"--summary", o.summary}});
     // The simulation loop alone is timed (no file I/O).
     Simulation sim(sc);
     const auto t0 = std::chrono::steady_clock::now();
@@ -173,16 +201,13 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
     const Summary summary = summarize(sim, wall);
     const std::string json = summaryToJson(summary, sc.name);
 
-    if (!o.csv.empty()) {
-      const std::string why = writeFileAtomic(o.csv, samplesToCsv(sim.log()));
-      if (!why.empty()) throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
-    }
-    if (o.summary == "-" || (o.summary.empty() && o.csv.empty())) {
-      out << json;
-    } else if (!o.summary.empty()) {
-      const std::string why = writeFileAtomic(o.summary, json);
-      if (!why.empty()) throw InputError({{"--summary", o.summary, "cannot be written: " + why}});
-    }
+    // Both files or neither: a summary that cannot be written leaves the old CSV in place.
+    std::vector<std::tuple<std::string, std::string, std::string>> files;
+    if (!o.csv.empty()) files.emplace_back("--csv", o.csv, samplesToCsv(sim.log()));
+    const bool summary_to_stdout = o.summary == "-" || (o.summary.empty() && o.csv.empty());
+    if (!summary_to_stdout && !o.summary.empty()) files.emplace_back("--summary", o.summary, json);
+    writeOutputs(files);
+    if (summary_to_stdout) out << json;
     if (sim.status() == RunStatus::kDiverged) {
       err << program << ": diverged: " << sim.reason() << "\n";
       return kExitDiverged;
