@@ -19,6 +19,9 @@ quadtrack_core_test(test_tuning test_tuning.cpp)
 quadtrack_core_test(test_registry test_registry.cpp)
 # These drive the command line in-process: they link its parser (app/) too.
 target_link_libraries(test_scenario_cli PRIVATE quadtrack_cli)
+# The kill test runs the real binary.
+target_compile_definitions(test_scenario_cli PRIVATE QUADTRACK_BINARY="$<TARGET_FILE:quadtrack>")
+add_dependencies(test_scenario_cli quadtrack)
 target_link_libraries(test_tuning PRIVATE quadtrack_cli)
 target_link_libraries(test_registry PRIVATE quadtrack_cli)
 target_compile_definitions(test_registry PRIVATE QUADTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

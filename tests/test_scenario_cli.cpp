@@ -2,8 +2,12 @@
 // exits 2 with a message naming the field; outputs are written atomically.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <sys/mount.h>
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cstring>
@@ -396,4 +400,49 @@ TEST(Outputs, ADeviceIsWrittenInPlaceNeverReplaced) {
   ASSERT_EQ(::stat(node.c_str(), &st), 0);
   EXPECT_TRUE(S_ISCHR(st.st_mode)) << "the device node was replaced by a file";
   EXPECT_EQ(litter(d), 0);
+}
+
+TEST(Outputs, AFullDiskSaysSoAndKeepsTheOldFile) {
+  // A 64 KiB tmpfs (needs root to mount; skipped otherwise): the 2 MB CSV does not fit.
+  const fs::path d = tempDir() / "tiny";
+  fs::create_directories(d);
+  if (::mount("tmpfs", d.c_str(), "tmpfs", 0, "size=64k") != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
+  std::ofstream(d / "out.csv") << "old\n";
+  const CliResult r =
+      cli({"--headless", "--scenario", "mpc-circle", "--csv", (d / "out.csv").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
+  EXPECT_EQ(readFile(d / "out.csv"), "old\n");
+  EXPECT_EQ(litter(d), 0);
+  ::umount(d.c_str());
+}
+
+TEST(Outputs, AKillDuringTheWriteLeavesTheOldFileAndNoLitter) {
+  // The real binary writes a 60 MB CSV; it is killed (SIGKILL) at several instants of its life,
+  // some of them inside the final write. The old file must survive whole, with no temporary.
+  const fs::path d = tempDir();
+  const fs::path out = d / "big.csv";
+  std::ofstream(out) << "old\n";
+  for (int delay_ms : {20, 150, 400, 700, 1000, 1300}) {
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      ::execl(QUADTRACK_BINARY, QUADTRACK_BINARY, "--headless", "--scenario", "mpc-circle",
+              "--duration", "1200", "--csv", out.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    ::usleep(static_cast<useconds_t>(delay_ms) * 1000);
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    const std::string now = readFile(out);
+    EXPECT_TRUE(now == "old\n" || now.rfind("t,x,y,z", 0) == 0) << "after " << delay_ms << " ms";
+    if (WIFEXITED(status)) {
+      // It finished before the kill: the new file is whole.
+      EXPECT_EQ(WEXITSTATUS(status), 0);
+      EXPECT_EQ(now.back(), '\n');
+    }
+    EXPECT_EQ(litter(d), 0) << "after " << delay_ms << " ms";
+  }
 }
