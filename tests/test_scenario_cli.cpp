@@ -446,3 +446,30 @@ TEST(Outputs, AKillDuringTheWriteLeavesTheOldFileAndNoLitter) {
     EXPECT_EQ(litter(d), 0) << "after " << delay_ms << " ms";
   }
 }
+
+TEST(ScenarioJson, DuplicateKeysHugeNumbersAndFoldersAreNamed) {
+  auto message = [](const std::string& text) {
+    try {
+      scenarioFromJson(text);
+      return std::string("accepted");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+  };
+  // nlohmann keeps the last of two equal keys silently: refused, naming the field.
+  std::string m =
+      message(R"({"controller": "mpc", "duration": 5, "vehicle": {"mass": 1, "mass": 2}})");
+  EXPECT_NE(m.find("vehicle.mass: is given twice"), std::string::npos) << m;
+  // A literal a double cannot hold names its field (was a raw json.exception.out_of_range.406).
+  m = message(R"({"controller": "mpc", "duration": 5, "vehicle": {"mass": 1e400}})");
+  EXPECT_NE(m.find("vehicle.mass: got 1e400, is out of the range of a double"), std::string::npos)
+      << m;
+  m = message(R"({"controller": "mpc", "duration": 5, "mpc": {"Q_z": [1, -1e999]}})");
+  EXPECT_NE(m.find("mpc.Q_z[1]"), std::string::npos) << m;
+  // Syntax errors keep their line and column.
+  m = message("{\n  \"controller\": \"mpc\",\n  \"duration\": }");
+  EXPECT_NE(m.find("line 3, column 15"), std::string::npos) << m;
+  const CliResult r = cli({"--headless", "--scenario", fs::temp_directory_path().string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("is a directory"), std::string::npos) << r.err;
+}

@@ -246,3 +246,21 @@ TEST(SweepCli, WritesOneRowPerRun) {
   const std::string csv = slurp(d / "out.csv");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 4);
 }
+
+TEST(Sweep, SpecProblemsAreReportedOnceEach) {
+  auto issues = [](const std::string& text) {
+    try {
+      sweepSpecFromJson(text);
+      return Issues{};
+    } catch (const InputError& e) {
+      return e.issues();
+    }
+  };
+  // A step count that is not an integer is one problem, not two.
+  Issues i = issues(R"({"parameters": [{"path": "mpc.hp", "from": 1, "to": 5, "steps": 1e12}]})");
+  ASSERT_EQ(i.size(), 1u);
+  EXPECT_EQ(i[0].field, "parameters[0].steps");
+  i = issues(R"({"parameters": [{"path": "mpc.hp", "values": [10, 12]}], "threads": -3})");
+  ASSERT_EQ(i.size(), 1u);
+  EXPECT_EQ(i[0].field, "threads");
+}

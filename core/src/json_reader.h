@@ -86,6 +86,8 @@ class Reader {
         out = static_cast<int>(d);
         return;
       }
+      issues_.push_back({field(key), describe(*v), "is too large: at most 999999999 in magnitude"});
+      return;
     }
     issues_.push_back({field(key), describe(*v), "wrong type: expected an integer"});
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -209,31 +210,131 @@ Issues eventIssues(const Scenario& s) {
 
 }  // namespace
 
-json detail::parseJsonText(const std::string& text, const std::string& source) {
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    // Turn the byte offset into line and column.
-    std::size_t line = 1, col = 1;
-    const std::size_t end = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
-    for (std::size_t i = 0; i < end; ++i) {
-      if (text[i] == '\n') {
-        ++line;
-        col = 1;
-      } else {
-        ++col;
-      }
-    }
-    std::string what = e.what();
-    const auto pos = what.find("syntax error");
-    if (pos != std::string::npos) what = what.substr(pos);
-    throw InputError({{source, "",
-                       "malformed JSON at line " + std::to_string(line) + ", column " +
-                           std::to_string(col) + ": " + what}});
-  } catch (const json::exception& e) {
-    // E.g. a number literal that overflows a double (1e999).
-    throw InputError({{source, "", std::string("invalid JSON: ") + e.what()}});
+namespace {
+/// A first pass over JSON text that knows where it is: the path of every value (for messages),
+/// keys given twice in one object (nlohmann keeps the last one silently), numbers a double cannot
+/// hold, and the line and column of a syntax error.
+class JsonScout : public nlohmann::json_sax<json> {
+ public:
+  Issues issues;
+  bool syntax_error = false;
+  std::string syntax_what;
+
+  bool null() override { return value(); }
+  bool boolean(bool) override { return value(); }
+  bool number_integer(number_integer_t) override { return value(); }
+  bool number_unsigned(number_unsigned_t) override { return value(); }
+  bool number_float(number_float_t, const string_t&) override { return value(); }
+  bool string(string_t&) override { return value(); }
+  bool binary(binary_t&) override { return value(); }
+  bool start_object(std::size_t) override {
+    value();
+    frames_.push_back({false, -1, {}, {}});
+    return true;
   }
+  bool key(string_t& k) override {
+    Frame& f = frames_.back();
+    f.key = k;
+    if (std::find(f.keys.begin(), f.keys.end(), k) != f.keys.end())
+      issues.push_back({path(), "", "is given twice in the same object (only one can count)"});
+    f.keys.push_back(k);
+    return true;
+  }
+  bool end_object() override {
+    frames_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t) override {
+    value();
+    frames_.push_back({true, -1, {}, {}});
+    return true;
+  }
+  bool end_array() override {
+    frames_.pop_back();
+    return true;
+  }
+  bool parse_error(std::size_t, const std::string& token,
+                   const nlohmann::detail::exception& ex) override {
+    if (ex.id == 406) {
+      // A number literal beyond the range of a double (1e400): the value at this place.
+      value();
+      issues.push_back({path(), token, "is out of the range of a double (|x| < 1.8e308)"});
+    } else {
+      syntax_error = true;
+      syntax_what = ex.what();
+    }
+    return false;
+  }
+
+ private:
+  struct Frame {
+    bool array;
+    int index;
+    std::string key;
+    std::vector<std::string> keys;
+  };
+  bool value() {
+    if (!frames_.empty() && frames_.back().array) ++frames_.back().index;
+    return true;
+  }
+  std::string path() const {
+    std::string p;
+    for (const Frame& f : frames_) {
+      if (f.array)
+        p += "[" + std::to_string(std::max(0, f.index)) + "]";
+      else
+        p += (p.empty() ? "" : ".") + f.key;
+    }
+    return p.empty() ? std::string("(top level)") : p;
+  }
+  std::vector<Frame> frames_;
+};
+}  // namespace
+
+json detail::parseJsonText(const std::string& text, const std::string& source) {
+  JsonScout scout;
+  bool ok = false;
+  try {
+    ok = json::sax_parse(text, &scout);
+  } catch (const json::exception& e) {
+    scout.syntax_error = true;
+    scout.syntax_what = e.what();
+  }
+  if (scout.syntax_error || !ok) {
+    if (scout.issues.empty() || scout.syntax_error) {
+      // Locate the error: json::parse reports the byte offset; turn it into line and column.
+      std::size_t line = 1, col = 1, end = text.size();
+      std::string what = scout.syntax_what;
+      try {
+        [[maybe_unused]] const json probe = json::parse(text);  // throws: the byte offset
+      } catch (const json::parse_error& e) {
+        end = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
+        what = e.what();
+      } catch (const json::exception& e) {
+        what = e.what();
+      }
+      for (std::size_t i = 0; i < end; ++i) {
+        if (text[i] == '\n') {
+          ++line;
+          col = 1;
+        } else {
+          ++col;
+        }
+      }
+      const auto pos = what.find("syntax error");
+      if (pos != std::string::npos) what = what.substr(pos);
+      Issues out = {{source, "",
+                     "malformed JSON at line " + std::to_string(line) + ", column " +
+                         std::to_string(col) + ": " + what}};
+      throw InputError(std::move(out));
+    }
+  }
+  if (!scout.issues.empty()) {
+    for (Issue& i : scout.issues)
+      if (source != "scenario" && source.rfind("--", 0) != 0) i.allowed += " (in " + source + ")";
+    throw InputError(std::move(scout.issues));
+  }
+  return json::parse(text);
 }
 
 const char* toString(ControllerType c) {
@@ -331,6 +432,10 @@ std::optional<Scenario> preset(const std::string& name) {
 
 Scenario loadScenario(const std::string& name_or_path) {
   if (auto p = preset(name_or_path)) return *p;
+  std::error_code ec;
+  if (std::filesystem::is_directory(name_or_path, ec))
+    throw InputError({{"--scenario", name_or_path,
+                       "is a directory: give a preset name or a scenario .json file"}});
   std::ifstream in(name_or_path, std::ios::binary);
   if (!in) {
     std::string names;

@@ -434,9 +434,11 @@ SweepSpec sweepSpecFromJson(const std::string& text, const std::string& source) 
           }
           r.number("from", from);
           r.number("to", to);
+          const std::size_t before_steps = issues.size();
           r.integer("steps", steps);
+          const bool steps_read = issues.size() == before_steps;
           r.boolean("log", log);
-          if (a.values.empty() && !r.get("values")) {
+          if (a.values.empty() && !r.get("values") && steps_read) {
             if (steps < 2 || steps > 10000) {
               issues.push_back({f + ".steps", std::to_string(steps),
                                 "must be an integer in [2, 10000] (or give \"values\")"});
@@ -465,6 +467,9 @@ SweepSpec sweepSpecFromJson(const std::string& text, const std::string& source) 
     readCost(top, "cost", spec.cost);
     top.boolean("confirm_large", spec.confirm_large);
     top.integer("threads", spec.threads);
+    if (spec.threads < 0 || spec.threads > 256)
+      issues.push_back({"threads", std::to_string(spec.threads),
+                        "must be an integer in [0, 256] (0 = all cores)"});
   }
   long runs = 1;
   for (const auto& a : spec.axes)
