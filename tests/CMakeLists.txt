@@ -26,6 +26,8 @@ target_link_libraries(test_tuning PRIVATE quadtrack_cli)
 target_link_libraries(test_registry PRIVATE quadtrack_cli)
 target_compile_definitions(test_registry PRIVATE QUADTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 quadtrack_core_test(test_live_update test_live_update.cpp)
+quadtrack_core_test(test_bad_values test_bad_values.cpp)
+target_link_libraries(test_bad_values PRIVATE quadtrack_cli)
 quadtrack_core_test(test_run_history test_run_history.cpp)
 # Replaces the global operator new, so it gets an executable of its own.
 quadtrack_core_test(test_no_alloc test_no_alloc.cpp)
