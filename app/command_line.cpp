@@ -172,6 +172,27 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   if (c.run) issues.push_back({"--run", "", "starts the window's run; a headless run always runs"});
   if (!h.tune.empty() && !h.sweep.empty())
     issues.push_back({"--sweep", h.sweep, "cannot go with --tune: run one study at a time"});
+  // Options the chosen command would ignore are refused, naming what reads them.
+  const bool listing = h.list_scenarios || h.list_parameters || !h.dump.empty();
+  const bool study = !h.tune.empty() || !h.sweep.empty();
+  auto unused = [&](const char* opt, const char* why) {
+    if (given(opt)) issues.push_back({opt, "", why});
+  };
+  if (listing) {
+    for (const char* opt : {"--scenario", "--set", "--at", "--duration", "--csv", "--summary",
+                            "--out", "--report", "--tune", "--sweep"})
+      unused(opt, "is not read by --list-scenarios, --list-parameters or --dump-scenario");
+  } else {
+    if (h.tune.empty()) {
+      unused("--out", "is the tuned scenario of --tune; without --tune it would be ignored");
+      unused("--report", "is the report of --tune; without --tune it would be ignored");
+    }
+    if (!h.tune.empty()) unused("--csv", "is not written by --tune (see --out and --report)");
+    if (study) {
+      unused("--summary", "is not written by --tune or --sweep");
+      unused("--at", "applies to one run; --tune and --sweep vary parameters, not timed changes");
+    }
+  }
   if (!issues.empty()) throw InputError(std::move(issues));
   c.mode = CommandLine::Mode::kHeadless;
   return c;

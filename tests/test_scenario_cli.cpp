@@ -312,16 +312,21 @@ TEST(CommandLine, OneParserForBothModes) {
     std::vector<std::string> args;
     const char* phrase;
   };
-  for (const Case& c : {Case{{"--headless", "--scenario", "mpc-circle", "--scenario", "pid-roll"},
-                             "more than once"},
-                        Case{{"--headless", "--scenario", "mpc-circle", "--csv", "a", "--csv", "b"},
-                             "more than once"},
-                        Case{{"--scenario", "mpc-circle", "--csv", "x.csv"}, "add --headless"},
-                        Case{{"--headless", "--scenario", "mpc-circle", "--run"}, "--run"},
-                        Case{{"--tune", "a.json", "--sweep", "b.json", "--scenario", "mpc-circle"},
-                             "cannot go with --tune"},
-                        Case{{"--headless", "--scenario"}, "--scenario"},
-                        Case{{"--headless", "--scenrio", "x"}, "did you mean --scenario"}}) {
+  for (const Case& c :
+       {Case{{"--headless", "--scenario", "mpc-circle", "--scenario", "pid-roll"},
+             "more than once"},
+        Case{{"--headless", "--scenario", "mpc-circle", "--csv", "a", "--csv", "b"},
+             "more than once"},
+        Case{{"--scenario", "mpc-circle", "--csv", "x.csv"}, "add --headless"},
+        Case{{"--headless", "--scenario", "mpc-circle", "--run"}, "--run"},
+        Case{{"--tune", "a.json", "--sweep", "b.json", "--scenario", "mpc-circle"},
+             "cannot go with --tune"},
+        Case{{"--headless", "--scenario"}, "--scenario"},
+        Case{{"--headless", "--scenario", "mpc-circle", "--out", "x.json"}, "without --tune"},
+        Case{{"--list-scenarios", "--csv", "x.csv"}, "is not read by --list-scenarios"},
+        Case{{"--sweep", "s.json", "--scenario", "mpc-circle", "--summary", "-"},
+             "not written by --tune or --sweep"},
+        Case{{"--headless", "--scenrio", "x"}, "did you mean --scenario"}}) {
     r = cli(c.args);
     EXPECT_EQ(r.code, kExitBadInput) << c.args.back();
     EXPECT_NE(r.err.find(c.phrase), std::string::npos) << r.err;
