@@ -172,8 +172,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadInput{"mpc.dt=0.1005", "mpc.dt", "multiple of attitude.period"},
         BadInput{"mpc.Q_z[0]=-1", "mpc.Q_z[0]", ">= 0"},
         BadInput{"mpc.R_xy[1]=0", "mpc.R_xy[1]", "> 0"},
-        BadInput{"mpc.dt=nan", "mpc.dt", "expected a number"},                // NaN
-        BadInput{"vehicle.mass=1e999", "vehicle.mass", "expected a number"},  // overflows to inf
+        BadInput{"mpc.dt=nan", "mpc.dt", "expected a number"},  // NaN
+        BadInput{"vehicle.mass=1e999", "vehicle.mass", "out of the range of a double"},
         BadInput{"duration=0", "duration", "within"},
         BadInput{"duration=1e9", "duration", "within"},  // absurdly large
         BadInput{"mpc.reference_mode=zeroo", "mpc.reference_mode", "did you mean \"zero\""},

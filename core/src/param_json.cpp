@@ -1,6 +1,7 @@
 #include "param_json.h"
 
 #include <cmath>
+#include <cstdlib>
 
 #include "json_reader.h"
 #include "quadtrack/scenario.h"
@@ -39,6 +40,17 @@ bool readNumber(const ParamSpec& p, const json& v, const std::string& field, dou
       (v.is_null() || (v.is_string() && v.get_ref<const std::string&>() == "none"))) {
     out = kInf;
     return true;
+  }
+  if (v.is_string()) {
+    // A --set literal JSON cannot hold (1e999) arrives as text: say what is wrong with it.
+    const std::string& t = v.get_ref<const std::string&>();
+    char* end = nullptr;
+    const double x = std::strtod(t.c_str(), &end);
+    if (!t.empty() && end == t.c_str() + t.size() && std::isinf(x) &&
+        t.find_first_of("iI") == std::string::npos) {
+      issues.push_back({field, t, "is out of the range of a double (|x| < 1.8e308)"});
+      return false;
+    }
   }
   if (!v.is_number()) {
     const char* expected = p.kind == ParamKind::kInteger ? "an integer"
