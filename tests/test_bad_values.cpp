@@ -5,6 +5,8 @@
 // never touches an existing output file.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -12,7 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "command_line.h"
+#include "cli_helpers.h"
 #include "quadtrack/parameters.h"
 #include "quadtrack/scenario.h"
 
@@ -20,15 +22,8 @@ using namespace quadtrack;
 namespace fs = std::filesystem;
 
 namespace {
-struct Outcome {
-  int code;
-  std::string out, err;
-};
-Outcome run(const std::vector<std::string>& args) {
-  std::ostringstream out, err;
-  const int code = runHeadless(args, out, err);
-  return {code, out.str(), err.str()};
-}
+using Outcome = testing_support::CliResult;
+const auto run = testing_support::cli;
 std::string slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   std::stringstream ss;
@@ -93,8 +88,10 @@ class BadValueMatrix : public ::testing::TestWithParam<Case> {};
 
 TEST_P(BadValueMatrix, EveryNumericFieldEndsHonestly) {
   const Case& c = GetParam();
-  const fs::path d = fs::temp_directory_path() /
-                     ("quadtrack_badvalues_" + c.preset + (c.in_file ? "_file" : "_set"));
+  // One folder per case and process (two suites may run at once on one machine).
+  const fs::path d =
+      fs::temp_directory_path() / ("quadtrack_badvalues_" + c.preset +
+                                   (c.in_file ? "_file_" : "_set_") + std::to_string(::getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   const fs::path csv = d / "out.csv", file = d / "sc.json";

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cli_helpers.h"
 #include "command_line.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
@@ -24,20 +25,14 @@ using namespace quadtrack;
 namespace fs = std::filesystem;
 
 namespace {
-struct CliResult {
-  int code;
-  std::string out, err;
-};
-CliResult cli(std::vector<std::string> args) {
-  std::ostringstream out, err;
-  const int code = runHeadless(args, out, err);
-  return {code, out.str(), err.str()};
-}
+using testing_support::cli;
+using testing_support::CliResult;
 fs::path tempDir() {
   // One folder per test name, emptied first (tests of one name never run concurrently).
   const fs::path d =
       fs::temp_directory_path() / (std::string("quadtrack_test_") +
-                                   ::testing::UnitTest::GetInstance()->current_test_info()->name());
+                                   ::testing::UnitTest::GetInstance()->current_test_info()->name() +
+                                   "_" + std::to_string(::getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
