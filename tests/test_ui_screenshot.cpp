@@ -192,3 +192,30 @@ TEST(Screenshot, SweepHeatMap) {
   EXPECT_EQ(d->points().size(), 144u);
   EXPECT_GT(colouredPixels(shot, shot.rect()), 20000) << "the heat map cells";
 }
+
+TEST(Screenshot, AControllerPanelWithARefusedValueWaitingAndItsReason) {
+  // hc = 25 is typed while hp = 18: the field keeps it, red, with the reason (the panels' labels,
+  // units and sliders come from the parameter registry).
+  ASSERT_EQ(QGuiApplication::platformName(), QStringLiteral("xcb"));
+  MainWindow w;
+  prepare(w);
+  w.resize(1560, 960);
+  w.move(0, 0);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  QWidget* panel = w.controllerPanel();
+  for (QDockWidget* d : w.findChildren<QDockWidget*>())
+    if (d->widget() == panel) d->raise();
+  NumberEditor* hc = w.controllerPanel()->editor("mpc.hc");
+  ASSERT_NE(hc, nullptr);
+  hc->commitText(QStringLiteral("25"));
+  ASSERT_TRUE(hc->isInvalid());
+  QTest::qWait(300);
+  const QImage shot = panel->grab().toImage();
+  ASSERT_TRUE(shot.save(artifactDir() + QStringLiteral("/quadtrack-controller-pending.png")));
+  // The field is drawn in the invalid colour (#ffd6d6).
+  const QRect field(hc->field()->mapTo(panel, QPoint(0, 0)), hc->field()->size());
+  EXPECT_GT(pixelsNear(shot, field, QColor(0xff, 0xd6, 0xd6), 20), 50);
+  EXPECT_TRUE(hc->field()->toolTip().contains(QStringLiteral("<= mpc.hp = 18")));
+}
