@@ -267,3 +267,49 @@ TEST(Presets, OpenLoopHoverSpeedsAreTheExactHoverSpeed) {
   EXPECT_EQ(load("openloop-pitch").open_loop.omega_radps[3], WH);
   EXPECT_EQ(OpenLoopSettings{}.omega_radps[0], WH);
 }
+
+namespace {
+/// Keeps what a streamed run hands out, to compare it with the stored log.
+struct Collect final : quadtrack::SampleSink {
+  explicit Collect(const quadtrack::Scenario& sc) : metrics(sc) {}
+  void logged(const quadtrack::Sample& s) override { rows.push_back(s); }
+  void metric(const quadtrack::Sample& s) override { metrics.add(s); }
+  std::vector<quadtrack::Sample> rows;
+  quadtrack::MetricsAccumulator metrics;
+};
+}  // namespace
+
+TEST(StreamedRun, GivesTheStoredRunsRowsAndMetricsBitForBit) {
+  // A streamed run keeps nothing; its rows and its on-the-fly metrics must equal the stored
+  // run's, byte for byte in the CSV and the summary, for every kind of run: PID, MPC, open loop,
+  // a metric grid finer and coarser than the log grid, a diverging run, timed changes.
+  using namespace quadtrack;
+  std::vector<Scenario> cases;
+  for (const char* name : {"pid-altitude", "mpc-circle", "mpc-setpoint", "openloop-yaw"})
+    cases.push_back(*preset(name));
+  cases.push_back(*preset("mpc-helix"));
+  cases.back().sse_interval_s = 0.005;
+  cases.back().log_interval_s = 0.02;
+  cases.push_back(*preset("pid-roll"));
+  cases.back().sse_interval_s = 0.05;
+  cases.back().log_interval_s = 0.001;
+  cases.push_back(*preset("mpc-setpoint"));
+  cases.back().mpc.tilt_limit_rad = INFINITY;  // diverges (README)
+  cases.push_back(applyOverrides(*preset("mpc-circle"), {"duration=12"}));
+  cases.back().events.push_back({5, {{"vehicle.mass", "1.3"}}});
+  for (const Scenario& sc : cases) {
+    SCOPED_TRACE(sc.name);
+    Simulation stored(sc);
+    stored.run();
+    Collect sink(sc);
+    Simulation streamed(sc, &sink);
+    while (streamed.status() == RunStatus::kRunning)
+      streamed.advance(777);  // chunks that do not line up with any grid
+    EXPECT_TRUE(streamed.log().empty());
+    EXPECT_TRUE(streamed.metricSamples().empty());
+    EXPECT_EQ(streamed.status(), stored.status());
+    EXPECT_EQ(samplesToCsv(sink.rows), samplesToCsv(stored.log()));
+    EXPECT_EQ(summaryToJson(summarize(streamed, sink.metrics, 0), sc.name),
+              summaryToJson(summarize(stored, 0), sc.name));
+  }
+}

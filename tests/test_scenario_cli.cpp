@@ -2,8 +2,10 @@
 // exits 2 with a message naming the field; outputs are written atomically.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/mount.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
 #include <sys/wait.h>
@@ -403,19 +405,30 @@ TEST(Outputs, ADeviceIsWrittenInPlaceNeverReplaced) {
 }
 
 TEST(Outputs, AFullDiskSaysSoAndKeepsTheOldFile) {
-  // A 64 KiB tmpfs (needs root to mount; skipped otherwise): the 2 MB CSV does not fit.
-  const fs::path d = tempDir() / "tiny";
-  fs::create_directories(d);
-  if (::mount("tmpfs", d.c_str(), "tmpfs", 0, "size=64k") != 0)
-    GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
-  std::ofstream(d / "out.csv") << "old\n";
-  const CliResult r =
-      cli({"--headless", "--scenario", "mpc-circle", "--csv", (d / "out.csv").string()});
-  EXPECT_EQ(r.code, kExitBadInput);
-  EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
-  EXPECT_EQ(readFile(d / "out.csv"), "old\n");
-  EXPECT_EQ(litter(d), 0);
-  ::umount(d.c_str());
+  // Small tmpfs mounts (need root; skipped otherwise). The 40 s circle's CSV is ~2.0 MB
+  // (4 001 rows of ~500 bytes).
+  for (const char* size : {"64k", "1536k"}) {
+    SCOPED_TRACE(size);
+    const fs::path d = tempDir() / "tiny";
+    fs::create_directories(d);
+    if (::mount("tmpfs", d.c_str(), "tmpfs", 0, ("size=" + std::string(size)).c_str()) != 0)
+      GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
+    std::ofstream(d / "out.csv") << "old\n";
+    const CliResult r =
+        cli({"--headless", "--scenario", "mpc-circle", "--csv", (d / "out.csv").string()});
+    EXPECT_EQ(r.code, kExitBadInput);
+    if (std::string(size) == "64k") {
+      // Far too small: refused before the run, with the size it would need.
+      EXPECT_NE(r.err.find("needs about 2.1 MB (4001 rows) but its folder has"), std::string::npos)
+          << r.err;
+    } else {
+      // Looks as if it could fit: the disk fills during the run, and the write says so.
+      EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
+    }
+    EXPECT_EQ(readFile(d / "out.csv"), "old\n");
+    EXPECT_EQ(litter(d), 0);
+    ::umount(d.c_str());
+  }
 }
 
 TEST(Outputs, AKillDuringTheWriteLeavesTheOldFileAndNoLitter) {
@@ -472,4 +485,53 @@ TEST(ScenarioJson, DuplicateKeysHugeNumbersAndFoldersAreNamed) {
   const CliResult r = cli({"--headless", "--scenario", fs::temp_directory_path().string()});
   EXPECT_EQ(r.code, kExitBadInput);
   EXPECT_NE(r.err.find("is a directory"), std::string::npos) << r.err;
+}
+
+namespace {
+/// Peak resident memory [kB] of the real binary running `args` (wait4's rusage of the child).
+long peakRssKb(const std::vector<std::string>& args, int& exit_code) {
+  std::vector<char*> argv{const_cast<char*>(QUADTRACK_BINARY)};
+  for (const std::string& a : args)
+    argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int devnull = ::open("/dev/null", O_WRONLY);
+    ::dup2(devnull, 2);
+    ::execv(QUADTRACK_BINARY, argv.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  struct rusage ru {};
+  ::wait4(pid, &status, 0, &ru);
+  exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return ru.ru_maxrss;
+}
+}  // namespace
+
+TEST(Outputs, AHeadlessRunsMemoryDoesNotGrowWithItsDuration) {
+  // 20 s and 200 s of the circle logged every millisecond (20 001 and 200 001 rows, ~10 and
+  // ~100 MB of CSV): the CSV is streamed and the metrics are computed on the fly, so the peak
+  // memory is the same up to the chunk buffers. Holding the series, the longer run would need
+  // ~45 MB more for the samples alone (180 000 x 216 bytes) and ~90 MB for the CSV text.
+  const fs::path d = tempDir();
+  long peak[2] = {0, 0};
+  int i = 0;
+  for (const char* duration : {"20", "200"}) {
+    int code = -1;
+    peak[i++] = peakRssKb({"--headless", "--scenario", "mpc-circle", "--duration", duration,
+                           "--set", "log_interval=0.001", "--set", "sse_interval=0.001", "--csv",
+                           (d / "long.csv").string(), "--summary", (d / "long.json").string()},
+                          code);
+    EXPECT_EQ(code, 0) << duration;
+  }
+  EXPECT_LT(peak[1] - peak[0], 8 * 1024)
+      << "20 s: " << peak[0] << " kB, 200 s: " << peak[1] << " kB";
+  // The file is whole: a header and one row per millisecond.
+  std::ifstream in(d / "long.csv");
+  long lines = 0;
+  for (std::string line; std::getline(in, line);)
+    ++lines;
+  EXPECT_EQ(lines, 200002);
+  fs::remove(d / "long.csv");
 }

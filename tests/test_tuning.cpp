@@ -245,6 +245,9 @@ TEST(SweepCli, WritesOneRowPerRun) {
       << err.str();
   const std::string csv = slurp(d / "out.csv");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 4);
+  // The size of the request is stated before the work.
+  EXPECT_NE(err.str().find("sweep: 3 runs of 3 s of flight, one row each to"), std::string::npos)
+      << err.str();
 }
 
 TEST(Sweep, SpecProblemsAreReportedOnceEach) {
@@ -263,4 +266,50 @@ TEST(Sweep, SpecProblemsAreReportedOnceEach) {
   i = issues(R"({"parameters": [{"path": "mpc.hp", "values": [10, 12]}], "threads": -3})");
   ASSERT_EQ(i.size(), 1u);
   EXPECT_EQ(i[0].field, "threads");
+}
+
+TEST(Sweep, StreamedRowsArriveInGridOrderAndEqualTheStoredSweep) {
+  // Eight runs of different lengths on three threads finish out of order; the rows must still
+  // come in grid order, each exactly once, equal to what sweep() stores.
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 2;
+  SweepSpec spec = sweepSpecFromJson(R"({"parameters": [
+      {"path": "duration", "values": [2, 0.2, 1.5, 0.1]},
+      {"path": "mpc.R_xy[0]", "values": [2, 10]}], "threads": 3})");
+  std::vector<long> order;
+  std::string csv = sweepCsvHeader(spec);
+  long last_done = 0;
+  sweepStream(
+      sc, spec,
+      [&](long i, const SweepPoint& p) {
+        order.push_back(i);
+        appendSweepRow(csv, p);
+      },
+      [&](long done, long total) {
+        EXPECT_EQ(total, 8);
+        EXPECT_EQ(done, last_done + 1);  // one call per finished run, in order of completion
+        last_done = done;
+      });
+  ASSERT_EQ(order.size(), 8u);
+  for (long i = 0; i < 8; ++i)
+    EXPECT_EQ(order[static_cast<std::size_t>(i)], i);
+  spec.threads = 1;
+  EXPECT_EQ(csv, sweepToCsv(spec, sweep(sc, spec)));
+}
+
+TEST(Sweep, AGridBeyondTheHardLimitIsRefusedEvenWhenConfirmed) {
+  // Two explicit value lists of 10 001 entries: 1.0002e8 runs > kHardMaxSweepRuns (1e8).
+  std::string values = "[";
+  for (int i = 0; i < 10001; ++i)
+    values += (i ? "," : "") + std::to_string(i + 1);
+  values += "]";
+  try {
+    sweepSpecFromJson(
+        R"({"confirm_large": true, "parameters": [{"path": "mpc.R_xy[0]", "values": )" + values +
+        R"(}, {"path": "mpc.R_xy[1]", "values": )" + values + "}]}");
+    FAIL() << "a sweep of 1.0002e8 runs was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("100020001 runs"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("limit of 100000000"), std::string::npos) << e.what();
+  }
 }

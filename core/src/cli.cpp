@@ -1,7 +1,10 @@
 #include "quadtrack/cli.h"
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <ostream>
 
 #include "quadtrack/metrics.h"
@@ -105,6 +108,21 @@ void progressBar(std::ostream& err, const std::string& what, long done, long tot
   err << "   " << std::flush;
 }
 
+/// At most ~10 progress redraws a second (a sweep of 1e8 short runs would otherwise spend its time
+/// printing); the last one always.
+class ProgressThrottle {
+ public:
+  bool due(bool last) {
+    const auto now = std::chrono::steady_clock::now();
+    if (!last && now - shown_ < std::chrono::milliseconds(100)) return false;
+    shown_ = now;
+    return true;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point shown_{};
+};
+
 int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostream& err,
             const std::string& program) {
   if (o.out.empty())
@@ -117,6 +135,10 @@ int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostrea
       i.field = o.tune + ": " + i.field;
     throw InputError(std::move(issues));
   }
+  err << program << ": tuning: " << spec.params.size() << " parameters, swarm " << spec.pso.swarm
+      << " x " << (spec.pso.iterations + 1)
+      << " iterations = " << static_cast<long>(spec.pso.swarm) * (spec.pso.iterations + 1)
+      << " runs of " << formatNumber(sc.duration_s) << " s of flight\n";
   const TuneResult r = tune(sc, spec, [&](const PsoProgress& p) {
     progressBar(err, "tuning", p.iteration, p.iterations, p.best_cost);
   });
@@ -139,6 +161,7 @@ int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostrea
 
 int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std::string& program) {
   if (o.csv.empty()) throw InputError({{"--csv", "", "is required with --sweep"}});
+  if (o.csv == "-") throw InputError({{"--csv", "-", "must be a file with --sweep"}});
   checkOutputs({{"--csv", o.csv}});
   const SweepSpec spec = sweepSpecFromJson(readSpec("--sweep", o.sweep), o.sweep);
   Issues issues;
@@ -146,12 +169,162 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
     append(issues, checkNumericPath(sc, spec.axes[i].path,
                                     o.sweep + ": parameters[" + std::to_string(i) + "].path"));
   if (!issues.empty()) throw InputError(std::move(issues));
-  const auto points = sweep(sc, spec, [&](long done, long total) {
-    progressBar(err, "sweep", done, total, std::nan(""));
-  });
+  const long runs = sweepRuns(spec);
+  err << program << ": sweep: " << runs << " runs of " << formatNumber(sc.duration_s)
+      << " s of flight, one row each to " << o.csv << "\n";
+
+  // Rows are written as they complete, in grid order: memory does not grow with the grid.
+  OutputTransaction files;
+  std::size_t handle = 0;
+  if (const std::string why = files.open(o.csv, handle); !why.empty())
+    throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
+  std::string chunk = sweepCsvHeader(spec);
+  std::string write_error;
+  auto flush = [&] {
+    if (write_error.empty()) write_error = files.append(handle, chunk);
+    chunk.clear();
+  };
+  std::atomic<bool> stop{false};
+  ProgressThrottle throttle;
+  sweepStream(
+      sc, spec,
+      [&](long, const SweepPoint& p) {
+        appendSweepRow(chunk, p);
+        if (chunk.size() >= (1u << 16)) flush();
+        if (!write_error.empty()) stop = true;  // the disk is full: the remaining runs are moot
+      },
+      [&](long done, long total) {
+        if (throttle.due(done == total)) progressBar(err, "sweep", done, total, std::nan(""));
+      },
+      &stop);
   err << "\n";
-  writeOutputs({{"--csv", o.csv, sweepToCsv(spec, points)}});
-  err << program << ": " << points.size() << " runs written to " << o.csv << "\n";
+  flush();
+  if (!write_error.empty())
+    throw InputError(
+        {{"--csv", o.csv, "cannot be written: " + write_error + " (no output was changed)"}});
+  if (const std::string why = files.commit(); !why.empty()) throw InputError({{"output", "", why}});
+  err << program << ": " << runs << " runs written to " << o.csv << "\n";
+  return kExitFinished;
+}
+/// The samples of a streamed run: rows wait here for the next chunk to be written, metrics are
+/// computed as they come. Memory is one chunk, whatever the duration.
+class StreamedRun final : public SampleSink {
+ public:
+  StreamedRun(const Scenario& sc, bool keep_rows) : metrics(sc), keep_rows_(keep_rows) {}
+  void logged(const Sample& s) override {
+    if (keep_rows_) rows.push_back(s);
+  }
+  void metric(const Sample& s) override { metrics.add(s); }
+  std::vector<Sample> rows;
+  MetricsAccumulator metrics;
+
+ private:
+  bool keep_rows_;
+};
+
+/// Rough size of a CSV row as written (27 shortest-form doubles): for the size stated up front.
+constexpr double kCsvBytesPerRow = 27 * 19.0;
+
+std::string sizeText(double bytes) {
+  char buf[64];
+  if (bytes < 1e3)
+    std::snprintf(buf, sizeof buf, "%.0f B", bytes);
+  else if (bytes < 1e6)
+    std::snprintf(buf, sizeof buf, "%.0f kB", bytes / 1e3);
+  else if (bytes < 1e9)
+    std::snprintf(buf, sizeof buf, "%.1f MB", bytes / 1e6);
+  else
+    std::snprintf(buf, sizeof buf, "%.2f GB", bytes / 1e9);
+  return buf;
+}
+
+/// The free space of the folder that will hold `path` [bytes] (infinity when unknown or not a
+/// regular file's folder).
+double freeSpace(const std::string& path) {
+  std::error_code ec;
+  const std::filesystem::path p(path);
+  const auto dir = p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
+  const auto info = std::filesystem::space(dir, ec);
+  return ec ? INFINITY : static_cast<double>(info.available);
+}
+
+/// One scenario, streamed: the CSV goes to its staged file in chunks (to stdout for "-") and the
+/// metrics are computed on the fly, so memory does not grow with the duration. The summary is
+/// staged at the end and both are committed together.
+int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::ostream& err,
+                const std::string& program) {
+  if (o.csv == "-" && o.summary == "-")
+    throw InputError({{"--summary", "-", "and --csv - cannot both go to stdout: give one a file"}});
+  checkOutputs({{"--csv", o.csv}, {"--summary", o.summary}});
+  const bool csv_file = !o.csv.empty() && o.csv != "-";
+  const bool csv_stdout = o.csv == "-";
+  const bool summary_to_stdout = o.summary == "-" || (o.summary.empty() && o.csv.empty());
+
+  // The size of the request, stated before the work; refused when the CSV cannot fit the disk.
+  const long rows = static_cast<long>(std::floor(sc.duration_s / sc.log_interval_s + 1e-9)) + 1;
+  if (csv_file) {
+    const double bytes = rows * kCsvBytesPerRow;
+    const double free_bytes = freeSpace(o.csv);
+    // Refused only when even half the estimate does not fit; a disk that fills up during the
+    // run is caught by the write itself (and the old file stays).
+    if (bytes / 2 > free_bytes)
+      throw InputError({{"--csv", o.csv,
+                         "needs about " + sizeText(bytes) + " (" + std::to_string(rows) +
+                             " rows) but its folder has " + sizeText(free_bytes) +
+                             " free: raise log_interval or shorten duration"}});
+    if (bytes >= 50e6)
+      err << program << ": " << sc.name << ": " << formatNumber(sc.duration_s) << " s of flight, "
+          << rows << " rows every " << formatNumber(sc.log_interval_s) << " s, about "
+          << sizeText(bytes) << " of CSV to " << o.csv << "\n";
+  }
+
+  OutputTransaction files;
+  std::size_t csv_handle = 0;
+  if (csv_file)
+    if (const std::string why = files.open(o.csv, csv_handle); !why.empty())
+      throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
+  StreamedRun stream(sc, csv_file || csv_stdout);
+  Simulation sim(sc, &stream);
+  std::string chunk = std::string(csvHeader()) + "\n";
+  auto flush = [&] {
+    if (csv_stdout) {
+      out << chunk;
+    } else if (csv_file) {
+      if (const std::string why = files.append(csv_handle, chunk); !why.empty())
+        throw InputError(
+            {{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
+    }
+    chunk.clear();
+  };
+  // Chunks of one second of controller ticks at most: the rows of one chunk are formatted and
+  // written between chunks, so that the timed part is the simulation loop alone.
+  const long chunk_ticks =
+      std::max(1L, static_cast<long>(std::lround(1.0 / sc.controllerPeriod())));
+  stream.rows.reserve(static_cast<std::size_t>(chunk_ticks) + 2);
+  double wall = 0;
+  while (sim.status() == RunStatus::kRunning) {
+    const auto t0 = std::chrono::steady_clock::now();
+    sim.advance(chunk_ticks);
+    wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    for (const Sample& s : stream.rows)
+      appendCsvRow(chunk, s);
+    stream.rows.clear();
+    if (chunk.size() >= (1u << 20)) flush();
+  }
+  flush();
+  const Summary summary = summarize(sim, stream.metrics, wall);
+  const std::string json = summaryToJson(summary, sc.name);
+  // Both files or neither: a summary that cannot be written leaves the old CSV in place.
+  if (!summary_to_stdout && !o.summary.empty())
+    if (const std::string why = files.stage(o.summary, json); !why.empty())
+      throw InputError(
+          {{"--summary", o.summary, "cannot be written: " + why + " (no output was changed)"}});
+  if (const std::string why = files.commit(); !why.empty()) throw InputError({{"output", "", why}});
+  if (summary_to_stdout) out << json;
+  if (sim.status() == RunStatus::kDiverged) {
+    err << program << ": diverged: " << sim.reason() << "\n";
+    return kExitDiverged;
+  }
   return kExitFinished;
 }
 }  // namespace
@@ -191,28 +364,7 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
     if (!o.tune.empty()) return runTune(o, sc, out, err, program);
     if (!o.sweep.empty()) return runSweep(o, sc, err, program);
 
-    checkOutputs({{"--csv", o.csv}, {"--summary", o.summary}});
-    // The simulation loop alone is timed (no file I/O).
-    Simulation sim(sc);
-    const auto t0 = std::chrono::steady_clock::now();
-    sim.run();
-    const double wall =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const Summary summary = summarize(sim, wall);
-    const std::string json = summaryToJson(summary, sc.name);
-
-    // Both files or neither: a summary that cannot be written leaves the old CSV in place.
-    std::vector<std::tuple<std::string, std::string, std::string>> files;
-    if (!o.csv.empty()) files.emplace_back("--csv", o.csv, samplesToCsv(sim.log()));
-    const bool summary_to_stdout = o.summary == "-" || (o.summary.empty() && o.csv.empty());
-    if (!summary_to_stdout && !o.summary.empty()) files.emplace_back("--summary", o.summary, json);
-    writeOutputs(files);
-    if (summary_to_stdout) out << json;
-    if (sim.status() == RunStatus::kDiverged) {
-      err << program << ": diverged: " << sim.reason() << "\n";
-      return kExitDiverged;
-    }
-    return kExitFinished;
+    return runScenario(o, sc, out, err, program);
   } catch (const InputError& e) {
     for (const auto& i : e.issues())
       err << program << ": error: " << i.message() << "\n";

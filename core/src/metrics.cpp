@@ -26,7 +26,14 @@ Summary summarize(const Simulation& sim, double wall_time_s) {
 }
 
 Summary summarize(const Simulation& sim, const std::vector<Sample>& smp, double wall_time_s) {
-  Summary out = summarizeSamples(sim.initialScenario(), smp);
+  MetricsAccumulator acc(sim.initialScenario());
+  for (const Sample& s : smp)
+    acc.add(s);
+  return summarize(sim, acc, wall_time_s);
+}
+
+Summary summarize(const Simulation& sim, const MetricsAccumulator& metrics, double wall_time_s) {
+  Summary out = metrics.summary();
   for (const AppliedChange& c : sim.appliedChanges()) {
     ChangeRecord r{c.t, c.tick, c.source, {}};
     for (const ParamDiff& d : c.diffs)
@@ -51,87 +58,107 @@ Summary summarize(const Simulation& sim, const std::vector<Sample>& smp, double 
 }
 
 Summary summarizeSamples(const Scenario& sc, const std::vector<Sample>& smp) {
-  Summary out;
-  out.sse_interval_s = sc.sse_interval_s;
-  if (!smp.empty()) out.t_end = smp.back().t;
-  if (smp.empty()) return out;
-
-  const double WH = sc.vehicle.hoverSpeed();
-  double effort = 0;
+  MetricsAccumulator acc(sc);
   for (const Sample& s : smp)
-    effort += (s.omega.array() - WH).square().sum();
-  out.control_effort = std::sqrt(effort / (4.0 * static_cast<double>(smp.size()))) / WH;
+    acc.add(s);
+  return acc.summary();
+}
 
-  const bool setpoint = sc.reference.type == ReferenceType::kSetpoint;
-  // Angle metrics for PID runs only: in MPC runs phi_r, theta_r are internal signals.
-  const bool angles = sc.controller == ControllerType::kPid;
-  for (const AxisDef& a : kAxes) {
-    if (a.angle && !angles) continue;
-    if (std::isnan(refOf(smp.front(), a))) continue;
-    AxisMetrics m;
-    m.axis = a.name;
-    double sum2 = 0;
-    for (const Sample& s : smp) {
-      const double e = s.s[a.state_index] - refOf(s, a);
-      sum2 += e * e;
-      m.max_abs_error = std::max(m.max_abs_error, std::abs(e));
+// ---------------------------------------------------------------------------------------------
+// On the fly: every metric is a running sum, maximum or "last time outside" over the samples
+// in time order, so the result does not depend on holding them.
+
+MetricsAccumulator::MetricsAccumulator(const Scenario& sc)
+    : sse_interval_s_(sc.sse_interval_s),
+      duration_s_(sc.duration_s),
+      hover_speed_(sc.vehicle.hoverSpeed()),
+      setpoint_(sc.reference.type == ReferenceType::kSetpoint),
+      // Angle metrics for PID runs only: in MPC runs phi_r, theta_r are internal signals.
+      angles_(sc.controller == ControllerType::kPid) {}
+
+void MetricsAccumulator::add(const Sample& s) {
+  if (n_ == 0) {
+    // The first sample decides which axes have a reference and, for a set point, the step.
+    for (int k = 0; k < 6; ++k) {
+      const AxisDef& a = kAxes[k];
+      Axis& m = axes_[k];
+      m.active = !(a.angle && !angles_) && !std::isnan(refOf(s, a));
+      if (!m.active || !setpoint_) continue;
+      m.target = refOf(s, a);
+      m.step_size = m.target - s.s[a.state_index];
+      m.step = std::abs(m.step_size) > 1e-9;
+      m.band = 0.02 * std::abs(m.step_size);
     }
-    m.sse = sum2;
-    m.rmse = std::sqrt(sum2 / static_cast<double>(smp.size()));
-    if (setpoint) {
-      const double target = refOf(smp.front(), a);
-      const double step = target - smp.front().s[a.state_index];
-      if (std::abs(step) > 1e-9) {
-        double peak = 0;
-        double last_out = -1;  // time of the last sample outside the band
-        const double band = 0.02 * std::abs(step);
-        for (const Sample& s : smp) {
-          const double e = s.s[a.state_index] - target;
-          peak = std::max(peak, step > 0 ? e : -e);
-          if (std::abs(e) > band) last_out = s.t;
-        }
-        m.overshoot_pct = 100.0 * peak / std::abs(step);
-        const bool settled = std::abs(smp.back().s[a.state_index] - target) <= band;
-        if (settled) m.settling_time_s = last_out < 0 ? 0.0 : last_out + sc.sse_interval_s;
-      }
-    }
-    out.axes.push_back(m);
+    for (int i = 0; i < 3; ++i)
+      has_pos_[i] = !std::isnan(s.pos_ref[i]);
   }
+  ++n_;
+  last_ = s;
+  effort_ += (s.omega.array() - hover_speed_).square().sum();
+  for (int k = 0; k < 6; ++k) {
+    Axis& m = axes_[k];
+    if (!m.active) continue;
+    const AxisDef& a = kAxes[k];
+    const double e = s.s[a.state_index] - refOf(s, a);
+    m.sum2 += e * e;
+    m.max_abs = std::max(m.max_abs, std::abs(e));
+    if (m.step) {
+      const double d = s.s[a.state_index] - m.target;
+      m.peak = std::max(m.peak, m.step_size > 0 ? d : -d);
+      if (std::abs(d) > m.band) m.last_out = s.t;
+    }
+  }
+  if (has_pos_[0] || has_pos_[1] || has_pos_[2]) {
+    double e2 = 0;
+    for (int i = 0; i < 3; ++i) {
+      if (!has_pos_[i]) continue;
+      const double e = s.s[2 * i] - s.pos_ref[i];  // x, y, z sit at 0, 2, 4
+      e2 += e * e;
+    }
+    pos_all_ += e2;
+    if (s.t >= duration_s_ / 2) {
+      pos_late_ += e2;
+      ++pos_n_late_;
+    }
+    if (std::sqrt(e2) >= 0.05) pos_last_bad_ = s.t;
+  }
+}
 
-  // Euclidean position error over the axes that have a reference.
-  bool has[3];
-  for (int i = 0; i < 3; ++i)
-    has[i] = !std::isnan(smp.front().pos_ref[i]);
-  if (has[0] || has[1] || has[2]) {
-    double all = 0, late = 0;
-    long n_late = 0;
-    double last_bad = -1;
-    for (const Sample& s : smp) {
-      double e2 = 0;
-      for (int i = 0; i < 3; ++i) {
-        if (!has[i]) continue;
-        const double e = s.s[2 * i] - s.pos_ref[i];  // x, y, z sit at 0, 2, 4
+Summary MetricsAccumulator::summary() const {
+  Summary out;
+  out.sse_interval_s = sse_interval_s_;
+  if (n_ == 0) return out;
+  out.t_end = last_.t;
+  const double n = static_cast<double>(n_);
+  out.control_effort = std::sqrt(effort_ / (4.0 * n)) / hover_speed_;
+  for (int k = 0; k < 6; ++k) {
+    const Axis& m = axes_[k];
+    if (!m.active) continue;
+    const AxisDef& a = kAxes[k];
+    AxisMetrics r;
+    r.axis = a.name;
+    r.sse = m.sum2;
+    r.max_abs_error = m.max_abs;
+    r.rmse = std::sqrt(m.sum2 / n);
+    if (m.step) {
+      r.overshoot_pct = 100.0 * m.peak / std::abs(m.step_size);
+      const bool settled = std::abs(last_.s[a.state_index] - m.target) <= m.band;
+      if (settled) r.settling_time_s = m.last_out < 0 ? 0.0 : m.last_out + sse_interval_s_;
+    }
+    out.axes.push_back(r);
+  }
+  if (has_pos_[0] || has_pos_[1] || has_pos_[2]) {
+    out.rmse_pos = std::sqrt(pos_all_ / n);
+    if (pos_n_late_ > 0)
+      out.rmse_pos_last_half = std::sqrt(pos_late_ / static_cast<double>(pos_n_late_));
+    double e2 = 0;
+    for (int i = 0; i < 3; ++i)
+      if (has_pos_[i]) {
+        const double e = last_.s[2 * i] - last_.pos_ref[i];
         e2 += e * e;
       }
-      all += e2;
-      if (s.t >= sc.duration_s / 2) {
-        late += e2;
-        ++n_late;
-      }
-      if (std::sqrt(e2) >= 0.05) last_bad = s.t;
-    }
-    out.rmse_pos = std::sqrt(all / static_cast<double>(smp.size()));
-    if (n_late > 0) out.rmse_pos_last_half = std::sqrt(late / static_cast<double>(n_late));
-    const bool tracking = std::sqrt([&] {
-                            double e2 = 0;
-                            for (int i = 0; i < 3; ++i)
-                              if (has[i]) {
-                                const double e = smp.back().s[2 * i] - smp.back().pos_ref[i];
-                                e2 += e * e;
-                              }
-                            return e2;
-                          }()) < 0.05;
-    if (tracking) out.time_to_track_s = last_bad < 0 ? 0.0 : last_bad + sc.sse_interval_s;
+    if (std::sqrt(e2) < 0.05)
+      out.time_to_track_s = pos_last_bad_ < 0 ? 0.0 : pos_last_bad_ + sse_interval_s_;
   }
   return out;
 }

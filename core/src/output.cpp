@@ -11,6 +11,7 @@
 #include <atomic>
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -30,38 +31,41 @@ void put(std::string& out, double v) {
 }
 }  // namespace
 
+void appendCsvRow(std::string& out, const Sample& s) {
+  // State order in the file: positions, velocities, angles, rates.
+  constexpr int order[12] = {ix::x,   ix::y,     ix::z,   ix::vx,   ix::vy,     ix::vz,
+                             ix::phi, ix::theta, ix::psi, ix::dphi, ix::dtheta, ix::dpsi};
+  put(out, s.t);
+  for (int i : order) {
+    out += ',';
+    put(out, s.s[i]);
+  }
+  for (int i = 0; i < 3; ++i) {
+    out += ',';
+    put(out, s.pos_ref[i]);
+  }
+  for (int i = 0; i < 3; ++i) {
+    out += ',';
+    put(out, s.euler_ref[i]);
+  }
+  for (int i = 0; i < 4; ++i) {
+    out += ',';
+    put(out, s.omega[i]);
+  }
+  for (int i = 0; i < 4; ++i) {
+    out += ',';
+    put(out, s.U[i]);
+  }
+  out += '\n';
+}
+
 std::string samplesToCsv(const std::vector<Sample>& samples) {
   std::string out;
   out.reserve(64 + samples.size() * 27 * 12);
   out += csvHeader();
   out += '\n';
-  // State order in the file: positions, velocities, angles, rates.
-  constexpr int order[12] = {ix::x,   ix::y,     ix::z,   ix::vx,   ix::vy,     ix::vz,
-                             ix::phi, ix::theta, ix::psi, ix::dphi, ix::dtheta, ix::dpsi};
-  for (const Sample& s : samples) {
-    put(out, s.t);
-    for (int i : order) {
-      out += ',';
-      put(out, s.s[i]);
-    }
-    for (int i = 0; i < 3; ++i) {
-      out += ',';
-      put(out, s.pos_ref[i]);
-    }
-    for (int i = 0; i < 3; ++i) {
-      out += ',';
-      put(out, s.euler_ref[i]);
-    }
-    for (int i = 0; i < 4; ++i) {
-      out += ',';
-      put(out, s.omega[i]);
-    }
-    for (int i = 0; i < 4; ++i) {
-      out += ',';
-      put(out, s.U[i]);
-    }
-    out += '\n';
-  }
+  for (const Sample& s : samples)
+    appendCsvRow(out, s);
   return out;
 }
 
@@ -73,7 +77,7 @@ std::string errnoText(int e) {
 }
 
 /// Writes all of `content` to fd; 0 or the errno of the call that failed.
-int writeAll(int fd, const std::string& content) {
+int writeAll(int fd, std::string_view content) {
   const char* p = content.data();
   std::size_t left = content.size();
   while (left > 0) {
@@ -109,38 +113,57 @@ std::string writeInPlace(const std::string& path, const std::string& content) {
   return {};
 }
 
-/// Writes content to a new, named temporary beside `path` and flushes it; returns its name in
-/// `temp` or the reason. With O_TMPFILE the data is written to an unnamed file that only gets a
-/// name once complete, so an interrupted write leaves nothing.
-std::string stageTemp(const std::string& path, const std::string& content, std::string& temp) {
+/// Removes what earlier, killed processes left of our named temporaries for `base` in `dir`
+/// (".BASE.tmp-PID-N" whose PID no longer runs). Only needed where O_TMPFILE is missing.
+void removeStaleTemps(const std::string& dir, const std::string& base) {
+  const std::string prefix = "." + base + ".tmp-";
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.rfind(prefix, 0) != 0) continue;
+    long pid = 0;
+    const char* first = name.data() + prefix.size();
+    const auto r = std::from_chars(first, name.data() + name.size(), pid);
+    if (r.ec != std::errc() || r.ptr == first || *r.ptr != '-' || pid <= 0) continue;
+    if (pid == ::getpid() || ::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;
+    ::unlink(it->path().c_str());
+  }
+}
+
+/// Opens a temporary beside `path` for writing. With O_TMPFILE the file has no name until it is
+/// complete, so an interrupted write leaves nothing; without it, a named ".BASE.tmp-PID-N" (and
+/// the stale ones of killed processes are removed first).
+std::string openTemp(const std::string& path, int& fd, bool& unnamed, std::string& temp) {
   const std::string dir = folderOf(path);
   const std::string base = fs::path(path).filename().string();
   static std::atomic<unsigned> counter{0};
   temp = (fs::path(dir) /
           ("." + base + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++)))
              .string();
-  int fd = -1;
-  bool unnamed = false;
+  fd = -1;
+  unnamed = false;
 #ifdef O_TMPFILE
   fd = ::open(dir.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, 0644);
   unnamed = fd >= 0;
 #endif
-  if (fd < 0) fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    removeStaleTemps(dir, base);
+    fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  }
   if (fd < 0) return "cannot create a file in '" + dir + "': " + errnoText(errno);
-  int e = writeAll(fd, content);
-  if (!e && ::fsync(fd) != 0) e = errno;
+  return {};
+}
+
+/// Flushes a complete temporary to disk and gives it its name (the rename to the target
+/// follows); closes it. Returns the errno of the call that failed, or 0.
+int finishTemp(int fd, bool unnamed, const std::string& temp) {
+  int e = ::fsync(fd) != 0 ? errno : 0;
   if (!e && unnamed) {
-    // Give the complete file its temporary name (the rename to the target follows).
     const std::string self = "/proc/self/fd/" + std::to_string(fd);
     if (::linkat(AT_FDCWD, self.c_str(), AT_FDCWD, temp.c_str(), AT_SYMLINK_FOLLOW) != 0) e = errno;
   }
   if (::close(fd) != 0 && !e) e = errno;
-  if (e) {
-    if (!unnamed) ::unlink(temp.c_str());
-    temp.clear();
-    return "writing '" + path + "' failed: " + errnoText(e);
-  }
-  return {};
+  return e;
 }
 }  // namespace
 
@@ -165,17 +188,67 @@ std::string OutputTransaction::stage(const std::string& path, std::string conten
   for (const Staged& s : staged_)
     if (s.path == path) return "'" + path + "' is the target of two outputs";
   if (isSpecialTarget(path)) {
-    staged_.push_back({path, "", std::move(content)});
+    Staged s;
+    s.path = path;
+    s.content = std::move(content);
+    staged_.push_back(std::move(s));
     return {};
   }
-  std::string temp;
-  if (const std::string why = stageTemp(path, content, temp); !why.empty()) return why;
-  staged_.push_back({path, temp, {}});
+  std::size_t handle = 0;
+  if (std::string why = open(path, handle); !why.empty()) return why;
+  if (std::string why = append(handle, content); !why.empty()) return why;
+  return finish(staged_[handle]);
+}
+
+std::string OutputTransaction::open(const std::string& path, std::size_t& handle) {
+  if (const std::string why = checkWritable(path); !why.empty()) return why;
+  for (const Staged& s : staged_)
+    if (s.path == path) return "'" + path + "' is the target of two outputs";
+  Staged s;
+  s.path = path;
+  if (isSpecialTarget(path)) {
+    s.fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+    if (s.fd < 0) return "cannot open '" + path + "' for writing: " + errnoText(errno);
+    s.in_place = true;
+  } else if (std::string why = openTemp(path, s.fd, s.unnamed, s.temp); !why.empty()) {
+    return why;
+  }
+  handle = staged_.size();
+  staged_.push_back(std::move(s));
+  return {};
+}
+
+std::string OutputTransaction::append(std::size_t handle, std::string_view data) {
+  Staged& s = staged_.at(handle);
+  if (s.fd < 0) return "'" + s.path + "' is not open for writing";
+  if (const int e = writeAll(s.fd, data)) return "writing '" + s.path + "' failed: " + errnoText(e);
+  return {};
+}
+
+std::string OutputTransaction::finish(Staged& s) {
+  if (s.fd < 0) return {};
+  const int fd = s.fd;
+  s.fd = -1;
+  if (s.in_place) {
+    if (::close(fd) != 0) return "writing '" + s.path + "' failed: " + errnoText(errno);
+    return {};
+  }
+  if (const int e = finishTemp(fd, s.unnamed, s.temp)) {
+    if (!s.unnamed) ::unlink(s.temp.c_str());
+    s.temp.clear();
+    return "writing '" + s.path + "' failed: " + errnoText(e);
+  }
+  s.unnamed = false;  // it has its temporary name now
   return {};
 }
 
 std::string OutputTransaction::commit() {
+  // First every stream is completed and flushed (where a full disk shows), then the targets are
+  // replaced: a failure before the renames leaves every target as it was.
+  for (Staged& s : staged_)
+    if (std::string why = finish(s); !why.empty()) return why;
   for (Staged& s : staged_) {
+    if (s.in_place) continue;
     if (s.temp.empty()) {
       if (const std::string why = writeInPlace(s.path, s.content); !why.empty()) return why;
       continue;
@@ -191,8 +264,10 @@ std::string OutputTransaction::commit() {
 }
 
 OutputTransaction::~OutputTransaction() {
-  for (const Staged& s : staged_)
-    if (!s.temp.empty()) ::unlink(s.temp.c_str());
+  for (Staged& s : staged_) {
+    if (s.fd >= 0) ::close(s.fd);  // an unnamed temporary vanishes with its descriptor
+    if (!s.temp.empty() && !(s.fd >= 0 && s.unnamed)) ::unlink(s.temp.c_str());
+  }
 }
 
 std::string writeFileAtomic(const std::string& path, const std::string& content) {

@@ -95,6 +95,11 @@ Simulation::Simulation(const Scenario& scenario)
   reset();
 }
 
+Simulation::Simulation(const Scenario& scenario, SampleSink* sink)
+    : initial_(checked(scenario)), sys_(initial_), integrator_(initial_.integrator), sink_(sink) {
+  reset();
+}
+
 Simulation::Simulation(const Scenario& scenario, const Context& ctx,
                        const PlantIntegrator& integrator)
     : Simulation(scenario) {
@@ -133,13 +138,17 @@ void Simulation::reset() {
   metric_rows_logged_ = 0;
   rows_expected_ = gridRows(sc.duration_s, sc.log_interval_s);
   metric_rows_expected_ = gridRows(sc.duration_s, sc.sse_interval_s);
-  // Reserve everything the loop will append, so that it never allocates.
+  // Reserve everything the loop will append, so that it never allocates (a streamed run keeps
+  // nothing).
   log_.clear();
-  log_.reserve(rows_expected_ + 1);
   metric_log_.clear();
-  if (!same_grid_) metric_log_.reserve(metric_rows_expected_ + 1);
   mpc_ns_.clear();
-  mpc_ns_.reserve(static_cast<std::size_t>(sc.duration_s / sc.mpc.dt_s) + 2);
+  last_mpc_ns_ = 0;
+  if (!sink_) {
+    log_.reserve(rows_expected_ + 1);
+    if (!same_grid_) metric_log_.reserve(metric_rows_expected_ + 1);
+    mpc_ns_.reserve(static_cast<std::size_t>(sc.duration_s / sc.mpc.dt_s) + 2);
+  }
 }
 
 Issues Simulation::scheduleUpdate(const Scenario& edited) {
@@ -184,7 +193,7 @@ void Simulation::takeLog(std::vector<Sample>& out) {
   log_.clear();
 }
 
-void Simulation::record(std::vector<Sample>& into, long& counter) const {
+void Simulation::record(std::vector<Sample>& into, long& counter, bool metric) const {
   ++counter;
   Sample smp;
   smp.t = ctx_.t;
@@ -193,16 +202,23 @@ void Simulation::record(std::vector<Sample>& into, long& counter) const {
   smp.euler_ref = ctx_.held_out.euler_ref;
   smp.omega = ctx_.held_rotors.omega_radps;
   smp.U = ctx_.held_rotors.applied;
-  into.push_back(smp);
+  if (!sink_) {
+    into.push_back(smp);
+  } else if (metric) {
+    sink_->metric(smp);
+  } else {
+    sink_->logged(smp);
+    if (same_grid_) sink_->metric(smp);
+  }
 }
 
 RunStatus Simulation::advance(long max_ticks) {
   for (long n = 0; ctx_.status == RunStatus::kRunning && (max_ticks < 0 || n < max_ticks); ++n) {
     if (ctx_.t >= scenario().duration_s) {
       // Final instant: log it if it lies on the grid; the inputs shown are the last ones held.
-      if (rows_logged_ < rows_expected_) record(log_, rows_logged_);
+      if (rows_logged_ < rows_expected_) record(log_, rows_logged_, false);
       if (!same_grid_ && metric_rows_logged_ < metric_rows_expected_)
-        record(metric_log_, metric_rows_logged_);
+        record(metric_log_, metric_rows_logged_, true);
       ctx_.status = RunStatus::kFinished;
       break;
     }
@@ -290,6 +306,7 @@ void Simulation::tick() {
         const auto t1 = std::chrono::steady_clock::now();
         const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count();
         ctx_.mpc.held.solve_time_ns = ns;
+        last_mpc_ns_ = ns;
         if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
       }
       out = sys_.mpc().attitudeSample(ctx_.x, ref, ctx_.mpc);
@@ -300,8 +317,8 @@ void Simulation::tick() {
   if (ctx_.held_rotors.clamped) ++ctx_.rotor_clamps;
 
   // 5. Log.
-  if (ctx_.k % n_log_ == 0) record(log_, rows_logged_);
-  if (!same_grid_ && ctx_.k % n_metric_ == 0) record(metric_log_, metric_rows_logged_);
+  if (ctx_.k % n_log_ == 0) record(log_, rows_logged_, false);
+  if (!same_grid_ && ctx_.k % n_metric_ == 0) record(metric_log_, metric_rows_logged_, true);
 
   // 6. Integrate to the next sample under the held input.
   const double t_next = std::min(static_cast<double>(ctx_.k + 1) * sys_.Ts(), sc.duration_s);

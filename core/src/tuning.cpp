@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -156,9 +157,21 @@ TuneSpec tuneSpecFromJson(const std::string& text, const std::string& source) {
 
 // ---------------------------------------------------------------------------------------------
 
+namespace {
+/// A cost needs the metrics only: computed on the fly, nothing of the run is kept.
+class MetricsOnly final : public SampleSink {
+ public:
+  explicit MetricsOnly(const Scenario& s) : metrics(s) {}
+  void logged(const Sample&) override {}
+  void metric(const Sample& s) override { metrics.add(s); }
+  MetricsAccumulator metrics;
+};
+}  // namespace
+
 CostResult evaluateCost(const Scenario& s, const CostSpec& c, const std::atomic<bool>* cancel) {
   CostResult out;
-  Simulation sim(s);
+  MetricsOnly sink(s);
+  Simulation sim(s, &sink);
   while (sim.status() == RunStatus::kRunning) {
     sim.advance(2000);  // check for cancellation every 2 s of flight (a few ms of work)
     if (cancel && cancel->load(std::memory_order_relaxed)) {
@@ -173,7 +186,7 @@ CostResult evaluateCost(const Scenario& s, const CostSpec& c, const std::atomic<
     out.reason = sim.reason();
     return out;
   }
-  const Summary sum = summarize(sim, 0);
+  const Summary sum = summarize(sim, sink.metrics, 0);
   auto selected = [&](const AxisMetrics& a) {
     return c.axes.empty() || std::find(c.axes.begin(), c.axes.end(), a.axis) != c.axes.end();
   };
@@ -471,10 +484,12 @@ SweepSpec sweepSpecFromJson(const std::string& text, const std::string& source) 
       issues.push_back({"threads", std::to_string(spec.threads),
                         "must be an integer in [0, 256] (0 = all cores)"});
   }
-  long runs = 1;
-  for (const auto& a : spec.axes)
-    runs *= static_cast<long>(std::max<std::size_t>(1, a.values.size()));
-  if (issues.empty() && runs > kMaxSweepRuns && !spec.confirm_large)
+  const long runs = issues.empty() ? sweepRuns(spec) : 0;
+  if (runs > kHardMaxSweepRuns)
+    issues.push_back({"parameters", std::to_string(runs) + " runs",
+                      "is more than the limit of " + std::to_string(kHardMaxSweepRuns) +
+                          " runs of one sweep, confirmed or not"});
+  else if (issues.empty() && runs > kMaxSweepRuns && !spec.confirm_large)
     issues.push_back({"parameters", std::to_string(runs) + " runs",
                       "is more than " + std::to_string(kMaxSweepRuns) +
                           " runs; set \"confirm_large\": true to run it anyway"});
@@ -482,58 +497,85 @@ SweepSpec sweepSpecFromJson(const std::string& text, const std::string& source) 
   return spec;
 }
 
-std::vector<SweepPoint> sweep(const Scenario& base, const SweepSpec& spec,
-                              const std::function<void(long, long)>& progress,
-                              const std::atomic<bool>* cancel) {
-  std::vector<SweepPoint> points;
-  const std::size_t n0 = spec.axes[0].values.size();
+long sweepRuns(const SweepSpec& spec) {
+  long runs = 1;
+  for (const auto& a : spec.axes)
+    runs *= static_cast<long>(std::max<std::size_t>(1, a.values.size()));
+  return runs;
+}
+
+void sweepStream(const Scenario& base, const SweepSpec& spec,
+                 const std::function<void(long, const SweepPoint&)>& row,
+                 const std::function<void(long, long)>& progress, const std::atomic<bool>* cancel) {
+  const long total = sweepRuns(spec);
   const std::size_t n1 = spec.axes.size() > 1 ? spec.axes[1].values.size() : 1;
-  for (std::size_t i = 0; i < n0; ++i)
-    for (std::size_t k = 0; k < n1; ++k) {
-      SweepPoint p;
-      p.values.push_back(spec.axes[0].values[i]);
-      if (spec.axes.size() > 1) p.values.push_back(spec.axes[1].values[k]);
-      points.push_back(p);
-    }
+  auto valuesAt = [&](long index) {
+    std::vector<double> v{spec.axes[0].values[static_cast<std::size_t>(index) / n1]};
+    if (spec.axes.size() > 1)
+      v.push_back(spec.axes[1].values[static_cast<std::size_t>(index) % n1]);
+    return v;
+  };
   std::vector<TunableParam> params;
   for (const auto& a : spec.axes)
     params.push_back({a.path, 0, 1, false, isIntegerParam(a.path)});
-  std::atomic<long> done{0};
-  std::mutex progress_mutex;  // the callback runs on one thread at a time
-  const long total = static_cast<long>(points.size());
-  parallelFor(static_cast<int>(points.size()), threadCount(spec.threads), [&](int i) {
+  std::mutex mutex;  // guards the reorder buffer and the callbacks
+  std::map<long, SweepPoint> ahead;
+  long next = 0, done = 0;
+  parallelFor(static_cast<int>(total), threadCount(spec.threads), [&](int i) {
+    SweepPoint p;
+    p.values = valuesAt(i);
     if (cancel && cancel->load()) {
-      points[i].cost.cancelled = true;
-      return;
+      p.cost.cancelled = true;
+    } else {
+      try {
+        p.cost = evaluateCost(withParams(base, params, p.values), spec.cost, cancel);
+      } catch (const InputError& e) {
+        p.cost = {spec.cost.divergence_penalty, true, false, e.issues().front().message()};
+      }
     }
-    try {
-      points[i].cost = evaluateCost(withParams(base, params, points[i].values), spec.cost, cancel);
-    } catch (const InputError& e) {
-      points[i].cost = {spec.cost.divergence_penalty, true, false, e.issues().front().message()};
+    const std::lock_guard<std::mutex> lock(mutex);
+    ahead.emplace(i, std::move(p));
+    for (auto it = ahead.begin(); it != ahead.end() && it->first == next; it = ahead.erase(it)) {
+      if (row) row(next, it->second);
+      ++next;
     }
-    const long d = ++done;
-    if (progress) {
-      const std::lock_guard<std::mutex> lock(progress_mutex);
-      progress(d, total);
-    }
+    ++done;
+    if (progress) progress(done, total);
   });
+}
+
+std::vector<SweepPoint> sweep(const Scenario& base, const SweepSpec& spec,
+                              const std::function<void(long, long)>& progress,
+                              const std::atomic<bool>* cancel) {
+  std::vector<SweepPoint> points(static_cast<std::size_t>(sweepRuns(spec)));
+  sweepStream(
+      base, spec, [&](long i, const SweepPoint& p) { points[static_cast<std::size_t>(i)] = p; },
+      progress, cancel);
   return points;
 }
 
-std::string sweepToCsv(const SweepSpec& spec, const std::vector<SweepPoint>& points) {
+std::string sweepCsvHeader(const SweepSpec& spec) {
   std::string out;
   for (const auto& a : spec.axes)
     out += a.path + ",";
   out += "cost,status,reason\n";
-  for (const SweepPoint& p : points) {
-    for (double v : p.values)
-      out += formatNumber(v) + ",";
-    out += formatNumber(p.cost.cost) + ",";
-    out += p.cost.cancelled ? "cancelled" : p.cost.diverged ? "penalised" : "ok";
-    std::string reason = p.cost.reason;
-    std::replace(reason.begin(), reason.end(), ',', ';');
-    out += "," + reason + "\n";
-  }
+  return out;
+}
+
+void appendSweepRow(std::string& out, const SweepPoint& p) {
+  for (double v : p.values)
+    out += formatNumber(v) + ",";
+  out += formatNumber(p.cost.cost) + ",";
+  out += p.cost.cancelled ? "cancelled" : p.cost.diverged ? "penalised" : "ok";
+  std::string reason = p.cost.reason;
+  std::replace(reason.begin(), reason.end(), ',', ';');
+  out += "," + reason + "\n";
+}
+
+std::string sweepToCsv(const SweepSpec& spec, const std::vector<SweepPoint>& points) {
+  std::string out = sweepCsvHeader(spec);
+  for (const SweepPoint& p : points)
+    appendSweepRow(out, p);
   return out;
 }
 

@@ -177,7 +177,7 @@ void SimulationWorker::publish(bool state_changed) {
       status_.rotor_clamp_count = sim_->rotorClampCount();
       status_.reason = sim_->reason();
       status_.last_update_tick = sim_->lastUpdateTick();
-      status_.last_mpc_us = sim_->mpcSolveNs().empty() ? 0 : sim_->mpcSolveNs().back() * 1e-3;
+      status_.last_mpc_us = sim_->lastMpcSolveNs() * 1e-3;
       if (!sim_->lastRejection().empty()) status_.rejected = sim_->lastRejection();
     }
     status_.scenario = run_scenario_;

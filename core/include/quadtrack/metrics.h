@@ -51,8 +51,40 @@ struct Summary {
   double realtime_factor = 0;  ///< t_end / wall_time_s
 };
 
+/// The metrics of a run computed on the fly, one metric sample at a time: memory independent of
+/// the duration (what a streamed headless run uses). Feeding it the samples of a stored run gives
+/// bit for bit the numbers of summarizeSamples (same sums in the same order).
+class MetricsAccumulator {
+ public:
+  explicit MetricsAccumulator(const Scenario& sc);
+  /// One sample on the sse_interval grid, in time order.
+  void add(const Sample& s);
+  long count() const { return n_; }
+  /// The metrics so far (status, counters and timing left default).
+  Summary summary() const;
+
+ private:
+  struct Axis {
+    bool active = false;
+    double sum2 = 0, max_abs = 0;
+    bool step = false;  // a set-point step: overshoot and settling are measured
+    double target = 0, step_size = 0, band = 0, peak = 0, last_out = -1;
+  };
+  double sse_interval_s_, duration_s_, hover_speed_;
+  bool setpoint_, angles_;
+  long n_ = 0;
+  double effort_ = 0;
+  Axis axes_[6];
+  bool has_pos_[3] = {false, false, false};
+  double pos_all_ = 0, pos_late_ = 0, pos_last_bad_ = -1;
+  long pos_n_late_ = 0;
+  Sample last_{};
+};
+
 /// Metrics of a finished (or diverged) simulation, from its metric samples.
 Summary summarize(const Simulation& sim, double wall_time_s);
+/// The same, from metrics computed on the fly (a streamed run).
+Summary summarize(const Simulation& sim, const MetricsAccumulator& metrics, double wall_time_s);
 /// The same, from samples kept elsewhere (taken with Simulation::takeLog()), which must lie
 /// on the scenario's sse_interval grid.
 Summary summarize(const Simulation& sim, const std::vector<Sample>& samples, double wall_time_s);

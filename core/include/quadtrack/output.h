@@ -4,6 +4,7 @@
 /// truncated file under the requested name).
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "quadtrack/simulation.h"
@@ -16,6 +17,9 @@ const char* csvHeader();
 /// One row per sample; references that a controller does not track are empty. Numbers use the
 /// shortest form that reads back to the same double, so two identical runs give identical bytes.
 std::string samplesToCsv(const std::vector<Sample>& samples);
+/// Appends one CSV row (with its newline) to `out`: what samplesToCsv writes per sample, for a
+/// streamed run.
+void appendCsvRow(std::string& out, const Sample& s);
 
 /// Writes `content` to `path` atomically. Returns an empty string on success, else the reason.
 /// A regular file (or a new one) is replaced atomically: the content goes to an unnamed
@@ -40,6 +44,12 @@ class OutputTransaction {
   static std::string checkWritable(const std::string& path);
   /// Stages one file. Returns the reason when it cannot be staged.
   std::string stage(const std::string& path, std::string content);
+  /// Opens a file to be written in pieces (a streamed CSV): a regular target gets a temporary
+  /// that becomes the target at commit; a non-regular one (a device, a FIFO) is opened in place
+  /// and receives the data as it is appended. Sets `handle` for append().
+  std::string open(const std::string& path, std::size_t& handle);
+  /// Appends to an opened file. Returns the reason (with the errno) when the write fails.
+  std::string append(std::size_t handle, std::string_view data);
   /// Renames every staged file into place (and writes the in-place ones). Returns the reason
   /// and the path when one fails; the ones renamed before it stay (a rename does not fail once
   /// its temporary exists, short of the folder vanishing).
@@ -47,8 +57,14 @@ class OutputTransaction {
 
  private:
   struct Staged {
-    std::string path, temp, content;  // temp empty: written in place at commit
+    std::string path;
+    std::string temp;       // the named temporary; empty for a non-regular target
+    std::string content;    // a non-regular target staged whole: written in place at commit
+    int fd = -1;            // open while being written
+    bool unnamed = false;   // an O_TMPFILE not linked yet
+    bool in_place = false;  // a non-regular target opened for streaming
   };
+  static std::string finish(Staged& s);
   std::vector<Staged> staged_;
 };
 

@@ -50,6 +50,18 @@ struct Sample {
   Commands U;                 ///< applied U1..U4 (recomputed from the clamped speeds)
 };
 
+/// Receives the samples of a streamed run as they are logged, instead of the in-memory log: what
+/// keeps a headless run's memory independent of its duration. Called on the simulation's thread,
+/// inside advance(); a sample on both grids (log and metric) is passed to both.
+class SampleSink {
+ public:
+  virtual ~SampleSink() = default;
+  /// A row on the log_interval grid.
+  virtual void logged(const Sample& s) = 0;
+  /// A sample on the sse_interval grid.
+  virtual void metric(const Sample& s) = 0;
+};
+
 enum class RunStatus { kRunning, kFinished, kDiverged };
 const char* toString(RunStatus s);
 
@@ -123,6 +135,9 @@ class Simulation {
  public:
   /// Throws InputError when the scenario is not valid (in every build type).
   explicit Simulation(const Scenario& scenario);
+  /// A streamed run: every sample goes to `sink` (which must outlive the run) and nothing is
+  /// kept: log() and metricSamples() stay empty, and of the MPC solve times only the last one.
+  Simulation(const Scenario& scenario, SampleSink* sink);
 
   /// Resumes a run at `ctx` (its tick, time, state and controller memories) with `integrator`
   /// (its counters and step proposal) under the description `scenario`: what a change at
@@ -174,8 +189,10 @@ class Simulation {
   const ControlCounters& counters() const { return ctx_.counters; }
   long rotorClampCount() const { return ctx_.rotor_clamps; }
   IntegratorStats integratorStats() const { return integrator_.stats(); }
-  /// Wall time of each MPC sample [ns], in order.
+  /// Wall time of each MPC sample [ns], in order (empty for a streamed run).
   const std::vector<double>& mpcSolveNs() const { return mpc_ns_; }
+  /// Wall time of the last MPC sample [ns] (0 before the first).
+  double lastMpcSolveNs() const { return last_mpc_ns_; }
   const MpcController& mpcController() const { return sys_.mpc(); }
   /// Tick at which the last change took effect (-1: none yet).
   long lastUpdateTick() const { return applied_.empty() ? -1 : applied_.back().tick; }
@@ -183,7 +200,7 @@ class Simulation {
  private:
   void tick();
   void applyDueChanges();
-  void record(std::vector<Sample>& into, long& counter) const;
+  void record(std::vector<Sample>& into, long& counter, bool metric) const;
   void checkDivergence();
   void diverge(std::string why);
   /// The reference at t, evaluated once per instant (divergence check and next tick share it).
@@ -213,6 +230,8 @@ class Simulation {
 
   std::vector<Sample> log_, metric_log_;
   std::vector<double> mpc_ns_;
+  double last_mpc_ns_ = 0;
+  SampleSink* sink_ = nullptr;
   EulerTrig trig_;  // a cache of sin/cos (bit-identical either way, dynamics.h)
   ReferenceSample ref_now_;
   double ref_now_t_ = -1;

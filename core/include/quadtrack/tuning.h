@@ -138,16 +138,32 @@ struct SweepSpec {
   int threads = 0;
 };
 inline constexpr long kMaxSweepRuns = 2500;
+/// No sweep is larger, confirmed or not (about three years of CPU for 40 s runs).
+inline constexpr long kHardMaxSweepRuns = 100'000'000;
 SweepSpec sweepSpecFromJson(const std::string& text, const std::string& source = "sweep spec");
 
 struct SweepPoint {
   std::vector<double> values;  ///< one per axis
   CostResult cost;
 };
-/// Runs the grid (row-major: the last axis varies fastest). Cancellable between runs.
+/// Number of runs of the grid.
+long sweepRuns(const SweepSpec& spec);
+/// Runs the grid (row-major: the last axis varies fastest) on spec.threads threads and hands each
+/// point to `row` in grid order, as soon as it and every point before it are done; only points
+/// finished ahead of a slower one are held, so memory does not grow with the grid. `row` and
+/// `progress` are called on one thread at a time. Cancellable between runs (the remaining points
+/// come as cancelled).
+void sweepStream(const Scenario& base, const SweepSpec& spec,
+                 const std::function<void(long index, const SweepPoint& point)>& row,
+                 const std::function<void(long done, long total)>& progress = {},
+                 const std::atomic<bool>* cancel = nullptr);
+/// The same, every point kept (what the desktop's heat map shows).
 std::vector<SweepPoint> sweep(const Scenario& base, const SweepSpec& spec,
                               const std::function<void(long done, long total)>& progress = {},
                               const std::atomic<bool>* cancel = nullptr);
+/// The sweep CSV: its header line, one row, or the whole file.
+std::string sweepCsvHeader(const SweepSpec& spec);
+void appendSweepRow(std::string& out, const SweepPoint& point);
 std::string sweepToCsv(const SweepSpec& spec, const std::vector<SweepPoint>& points);
 
 }  // namespace quadtrack
