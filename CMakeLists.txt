@@ -16,6 +16,7 @@ option(QUADTRACK_TSAN "Build with ThreadSanitizer (the worker/UI hand-off, tunin
 option(QUADTRACK_BUILD_UI "Build the Qt desktop front end (needs Qt 6)" ON)
 option(QUADTRACK_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(QUADTRACK_BUILD_BENCH "Build quadtrack_bench" ON)
+option(QUADTRACK_FUZZ "Build the libFuzzer targets (clang; ASan + UBSan everywhere)" OFF)
 
 # One warnings target applied to every target of ours.
 add_library(quadtrack_warnings INTERFACE)
@@ -37,6 +38,16 @@ if(QUADTRACK_TSAN)
   target_link_options(quadtrack_warnings INTERFACE -fsanitize=thread)
 endif()
 
+if(QUADTRACK_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "QUADTRACK_FUZZ needs clang (libFuzzer): CXX=clang++ cmake ...")
+  endif()
+  target_compile_options(quadtrack_warnings INTERFACE
+    -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer -g)
+  target_link_options(quadtrack_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 
@@ -45,6 +56,9 @@ if(QUADTRACK_BUILD_UI)
   add_subdirectory(ui)
 endif()
 add_subdirectory(app)
+if(QUADTRACK_BUILD_TESTS OR QUADTRACK_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 if(QUADTRACK_BUILD_BENCH)
   add_subdirectory(bench)
 endif()

@@ -23,10 +23,6 @@
 
 namespace quadtrack {
 
-namespace {
-using Options = HeadlessOptions;
-
-/// --at T:KEY=VALUE, grouped by T: all changes at one instant are one event (one transaction).
 void addTimedChanges(const std::vector<std::string>& ats, Scenario& sc) {
   Issues issues;
   std::vector<ScenarioEvent> events;
@@ -62,6 +58,9 @@ void addTimedChanges(const std::vector<std::string>& ats, Scenario& sc) {
     sc.events.push_back(std::move(e));
   if (Issues bad = sc.validate(); !bad.empty()) throw InputError(std::move(bad));
 }
+
+namespace {
+using Options = HeadlessOptions;
 
 /// Every output of the command, checked before any work: writable, and no file named twice.
 void checkOutputs(const std::vector<std::pair<std::string, std::string>>& outputs) {

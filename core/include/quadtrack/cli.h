@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "quadtrack/scenario.h"
+
 namespace quadtrack {
 
 /// Exit codes of the headless run.
@@ -29,6 +31,11 @@ struct HeadlessOptions {
   std::string tune, sweep;        ///< --tune SPEC, --sweep SPEC
   std::string out, report;        ///< --out (tuned scenario), --report (tuning report)
 };
+
+/// Adds the --at T:KEY=VALUE changes to `sc` as events, grouped by T (all changes at one instant
+/// are one event, one transaction), and validates the result. Throws InputError naming each bad
+/// --at.
+void addTimedChanges(const std::vector<std::string>& ats, Scenario& sc);
 
 /// Runs a headless command; returns the exit code. Messages go to `err`.
 int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,

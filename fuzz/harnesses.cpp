@@ -1,0 +1,139 @@
+#include "harnesses.h"
+
+#include <cstdio>
+#include <cstdlib>
+#include <string_view>
+
+#include "command_line.h"
+#include "quadtrack/cli.h"
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+#include "quadtrack/tuning.h"
+#include "quadtrack/validation.h"
+
+namespace quadtrack::fuzz {
+
+namespace {
+/// A broken promise: say which and abort (libFuzzer records the input; the replay test fails).
+[[noreturn]] void finding(const std::string& what) {
+  std::fprintf(stderr, "fuzz finding: %s\n", what.c_str());
+  std::abort();
+}
+
+std::vector<std::string> lines(std::string_view text) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const std::size_t end = std::min(text.find('\n', start), text.size());
+    out.emplace_back(text.substr(start, end - start));
+    start = end + 1;
+  }
+  return out;
+}
+
+const std::string& presetByByte(std::uint8_t b) {
+  static const std::vector<std::string> names = presetNames();
+  return names[b % names.size()];
+}
+
+/// An accepted scenario writes a text that reads back to the same text, and is valid.
+void checkRoundTrip(const Scenario& sc) {
+  if (Issues issues = sc.validate(); !issues.empty())
+    finding("an accepted scenario does not validate: " + issues.front().message());
+  const std::string once = scenarioToJson(sc);
+  Scenario again;
+  try {
+    again = scenarioFromJson(once, "round trip");
+  } catch (const InputError& e) {
+    finding("a written scenario is refused when read back: " + e.issues().front().message() + "\n" +
+            once);
+  }
+  const std::string twice = scenarioToJson(again);
+  if (twice != once) finding("the round trip changes the scenario:\n" + once + "\n---\n" + twice);
+}
+}  // namespace
+
+int scenarioFile(const std::uint8_t* data, std::size_t size) {
+  const std::string text(reinterpret_cast<const char*>(data), size);
+  Scenario sc;
+  try {
+    sc = scenarioFromJson(text, "fuzz.json");
+  } catch (const InputError&) {
+    return 0;
+  }
+  checkRoundTrip(sc);
+  return 0;
+}
+
+int overrides(const std::uint8_t* data, std::size_t size) {
+  if (size == 0) return 0;
+  const std::string text(reinterpret_cast<const char*>(data) + 1, size - 1);
+  std::vector<std::string> sets, ats;
+  for (std::string& l : lines(text)) {
+    if (!l.empty() && l[0] == '@')
+      ats.push_back(l.substr(1));
+    else if (!l.empty())
+      sets.push_back(std::move(l));
+  }
+  Scenario sc;
+  try {
+    sc = applyOverrides(*preset(presetByByte(data[0])), sets);
+    addTimedChanges(ats, sc);
+  } catch (const InputError&) {
+    return 0;
+  }
+  checkRoundTrip(sc);
+  // A few ticks of the accepted scenario (the sanitizers watch the arithmetic); a run may end
+  // diverged, never otherwise.
+  try {
+    Simulation sim(sc);
+    sim.advance(20);
+    if (sim.status() == RunStatus::kDiverged && sim.reason().empty())
+      finding("a run diverged without a reason");
+  } catch (const InputError& e) {
+    finding("an accepted scenario cannot be simulated: " + e.issues().front().message());
+  }
+  return 0;
+}
+
+int specs(const std::uint8_t* data, std::size_t size) {
+  if (size < 2) return 0;
+  const Scenario base = *preset(presetByByte(data[1]));
+  const std::string text(reinterpret_cast<const char*>(data) + 2, size - 2);
+  try {
+    if (data[0] % 2 == 0) {
+      const TuneSpec spec = tuneSpecFromJson(text, "tune.json");
+      (void)spec.validate(base);
+    } else {
+      const SweepSpec spec = sweepSpecFromJson(text, "sweep.json");
+      const long runs = sweepRuns(spec);
+      if (runs < 1 || runs > kHardMaxSweepRuns || (runs > kMaxSweepRuns && !spec.confirm_large))
+        finding("a sweep of " + std::to_string(runs) + " runs was accepted");
+      for (const SweepAxis& a : spec.axes)
+        (void)checkNumericPath(base, a.path, "path");
+    }
+  } catch (const InputError&) {
+  }
+  return 0;
+}
+
+int commandLine(const std::uint8_t* data, std::size_t size) {
+  const std::vector<std::string> args =
+      lines(std::string_view(reinterpret_cast<const char*>(data), size));
+  try {
+    (void)app::parseCommandLine(args);
+  } catch (const InputError& e) {
+    if (e.issues().empty()) finding("a refusal without a message");
+  }
+  return 0;
+}
+
+const std::vector<Target>& targets() {
+  static const std::vector<Target> all = {{"scenario", scenarioFile},
+                                          {"overrides", overrides},
+                                          {"specs", specs},
+                                          {"command_line", commandLine}};
+  return all;
+}
+
+}  // namespace quadtrack::fuzz
