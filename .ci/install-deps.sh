@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs, with apt-get, the Debian 12 packages QuadTrack needs that are missing.
 # Safe to run again: it does nothing when everything is present.
+#   .ci/install-deps.sh [--fuzz]
 set -euo pipefail
 
 PACKAGES=(
@@ -9,6 +10,10 @@ PACKAGES=(
   qt6-base-dev libqt6opengl6-dev qt6-charts-dev qt6-3d-dev qt6-svg-dev
   xvfb xauth libgl1-mesa-dri
 )
+# With --fuzz: clang and its libFuzzer runtime too (fuzz/run.sh, CI's last stage).
+if [ "${1:-}" = "--fuzz" ]; then
+  PACKAGES+=(clang libclang-rt-14-dev)
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -44,7 +44,7 @@ std::string usage(const std::string& program) {
   const std::string p = "  " + program;
   return "Usage:\n" + p + " [--scenario NAME|FILE.json] [--run]\n" + p +
          " --headless --scenario NAME|FILE.json [--duration S] [--set KEY=VALUE]...\n"
-         "        [--at T:KEY=VALUE]... [--csv OUT.csv] [--summary OUT.json|-]\n" +
+         "        [--at T:KEY=VALUE]... [--csv OUT.csv|-] [--summary OUT.json|-]\n" +
          p + " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" +
          p + " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv\n" + p +
          " --list-scenarios | --list-parameters | --dump-scenario NAME | --help | --version\n"
@@ -74,7 +74,8 @@ std::string usage(const std::string& program) {
          "  --at T:KEY=VALUE  a timed change: at the first controller tick at or after T\n"
          "                    seconds, e.g. --at 10:vehicle.mass=1.5 (a payload picked up);\n"
          "                    several --at with one T are one transaction\n"
-         "  --csv OUT.csv     write the time series (one row per log_interval), atomically\n"
+         "  --csv OUT.csv     write the time series (one row per log_interval), streamed to a\n"
+         "                    temporary and renamed into place at the end; '-' for stdout\n"
          "  --summary OUT     write the summary JSON to OUT, or to stdout with '-'\n"
          "                    (default: stdout when no --csv is given)\n"
          "  --tune SPEC       particle swarm tuning of the parameters listed in SPEC (see the\n"

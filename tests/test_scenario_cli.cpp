@@ -535,3 +535,27 @@ TEST(Outputs, AHeadlessRunsMemoryDoesNotGrowWithItsDuration) {
   EXPECT_EQ(lines, 200002);
   fs::remove(d / "long.csv");
 }
+
+TEST(Outputs, TheCsvStreamsToStdoutWithADashAndEqualsTheFile) {
+  const fs::path d = tempDir();
+  const CliResult to_file = cli({"--headless", "--scenario", "pid-roll", "--csv",
+                                 (d / "roll.csv").string(), "--summary", (d / "s.json").string()});
+  ASSERT_EQ(to_file.code, 0) << to_file.err;
+  const CliResult to_stdout = cli({"--headless", "--scenario", "pid-roll", "--csv", "-",
+                                   "--summary", (d / "s2.json").string()});
+  ASSERT_EQ(to_stdout.code, 0) << to_stdout.err;
+  EXPECT_EQ(to_stdout.out, readFile(d / "roll.csv"));
+  // The size is stated up front, on stderr (pid-roll: 20 s every 0.01 s).
+  EXPECT_NE(to_stdout.err.find("pid-roll: 20 s of flight, 2001 rows every 0.01 s, about"),
+            std::string::npos)
+      << to_stdout.err;
+  EXPECT_NE(to_stdout.err.find("of CSV to stdout"), std::string::npos) << to_stdout.err;
+  // Both on stdout would interleave: refused before the run, naming both options.
+  const CliResult both =
+      cli({"--headless", "--scenario", "pid-roll", "--csv", "-", "--summary", "-"});
+  EXPECT_EQ(both.code, kExitBadInput);
+  EXPECT_NE(both.err.find("--summary: got -, and --csv - cannot both go to stdout"),
+            std::string::npos)
+      << both.err;
+  EXPECT_TRUE(both.out.empty());
+}

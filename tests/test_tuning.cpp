@@ -217,6 +217,13 @@ TEST(TuneCli, WritesTheTunedScenarioAtomicallyAndReportsProgress) {
                                out, err);
   ASSERT_EQ(code, 0) << err.str();
   EXPECT_NE(err.str().find("tuning ["), std::string::npos);
+  // The size of the request comes first: 4 particles x 3 evaluations (start + 2 iterations).
+  EXPECT_EQ(
+      err.str().rfind("quadtrack: tuning: 1 parameters, swarm 4 x 3 iterations = 12 runs of 5 s "
+                      "of flight\n",
+                      0),
+      0u)
+      << err.str();
   EXPECT_NE(out.str().find("\"best_cost\""), std::string::npos);
   const Scenario best = loadScenario((d / "best.json").string());
   EXPECT_EQ(best.duration_s, 5);

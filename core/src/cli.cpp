@@ -271,11 +271,12 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
                          "needs about " + sizeText(bytes) + " (" + std::to_string(rows) +
                              " rows) but its folder has " + sizeText(free_bytes) +
                              " free: raise log_interval or shorten duration"}});
-    if (bytes >= 50e6)
-      err << program << ": " << sc.name << ": " << formatNumber(sc.duration_s) << " s of flight, "
-          << rows << " rows every " << formatNumber(sc.log_interval_s) << " s, about "
-          << sizeText(bytes) << " of CSV to " << o.csv << "\n";
   }
+  if (csv_file || csv_stdout)
+    err << program << ": " << sc.name << ": " << formatNumber(sc.duration_s) << " s of flight, "
+        << rows << " rows every " << formatNumber(sc.log_interval_s) << " s, about "
+        << sizeText(rows * kCsvBytesPerRow) << " of CSV to " << (csv_stdout ? "stdout" : o.csv)
+        << "\n";
 
   OutputTransaction files;
   std::size_t csv_handle = 0;
