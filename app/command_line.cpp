@@ -2,6 +2,8 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <ostream>
 
 #include "quadtrack/validation.h"
@@ -26,13 +28,69 @@ const std::vector<std::string> kOptions = {"--help",
                                            "--report",
                                            "--list-scenarios",
                                            "--dump-scenario",
-                                           "--list-parameters"};
+                                           "--list-parameters",
+                                           "--screenshot",
+                                           "--export-3d",
+                                           "--size",
+                                           "--at-time"};
+// Options that only the window reads (rendering it without a person).
+const std::vector<std::string> kWindowOnly = {"--screenshot", "--export-3d", "--size", "--at-time"};
 // Options that only a headless run reads.
 const std::vector<std::string> kHeadlessOnly = {"--duration", "--set", "--at",    "--csv",
                                                 "--summary",  "--out", "--report"};
 
 std::string optionName(const std::string& arg) {
   return arg.substr(0, arg.find('='));
+}
+
+/// --screenshot, --export-3d, --size WxH and --at-time T of the window.
+template <class Given>
+void parseCapture(CommandLine& c, const std::string& size, const std::string& at_time,
+                  const Given& given, Issues& issues) {
+  const bool capture = !c.screenshot.empty() || !c.export_3d.empty();
+  if (!capture) {
+    for (const char* opt : {"--size", "--at-time"})
+      if (given(opt))
+        issues.push_back({opt, "", "applies to --screenshot or --export-3d; give one of them"});
+    return;
+  }
+  if (given("--screenshot") && c.screenshot.empty())
+    issues.push_back({"--screenshot", "", "needs a PNG file name"});
+  if (given("--export-3d") && c.export_3d.empty())
+    issues.push_back({"--export-3d", "", "needs a PNG file name"});
+  if (!c.screenshot.empty() && c.screenshot == c.export_3d)
+    issues.push_back(
+        {"--export-3d", c.export_3d, "is also the --screenshot file: give each its own"});
+  if (!size.empty()) {
+    int w = 0, h = 0;
+    const char* first = size.data();
+    const char* last = first + size.size();
+    auto r = std::from_chars(first, last, w);
+    bool ok = r.ec == std::errc() && r.ptr != last && (*r.ptr == 'x' || *r.ptr == 'X');
+    if (ok) {
+      const char* second = r.ptr + 1;
+      r = std::from_chars(second, last, h);
+      ok = r.ec == std::errc() && r.ptr == last && r.ptr != second;
+    }
+    if (!ok || w < 640 || h < 480 || w > 7680 || h > 4320)
+      issues.push_back(
+          {"--size", size,
+           "must be WIDTHxHEIGHT in pixels, from 640x480 to 7680x4320, e.g. 1280x720"});
+    else
+      c.size = {w, h};
+  }
+  if (!at_time.empty()) {
+    double t = 0;
+    const auto r = std::from_chars(at_time.data(), at_time.data() + at_time.size(), t);
+    if (r.ec != std::errc() || r.ptr != at_time.data() + at_time.size() || !std::isfinite(t) ||
+        t < 0)
+      issues.push_back({"--at-time", at_time,
+                        "must be a time in seconds >= 0 (the capture is taken there, or at the "
+                        "end of a shorter run)"});
+    else
+      c.at_time = t;
+  }
+  c.run = true;  // a capture runs the scenario
 }
 }  // namespace
 
@@ -47,6 +105,8 @@ std::string usage(const std::string& program) {
          "        [--at T:KEY=VALUE]... [--csv OUT.csv|-] [--summary OUT.json|-]\n" +
          p + " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" +
          p + " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv\n" + p +
+         " --scenario X --screenshot OUT.png [--export-3d OUT3D.png] [--size WxH] [--at-time T]\n" +
+         p +
          " --list-scenarios | --list-parameters | --dump-scenario NAME | --help | --version\n"
          "\n"
          "Fly, tune and study a simulated quadrotor tracking references with E-SSPC model\n"
@@ -58,6 +118,12 @@ std::string usage(const std::string& program) {
          "  --scenario X      open a bundled preset (see --list-scenarios) or a scenario file;\n"
          "                    without it, the last scenario of the previous session\n"
          "  --run             start the run at once\n"
+         "  --screenshot PNG  run the scenario as fast as possible to its end (or to --at-time),\n"
+         "                    save the whole window as PNG and exit (0 on success, 2 if the file\n"
+         "                    cannot be written); the window opens with the default layout\n"
+         "  --export-3d PNG   the same for the 3D view alone (needs OpenGL: a display or Xvfb)\n"
+         "  --size WxH        the window's size for the capture, e.g. 1280x720\n"
+         "  --at-time T       capture at t = T s instead of the end\n"
          "\n"
          "Headless runs (no window, no Qt):\n"
          "  --headless        run the scenario without a window\n"
@@ -130,6 +196,11 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   app.add_flag("--list-scenarios", h.list_scenarios);
   app.add_flag("--list-parameters", h.list_parameters);
   app.add_option("--dump-scenario", h.dump);
+  std::string size, at_time;
+  app.add_option("--screenshot", c.screenshot);
+  app.add_option("--export-3d", c.export_3d);
+  app.add_option("--size", size);
+  app.add_option("--at-time", at_time);
   try {
     std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 pops from the back
     app.parse(reversed);
@@ -165,11 +236,15 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
         issues.push_back({opt, "",
                           "is an option of the headless runs: add --headless (the "
                           "window reads only --scenario and --run)"});
+    parseCapture(c, size, at_time, given, issues);
     if (!issues.empty()) throw InputError(std::move(issues));
     c.scenario = h.scenario;
     c.mode = CommandLine::Mode::kWindow;
     return c;
   }
+  for (const std::string& opt : kWindowOnly)
+    if (given(opt))
+      issues.push_back({opt, "", "renders the window; it cannot go with --headless or a study"});
   if (c.run) issues.push_back({"--run", "", "starts the window's run; a headless run always runs"});
   if (!h.tune.empty() && !h.sweep.empty())
     issues.push_back({"--sweep", h.sweep, "cannot go with --tune: run one study at a time"});

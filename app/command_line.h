@@ -6,6 +6,7 @@
 
 #include <iosfwd>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "quadtrack/cli.h"
@@ -18,7 +19,12 @@ struct CommandLine {
   HeadlessOptions headless;
   // Window mode.
   std::string scenario;  ///< --scenario (empty: the last one of the previous session)
-  bool run = false;      ///< --run: start at once
+  bool run = false;      ///< --run: start at once (implied by a capture)
+  // Rendering the window without a person: run, capture, exit.
+  std::string screenshot;          ///< --screenshot OUT.png: the whole window
+  std::string export_3d;           ///< --export-3d OUT.png: the 3D view
+  std::pair<int, int> size{0, 0};  ///< --size WxH (0: the default size)
+  double at_time = -1;             ///< --at-time T (< 0: the end of the run)
 };
 
 /// The usage text of both modes.

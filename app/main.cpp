@@ -12,6 +12,7 @@
 #include <QLoggingCategory>
 #include <QTimer>
 
+#include "capture.h"
 #include "main_window.h"
 #endif
 
@@ -71,14 +72,35 @@ int main(int argc, char** argv) {
   QApplication::setApplicationName(QStringLiteral("QuadTrack"));
   QApplication::setApplicationVersion(QStringLiteral(QUADTRACK_VERSION_STRING));
 
+  quadtrack::ui::CaptureRequest capture;
+  capture.screenshot = QString::fromStdString(cl.screenshot);
+  capture.export_3d = QString::fromStdString(cl.export_3d);
+  if (cl.size.first > 0) capture.size = QSize(cl.size.first, cl.size.second);
+  capture.at_time = cl.at_time;
+  const bool capturing = !capture.screenshot.isEmpty() || !capture.export_3d.isEmpty();
+  if (capturing) {
+    if (const QString why = quadtrack::ui::checkCapture(capture); !why.isEmpty()) {
+      std::cerr << "quadtrack: error: " << why.toStdString();
+      return quadtrack::kExitBadInput;
+    }
+  }
+
   quadtrack::ui::MainWindow w;
+  if (capturing) {
+    w.errorSink = [](const QString& title, const QString& text) {
+      std::cerr << "quadtrack: " << title.toStdString() << ": " << text.toStdString() << "\n";
+    };
+  }
   if (!cl.scenario.empty()) {
     if (!w.openScenario(QString::fromStdString(cl.scenario))) return quadtrack::kExitBadInput;
   } else {
     w.openInitialScenario();
   }
   w.show();
-  if (cl.run) QTimer::singleShot(0, &w, [&w] { w.run(); });
+  if (capturing)
+    QTimer::singleShot(0, &w, [&w, capture] { quadtrack::ui::startCapture(w, capture); });
+  else if (cl.run)
+    QTimer::singleShot(0, &w, [&w] { w.run(); });
   return app.exec();
 #else
   std::cerr << "quadtrack: built without the desktop front end (Qt 6 was not found); "

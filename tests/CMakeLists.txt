@@ -83,16 +83,31 @@ if(TARGET quadtrack_ui)
   add_executable(test_ui_screenshot test_ui_screenshot.cpp ui_test_main.cpp)
   target_link_libraries(test_ui_screenshot PRIVATE quadtrack_ui quadtrack_core GTest::gtest
                                                    Qt6::Test quadtrack_warnings)
-  target_compile_definitions(test_ui_screenshot PRIVATE QUADTRACK_SCREENSHOT_TEST=1)
+  target_compile_definitions(test_ui_screenshot PRIVATE QUADTRACK_SCREENSHOT_TEST=1
+                             QUADTRACK_BINARY="$<TARGET_FILE:quadtrack>")
+  add_dependencies(test_ui_screenshot quadtrack)
   set(QUADTRACK_ARTIFACTS "${CMAKE_BINARY_DIR}/artifacts")
   find_program(XVFB_RUN xvfb-run)
   if(XVFB_RUN)
     add_test(NAME ui_screenshot
-             COMMAND ${XVFB_RUN} -a -s "-screen 0 1600x1000x24" $<TARGET_FILE:test_ui_screenshot>)
+             COMMAND ${XVFB_RUN} -a -s "-screen 0 1920x1200x24" $<TARGET_FILE:test_ui_screenshot>)
   else()
     add_test(NAME ui_screenshot COMMAND test_ui_screenshot)
   endif()
+  set(screenshot_env "QT_QPA_PLATFORM=xcb;LIBGL_ALWAYS_SOFTWARE=1;QT3D_RENDERER=opengl;QUADTRACK_ARTIFACTS=${QUADTRACK_ARTIFACTS};QT_LOGGING_RULES=Qt3D.*=false")
   set_tests_properties(ui_screenshot PROPERTIES LABELS ui TIMEOUT 300
-    ENVIRONMENT "QT_QPA_PLATFORM=xcb;LIBGL_ALWAYS_SOFTWARE=1;QT3D_RENDERER=opengl;QUADTRACK_ARTIFACTS=${QUADTRACK_ARTIFACTS};QT_LOGGING_RULES=Qt3D.*=false"
-    SKIP_RETURN_CODE 77)
+    ENVIRONMENT "${screenshot_env}" SKIP_RETURN_CODE 77)
+  # The layout on small screens: 1280x720, and 1920x1080 at 150 % (1280x720 logical pixels).
+  if(XVFB_RUN)
+    add_test(NAME ui_layout_1280x720
+             COMMAND ${XVFB_RUN} -a -s "-screen 0 1280x720x24" $<TARGET_FILE:test_ui_screenshot>
+                     --gtest_filter=Layout.*)
+    add_test(NAME ui_layout_1920x1080_at_150
+             COMMAND ${XVFB_RUN} -a -s "-screen 0 1920x1080x24" $<TARGET_FILE:test_ui_screenshot>
+                     --gtest_filter=Layout.*)
+    set_tests_properties(ui_layout_1280x720 PROPERTIES LABELS ui TIMEOUT 120
+      ENVIRONMENT "${screenshot_env}" SKIP_RETURN_CODE 77)
+    set_tests_properties(ui_layout_1920x1080_at_150 PROPERTIES LABELS ui TIMEOUT 120
+      ENVIRONMENT "${screenshot_env};QT_SCALE_FACTOR=1.5" SKIP_RETURN_CODE 77)
+  endif()
 endif()

@@ -334,6 +334,42 @@ TEST(CommandLine, OneParserForBothModes) {
   EXPECT_NE(r.out.find("\"t_end\": 0.5"), std::string::npos) << r.out;
 }
 
+TEST(CommandLine, CaptureOptionsOfTheWindow) {
+  // --screenshot and --export-3d render the window without a person: they imply --run and take
+  // --size WxH and --at-time T; the parser checks every value before Qt starts.
+  using app::CommandLine;
+  CommandLine c = app::parseCommandLine(
+      {"--scenario", "pid-roll", "--screenshot", "w.png", "--size", "1280x720", "--at-time", "5"});
+  EXPECT_EQ(c.mode, CommandLine::Mode::kWindow);
+  EXPECT_TRUE(c.run);
+  EXPECT_EQ(c.screenshot, "w.png");
+  EXPECT_EQ(c.size, std::make_pair(1280, 720));
+  EXPECT_EQ(c.at_time, 5.0);
+  c = app::parseCommandLine({"--export-3d", "v.png"});
+  EXPECT_EQ(c.export_3d, "v.png");
+  EXPECT_EQ(c.size, std::make_pair(0, 0));
+  EXPECT_LT(c.at_time, 0);
+  struct Case {
+    std::vector<std::string> args;
+    const char* phrase;
+  };
+  for (const Case& k :
+       {Case{{"--screenshot", "a.png", "--size", "10x10"},
+             "--size: got 10x10, must be WIDTHxHEIGHT"},
+        Case{{"--screenshot", "a.png", "--size", "1280"}, "--size: got 1280"},
+        Case{{"--screenshot", "a.png", "--size", "1280x720x3"}, "--size: got 1280x720x3"},
+        Case{{"--screenshot", "a.png", "--at-time", "-1"}, "--at-time: got -1, must be a time"},
+        Case{{"--screenshot", "a.png", "--at-time", "nan"}, "--at-time: got nan"},
+        Case{{"--size", "1280x720"}, "applies to --screenshot or --export-3d"},
+        Case{{"--screenshot", "a.png", "--export-3d", "a.png"}, "is also the --screenshot file"},
+        Case{{"--headless", "--scenario", "pid-roll", "--screenshot", "a.png"},
+             "cannot go with --headless"}}) {
+    const CliResult r = cli(k.args);
+    EXPECT_EQ(r.code, kExitBadInput) << k.args.back();
+    EXPECT_NE(r.err.find(k.phrase), std::string::npos) << r.err;
+  }
+}
+
 namespace {
 /// Files in `d` whose name marks a temporary of ours (".NAME.tmp-...").
 int litter(const fs::path& d) {

@@ -5,7 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <QDir>
+#include <QDockWidget>
+#include <QFile>
+#include <QProcess>
 #include <QScreen>
+#include <QStatusBar>
 #include <QTest>
 #include <QWindow>
 
@@ -218,4 +222,84 @@ TEST(Screenshot, AControllerPanelWithARefusedValueWaitingAndItsReason) {
   const QRect field(hc->field()->mapTo(panel, QPoint(0, 0)), hc->field()->size());
   EXPECT_GT(pixelsNear(shot, field, QColor(0xff, 0xd6, 0xd6), 20), 50);
   EXPECT_TRUE(hc->field()->toolTip().contains(QStringLiteral("<= mpc.hp = 18")));
+}
+
+TEST(Layout, TheWindowFitsTheScreenAndThePlotsGetTheSpace) {
+  // Run by ctest on a 1280x720 screen and on 1920x1080 at QT_SCALE_FACTOR=1.5 (also 1280x720
+  // logical pixels), and on the 1920x1200 screen of the other tests. The default layout must
+  // fit: the whole window, every visible dock and the status bar inside the screen, a minimum
+  // size of at most 1024x640, and every plot area at least 360x220 px (the goal, with
+  // whole axis titles).
+  MainWindow w;
+  prepare(w);
+  w.setPersistLayout(false);
+  w.resetLayout();
+  w.move(0, 0);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  waitUntil([&] { return w.runEnded(); });
+  w.repaintNow();
+  QTest::qWait(500);
+  const QRect screen = w.screen()->availableGeometry();
+  const QSize min = w.minimumSizeHint().expandedTo(w.minimumSize());
+  EXPECT_LE(min.width(), 1024);
+  EXPECT_LE(min.height(), 640);
+  EXPECT_TRUE(screen.contains(w.frameGeometry()))
+      << "window " << w.frameGeometry().width() << "x" << w.frameGeometry().height()
+      << " on a screen of " << screen.width() << "x" << screen.height();
+  for (QDockWidget* d : w.findChildren<QDockWidget*>()) {
+    if (!d->isVisible() || d->visibleRegion().isEmpty()) continue;  // closed, or a hidden tab
+    const QRect g(d->mapToGlobal(QPoint(0, 0)), d->size());
+    EXPECT_TRUE(screen.contains(g)) << d->windowTitle().toStdString() << " is off-screen";
+  }
+  const QRect status(w.statusBar()->mapToGlobal(QPoint(0, 0)), w.statusBar()->size());
+  EXPECT_TRUE(screen.contains(status));
+  for (int c = 0; c < w.plots()->chartCount(); ++c) {
+    const QRectF pa = w.plots()->chart(c)->plotArea();
+    EXPECT_GE(pa.width(), 360) << "plot " << c;
+    EXPECT_GE(pa.height(), 220) << "plot " << c;
+    std::printf("plot %d area %.0fx%.0f\n", c, pa.width(), pa.height());
+  }
+  // The pinned-runs table stays out of the way until a run is pinned.
+  EXPECT_FALSE(w.comparePanel()->isVisible());
+  const QString name = QStringLiteral("/quadtrack-layout-%1x%2@%3.png")
+                           .arg(screen.width())
+                           .arg(screen.height())
+                           .arg(w.screen()->devicePixelRatio());
+  EXPECT_TRUE(w.grabWindowImage().save(artifactDir() + name));
+  std::printf("window %dx%d, minimum %dx%d, screen %dx%d at %.2g\n", w.width(), w.height(),
+              min.width(), min.height(), screen.width(), screen.height(),
+              w.screen()->devicePixelRatio());
+}
+
+TEST(Capture, TheCommandLineRendersTheWindowAndThe3DViewToPngs) {
+  // The real binary on this display: runs pid-roll to t = 5 s, saves both PNGs and exits 0.
+  const QString dir = artifactDir();
+  const QString window = dir + QStringLiteral("/capture-window.png");
+  const QString view3d = dir + QStringLiteral("/capture-3d.png");
+  QFile::remove(window);
+  QFile::remove(view3d);
+  QProcess p;
+  p.start(QStringLiteral(QUADTRACK_BINARY),
+          {QStringLiteral("--scenario"), QStringLiteral("pid-roll"), QStringLiteral("--screenshot"),
+           window, QStringLiteral("--export-3d"), view3d, QStringLiteral("--size"),
+           QStringLiteral("1280x720"), QStringLiteral("--at-time"), QStringLiteral("5")});
+  ASSERT_TRUE(p.waitForFinished(120000));
+  EXPECT_EQ(p.exitStatus(), QProcess::NormalExit);
+  EXPECT_EQ(p.exitCode(), 0) << p.readAllStandardError().toStdString();
+  const QImage shot(window);
+  EXPECT_EQ(shot.size(), QSize(1280, 720));
+  EXPECT_GT(colouredPixels(shot, shot.rect()), 2000) << "curves, the 3D view, the widgets";
+  EXPECT_FALSE(QImage(view3d).isNull());
+  // An output that cannot be written is refused before the window opens: exit 2, named.
+  QProcess bad;
+  bad.start(QStringLiteral(QUADTRACK_BINARY),
+            {QStringLiteral("--scenario"), QStringLiteral("pid-roll"),
+             QStringLiteral("--screenshot"), QStringLiteral("/no/such/folder/w.png")});
+  ASSERT_TRUE(bad.waitForFinished(60000));
+  EXPECT_EQ(bad.exitCode(), 2);
+  EXPECT_NE(bad.readAllStandardError().indexOf("--screenshot: got /no/such/folder/w.png"), -1);
 }

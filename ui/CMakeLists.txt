@@ -18,7 +18,8 @@ add_library(quadtrack_ui STATIC
   src/tuning_dialog.h src/tuning_dialog.cpp
   src/compare_panel.h src/compare_panel.cpp
   src/sweep_dialog.h src/sweep_dialog.cpp
-  src/main_window.h src/main_window.cpp)
+  src/main_window.h src/main_window.cpp
+  src/capture.h src/capture.cpp)
 target_include_directories(quadtrack_ui PUBLIC src)
 target_compile_definitions(quadtrack_ui PUBLIC QT_NO_CAST_FROM_ASCII QT_NO_FOREACH)
 target_link_libraries(quadtrack_ui

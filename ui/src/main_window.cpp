@@ -6,6 +6,7 @@
 #include <QFileInfo>
 #include <QMenuBar>
 #include <QMessageBox>
+#include <QScreen>
 #include <QSettings>
 #include <QSplitter>
 #include <QStatusBar>
@@ -71,7 +72,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   mpc_label_ = new QLabel(this);
   state_label_ = new QLabel(this);
   for (QLabel* l : {state_label_, time_label_, rtf_label_, mpc_label_}) {
-    l->setMinimumWidth(120);
+    l->setMinimumWidth(60);
     statusBar()->addPermanentWidget(l);
   }
 
@@ -97,10 +98,11 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     if (!f.isEmpty()) saveScenario(f);
   });
 
+  default_state_ = saveState();
   QSettings settings;
-  restoreGeometry(settings.value(QStringLiteral("window/geometry")).toByteArray());
-  restoreState(settings.value(QStringLiteral("window/state")).toByteArray());
-  if (!settings.contains(QStringLiteral("window/geometry"))) resize(1500, 950);
+  placeDocksFor(defaultSize());
+  restoreGeometry(settings.value(layoutKey(QStringLiteral("geometry"))).toByteArray());
+  restoreState(settings.value(layoutKey(QStringLiteral("state"))).toByteArray());
   onScenarioReplaced();
 }
 
@@ -125,13 +127,14 @@ void MainWindow::buildDocks() {
       dock(vehicle_panel_, tr("Vehicle"), QStringLiteral("vehicleDock"), Qt::LeftDockWidgetArea);
   controller_dock_ = dock(controller_panel_, tr("Controller"), QStringLiteral("controllerDock"),
                           Qt::LeftDockWidgetArea);
+  scene_dock_ = dock(scene_, tr("3D view"), QStringLiteral("sceneDock"), Qt::RightDockWidgetArea);
   tabifyDockWidget(scenario_dock_, vehicle_dock_);
   tabifyDockWidget(vehicle_dock_, controller_dock_);
   scenario_dock_->raise();
-  scene_dock_ = dock(scene_, tr("3D view"), QStringLiteral("sceneDock"), Qt::RightDockWidgetArea);
   compare_ = new ComparePanel(this);
   compare_dock_ =
       dock(compare_, tr("Compare runs"), QStringLiteral("compareDock"), Qt::BottomDockWidgetArea);
+  compare_dock_->hide();  // shown when a run is pinned (or from the View menu)
   connect(compare_, &ComparePanel::pinRequested, this, [this] { pinCurrentRun(); });
   connect(compare_, &ComparePanel::removeLastRequested, this, &MainWindow::unpinLast);
   connect(compare_, &ComparePanel::clearRequested, this, &MainWindow::clearPins);
@@ -140,7 +143,27 @@ void MainWindow::buildDocks() {
         this, tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
     if (!f.isEmpty()) exportPinnedCsv(f);
   });
-  scene_dock_->setMinimumWidth(420);
+}
+
+QSize MainWindow::defaultSize() const {
+  const QScreen* sc = screen() ? screen() : QGuiApplication::primaryScreen();
+  // 1500 x 950 at least where the screen allows it; on a larger screen 90 % of it (up to
+  // 1800 x 1100), so that the plots keep their space beside a 3D view on the right.
+  if (!sc) return {1500, 950};
+  const QSize avail = sc->availableGeometry().size();
+  const QSize big = (avail * 0.9).boundedTo(QSize(1800, 1100)).expandedTo(QSize(1500, 950));
+  return big.boundedTo(avail);
+}
+
+QString MainWindow::layoutKey(const QString& what) const {
+  // Saved per screen size and scale: a layout made at 150 % does not reopen at 100 %.
+  const QScreen* sc = screen() ? screen() : QGuiApplication::primaryScreen();
+  if (!sc) return QStringLiteral("window/") + what;
+  return QStringLiteral("window/%1x%2@%3/%4")
+      .arg(sc->geometry().width())
+      .arg(sc->geometry().height())
+      .arg(sc->devicePixelRatio())
+      .arg(what);
 }
 
 void MainWindow::buildActions() {
@@ -244,7 +267,8 @@ void MainWindow::buildActions() {
   });
 
   QMenu* view = menuBar()->addMenu(tr("&View"));
-  for (QDockWidget* d : {scenario_dock_, vehicle_dock_, controller_dock_, scene_dock_})
+  for (QDockWidget* d :
+       {scenario_dock_, vehicle_dock_, controller_dock_, scene_dock_, compare_dock_})
     view->addAction(d->toggleViewAction());
   view->addSeparator();
   freeze_act_ = view->addAction(tr("&Freeze plot axes"));
@@ -264,9 +288,12 @@ void MainWindow::buildActions() {
   follow_act_->setCheckable(true);
   connect(follow_act_, &QAction::toggled, scene_, &SceneView::setFollow);
   view->addAction(tr("Reset 3D &view"), scene_, &SceneView::resetView);
+  view->addSeparator();
+  view->addAction(tr("Reset &layout"), this, [this] { resetLayout(); });
 
   QToolBar* tb = addToolBar(tr("Transport"));
   tb->setObjectName(QStringLiteral("transportToolbar"));
+  setIconSize(QSize(16, 16));  // compact toolbars: the height goes to the plots
   tb->setToolButtonStyle(Qt::ToolButtonTextBesideIcon);
   tb->addAction(run_act_);
   tb->addAction(pause_act_);
@@ -376,6 +403,7 @@ bool MainWindow::pinCurrentRun(const QString& name) {
   p.summary = summarizeSamples(*status_.scenario, p.samples);
   p.rotor_hits = status_.rotor_clamp_count;
   pinned_.push_back(std::move(p));
+  compare_dock_->show();
   applyOverlays();
   refreshComparison();
   statusBar()->showMessage(tr("Pinned as \"%1\"").arg(pinned_.back().name), 3000);
@@ -680,10 +708,39 @@ void MainWindow::closeEvent(QCloseEvent* e) {
     e->ignore();
     return;
   }
-  QSettings s;
-  s.setValue(QStringLiteral("window/geometry"), saveGeometry());
-  s.setValue(QStringLiteral("window/state"), saveState());
+  if (persist_layout_) {
+    QSettings s;
+    s.setValue(layoutKey(QStringLiteral("geometry")), saveGeometry());
+    s.setValue(layoutKey(QStringLiteral("state")), saveState());
+  }
   e->accept();
+}
+
+void MainWindow::resetLayout(QSize size) {
+  restoreState(default_state_);
+  for (QDockWidget* d : findChildren<QDockWidget*>())
+    if (d->isFloating()) d->setFloating(false);
+  scenario_dock_->raise();
+  if (pinned_.empty()) compare_dock_->hide();
+  placeDocksFor(size.isValid() ? size : defaultSize());
+}
+
+void MainWindow::placeDocksFor(QSize size) {
+  // The 3D view: beside the plots in a wide window, under the editors otherwise, so that the
+  // plots keep most of the width (at 1280 px each plot area is still > 360 px wide).
+  resize(size);
+  if (size.width() >= 1700) {
+    addDockWidget(Qt::RightDockWidgetArea, scene_dock_);
+    resizeDocks({scenario_dock_, scene_dock_}, {420, 420}, Qt::Horizontal);
+  } else {
+    addDockWidget(Qt::LeftDockWidgetArea, scene_dock_, Qt::Vertical);  // under the tab group
+    resizeDocks({scenario_dock_, scene_dock_}, {600, 400}, Qt::Vertical);
+  }
+}
+
+QImage MainWindow::grabWindowImage() {
+  if (QGuiApplication::platformName() == QLatin1String("offscreen")) return grab().toImage();
+  return screen()->grabWindow(winId()).toImage().convertToFormat(QImage::Format_RGB32);
 }
 
 }  // namespace quadtrack::ui

@@ -94,6 +94,18 @@ class MainWindow : public QMainWindow {
   /// True once the run has finished or diverged.
   bool runEnded() const { return status_.status != RunStatus::kRunning; }
 
+  // Layout.
+  /// Back to the docks and toolbars of a first launch, at `size` (invalid: the default size for
+  /// this screen); the 3D view goes beside the plots from 1700 px wide, under the editors below
+  /// (View -> Reset layout).
+  void resetLayout(QSize size = QSize());
+  /// Whether closing the window saves its geometry and dock layout (off for captures, so that a
+  /// scripted screenshot neither depends on nor changes the user's layout).
+  void setPersistLayout(bool on) { persist_layout_ = on; }
+  /// Grabs the whole window as it is on screen (with the 3D view where a display renders it;
+  /// offscreen the widgets alone).
+  QImage grabWindowImage();
+
   /// Where error messages go (default: a message box). Tests capture them.
   std::function<void(const QString& title, const QString& text)> errorSink;
   /// Asked before unsaved changes are dropped: returns true to go on (default: a dialog that
@@ -106,6 +118,11 @@ class MainWindow : public QMainWindow {
  private:
   void buildActions();
   void buildDocks();
+  QByteArray default_state_;
+  void placeDocksFor(QSize size);
+  QSize defaultSize() const;
+  QString layoutKey(const QString& what) const;
+  bool persist_layout_ = true;
   void onScenarioReplaced();
   void onValueChanged(const QString& path);
   void onSamplesReady();

@@ -55,9 +55,9 @@ NumberEditor::NumberEditor(ScenarioModel* model, NumberSpec spec, QWidget* paren
   edit_->setMaximumWidth(110);
   slider_ = new QSlider(Qt::Horizontal, this);
   slider_->setRange(0, kSliderSteps);
-  slider_->setMinimumWidth(90);
+  slider_->setMinimumWidth(60);
   unit_ = new QLabel(spec_.unit, this);
-  unit_->setMinimumWidth(40);
+  unit_->setMinimumWidth(34);
   lay->addWidget(edit_);
   lay->addWidget(slider_, 1);
   lay->addWidget(unit_);

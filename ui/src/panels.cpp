@@ -1,6 +1,7 @@
 #include "panels.h"
 
 #include <QHBoxLayout>
+#include <QScrollBar>
 #include <QSignalBlocker>
 #include <QVBoxLayout>
 #include <cmath>
@@ -13,7 +14,13 @@ EditorPanel::EditorPanel(ScenarioModel* model, QWidget* parent)
   new QVBoxLayout(body_);
   setWidget(body_);
   setWidgetResizable(true);
-  setMinimumWidth(330);
+  setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
+}
+
+QSize EditorPanel::minimumSizeHint() const {
+  const int w =
+      body_->minimumSizeHint().width() + verticalScrollBar()->sizeHint().width() + 2 * frameWidth();
+  return {w, 160};
 }
 
 QGroupBox* EditorPanel::addGroup(const QString& title) {

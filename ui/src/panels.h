@@ -24,6 +24,8 @@ class EditorPanel : public QScrollArea {
   virtual void refreshAll();
   /// The numeric editor of a JSON path, or nullptr.
   NumberEditor* editor(const std::string& path) const;
+  /// As wide as the editors need (never a horizontal scroll bar, nothing clipped).
+  QSize minimumSizeHint() const override;
 
  protected:
   QGroupBox* addGroup(const QString& title);

@@ -2,6 +2,7 @@
 
 #include <QBuffer>
 #include <QFileInfo>
+#include <QGraphicsLayout>
 #include <QGridLayout>
 #include <QGuiApplication>
 #include <QLegendMarker>
@@ -31,7 +32,8 @@ PlotView::PlotView(QChart* chart, QWidget* parent) : QChartView(chart, parent) {
   label_->setZValue(21);
   label_->setBrush(QColor(30, 30, 30));
   label_->hide();
-  setMinimumSize(320, 200);
+  setMinimumSize(200, 150);
+  setFrameShape(QFrame::NoFrame);
 }
 
 void PlotView::wheelEvent(QWheelEvent* e) {
@@ -143,7 +145,7 @@ void setRangeIfChanged(QValueAxis* axis, const NiceRange& r) {
 
 PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
   auto* grid = new QGridLayout(this);
-  grid->setContentsMargins(2, 2, 2, 2);
+  grid->setContentsMargins(0, 0, 0, 0);
   grid->setSpacing(2);
   // References are dashed in the same colour as their signal; their legend entries are left out
   // (the titles say so), which keeps the legends readable when runs are pinned.
@@ -154,13 +156,28 @@ PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
     auto* chart = new QChart;
     chart->setTitle(QString::fromUtf8(titles[i]));
     chart->legend()->setAlignment(Qt::AlignBottom);
-    chart->setMargins(QMargins(4, 4, 4, 4));
+    // Every pixel to the plot area: no outer layout margins, square corners, a compact legend
+    // (at 1280 x 720 each plot area is then at least 360 x 220 px).
+    chart->setMargins(QMargins(2, 0, 6, 0));
+    chart->layout()->setContentsMargins(0, 0, 0, 0);
+    chart->setBackgroundRoundness(0);
+    chart->legend()->setContentsMargins(0, 0, 0, 0);
+    QFont small = QGuiApplication::font();
+    small.setPointSizeF(small.pointSizeF() * 0.9);
+    chart->setTitleFont(small);
+    chart->legend()->setFont(small);
     auto* x = new QValueAxis;
     x->setTitleText(QStringLiteral("time [s]"));
     x->setLabelFormat(QStringLiteral("%.4g"));
     auto* y = new QValueAxis;
     y->setTitleText(QString::fromUtf8(ytitles[i]));
     y->setLabelFormat(QStringLiteral("%.4g"));
+    QFont axis_title = small;
+    axis_title.setBold(true);
+    for (QValueAxis* a : {x, y}) {
+      a->setTitleFont(axis_title);
+      a->setLabelsFont(small);
+    }
     chart->addAxis(x, Qt::AlignBottom);
     chart->addAxis(y, Qt::AlignLeft);
     auto* view = new PlotView(chart, this);

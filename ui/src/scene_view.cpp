@@ -134,7 +134,7 @@ SceneView::SceneView(QWidget* parent) : QWidget(parent) {
   window_->activeFrameGraph()->setParent(capture_);
   window_->setActiveFrameGraph(capture_);
   container_ = QWidget::createWindowContainer(window_, this);
-  container_->setMinimumSize(320, 240);
+  container_->setMinimumSize(200, 150);
   container_->setFocusPolicy(Qt::StrongFocus);
   auto* lay = new QVBoxLayout(this);
   lay->setContentsMargins(0, 0, 0, 0);
