@@ -595,3 +595,20 @@ TEST(Outputs, TheCsvStreamsToStdoutWithADashAndEqualsTheFile) {
       << both.err;
   EXPECT_TRUE(both.out.empty());
 }
+
+TEST(Formatting, NumbersForPeopleHaveAtMostSixSignificantDigits) {
+  EXPECT_EQ(formatDisplay(0.5 + 0.1), "0.6");  // 0.6000000000000001 in a double
+  EXPECT_EQ(formatDisplay(226.78125006912), "226.781");
+  EXPECT_EQ(formatDisplay(1.5707963267948966), "1.5708");
+  EXPECT_EQ(formatDisplay(6.3100000000000005), "6.31");
+  EXPECT_EQ(formatDisplay(1e-6), "1e-06");
+  EXPECT_EQ(formatDisplay(-0.0), "0");
+  EXPECT_EQ(formatDisplay(40), "40");
+  // A divergence message reads like that too (it was "1.5725080834234382 rad exceeds ...
+  // 1.5707963267948966").
+  const CliResult r = cli({"--headless", "--scenario", "mpc-setpoint", "--set",
+                           "mpc.tilt_limit=none", "--summary", "-"});
+  EXPECT_EQ(r.code, kExitDiverged);
+  EXPECT_NE(r.err.find("rad exceeds divergence.max_tilt = 1.5708 rad at t = "), std::string::npos)
+      << r.err;
+}

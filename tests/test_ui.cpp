@@ -6,6 +6,7 @@
 #include <QFile>
 #include <QLegendMarker>
 #include <QSignalSpy>
+#include <QSlider>
 #include <QStatusBar>
 #include <QTemporaryDir>
 #include <QTest>
@@ -848,4 +849,61 @@ TEST(SweepStudio, IntegerAxesStayIntegersAndGreyCellsSayWhy) {
   EXPECT_TRUE(tip.contains(QStringLiteral("mpc.hc"))) << tip.toStdString();
   EXPECT_FALSE(d->points()[4].cost.diverged);  // hp = 19 is fine
   EXPECT_TRUE(d->heatMap()->cellText(2, 0).contains(QStringLiteral("cost")));
+}
+
+TEST(DesktopEdit, NumbersAreShownToSixSignificantDigitsWithoutNoise) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  // Up on the 0.5 m radius steps by 1/100 of the slider range and commits the value as shown:
+  // the field, the stored value and the undo text agree, without 0.6000000000000001 noise.
+  NumberEditor* radius = w.scenarioPanel()->editor("reference.circle.radius");
+  ASSERT_NE(radius, nullptr);
+  radius->field()->setFocus();
+  QTest::keyClick(radius->field(), Qt::Key_Up);
+  const QString shown = radius->field()->text();
+  EXPECT_LE(shown.size(), 8) << shown.toStdString();
+  EXPECT_EQ(QString::fromStdString(formatNumber(w.model()->scenario().reference.circle.radius_m)), shown);
+  EXPECT_EQ(w.model()->undoStack()->text(w.model()->undoStack()->count() - 1),
+            QStringLiteral("Change reference.circle.radius to ") + shown);
+  // A value with more digits (a tuning result) is shown to 6, the exact value in the tooltip,
+  // and leaving the field unchanged changes nothing.
+  ASSERT_TRUE(
+      w.model()->editMany({{"vehicle.mass", "1.2345678912345"}}, QStringLiteral("t")).empty());
+  NumberEditor* mass = w.vehiclePanel()->editor("vehicle.mass");
+  EXPECT_EQ(mass->field()->text(), QStringLiteral("1.23457"));
+  EXPECT_TRUE(mass->field()->toolTip().contains(QStringLiteral("Exact value: 1.2345678912345")))
+      << mass->field()->toolTip().toStdString();
+  const int steps = w.model()->undoStack()->count();
+  mass->commitText(mass->field()->text());
+  EXPECT_EQ(w.model()->undoStack()->count(), steps);
+  EXPECT_EQ(w.model()->scenario().vehicle.mass_kg, 1.2345678912345);
+  // Integers stay whole.
+  ASSERT_TRUE(w.model()->editMany({{"mpc.hp", "123"}}, QStringLiteral("t")).empty());
+  EXPECT_EQ(w.controllerPanel()->editor("mpc.hp")->field()->text(), QStringLiteral("123"));
+}
+
+TEST(DesktopEdit, OnePressOnASliderGrooveIsOneUndoStep) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.resize(1400, 900);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  NumberEditor* r = w.controllerPanel()->editor("mpc.R_xy[0]");
+  w.controllerPanel()->ensureWidgetVisible(r);
+  const int before = w.model()->undoStack()->count();
+  const double start = w.model()->scenario().mpc.R_xy[0];
+  // Press on the groove far right of the handle and hold: the slider page-steps until release.
+  QSlider* s = r->slider();
+  const QPoint groove(s->width() - 3, s->height() / 2);
+  QTest::mousePress(s, Qt::LeftButton, {}, groove);
+  QTest::qWait(900);  // auto-repeat: several page steps
+  QTest::mouseRelease(s, Qt::LeftButton, {}, groove);
+  EXPECT_GT(w.model()->scenario().mpc.R_xy[0], start);
+  EXPECT_EQ(w.model()->undoStack()->count(), before + 1) << "one press, one undo step";
+  w.model()->undoStack()->undo();
+  EXPECT_EQ(w.model()->scenario().mpc.R_xy[0], start);
 }

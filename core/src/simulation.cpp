@@ -236,7 +236,7 @@ void Simulation::applyDueChanges() {
       copyParam(edited, pending_from_, r);
     pending_.clear();
     if (const Issues issues = edited.validate(false); !issues.empty()) {
-      rejection_ = "live edit not applied at t = " + formatNumber(ctx_.t) +
+      rejection_ = "live edit not applied at t = " + formatDisplay(ctx_.t) +
                    " s: " + issues.front().message();
     } else if (auto diffs = differences(next, edited, true); !diffs.empty()) {
       done.push_back({ctx_.k, ctx_.t, "live edit", std::move(diffs)});
@@ -327,7 +327,7 @@ void Simulation::tick() {
   const StepStatus st = integrator_.integrate(ode, ctx_.t, t_next, ctx_.x);
   if (st == StepStatus::kNonFinite) {
     // The state did not advance: the run ends here, at t_k.
-    diverge("the state derivative is not finite (NaN or inf) at t = " + formatNumber(ctx_.t) +
+    diverge("the state derivative is not finite (NaN or inf) at t = " + formatDisplay(ctx_.t) +
             " s: the description gives the plant no finite motion");
     return;
   }
@@ -359,7 +359,7 @@ void Simulation::checkDivergence() {
   const Scenario& sc = scenario();
   const State& x = ctx_.x;
   if (!isFiniteState(x)) {
-    diverge("non-finite state (NaN, inf or |value| >= 1e6) at t = " + formatNumber(ctx_.t) + " s");
+    diverge("non-finite state (NaN, inf or |value| >= 1e6) at t = " + formatDisplay(ctx_.t) + " s");
     return;
   }
   if (sc.controller == ControllerType::kOpenLoop) return;
@@ -367,8 +367,8 @@ void Simulation::checkDivergence() {
   for (int i : {ix::phi, ix::theta}) {
     if (std::abs(x[i]) > lim) {
       diverge(std::string(i == ix::phi ? "|phi|" : "|theta|") + " = " +
-              formatNumber(std::abs(x[i])) + " rad exceeds divergence.max_tilt = " +
-              formatNumber(lim) + " rad at t = " + formatNumber(ctx_.t) + " s");
+              formatDisplay(std::abs(x[i])) + " rad exceeds divergence.max_tilt = " +
+              formatDisplay(lim) + " rad at t = " + formatDisplay(ctx_.t) + " s");
       return;
     }
   }
@@ -377,9 +377,9 @@ void Simulation::checkDivergence() {
   const double dist =
       sc.controller == ControllerType::kMpc ? (p - r.pos_m).norm() : std::abs(p.z() - r.pos_m.z());
   if (dist > sc.divergence.max_distance_m)
-    diverge("distance from the reference " + formatNumber(dist) +
-            " m exceeds divergence.max_distance = " + formatNumber(sc.divergence.max_distance_m) +
-            " m at t = " + formatNumber(ctx_.t) + " s");
+    diverge("distance from the reference " + formatDisplay(dist) +
+            " m exceeds divergence.max_distance = " + formatDisplay(sc.divergence.max_distance_m) +
+            " m at t = " + formatDisplay(ctx_.t) + " s");
 }
 
 }  // namespace quadtrack

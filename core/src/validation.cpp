@@ -1,5 +1,7 @@
 #include "quadtrack/validation.h"
 
+#include <cstdio>
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -31,6 +33,14 @@ std::string formatNumber(double v) {
   char buf[64];
   auto res = std::to_chars(buf, buf + sizeof buf, v);
   return std::string(buf, res.ptr);
+}
+
+std::string formatDisplay(double v, int digits) {
+  if (std::isnan(v)) return "NaN";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", std::clamp(digits, 1, 17), v == 0 ? 0.0 : v);
+  return buf;
 }
 
 std::size_t editDistance(std::string_view a, std::string_view b) {

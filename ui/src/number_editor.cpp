@@ -69,6 +69,7 @@ NumberEditor::NumberEditor(ScenarioModel* model, NumberSpec spec, QWidget* paren
 
   connect(edit_, &QLineEdit::editingFinished, this, [this] { commitText(edit_->text()); });
   edit_->installEventFilter(this);
+  slider_->installEventFilter(this);
   connect(slider_, &QSlider::sliderPressed, this, [this] { drag_id_ = next_drag_id_++; });
   connect(slider_, &QSlider::sliderReleased, this, [this] { drag_id_ = 0; });
   connect(slider_, &QSlider::valueChanged, this, &NumberEditor::onSlider);
@@ -105,8 +106,8 @@ void NumberEditor::refresh() {
     return;
   }
   const double v = model_->number(spec_.path);
-  edit_->setText(QString::fromStdString(model_->valueText(spec_.path)));
-  edit_->setCursorPosition(0);  // long values show their leading digits
+  edit_->setText(QString::fromStdString(model_->displayText(spec_.path)));
+  edit_->setCursorPosition(0);
   slider_->setValue(std::isinf(v) ? kSliderSteps : sliderPosition(v));
   setInvalid({});
 }
@@ -120,7 +121,9 @@ void NumberEditor::commitText(const QString& raw) {
   }
   std::string value = text.toStdString();
   if (text == QStringLiteral("none")) value = "\"none\"";
-  if (model_->valueText(spec_.path) == text.toStdString()) {
+  // The value in force, as stored or as shown (6 digits): nothing to change.
+  if (model_->valueText(spec_.path) == text.toStdString() ||
+      model_->displayText(spec_.path) == text.toStdString()) {
     model_->dropPending(spec_.path);  // back to the value in force: nothing waits
     setInvalid({});
     return;  // nothing changed
@@ -130,7 +133,13 @@ void NumberEditor::commitText(const QString& raw) {
 }
 
 bool NumberEditor::eventFilter(QObject* watched, QEvent* event) {
-  if (watched == edit_ && event->type() == QEvent::KeyPress) {
+  if (watched == slider_ && event->type() == QEvent::MouseButtonPress) {
+    // A press anywhere on the slider is one undo step, the handle dragged or the groove held
+    // (which page-steps until release).
+    drag_id_ = next_drag_id_++;
+  } else if (watched == slider_ && event->type() == QEvent::MouseButtonRelease) {
+    drag_id_ = 0;
+  } else if (watched == edit_ && event->type() == QEvent::KeyPress) {
     auto* k = static_cast<QKeyEvent*>(event);
     if (k->key() == Qt::Key_Up || k->key() == Qt::Key_Down) {
       stepBy(k->key() == Qt::Key_Up ? 1 : -1, k->modifiers() & Qt::ShiftModifier);
@@ -156,12 +165,13 @@ void NumberEditor::stepBy(int steps, bool coarse) {
   } else {
     next = v + n * (spec_.slider_max - spec_.slider_min) / 100.0;
   }
-  commitText(QString::fromStdString(formatNumber(next)));
+  // The stepped value as shown (0.5 + 0.1 is 0.6, not 0.6000000000000001).
+  commitText(QString::fromStdString(formatDisplay(next)));
 }
 
 void NumberEditor::onSlider(int pos) {
   const double v = sliderValue(pos);
-  const std::string value = formatNumber(v);
+  const std::string value = formatDisplay(v);
   {
     const QSignalBlocker b(edit_);
     edit_->setText(QString::fromStdString(value));
@@ -181,9 +191,12 @@ void NumberEditor::setInvalid(const Issues& issues) {
     edit_->setStyleSheet(
         QStringLiteral("QLineEdit { background: #ffd6d6; border: 1px solid #c00; }"));
   } else {
-    edit_->setToolTip(QStringLiteral("%1\n%2\nField: %3")
-                          .arg(spec_.help, rangeText(spec_), QString::fromStdString(spec_.path))
-                          .trimmed());
+    QString tip = QStringLiteral("%1\n%2\nField: %3")
+                      .arg(spec_.help, rangeText(spec_), QString::fromStdString(spec_.path));
+    const std::string exact = model_->valueText(spec_.path);
+    if (exact != model_->displayText(spec_.path))
+      tip += QStringLiteral("\nExact value: %1").arg(QString::fromStdString(exact));
+    edit_->setToolTip(tip.trimmed());
     edit_->setStyleSheet(QString());
   }
 }

@@ -2,6 +2,7 @@
 
 #include <QFileInfo>
 #include <QUndoCommand>
+#include <charconv>
 #include <cmath>
 
 namespace quadtrack::ui {
@@ -37,6 +38,17 @@ class ChangeScenario : public QUndoCommand {
   int merge_id_;
 };
 
+/// A value as an undo text shows it: numbers to 6 significant digits.
+QString shown(const std::string& value) {
+  double v = 0;
+  const char* first = value.data();
+  const char* last = first + value.size();
+  const auto r = std::from_chars(first, last, v);
+  if (r.ec == std::errc() && r.ptr == last && std::isfinite(v))
+    return QString::fromStdString(formatDisplay(v));
+  return QString::fromStdString(value);
+}
+
 QString joined(const std::vector<std::string>& paths) {
   QStringList l;
   for (const auto& p : paths)
@@ -56,6 +68,21 @@ std::string ScenarioModel::valueText(const std::string& path) const {
   } catch (const InputError&) {
     return {};
   }
+}
+
+std::string ScenarioModel::displayText(const std::string& path) const {
+  std::string text = valueText(path);
+  if (text.size() >= 2 && text.front() == '"' && text.back() == '"')
+    return text.substr(1, text.size() - 2);  // "none", a name
+  try {
+    const ParamRef r = resolveParam(path);
+    if (r.spec->kind == ParamKind::kReal) {
+      const double v = paramNumber(scenario_, r);
+      if (std::isfinite(v)) return formatDisplay(v);
+    }
+  } catch (const InputError&) {
+  }
+  return text;
 }
 
 double ScenarioModel::number(const std::string& path) const {
@@ -108,8 +135,8 @@ Issues ScenarioModel::edit(const std::string& path, const std::string& value, in
       with_pending.push_back({p, pe.text});
       paths.push_back(p);
     }
-  const QString text = QStringLiteral("Change %1 to %2")
-                           .arg(QString::fromStdString(path), QString::fromStdString(value));
+  const QString text =
+      QStringLiteral("Change %1 to %2").arg(QString::fromStdString(path), shown(value));
   // Pending edits are settled before the push: its change signal refreshes every editor.
   if (with_pending.size() > 1) {
     try {

@@ -29,6 +29,9 @@ class ScenarioModel : public QObject {
   const Scenario& scenario() const { return scenario_; }
   /// The value of a field element as text ("0.5", "none", "mpc"); empty for an unknown path.
   std::string valueText(const std::string& path) const;
+  /// The same as people read it: numbers to at most 6 significant digits ("0.6", "226.781");
+  /// integers, "none" and names as they are.
+  std::string displayText(const std::string& path) const;
   /// The number of a numeric field element (NaN for an unknown path).
   double number(const std::string& path) const;
 

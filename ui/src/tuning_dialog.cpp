@@ -158,7 +158,7 @@ void TuningDialog::reload() {
     auto* path = new QTableWidgetItem(QString::fromStdString(c.path));
     path->setFlags(path->flags() & ~Qt::ItemIsEditable);
     table_->setItem(r, kPath, path);
-    auto* cur = new QTableWidgetItem(QString::fromStdString(model_->valueText(c.path)));
+    auto* cur = new QTableWidgetItem(QString::fromStdString(model_->displayText(c.path)));
     cur->setFlags(cur->flags() & ~Qt::ItemIsEditable);
     table_->setItem(r, kCurrent, cur);
     double lo, hi;
@@ -337,7 +337,7 @@ bool TuningDialog::apply() {
   for (int r = 0; r < table_->rowCount(); ++r)
     table_->item(r, kCurrent)
         ->setText(QString::fromStdString(
-            model_->valueText(table_->item(r, kPath)->text().toStdString())));
+            model_->displayText(table_->item(r, kPath)->text().toStdString())));
   status_->setText(status_->text() + tr("\nApplied (Edit → Undo reverts it)."));
   apply_->setEnabled(false);
   emit applied();

@@ -33,6 +33,10 @@ class InputError : public std::runtime_error {
 
 /// Formats a double the way the user would want to read it back (shortest round-trip form).
 std::string formatNumber(double v);
+/// A number for people (editors, undo texts, messages about results): at most `digits`
+/// significant digits and no trailing noise, "0.6" for 0.6000000000000001, "226.781" for
+/// 226.78125006, "1.5708" for pi/2. Files and the values a user gave keep formatNumber.
+std::string formatDisplay(double v, int digits = 6);
 
 /// Levenshtein distance, used to suggest the closest valid field name.
 std::size_t editDistance(std::string_view a, std::string_view b);
