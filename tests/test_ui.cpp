@@ -3,13 +3,17 @@
 #include <gtest/gtest.h>
 
 #include <QDir>
+#include <QDockWidget>
 #include <QFile>
 #include <QLegendMarker>
+#include <QMenu>
+#include <QMenuBar>
 #include <QSignalSpy>
 #include <QSlider>
 #include <QStatusBar>
 #include <QTemporaryDir>
 #include <QTest>
+#include <QToolBar>
 #include <cmath>
 #include <sstream>
 
@@ -864,7 +868,8 @@ TEST(DesktopEdit, NumbersAreShownToSixSignificantDigitsWithoutNoise) {
   QTest::keyClick(radius->field(), Qt::Key_Up);
   const QString shown = radius->field()->text();
   EXPECT_LE(shown.size(), 8) << shown.toStdString();
-  EXPECT_EQ(QString::fromStdString(formatNumber(w.model()->scenario().reference.circle.radius_m)), shown);
+  EXPECT_EQ(QString::fromStdString(formatNumber(w.model()->scenario().reference.circle.radius_m)),
+            shown);
   EXPECT_EQ(w.model()->undoStack()->text(w.model()->undoStack()->count() - 1),
             QStringLiteral("Change reference.circle.radius to ") + shown);
   // A value with more digits (a tuning result) is shown to 6, the exact value in the tooltip,
@@ -906,4 +911,66 @@ TEST(DesktopEdit, OnePressOnASliderGrooveIsOneUndoStep) {
   EXPECT_EQ(w.model()->undoStack()->count(), before + 1) << "one press, one undo step";
   w.model()->undoStack()->undo();
   EXPECT_EQ(w.model()->scenario().mpc.R_xy[0], start);
+}
+
+TEST(DesktopConventions, HelpMenuShortcutsTooltipsAndEveryDockInTheViewMenu) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  w.activateWindow();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  QStringList menus;
+  QMenu* view = nullptr;
+  QMenu* help = nullptr;
+  for (QAction* m : w.menuBar()->actions()) {
+    menus << QString(m->text()).remove(QLatin1Char('&'));
+    if (menus.back() == QStringLiteral("View")) view = m->menu();
+    if (menus.back() == QStringLiteral("Help")) help = m->menu();
+  }
+  ASSERT_NE(help, nullptr) << menus.join(QLatin1Char(',')).toStdString();
+  EXPECT_EQ(help->actions().size(), 2);
+  const QString about = w.aboutText();
+  for (const char* word :
+       {"Qt", "LGPL", "Eigen", "MPL", "nlohmann", "MIT", "thesis", "docs/model.md"})
+    EXPECT_TRUE(about.contains(QLatin1String(word))) << word;
+  // Redo answers both conventions; the shortcut list shows them and the plot gestures.
+  QString redo_keys;
+  for (const auto& [keys, what] : w.shortcutList())
+    if (what == QStringLiteral("Redo")) redo_keys = keys;
+  EXPECT_TRUE(redo_keys.contains(QStringLiteral("Ctrl+Y"))) << redo_keys.toStdString();
+  EXPECT_TRUE(redo_keys.contains(QStringLiteral("Ctrl+Shift+Z"))) << redo_keys.toStdString();
+  bool wheel = false;
+  for (const auto& [keys, what] : w.shortcutList())
+    wheel = wheel || keys.contains(QStringLiteral("wheel"));
+  EXPECT_TRUE(wheel);
+  // Ctrl+Y redoes.
+  ASSERT_TRUE(w.model()->edit("vehicle.mass", "1.3").empty());
+  w.model()->undoStack()->undo();
+  EXPECT_EQ(w.model()->scenario().vehicle.mass_kg, 1.0);
+  QTest::keyClick(&w, Qt::Key_Y, Qt::ControlModifier);
+  EXPECT_EQ(w.model()->scenario().vehicle.mass_kg, 1.3);
+  // Toolbar tooltips name their shortcut.
+  for (QToolBar* tb : w.findChildren<QToolBar*>()) {
+    for (QAction* a : tb->actions()) {
+      if (a->shortcut().isEmpty()) continue;
+      EXPECT_TRUE(a->toolTip().contains(a->shortcut().toString(QKeySequence::NativeText)))
+          << a->toolTip().toStdString();
+    }
+  }
+  // Every dock can be brought back from the View menu; Compare runs waits for a pinned run.
+  ASSERT_NE(view, nullptr);
+  for (QDockWidget* d : w.findChildren<QDockWidget*>())
+    EXPECT_TRUE(view->actions().contains(d->toggleViewAction())) << d->windowTitle().toStdString();
+  EXPECT_FALSE(w.comparePanel()->isVisible());
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  QElapsedTimer clock;
+  clock.start();
+  while (!w.runEnded() && clock.elapsed() < 30000)
+    QTest::qWait(20);
+  w.repaintNow();
+  ASSERT_TRUE(w.pinCurrentRun(QStringLiteral("base")));
+  EXPECT_TRUE(w.comparePanel()->isVisible());
 }

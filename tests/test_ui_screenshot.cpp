@@ -7,6 +7,7 @@
 #include <QDir>
 #include <QDockWidget>
 #include <QFile>
+#include <QMessageBox>
 #include <QProcess>
 #include <QScreen>
 #include <QStatusBar>
@@ -302,4 +303,21 @@ TEST(Capture, TheCommandLineRendersTheWindowAndThe3DViewToPngs) {
   ASSERT_TRUE(bad.waitForFinished(60000));
   EXPECT_EQ(bad.exitCode(), 2);
   EXPECT_NE(bad.readAllStandardError().indexOf("--screenshot: got /no/such/folder/w.png"), -1);
+}
+
+TEST(Screenshot, HelpBoxes) {
+  MainWindow w;
+  prepare(w);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  for (QMessageBox* box : {w.showShortcuts(), w.showAbout()}) {
+    ASSERT_TRUE(QTest::qWaitForWindowExposed(box));
+    QTest::qWait(200);
+    const QImage shot = box->grab().toImage();
+    EXPECT_GT(shot.width(), 200);
+    EXPECT_TRUE(shot.save(
+        artifactDir() +
+        QStringLiteral("/quadtrack-help-%1.png").arg(box == nullptr ? 0 : shot.height())));
+    box->close();
+  }
 }

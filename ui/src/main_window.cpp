@@ -87,14 +87,12 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   });
   connect(scenario_panel_, &ScenarioPanel::openRequested, this, [this] {
     if (!confirmDiscard()) return;
-    const QString f =
-        QFileDialog::getOpenFileName(this, tr("Open scenario"), QString(), tr("Scenario (*.json)"));
+    const QString f = askOpen(tr("Open scenario"), tr("Scenario (*.json)"));
     if (!f.isEmpty()) openScenario(f);
   });
   connect(scenario_panel_, &ScenarioPanel::saveRequested, this, [this] {
-    const QString f = QFileDialog::getSaveFileName(this, tr("Save scenario"),
-                                                   model_.displayName() + QStringLiteral(".json"),
-                                                   tr("Scenario (*.json)"));
+    const QString f = askSave(tr("Save scenario"), model_.displayName() + QStringLiteral(".json"),
+                              tr("Scenario (*.json)"));
     if (!f.isEmpty()) saveScenario(f);
   });
 
@@ -139,10 +137,37 @@ void MainWindow::buildDocks() {
   connect(compare_, &ComparePanel::removeLastRequested, this, &MainWindow::unpinLast);
   connect(compare_, &ComparePanel::clearRequested, this, &MainWindow::clearPins);
   connect(compare_, &ComparePanel::exportRequested, this, [this] {
-    const QString f = QFileDialog::getSaveFileName(
-        this, tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
+    const QString f =
+        askSave(tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
     if (!f.isEmpty()) exportPinnedCsv(f);
   });
+}
+
+namespace {
+/// The folder a file dialog of this kind last used (scenarios and exports remember their own).
+QString dialogKind(const QString& filter) {
+  return filter.contains(QLatin1String("json")) ? QStringLiteral("scenario")
+                                                : QStringLiteral("export");
+}
+}  // namespace
+
+QString MainWindow::askOpen(const QString& title, const QString& filter) {
+  QSettings s;
+  const QString key = QStringLiteral("dialogs/") + dialogKind(filter);
+  const QString f = QFileDialog::getOpenFileName(this, title, s.value(key).toString(), filter);
+  if (!f.isEmpty()) s.setValue(key, QFileInfo(f).absolutePath());
+  return f;
+}
+
+QString MainWindow::askSave(const QString& title, const QString& name, const QString& filter) {
+  QSettings s;
+  const QString key = QStringLiteral("dialogs/") + dialogKind(filter);
+  const QString folder = s.value(key).toString();
+  const QString suggested =
+      folder.isEmpty() || QFileInfo(name).isAbsolute() ? name : folder + QLatin1Char('/') + name;
+  const QString f = QFileDialog::getSaveFileName(this, title, suggested, filter);
+  if (!f.isEmpty()) s.setValue(key, QFileInfo(f).absolutePath());
+  return f;
 }
 
 QSize MainWindow::defaultSize() const {
@@ -170,8 +195,7 @@ void MainWindow::buildActions() {
   QMenu* file = menuBar()->addMenu(tr("&File"));
   file->addAction(tr("&Open scenario…"), QKeySequence::Open, this, [this] {
     if (!confirmDiscard()) return;
-    const QString f =
-        QFileDialog::getOpenFileName(this, tr("Open scenario"), QString(), tr("Scenario (*.json)"));
+    const QString f = askOpen(tr("Open scenario"), tr("Scenario (*.json)"));
     if (!f.isEmpty()) openScenario(f);
   });
   recent_menu_ = file->addMenu(tr("Open &recent"));
@@ -179,21 +203,19 @@ void MainWindow::buildActions() {
   file->addAction(tr("&Save scenario"), QKeySequence::Save, this, [this] {
     QString f = model_.filePath();
     if (f.isEmpty())
-      f = QFileDialog::getSaveFileName(this, tr("Save scenario"),
-                                       model_.displayName() + QStringLiteral(".json"),
-                                       tr("Scenario (*.json)"));
+      f = askSave(tr("Save scenario"), model_.displayName() + QStringLiteral(".json"),
+                  tr("Scenario (*.json)"));
     if (!f.isEmpty()) saveScenario(f);
   });
   file->addAction(tr("Save scenario &as…"), QKeySequence::SaveAs, this, [this] {
-    const QString f = QFileDialog::getSaveFileName(this, tr("Save scenario"),
-                                                   model_.displayName() + QStringLiteral(".json"),
-                                                   tr("Scenario (*.json)"));
+    const QString f = askSave(tr("Save scenario"), model_.displayName() + QStringLiteral(".json"),
+                              tr("Scenario (*.json)"));
     if (!f.isEmpty()) saveScenario(f);
   });
   file->addSeparator();
   file->addAction(tr("Export time series (&CSV)…"), this, [this] {
-    const QString f = QFileDialog::getSaveFileName(
-        this, tr("Export CSV"), model_.displayName() + QStringLiteral(".csv"), tr("CSV (*.csv)"));
+    const QString f =
+        askSave(tr("Export CSV"), model_.displayName() + QStringLiteral(".csv"), tr("CSV (*.csv)"));
     if (!f.isEmpty()) exportCsv(f);
   });
   QMenu* plots = file->addMenu(tr("Export &plots"));
@@ -202,14 +224,13 @@ void MainWindow::buildActions() {
     plots->addAction(plots_->chartTitle(i) + QStringLiteral("…"), this,
                      [this, i] { exportPlotsInteractive(i); });
   file->addAction(tr("Export pi&nned runs (CSV)…"), this, [this] {
-    const QString f = QFileDialog::getSaveFileName(
-        this, tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
+    const QString f =
+        askSave(tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
     if (!f.isEmpty()) exportPinnedCsv(f);
   });
   file->addAction(tr("Export &3D view (PNG)…"), this, [this] {
-    const QString f = QFileDialog::getSaveFileName(this, tr("Export 3D view"),
-                                                   model_.displayName() + QStringLiteral("-3d.png"),
-                                                   tr("PNG (*.png)"));
+    const QString f = askSave(tr("Export 3D view"),
+                              model_.displayName() + QStringLiteral("-3d.png"), tr("PNG (*.png)"));
     if (!f.isEmpty()) export3d(f);
   });
   file->addSeparator();
@@ -219,7 +240,12 @@ void MainWindow::buildActions() {
   QAction* undo = model_.undoStack()->createUndoAction(this, tr("&Undo"));
   undo->setShortcut(QKeySequence::Undo);
   QAction* redo = model_.undoStack()->createRedoAction(this, tr("&Redo"));
-  redo->setShortcut(QKeySequence::Redo);
+  // Both conventions: Ctrl+Shift+Z (this platform's Redo) and Ctrl+Y.
+  QList<QKeySequence> redo_keys = QKeySequence::keyBindings(QKeySequence::Redo);
+  for (const QKeySequence& k :
+       {QKeySequence(Qt::CTRL | Qt::SHIFT | Qt::Key_Z), QKeySequence(Qt::CTRL | Qt::Key_Y)})
+    if (!redo_keys.contains(k)) redo_keys.append(k);
+  redo->setShortcuts(redo_keys);
   edit->addAction(undo);
   edit->addAction(redo);
 
@@ -291,6 +317,11 @@ void MainWindow::buildActions() {
   view->addSeparator();
   view->addAction(tr("Reset &layout"), this, [this] { resetLayout(); });
 
+  QMenu* help = menuBar()->addMenu(tr("&Help"));
+  help->addAction(tr("&Keyboard and mouse shortcuts"), QKeySequence::HelpContents, this,
+                  &MainWindow::showShortcuts);
+  help->addAction(tr("&About QuadTrack"), this, &MainWindow::showAbout);
+
   QToolBar* tb = addToolBar(tr("Transport"));
   tb->setObjectName(QStringLiteral("transportToolbar"));
   setIconSize(QSize(16, 16));  // compact toolbars: the height goes to the plots
@@ -314,6 +345,89 @@ void MainWindow::buildActions() {
   tb->setToolButtonStyle(Qt::ToolButtonTextBesideIcon);
   tb->addAction(freeze_act_);
   tb->addAction(follow_act_);
+
+  // Every tooltip names its shortcut ("Run (F5)"); undo and redo keep naming their change.
+  auto withKey = [](QAction* a, QString tip) {
+    tip.remove(QLatin1Char('&'));
+    const QString key = a->shortcut().toString(QKeySequence::NativeText);
+    if (!key.isEmpty() && !tip.contains(key)) tip += QStringLiteral(" (%1)").arg(key);
+    a->setToolTip(tip);  // no signal when unchanged
+  };
+  for (QAction* a : findChildren<QAction*>()) {
+    if (a->shortcut().isEmpty()) continue;
+    if (a == undo || a == redo) {
+      withKey(a, a->text());
+      connect(a, &QAction::changed, this, [a, withKey] { withKey(a, a->text()); });
+    } else {
+      withKey(a, a->toolTip().isEmpty() ? a->text() : a->toolTip());
+    }
+  }
+}
+
+QList<QPair<QString, QString>> MainWindow::shortcutList() const {
+  QList<QPair<QString, QString>> out;
+  for (QAction* menu : menuBar()->actions()) {
+    if (!menu->menu()) continue;
+    for (QAction* a : menu->menu()->actions()) {
+      if (a->shortcuts().isEmpty()) continue;
+      QStringList keys;
+      for (const QKeySequence& k : a->shortcuts())
+        keys << k.toString(QKeySequence::NativeText);
+      QString what = a->text();
+      what.remove(QLatin1Char('&'));
+      what.remove(QStringLiteral("…"));
+      out.append({keys.join(QStringLiteral(", ")), what});
+    }
+  }
+  // The gestures that no menu shows.
+  out.append({tr("Mouse wheel over a plot"), tr("Zoom the plot in or out")});
+  out.append({tr("Left drag on a plot"), tr("Zoom to the dragged rectangle")});
+  out.append({tr("Middle drag on a plot"), tr("Pan")});
+  out.append({tr("Double click on a plot"), tr("Reset the zoom")});
+  out.append({tr("Up / Down in a number field"), tr("Step by 1/100 of the slider range")});
+  out.append({tr("Shift + Up / Down, wheel"), tr("Step by 1/10 of the slider range")});
+  out.append({tr("Left drag in the 3D view"), tr("Orbit (z stays up)")});
+  out.append({tr("Right drag / wheel in the 3D view"), tr("Pan / zoom")});
+  return out;
+}
+
+QMessageBox* MainWindow::showShortcuts() {
+  QString html = QStringLiteral("<table cellspacing=\"0\" cellpadding=\"3\">");
+  for (const auto& [keys, what] : shortcutList())
+    html += QStringLiteral("<tr><td><b>%1</b></td><td>%2</td></tr>")
+                .arg(keys.toHtmlEscaped(), what.toHtmlEscaped());
+  html += QStringLiteral("</table>");
+  auto* box = new QMessageBox(QMessageBox::NoIcon, tr("Keyboard and mouse shortcuts"), html,
+                              QMessageBox::Close, this);
+  box->setTextFormat(Qt::RichText);
+  box->setAttribute(Qt::WA_DeleteOnClose);
+  box->open();
+  return box;
+}
+
+QString MainWindow::aboutText() const {
+  return tr("<h3>QuadTrack %1</h3>"
+            "<p>Fly, tune and study a simulated quadrotor that tracks reference trajectories "
+            "with model predictive control.</p>"
+            "<p>It implements the diploma thesis <i>Trajectory tracking for an unmanned quadrotor "
+            "using model predictive control</i> (University of Thessaly): the Newton&ndash;Euler "
+            "model of Table 5.1, PID set-point control (&sect;3, &sect;5.2) and the error-state "
+            "space predictive controller E-SSPC (&sect;4.2). Where the printed equations are "
+            "garbled, docs/model.md says what is used and why.</p>"
+            "<p>Documentation in the source tree: README.md (use, guarantees, limits), "
+            "docs/model.md, docs/parameters.md (every field), docs/architecture.md.</p>"
+            "<p>Built with Qt %2 (LGPL v3), Eigen 3 (MPL 2.0), nlohmann/json (MIT) and, for the "
+            "command line, CLI11 (BSD 3-clause).</p>")
+      .arg(QApplication::applicationVersion(), QString::fromLatin1(qVersion()));
+}
+
+QMessageBox* MainWindow::showAbout() {
+  auto* box = new QMessageBox(QMessageBox::Information, tr("About QuadTrack"), aboutText(),
+                              QMessageBox::Close, this);
+  box->setTextFormat(Qt::RichText);
+  box->setAttribute(Qt::WA_DeleteOnClose);
+  box->open();
+  return box;
 }
 
 bool MainWindow::openScenario(const QString& name_or_path) {
@@ -637,9 +751,8 @@ QString MainWindow::exportPlot(int chart, const QString& path) {
 void MainWindow::exportPlotsInteractive(int chart) {
   const QString base = model_.displayName() + (chart < 0 ? QStringLiteral("-plots")
                                                          : QStringLiteral("-plot%1").arg(chart));
-  const QString f =
-      QFileDialog::getSaveFileName(this, tr("Export plots"), base + QStringLiteral(".png"),
-                                   tr("PNG (*.png);;SVG (*.svg);;PDF (*.pdf)"));
+  const QString f = askSave(tr("Export plots"), base + QStringLiteral(".png"),
+                            tr("PNG (*.png);;SVG (*.svg);;PDF (*.pdf)"));
   if (!f.isEmpty()) exportPlot(chart, f);
 }
 
@@ -693,9 +806,8 @@ bool MainWindow::askDiscard() {
   if (answer == QMessageBox::Discard) return true;
   QString f = model_.filePath();
   if (f.isEmpty())
-    f = QFileDialog::getSaveFileName(this, tr("Save scenario"),
-                                     model_.displayName() + QStringLiteral(".json"),
-                                     tr("Scenario (*.json)"));
+    f = askSave(tr("Save scenario"), model_.displayName() + QStringLiteral(".json"),
+                tr("Scenario (*.json)"));
   return !f.isEmpty() && saveScenario(f).isEmpty();
 }
 

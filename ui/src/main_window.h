@@ -24,6 +24,8 @@
 #include "sweep_dialog.h"
 #include "tuning_dialog.h"
 
+class QMessageBox;
+
 namespace quadtrack::ui {
 
 class MainWindow : public QMainWindow {
@@ -94,6 +96,14 @@ class MainWindow : public QMainWindow {
   /// True once the run has finished or diverged.
   bool runEnded() const { return status_.status != RunStatus::kRunning; }
 
+  // Help.
+  /// Every shortcut of the menus and the mouse gestures: (keys, what it does).
+  QList<QPair<QString, QString>> shortcutList() const;
+  QString aboutText() const;
+  /// The two Help boxes, opened (window-modal, not blocking); they delete themselves on close.
+  QMessageBox* showShortcuts();
+  QMessageBox* showAbout();
+
   // Layout.
   /// Back to the docks and toolbars of a first launch, at `size` (invalid: the default size for
   /// this screen); the 3D view goes beside the plots from 1700 px wide, under the editors below
@@ -120,6 +130,9 @@ class MainWindow : public QMainWindow {
   void buildDocks();
   QByteArray default_state_;
   void placeDocksFor(QSize size);
+  /// File dialogs that open in the folder their kind last used (scenarios, exports).
+  QString askOpen(const QString& title, const QString& filter);
+  QString askSave(const QString& title, const QString& name, const QString& filter);
   QSize defaultSize() const;
   QString layoutKey(const QString& what) const;
   bool persist_layout_ = true;
