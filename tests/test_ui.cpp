@@ -974,3 +974,80 @@ TEST(DesktopConventions, HelpMenuShortcutsTooltipsAndEveryDockInTheViewMenu) {
   ASSERT_TRUE(w.pinCurrentRun(QStringLiteral("base")));
   EXPECT_TRUE(w.comparePanel()->isVisible());
 }
+
+namespace {
+/// True when v is 1, 2 or 5 times a power of ten.
+bool oneTwoFive(double v) {
+  const double mag = std::pow(10.0, std::floor(std::log10(v) + 1e-9));
+  const double m = v / mag;
+  return std::abs(m - 1) < 1e-9 || std::abs(m - 2) < 1e-9 || std::abs(m - 5) < 1e-9;
+}
+}  // namespace
+
+TEST(DesktopPlots, TicksStayOnOneTwoFiveAndTheCrosshairOnItsTime) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.resize(1400, 900);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(runToEnd(w));
+  w.repaintNow();
+  PlotView* view = w.plots()->view(0);
+  QChart* chart = w.plots()->chart(0);
+  view->showCrosshairAt(12.75);
+  auto crossTime = [&] {
+    QGraphicsLineItem* line = nullptr;
+    for (QGraphicsItem* it : chart->childItems())
+      if (auto* l = dynamic_cast<QGraphicsLineItem*>(it)) line = l;
+    if (!line || !line->isVisible()) return std::nan("");
+    return chart->mapToValue(QPointF(line->line().x1(), 0)).x();
+  };
+  const double px = 40.0 / chart->plotArea().width();  // one pixel in seconds, unzoomed
+  EXPECT_NEAR(crossTime(), 12.75, px);
+  // Scripted zooms and pans to odd ranges: ticks on 1-2-5 multiples, crosshair on 12.75 s.
+  const QRectF area = chart->plotArea();
+  for (const QRectF& r :
+       {QRectF(area.left() + 0.13 * area.width(), area.top(), 0.37 * area.width(), area.height()),
+        QRectF(area.left() + 0.21 * area.width(), area.top() + 7, 0.53 * area.width(),
+               0.61 * area.height())}) {
+    chart->zoomIn(r);
+    chart->scroll(-9, 5);
+    for (QAbstractAxis* ax : chart->axes()) {
+      auto* a = qobject_cast<QValueAxis*>(ax);
+      ASSERT_NE(a, nullptr);
+      EXPECT_EQ(a->tickType(), QValueAxis::TicksDynamic);
+      EXPECT_EQ(a->tickAnchor(), 0.0);
+      EXPECT_TRUE(oneTwoFive(a->tickInterval())) << a->tickInterval();
+      const double n = (a->max() - a->min()) / a->tickInterval();
+      EXPECT_GE(n, 2.0);
+      EXPECT_LE(n, 11.0);
+    }
+    const auto* x = qobject_cast<QValueAxis*>(chart->axes(Qt::Horizontal).front());
+    if (x->min() <= 12.75 && 12.75 <= x->max()) {
+      EXPECT_NEAR(crossTime(), 12.75, (x->max() - x->min()) / chart->plotArea().width());
+    } else {
+      EXPECT_TRUE(std::isnan(crossTime())) << "hidden while its time is out of view";
+    }
+  }
+  w.plots()->resetZoom();
+  EXPECT_NEAR(crossTime(), 12.75, px);
+  EXPECT_EQ(view->crosshairTime(), 12.75);
+}
+
+TEST(DesktopPlots, TheTimeAxisFitsARunThatEndsEarly) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-setpoint")));
+  ASSERT_TRUE(w.model()->edit("mpc.tilt_limit", "\"none\"").empty());  // diverges (README)
+  ASSERT_TRUE(runToEnd(w));
+  w.repaintNow();
+  ASSERT_EQ(w.status().status, quadtrack::RunStatus::kDiverged);
+  const double t_end = w.status().t;
+  ASSERT_LT(t_end, 10.0);
+  const auto* x = qobject_cast<QValueAxis*>(w.plots()->chart(0)->axes(Qt::Horizontal).front());
+  EXPECT_GE(x->max(), t_end);
+  EXPECT_LE(x->max(), 2 * t_end + 1e-9) << "the 20 s axis would hide a run of " << t_end << " s";
+}

@@ -64,23 +64,36 @@ void PlotView::mouseMoveEvent(QMouseEvent* e) {
   const QRectF area = chart()->plotArea();
   const QPointF pos = chart()->mapFromScene(mapToScene(e->position().toPoint()));
   if (area.contains(pos) && readout) {
-    const double t = chart()->mapToValue(pos).x();
-    const QString text = readout(t);
-    if (!text.isEmpty()) {
-      cross_->setLine(QLineF(pos.x(), area.top(), pos.x(), area.bottom()));
-      label_->setText(text);
-      const double x = pos.x() + 8 + label_->boundingRect().width() > area.right()
-                           ? pos.x() - 8 - label_->boundingRect().width()
-                           : pos.x() + 8;
-      label_->setPos(x, area.top() + 4);
-      cross_->show();
-      label_->show();
-    }
+    showCrosshairAt(chart()->mapToValue(pos).x());
   } else {
+    cross_t_ = std::nan("");
     cross_->hide();
     label_->hide();
   }
   QChartView::mouseMoveEvent(e);
+}
+
+void PlotView::showCrosshairAt(double t) {
+  cross_t_ = t;
+  placeCrosshair();
+}
+
+void PlotView::placeCrosshair() {
+  if (std::isnan(cross_t_) || !readout) return;
+  const QString text = readout(cross_t_);
+  const QRectF area = chart()->plotArea();
+  const double x = chart()->mapToPosition(QPointF(cross_t_, 0)).x();
+  if (text.isEmpty() || x < area.left() - 0.5 || x > area.right() + 0.5) {
+    cross_->hide();  // its time is outside the view (zoomed away): hidden, not moved
+    label_->hide();
+    return;
+  }
+  cross_->setLine(QLineF(x, area.top(), x, area.bottom()));
+  label_->setText(text);
+  const double w = label_->boundingRect().width();
+  label_->setPos(x + 8 + w > area.right() ? x - 8 - w : x + 8, area.top() + 4);
+  cross_->show();
+  label_->show();
 }
 
 void PlotView::mouseReleaseEvent(QMouseEvent* e) {
@@ -100,6 +113,7 @@ void PlotView::mouseDoubleClickEvent(QMouseEvent* e) {
 }
 
 void PlotView::leaveEvent(QEvent* e) {
+  cross_t_ = std::nan("");
   cross_->hide();
   label_->hide();
   QChartView::leaveEvent(e);
@@ -116,32 +130,61 @@ double posErr(const Sample& s, int i) {
   return s.s[2 * i] - s.pos_ref[i];
 }
 
-/// Widens [lo, hi] to round tick values (1, 2, 2.5 or 5 times a power of ten, ~5 ticks), like
-/// QValueAxis::applyNiceNumbers but without touching the axis: every range change relayouts
-/// all series of the chart synchronously (17 ms for the four plots), so the axes are touched
-/// only when their range really changes.
+/// The 1-2-5 step for about `ticks` ticks over a span: 1, 2 or 5 times a power of ten.
+double niceStep(double span, int ticks = 5) {
+  const double raw = span / std::max(1, ticks - 1);
+  if (!(raw > 0) || !std::isfinite(raw)) return 1;
+  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0})
+    if (m * mag >= raw * (1 - 1e-9)) return m * mag;
+  return 10 * mag;
+}
+
+/// Widens [lo, hi] to multiples of its 1-2-5 step. The axes are touched only when their range
+/// really changes: every range change relayouts all series of the chart synchronously (17 ms
+/// for the four plots).
 struct NiceRange {
   double lo, hi;
-  int ticks;
 };
-NiceRange niceRange(double lo, double hi, int ticks = 5) {
-  const double raw = (hi - lo) / std::max(1, ticks - 1);
-  const double mag = std::pow(10.0, std::floor(std::log10(raw)));
-  double step = mag;
-  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0}) {
-    step = m * mag;
-    if (step >= raw) break;
-  }
-  const double a = std::floor(lo / step) * step, b = std::ceil(hi / step) * step;
-  return {a, b, static_cast<int>(std::lround((b - a) / step)) + 1};
+NiceRange niceRange(double lo, double hi) {
+  const double step = niceStep(hi - lo);
+  return {std::floor(lo / step + 1e-9) * step, std::ceil(hi / step - 1e-9) * step};
 }
 void setRangeIfChanged(QValueAxis* axis, const NiceRange& r) {
-  if (axis->min() != r.lo || axis->max() != r.hi) {
-    axis->setRange(r.lo, r.hi);
-    axis->setTickCount(std::clamp(r.ticks, 2, 11));  // ticks on the round values
-  }
+  if (axis->min() != r.lo || axis->max() != r.hi) setAxisRange(axis, r.lo, r.hi);
 }
 }  // namespace
+
+void setAxisRange(QValueAxis* axis, double lo, double hi) {
+  // Qt Charts lays the ticks out inside setRange() and setTickInterval(), before any slot of
+  // ours runs: pass through the cheaper of the two intermediate states (new step over the old
+  // range, or old step over the new range), never millions of ticks.
+  const bool integer_steps = axis->property("integerSteps").toBool();
+  double step = niceStep(hi - lo);
+  if (integer_steps) step = std::max(1.0, std::round(step));
+  const double old_span = axis->max() - axis->min();
+  const double old_step = axis->tickInterval() > 0 ? axis->tickInterval() : step;
+  if (old_span / step <= (hi - lo) / old_step) {
+    if (axis->tickInterval() != step) axis->setTickInterval(step);
+    axis->setRange(lo, hi);
+  } else {
+    axis->setRange(lo, hi);
+    if (axis->tickInterval() != step) axis->setTickInterval(step);
+  }
+}
+
+void keepTicksRound(QValueAxis* axis, bool integer_steps) {
+  axis->setProperty("integerSteps", integer_steps);
+  axis->setTickType(QValueAxis::TicksDynamic);
+  axis->setTickAnchor(0);
+  auto update = [axis, integer_steps](qreal lo, qreal hi) {
+    double step = niceStep(hi - lo);
+    if (integer_steps) step = std::max(1.0, std::round(step));
+    if (axis->tickInterval() != step) axis->setTickInterval(step);
+  };
+  QObject::connect(axis, &QValueAxis::rangeChanged, axis, update);
+  update(axis->min(), axis->max());
+}
 
 PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
   auto* grid = new QGridLayout(this);
@@ -178,9 +221,13 @@ PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
       a->setTitleFont(axis_title);
       a->setLabelsFont(small);
     }
+    keepTicksRound(x);
+    keepTicksRound(y);
     chart->addAxis(x, Qt::AlignBottom);
     chart->addAxis(y, Qt::AlignLeft);
     auto* view = new PlotView(chart, this);
+    connect(x, &QValueAxis::rangeChanged, view, [view] { view->placeCrosshair(); });
+    connect(chart, &QChart::plotAreaChanged, view, [view] { view->placeCrosshair(); });
     view->setObjectName(QStringLiteral("plot%1").arg(i));
     views_.push_back(view);
     xaxes_.push_back(x);
@@ -287,8 +334,7 @@ void PlotPanel::clear(const Scenario& sc) {
       lm->setVisible(false);
     chart(i)->zoomReset();
     const NiceRange x = niceRange(0, duration_);
-    xaxes_[i]->setRange(x.lo, x.hi);
-    xaxes_[i]->setTickCount(std::clamp(x.ticks, 2, 11));
+    setAxisRange(xaxes_[i], x.lo, x.hi);
   }
 }
 
@@ -379,6 +425,7 @@ void PlotPanel::redraw() {
 
 void PlotPanel::markDivergence(double t, const QString& reason) {
   diverged_t_ = t;
+  duration_ = std::max(t, 1e-3);  // the time axis fits the run that ended early
   for (int c = 0; c < chartCount(); ++c) {
     markers_[c]->setName(QStringLiteral("diverged at t = %1 s").arg(t, 0, 'f', 2));
     markers_[c]->setProperty("reason", reason);

@@ -11,6 +11,7 @@
 #include <QLineSeries>
 #include <QValueAxis>
 #include <QWidget>
+#include <cmath>
 #include <functional>
 #include <vector>
 
@@ -18,12 +19,27 @@
 
 namespace quadtrack::ui {
 
+/// Ticks on the 1-2-5 values (anchored at 0) of whatever range the axis shows, after a zoom or
+/// a pan too (a fixed tick count would put them at 0.181, 1.662, ...); `integer_steps` for
+/// counts such as iterations (never a 2.5 labelled "2").
+void keepTicksRound(QValueAxis* axis, bool integer_steps = false);
+/// Sets a range and its tick step without ever passing through a layout of millions of ticks
+/// (use it instead of QValueAxis::setRange on axes with round ticks).
+void setAxisRange(QValueAxis* axis, double lo, double hi);
+
 class PlotView : public QChartView {
   Q_OBJECT
  public:
   explicit PlotView(QChart* chart, QWidget* parent = nullptr);
   /// Text for the crosshair at time t (empty: hide).
   std::function<QString(double)> readout;
+  /// Puts the crosshair back on its time after a zoom, a pan, a reset or a resize (the line
+  /// follows the time it reads, never a stale pixel).
+  void placeCrosshair();
+  /// The time the crosshair reads (NaN when hidden).
+  double crosshairTime() const { return cross_t_; }
+  /// Shows the crosshair at time t, as a mouse hover does (also used by tests).
+  void showCrosshairAt(double t);
 
  signals:
   /// The user zoomed or panned (auto-range is then suspended).
@@ -43,6 +59,7 @@ class PlotView : public QChartView {
   QGraphicsSimpleTextItem* label_;
   bool panning_ = false;
   QPointF last_;
+  double cross_t_ = std::nan("");
 };
 
 class PlotPanel : public QWidget {

@@ -1,5 +1,7 @@
 #include "tuning_dialog.h"
 
+#include "plot_panel.h"
+
 #include <QChart>
 #include <QChartView>
 #include <QFormLayout>
@@ -101,6 +103,8 @@ TuningDialog::TuningDialog(ScenarioModel* model, QWidget* parent) : QDialog(pare
   hy_ = new QValueAxis;
   hy_->setTitleText(tr("cost"));
   hy_->setLabelFormat(QStringLiteral("%.4g"));
+  keepTicksRound(hx_, true);
+  keepTicksRound(hy_);
   chart->addAxis(hx_, Qt::AlignBottom);
   chart->addAxis(hy_, Qt::AlignLeft);
   history_->attachAxis(hx_);
@@ -279,13 +283,13 @@ void TuningDialog::cancel() {
 void TuningDialog::onProgress(const PsoProgress& p) {
   progress_->setValue(p.iteration);
   history_->append(p.iteration, p.best_cost);
-  hx_->setRange(0, std::max(1, p.iterations));
+  setAxisRange(hx_, 0, std::max(1, p.iterations));
   double lo = p.best_cost, hi = p.best_cost;
   for (const QPointF& q : history_->points()) {
     lo = std::min(lo, q.y());
     hi = std::max(hi, q.y());
   }
-  hy_->setRange(lo - 0.05 * (hi - lo + 1e-12), hi + 0.05 * (hi - lo + 1e-12));
+  setAxisRange(hy_, lo - 0.05 * (hi - lo + 1e-12), hi + 0.05 * (hi - lo + 1e-12));
   status_->setText(tr("Iteration %1/%2: best cost %3 after %4 runs")
                        .arg(p.iteration)
                        .arg(p.iterations)
