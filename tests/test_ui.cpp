@@ -1051,3 +1051,47 @@ TEST(DesktopPlots, TheTimeAxisFitsARunThatEndsEarly) {
   EXPECT_GE(x->max(), t_end);
   EXPECT_LE(x->max(), 2 * t_end + 1e-9) << "the 20 s axis would hide a run of " << t_end << " s";
 }
+
+TEST(Desktop3D, TheViewFramesTheVehicleTheStartAndTheTarget) {
+  // After Reset 3D view and at the end of the run, the vehicle, the start and (set points) the
+  // target project inside the viewport, on the thesis's set point (9, 8, 10) m, a PID step and
+  // a 5 m circle. The camera matrices need no rendering, so this runs offscreen.
+  struct Case {
+    const char* preset;
+    std::vector<std::string> sets;
+  };
+  for (const Case& c : {Case{"mpc-setpoint", {}}, Case{"pid-roll", {}},
+                        Case{"mpc-circle", {"reference.circle.radius=5"}}}) {
+    SCOPED_TRACE(c.preset);
+    MainWindow w;
+    Captured errors;
+    captureErrors(w, errors);
+    w.resize(1400, 900);
+    w.show();
+    ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+    ASSERT_TRUE(w.openScenario(QString::fromLatin1(c.preset)));
+    for (const std::string& set : c.sets) {
+      const auto eq = set.find('=');
+      ASSERT_TRUE(w.model()->edit(set.substr(0, eq), set.substr(eq + 1)).empty());
+    }
+    SceneView* v = w.scene();
+    auto inside = [&](const QVector3D& p, const char* what) {
+      const QVector3D ndc = v->project(p);
+      EXPECT_TRUE(std::abs(ndc.x()) <= 1 && std::abs(ndc.y()) <= 1 && ndc.z() <= 1)
+          << what << " at (" << p.x() << ", " << p.y() << ", " << p.z() << ") projects to ("
+          << ndc.x() << ", " << ndc.y() << ", " << ndc.z() << ")";
+    };
+    v->resetView();
+    inside(v->startMarker(), "start");
+    inside(v->vehiclePosition(), "vehicle");
+    if (v->hasTarget()) inside(v->targetMarker(), "target");
+    ASSERT_TRUE(runToEnd(w));
+    w.repaintNow();
+    inside(v->vehiclePosition(), "vehicle at the end");
+    inside(v->startMarker(), "start at the end");
+    if (v->hasTarget()) inside(v->targetMarker(), "target at the end");
+    for (std::size_t i = 0; i < v->flownPath().size(); i += 97)
+      inside(v->flownPath()[i], "flown path");
+    EXPECT_TRUE(v->legendText().contains(QStringLiteral("grid"))) << v->legendText().toStdString();
+  }
+}

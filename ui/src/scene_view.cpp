@@ -1,5 +1,11 @@
 #include "scene_view.h"
 
+#include <QVector4D>
+
+#include <functional>
+
+#include <QLabel>
+
 #include <QEventLoop>
 #include <QSaveFile>
 #include <QTimer>
@@ -35,11 +41,18 @@ namespace {
 class ZUpOrbitController : public Qt3DExtras::QAbstractCameraController {
  public:
   explicit ZUpOrbitController(Qt3DCore::QNode* parent) : QAbstractCameraController(parent) {}
+  /// Called when the user moves the camera (a drag or the wheel).
+  std::function<void()> onUserMove;
 
  private:
   void moveCamera(const InputState& s, float dt) override {
     Qt3DRender::QCamera* cam = camera();
     if (!cam) return;
+    const bool dragging =
+        s.leftMouseButtonActive || s.rightMouseButtonActive || s.middleMouseButtonActive;
+    const bool input =
+        (dragging && (s.rxAxisValue != 0 || s.ryAxisValue != 0)) || s.tzAxisValue != 0;
+    if (input && onUserMove) onUserMove();
     if (s.leftMouseButtonActive) {
       cam->panAboutViewCenter(-s.rxAxisValue * lookSpeed() * dt, QVector3D(0, 0, 1));
       cam->tiltAboutViewCenter(-s.ryAxisValue * lookSpeed() * dt);
@@ -136,9 +149,21 @@ SceneView::SceneView(QWidget* parent) : QWidget(parent) {
   container_ = QWidget::createWindowContainer(window_, this);
   container_->setMinimumSize(200, 150);
   container_->setFocusPolicy(Qt::StrongFocus);
+  container_->installEventFilter(this);
   auto* lay = new QVBoxLayout(this);
   lay->setContentsMargins(0, 0, 0, 0);
-  lay->addWidget(container_);
+  lay->setSpacing(0);
+  lay->addWidget(container_, 1);
+  // The legend and the scale, under the view (a native 3D window cannot be overlaid).
+  legend_ = new QLabel(this);
+  legend_->setObjectName(QStringLiteral("sceneLegend"));
+  legend_->setWordWrap(true);
+  legend_->setTextFormat(Qt::RichText);
+  legend_->setContentsMargins(4, 2, 4, 2);
+  QFont small = legend_->font();
+  small.setPointSizeF(small.pointSizeF() * 0.85);
+  legend_->setFont(small);
+  lay->addWidget(legend_);
 
   root_ = new Qt3DCore::QEntity;
   buildStatic();
@@ -151,12 +176,25 @@ SceneView::SceneView(QWidget* parent) : QWidget(parent) {
   ctrl->setCamera(cam);
   ctrl->setLinearSpeed(20.0f);
   ctrl->setLookSpeed(180.0f);
-  home_center_ = QVector3D(0, 0, 2);
-  home_pos_ = QVector3D(5, -7, 5);
+  ctrl->onUserMove = [this] { user_moved_ = true; };
+  scene_lo_ = framed_lo_ = QVector3D(-1, -1, 0);
+  scene_hi_ = framed_hi_ = QVector3D(1, 1, 2);
+  updateLegend();
   resetView();
 }
 
 SceneView::~SceneView() = default;
+
+bool SceneView::eventFilter(QObject* watched, QEvent* event) {
+  if (watched == container_ && event->type() == QEvent::Resize && container_->height() > 0) {
+    // The camera's aspect follows the view (a dock resized, a layout reset); the framing too,
+    // unless the user placed the camera.
+    window_->camera()->setAspectRatio(static_cast<float>(container_->width()) /
+                                      static_cast<float>(container_->height()));
+    if (!user_moved_ && !follow_) fitView();
+  }
+  return QWidget::eventFilter(watched, event);
+}
 
 void SceneView::buildStatic() {
   // Light from above and behind the default camera.
@@ -166,33 +204,41 @@ void SceneView::buildStatic() {
   light->setIntensity(1.0f);
   light_entity->addComponent(light);
 
-  // Ground grid, 1 m spacing.
+  // Ground grid and axes (their spacing follows the scene: buildGrid).
   grid_ = std::make_unique<LineGeometry>(root_, QColor(0xc8, 0xcc, 0xd2), false);
-  std::vector<QVector3D> g;
-  for (int i = -10; i <= 10; ++i) {
-    g.push_back(toQ(i, -10, 0));
-    g.push_back(toQ(i, 10, 0));
-    g.push_back(toQ(-10, i, 0));
-    g.push_back(toQ(10, i, 0));
-  }
-  grid_->setPoints(g);
   const QColor axis_colors[3] = {QColor(220, 40, 40), QColor(40, 170, 40), QColor(40, 80, 220)};
-  for (int a = 0; a < 3; ++a) {
+  for (int a = 0; a < 3; ++a)
     axes_[a] = std::make_unique<LineGeometry>(root_, axis_colors[a], false);
-    QVector3D e;
-    e[a] = 1.0f;
-    axes_[a]->setPoints({QVector3D(), e});
-  }
+  buildGrid(1.0f, 10);
+  // The start (green) and the set-point target (orange), spheres sized to the scene.
+  auto marker = [this](const QColor& c, Qt3DCore::QTransform*& tf) {
+    auto* e = new Qt3DCore::QEntity(root_);
+    auto* mesh = new Qt3DExtras::QSphereMesh(e);
+    mesh->setRadius(1.0f);
+    mesh->setRings(12);
+    mesh->setSlices(16);
+    tf = new Qt3DCore::QTransform(e);
+    e->addComponent(mesh);
+    e->addComponent(tf);
+    e->addComponent(shaded(e, c));
+    return e;
+  };
+  marker(QColor(0x2c, 0xa0, 0x2c), start_tf_);
+  target_entity_ = marker(QColor(0xff, 0x8c, 0x1a), target_tf_);
   // Dashed (every other segment), as in the plots, so the flown path shows where they coincide.
   reference_ = std::make_unique<LineGeometry>(root_, QColor(0x90, 0x90, 0x90), false);
   flown_line_ = std::make_unique<LineGeometry>(root_, QColor(0x10, 0x6e, 0xd8), true);
 
   // The vehicle: rotors 1/3 on the body x axis (1 at +x, the nose), 2/4 on y (4 at +y), as the
   // mixer (3.4) places them.
-  auto* vehicle = new Qt3DCore::QEntity(root_);
-  vehicle_tf_ = new Qt3DCore::QTransform(vehicle);
-  vehicle->addComponent(vehicle_tf_);
-  vehicle->setObjectName(QStringLiteral("vehicle"));
+  auto* posed = new Qt3DCore::QEntity(root_);
+  vehicle_tf_ = new Qt3DCore::QTransform(posed);
+  posed->addComponent(vehicle_tf_);
+  posed->setObjectName(QStringLiteral("vehicle"));
+  // The model under the pose, scaled up in large scenes so that it stays visible.
+  auto* vehicle = new Qt3DCore::QEntity(posed);
+  model_tf_ = new Qt3DCore::QTransform(vehicle);
+  vehicle->addComponent(model_tf_);
   const float l = 0.24f;
   for (int a = 0; a < 2; ++a) {
     auto* arm = new Qt3DCore::QEntity(vehicle);
@@ -230,6 +276,7 @@ void SceneView::clear(const Scenario& sc) {
   stride_ = 1;
   seen_ = 0;
   path_dirty_ = true;
+  path_box_ = false;
   setReference(sc);
   const InitialState& is = sc.initial_state;
   setPose(makeState(is.position_m, is.velocity_mps, is.euler_rad, is.euler_rates_radps));
@@ -238,39 +285,105 @@ void SceneView::clear(const Scenario& sc) {
 }
 
 void SceneView::setReference(const Scenario& sc) {
-  // Reference path, sampled analytically (none for open loop).
+  // Reference path, sampled analytically (none for open loop). PID runs track z only (x, y are
+  // not controlled): their reference is the vertical through the start.
   std::vector<QVector3D> ref;
-  QVector3D lo(-1, -1, 0), hi(1, 1, 1);
+  const Eigen::Vector3d& p0 = sc.initial_state.position_m;
   if (sc.controller != ControllerType::kOpenLoop) {
     const int n = 2000;
     for (int i = 0; i <= n; ++i) {
       const ReferenceSample r = evaluateReference(sc.reference, sc.duration_s * i / n);
-      if (sc.controller == ControllerType::kPid) {
-        ref.push_back(
-            toQ(sc.initial_state.position_m.x(), sc.initial_state.position_m.y(), r.pos_m.z()));
-      } else {
+      if (sc.controller == ControllerType::kPid)
+        ref.push_back(toQ(p0.x(), p0.y(), r.pos_m.z()));
+      else
         ref.push_back(toQ(r.pos_m.x(), r.pos_m.y(), r.pos_m.z()));
-      }
     }
   }
-  if (ref.size() < 2) ref = {QVector3D(), QVector3D()};
-  if (ref.size() % 2) ref.pop_back();  // pairs of points: one dash each
-  for (const QVector3D& p : ref) {
+  start_ = toQ(p0.x(), p0.y(), p0.z());
+  has_target_ =
+      sc.controller != ControllerType::kOpenLoop && sc.reference.type == ReferenceType::kSetpoint;
+  if (has_target_) {
+    const Eigen::Vector3d& t = sc.reference.setpoint.position_m;
+    target_ = sc.controller == ControllerType::kPid ? toQ(p0.x(), p0.y(), t.z())
+                                                    : toQ(t.x(), t.y(), t.z());
+  }
+  // The scene's box: the reference, the start, the target.
+  QVector3D lo = start_, hi = start_;
+  auto grow = [&](const QVector3D& p) {
     for (int a = 0; a < 3; ++a) {
       lo[a] = std::min(lo[a], p[a]);
       hi[a] = std::max(hi[a], p[a]);
     }
-  }
+  };
+  for (const QVector3D& p : ref)
+    grow(p);
+  if (has_target_) grow(target_);
+  scene_lo_ = lo;
+  scene_hi_ = hi;
+  if (ref.size() < 2) ref = {start_, start_};
+  if (ref.size() % 2) ref.pop_back();  // pairs of points: one dash each
   reference_->setPoints(ref);
-  const Eigen::Vector3d& p0 = sc.initial_state.position_m;
-  for (int a = 0; a < 3; ++a) {
-    lo[a] = std::min(lo[a], static_cast<float>(p0[a]));
-    hi[a] = std::max(hi[a], static_cast<float>(p0[a]));
-  }
-  const QVector3D center = (lo + hi) / 2;
+
+  target_entity_->setEnabled(has_target_);
+  start_tf_->setTranslation(start_);
+  target_tf_->setTranslation(has_target_ ? target_ : start_);
+  applyScale(lo, hi);
+}
+
+void SceneView::applyScale(const QVector3D& lo, const QVector3D& hi) {
+  // Sizes follow what is framed: the grid spacing (1-2-5 m) and reach, the markers, the vehicle.
   const float extent = std::max({hi.x() - lo.x(), hi.y() - lo.y(), hi.z() - lo.z(), 1.0f});
-  home_center_ = center;
-  home_pos_ = center + QVector3D(1.1f, -1.6f, 0.9f).normalized() * (1.6f * extent + 2.0f);
+  float step = 1;
+  while (extent / step > 12)
+    step *= (static_cast<int>(std::lround(std::log10(step) * 3)) % 3 == 1) ? 2.5f : 2.0f;
+  const float reach = std::max(
+      {std::abs(lo.x()), std::abs(hi.x()), std::abs(lo.y()), std::abs(hi.y()), 10.0f * step});
+  const int half_lines = static_cast<int>(std::ceil(reach / step)) + 1;
+  if (step != grid_step_ || half_lines != grid_half_lines_) buildGrid(step, half_lines);
+  const float r = std::max(0.06f, 0.012f * extent);
+  start_tf_->setScale(r);
+  target_tf_->setScale(r * 1.3f);
+  vehicle_scale_ = std::clamp(std::round(extent / 6.0f), 1.0f, 50.0f);
+  model_tf_->setScale(vehicle_scale_);
+  updateLegend();
+}
+
+void SceneView::buildGrid(float step, int half_lines) {
+  grid_step_ = step;
+  grid_half_lines_ = half_lines;
+  const float h = step * half_lines;
+  std::vector<QVector3D> g;
+  for (int i = -half_lines; i <= half_lines; ++i) {
+    const float v = step * i;
+    g.push_back(QVector3D(v, -h, 0));
+    g.push_back(QVector3D(v, h, 0));
+    g.push_back(QVector3D(-h, v, 0));
+    g.push_back(QVector3D(h, v, 0));
+  }
+  grid_->setPoints(g);
+  for (int a = 0; a < 3; ++a) {
+    QVector3D e;
+    e[a] = step;  // each axis is one grid step long
+    axes_[a]->setPoints({QVector3D(), e});
+  }
+}
+
+QString SceneView::legendText() const {
+  return legend_->text();
+}
+
+void SceneView::updateLegend() {
+  QString step = QString::number(static_cast<double>(grid_step_), 'g', 3);
+  QString text = tr("grid %1 m; axes %1 m: <span style=\"color:#dc2828\">x</span> "
+                    "<span style=\"color:#28aa28\">y</span> <span style=\"color:#2850dc\">z</span> "
+                    "&nbsp; <span style=\"color:#106ed8\">━</span> flown &nbsp; "
+                    "<span style=\"color:#909090\">╌</span> reference &nbsp; "
+                    "<span style=\"color:#2ca02c\">●</span> start")
+                     .arg(step);
+  if (has_target_) text += tr(" &nbsp; <span style=\"color:#ff8c1a\">●</span> target");
+  if (vehicle_scale_ > 1)
+    text += tr(" &nbsp; vehicle drawn %1× size").arg(static_cast<double>(vehicle_scale_));
+  legend_->setText(text);
 }
 
 void SceneView::setPose(const State& s) {
@@ -293,7 +406,16 @@ void SceneView::append(const std::vector<Sample>& batch) {
       keepEveryOther(flown_);
       stride_ *= 2;
     }
-    flown_.push_back(toQ(smp.s[ix::x], smp.s[ix::y], smp.s[ix::z]));
+    const QVector3D p = toQ(smp.s[ix::x], smp.s[ix::y], smp.s[ix::z]);
+    flown_.push_back(p);
+    if (!path_box_) {
+      path_lo_ = path_hi_ = p;
+      path_box_ = true;
+    }
+    for (int a = 0; a < 3; ++a) {
+      path_lo_[a] = std::min(path_lo_[a], p[a]);
+      path_hi_[a] = std::max(path_hi_[a], p[a]);
+    }
     path_dirty_ = true;
   }
   if (!batch.empty()) setPose(batch.back().s);
@@ -312,9 +434,57 @@ void SceneView::redraw() {
   if (follow_) {
     Qt3DRender::QCamera* cam = window_->camera();
     const QVector3D offset = cam->position() - cam->viewCenter();
-    cam->setViewCenter(last_vehicle_);
-    cam->setPosition(last_vehicle_ + offset);
+    setCamera(last_vehicle_, last_vehicle_ + offset);
+  } else if (!user_moved_ && path_box_) {
+    // The flown path left the framed box: frame again (unless the user placed the camera).
+    bool outside = false;
+    for (int a = 0; a < 3; ++a)
+      outside = outside || path_lo_[a] < framed_lo_[a] || path_hi_[a] > framed_hi_[a];
+    if (outside) fitView();
   }
+}
+
+void SceneView::setCamera(const QVector3D& center, const QVector3D& position) {
+  Qt3DRender::QCamera* cam = window_->camera();
+  cam->setUpVector(QVector3D(0, 0, 1));
+  cam->setViewCenter(center);
+  cam->setPosition(position);
+}
+
+void SceneView::fitView() {
+  QVector3D lo = scene_lo_, hi = scene_hi_;
+  if (path_box_)
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], path_lo_[a]);
+      hi[a] = std::max(hi[a], path_hi_[a]);
+    }
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = std::min(lo[a], last_vehicle_[a]);
+    hi[a] = std::max(hi[a], last_vehicle_[a]);
+  }
+  // A margin, so that a path growing a little does not refit at every batch.
+  const QVector3D pad = (hi - lo) * 0.1f + QVector3D(0.3f, 0.3f, 0.3f);
+  framed_lo_ = lo - pad;
+  framed_hi_ = hi + pad;
+  applyScale(lo, hi);
+  const QVector3D center = (lo + hi) / 2;
+  const float radius = std::max(0.5f * (hi - lo).length() + 0.3f * vehicle_scale_, 1.0f);
+  // The sphere around the box fits the narrower of the two fields of view.
+  Qt3DRender::QCamera* cam = window_->camera();
+  const float vfov = cam->fieldOfView() * 3.14159265f / 180.0f;
+  const float aspect = std::max(cam->aspectRatio(), 0.1f);
+  const float half = std::min(vfov / 2, std::atan(std::tan(vfov / 2) * aspect));
+  const float distance = radius / std::sin(half) * 1.05f;
+  const QVector3D dir = QVector3D(1.1f, -1.6f, 0.9f).normalized();
+  cam->setFarPlane(std::max(2000.0f, 4 * distance));
+  setCamera(center, center + dir * distance);
+}
+
+QVector3D SceneView::project(const QVector3D& world) const {
+  Qt3DRender::QCamera* cam = window_->camera();
+  const QVector4D clip = cam->projectionMatrix() * cam->viewMatrix() * QVector4D(world, 1.0f);
+  if (clip.w() <= 0) return QVector3D(0, 0, 2);  // behind the camera
+  return clip.toVector3D() / clip.w();
 }
 
 void SceneView::setOverlays(const std::vector<std::pair<std::vector<QVector3D>, QColor>>& paths) {
@@ -334,10 +504,8 @@ void SceneView::setFollow(bool follow) {
 }
 
 void SceneView::resetView() {
-  Qt3DRender::QCamera* cam = window_->camera();
-  cam->setUpVector(QVector3D(0, 0, 1));
-  cam->setViewCenter(home_center_);
-  cam->setPosition(home_pos_);
+  user_moved_ = false;
+  fitView();
   if (follow_) redraw();
 }
 

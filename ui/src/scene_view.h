@@ -4,6 +4,7 @@
 // Left drag orbits about the world z axis, right drag pans, the wheel zooms; "follow" keeps the
 // vehicle at the view centre. World frame z-up, as in the model.
 
+#include <QLabel>
 #include <QMatrix4x4>
 #include <QVector3D>
 #include <QWidget>
@@ -69,7 +70,22 @@ class SceneView : public QWidget {
 
   void setFollow(bool follow);
   bool follow() const { return follow_; }
+  /// Frames what matters: the reference, the flown path, the start, the target and the vehicle
+  /// (and forgets that the user moved the camera, so the view refits as the path grows).
   void resetView();
+  /// Whether the user moved the camera since the last reset (then the view no longer refits).
+  bool userMovedCamera() const { return user_moved_; }
+  /// Where a world point lands in the view, in normalised device coordinates (x, y in [-1, 1]
+  /// when inside the viewport; z > 1 or w <= 0 behind the camera). For tests.
+  QVector3D project(const QVector3D& world) const;
+  /// The start and the target markers (the target exists for set points only).
+  QVector3D startMarker() const { return start_; }
+  bool hasTarget() const { return has_target_; }
+  QVector3D targetMarker() const { return target_; }
+  /// The last vehicle position shown.
+  QVector3D vehiclePosition() const { return last_vehicle_; }
+  /// The legend under the view ("grid 1 m, ..."), for tests.
+  QString legendText() const;
 
   /// Scene model, for tests and for the status bar.
   int flownPathPoints() const;
@@ -87,9 +103,17 @@ class SceneView : public QWidget {
 
   static constexpr std::size_t kMaxPathPoints = 200000;
 
+ protected:
+  bool eventFilter(QObject* watched, QEvent* event) override;
+
  private:
   void setPose(const State& s);
   void buildStatic();
+  void buildGrid(float step, int half_lines);
+  void applyScale(const QVector3D& lo, const QVector3D& hi);
+  void fitView();
+  void setCamera(const QVector3D& center, const QVector3D& position);
+  void updateLegend();
 
   Qt3DExtras::Qt3DWindow* window_;
   QWidget* container_;
@@ -106,7 +130,23 @@ class SceneView : public QWidget {
   std::size_t stride_ = 1, seen_ = 0;
   bool path_dirty_ = false;
   bool follow_ = false;
-  QVector3D home_pos_, home_center_, last_vehicle_;
+  QVector3D last_vehicle_;
+  // Framing: the box of the reference, the start and the target; the flown path's box; the box
+  // the camera frames now.
+  QVector3D scene_lo_, scene_hi_, path_lo_, path_hi_, framed_lo_, framed_hi_;
+  bool path_box_ = false;
+  bool user_moved_ = false;
+  bool moving_camera_ = false;  // our own camera moves are not the user's
+  QVector3D start_, target_;
+  bool has_target_ = false;
+  Qt3DCore::QTransform* start_tf_ = nullptr;
+  Qt3DCore::QTransform* target_tf_ = nullptr;
+  Qt3DCore::QEntity* target_entity_ = nullptr;
+  Qt3DCore::QTransform* model_tf_ =
+      nullptr;  // the vehicle model's scale (drawn enlarged in big scenes)
+  float vehicle_scale_ = 1, grid_step_ = 1;
+  int grid_half_lines_ = 0;
+  QLabel* legend_ = nullptr;
 };
 
 }  // namespace quadtrack::ui
