@@ -639,14 +639,35 @@ TEST(CompareRuns, PinnedRunsAreOverlaidAndTheTableEqualsTheCoreMetrics) {
   EXPECT_TRUE(bytes.startsWith("published.t,published.x,published.y,published.z"));
   EXPECT_TRUE(bytes.contains(",Qx100.t,Qx100.x,"));
   EXPECT_EQ(bytes.count('\n'), 4002);
-  // Each chart names one overlay series after each pinned run: its legend entry (the others are
-  // "run: y", ... with their legend entries hidden). Seen on screen in the README screenshot.
+  // Each pinned run draws the signals of a chart in its own colour family, solid (never taken for
+  // a dashed reference), under one legend entry with its name; the crosshair readout lists every
+  // run at its time.
   for (int c = 0; c < w.plots()->chartCount(); ++c) {
-    int named = 0;
-    for (QAbstractSeries* s : w.plots()->chart(c)->series())
+    int named = 0, of_runs = 0;
+    for (QAbstractSeries* s : w.plots()->chart(c)->series()) {
       if (s->name() == QStringLiteral("published") || s->name() == QStringLiteral("Qx100")) ++named;
+      if (!s->name().startsWith(QStringLiteral("published")) &&
+          !s->name().startsWith(QStringLiteral("Qx100")))
+        continue;
+      ++of_runs;
+      const auto* line = qobject_cast<QLineSeries*>(s);
+      ASSERT_NE(line, nullptr);
+      EXPECT_EQ(line->pen().style(), Qt::SolidLine) << s->name().toStdString();
+    }
     EXPECT_EQ(named, 2) << "chart " << c;
+    EXPECT_GE(of_runs, 2) << "chart " << c;
+    const QString text = w.plots()->view(c)->readout(10.0);
+    EXPECT_TRUE(text.contains(QStringLiteral("\npublished: "))) << text.toStdString();
+    EXPECT_TRUE(text.contains(QStringLiteral("\nQx100: "))) << text.toStdString();
   }
+  // References are thin dashed lines ("x ref").
+  bool x_ref = false;
+  for (QAbstractSeries* s : w.plots()->chart(0)->series()) {
+    if (s->name() != QStringLiteral("x ref")) continue;
+    x_ref = true;
+    EXPECT_EQ(qobject_cast<QLineSeries*>(s)->pen().style(), Qt::DashLine);
+  }
+  EXPECT_TRUE(x_ref);
   ASSERT_TRUE(w.exportPlot(-1, dir.filePath(QStringLiteral("pinned.png"))).isEmpty());
   w.clearPins();
   EXPECT_EQ(w.plots()->overlaySeriesCount(), 0);

@@ -245,6 +245,24 @@ PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
         if (!std::isnan(v))
           text += QStringLiteral("\n%1 = %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
       }
+      // Every pinned run at the same time, by its name.
+      for (const Overlay& ov : overlays_) {
+        const std::vector<Sample>& smp = *ov.samples;
+        if (smp.empty()) continue;
+        auto it = std::lower_bound(smp.begin(), smp.end(), t,
+                                   [](const Sample& a, double tt) { return a.t < tt; });
+        if (it == smp.end()) it = smp.end() - 1;
+        if (it != smp.begin() && std::abs((it - 1)->t - t) < std::abs(it->t - t)) --it;
+        QStringList values;
+        for (const Signal& sig : signals_) {
+          if (sig.chart != i || sig.series->name().endsWith(QStringLiteral(" ref"))) continue;
+          const double v = sig.value(*it);
+          if (!std::isnan(v))
+            values << QStringLiteral("%1 %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
+        }
+        if (!values.isEmpty())
+          text += QStringLiteral("\n%1: %2").arg(ov.name, values.join(QStringLiteral(", ")));
+      }
       return text;
     };
   }
@@ -255,13 +273,13 @@ PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
     addSignal(0, QString::fromUtf8(xyz[i]), cols[i], false,
               [i](const Sample& s) { return s.s[2 * i]; });
   for (int i = 0; i < 3; ++i)
-    addSignal(0, QString::fromUtf8(xyz[i]) + QStringLiteral("_ref"), cols[i], true,
+    addSignal(0, QString::fromUtf8(xyz[i]) + QStringLiteral(" ref"), cols[i], true,
               [i](const Sample& s) { return s.pos_ref[i]; });
   for (int i = 0; i < 3; ++i)
     addSignal(1, QString::fromUtf8(eul[i]), cols[i], false,
               [i](const Sample& s) { return s.s[ix::phi + 2 * i]; });
   for (int i = 0; i < 3; ++i)
-    addSignal(1, QString::fromUtf8(eul[i]) + QStringLiteral("_ref"), cols[i], true,
+    addSignal(1, QString::fromUtf8(eul[i]) + QStringLiteral(" ref"), cols[i], true,
               [i](const Sample& s) { return s.euler_ref[i]; });
   for (int i = 0; i < 4; ++i)
     addSignal(2, QStringLiteral("Ω%1").arg(i + 1), kRotor[i], false,
@@ -296,7 +314,7 @@ void PlotPanel::addSignal(int c, const QString& name, QColor color, bool dashed,
                           std::function<double(const Sample&)> value) {
   auto* s = new QLineSeries;
   s->setName(name);
-  QPen pen(color, dashed ? 1.5 : 2.0);
+  QPen pen(color, dashed ? 1.0 : 2.0);  // references: thin and dashed, with a legend entry
   if (dashed) pen.setStyle(Qt::DashLine);
   s->setPen(pen);
   chart(c)->addSeries(s);
@@ -339,17 +357,17 @@ void PlotPanel::clear(const Scenario& sc) {
 }
 
 void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
+  overlays_ = overlays;
   for (OverlaySeries& o : overlay_series_) {
     chart(o.chart)->removeSeries(o.series);
     delete o.series;
   }
   overlay_series_.clear();
-  const Qt::PenStyle styles[4] = {Qt::SolidLine, Qt::DashLine, Qt::DotLine, Qt::DashDotLine};
   for (const Overlay& ov : overlays) {
     // The same signals as the live run (the first signals of each chart), decimated once.
     int per_chart[4] = {0, 0, 0, 0};
     for (const Signal& sig : signals_) {
-      const bool ref = sig.series->name().endsWith(QStringLiteral("_ref"));
+      const bool ref = sig.series->name().endsWith(QStringLiteral(" ref"));
       const bool component_error = sig.chart == 3 && sig.series->name() != QStringLiteral("|e|");
       if (ref || component_error) continue;
       MinMaxDecimator dec;
@@ -358,9 +376,12 @@ void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
       if (dec.empty()) continue;
       auto* s = new QLineSeries;
       const int k = per_chart[sig.chart]++;
-      s->setName(k == 0 ? ov.name : ov.name + QStringLiteral(": ") + sig.series->name());
-      QPen pen(ov.color, 1.3);
-      pen.setStyle(styles[k % 4]);
+      // One colour family per pinned run (a shade per signal), solid, so that it is never taken
+      // for a reference; a legend entry per signal.
+      // The legend names each run once (its first signal); the crosshair names every value.
+      s->setName(k == 0 ? ov.name : ov.name + QLatin1Char(' ') + sig.series->name());
+      const int shade[4] = {100, 145, 70, 120};
+      QPen pen(k % 2 ? ov.color.lighter(shade[k % 4]) : ov.color.darker(shade[k % 4]), 1.3);
       s->setPen(pen);
       QList<QPointF> pts;
       for (const auto& p : dec.points(static_cast<std::size_t>(pointBudget(sig.chart))))
@@ -396,8 +417,11 @@ void PlotPanel::redraw() {
       for (const auto& p : dec)
         pts.append(QPointF(p.t, p.v));
       s.series->replace(pts);
-      // References share their signal's colour, dashed; their legend entries are left out.
-      const bool in_legend = !s.dec.empty() && !s.series->name().endsWith(QStringLiteral("_ref"));
+      // References share their signal's colour, thin and dashed, with a legend entry ("x ref")
+      // while no run is pinned (then the legend names the pinned runs instead: it has room for
+      // about ten entries).
+      const bool is_ref = s.series->name().endsWith(QStringLiteral(" ref"));
+      const bool in_legend = !s.dec.empty() && (!is_ref || overlay_series_.empty());
       for (QLegendMarker* lm : chart(c)->legend()->markers(s.series))
         lm->setVisible(in_legend);
       if (s.dec.empty()) continue;

@@ -127,6 +127,7 @@ class PlotPanel : public QWidget {
     double lo, hi;
   };
   std::vector<OverlaySeries> overlay_series_;
+  std::vector<Overlay> overlays_;  // what the crosshair reads of the pinned runs
   const SampleStore* store_ = nullptr;
   double duration_ = 1;
   double diverged_t_ = -1;
