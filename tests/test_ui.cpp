@@ -1116,3 +1116,45 @@ TEST(Desktop3D, TheViewFramesTheVehicleTheStartAndTheTarget) {
     EXPECT_TRUE(v->legendText().contains(QStringLiteral("grid"))) << v->legendText().toStdString();
   }
 }
+
+TEST(DesktopReplay, ScrubbingPosesTheVehicleAtTheLoggedStateAndMovesEveryCursor) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(runToEnd(w));
+  w.repaintNow();
+  ASSERT_TRUE(w.replaySlider()->isEnabled());
+  const auto& smp = w.store().samples();
+  ASSERT_GT(smp.size(), 1000u);
+  for (double t : {0.0, 2.75, 17.31, 40.0}) {
+    ASSERT_TRUE(w.setReplayTime(t));
+    const Sample& s = smp[w.store().nearest(t)];
+    EXPECT_EQ(w.replayTime(), s.t);
+    // The vehicle's pose is the logged state at that instant, exactly (floats of the doubles).
+    const QMatrix4x4 m = w.scene()->vehicleTransform();
+    EXPECT_EQ(m(0, 3), static_cast<float>(s.s[quadtrack::ix::x]));
+    EXPECT_EQ(m(1, 3), static_cast<float>(s.s[quadtrack::ix::y]));
+    EXPECT_EQ(m(2, 3), static_cast<float>(s.s[quadtrack::ix::z]));
+    const Eigen::Matrix3d R = quadtrack::rotationWB(
+        s.s[quadtrack::ix::phi], s.s[quadtrack::ix::theta], s.s[quadtrack::ix::psi]);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c)
+        EXPECT_EQ(m(r, c), static_cast<float>(R(r, c)));
+    // One cursor: every plot's crosshair and the slider.
+    for (int c = 0; c < w.plots()->chartCount(); ++c)
+      EXPECT_EQ(w.plots()->view(c)->crosshairTime(), s.t) << "plot " << c;
+    EXPECT_EQ(smp[static_cast<std::size_t>(w.replaySlider()->value())].t, s.t);
+  }
+  // The slider drives it too; playing advances through the stored run without re-simulating.
+  w.replaySlider()->setValue(100);
+  EXPECT_EQ(w.replayTime(), smp[100].t);
+  const int rows = static_cast<int>(smp.size());
+  w.setPacing(10);
+  w.playReplay(true);
+  QTest::qWait(400);
+  EXPECT_GT(w.replayTime(), smp[100].t + 1.0) << "10x for 0.4 s: about 4 s of flight";
+  w.playReplay(false);
+  EXPECT_EQ(static_cast<int>(w.store().samples().size()), rows) << "no new samples: no re-run";
+  EXPECT_TRUE(w.runEnded());
+}

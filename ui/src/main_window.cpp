@@ -8,6 +8,7 @@
 #include <QMessageBox>
 #include <QScreen>
 #include <QSettings>
+#include <QSignalBlocker>
 #include <QSplitter>
 #include <QStatusBar>
 #include <QStyle>
@@ -66,6 +67,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   controller_panel_ = new ControllerPanel(&model_, this);
   buildDocks();
   buildActions();
+  buildReplay();
 
   time_label_ = new QLabel(this);
   rtf_label_ = new QLabel(this);
@@ -636,6 +638,7 @@ void MainWindow::resetRun() {
   onScenarioReplaced();
 }
 void MainWindow::setPacing(double factor) {
+  pacing_factor_ = factor;
   for (int i = 0; i < pacing_->count(); ++i)
     if (pacing_->itemData(i).toDouble() == factor) pacing_->setCurrentIndex(i);
   toWorker([w = worker_, factor] { w->setPacing(factor); });
@@ -692,6 +695,102 @@ void MainWindow::repaintNow() {
         tr("Not applied during the run (press Reset): %1").arg(q(status_.rejected)), 8000);
   }
   updateStatusBar();
+  updateReplayControls();
+}
+
+void MainWindow::buildReplay() {
+  // A time slider for a finished or paused run, beside the transport: it moves one cursor
+  // through every plot and poses the vehicle from the stored history (no re-simulation). The
+  // crosshair of a plot and this slider are the same cursor.
+  QToolBar* tb = addToolBar(tr("Replay"));
+  tb->setObjectName(QStringLiteral("replayToolbar"));
+  replay_play_ = tb->addAction(style()->standardIcon(QStyle::SP_MediaPlay), tr("Replay"));
+  replay_play_->setCheckable(true);
+  replay_play_->setToolTip(tr("Play the stored run from the cursor (at the chosen pacing)"));
+  connect(replay_play_, &QAction::toggled, this, [this](bool on) { playReplay(on); });
+  replay_slider_ = new QSlider(Qt::Horizontal, tb);
+  replay_slider_->setObjectName(QStringLiteral("replaySlider"));
+  replay_slider_->setMinimumWidth(120);
+  replay_slider_->setMaximumWidth(320);
+  replay_slider_->setToolTip(tr("Replay: drag through the finished or paused run"));
+  tb->addWidget(replay_slider_);
+  replay_label_ = new QLabel(tb);
+  replay_label_->setMinimumWidth(70);
+  tb->addWidget(replay_label_);
+  connect(replay_slider_, &QSlider::valueChanged, this, [this](int i) {
+    const auto& smp = store_.samples();
+    if (i >= 0 && static_cast<std::size_t>(i) < smp.size()) setReplayTime(smp[i].t);
+  });
+  for (int c = 0; c < plots_->chartCount(); ++c)
+    connect(plots_->view(c), &PlotView::crosshairMoved, this, [this](double t) {
+      if (!status_.running) setReplayTime(t);
+    });
+  replay_timer_.setInterval(33);
+  connect(&replay_timer_, &QTimer::timeout, this, [this] {
+    const auto& smp = store_.samples();
+    if (smp.empty() || status_.running) {
+      replay_play_->setChecked(false);
+      return;
+    }
+    const double speed = pacing_factor_ > 0 ? pacing_factor_ : 10.0;
+    const double dt = replay_clock_.restart() * 1e-3 * speed;
+    const double next =
+        std::min((std::isnan(replay_t_) ? smp.front().t : replay_t_) + dt, smp.back().t);
+    setReplayTime(next);
+    if (next >= smp.back().t) replay_play_->setChecked(false);
+  });
+  updateReplayControls();
+}
+
+void MainWindow::updateReplayControls() {
+  const bool can = !status_.running && !store_.samples().empty();
+  replay_slider_->setEnabled(can);
+  replay_play_->setEnabled(can);
+  {
+    const QSignalBlocker b(replay_slider_);
+    replay_slider_->setRange(0, std::max(0, static_cast<int>(store_.samples().size()) - 1));
+    if (!can || std::isnan(replay_t_)) replay_slider_->setValue(replay_slider_->maximum());
+  }
+  if (status_.running) {
+    replay_t_ = std::nan("");
+    replay_label_->clear();
+    for (int c = 0; c < plots_->chartCount(); ++c)
+      plots_->view(c)->setCursorPinned(false);
+  }
+}
+
+bool MainWindow::setReplayTime(double t) {
+  const auto& smp = store_.samples();
+  if (status_.running || smp.empty()) return false;
+  const std::size_t i = store_.nearest(t);
+  replay_t_ = smp[i].t;
+  {
+    const QSignalBlocker b(replay_slider_);
+    replay_slider_->setValue(static_cast<int>(i));
+  }
+  replay_label_->setText(QStringLiteral("t = %1 s").arg(replay_t_, 0, 'f', 2));
+  for (int c = 0; c < plots_->chartCount(); ++c) {
+    plots_->view(c)->setCursorPinned(true);
+    plots_->view(c)->showCrosshairAt(replay_t_);
+  }
+  scene_->showPose(smp[i].s);
+  return true;
+}
+
+void MainWindow::playReplay(bool on) {
+  if (on && (status_.running || store_.samples().empty())) on = false;
+  if (replay_play_->isChecked() != on) {
+    const QSignalBlocker b(replay_play_);
+    replay_play_->setChecked(on);
+  }
+  if (!on) {
+    replay_timer_.stop();
+    return;
+  }
+  const auto& smp = store_.samples();
+  if (std::isnan(replay_t_) || replay_t_ >= smp.back().t) setReplayTime(smp.front().t);
+  replay_clock_.start();
+  replay_timer_.start();
 }
 
 QString MainWindow::statusText() const {

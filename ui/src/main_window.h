@@ -10,6 +10,7 @@
 #include <QElapsedTimer>
 #include <QLabel>
 #include <QMainWindow>
+#include <QSlider>
 #include <QThread>
 #include <QTimer>
 #include <functional>
@@ -96,6 +97,16 @@ class MainWindow : public QMainWindow {
   /// True once the run has finished or diverged.
   bool runEnded() const { return status_.status != RunStatus::kRunning; }
 
+  // Replay: a finished or paused run scrubbed from its stored history, no re-simulation.
+  /// Moves the replay cursor to time t: the crosshair of every plot and the vehicle's pose.
+  /// Only when the run is not running; returns false otherwise (or with no history).
+  bool setReplayTime(double t);
+  double replayTime() const { return replay_t_; }
+  /// Plays the stored run from the cursor at the chosen pacing (as fast as possible: 10x).
+  void playReplay(bool on);
+  bool replayPlaying() const { return replay_timer_.isActive(); }
+  QSlider* replaySlider() { return replay_slider_; }
+
   // Help.
   /// Every shortcut of the menus and the mouse gestures: (keys, what it does).
   QList<QPair<QString, QString>> shortcutList() const;
@@ -129,6 +140,15 @@ class MainWindow : public QMainWindow {
   void buildActions();
   void buildDocks();
   QByteArray default_state_;
+  void buildReplay();
+  void updateReplayControls();
+  QSlider* replay_slider_ = nullptr;
+  QLabel* replay_label_ = nullptr;
+  QAction* replay_play_ = nullptr;
+  QTimer replay_timer_;
+  QElapsedTimer replay_clock_;
+  double replay_t_ = std::nan("");
+  double pacing_factor_ = 1;
   void placeDocksFor(QSize size);
   /// File dialogs that open in the folder their kind last used (scenarios, exports).
   QString askOpen(const QString& title, const QString& filter);

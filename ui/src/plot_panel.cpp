@@ -65,7 +65,8 @@ void PlotView::mouseMoveEvent(QMouseEvent* e) {
   const QPointF pos = chart()->mapFromScene(mapToScene(e->position().toPoint()));
   if (area.contains(pos) && readout) {
     showCrosshairAt(chart()->mapToValue(pos).x());
-  } else {
+    emit crosshairMoved(cross_t_);
+  } else if (!pinned_cursor_) {
     cross_t_ = std::nan("");
     cross_->hide();
     label_->hide();
@@ -113,6 +114,10 @@ void PlotView::mouseDoubleClickEvent(QMouseEvent* e) {
 }
 
 void PlotView::leaveEvent(QEvent* e) {
+  if (pinned_cursor_) {
+    QChartView::leaveEvent(e);
+    return;
+  }
   cross_t_ = std::nan("");
   cross_->hide();
   label_->hide();

@@ -44,6 +44,8 @@ class PlotView : public QChartView {
  signals:
   /// The user zoomed or panned (auto-range is then suspended).
   void userZoomed();
+  /// The user moved the crosshair to time t (hovering the plot).
+  void crosshairMoved(double t);
   void resetRequested();
 
  protected:
@@ -60,6 +62,10 @@ class PlotView : public QChartView {
   bool panning_ = false;
   QPointF last_;
   double cross_t_ = std::nan("");
+  bool pinned_cursor_ = false;  // a replay cursor: stays when the mouse leaves
+ public:
+  /// Keeps the crosshair after the mouse leaves (the replay cursor), or not.
+  void setCursorPinned(bool on) { pinned_cursor_ = on; }
 };
 
 class PlotPanel : public QWidget {

@@ -82,6 +82,8 @@ class SceneView : public QWidget {
   QVector3D startMarker() const { return start_; }
   bool hasTarget() const { return has_target_; }
   QVector3D targetMarker() const { return target_; }
+  /// Poses the vehicle at a stored state (replay); the next live sample poses it again.
+  void showPose(const State& s) { setPose(s); }
   /// The last vehicle position shown.
   QVector3D vehiclePosition() const { return last_vehicle_; }
   /// The legend under the view ("grid 1 m, ..."), for tests.
