@@ -4,6 +4,7 @@
 // and the vehicle in the 3D view, the curves in the plots.
 #include <gtest/gtest.h>
 
+#include <QApplication>
 #include <QDir>
 #include <QDockWidget>
 #include <QFile>
@@ -320,4 +321,39 @@ TEST(Screenshot, HelpBoxes) {
         QStringLiteral("/quadtrack-help-%1.png").arg(box == nullptr ? 0 : shot.height())));
     box->close();
   }
+}
+
+TEST(Screenshot, DarkTheme) {
+  MainWindow w;
+  prepare(w);
+  w.setPersistLayout(false);
+  w.resetLayout(QSize(1500, 900));
+  w.move(0, 0);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  w.setTheme(MainWindow::Theme::kDark);
+  ASSERT_TRUE(w.darkInUse());
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  waitUntil([&] { return w.runEnded(); });
+  w.repaintNow();
+  QTest::qWait(1200);
+  const QImage shot = w.grabWindowImage();
+  EXPECT_TRUE(shot.save(artifactDir() + QStringLiteral("/quadtrack-dark.png")));
+  // The plot backgrounds and the 3D view are dark; the curves still show.
+  const QRectF pa = w.plots()->chart(0)->plotArea();
+  PlotView* pv = w.plots()->view(0);
+  const QPoint tl = pv->mapTo(&w, pv->mapFromScene(w.plots()->chart(0)->mapToScene(pa.topLeft())));
+  const QRect r(tl, pa.size().toSize());
+  const int dark = countPixels(shot, r, [](const QColor& c) { return c.lightness() < 70; });
+  EXPECT_GT(dark, r.width() * r.height() / 2) << "plot background";
+  EXPECT_GT(colouredPixels(shot, r), 60) << "curves";
+  QWidget* view = w.scene()->container();
+  const QRect area3d(view->mapTo(&w, QPoint(0, 0)), view->size());
+  const int dark3d = countPixels(shot, area3d, [](const QColor& c) { return c.lightness() < 70; });
+  EXPECT_GT(dark3d, area3d.width() * area3d.height() / 2) << "3D background";
+  w.setTheme(MainWindow::Theme::kLight);
+  EXPECT_FALSE(w.darkInUse());
+  EXPECT_GT(QApplication::palette().color(QPalette::Window).lightness(), 128);
 }

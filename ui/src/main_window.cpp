@@ -6,6 +6,7 @@
 #include <QFileInfo>
 #include <QMenuBar>
 #include <QMessageBox>
+#include <QPalette>
 #include <QScreen>
 #include <QSettings>
 #include <QSignalBlocker>
@@ -100,6 +101,8 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
 
   default_state_ = saveState();
   QSettings settings;
+  setTheme(static_cast<Theme>(
+      std::clamp(settings.value(QStringLiteral("view/theme"), 0).toInt(), 0, 2)));
   placeDocksFor(defaultSize());
   restoreGeometry(settings.value(layoutKey(QStringLiteral("geometry"))).toByteArray());
   restoreState(settings.value(layoutKey(QStringLiteral("state"))).toByteArray());
@@ -317,6 +320,18 @@ void MainWindow::buildActions() {
   connect(follow_act_, &QAction::toggled, scene_, &SceneView::setFollow);
   view->addAction(tr("Reset 3D &view"), scene_, &SceneView::resetView);
   view->addSeparator();
+  QMenu* theme = view->addMenu(tr("&Theme"));
+  theme_group_ = new QActionGroup(this);
+  const std::pair<QString, Theme> themes[] = {{tr("Follow the &system"), Theme::kSystem},
+                                              {tr("&Light"), Theme::kLight},
+                                              {tr("&Dark"), Theme::kDark}};
+  for (const auto& [label, t] : themes) {
+    QAction* a = theme->addAction(label);
+    a->setCheckable(true);
+    a->setData(static_cast<int>(t));
+    theme_group_->addAction(a);
+    connect(a, &QAction::triggered, this, [this, t = t] { setTheme(t); });
+  }
   view->addAction(tr("Reset &layout"), this, [this] { resetLayout(); });
 
   QMenu* help = menuBar()->addMenu(tr("&Help"));
@@ -925,6 +940,74 @@ void MainWindow::closeEvent(QCloseEvent* e) {
     s.setValue(layoutKey(QStringLiteral("state")), saveState());
   }
   e->accept();
+}
+
+namespace {
+/// The palette and style the application started with: "follow the system" and "light" (when
+/// the system is light) go back to them.
+struct StartupLook {
+  QPalette palette;
+  QString style;
+  bool dark;
+};
+const StartupLook& startupLook() {
+  static const StartupLook look = [] {
+    StartupLook l{QApplication::palette(), QApplication::style()->name(), false};
+    l.dark = l.palette.color(QPalette::Window).lightness() < 128;
+    return l;
+  }();
+  return look;
+}
+QPalette darkPalette() {
+  QPalette p;
+  const QColor window(0x2b, 0x2e, 0x33), base(0x1f, 0x22, 0x26), text(0xe6, 0xe6, 0xe6);
+  p.setColor(QPalette::Window, window);
+  p.setColor(QPalette::WindowText, text);
+  p.setColor(QPalette::Base, base);
+  p.setColor(QPalette::AlternateBase, window);
+  p.setColor(QPalette::ToolTipBase, base);
+  p.setColor(QPalette::ToolTipText, text);
+  p.setColor(QPalette::Text, text);
+  p.setColor(QPalette::Button, window);
+  p.setColor(QPalette::ButtonText, text);
+  p.setColor(QPalette::BrightText, Qt::red);
+  p.setColor(QPalette::Link, QColor(0x5a, 0xa9, 0xff));
+  p.setColor(QPalette::Highlight, QColor(0x2f, 0x7f, 0xd8));
+  p.setColor(QPalette::HighlightedText, Qt::white);
+  p.setColor(QPalette::PlaceholderText, QColor(0x90, 0x90, 0x90));
+  for (auto role : {QPalette::WindowText, QPalette::Text, QPalette::ButtonText})
+    p.setColor(QPalette::Disabled, role, QColor(0x7a, 0x7a, 0x7a));
+  return p;
+}
+}  // namespace
+
+bool MainWindow::darkInUse() const {
+  return theme_ == Theme::kDark || (theme_ == Theme::kSystem && startupLook().dark);
+}
+
+void MainWindow::setTheme(Theme t) {
+  const StartupLook& look = startupLook();
+  theme_ = t;
+  const bool dark = darkInUse();
+  auto style = [](const QString& name) {
+    if (QApplication::style()->name().compare(name, Qt::CaseInsensitive) != 0)
+      QApplication::setStyle(name);
+  };
+  if (dark && !look.dark) {
+    style(QStringLiteral("Fusion"));  // a style that honours the palette
+    QApplication::setPalette(darkPalette());
+  } else if (!dark && look.dark) {
+    style(QStringLiteral("Fusion"));
+    QApplication::setPalette(QApplication::style()->standardPalette());
+  } else {
+    style(look.style);
+    QApplication::setPalette(look.palette);
+  }
+  plots_->setDark(dark);
+  scene_->setDark(dark);
+  for (QAction* a : theme_group_ ? theme_group_->actions() : QList<QAction*>())
+    a->setChecked(a->data().toInt() == static_cast<int>(t));
+  QSettings().setValue(QStringLiteral("view/theme"), static_cast<int>(t));
 }
 
 void MainWindow::resetLayout(QSize size) {

@@ -107,6 +107,14 @@ class MainWindow : public QMainWindow {
   bool replayPlaying() const { return replay_timer_.isActive(); }
   QSlider* replaySlider() { return replay_slider_; }
 
+  // Theme.
+  enum class Theme { kSystem, kLight, kDark };
+  /// Follow the system palette, or force light or dark (View -> Theme; remembered). Charts and
+  /// the 3D view follow.
+  void setTheme(Theme t);
+  Theme theme() const { return theme_; }
+  bool darkInUse() const;
+
   // Help.
   /// Every shortcut of the menus and the mouse gestures: (keys, what it does).
   QList<QPair<QString, QString>> shortcutList() const;
@@ -149,6 +157,8 @@ class MainWindow : public QMainWindow {
   QElapsedTimer replay_clock_;
   double replay_t_ = std::nan("");
   double pacing_factor_ = 1;
+  Theme theme_ = Theme::kSystem;
+  QActionGroup* theme_group_ = nullptr;
   void placeDocksFor(QSize size);
   /// File dialogs that open in the folder their kind last used (scenarios, exports).
   QString askOpen(const QString& title, const QString& filter);

@@ -74,6 +74,11 @@ void PlotView::mouseMoveEvent(QMouseEvent* e) {
   QChartView::mouseMoveEvent(e);
 }
 
+void PlotView::setCursorColors(const QColor& line, const QColor& text) {
+  cross_->setPen(QPen(line, 1, Qt::DashLine));
+  label_->setBrush(text);
+}
+
 void PlotView::showCrosshairAt(double t) {
   cross_t_ = t;
   placeCrosshair();
@@ -462,6 +467,35 @@ void PlotPanel::markDivergence(double t, const QString& reason) {
       lm->setVisible(true);
   }
   redraw();
+}
+
+void PlotPanel::setDark(bool dark) {
+  dark_ = dark;
+  const QColor bg = dark ? QColor(0x26, 0x29, 0x2d) : QColor(Qt::white);
+  const QColor text = dark ? QColor(0xe6, 0xe6, 0xe6) : QColor(0x20, 0x20, 0x20);
+  const QColor grid = dark ? QColor(0x45, 0x4a, 0x50) : QColor(0xdc, 0xdc, 0xdc);
+  const QColor line = dark ? QColor(0x9a, 0xa0, 0xa6) : QColor(0x70, 0x70, 0x70);
+  for (int c = 0; c < chartCount(); ++c) {
+    QChart* ch = chart(c);
+    ch->setBackgroundBrush(bg);
+    ch->setPlotAreaBackgroundVisible(false);
+    ch->setTitleBrush(text);
+    ch->legend()->setLabelColor(text);
+    for (QAbstractAxis* a : ch->axes()) {
+      a->setLabelsColor(text);
+      a->setTitleBrush(text);
+      a->setGridLineColor(grid);
+      a->setLinePenColor(line);
+    }
+    views_[c]->setBackgroundBrush(bg);
+    views_[c]->setCursorColors(dark ? QColor(220, 220, 220, 170) : QColor(80, 80, 80, 160), text);
+  }
+  for (Signal& sig : signals_) {
+    if (sig.series->name() != QStringLiteral("|e|")) continue;
+    QPen pen = sig.series->pen();
+    pen.setColor(dark ? QColor(0xd0, 0xd0, 0xd0) : kN);
+    sig.series->setPen(pen);
+  }
 }
 
 void PlotPanel::setFrozen(bool frozen) {

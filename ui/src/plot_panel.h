@@ -64,6 +64,8 @@ class PlotView : public QChartView {
   double cross_t_ = std::nan("");
   bool pinned_cursor_ = false;  // a replay cursor: stays when the mouse leaves
  public:
+  /// Colours of the crosshair and its readout (dark or light theme).
+  void setCursorColors(const QColor& line, const QColor& text);
   /// Keeps the crosshair after the mouse leaves (the replay cursor), or not.
   void setCursorPinned(bool on) { pinned_cursor_ = on; }
 };
@@ -95,6 +97,11 @@ class PlotPanel : public QWidget {
   };
   void setOverlays(const std::vector<Overlay>& overlays);
   int overlaySeriesCount() const { return static_cast<int>(overlay_series_.size()); }
+
+  /// Dark or light chart colours (backgrounds, text, grid, the crosshair; the series keep theirs
+  /// except the near-black norm, which turns light).
+  void setDark(bool dark);
+  bool dark() const { return dark_; }
 
   /// The crosshair reads values from here.
   void setStore(const SampleStore* store) { store_ = store; }
@@ -139,6 +146,7 @@ class PlotPanel : public QWidget {
   double diverged_t_ = -1;
   bool frozen_ = false;
   bool zoomed_ = false;
+  bool dark_ = false;
 };
 
 }  // namespace quadtrack::ui

@@ -368,6 +368,11 @@ void SceneView::buildGrid(float step, int half_lines) {
   }
 }
 
+void SceneView::setDark(bool dark) {
+  window_->defaultFrameGraph()->setClearColor(dark ? QColor(0x1e, 0x21, 0x24)
+                                                   : QColor(0xf4, 0xf6, 0xf8));
+}
+
 QString SceneView::legendText() const {
   return legend_->text();
 }

@@ -86,6 +86,8 @@ class SceneView : public QWidget {
   void showPose(const State& s) { setPose(s); }
   /// The last vehicle position shown.
   QVector3D vehiclePosition() const { return last_vehicle_; }
+  /// A dark or light background.
+  void setDark(bool dark);
   /// The legend under the view ("grid 1 m, ..."), for tests.
   QString legendText() const;
 
