@@ -15,6 +15,7 @@
 #include <QTest>
 #include <QToolBar>
 #include <cmath>
+#include <numbers>
 #include <sstream>
 
 #include "command_line.h"
@@ -1157,4 +1158,34 @@ TEST(DesktopReplay, ScrubbingPosesTheVehicleAtTheLoggedStateAndMovesEveryCursor)
   w.playReplay(false);
   EXPECT_EQ(static_cast<int>(w.store().samples().size()), rows) << "no new samples: no re-run";
   EXPECT_TRUE(w.runEnded());
+}
+
+TEST(DesktopPlots, AnglesInDegreesReReadTheHistory) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-roll")));
+  ASSERT_TRUE(runToEnd(w));
+  w.repaintNow();
+  double phi_max = 0;
+  for (const Sample& s : w.store().samples())
+    phi_max = std::max(phi_max, s.s[quadtrack::ix::phi]);
+  auto seriesMax = [&] {
+    double m = -1e300;
+    for (QAbstractSeries* a : w.plots()->chart(1)->series())
+      if (a->name() == QStringLiteral("φ"))
+        for (const QPointF& p : qobject_cast<QLineSeries*>(a)->points())
+          m = std::max(m, p.y());
+    return m;
+  };
+  EXPECT_NEAR(seriesMax(), phi_max, 1e-12);
+  w.plots()->setAnglesInDegrees(true);
+  EXPECT_NEAR(seriesMax(), phi_max * 180 / std::numbers::pi, 1e-9);
+  const auto* y = qobject_cast<QValueAxis*>(w.plots()->chart(1)->axes(Qt::Vertical).front());
+  EXPECT_EQ(y->titleText(), QStringLiteral("angle [deg]"));
+  EXPECT_GE(y->max(), phi_max * 180 / std::numbers::pi) << "the range follows";
+  EXPECT_TRUE(w.plots()->view(1)->readout(10).contains(QStringLiteral("φ = 11.")))
+      << w.plots()->view(1)->readout(10).toStdString();  // 0.2 rad = 11.46 deg
+  w.plots()->setAnglesInDegrees(false);
+  EXPECT_NEAR(seriesMax(), phi_max, 1e-12);
 }

@@ -319,6 +319,14 @@ void MainWindow::buildActions() {
   follow_act_->setCheckable(true);
   connect(follow_act_, &QAction::toggled, scene_, &SceneView::setFollow);
   view->addAction(tr("Reset 3D &view"), scene_, &SceneView::resetView);
+  QAction* degrees = view->addAction(tr("Angles in &degrees"));
+  degrees->setCheckable(true);
+  degrees->setChecked(QSettings().value(QStringLiteral("view/degrees"), false).toBool());
+  plots_->setAnglesInDegrees(degrees->isChecked());
+  connect(degrees, &QAction::toggled, this, [this](bool on) {
+    plots_->setAnglesInDegrees(on);
+    QSettings().setValue(QStringLiteral("view/degrees"), on);
+  });
   view->addSeparator();
   QMenu* theme = view->addMenu(tr("&Theme"));
   theme_group_ = new QActionGroup(this);

@@ -13,6 +13,7 @@
 #include <QWheelEvent>
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 namespace quadtrack::ui {
 
@@ -285,12 +286,15 @@ PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
   for (int i = 0; i < 3; ++i)
     addSignal(0, QString::fromUtf8(xyz[i]) + QStringLiteral(" ref"), cols[i], true,
               [i](const Sample& s) { return s.pos_ref[i]; });
+  // Angles in the unit of the View setting (radians, as the model, by default).
   for (int i = 0; i < 3; ++i)
-    addSignal(1, QString::fromUtf8(eul[i]), cols[i], false,
-              [i](const Sample& s) { return s.s[ix::phi + 2 * i]; });
+    addSignal(1, QString::fromUtf8(eul[i]), cols[i], false, [this, i](const Sample& s) {
+      return s.s[ix::phi + 2 * i] * (degrees_ ? 180.0 / std::numbers::pi : 1.0);
+    });
   for (int i = 0; i < 3; ++i)
-    addSignal(1, QString::fromUtf8(eul[i]) + QStringLiteral(" ref"), cols[i], true,
-              [i](const Sample& s) { return s.euler_ref[i]; });
+    addSignal(
+        1, QString::fromUtf8(eul[i]) + QStringLiteral(" ref"), cols[i], true,
+        [this, i](const Sample& s) { return s.euler_ref[i] * (degrees_ ? 180.0 / std::numbers::pi : 1.0); });
   for (int i = 0; i < 4; ++i)
     addSignal(2, QStringLiteral("Ω%1").arg(i + 1), kRotor[i], false,
               [i](const Sample& s) { return s.omega[i]; });
@@ -467,6 +471,21 @@ void PlotPanel::markDivergence(double t, const QString& reason) {
       lm->setVisible(true);
   }
   redraw();
+}
+
+void PlotPanel::setAnglesInDegrees(bool on) {
+  if (on == degrees_) return;
+  degrees_ = on;
+  yaxes_[1]->setTitleText(on ? QStringLiteral("angle [deg]") : QStringLiteral("angle [rad]"));
+  // Re-read the stored history into the attitude plot's decimators, and the pinned runs.
+  for (Signal& sig : signals_) {
+    if (sig.chart != 1) continue;
+    sig.dec.clear();
+    if (store_)
+      for (const Sample& smp : store_->samples())
+        sig.dec.append(smp.t, sig.value(smp));
+  }
+  setOverlays(std::vector<Overlay>(overlays_));  // redraws
 }
 
 void PlotPanel::setDark(bool dark) {

@@ -98,6 +98,11 @@ class PlotPanel : public QWidget {
   void setOverlays(const std::vector<Overlay>& overlays);
   int overlaySeriesCount() const { return static_cast<int>(overlay_series_.size()); }
 
+  /// Angles in degrees or radians (View -> Angles in degrees): the attitude plot, its axis title
+  /// and its readouts; the stored history is re-read, nothing is re-simulated.
+  void setAnglesInDegrees(bool on);
+  bool anglesInDegrees() const { return degrees_; }
+
   /// Dark or light chart colours (backgrounds, text, grid, the crosshair; the series keep theirs
   /// except the near-black norm, which turns light).
   void setDark(bool dark);
@@ -147,6 +152,7 @@ class PlotPanel : public QWidget {
   bool frozen_ = false;
   bool zoomed_ = false;
   bool dark_ = false;
+  bool degrees_ = false;
 };
 
 }  // namespace quadtrack::ui
