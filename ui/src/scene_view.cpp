@@ -135,6 +135,20 @@ void LineGeometry::setPoints(const std::vector<QVector3D>& pts) {
   renderer_->setVertexCount(static_cast<int>(pts.size()));
 }
 
+void LineGeometry::setColor(const QColor& color) {
+  color_ = color;
+  const int n = vertexCount();
+  QByteArray colors(static_cast<qsizetype>(n) * 3 * static_cast<qsizetype>(sizeof(float)),
+                    Qt::Uninitialized);
+  auto* c = reinterpret_cast<float*>(colors.data());
+  for (int i = 0; i < n; ++i) {
+    *c++ = static_cast<float>(color_.redF());
+    *c++ = static_cast<float>(color_.greenF());
+    *c++ = static_cast<float>(color_.blueF());
+  }
+  color_buffer_->setData(colors);
+}
+
 int LineGeometry::vertexCount() const {
   return static_cast<int>(attribute_->count());
 }
@@ -371,6 +385,10 @@ void SceneView::buildGrid(float step, int half_lines) {
 void SceneView::setDark(bool dark) {
   window_->defaultFrameGraph()->setClearColor(dark ? QColor(0x1e, 0x21, 0x24)
                                                    : QColor(0xf4, 0xf6, 0xf8));
+  // Lines that keep their contrast on either background.
+  grid_->setColor(dark ? QColor(0x4a, 0x50, 0x58) : QColor(0xc8, 0xcc, 0xd2));
+  reference_->setColor(dark ? QColor(0xb0, 0xb0, 0xb0) : QColor(0x90, 0x90, 0x90));
+  flown_line_->setColor(dark ? QColor(0x5a, 0xa9, 0xff) : QColor(0x10, 0x6e, 0xd8));
 }
 
 QString SceneView::legendText() const {

@@ -36,6 +36,8 @@ class LineGeometry {
  public:
   LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool strip);
   void setPoints(const std::vector<QVector3D>& pts);
+  /// A new colour for every vertex (the points are kept).
+  void setColor(const QColor& color);
   int vertexCount() const;
   Qt3DCore::QEntity* entity() const { return entity_; }
 
