@@ -292,9 +292,10 @@ PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
       return s.s[ix::phi + 2 * i] * (degrees_ ? 180.0 / std::numbers::pi : 1.0);
     });
   for (int i = 0; i < 3; ++i)
-    addSignal(
-        1, QString::fromUtf8(eul[i]) + QStringLiteral(" ref"), cols[i], true,
-        [this, i](const Sample& s) { return s.euler_ref[i] * (degrees_ ? 180.0 / std::numbers::pi : 1.0); });
+    addSignal(1, QString::fromUtf8(eul[i]) + QStringLiteral(" ref"), cols[i], true,
+              [this, i](const Sample& s) {
+                return s.euler_ref[i] * (degrees_ ? 180.0 / std::numbers::pi : 1.0);
+              });
   for (int i = 0; i < 4; ++i)
     addSignal(2, QStringLiteral("Ω%1").arg(i + 1), kRotor[i], false,
               [i](const Sample& s) { return s.omega[i]; });
