@@ -36,6 +36,7 @@ add_library(quadtrack_core STATIC
   src/metrics.cpp
   src/output.cpp
   src/run_history.cpp
+  src/signals.cpp
   src/cli.cpp
   src/tuning.cpp
   "${CMAKE_CURRENT_BINARY_DIR}/generated/presets_data.cpp")

@@ -5,9 +5,11 @@
 
 #include <cmath>
 
+#include "quadtrack/dynamics.h"
 #include "quadtrack/output.h"
 #include "quadtrack/run_history.h"
 #include "quadtrack/scenario.h"
+#include "quadtrack/signals.h"
 
 using namespace quadtrack;
 
@@ -125,4 +127,81 @@ TEST(PacingClock, FollowsTheWallClockAtItsFactor) {
   EXPECT_EQ(c.ticksDue(2.4, 1e-3, 100000, t0 + std::chrono::milliseconds(100)), 100);
   EXPECT_EQ(c.ticksDue(2.6, 1e-3, 100000, t0 + std::chrono::milliseconds(100)), 0);  // ahead
   EXPECT_EQ(c.ticksDue(2.0, 1e-3, 50, t0 + std::chrono::milliseconds(100)), 50);     // capped
+}
+
+// ---------------------------------------------------------------------------------------------
+// The signal catalog (quadtrack/signals.h): what the window's signal browser offers.
+
+namespace {
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> cells(1);
+  for (char c : line)
+    if (c == ',')
+      cells.emplace_back();
+    else
+      cells.back() += c;
+  return cells;
+}
+}  // namespace
+
+TEST(SignalCatalog, EveryCsvColumnIsASignalThatReadsTheValueTheCsvWrites) {
+  // A PID run (untracked position references: empty cells, NaN signals) and an MPC run.
+  for (const char* name : {"pid-combined", "mpc-circle"}) {
+    Scenario sc = *preset(name);
+    sc.duration_s = 2;
+    Simulation sim(sc);
+    ASSERT_EQ(sim.run(), RunStatus::kFinished) << name;
+    const std::vector<Sample>& log = sim.log();
+    ASSERT_GT(log.size(), 100u);
+    const std::vector<std::string> header = splitCsv(csvHeader());
+    for (std::size_t c = 1; c < header.size(); ++c) {  // every column but t
+      const SignalInfo* sig = findSignal(header[c]);
+      ASSERT_NE(sig, nullptr) << "CSV column " << header[c] << " has no signal";
+      for (std::size_t r = 0; r < log.size(); r += 37) {
+        std::string row;
+        appendCsvRow(row, log[r]);
+        row.pop_back();  // the newline
+        const std::string cell = splitCsv(row)[c];
+        const double v = sig->value(log[r]);
+        if (cell.empty()) {
+          EXPECT_TRUE(std::isnan(v)) << name << " " << header[c] << " row " << r;
+        } else {
+          // The CSV writes the shortest round-trip form: reading it back gives the same double.
+          EXPECT_EQ(v, std::stod(cell)) << name << " " << header[c] << " row " << r;
+        }
+      }
+    }
+  }
+}
+
+TEST(SignalCatalog, KeysAreUniqueReferencesNameTheirSignalAndDerivedSignalsFollowTheirFormula) {
+  const auto& cat = signalCatalog();
+  for (std::size_t i = 0; i < cat.size(); ++i) {
+    for (std::size_t j = i + 1; j < cat.size(); ++j)
+      EXPECT_STRNE(cat[i].key, cat[j].key);
+    if (cat[i].reference_of) {
+      const SignalInfo* of = findSignal(cat[i].reference_of);
+      ASSERT_NE(of, nullptr) << cat[i].key;
+      EXPECT_STREQ(of->unit, cat[i].unit) << cat[i].key;
+      EXPECT_EQ(of->colour, cat[i].colour) << cat[i].key;
+    }
+  }
+  EXPECT_EQ(findSignal("no_such_signal"), nullptr);
+  Sample s = sampleAt(1);
+  s.s[ix::x] = 1;
+  s.s[ix::y] = 2;
+  s.s[ix::z] = 3;
+  s.s[ix::vx] = 3;
+  s.s[ix::vz] = 4;
+  s.s[ix::theta] = 0.25;
+  s.pos_ref << 4, 6, std::nan("");  // z untracked
+  s.euler_ref << 0, 0.5, 0;
+  EXPECT_EQ(findSignal("e_x")->value(s), -3);
+  EXPECT_EQ(findSignal("e_y")->value(s), -4);
+  EXPECT_TRUE(std::isnan(findSignal("e_z")->value(s)));
+  EXPECT_EQ(findSignal("e_norm")->value(s), 5);  // over the tracked components: 3-4-5
+  EXPECT_EQ(findSignal("speed")->value(s), 5);
+  EXPECT_EQ(findSignal("e_theta")->value(s), -0.25);
+  s.pos_ref.setConstant(std::nan(""));
+  EXPECT_TRUE(std::isnan(findSignal("e_norm")->value(s)));  // nothing tracked: no error
 }
