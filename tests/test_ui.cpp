@@ -8,12 +8,14 @@
 #include <QLegendMarker>
 #include <QMenu>
 #include <QMenuBar>
+#include <QMimeData>
 #include <QSignalSpy>
 #include <QSlider>
 #include <QStatusBar>
 #include <QTemporaryDir>
 #include <QTest>
 #include <QToolBar>
+#include <QTreeWidgetItem>
 #include <cmath>
 #include <numbers>
 #include <sstream>
@@ -65,6 +67,29 @@ void captureErrors(MainWindow& w, Captured& c) {
     ++c.count;
   };
   w.confirmDiscard = [] { return true; };
+}
+}  // namespace
+
+namespace {
+QLineSeries* seriesNamed(PlotPanel* p, int chart, const QString& name) {
+  for (QLineSeries* s : p->series(chart))
+    if (s->name() == name) return s;
+  return nullptr;
+}
+/// The legend labels chart c shows, in order.
+QStringList utf8List(std::initializer_list<const char*> items) {
+  QStringList out;
+  for (const char* s : items)
+    out << QString::fromUtf8(s);
+  return out;
+}
+QStringList legendLabels(PlotPanel* p, int c) {
+  // The legend is laid out (and its entries shown) at the next pass of the event loop.
+  QCoreApplication::processEvents();
+  QStringList out;
+  for (QLegendMarker* m : p->chart(c)->legend()->markers())
+    if (m->isVisible()) out << m->label();
+  return out;
 }
 }  // namespace
 
@@ -641,12 +666,11 @@ TEST(CompareRuns, PinnedRunsAreOverlaidAndTheTableEqualsTheCoreMetrics) {
   EXPECT_TRUE(bytes.contains(",Qx100.t,Qx100.x,"));
   EXPECT_EQ(bytes.count('\n'), 4002);
   // Each pinned run draws the signals of a chart in its own colour family, solid (never taken for
-  // a dashed reference), under one legend entry with its name; the crosshair readout lists every
-  // run at its time.
+  // a dashed reference), with a legend entry per signal ("Qx100 y") while they fit beside the
+  // plot (else one per run); the crosshair readout lists every run at its time.
   for (int c = 0; c < w.plots()->chartCount(); ++c) {
-    int named = 0, of_runs = 0;
+    int of_runs = 0;
     for (QAbstractSeries* s : w.plots()->chart(c)->series()) {
-      if (s->name() == QStringLiteral("published") || s->name() == QStringLiteral("Qx100")) ++named;
       if (!s->name().startsWith(QStringLiteral("published")) &&
           !s->name().startsWith(QStringLiteral("Qx100")))
         continue;
@@ -655,12 +679,16 @@ TEST(CompareRuns, PinnedRunsAreOverlaidAndTheTableEqualsTheCoreMetrics) {
       ASSERT_NE(line, nullptr);
       EXPECT_EQ(line->pen().style(), Qt::SolidLine) << s->name().toStdString();
     }
-    EXPECT_EQ(named, 2) << "chart " << c;
     EXPECT_GE(of_runs, 2) << "chart " << c;
     const QString text = w.plots()->view(c)->readout(10.0);
     EXPECT_TRUE(text.contains(QStringLiteral("\npublished: "))) << text.toStdString();
     EXPECT_TRUE(text.contains(QStringLiteral("\nQx100: "))) << text.toStdString();
   }
+  // At 1560 x 960 the error plot's legend has room for every run's |e|; the position plot's
+  // does not (one row, no wrapping): there each run is named once.
+  EXPECT_EQ(legendLabels(w.plots(), 3),
+            utf8List({"e_x", "e_y", "e_z", "|e|", "published |e|", "Qx100 |e|"}));
+  EXPECT_EQ(legendLabels(w.plots(), 0), utf8List({"x", "y", "z", "published", "Qx100"}));
   // References are thin dashed lines ("x ref").
   bool x_ref = false;
   for (QAbstractSeries* s : w.plots()->chart(0)->series()) {
@@ -1188,4 +1216,178 @@ TEST(DesktopPlots, AnglesInDegreesReReadTheHistory) {
       << w.plots()->view(1)->readout(10).toStdString();  // 0.2 rad = 11.46 deg
   w.plots()->setAnglesInDegrees(false);
   EXPECT_NEAR(seriesMax(), phi_max, 1e-12);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Any signal in any plot: the signal browser and the arrangement of plots.
+
+TEST(DesktopSignals, TheThesisPlotsAreTheDefaultWithALegendEntryPerSignal) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.setPersistLayout(false);
+  w.resize(1400, 900);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-setpoint")));
+  ASSERT_TRUE(runToEnd(w));
+  ASSERT_EQ(w.plots()->plots(), PlotPanel::thesisPlots());
+  ASSERT_EQ(w.plots()->chartCount(), 4);
+  EXPECT_EQ(w.plots()->chartTitle(0), QStringLiteral("Position"));
+  EXPECT_EQ(legendLabels(w.plots(), 0), utf8List({"x", "y", "z", "x ref", "y ref", "z ref"}));
+  EXPECT_EQ(legendLabels(w.plots(), 2), utf8List({"Ω1", "Ω2", "Ω3", "Ω4"}));
+  EXPECT_EQ(legendLabels(w.plots(), 3), utf8List({"e_x", "e_y", "e_z", "|e|"}));
+  // x and its reference share a colour; the reference is thin and dashed.
+  QLineSeries* x = seriesNamed(w.plots(), 0, QStringLiteral("x"));
+  QLineSeries* xr = seriesNamed(w.plots(), 0, QStringLiteral("x ref"));
+  ASSERT_TRUE(x && xr);
+  EXPECT_EQ(x->pen().color(), xr->pen().color());
+  EXPECT_EQ(xr->pen().style(), Qt::DashLine);
+  EXPECT_LT(xr->pen().widthF(), x->pen().widthF());
+}
+
+TEST(DesktopSignals, TickedDraggedAndArrangedSignalsShowTheStoredHistory) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.setPersistLayout(false);
+  w.resize(1400, 900);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(runToEnd(w));
+  PlotPanel* p = w.plots();
+  SignalBrowser* b = w.signalBrowser();
+  // Every catalog signal is in the browser, under its group.
+  for (const SignalInfo& s : signalCatalog()) {
+    QTreeWidgetItem* it = b->item(QString::fromLatin1(s.key));
+    ASSERT_NE(it, nullptr) << s.key;
+    EXPECT_EQ(it->parent()->text(0), QString::fromUtf8(s.group)) << s.key;
+  }
+  // A new plot, then vz ticked into it: the series holds the run's vz, not a re-simulation.
+  const long runs_before = w.status().run_id;
+  QTest::mouseClick(b->addButton(), Qt::LeftButton);
+  ASSERT_EQ(p->chartCount(), 5);
+  EXPECT_EQ(b->selectedPlot(), 4);
+  b->item(QStringLiteral("vz"))->setCheckState(0, Qt::Checked);
+  ASSERT_EQ(p->plots()[4].signal_keys, QStringList{QStringLiteral("vz")});
+  QLineSeries* vz = seriesNamed(p, 4, QStringLiteral("vz"));
+  ASSERT_NE(vz, nullptr);
+  double lo = 1e300, hi = -1e300;
+  for (const Sample& s : w.store().samples()) {
+    lo = std::min(lo, s.s[ix::vz]);
+    hi = std::max(hi, s.s[ix::vz]);
+  }
+  double slo = 1e300, shi = -1e300;
+  for (const QPointF& q : vz->points()) {
+    slo = std::min(slo, q.y());
+    shi = std::max(shi, q.y());
+  }
+  EXPECT_EQ(slo, lo);  // min/max decimation keeps the extremes exactly
+  EXPECT_EQ(shi, hi);
+  EXPECT_EQ(vz->points().back().x(), w.store().samples().back().t);
+  EXPECT_EQ(w.status().run_id, runs_before) << "no re-simulation";
+  const auto* y = qobject_cast<QValueAxis*>(p->chart(4)->axes(Qt::Vertical).front());
+  EXPECT_EQ(y->titleText(), QStringLiteral("velocity [m/s]"));
+  EXPECT_EQ(p->chartTitle(4), QStringLiteral("Velocity"));
+
+  // A dragged U1 drops into the Position plot (the drop is applied after the event returns).
+  auto* mime = new QMimeData;
+  mime->setData(QString::fromLatin1(kSignalMime), QByteArrayLiteral("U1"));
+  PlotView* target = p->view(0);
+  QDragEnterEvent enter(QPoint(target->width() / 2, target->height() / 2), Qt::CopyAction, mime,
+                        Qt::LeftButton, Qt::NoModifier);
+  QCoreApplication::sendEvent(target->viewport(), &enter);
+  EXPECT_TRUE(enter.isAccepted());
+  QDropEvent drop(QPointF(target->width() / 2.0, target->height() / 2.0), Qt::CopyAction, mime,
+                  Qt::LeftButton, Qt::NoModifier);
+  QCoreApplication::sendEvent(target->viewport(), &drop);
+  EXPECT_TRUE(drop.isAccepted());
+  QTest::qWait(20);
+  EXPECT_TRUE(p->plots()[0].signal_keys.contains(QStringLiteral("U1")));
+  EXPECT_NE(seriesNamed(p, 0, QStringLiteral("U1")), nullptr);
+  const auto* y0 = qobject_cast<QValueAxis*>(p->chart(0)->axes(Qt::Vertical).front());
+  EXPECT_EQ(y0->titleText(), QStringLiteral("[m, N]"));  // mixed units say so
+  delete mime;
+
+  // Moved to the front and renamed; unticked; removed.
+  b->selectPlot(4);
+  QTest::mouseClick(b->upButton(), Qt::LeftButton);
+  EXPECT_EQ(b->selectedPlot(), 3);
+  EXPECT_EQ(p->plots()[3].signal_keys, QStringList{QStringLiteral("vz")});
+  p->movePlot(3, 0);
+  EXPECT_EQ(p->chartTitle(0), QStringLiteral("Velocity"));
+  b->plotList()->item(0)->setText(QStringLiteral("Climb rate"));
+  QTest::qWait(20);
+  EXPECT_EQ(p->chartTitle(0), QStringLiteral("Climb rate"));
+  b->selectPlot(0);
+  EXPECT_EQ(b->item(QStringLiteral("vz"))->checkState(0), Qt::Checked);
+  EXPECT_EQ(b->item(QStringLiteral("x"))->checkState(0), Qt::Unchecked);
+  b->item(QStringLiteral("vz"))->setCheckState(0, Qt::Unchecked);
+  EXPECT_TRUE(p->plots()[0].signal_keys.isEmpty());
+  EXPECT_EQ(p->series(0).size(), 0u);
+  QTest::mouseClick(b->removeButton(), Qt::LeftButton);
+  EXPECT_EQ(p->chartCount(), 4);
+  // The sheet export lays any number of plots out two per row.
+  QTemporaryDir dir;
+  p->addPlot({QString(), {QStringLiteral("psi_dot")}});
+  ASSERT_EQ(p->chartCount(), 5);
+  ASSERT_TRUE(w.exportPlot(-1, dir.filePath(QStringLiteral("five.png"))).isEmpty());
+  QImage sheet(dir.filePath(QStringLiteral("five.png")));
+  EXPECT_NEAR(static_cast<double>(sheet.height()) / sheet.width(),
+              3.0 * p->view(0)->height() / (2.0 * p->view(0)->width()), 0.35)
+      << "three rows of two";
+  // Rates follow the degrees setting too.
+  p->setAnglesInDegrees(true);
+  const auto* yr = qobject_cast<QValueAxis*>(p->chart(4)->axes(Qt::Vertical).front());
+  EXPECT_EQ(yr->titleText(), QStringLiteral("angular rate [deg/s]"));
+  p->setAnglesInDegrees(false);
+  EXPECT_EQ(qobject_cast<QValueAxis*>(p->chart(4)->axes(Qt::Vertical).front())->titleText(),
+            QStringLiteral("angular rate [rad/s]"));
+  QTest::mouseClick(b->defaultsButton(), Qt::LeftButton);
+  EXPECT_EQ(p->plots(), PlotPanel::thesisPlots());
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+TEST(DesktopSignals, TheArrangementIsSavedWithTheWindowStateAndBadSavedValuesAreRefused) {
+  const std::vector<PlotSpec> mine = {
+      {QStringLiteral("Speeds"), {QStringLiteral("vx"), QStringLiteral("speed")}},
+      {QString(), {QStringLiteral("U2"), QStringLiteral("U3"), QStringLiteral("U4")}},
+      {QString(), {QStringLiteral("e_phi")}}};
+  {
+    MainWindow w;
+    w.plots()->setPlots(mine);  // saved when it changes
+  }
+  {
+    MainWindow w;
+    EXPECT_EQ(w.plots()->plots(), mine);
+    EXPECT_EQ(w.plots()->chartTitle(1), QStringLiteral("Inputs U1..U4"));
+    const auto* y = qobject_cast<QValueAxis*>(w.plots()->chart(1)->axes(Qt::Vertical).front());
+    EXPECT_EQ(y->titleText(), QString::fromUtf8("torque [N·m]"));
+    w.plots()->setPlots(PlotPanel::thesisPlots());
+  }
+  {
+    MainWindow w;
+    EXPECT_EQ(w.plots()->plots(), PlotPanel::thesisPlots());
+  }
+  // Round trip, and refusals that name what is wrong; unknown keys are dropped.
+  PlotPanel panel;
+  panel.setPlots(mine);
+  EXPECT_EQ(PlotPanel::plotsFromJson(panel.plotsToJson()), mine);
+  QString why;
+  EXPECT_TRUE(PlotPanel::plotsFromJson(QStringLiteral("{\"plots\": [}"), &why).empty());
+  EXPECT_TRUE(why.contains(QStringLiteral("offset"))) << why.toStdString();
+  EXPECT_TRUE(PlotPanel::plotsFromJson(QStringLiteral("{\"plots\": []}"), &why).empty());
+  EXPECT_TRUE(why.contains(QStringLiteral("non-empty array"))) << why.toStdString();
+  EXPECT_TRUE(
+      PlotPanel::plotsFromJson(QStringLiteral("{\"plots\": [{\"title\": 1}]}"), &why).empty());
+  EXPECT_TRUE(why.contains(QStringLiteral("plot 1 needs a \"signals\" array")))
+      << why.toStdString();
+  const auto dropped =
+      PlotPanel::plotsFromJson(QStringLiteral("{\"plots\": [{\"signals\": [\"x\", \"warp\"]}]}"));
+  ASSERT_EQ(dropped.size(), 1u);
+  EXPECT_EQ(dropped[0].signal_keys, QStringList{QStringLiteral("x")});
+  // Removing the last plot keeps one (empty) plot to drop signals into.
+  panel.setPlots({{QString(), {QStringLiteral("x")}}});
+  panel.removePlot(0);
+  EXPECT_EQ(panel.chartCount(), 1);
+  EXPECT_EQ(panel.chartTitle(0), QStringLiteral("Empty plot: drop signals here"));
 }

@@ -14,6 +14,7 @@ add_library(quadtrack_ui STATIC
   src/number_editor.h src/number_editor.cpp
   src/panels.h src/panels.cpp
   src/plot_panel.h src/plot_panel.cpp
+  src/signal_browser.h src/signal_browser.cpp
   src/scene_view.h src/scene_view.cpp
   src/tuning_dialog.h src/tuning_dialog.cpp
   src/compare_panel.h src/compare_panel.cpp

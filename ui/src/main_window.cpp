@@ -101,6 +101,13 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
 
   default_state_ = saveState();
   QSettings settings;
+  // The arrangement of plots, saved whenever it changes (a bad saved value: the thesis plots).
+  const auto saved =
+      PlotPanel::plotsFromJson(settings.value(QStringLiteral("view/plots")).toString());
+  if (!saved.empty()) plots_->setPlots(saved);
+  connect(plots_, &PlotPanel::plotsChanged, this, [this] {
+    if (persist_layout_) QSettings().setValue(QStringLiteral("view/plots"), plots_->plotsToJson());
+  });
   setTheme(static_cast<Theme>(
       std::clamp(settings.value(QStringLiteral("view/theme"), 0).toInt(), 0, 2)));
   placeDocksFor(defaultSize());
@@ -131,8 +138,12 @@ void MainWindow::buildDocks() {
   controller_dock_ = dock(controller_panel_, tr("Controller"), QStringLiteral("controllerDock"),
                           Qt::LeftDockWidgetArea);
   scene_dock_ = dock(scene_, tr("3D view"), QStringLiteral("sceneDock"), Qt::RightDockWidgetArea);
+  signals_ = new SignalBrowser(plots_, this);
+  signals_dock_ =
+      dock(signals_, tr("Signals"), QStringLiteral("signalsDock"), Qt::LeftDockWidgetArea);
   tabifyDockWidget(scenario_dock_, vehicle_dock_);
   tabifyDockWidget(vehicle_dock_, controller_dock_);
+  tabifyDockWidget(controller_dock_, signals_dock_);
   scenario_dock_->raise();
   compare_ = new ComparePanel(this);
   compare_dock_ =
@@ -224,10 +235,14 @@ void MainWindow::buildActions() {
     if (!f.isEmpty()) exportCsv(f);
   });
   QMenu* plots = file->addMenu(tr("Export &plots"));
-  plots->addAction(tr("All plots on one sheet…"), this, [this] { exportPlotsInteractive(-1); });
-  for (int i = 0; i < plots_->chartCount(); ++i)
-    plots->addAction(plots_->chartTitle(i) + QStringLiteral("…"), this,
-                     [this, i] { exportPlotsInteractive(i); });
+  // Listed when opened: the arrangement of plots is the user's.
+  connect(plots, &QMenu::aboutToShow, this, [this, plots] {
+    plots->clear();
+    plots->addAction(tr("All plots on one sheet…"), this, [this] { exportPlotsInteractive(-1); });
+    for (int i = 0; i < plots_->chartCount(); ++i)
+      plots->addAction(plots_->chartTitle(i) + QStringLiteral("…"), this,
+                       [this, i] { exportPlotsInteractive(i); });
+  });
   file->addAction(tr("Export pi&nned runs (CSV)…"), this, [this] {
     const QString f =
         askSave(tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
@@ -299,13 +314,15 @@ void MainWindow::buildActions() {
 
   QMenu* view = menuBar()->addMenu(tr("&View"));
   for (QDockWidget* d :
-       {scenario_dock_, vehicle_dock_, controller_dock_, scene_dock_, compare_dock_})
+       {scenario_dock_, vehicle_dock_, controller_dock_, signals_dock_, scene_dock_, compare_dock_})
     view->addAction(d->toggleViewAction());
   view->addSeparator();
   freeze_act_ = view->addAction(tr("&Freeze plot axes"));
   freeze_act_->setCheckable(true);
   connect(freeze_act_, &QAction::toggled, plots_, &PlotPanel::setFrozen);
   view->addAction(tr("Reset plot &zoom"), plots_, &PlotPanel::resetZoom);
+  view->addAction(tr("T&hesis plots"), this, [this] { plots_->setPlots(PlotPanel::thesisPlots()); })
+      ->setToolTip(tr("Back to the four plots of the thesis (the Signals dock arranges them)"));
   QAction* pin = runm->addAction(tr("P&in run for comparison"), QKeySequence(Qt::CTRL | Qt::Key_P),
                                  this, [this] { pinCurrentRun(); });
   pin->setToolTip(tr("Keep this run as a baseline: overlaid in every plot and in the 3D view"));
@@ -744,10 +761,9 @@ void MainWindow::buildReplay() {
     const auto& smp = store_.samples();
     if (i >= 0 && static_cast<std::size_t>(i) < smp.size()) setReplayTime(smp[i].t);
   });
-  for (int c = 0; c < plots_->chartCount(); ++c)
-    connect(plots_->view(c), &PlotView::crosshairMoved, this, [this](double t) {
-      if (!status_.running) setReplayTime(t);
-    });
+  connect(plots_, &PlotPanel::crosshairMoved, this, [this](double t) {
+    if (!status_.running) setReplayTime(t);
+  });
   replay_timer_.setInterval(33);
   connect(&replay_timer_, &QTimer::timeout, this, [this] {
     const auto& smp = store_.samples();
@@ -777,8 +793,7 @@ void MainWindow::updateReplayControls() {
   if (status_.running) {
     replay_t_ = std::nan("");
     replay_label_->clear();
-    for (int c = 0; c < plots_->chartCount(); ++c)
-      plots_->view(c)->setCursorPinned(false);
+    plots_->showCursorAt(std::nan(""), false);
   }
 }
 
@@ -792,10 +807,7 @@ bool MainWindow::setReplayTime(double t) {
     replay_slider_->setValue(static_cast<int>(i));
   }
   replay_label_->setText(QStringLiteral("t = %1 s").arg(replay_t_, 0, 'f', 2));
-  for (int c = 0; c < plots_->chartCount(); ++c) {
-    plots_->view(c)->setCursorPinned(true);
-    plots_->view(c)->showCrosshairAt(replay_t_);
-  }
+  plots_->showCursorAt(replay_t_, true);
   scene_->showPose(smp[i].s);
   return true;
 }

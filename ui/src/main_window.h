@@ -21,6 +21,7 @@
 #include "quadtrack/run_history.h"
 #include "scenario_model.h"
 #include "scene_view.h"
+#include "signal_browser.h"
 #include "simulation_worker.h"
 #include "sweep_dialog.h"
 #include "tuning_dialog.h"
@@ -87,6 +88,7 @@ class MainWindow : public QMainWindow {
   // For tests and the status bar.
   ScenarioModel* model() { return &model_; }
   PlotPanel* plots() { return plots_; }
+  SignalBrowser* signalBrowser() { return signals_; }
   SceneView* scene() { return scene_; }
   ControllerPanel* controllerPanel() { return controller_panel_; }
   VehiclePanel* vehiclePanel() { return vehicle_panel_; }
@@ -209,6 +211,8 @@ class MainWindow : public QMainWindow {
   std::vector<PinnedRun> pinned_;
   ComparePanel* compare_ = nullptr;
   QDockWidget* compare_dock_ = nullptr;
+  SignalBrowser* signals_ = nullptr;
+  QDockWidget* signals_dock_ = nullptr;
   int pin_counter_ = 0;
   bool comparison_fresh_ = false;
   QElapsedTimer comparison_clock_;  // when the table was last rebuilt

@@ -1,11 +1,16 @@
 #include "plot_panel.h"
 
 #include <QBuffer>
+#include <QDragEnterEvent>
 #include <QFileInfo>
 #include <QGraphicsLayout>
 #include <QGridLayout>
 #include <QGuiApplication>
+#include <QJsonArray>
+#include <QJsonDocument>
+#include <QJsonObject>
 #include <QLegendMarker>
+#include <QMimeData>
 #include <QPainter>
 #include <QPdfWriter>
 #include <QSaveFile>
@@ -35,6 +40,32 @@ PlotView::PlotView(QChart* chart, QWidget* parent) : QChartView(chart, parent) {
   label_->hide();
   setMinimumSize(200, 150);
   setFrameShape(QFrame::NoFrame);
+  setAcceptDrops(true);
+  viewport()->setAcceptDrops(true);
+}
+
+void PlotView::dragEnterEvent(QDragEnterEvent* e) {
+  if (e->mimeData()->hasFormat(QLatin1String(kSignalMime)))
+    e->acceptProposedAction();
+  else
+    QChartView::dragEnterEvent(e);
+}
+
+void PlotView::dragMoveEvent(QDragMoveEvent* e) {
+  if (e->mimeData()->hasFormat(QLatin1String(kSignalMime)))
+    e->acceptProposedAction();
+  else
+    QChartView::dragMoveEvent(e);
+}
+
+void PlotView::dropEvent(QDropEvent* e) {
+  if (!e->mimeData()->hasFormat(QLatin1String(kSignalMime))) {
+    QChartView::dropEvent(e);
+    return;
+  }
+  const QString key = QString::fromUtf8(e->mimeData()->data(QLatin1String(kSignalMime)));
+  e->acceptProposedAction();
+  emit signalDropped(key);
 }
 
 void PlotView::wheelEvent(QWheelEvent* e) {
@@ -134,11 +165,17 @@ void PlotView::leaveEvent(QEvent* e) {
 // PlotPanel
 
 namespace {
-const QColor kX(0x1f, 0x77, 0xb4), kY(0xd6, 0x27, 0x28), kZ(0x2c, 0xa0, 0x2c), kN(0x44, 0x44, 0x44);
-const QColor kRotor[4] = {QColor(0x1f, 0x77, 0xb4), QColor(0xff, 0x7f, 0x0e),
-                          QColor(0x2c, 0xa0, 0x2c), QColor(0x94, 0x67, 0xbd)};
-double posErr(const Sample& s, int i) {
-  return s.s[2 * i] - s.pos_ref[i];
+/// Colour slots of the catalog (signals.h): the tab10 palette, x/φ blue, y/θ red, z/ψ green.
+const QColor kPalette[] = {QColor(0x1f, 0x77, 0xb4), QColor(0xd6, 0x27, 0x28),
+                           QColor(0x2c, 0xa0, 0x2c), QColor(0xff, 0x7f, 0x0e),
+                           QColor(0x94, 0x67, 0xbd), QColor(0x8c, 0x56, 0x4b),
+                           QColor(0xe3, 0x77, 0xc2), QColor(0xbc, 0xbd, 0x22),
+                           QColor(0x17, 0xbe, 0xcf), QColor(0x7f, 0x7f, 0x7f)};
+constexpr int kPaletteSize = static_cast<int>(std::size(kPalette));
+const QColor kNeutralLight(0x44, 0x44, 0x44), kNeutralDark(0xd0, 0xd0, 0xd0);
+
+bool isAngular(const SignalInfo& s) {
+  return s.kind == SignalKind::kAngle || s.kind == SignalKind::kAngularRate;
 }
 
 /// The 1-2-5 step for about `ticks` ticks over a span: 1, 2 or 5 times a power of ten.
@@ -163,6 +200,32 @@ NiceRange niceRange(double lo, double hi) {
 }
 void setRangeIfChanged(QValueAxis* axis, const NiceRange& r) {
   if (axis->min() != r.lo || axis->max() != r.hi) setAxisRange(axis, r.lo, r.hi);
+}
+
+/// Shows or hides the legend entry of a series. Qt Charts does not lay its legend out again when
+/// a marker hidden before the chart's first layout becomes visible (the entries then pile up on
+/// one spot), so the layout is invalidated whenever an entry really changes. The state wanted is
+/// kept on the marker: QLegendMarker::isVisible() reads false for every marker between a series
+/// being added and the next layout (Qt hides the whole legend meanwhile).
+void showInLegend(QChart* chart, QAbstractSeries* series, bool on) {
+  bool changed = false;
+  for (QLegendMarker* lm : chart->legend()->markers(series)) {
+    const QVariant shown = lm->property("quadtrackShown");
+    if (shown.isValid() && shown.toBool() == on) continue;
+    lm->setVisible(on);
+    lm->setProperty("quadtrackShown", on);
+    changed = true;
+  }
+  if (changed) chart->legend()->layout()->invalidate();
+}
+
+/// The sample of `samples` (in time order, non-empty) nearest to t.
+const Sample& nearestSample(const std::vector<Sample>& samples, double t) {
+  auto it = std::lower_bound(samples.begin(), samples.end(), t,
+                             [](const Sample& a, double tt) { return a.t < tt; });
+  if (it == samples.end()) it = samples.end() - 1;
+  if (it != samples.begin() && std::abs((it - 1)->t - t) < std::abs(it->t - t)) --it;
+  return *it;
 }
 }  // namespace
 
@@ -197,145 +260,343 @@ void keepTicksRound(QValueAxis* axis, bool integer_steps) {
   update(axis->min(), axis->max());
 }
 
-PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
-  auto* grid = new QGridLayout(this);
-  grid->setContentsMargins(0, 0, 0, 0);
-  grid->setSpacing(2);
-  // References are dashed in the same colour as their signal; their legend entries are left out
-  // (the titles say so), which keeps the legends readable when runs are pinned.
-  const char* titles[] = {"Position (dashed: reference)", "Attitude (dashed: reference)",
-                          "Rotor speeds", "Position error"};
-  const char* ytitles[] = {"position [m]", "angle [rad]", "rotor speed [rad/s]", "error [m]"};
-  for (int i = 0; i < 4; ++i) {
-    auto* chart = new QChart;
-    chart->setTitle(QString::fromUtf8(titles[i]));
-    chart->legend()->setAlignment(Qt::AlignBottom);
-    // Every pixel to the plot area: no outer layout margins, square corners, a compact legend
-    // (at 1280 x 720 each plot area is then at least 360 x 220 px).
-    chart->setMargins(QMargins(2, 0, 6, 0));
-    chart->layout()->setContentsMargins(0, 0, 0, 0);
-    chart->setBackgroundRoundness(0);
-    chart->legend()->setContentsMargins(0, 0, 0, 0);
-    QFont small = QGuiApplication::font();
-    small.setPointSizeF(small.pointSizeF() * 0.9);
-    chart->setTitleFont(small);
-    chart->legend()->setFont(small);
-    auto* x = new QValueAxis;
-    x->setTitleText(QStringLiteral("time [s]"));
-    x->setLabelFormat(QStringLiteral("%.4g"));
-    auto* y = new QValueAxis;
-    y->setTitleText(QString::fromUtf8(ytitles[i]));
-    y->setLabelFormat(QStringLiteral("%.4g"));
-    QFont axis_title = small;
-    axis_title.setBold(true);
-    for (QValueAxis* a : {x, y}) {
-      a->setTitleFont(axis_title);
-      a->setLabelsFont(small);
-    }
-    keepTicksRound(x);
-    keepTicksRound(y);
-    chart->addAxis(x, Qt::AlignBottom);
-    chart->addAxis(y, Qt::AlignLeft);
-    auto* view = new PlotView(chart, this);
-    connect(x, &QValueAxis::rangeChanged, view, [view] { view->placeCrosshair(); });
-    connect(chart, &QChart::plotAreaChanged, view, [view] { view->placeCrosshair(); });
-    view->setObjectName(QStringLiteral("plot%1").arg(i));
-    views_.push_back(view);
-    xaxes_.push_back(x);
-    yaxes_.push_back(y);
-    grid->addWidget(view, i / 2, i % 2);
-    connect(view, &PlotView::userZoomed, this, [this] { zoomed_ = true; });
-    connect(view, &PlotView::resetRequested, this, &PlotPanel::resetZoom);
-    view->readout = [this, i](double t) -> QString {
-      if (!store_ || store_->samples().empty()) return {};
-      const Sample& s = store_->samples()[store_->nearest(t)];
-      QString text = QStringLiteral("t = %1 s").arg(s.t, 0, 'f', 3);
-      for (const Signal& sig : signals_) {
-        if (sig.chart != i) continue;
-        const double v = sig.value(s);
-        if (!std::isnan(v))
-          text += QStringLiteral("\n%1 = %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
-      }
-      // Every pinned run at the same time, by its name.
-      for (const Overlay& ov : overlays_) {
-        const std::vector<Sample>& smp = *ov.samples;
-        if (smp.empty()) continue;
-        auto it = std::lower_bound(smp.begin(), smp.end(), t,
-                                   [](const Sample& a, double tt) { return a.t < tt; });
-        if (it == smp.end()) it = smp.end() - 1;
-        if (it != smp.begin() && std::abs((it - 1)->t - t) < std::abs(it->t - t)) --it;
-        QStringList values;
-        for (const Signal& sig : signals_) {
-          if (sig.chart != i || sig.series->name().endsWith(QStringLiteral(" ref"))) continue;
-          const double v = sig.value(*it);
-          if (!std::isnan(v))
-            values << QStringLiteral("%1 %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
-        }
-        if (!values.isEmpty())
-          text += QStringLiteral("\n%1: %2").arg(ov.name, values.join(QStringLiteral(", ")));
-      }
-      return text;
-    };
-  }
-  const char* xyz[] = {"x", "y", "z"};
-  const QColor cols[] = {kX, kY, kZ};
-  const char* eul[] = {"φ", "θ", "ψ"};
-  for (int i = 0; i < 3; ++i)
-    addSignal(0, QString::fromUtf8(xyz[i]), cols[i], false,
-              [i](const Sample& s) { return s.s[2 * i]; });
-  for (int i = 0; i < 3; ++i)
-    addSignal(0, QString::fromUtf8(xyz[i]) + QStringLiteral(" ref"), cols[i], true,
-              [i](const Sample& s) { return s.pos_ref[i]; });
-  // Angles in the unit of the View setting (radians, as the model, by default).
-  for (int i = 0; i < 3; ++i)
-    addSignal(1, QString::fromUtf8(eul[i]), cols[i], false, [this, i](const Sample& s) {
-      return s.s[ix::phi + 2 * i] * (degrees_ ? 180.0 / std::numbers::pi : 1.0);
-    });
-  for (int i = 0; i < 3; ++i)
-    addSignal(1, QString::fromUtf8(eul[i]) + QStringLiteral(" ref"), cols[i], true,
-              [this, i](const Sample& s) {
-                return s.euler_ref[i] * (degrees_ ? 180.0 / std::numbers::pi : 1.0);
-              });
-  for (int i = 0; i < 4; ++i)
-    addSignal(2, QStringLiteral("Ω%1").arg(i + 1), kRotor[i], false,
-              [i](const Sample& s) { return s.omega[i]; });
-  for (int i = 0; i < 3; ++i)
-    addSignal(3, QStringLiteral("e_") + QString::fromUtf8(xyz[i]), cols[i], false,
-              [i](const Sample& s) { return posErr(s, i); });
-  addSignal(3, QStringLiteral("|e|"), kN, false, [](const Sample& s) {
-    double e2 = 0;
-    bool any = false;
-    for (int i = 0; i < 3; ++i)
-      if (!std::isnan(s.pos_ref[i])) {
-        e2 += posErr(s, i) * posErr(s, i);
-        any = true;
-      }
-    return any ? std::sqrt(e2) : std::nan("");
-  });
-  for (int i = 0; i < 4; ++i) {
-    auto* m = new QLineSeries;
-    m->setName(QStringLiteral("diverged"));
-    m->setPen(QPen(QColor(200, 0, 0), 2));
-    chart(i)->addSeries(m);
-    m->attachAxis(xaxes_[i]);
-    m->attachAxis(yaxes_[i]);
-    markers_.push_back(m);
-    for (QLegendMarker* lm : chart(i)->legend()->markers(m))
-      lm->setVisible(false);
-  }
+std::vector<PlotSpec> PlotPanel::thesisPlots() {
+  auto keys = [](std::initializer_list<const char*> k) {
+    QStringList out;
+    for (const char* s : k)
+      out << QString::fromLatin1(s);
+    return out;
+  };
+  return {{QStringLiteral("Position"), keys({"x", "y", "z", "x_ref", "y_ref", "z_ref"})},
+          {QStringLiteral("Attitude"),
+           keys({"phi", "theta", "psi", "phi_ref", "theta_ref", "psi_ref"})},
+          {QStringLiteral("Rotor speeds"), keys({"omega1", "omega2", "omega3", "omega4"})},
+          {QStringLiteral("Position error"), keys({"e_x", "e_y", "e_z", "e_norm"})}};
 }
 
-void PlotPanel::addSignal(int c, const QString& name, QColor color, bool dashed,
-                          std::function<double(const Sample&)> value) {
+QString PlotPanel::titleOf(const PlotSpec& spec) {
+  if (!spec.title.trimmed().isEmpty()) return spec.title;
+  // The groups of its signals, a reference counted with the signal it belongs to.
+  QStringList groups;
+  for (const QString& key : spec.signal_keys) {
+    const SignalInfo* info = findSignal(key.toStdString());
+    if (!info) continue;
+    if (info->reference_of && spec.signal_keys.contains(QString::fromUtf8(info->reference_of)))
+      continue;
+    const QString g = QString::fromUtf8(info->group);
+    if (!groups.contains(g)) groups << g;
+  }
+  return groups.isEmpty() ? tr("Empty plot: drop signals here") : groups.join(QStringLiteral(", "));
+}
+
+PlotPanel::PlotPanel(QWidget* parent) : QWidget(parent) {
+  grid_ = new QGridLayout(this);
+  grid_->setContentsMargins(0, 0, 0, 0);
+  grid_->setSpacing(2);
+  specs_ = thesisPlots();
+  rebuild();
+}
+
+void PlotPanel::setPlots(std::vector<PlotSpec> plots) {
+  for (PlotSpec& p : plots) {
+    QStringList known;
+    for (const QString& k : p.signal_keys)
+      if (findSignal(k.toStdString()) && !known.contains(k)) known << k;
+    p.signal_keys = known;
+  }
+  if (plots.empty()) plots.push_back({});
+  if (plots == specs_) return;
+  specs_ = std::move(plots);
+  rebuild();
+  emit plotsChanged();
+}
+
+void PlotPanel::addPlot(const PlotSpec& spec) {
+  auto p = specs_;
+  p.push_back(spec);
+  setPlots(std::move(p));
+}
+
+void PlotPanel::removePlot(int i) {
+  if (i < 0 || i >= static_cast<int>(specs_.size())) return;
+  auto p = specs_;
+  p.erase(p.begin() + i);
+  setPlots(std::move(p));
+}
+
+void PlotPanel::movePlot(int from, int to) {
+  const int n = static_cast<int>(specs_.size());
+  if (from < 0 || from >= n || to < 0 || to >= n || from == to) return;
+  auto p = specs_;
+  const PlotSpec moved = p[from];
+  p.erase(p.begin() + from);
+  p.insert(p.begin() + to, moved);
+  setPlots(std::move(p));
+}
+
+void PlotPanel::setSignalShown(int i, const QString& key, bool on) {
+  if (i < 0 || i >= static_cast<int>(specs_.size()) || !findSignal(key.toStdString())) return;
+  auto p = specs_;
+  QStringList& keys = p[i].signal_keys;
+  if (on == keys.contains(key)) return;
+  if (on)
+    keys << key;
+  else
+    keys.removeAll(key);
+  setPlots(std::move(p));
+}
+
+QString PlotPanel::plotsToJson() const {
+  QJsonArray plots;
+  for (const PlotSpec& p : specs_) {
+    QJsonObject o;
+    o[QStringLiteral("title")] = p.title;
+    o[QStringLiteral("signals")] = QJsonArray::fromStringList(p.signal_keys);
+    plots.append(o);
+  }
+  QJsonObject root;
+  root[QStringLiteral("plots")] = plots;
+  return QString::fromUtf8(QJsonDocument(root).toJson(QJsonDocument::Compact));
+}
+
+std::vector<PlotSpec> PlotPanel::plotsFromJson(const QString& json, QString* error) {
+  auto fail = [error](const QString& why) {
+    if (error) *error = why;
+    return std::vector<PlotSpec>{};
+  };
+  QJsonParseError pe;
+  const QJsonDocument doc = QJsonDocument::fromJson(json.toUtf8(), &pe);
+  if (pe.error != QJsonParseError::NoError)
+    return fail(tr("plot arrangement: %1 at offset %2").arg(pe.errorString()).arg(pe.offset));
+  const QJsonValue plots = doc.object().value(QStringLiteral("plots"));
+  if (!plots.isArray() || plots.toArray().isEmpty())
+    return fail(tr("plot arrangement: \"plots\" must be a non-empty array"));
+  std::vector<PlotSpec> out;
+  for (const QJsonValue& v : plots.toArray()) {
+    const QJsonObject o = v.toObject();
+    if (!v.isObject() || !o.value(QStringLiteral("signals")).isArray())
+      return fail(tr("plot arrangement: plot %1 needs a \"signals\" array").arg(out.size() + 1));
+    PlotSpec p;
+    p.title = o.value(QStringLiteral("title")).toString();
+    for (const QJsonValue& k : o.value(QStringLiteral("signals")).toArray())
+      if (findSignal(k.toString().toStdString())) p.signal_keys << k.toString();
+    out.push_back(p);
+  }
+  return out;
+}
+
+double PlotPanel::valueOf(const Signal& sig, const Sample& s) const {
+  const double v = sig.info->value(s);
+  return degrees_ && isAngular(*sig.info) ? v * (180.0 / std::numbers::pi) : v;
+}
+
+QColor PlotPanel::neutral() const {
+  return dark_ ? kNeutralDark : kNeutralLight;
+}
+
+void PlotPanel::rebuild() {
+  // Tear down: the views go (deleted later: a drop on one of them may be what rebuilds).
+  for (PlotView* v : views_) {
+    grid_->removeWidget(v);
+    v->hide();
+    v->deleteLater();
+  }
+  views_.clear();
+  xaxes_.clear();
+  yaxes_.clear();
+  signals_.clear();
+  markers_.clear();
+  overlay_series_.clear();
+  // Two plots per row (one plot fills the panel); stretch keeps the rows equal.
+  for (int r = 0; r < grid_->rowCount(); ++r)
+    grid_->setRowStretch(r, 0);
+  for (int c = 0; c < grid_->columnCount(); ++c)
+    grid_->setColumnStretch(c, 0);
+  const int n = static_cast<int>(specs_.size());
+  const int cols = n > 1 ? 2 : 1;
+  for (int i = 0; i < n; ++i) {
+    buildChart(i);
+    const bool last_alone = i == n - 1 && n % 2 == 1 && cols == 2;
+    grid_->addWidget(views_[i], i / cols, i % cols, 1, last_alone ? 2 : 1);
+  }
+  for (int r = 0; r < (n + cols - 1) / cols; ++r)
+    grid_->setRowStretch(r, 1);
+  for (int c = 0; c < cols; ++c)
+    grid_->setColumnStretch(c, 1);
+  // Refill from the stored history and redraw the pinned runs (nothing is re-simulated).
+  if (store_)
+    for (Signal& sig : signals_)
+      for (const Sample& smp : store_->samples())
+        sig.dec.append(smp.t, valueOf(sig, smp));
+  for (int c = 0; c < chartCount(); ++c) {
+    const NiceRange x = niceRange(0, duration_);
+    setAxisRange(xaxes_[c], x.lo, x.hi);
+  }
+  setDark(dark_);
+  setOverlays(std::vector<Overlay>(overlays_));  // redraws
+  if (diverged_t_ >= 0)
+    for (int c = 0; c < chartCount(); ++c) {
+      markers_[c]->setName(diverged_name_);
+      markers_[c]->setProperty("reason", diverged_reason_);
+      showInLegend(chart(c), markers_[c], true);
+    }
+  redraw();
+  if (!std::isnan(cursor_t_)) showCursorAt(cursor_t_, cursor_pinned_);
+}
+
+void PlotPanel::buildChart(int i) {
+  const PlotSpec& spec = specs_[i];
+  auto* chart = new QChart;
+  chart->setTitle(titleOf(spec));
+  chart->legend()->setAlignment(Qt::AlignBottom);
+  // Every pixel to the plot area: no outer layout margins, square corners, a compact legend
+  // (at 1280 x 720 each of the four plot areas is then at least 360 x 220 px).
+  chart->setMargins(QMargins(2, 0, 6, 0));
+  chart->layout()->setContentsMargins(0, 0, 0, 0);
+  chart->setBackgroundRoundness(0);
+  chart->legend()->setContentsMargins(0, 0, 0, 0);
+  QFont small = QGuiApplication::font();
+  small.setPointSizeF(small.pointSizeF() * 0.9);
+  chart->setTitleFont(small);
+  chart->legend()->setFont(small);
+  auto* x = new QValueAxis;
+  x->setTitleText(QStringLiteral("time [s]"));
+  x->setLabelFormat(QStringLiteral("%.4g"));
+  auto* y = new QValueAxis;
+  y->setLabelFormat(QStringLiteral("%.4g"));
+  QFont axis_title = small;
+  axis_title.setBold(true);
+  for (QValueAxis* a : {x, y}) {
+    a->setTitleFont(axis_title);
+    a->setLabelsFont(small);
+  }
+  keepTicksRound(x);
+  keepTicksRound(y);
+  chart->addAxis(x, Qt::AlignBottom);
+  chart->addAxis(y, Qt::AlignLeft);
+  auto* view = new PlotView(chart, this);
+  connect(x, &QValueAxis::rangeChanged, view, [view] { view->placeCrosshair(); });
+  connect(chart, &QChart::plotAreaChanged, view, [view] { view->placeCrosshair(); });
+  view->setObjectName(QStringLiteral("plot%1").arg(i));
+  views_.push_back(view);
+  xaxes_.push_back(x);
+  yaxes_.push_back(y);
+  connect(view, &PlotView::userZoomed, this, [this] { zoomed_ = true; });
+  connect(view, &PlotView::resetRequested, this, &PlotPanel::resetZoom);
+  connect(view, &PlotView::crosshairMoved, this, &PlotPanel::crosshairMoved);
+  connect(view, &PlotView::signalDropped, this, [this, i](const QString& key) {
+    // After the drop event has returned: adding the signal rebuilds (and deletes) this view.
+    QMetaObject::invokeMethod(
+        this, [this, i, key] { setSignalShown(i, key, true); }, Qt::QueuedConnection);
+  });
+  view->readout = [this, i](double t) { return readoutAt(i, t); };
+
+  // Signals in legend order; colours from their catalog slot, the next free slot where two
+  // signals of this plot would share one; a reference takes its signal's colour.
+  std::vector<int> used;
+  std::vector<std::pair<QString, QColor>> given;  // key -> colour of the measured signals
+  auto slotFree = [&used](int s) { return std::find(used.begin(), used.end(), s) == used.end(); };
+  for (const QString& key : spec.signal_keys) {
+    const SignalInfo* info = findSignal(key.toStdString());
+    if (!info) continue;
+    QColor colour;
+    if (info->reference_of) {
+      for (const auto& [k, c] : given)
+        if (k == QString::fromUtf8(info->reference_of)) colour = c;
+    }
+    if (!colour.isValid()) {
+      if (info->colour < 0 && slotFree(-1)) {
+        colour = neutral();
+        used.push_back(-1);
+      } else {
+        int slot = std::max(0, info->colour);
+        for (int k = 0; k < kPaletteSize && !slotFree(slot); ++k)
+          slot = (slot + 1) % kPaletteSize;
+        used.push_back(slot);
+        colour = kPalette[slot];
+      }
+    }
+    given.emplace_back(key, colour);
+    addSignal(i, *info, colour);
+  }
+  y->setTitleText(yTitle(i));
+
+  auto* m = new QLineSeries;
+  m->setName(QStringLiteral("diverged"));
+  m->setPen(QPen(QColor(200, 0, 0), 2));
+  chart->addSeries(m);
+  m->attachAxis(x);
+  m->attachAxis(y);
+  markers_.push_back(m);
+  showInLegend(chart, m, false);
+}
+
+void PlotPanel::addSignal(int c, const SignalInfo& info, const QColor& color) {
   auto* s = new QLineSeries;
-  s->setName(name);
-  QPen pen(color, dashed ? 1.0 : 2.0);  // references: thin and dashed, with a legend entry
-  if (dashed) pen.setStyle(Qt::DashLine);
+  s->setName(QString::fromUtf8(info.label));
+  const bool ref = info.reference_of != nullptr;
+  QPen pen(color, ref ? 1.0 : 2.0);  // references: thin and dashed, with a legend entry
+  if (ref) pen.setStyle(Qt::DashLine);
   s->setPen(pen);
+  s->setProperty("neutral", info.colour < 0 && color == neutral());
   chart(c)->addSeries(s);
   s->attachAxis(xaxes_[c]);
   s->attachAxis(yaxes_[c]);
-  signals_.push_back({c, s, std::move(value), {}});
+  signals_.push_back({c, s, &info, {}});
+}
+
+QString PlotPanel::yTitle(int c) const {
+  // "position [m]" when every signal is one quantity, "[m]" when they share only the unit,
+  // "[m, rad]" otherwise; angles and their rates in the unit of the View setting.
+  QStringList quantities, units;
+  for (const Signal& sig : signals_) {
+    if (sig.chart != c) continue;
+    QString unit = QString::fromUtf8(sig.info->unit);
+    if (degrees_ && sig.info->kind == SignalKind::kAngle) unit = QStringLiteral("deg");
+    if (degrees_ && sig.info->kind == SignalKind::kAngularRate) unit = QStringLiteral("deg/s");
+    if (!units.contains(unit)) units << unit;
+    const QString qty = QString::fromUtf8(sig.info->quantity);
+    if (!quantities.contains(qty)) quantities << qty;
+  }
+  if (units.isEmpty()) return QStringLiteral("value");
+  const QString u = QStringLiteral("[") + units.join(QStringLiteral(", ")) + QStringLiteral("]");
+  return quantities.size() == 1 ? quantities.front() + QLatin1Char(' ') + u : u;
+}
+
+QString PlotPanel::readoutAt(int i, double t) const {
+  if (!store_ || store_->samples().empty()) return {};
+  const Sample& s = store_->samples()[store_->nearest(t)];
+  QString text = QStringLiteral("t = %1 s").arg(s.t, 0, 'f', 3);
+  for (const Signal& sig : signals_) {
+    if (sig.chart != i) continue;
+    const double v = valueOf(sig, s);
+    if (!std::isnan(v))
+      text += QStringLiteral("\n%1 = %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
+  }
+  // Every pinned run at the same time, by its name.
+  for (const Overlay& ov : overlays_) {
+    if (ov.samples->empty()) continue;
+    const Sample& o = nearestSample(*ov.samples, t);
+    QStringList values;
+    for (const Signal& sig : signals_) {
+      if (sig.chart != i || sig.info->reference_of) continue;
+      const double v = valueOf(sig, o);
+      if (!std::isnan(v))
+        values << QStringLiteral("%1 %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
+    }
+    if (!values.isEmpty())
+      text += QStringLiteral("\n%1: %2").arg(ov.name, values.join(QStringLiteral(", ")));
+  }
+  return text;
+}
+
+void PlotPanel::showCursorAt(double t, bool pinned) {
+  cursor_t_ = t;
+  cursor_pinned_ = pinned && !std::isnan(t);
+  for (PlotView* v : views_) {
+    v->setCursorPinned(cursor_pinned_);
+    if (!std::isnan(t)) v->showCrosshairAt(t);
+  }
 }
 
 QString PlotPanel::chartTitle(int i) const {
@@ -363,8 +624,7 @@ void PlotPanel::clear(const Scenario& sc) {
   }
   for (int i = 0; i < chartCount(); ++i) {
     markers_[i]->clear();
-    for (QLegendMarker* lm : chart(i)->legend()->markers(markers_[i]))
-      lm->setVisible(false);
+    showInLegend(chart(i), markers_[i], false);
     chart(i)->zoomReset();
     const NiceRange x = niceRange(0, duration_);
     setAxisRange(xaxes_[i], x.lo, x.hi);
@@ -378,36 +638,60 @@ void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
     delete o.series;
   }
   overlay_series_.clear();
-  for (const Overlay& ov : overlays) {
-    // The same signals as the live run (the first signals of each chart), decimated once.
-    int per_chart[4] = {0, 0, 0, 0};
+  const QFontMetrics fm(chart(0)->legend()->font());
+  for (int c = 0; c < chartCount(); ++c) {
+    // Of the errors only the norm where the plot has it (components of several runs are noise).
+    bool has_norm = false;
+    for (const Signal& sig : signals_)
+      if (sig.chart == c && std::string_view(sig.info->key) == "e_norm") has_norm = true;
+    std::vector<const Signal*> drawn;
     for (const Signal& sig : signals_) {
-      const bool ref = sig.series->name().endsWith(QStringLiteral(" ref"));
-      const bool component_error = sig.chart == 3 && sig.series->name() != QStringLiteral("|e|");
-      if (ref || component_error) continue;
-      MinMaxDecimator dec;
-      for (const Sample& smp : *ov.samples)
-        dec.append(smp.t, sig.value(smp));
-      if (dec.empty()) continue;
-      auto* s = new QLineSeries;
-      const int k = per_chart[sig.chart]++;
-      // One colour family per pinned run (a shade per signal), solid, so that it is never taken
-      // for a reference; a legend entry per signal.
-      // The legend names each run once (its first signal); the crosshair names every value.
-      s->setName(k == 0 ? ov.name : ov.name + QLatin1Char(' ') + sig.series->name());
-      const int shade[4] = {100, 145, 70, 120};
-      QPen pen(k % 2 ? ov.color.lighter(shade[k % 4]) : ov.color.darker(shade[k % 4]), 1.3);
-      s->setPen(pen);
-      QList<QPointF> pts;
-      for (const auto& p : dec.points(static_cast<std::size_t>(pointBudget(sig.chart))))
-        pts.append(QPointF(p.t, p.v));
-      s->replace(pts);
-      chart(sig.chart)->addSeries(s);
-      s->attachAxis(xaxes_[sig.chart]);
-      s->attachAxis(yaxes_[sig.chart]);
-      for (QLegendMarker* lm : chart(sig.chart)->legend()->markers(s))
-        lm->setVisible(k == 0);
-      overlay_series_.push_back({sig.chart, s, dec.min(), dec.max()});
+      if (sig.chart != c || sig.info->reference_of) continue;
+      const std::string_view key = sig.info->key;
+      if (has_norm && (key == "e_x" || key == "e_y" || key == "e_z")) continue;
+      drawn.push_back(&sig);
+    }
+    // A legend entry per signal of every run while the legend's one row has room for them
+    // (Qt Charts does not wrap a legend), else one entry per run; the crosshair always reads
+    // every value of every run.
+    double width = 0;
+    // (An entry is its label, its marker and the spacing; a legend wider than its row is not
+    // elided but dropped whole by Qt Charts, hence the margin.)
+    auto entry = [&fm](const QString& label) {
+      return fm.horizontalAdvance(label) + 2.5 * fm.height() + 8.0;
+    };
+    for (const Signal& sig : signals_)
+      if (sig.chart == c && !sig.info->reference_of) width += entry(sig.series->name());
+    for (const Overlay& ov : overlays)
+      for (const Signal* sig : drawn)
+        width += entry(ov.name + QLatin1Char(' ') + sig->series->name());
+    const bool per_signal = width <= 0.9 * chart(c)->plotArea().width();
+    for (const Overlay& ov : overlays) {
+      int k = 0;
+      for (const Signal* sig : drawn) {
+        MinMaxDecimator dec;
+        for (const Sample& smp : *ov.samples)
+          dec.append(smp.t, valueOf(*sig, smp));
+        if (dec.empty()) continue;
+        auto* s = new QLineSeries;
+        // One colour family per pinned run (a shade per signal), solid, so that it is never
+        // taken for a reference.
+        s->setName(k == 0 && !per_signal ? ov.name
+                                         : ov.name + QLatin1Char(' ') + sig->series->name());
+        const int shade[4] = {100, 145, 70, 120};
+        QPen pen(k % 2 ? ov.color.lighter(shade[k % 4]) : ov.color.darker(shade[k % 4]), 1.3);
+        s->setPen(pen);
+        QList<QPointF> pts;
+        for (const auto& p : dec.points(static_cast<std::size_t>(pointBudget(c))))
+          pts.append(QPointF(p.t, p.v));
+        s->replace(pts);
+        chart(c)->addSeries(s);
+        s->attachAxis(xaxes_[c]);
+        s->attachAxis(yaxes_[c]);
+        showInLegend(chart(c), s, per_signal || k == 0);
+        overlay_series_.push_back({c, s, dec.min(), dec.max()});
+        ++k;
+      }
     }
   }
   redraw();
@@ -416,7 +700,7 @@ void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
 void PlotPanel::append(const std::vector<Sample>& batch) {
   for (Signal& s : signals_)
     for (const Sample& smp : batch)
-      s.dec.append(smp.t, s.value(smp));
+      s.dec.append(smp.t, valueOf(s, smp));
 }
 
 void PlotPanel::redraw() {
@@ -433,12 +717,10 @@ void PlotPanel::redraw() {
         pts.append(QPointF(p.t, p.v));
       s.series->replace(pts);
       // References share their signal's colour, thin and dashed, with a legend entry ("x ref")
-      // while no run is pinned (then the legend names the pinned runs instead: it has room for
-      // about ten entries).
-      const bool is_ref = s.series->name().endsWith(QStringLiteral(" ref"));
+      // while no run is pinned (then the legend names the pinned runs instead).
+      const bool is_ref = s.info->reference_of != nullptr;
       const bool in_legend = !s.dec.empty() && (!is_ref || overlay_series_.empty());
-      for (QLegendMarker* lm : chart(c)->legend()->markers(s.series))
-        lm->setVisible(in_legend);
+      showInLegend(chart(c), s.series, in_legend);
       if (s.dec.empty()) continue;
       lo = any ? std::min(lo, s.dec.min()) : s.dec.min();
       hi = any ? std::max(hi, s.dec.max()) : s.dec.max();
@@ -465,11 +747,12 @@ void PlotPanel::redraw() {
 void PlotPanel::markDivergence(double t, const QString& reason) {
   diverged_t_ = t;
   duration_ = std::max(t, 1e-3);  // the time axis fits the run that ended early
+  diverged_name_ = QStringLiteral("diverged at t = %1 s").arg(t, 0, 'f', 2);
+  diverged_reason_ = reason;
   for (int c = 0; c < chartCount(); ++c) {
-    markers_[c]->setName(QStringLiteral("diverged at t = %1 s").arg(t, 0, 'f', 2));
+    markers_[c]->setName(diverged_name_);
     markers_[c]->setProperty("reason", reason);
-    for (QLegendMarker* lm : chart(c)->legend()->markers(markers_[c]))
-      lm->setVisible(true);
+    showInLegend(chart(c), markers_[c], true);
   }
   redraw();
 }
@@ -477,16 +760,7 @@ void PlotPanel::markDivergence(double t, const QString& reason) {
 void PlotPanel::setAnglesInDegrees(bool on) {
   if (on == degrees_) return;
   degrees_ = on;
-  yaxes_[1]->setTitleText(on ? QStringLiteral("angle [deg]") : QStringLiteral("angle [rad]"));
-  // Re-read the stored history into the attitude plot's decimators, and the pinned runs.
-  for (Signal& sig : signals_) {
-    if (sig.chart != 1) continue;
-    sig.dec.clear();
-    if (store_)
-      for (const Sample& smp : store_->samples())
-        sig.dec.append(smp.t, sig.value(smp));
-  }
-  setOverlays(std::vector<Overlay>(overlays_));  // redraws
+  rebuild();  // re-reads the stored history and the pinned runs in the new unit
 }
 
 void PlotPanel::setDark(bool dark) {
@@ -510,10 +784,11 @@ void PlotPanel::setDark(bool dark) {
     views_[c]->setBackgroundBrush(bg);
     views_[c]->setCursorColors(dark ? QColor(220, 220, 220, 170) : QColor(80, 80, 80, 160), text);
   }
+  // The near-black norms turn light (and back).
   for (Signal& sig : signals_) {
-    if (sig.series->name() != QStringLiteral("|e|")) continue;
+    if (!sig.series->property("neutral").toBool()) continue;
     QPen pen = sig.series->pen();
-    pen.setColor(dark ? QColor(0xd0, 0xd0, 0xd0) : kN);
+    pen.setColor(neutral());
     sig.series->setPen(pen);
   }
 }
@@ -541,16 +816,22 @@ void PlotPanel::render(QPainter& p, int i, const QRectF& target) const {
 QString PlotPanel::exportTo(int i, const QString& path) const {
   const QString suffix = QFileInfo(path).suffix().toLower();
   const QSize one = views_[std::max(i, 0)]->size().expandedTo(QSize(640, 420));
-  const QSize size = i < 0 ? QSize(2 * one.width(), 2 * one.height()) : one;
+  const int cols = chartCount() > 1 ? 2 : 1, rows = (chartCount() + cols - 1) / cols;
+  const QSize size = i < 0 ? QSize(cols * one.width(), rows * one.height()) : one;
   auto paint = [&](QPainter& p, const QRectF& area) {
     p.fillRect(area, Qt::white);
     if (i >= 0) {
       render(p, i, area);
       return;
     }
-    const double w = area.width() / 2, h = area.height() / 2;
-    for (int c = 0; c < chartCount(); ++c)
-      render(p, c, QRectF(area.left() + (c % 2) * w, area.top() + (c / 2) * h, w, h));
+    const int n = chartCount();
+    const double w = area.width() / cols, h = area.height() / rows;
+    for (int c = 0; c < n; ++c) {
+      const bool last_alone = c == n - 1 && n % 2 == 1 && cols == 2;
+      render(p, c,
+             QRectF(area.left() + (c % cols) * w, area.top() + (c / cols) * h,
+                    last_alone ? 2 * w : w, h));
+    }
   };
   QByteArray bytes;
   QBuffer buffer(&bytes);

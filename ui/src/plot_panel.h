@@ -1,13 +1,16 @@
 #pragma once
-// Time plots (Qt Charts): position, attitude, rotor speeds and position error, each with its
-// references, legends and axis titles with units. Series are fed through min/max decimators
-// and updated with replace() at most once per repaint, never with more points than the plot
-// area has pixel columns. Mouse: rubber-band zoom, wheel zoom, middle-drag pan, double-click to
-// reset; a crosshair reads out time and values.
+// Time plots (Qt Charts), arranged by the user: any signal of the catalog (quadtrack/signals.h)
+// in any plot, plots added, removed and moved; the four thesis plots (position, attitude, rotor
+// speeds, position error) are the default. Each plot has its references, legends and axis
+// titles with units. Series are fed through min/max decimators and updated with replace() at
+// most once per repaint, never with more points than the plot area has pixel columns. Mouse:
+// rubber-band zoom, wheel zoom, middle-drag pan, double-click to reset; a crosshair reads out
+// time and values; signals dragged from the signal browser drop into a plot.
 
 #include <QChartView>
 #include <QGraphicsLineItem>
 #include <QGraphicsSimpleTextItem>
+#include <QGridLayout>
 #include <QLineSeries>
 #include <QValueAxis>
 #include <QWidget>
@@ -16,6 +19,7 @@
 #include <vector>
 
 #include "quadtrack/run_history.h"
+#include "quadtrack/signals.h"
 
 namespace quadtrack::ui {
 
@@ -26,6 +30,17 @@ void keepTicksRound(QValueAxis* axis, bool integer_steps = false);
 /// Sets a range and its tick step without ever passing through a layout of millions of ticks
 /// (use it instead of QValueAxis::setRange on axes with round ticks).
 void setAxisRange(QValueAxis* axis, double lo, double hi);
+
+/// The MIME type of a signal dragged from the signal browser: its catalog key, UTF-8.
+inline constexpr const char* kSignalMime = "application/x-quadtrack-signal";
+
+/// One plot of the arrangement: a title (empty: derived from its signals) and the catalog keys
+/// of its signals, in legend order.
+struct PlotSpec {
+  QString title;
+  QStringList signal_keys;
+  bool operator==(const PlotSpec&) const = default;
+};
 
 class PlotView : public QChartView {
   Q_OBJECT
@@ -47,8 +62,13 @@ class PlotView : public QChartView {
   /// The user moved the crosshair to time t (hovering the plot).
   void crosshairMoved(double t);
   void resetRequested();
+  /// A signal of the catalog was dropped on this plot.
+  void signalDropped(const QString& key);
 
  protected:
+  void dragEnterEvent(QDragEnterEvent* e) override;
+  void dragMoveEvent(QDragMoveEvent* e) override;
+  void dropEvent(QDropEvent* e) override;
   void wheelEvent(QWheelEvent* e) override;
   void mousePressEvent(QMouseEvent* e) override;
   void mouseMoveEvent(QMouseEvent* e) override;
@@ -75,6 +95,27 @@ class PlotPanel : public QWidget {
  public:
   explicit PlotPanel(QWidget* parent = nullptr);
 
+  /// The thesis's four plots: position with references, attitude with references, rotor
+  /// speeds, position error with its norm.
+  static std::vector<PlotSpec> thesisPlots();
+  /// Replaces the arrangement (unknown keys are dropped; at least one plot is kept). The
+  /// plots are rebuilt from the stored history and the pinned runs: nothing is re-simulated.
+  void setPlots(std::vector<PlotSpec> plots);
+  const std::vector<PlotSpec>& plots() const { return specs_; }
+  void addPlot(const PlotSpec& spec);
+  void removePlot(int i);
+  /// Moves plot `from` to position `to` (plots are laid out two per row, in order).
+  void movePlot(int from, int to);
+  /// Shows or hides one signal in plot i (appended at the end of its legend).
+  void setSignalShown(int i, const QString& key, bool on);
+  /// The arrangement as JSON ({"plots": [{"title": ..., "signals": [...]}, ...]}), for the
+  /// window state, and back. plotsFromJson returns no plots and sets `error` (naming what is
+  /// wrong) for a text that is not such an arrangement; unknown signal keys are dropped.
+  QString plotsToJson() const;
+  static std::vector<PlotSpec> plotsFromJson(const QString& json, QString* error = nullptr);
+  /// The title plot i shows (its own, or one derived from its signals' groups).
+  static QString titleOf(const PlotSpec& spec);
+
   /// Starts a new run: clears the series, sets the time axis to [0, duration].
   void clear(const Scenario& scenario);
   /// Feeds new samples to the decimators (cheap; no chart work).
@@ -88,8 +129,10 @@ class PlotPanel : public QWidget {
   bool isFrozen() const { return frozen_; }
   void resetZoom();
 
-  /// Pinned runs drawn behind the live run: position, attitude, rotor speeds and |e| of each,
-  /// in the run's colour (x solid, y dashed, z dotted), one legend entry per run and chart.
+  /// Pinned runs drawn behind the live run: every measured signal of each plot (of the errors
+  /// only the norm, where the plot has it), solid, in the run's colour family (a shade per
+  /// signal). The legend moves to the right and names every signal of every run ("Qx100 y")
+  /// while they fit its height, else each run once; the crosshair reads every run.
   struct Overlay {
     QString name;
     QColor color;
@@ -108,8 +151,11 @@ class PlotPanel : public QWidget {
   void setDark(bool dark);
   bool dark() const { return dark_; }
 
-  /// The crosshair reads values from here.
+  /// The crosshair reads values from here; a rebuilt arrangement is refilled from it.
   void setStore(const SampleStore* store) { store_ = store; }
+  /// Shows the cursor at time t in every plot; `pinned` keeps it when the mouse leaves (the
+  /// replay cursor). NaN hides it and unpins.
+  void showCursorAt(double t, bool pinned);
 
   int chartCount() const { return static_cast<int>(views_.size()); }
   PlotView* view(int i) const { return views_[i]; }
@@ -120,25 +166,42 @@ class PlotPanel : public QWidget {
   /// Largest number of points a series of chart i may receive (its plot-area width).
   int pointBudget(int i) const;
 
-  /// Renders chart i (or all, i < 0, as a 2 x 2 sheet) to PNG, SVG or PDF by the file suffix,
-  /// written atomically. Returns an empty string on success, else the reason.
+  /// Renders chart i (or all, i < 0, as a sheet two plots wide) to PNG, SVG or PDF by the file
+  /// suffix, written atomically. Returns an empty string on success, else the reason.
   QString exportTo(int i, const QString& path) const;
+
+ signals:
+  /// The user moved the crosshair of any plot to time t.
+  void crosshairMoved(double t);
+  /// The arrangement changed (a plot or a signal added, removed or moved).
+  void plotsChanged();
 
  private:
   struct Signal {
     int chart;
     QLineSeries* series;
-    std::function<double(const Sample&)> value;
+    const SignalInfo* info;
     MinMaxDecimator dec;
   };
-  void addSignal(int chart, const QString& name, QColor color, bool dashed,
-                 std::function<double(const Sample&)> value);
+  double valueOf(const Signal& sig, const Sample& s) const;
+  /// Tears the charts down and builds the current arrangement (refilled from the store).
+  void rebuild();
+  void buildChart(int i);
+  void addSignal(int chart, const SignalInfo& info, const QColor& color);
+  QString yTitle(int chart) const;
+  QColor neutral() const;
+  QString readoutAt(int chart, double t) const;
   void render(QPainter& p, int i, const QRectF& target) const;
 
+  QGridLayout* grid_;
+  std::vector<PlotSpec> specs_;
   std::vector<PlotView*> views_;
   std::vector<QValueAxis*> xaxes_, yaxes_;
   std::vector<Signal> signals_;
   std::vector<QLineSeries*> markers_;
+  QString diverged_name_, diverged_reason_;
+  double cursor_t_ = std::nan("");
+  bool cursor_pinned_ = false;
   struct OverlaySeries {
     int chart;
     QLineSeries* series;
