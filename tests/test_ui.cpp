@@ -542,7 +542,9 @@ TEST(TuningStudio, TuneApplyAndUndoInOneStep) {
       << d->statusText().toStdString();
   // The dialog's result is the core's: the same spec tuned headless gives the same values.
   EXPECT_EQ(tune(w.model()->scenario(), d->spec()).best_values, r.best_values);
-  if (r.best_cost < r.initial_cost) {
+  // This swarm improves on the published gains (seeded, so always): Apply has work to do.
+  ASSERT_LT(r.best_cost, r.initial_cost);
+  {
     const int steps = w.model()->undoStack()->count();
     ASSERT_TRUE(d->apply());
     EXPECT_EQ(w.model()->scenario().pid.z.P, r.best_values[0]);
@@ -555,9 +557,23 @@ TEST(TuningStudio, TuneApplyAndUndoInOneStep) {
     tuned.run();
     ASSERT_EQ(w.store().samples().size(), tuned.log().size());
     EXPECT_EQ(w.store().samples().back().s, tuned.log().back().s);
+    auto current = [d](const char* path) {
+      for (int row = 0; row < d->table()->rowCount(); ++row)
+        if (d->table()->item(row, 1)->text() == QLatin1String(path))
+          return d->table()->item(row, 2)->text();
+      return QString();
+    };
+    EXPECT_EQ(current("pid.z.P"), QString::fromStdString(w.model()->displayText("pid.z.P")));
+    EXPECT_NE(current("pid.z.P"), QStringLiteral("0.39"));
     w.model()->undoStack()->undo();
     EXPECT_EQ(w.model()->scenario().pid.z.P, 0.39);
     EXPECT_EQ(w.model()->scenario().pid.z.D, 0.78);
+    // The "Current" column follows the undo (and the redo).
+    EXPECT_EQ(current("pid.z.P"), QStringLiteral("0.39"));
+    EXPECT_EQ(current("pid.z.D"), QStringLiteral("0.78"));
+    w.model()->undoStack()->redo();
+    EXPECT_EQ(current("pid.z.P"), QString::fromStdString(w.model()->displayText("pid.z.P")));
+    w.model()->undoStack()->undo();
   }
 }
 
@@ -1339,6 +1355,9 @@ TEST(DesktopSignals, TickedDraggedAndArrangedSignalsShowTheStoredHistory) {
   p->setAnglesInDegrees(true);
   const auto* yr = qobject_cast<QValueAxis*>(p->chart(4)->axes(Qt::Vertical).front());
   EXPECT_EQ(yr->titleText(), QStringLiteral("angular rate [deg/s]"));
+  EXPECT_EQ(b->item(QStringLiteral("psi_dot"))->text(1), QStringLiteral("deg/s"));
+  EXPECT_EQ(b->item(QStringLiteral("theta_ref"))->text(1), QStringLiteral("deg"));
+  EXPECT_EQ(b->item(QStringLiteral("x"))->text(1), QStringLiteral("m"));
   p->setAnglesInDegrees(false);
   EXPECT_EQ(qobject_cast<QValueAxis*>(p->chart(4)->axes(Qt::Vertical).front())->titleText(),
             QStringLiteral("angular rate [rad/s]"));

@@ -761,6 +761,7 @@ void PlotPanel::setAnglesInDegrees(bool on) {
   if (on == degrees_) return;
   degrees_ = on;
   rebuild();  // re-reads the stored history and the pinned runs in the new unit
+  emit anglesInDegreesChanged(on);
 }
 
 void PlotPanel::setDark(bool dark) {

@@ -175,6 +175,8 @@ class PlotPanel : public QWidget {
   void crosshairMoved(double t);
   /// The arrangement changed (a plot or a signal added, removed or moved).
   void plotsChanged();
+  /// Angles (and their rates) are now shown in degrees (true) or radians.
+  void anglesInDegreesChanged(bool degrees);
 
  private:
   struct Signal {

@@ -89,6 +89,21 @@ SignalBrowser::SignalBrowser(PlotPanel* plots, QWidget* parent) : QWidget(parent
   v->addWidget(tree_, 1);
 
   connect(plots_, &PlotPanel::plotsChanged, this, &SignalBrowser::refresh);
+  // The unit column says what the plots show: angles in degrees when the View says so.
+  auto units = [this](bool degrees) {
+    for (int g = 0; g < tree_->topLevelItemCount(); ++g)
+      for (int k = 0; k < tree_->topLevelItem(g)->childCount(); ++k) {
+        QTreeWidgetItem* it = tree_->topLevelItem(g)->child(k);
+        const SignalInfo* info = findSignal(it->data(0, Qt::UserRole).toString().toStdString());
+        QString unit = QString::fromUtf8(info->unit);
+        if (degrees && info->kind == SignalKind::kAngle) unit = QStringLiteral("deg");
+        if (degrees && info->kind == SignalKind::kAngularRate) unit = QStringLiteral("deg/s");
+        const QScopedValueRollback guard(updating_, true);
+        it->setText(1, unit);
+      }
+  };
+  connect(plots_, &PlotPanel::anglesInDegreesChanged, this, units);
+  units(plots_->anglesInDegrees());
   connect(list_, &QListWidget::currentRowChanged, this, [this] { refreshTicks(); });
   connect(list_, &QListWidget::itemChanged, this, [this](QListWidgetItem* it) {
     if (updating_) return;

@@ -137,6 +137,7 @@ TuningDialog::TuningDialog(ScenarioModel* model, QWidget* parent) : QDialog(pare
   connect(close, &QPushButton::clicked, this, &QDialog::close);
   resize(760, 780);
   reload();
+  connect(model_, &ScenarioModel::changed, this, [this] { refreshCurrent(); });
 }
 
 TuningDialog::~TuningDialog() {
@@ -146,6 +147,16 @@ TuningDialog::~TuningDialog() {
 
 void TuningDialog::join() {
   if (thread_.joinable()) thread_.join();
+}
+
+void TuningDialog::refreshCurrent() {
+  // The "Current" column shows the values in force now: after Apply, an undo, a redo, an edit.
+  for (int r = 0; r < table_->rowCount(); ++r) {
+    QTableWidgetItem* path = table_->item(r, kPath);
+    QTableWidgetItem* cur = table_->item(r, kCurrent);
+    if (path && cur)
+      cur->setText(QString::fromStdString(model_->displayText(path->text().toStdString())));
+  }
 }
 
 void TuningDialog::reload() {
@@ -337,11 +348,7 @@ bool TuningDialog::apply() {
                      tr("\nNot applied: %1").arg(QString::fromStdString(issues.front().message())));
     return false;
   }
-  // The "Current" column shows the values in force now.
-  for (int r = 0; r < table_->rowCount(); ++r)
-    table_->item(r, kCurrent)
-        ->setText(QString::fromStdString(
-            model_->displayText(table_->item(r, kPath)->text().toStdString())));
+  refreshCurrent();
   status_->setText(status_->text() + tr("\nApplied (Edit → Undo reverts it)."));
   apply_->setEnabled(false);
   emit applied();

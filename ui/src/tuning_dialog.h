@@ -31,6 +31,8 @@ class TuningDialog : public QDialog {
   ~TuningDialog() override;
 
   /// Rebuilds the parameter table for the model's current scenario.
+  /// Re-reads the "Current" column from the model (connected to every change of it).
+  void refreshCurrent();
   void reload();
   /// Ticks exactly the given parameter paths (the others are unticked).
   void selectOnly(const std::vector<std::string>& paths);
