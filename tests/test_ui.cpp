@@ -1410,3 +1410,55 @@ TEST(DesktopSignals, TheArrangementIsSavedWithTheWindowStateAndBadSavedValuesAre
   EXPECT_EQ(panel.chartCount(), 1);
   EXPECT_EQ(panel.chartTitle(0), QStringLiteral("Empty plot: drop signals here"));
 }
+
+TEST(Desktop3D, TheReferenceIsDrawnOnTopAndThePathCanBeColouredByTimeOrError) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(runToEnd(w));
+  SceneView* v = w.scene();
+  EXPECT_TRUE(v->referenceOnTop());
+  // One colour: every point the theme's path colour.
+  v->setPathColour(SceneView::PathColour::kSolid);
+  const std::vector<QVector3D> solid = v->flownColours();
+  ASSERT_EQ(solid.size(), static_cast<std::size_t>(v->flownPathPoints()));
+  for (const QVector3D& c : solid)
+    ASSERT_EQ(c, solid.front());
+  auto rgb = [](const QColor& c) {
+    return QVector3D(static_cast<float>(c.redF()), static_cast<float>(c.greenF()),
+                     static_cast<float>(c.blueF()));
+  };
+  // By time: the first point at the bottom of the map (t = 0), the last at its top (t = 40 s).
+  v->setPathColour(SceneView::PathColour::kTime);
+  const std::vector<QVector3D> by_time = v->flownColours();
+  ASSERT_EQ(by_time.size(), solid.size());
+  EXPECT_EQ(by_time.front(), rgb(SceneView::colourMap(0)));
+  EXPECT_EQ(by_time.back(), rgb(SceneView::colourMap(1)));
+  EXPECT_TRUE(v->legendText().contains(QStringLiteral("time 0 → 40 s")))
+      << v->legendText().toStdString();
+  // By |e|: the top of the map where the error is largest (the start: 1.1 m off the circle),
+  // the bottom where it is smallest.
+  v->setPathColour(SceneView::PathColour::kError);
+  const std::vector<QVector3D> by_error = v->flownColours();
+  const auto& smp = w.store().samples();
+  ASSERT_EQ(by_error.size(), smp.size());  // 4001 points: no thinning at this length
+  const SignalInfo* e = findSignal("e_norm");
+  std::size_t worst = 0, best = 0;
+  for (std::size_t i = 0; i < smp.size(); ++i) {
+    if (e->value(smp[i]) > e->value(smp[worst])) worst = i;
+    if (e->value(smp[i]) < e->value(smp[best])) best = i;
+  }
+  EXPECT_EQ(by_error[worst], rgb(SceneView::colourMap(1)));
+  const double e_max = e->value(smp[worst]);
+  EXPECT_EQ(by_error[best], rgb(SceneView::colourMap(e->value(smp[best]) / e_max)));
+  EXPECT_TRUE(v->legendText().contains(QStringLiteral("|e| 0 → ") + QString::number(e_max, 'g', 3) +
+                                       QStringLiteral(" m")))
+      << v->legendText().toStdString();
+  // The map runs from dark blue to yellow through the viridis stops.
+  EXPECT_EQ(SceneView::colourMap(0), QColor(0x44, 0x01, 0x54));
+  EXPECT_EQ(SceneView::colourMap(0.5), QColor(0x21, 0x91, 0x8c));
+  EXPECT_EQ(SceneView::colourMap(1), QColor(0xfd, 0xe7, 0x25));
+  v->setPathColour(SceneView::PathColour::kSolid);
+  EXPECT_EQ(v->flownColours().front(), solid.front());
+}

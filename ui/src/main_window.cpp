@@ -336,6 +336,26 @@ void MainWindow::buildActions() {
   follow_act_->setCheckable(true);
   connect(follow_act_, &QAction::toggled, scene_, &SceneView::setFollow);
   view->addAction(tr("Reset 3D &view"), scene_, &SceneView::resetView);
+  QMenu* colouring = view->addMenu(tr("3D path &colour"));
+  auto* colour_group = new QActionGroup(this);
+  const std::pair<QString, SceneView::PathColour> colourings[] = {
+      {tr("&One colour"), SceneView::PathColour::kSolid},
+      {tr("By &time"), SceneView::PathColour::kTime},
+      {tr("By tracking &error |e|"), SceneView::PathColour::kError}};
+  const int saved_colouring =
+      std::clamp(QSettings().value(QStringLiteral("view/pathColour"), 0).toInt(), 0, 2);
+  for (const auto& [label, c] : colourings) {
+    QAction* a = colouring->addAction(label);
+    a->setCheckable(true);
+    a->setChecked(static_cast<int>(c) == saved_colouring);
+    colour_group->addAction(a);
+    const SceneView::PathColour chosen = c;
+    connect(a, &QAction::triggered, this, [this, chosen] {
+      scene_->setPathColour(chosen);
+      QSettings().setValue(QStringLiteral("view/pathColour"), static_cast<int>(chosen));
+    });
+  }
+  scene_->setPathColour(static_cast<SceneView::PathColour>(saved_colouring));
   QAction* degrees = view->addAction(tr("Angles in &degrees"));
   degrees->setCheckable(true);
   degrees->setChecked(QSettings().value(QStringLiteral("view/degrees"), false).toBool());

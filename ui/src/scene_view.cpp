@@ -25,14 +25,21 @@
 #include <Qt3DExtras/Qt3DWindow>
 #include <Qt3DRender/QCamera>
 #include <Qt3DRender/QCameraLens>
+#include <Qt3DRender/QDepthTest>
 #include <Qt3DRender/QDirectionalLight>
+#include <Qt3DRender/QEffect>
 #include <Qt3DRender/QGeometryRenderer>
+#include <Qt3DRender/QMaterial>
+#include <Qt3DRender/QNoDepthMask>
 #include <Qt3DRender/QRenderCapture>
+#include <Qt3DRender/QRenderPass>
+#include <Qt3DRender/QTechnique>
 #include <QtMath>
 #include <cmath>
 
 #include "quadtrack/dynamics.h"
 #include "quadtrack/run_history.h"
+#include "quadtrack/signals.h"
 
 namespace quadtrack::ui {
 
@@ -109,7 +116,8 @@ LineGeometry::LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool 
   renderer_->setPrimitiveType(strip ? Qt3DRender::QGeometryRenderer::LineStrip
                                     : Qt3DRender::QGeometryRenderer::Lines);
   entity_->addComponent(renderer_);
-  entity_->addComponent(new Qt3DExtras::QPerVertexColorMaterial(entity_));
+  material_ = new Qt3DExtras::QPerVertexColorMaterial(entity_);
+  entity_->addComponent(material_);
   setPoints({QVector3D(), QVector3D()});  // never empty (avoids a warning of the renderer)
 }
 
@@ -133,6 +141,35 @@ void LineGeometry::setPoints(const std::vector<QVector3D>& pts) {
   color_buffer_->setData(colors);
   color_attribute_->setCount(static_cast<uint>(pts.size()));
   renderer_->setVertexCount(static_cast<int>(pts.size()));
+  const QVector3D rgb(static_cast<float>(color_.redF()), static_cast<float>(color_.greenF()),
+                      static_cast<float>(color_.blueF()));
+  rgb_.assign(pts.size(), rgb);
+}
+
+void LineGeometry::setPoints(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& rgb) {
+  setPoints(pts);
+  if (rgb.size() != pts.size()) return;
+  rgb_ = rgb;
+  QByteArray colors(static_cast<qsizetype>(rgb.size() * 3 * sizeof(float)), Qt::Uninitialized);
+  auto* c = reinterpret_cast<float*>(colors.data());
+  for (const QVector3D& v : rgb) {
+    *c++ = v.x();
+    *c++ = v.y();
+    *c++ = v.z();
+  }
+  color_buffer_->setData(colors);
+}
+
+void LineGeometry::drawOnTop() {
+  // Every pass of the material's effect: depth test always passes, depth is not written.
+  for (Qt3DRender::QTechnique* t : material_->effect()->techniques())
+    for (Qt3DRender::QRenderPass* pass : t->renderPasses()) {
+      auto* depth = new Qt3DRender::QDepthTest(pass);
+      depth->setDepthFunction(Qt3DRender::QDepthTest::Always);
+      pass->addRenderState(depth);
+      pass->addRenderState(new Qt3DRender::QNoDepthMask(pass));
+    }
+  on_top_ = true;
 }
 
 void LineGeometry::setColor(const QColor& color) {
@@ -147,6 +184,9 @@ void LineGeometry::setColor(const QColor& color) {
     *c++ = static_cast<float>(color_.blueF());
   }
   color_buffer_->setData(colors);
+  rgb_.assign(static_cast<std::size_t>(n),
+              QVector3D(static_cast<float>(color_.redF()), static_cast<float>(color_.greenF()),
+                        static_cast<float>(color_.blueF())));
 }
 
 int LineGeometry::vertexCount() const {
@@ -239,8 +279,6 @@ void SceneView::buildStatic() {
   };
   marker(QColor(0x2c, 0xa0, 0x2c), start_tf_);
   target_entity_ = marker(QColor(0xff, 0x8c, 0x1a), target_tf_);
-  // Dashed (every other segment), as in the plots, so the flown path shows where they coincide.
-  reference_ = std::make_unique<LineGeometry>(root_, QColor(0x90, 0x90, 0x90), false);
   flown_line_ = std::make_unique<LineGeometry>(root_, QColor(0x10, 0x6e, 0xd8), true);
 
   // The vehicle: rotors 1/3 on the body x axis (1 at +x, the nose), 2/4 on y (4 at +y), as the
@@ -283,10 +321,18 @@ void SceneView::buildStatic() {
     rotor->addComponent(
         shaded(rotor, i == 0 ? QColor(0xe0, 0x30, 0x30) : QColor(0x70, 0x78, 0x84)));
   }
+  // The reference last, dashed (every other segment) as in the plots, and drawn over the flown
+  // path and the vehicle: where the vehicle tracks it well the two coincide, and the reference
+  // must stay visible (thin and grey, it hides little of the path).
+  reference_ = std::make_unique<LineGeometry>(root_, QColor(0x90, 0x90, 0x90), false);
+  reference_->drawOnTop();
 }
 
 void SceneView::clear(const Scenario& sc) {
   flown_.clear();
+  flown_t_.clear();
+  flown_e_.clear();
+  duration_ = std::max(sc.duration_s, 1e-9);
   stride_ = 1;
   seen_ = 0;
   path_dirty_ = true;
@@ -383,12 +429,14 @@ void SceneView::buildGrid(float step, int half_lines) {
 }
 
 void SceneView::setDark(bool dark) {
+  dark_ = dark;
   window_->defaultFrameGraph()->setClearColor(dark ? QColor(0x1e, 0x21, 0x24)
                                                    : QColor(0xf4, 0xf6, 0xf8));
   // Lines that keep their contrast on either background.
   grid_->setColor(dark ? QColor(0x4a, 0x50, 0x58) : QColor(0xc8, 0xcc, 0xd2));
   reference_->setColor(dark ? QColor(0xb0, 0xb0, 0xb0) : QColor(0x90, 0x90, 0x90));
   flown_line_->setColor(dark ? QColor(0x5a, 0xa9, 0xff) : QColor(0x10, 0x6e, 0xd8));
+  if (colouring_ != PathColour::kSolid) uploadFlown();  // keeps its colour map
 }
 
 QString SceneView::legendText() const {
@@ -397,12 +445,22 @@ QString SceneView::legendText() const {
 
 void SceneView::updateLegend() {
   QString step = QString::number(static_cast<double>(grid_step_), 'g', 3);
+  QString flown = tr("<span style=\"color:#106ed8\">━</span> flown");
+  if (colouring_ != PathColour::kSolid) {
+    // The colour map as a gradient of five dashes, with its range.
+    QString ramp;
+    for (int i = 0; i <= 4; ++i)
+      ramp += QStringLiteral("<span style=\"color:%1\">━</span>").arg(colourMap(i / 4.0).name());
+    flown = colouring_ == PathColour::kTime
+                ? tr("flown %1 time 0 → %2 s").arg(ramp).arg(duration_, 0, 'g', 4)
+                : tr("flown %1 |e| 0 → %2 m").arg(ramp).arg(colour_top_, 0, 'g', 3);
+  }
   QString text = tr("grid %1 m; axes %1 m: <span style=\"color:#dc2828\">x</span> "
                     "<span style=\"color:#28aa28\">y</span> <span style=\"color:#2850dc\">z</span> "
-                    "&nbsp; <span style=\"color:#106ed8\">━</span> flown &nbsp; "
-                    "<span style=\"color:#909090\">╌</span> reference &nbsp; "
+                    "&nbsp; %2 &nbsp; "
+                    "<span style=\"color:#909090\">╌</span> reference (on top) &nbsp; "
                     "<span style=\"color:#2ca02c\">●</span> start")
-                     .arg(step);
+                     .arg(step, flown);
   if (has_target_) text += tr(" &nbsp; <span style=\"color:#ff8c1a\">●</span> target");
   if (vehicle_scale_ > 1)
     text += tr(" &nbsp; vehicle drawn %1× size").arg(static_cast<double>(vehicle_scale_));
@@ -427,10 +485,15 @@ void SceneView::append(const std::vector<Sample>& batch) {
     if (seen_++ % stride_ != 0) continue;
     if (flown_.size() >= kMaxPathPoints) {
       keepEveryOther(flown_);
+      keepEveryOther(flown_t_);
+      keepEveryOther(flown_e_);
       stride_ *= 2;
     }
     const QVector3D p = toQ(smp.s[ix::x], smp.s[ix::y], smp.s[ix::z]);
     flown_.push_back(p);
+    static const SignalInfo* const e_norm = findSignal("e_norm");
+    flown_t_.push_back(static_cast<float>(smp.t));
+    flown_e_.push_back(static_cast<float>(e_norm->value(smp)));
     if (!path_box_) {
       path_lo_ = path_hi_ = p;
       path_box_ = true;
@@ -446,12 +509,7 @@ void SceneView::append(const std::vector<Sample>& batch) {
 
 void SceneView::redraw() {
   if (path_dirty_) {
-    if (flown_.size() >= 2) {
-      flown_line_->setPoints(flown_);
-    } else {
-      const QVector3D p = flown_.empty() ? last_vehicle_ : flown_.front();
-      flown_line_->setPoints({p, p});
-    }
+    uploadFlown();
     path_dirty_ = false;
   }
   if (follow_) {
@@ -519,6 +577,68 @@ void SceneView::setOverlays(const std::vector<std::pair<std::vector<QVector3D>, 
     if (pts.size() >= 2) g->setPoints(pts);
     overlays_.push_back(std::move(g));
   }
+}
+
+QColor SceneView::colourMap(double u) {
+  // Five stops of matplotlib's viridis (perceptually uniform, readable in grey), linear between.
+  static const QColor stops[] = {QColor(0x44, 0x01, 0x54), QColor(0x3b, 0x52, 0x8b),
+                                 QColor(0x21, 0x91, 0x8c), QColor(0x5e, 0xc9, 0x62),
+                                 QColor(0xfd, 0xe7, 0x25)};
+  if (!(u >= 0)) u = 0;  // NaN too
+  u = std::min(u, 1.0) * 4;
+  const int i = std::min(3, static_cast<int>(u));
+  const double f = u - i;
+  auto mix = [f](int a, int b) { return static_cast<int>(std::lround(a + (b - a) * f)); };
+  return QColor(mix(stops[i].red(), stops[i + 1].red()),
+                mix(stops[i].green(), stops[i + 1].green()),
+                mix(stops[i].blue(), stops[i + 1].blue()));
+}
+
+void SceneView::uploadFlown() {
+  if (flown_.size() < 2) {
+    const QVector3D p = flown_.empty() ? last_vehicle_ : flown_.front();
+    flown_line_->setPoints({p, p});
+    return;
+  }
+  if (colouring_ == PathColour::kSolid) {
+    flown_line_->setPoints(flown_);
+    return;
+  }
+  // By time over the run's duration; by |e| over 0 .. its largest value so far (grey where the
+  // run tracks no position: open loop).
+  const std::vector<float>& v = colouring_ == PathColour::kTime ? flown_t_ : flown_e_;
+  double top = colouring_ == PathColour::kTime ? duration_ : 0;
+  if (colouring_ == PathColour::kError)
+    for (float e : v)
+      if (e > top) top = e;
+  std::vector<QVector3D> rgb(flown_.size());
+  for (std::size_t i = 0; i < flown_.size(); ++i) {
+    const QColor c =
+        std::isnan(v[i]) ? QColor(0x90, 0x90, 0x90) : colourMap(top > 0 ? v[i] / top : 0.0);
+    rgb[i] = QVector3D(static_cast<float>(c.redF()), static_cast<float>(c.greenF()),
+                       static_cast<float>(c.blueF()));
+  }
+  flown_line_->setPoints(flown_, rgb);
+  if (top != colour_top_) {
+    colour_top_ = top;
+    updateLegend();  // the range it states
+  }
+}
+
+void SceneView::setPathColour(PathColour c) {
+  if (c == colouring_) return;
+  colouring_ = c;
+  if (c == PathColour::kSolid) setDark(dark_);  // back to the theme's colour
+  uploadFlown();
+  updateLegend();
+}
+
+const std::vector<QVector3D>& SceneView::flownColours() const {
+  return flown_line_->colors();
+}
+
+bool SceneView::referenceOnTop() const {
+  return reference_->drawnOnTop();
 }
 
 void SceneView::setFollow(bool follow) {

@@ -24,6 +24,7 @@ namespace Qt3DRender {
 class QGeometryRenderer;
 class QRenderCapture;
 class QCamera;
+class QMaterial;
 }  // namespace Qt3DRender
 namespace Qt3DExtras {
 class Qt3DWindow;
@@ -36,9 +37,17 @@ class LineGeometry {
  public:
   LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool strip);
   void setPoints(const std::vector<QVector3D>& pts);
+  /// Points with a colour each (RGB in [0, 1], as many as points).
+  void setPoints(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& rgb);
   /// A new colour for every vertex (the points are kept).
   void setColor(const QColor& color);
+  /// Drawn over everything before it, whatever its depth (no depth test, no depth write): the
+  /// reference stays visible where the flown path covers it. Create such lines last.
+  void drawOnTop();
+  bool drawnOnTop() const { return on_top_; }
   int vertexCount() const;
+  /// The colours uploaded, RGB in [0, 1] (for tests).
+  const std::vector<QVector3D>& colors() const { return rgb_; }
   Qt3DCore::QEntity* entity() const { return entity_; }
 
  private:
@@ -48,7 +57,10 @@ class LineGeometry {
   Qt3DCore::QAttribute* attribute_;
   Qt3DCore::QAttribute* color_attribute_;
   QColor color_;
+  std::vector<QVector3D> rgb_;
   Qt3DRender::QGeometryRenderer* renderer_;
+  Qt3DRender::QMaterial* material_;
+  bool on_top_ = false;
 };
 
 class SceneView : public QWidget {
@@ -65,6 +77,18 @@ class SceneView : public QWidget {
   void append(const std::vector<Sample>& batch);
   /// Uploads the flown path and moves the camera when following.
   void redraw();
+
+  /// How the flown path is coloured: one colour, by time (start to end of the run) or by the
+  /// tracking error |e| (0 to its largest value so far), on a perceptual blue-green-yellow map.
+  enum class PathColour { kSolid, kTime, kError };
+  void setPathColour(PathColour c);
+  PathColour pathColour() const { return colouring_; }
+  /// The colour map at u in [0, 1] (viridis-like: dark blue, teal, green, yellow).
+  static QColor colourMap(double u);
+  /// The colours of the flown path's points as uploaded (for tests).
+  const std::vector<QVector3D>& flownColours() const;
+  /// Whether the reference is drawn over the flown path (for tests).
+  bool referenceOnTop() const;
 
   /// Flown paths of pinned runs, each in its colour.
   void setOverlays(const std::vector<std::pair<std::vector<QVector3D>, QColor>>& paths);
@@ -132,6 +156,12 @@ class SceneView : public QWidget {
   std::unique_ptr<LineGeometry> reference_;
   std::unique_ptr<LineGeometry> flown_line_;
   std::vector<QVector3D> flown_;
+  std::vector<float> flown_t_, flown_e_;  // time and |e| of each flown point (NaN: no error)
+  PathColour colouring_ = PathColour::kSolid;
+  double duration_ = 1;
+  bool dark_ = false;
+  double colour_top_ = 0;  // the value at the top of the colour map now
+  void uploadFlown();
   std::vector<std::unique_ptr<LineGeometry>> overlays_;
   std::size_t stride_ = 1, seen_ = 0;
   bool path_dirty_ = false;
