@@ -110,11 +110,16 @@ TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
   const int blue = bluePixels(shot, area3d);
   const int red = pixelsNear(shot, area3d, QColor(0xe0, 0x30, 0x30), 120);
   const int grey_vehicle = pixelsNear(shot, area3d, QColor(0x50, 0x55, 0x5c), 60);
-  EXPECT_GT(blue, 300) << "flown path pixels";
+  // The dashed grey reference is drawn over the path (it coincides with it after the first
+  // seconds), so part of the path is covered: 294 path and 16 pure-grey reference pixels here
+  // (its 1-px dashes are mostly blended with the path under them).
+  const int reference = pixelsNear(shot, area3d, QColor(0x90, 0x90, 0x90), 20);
+  EXPECT_GT(blue, 200) << "flown path pixels";
+  EXPECT_GT(reference, 8) << "reference pixels";
   EXPECT_GT(red, 10) << "red pixels (nose rotor, x axis)";
   EXPECT_GT(grey_vehicle, 10) << "vehicle arms";
-  std::printf("3D area %dx%d: %d path, %d red, %d arm pixels\n", area3d.width(), area3d.height(),
-              blue, red, grey_vehicle);
+  std::printf("3D area %dx%d: %d path, %d reference, %d red, %d arm pixels\n", area3d.width(),
+              area3d.height(), blue, reference, red, grey_vehicle);
 
   // Each plot shows curves inside its plot area (the frame, the labels and the legend excluded).
   for (int c = 0; c < w.plots()->chartCount(); ++c) {
