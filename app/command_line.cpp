@@ -94,6 +94,10 @@ void parseCapture(CommandLine& c, const std::string& size, const std::string& at
 }
 }  // namespace
 
+const std::vector<std::string>& optionNames() {
+  return kOptions;
+}
+
 std::string versionText() {
   return std::string("quadtrack ") + QUADTRACK_VERSION;
 }

@@ -27,6 +27,8 @@ struct CommandLine {
   double at_time = -1;             ///< --at-time T (< 0: the end of the run)
 };
 
+/// Every long option of both modes ("--help", "--scenario", ...), as the parser knows them.
+const std::vector<std::string>& optionNames();
 /// The usage text of both modes.
 std::string usage(const std::string& program);
 /// "quadtrack 0.1.0".

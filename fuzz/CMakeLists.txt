@@ -8,7 +8,7 @@ target_link_libraries(quadtrack_fuzz_harnesses PUBLIC quadtrack_core quadtrack_c
 
 # The dictionary comes from the registry, so it never falls behind the scenario fields.
 add_executable(quadtrack_fuzz_dict make_dict.cpp)
-target_link_libraries(quadtrack_fuzz_dict PRIVATE quadtrack_core quadtrack_warnings)
+target_link_libraries(quadtrack_fuzz_dict PRIVATE quadtrack_core quadtrack_cli quadtrack_warnings)
 
 if(QUADTRACK_FUZZ)
   foreach(pair scenario:scenarioFile overrides:overrides specs:specs command_line:commandLine)

@@ -1,9 +1,11 @@
 // Writes the libFuzzer dictionary: every registry path and its JSON keys, the choice values,
-// the command-line options and JSON tokens, so the fuzzers reach deep fields quickly.
+// the command-line options (from the parser) and JSON tokens, so the fuzzers reach deep fields
+// quickly.
 #include <cstdio>
 #include <set>
 #include <string>
 
+#include "command_line.h"
 #include "quadtrack/parameters.h"
 
 int main() {
@@ -45,24 +47,10 @@ int main() {
                                  "\"iterations\"",
                                  "\"seed\"",
                                  "\"threads\"",
-                                 "\"confirm_large\"",
-                                 "--headless",
-                                 "--scenario",
-                                 "--set",
-                                 "--at",
-                                 "--duration",
-                                 "--csv",
-                                 "--summary",
-                                 "--tune",
-                                 "--sweep",
-                                 "--out",
-                                 "--report",
-                                 "--run",
-                                 "--list-scenarios",
-                                 "--list-parameters",
-                                 "--dump-scenario",
-                                 "--help",
-                                 "--version"};
+                                 "\"confirm_large\""};
+  // The command-line options, from the parser itself.
+  for (const std::string& o : quadtrack::app::optionNames())
+    words.insert(o);
   for (const quadtrack::ParamSpec& p : quadtrack::parameterRegistry()) {
     const std::string path = p.path;
     words.insert(path);
