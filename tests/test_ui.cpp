@@ -700,11 +700,13 @@ TEST(CompareRuns, PinnedRunsAreOverlaidAndTheTableEqualsTheCoreMetrics) {
     EXPECT_TRUE(text.contains(QStringLiteral("\npublished: "))) << text.toStdString();
     EXPECT_TRUE(text.contains(QStringLiteral("\nQx100: "))) << text.toStdString();
   }
-  // At 1560 x 960 the error plot's legend has room for every run's |e|; the position plot's
-  // does not (one row, no wrapping): there each run is named once.
+  // At 1560 x 960 every signal of every run has its own legend entry: the position plot's row
+  // has no room for nine, so they stand in a column right of the plot.
+  EXPECT_EQ(legendLabels(w.plots(), 0), utf8List({"x", "y", "z", "published x", "published y",
+                                                  "published z", "Qx100 x", "Qx100 y", "Qx100 z"}));
+  EXPECT_EQ(w.plots()->chart(0)->legend()->alignment(), Qt::AlignRight);
   EXPECT_EQ(legendLabels(w.plots(), 3),
             utf8List({"e_x", "e_y", "e_z", "|e|", "published |e|", "Qx100 |e|"}));
-  EXPECT_EQ(legendLabels(w.plots(), 0), utf8List({"x", "y", "z", "published", "Qx100"}));
   // References are thin dashed lines ("x ref").
   bool x_ref = false;
   for (QAbstractSeries* s : w.plots()->chart(0)->series()) {
@@ -716,6 +718,7 @@ TEST(CompareRuns, PinnedRunsAreOverlaidAndTheTableEqualsTheCoreMetrics) {
   ASSERT_TRUE(w.exportPlot(-1, dir.filePath(QStringLiteral("pinned.png"))).isEmpty());
   w.clearPins();
   EXPECT_EQ(w.plots()->overlaySeriesCount(), 0);
+  EXPECT_EQ(w.plots()->chart(0)->legend()->alignment(), Qt::AlignBottom);  // back under the plot
   EXPECT_FALSE(w.exportPinnedCsv(csv).isEmpty());
 }
 

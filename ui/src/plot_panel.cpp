@@ -651,21 +651,29 @@ void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
       if (has_norm && (key == "e_x" || key == "e_y" || key == "e_z")) continue;
       drawn.push_back(&sig);
     }
-    // A legend entry per signal of every run while the legend's one row has room for them
-    // (Qt Charts does not wrap a legend), else one entry per run; the crosshair always reads
-    // every value of every run.
-    double width = 0;
-    // (An entry is its label, its marker and the spacing; a legend wider than its row is not
-    // elided but dropped whole by Qt Charts, hence the margin.)
-    auto entry = [&fm](const QString& label) {
-      return fm.horizontalAdvance(label) + 2.5 * fm.height() + 8.0;
+    // A legend entry per signal of every run: in the row under the plot while it has room for
+    // them (Qt Charts neither wraps nor scrolls a legend: it elides the labels), else in a
+    // column right of the plot while that fits the plot's height and takes at most a third of
+    // its width; else one entry per run. The crosshair always reads every value of every run.
+    double width = 0, widest = 0;
+    int entries = 0;
+    auto entry = [&](const QString& label) {
+      const double w = fm.horizontalAdvance(label) + 2.5 * fm.height() + 8.0;
+      widest = std::max(widest, w);
+      ++entries;
+      return w;
     };
     for (const Signal& sig : signals_)
       if (sig.chart == c && !sig.info->reference_of) width += entry(sig.series->name());
     for (const Overlay& ov : overlays)
       for (const Signal* sig : drawn)
         width += entry(ov.name + QLatin1Char(' ') + sig->series->name());
-    const bool per_signal = width <= 0.9 * chart(c)->plotArea().width();
+    const bool fits_row = width <= 0.9 * chart(c)->plotArea().width();
+    const bool fits_column = !fits_row && !overlays.empty() &&
+                             entries * (fm.height() + 6.0) <= 0.85 * views_[c]->height() &&
+                             widest <= views_[c]->width() / 3.0;
+    const bool per_signal = fits_row || fits_column;
+    chart(c)->legend()->setAlignment(fits_column ? Qt::AlignRight : Qt::AlignBottom);
     for (const Overlay& ov : overlays) {
       int k = 0;
       for (const Signal* sig : drawn) {
