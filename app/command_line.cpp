@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdlib>
+#include <iostream>
 #include <ostream>
 
 #include "quadtrack/validation.h"
@@ -307,3 +309,40 @@ int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::os
 }
 
 }  // namespace quadtrack
+
+namespace quadtrack::app {
+
+std::optional<int> runWithoutWindow(const CommandLine& cl) {
+  switch (cl.mode) {
+    case CommandLine::Mode::kHelp:
+      std::cout << usage("quadtrack");
+      return kExitFinished;
+    case CommandLine::Mode::kVersion:
+      std::cout << versionText() << "\n";
+      return kExitFinished;
+    case CommandLine::Mode::kHeadless:
+      return runHeadless(cl.headless, std::cout, std::cerr);
+    case CommandLine::Mode::kWindow:
+      break;
+  }
+  return std::nullopt;
+}
+
+std::string missingDisplay() {
+  const auto set = [](const char* v) { return std::getenv(v) && *std::getenv(v); };
+  const std::string platform = set("QT_QPA_PLATFORM") ? std::getenv("QT_QPA_PLATFORM") : "";
+  if (!platform.empty() && platform.rfind("xcb", 0) != 0 && platform.rfind("wayland", 0) != 0)
+    return {};  // offscreen, vnc, ...: Qt needs no display server
+  if (set("DISPLAY") || set("WAYLAND_DISPLAY")) return {};
+  return "the window needs a display, but neither DISPLAY nor WAYLAND_DISPLAY is set";
+}
+
+std::string missingDisplayAdvice(const CommandLine& cl, const std::string& why) {
+  return "quadtrack: error: " + why +
+         ".\n  Run headless instead: quadtrack --headless --scenario " +
+         (cl.scenario.empty() ? std::string("mpc-circle") : cl.scenario) +
+         " --summary -   (see --help)\n"
+         "  or open the window on a virtual display: xvfb-run -a quadtrack ...\n";
+}
+
+}  // namespace quadtrack::app

@@ -5,6 +5,7 @@
 // window (so --help and headless runs never touch Qt).
 
 #include <iosfwd>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -38,6 +39,14 @@ std::string versionText();
 /// unknown one (with the closest name), a missing or repeated value, an option of the other
 /// mode (--csv without --headless, --run with --headless), a conflict (--tune with --sweep).
 CommandLine parseCommandLine(const std::vector<std::string>& args);
+
+/// Runs what needs no window (--help, --version, a headless run) and returns its exit code;
+/// nothing (and does nothing) for the window mode.
+std::optional<int> runWithoutWindow(const CommandLine& cl);
+/// Why the window cannot open here, or empty: Qt aborts without a display, so say it first.
+std::string missingDisplay();
+/// The error for a missing display, with the headless command and xvfb-run to use instead.
+std::string missingDisplayAdvice(const CommandLine& cl, const std::string& why);
 
 }  // namespace quadtrack::app
 

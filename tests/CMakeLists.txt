@@ -62,6 +62,13 @@ set_tests_properties(app_smoke_diverged PROPERTIES LABELS core)
 
 # The window without a display: a clear message and exit 2 (not Qt's abort).
 if(TARGET quadtrack_ui)
+  # --help, --version and headless runs load no Qt: quadtrack links the core only and starts
+  # quadtrack-window for the window mode.
+  add_test(NAME app_headless_loads_no_qt
+           COMMAND ${CMAKE_COMMAND} -DQUADTRACK=$<TARGET_FILE:quadtrack>
+                   -DWINDOW=$<TARGET_FILE:quadtrack-window>
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/check_no_qt.cmake)
+  set_tests_properties(app_headless_loads_no_qt PROPERTIES LABELS core)
   add_test(NAME app_window_without_display
            COMMAND ${CMAKE_COMMAND} -DEXPECT=2 "-DSTDERR_MATCHES=needs a display.*--headless.*xvfb-run"
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exit.cmake --

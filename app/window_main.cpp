@@ -1,0 +1,75 @@
+// quadtrack-window: the desktop window. Users type `quadtrack`, which starts this program for
+// the window mode only (execv, the same arguments), so that --help, --version and headless runs
+// never load Qt. Run directly, it accepts the same command line (other modes run here too).
+#include <cstdlib>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <QApplication>
+#include <QLoggingCategory>
+#include <QTimer>
+
+#include "capture.h"
+#include "command_line.h"
+#include "main_window.h"
+
+int main(int argc, char** argv) {
+  using quadtrack::app::CommandLine;
+  const std::vector<std::string> args(argv + 1, argv + argc);
+  CommandLine cl;
+  try {
+    cl = quadtrack::app::parseCommandLine(args);
+  } catch (const quadtrack::InputError& e) {
+    for (const auto& i : e.issues())
+      std::cerr << "quadtrack: error: " << i.message() << "\n";
+    return quadtrack::kExitBadInput;
+  }
+  if (const auto code = quadtrack::app::runWithoutWindow(cl)) return *code;
+  if (const std::string why = quadtrack::app::missingDisplay(); !why.empty()) {
+    std::cerr << quadtrack::app::missingDisplayAdvice(cl, why);
+    return quadtrack::kExitBadInput;
+  }
+  // The Qt 3D RHI renderer crashes without a GPU surface (offscreen); OpenGL works everywhere.
+  if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
+  QApplication app(argc, argv);
+  if (QGuiApplication::platformName() == QLatin1String("offscreen") &&
+      qEnvironmentVariableIsEmpty("QT_LOGGING_RULES")) {
+    // Offscreen, Qt 3D has no GL context and warns on every frame; nothing is drawn anyway.
+    QLoggingCategory::setFilterRules(QStringLiteral("Qt3D.*=false"));
+  }
+  QApplication::setOrganizationName(QStringLiteral("QuadTrack"));
+  QApplication::setApplicationName(QStringLiteral("QuadTrack"));
+  QApplication::setApplicationVersion(QStringLiteral(QUADTRACK_VERSION_STRING));
+
+  quadtrack::ui::CaptureRequest capture;
+  capture.screenshot = QString::fromStdString(cl.screenshot);
+  capture.export_3d = QString::fromStdString(cl.export_3d);
+  if (cl.size.first > 0) capture.size = QSize(cl.size.first, cl.size.second);
+  capture.at_time = cl.at_time;
+  const bool capturing = !capture.screenshot.isEmpty() || !capture.export_3d.isEmpty();
+  if (capturing) {
+    if (const QString why = quadtrack::ui::checkCapture(capture); !why.isEmpty()) {
+      std::cerr << "quadtrack: error: " << why.toStdString();
+      return quadtrack::kExitBadInput;
+    }
+  }
+
+  quadtrack::ui::MainWindow w;
+  if (capturing) {
+    w.errorSink = [](const QString& title, const QString& text) {
+      std::cerr << "quadtrack: " << title.toStdString() << ": " << text.toStdString() << "\n";
+    };
+  }
+  if (!cl.scenario.empty()) {
+    if (!w.openScenario(QString::fromStdString(cl.scenario))) return quadtrack::kExitBadInput;
+  } else {
+    w.openInitialScenario();
+  }
+  w.show();
+  if (capturing)
+    QTimer::singleShot(0, &w, [&w, capture] { quadtrack::ui::startCapture(w, capture); });
+  else if (cl.run)
+    QTimer::singleShot(0, &w, [&w] { w.run(); });
+  return app.exec();
+}
