@@ -13,6 +13,12 @@
 #include <thread>
 #include <vector>
 
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
 #include "quadtrack/tuning.h"
@@ -21,6 +27,29 @@ using namespace quadtrack;
 using Clock = std::chrono::steady_clock;
 
 namespace {
+extern "C" char** environ;
+
+/// Wall time [ms] of one run of the quadtrack binary with these arguments (output discarded).
+double processMs(const std::vector<std::string>& args) {
+  std::vector<std::string> all = {QUADTRACK_BINARY};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& a : all)
+    argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+  const auto t0 = Clock::now();
+  pid_t pid = 0;
+  if (posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ) != 0) return -1;
+  int status = 0;
+  waitpid(pid, &status, 0);
+  posix_spawn_file_actions_destroy(&fa);
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
 double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
   const std::size_t i = std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5));
@@ -60,6 +89,69 @@ int main(int argc, char** argv) {
               sc->duration_s / (best * 1e-3));
   std::printf("  integrator       %ld accepted steps, %ld evaluations per run\n", steps, evals);
   std::printf("  RK45 steps/s     median %8.3g\n", steps / (med * 1e-3));
+
+  {
+    // What a study pays per candidate besides the flight: building the Simulation (controllers,
+    // the E-SSPC's precomputed matrices, the integrator).
+    std::vector<double> build_us;
+    for (int r = 0; r < 200; ++r) {
+      const auto t0 = Clock::now();
+      Simulation sim(*sc);
+      build_us.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
+      if (sim.time() != 0) std::printf(" ");
+    }
+    std::printf(
+        "  set-up (Simulation built from the description) median %.1f us = %.2f %% of "
+        "the run\n",
+        percentile(build_us, 0.5), 100 * percentile(build_us, 0.5) * 1e-3 / med);
+
+    // CSV rows as the streamed headless run formats them.
+    Simulation sim(*sc);
+    sim.run();
+    const std::vector<Sample>& log = sim.log();
+    std::vector<double> csv_ms;
+    std::size_t bytes = 0;
+    for (int r = 0; r < 10; ++r) {
+      std::string out;
+      out.reserve(600 * log.size());
+      const auto t0 = Clock::now();
+      for (const Sample& smp : log)
+        appendCsvRow(out, smp);
+      csv_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      bytes = out.size();
+    }
+    const double cm = percentile(csv_ms, 0.5);
+    std::printf("\nCSV formatting, %zu rows (%.2f MB)\n", log.size(), bytes / 1e6);
+    std::printf("  median %.2f ms = %.0f ns/row, %.0f MB/s (%.0f %% of the simulation loop)\n", cm,
+                cm * 1e6 / log.size(), bytes / 1e3 / cm, 100 * cm / med);
+  }
+
+#ifdef QUADTRACK_BINARY
+  {
+    // The whole process, as a user starts it (dynamic loading, parsing, the run, the file).
+    const std::string csv = "/tmp/quadtrack_bench_" + std::to_string(::getpid()) + ".csv";
+    struct Job {
+      const char* label;
+      std::vector<std::string> args;
+    };
+    const std::vector<Job> jobs = {
+        {"--help", {"--help"}},
+        {"--headless, no output", {"--headless", "--scenario", name}},
+        {"--headless --csv (log 0.01 s)", {"--headless", "--scenario", name, "--csv", csv}},
+        {"--headless --csv (log 0.001 s)",
+         {"--headless", "--scenario", name, "--set", "log_interval=0.001", "--csv", csv}}};
+    std::printf("\nprocess wall time (%s), median of 15, interleaved\n", QUADTRACK_BINARY);
+    std::vector<std::vector<double>> t(jobs.size());
+    for (int r = 0; r < 15; ++r)
+      for (std::size_t j = 0; j < jobs.size(); ++j)
+        t[j].push_back(processMs(jobs[j].args));
+    for (std::size_t j = 0; j < jobs.size(); ++j)
+      std::printf("  %-34s %7.1f ms\n", jobs[j].label, percentile(t[j], 0.5));
+    std::printf("  log 0.001 s / log 0.01 s: %.2fx (10x the rows)\n",
+                percentile(t[3], 0.5) / percentile(t[2], 0.5));
+    std::remove(csv.c_str());
+  }
+#endif
 
   if (!mpc_ns.empty()) {
     std::printf("\nMPC sample (z + x-y E-SSPC, reference angles), %zu samples\n", mpc_ns.size());
@@ -115,15 +207,22 @@ int main(int argc, char** argv) {
     spec.cost.axes = {"x", "y", "z"};
     spec.pso.swarm = 30;
     spec.pso.iterations = 40;
-    const auto t0 = Clock::now();
-    const TuneResult r = tune(*sc, spec);
-    const double s = std::chrono::duration<double>(Clock::now() - t0).count();
-    std::printf("\nPSO tuning, %d particles x %d iterations, %zu weights, %u threads\n",
-                spec.pso.swarm, spec.pso.iterations, spec.params.size(),
-                std::max(1u, std::thread::hardware_concurrency()));
-    std::printf("  %ld runs in %.1f s (goal < 60 s); SSE %.4g -> %.4g (-%.1f %%), %ld penalised\n",
-                r.evaluations, s, r.initial_cost, r.best_cost,
-                100 * (1 - r.best_cost / r.initial_cost), r.penalised);
+    std::printf("\nPSO tuning, %d particles x %d iterations, %zu weights (the persistent pool)\n",
+                spec.pso.swarm, spec.pso.iterations, spec.params.size());
+    double one_s = 0;
+    for (int threads : {1, 2}) {
+      spec.pso.threads = threads;
+      const auto t0 = Clock::now();
+      const TuneResult r = tune(*sc, spec);
+      const double s = std::chrono::duration<double>(Clock::now() - t0).count();
+      if (threads == 1) one_s = s;
+      std::printf(
+          "  %d thread%s: %ld runs in %.1f s = %.0f runs/s%s; SSE %.4g -> %.4g (-%.1f %%), "
+          "%ld penalised\n",
+          threads, threads == 1 ? " " : "s", r.evaluations, s, r.evaluations / s,
+          threads == 1 ? "" : (" (" + std::to_string(one_s / s).substr(0, 4) + "x)").c_str(),
+          r.initial_cost, r.best_cost, 100 * (1 - r.best_cost / r.initial_cost), r.penalised);
+    }
   }
   return 0;
 }

@@ -37,6 +37,7 @@ add_library(quadtrack_core STATIC
   src/output.cpp
   src/run_history.cpp
   src/signals.cpp
+  src/work_pool.cpp
   src/cli.cpp
   src/tuning.cpp
   "${CMAKE_CURRENT_BINARY_DIR}/generated/presets_data.cpp")

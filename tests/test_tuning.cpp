@@ -2,15 +2,19 @@
 // spec validation and the headless --tune/--sweep commands.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
+#include <set>
 #include <sstream>
 #include <thread>
 
 #include "command_line.h"
 #include "quadtrack/tuning.h"
+#include "quadtrack/work_pool.h"
 
 using namespace quadtrack;
 namespace fs = std::filesystem;
@@ -319,4 +323,83 @@ TEST(Sweep, AGridBeyondTheHardLimitIsRefusedEvenWhenConfirmed) {
     EXPECT_NE(std::string(e.what()).find("100020001 runs"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("limit of 100000000"), std::string::npos) << e.what();
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The persistent work pool (quadtrack/work_pool.h) the studies share.
+
+TEST(WorkPool, RunsEveryJobOnceOnThePoolsThreadsAndReturnsWhenAllAreDone) {
+  WorkPool pool(3);
+  ASSERT_EQ(pool.threads(), 3);
+  for (int round = 0; round < 50; ++round) {  // the same threads, batch after batch
+    const int n = 1 + round * 7;
+    std::vector<std::atomic<int>> ran(n);
+    std::vector<int> by(n, -1);
+    pool.run(n, [&](int i, int worker) {
+      ran[i]++;
+      by[i] = worker;
+    });
+    for (int i = 0; i < n; ++i) {
+      ASSERT_EQ(ran[i].load(), 1) << "job " << i << " of " << n;
+      ASSERT_GE(by[i], 0);
+      ASSERT_LT(by[i], 3);
+    }
+  }
+  // At most max_threads participants; 1 runs everything on the caller, in order.
+  std::vector<int> order;
+  pool.run(
+      5,
+      [&](int i, int worker) {
+        EXPECT_EQ(worker, 0);
+        order.push_back(i);
+      },
+      1);
+  EXPECT_EQ(order, (std::vector<int>{0, 1, 2, 3, 4}));
+  std::set<int> workers;
+  std::mutex m;
+  pool.run(
+      200,
+      [&](int, int worker) {
+        const std::lock_guard lock(m);
+        workers.insert(worker);
+      },
+      2);
+  EXPECT_LE(workers.size(), 2u);
+  EXPECT_TRUE(workers.count(2) == 0) << "worker 2 was not asked to take part";
+  pool.run(0, [](int, int) { FAIL() << "no job in an empty batch"; });
+}
+
+TEST(WorkPool, ConcurrentCallersTakeTurnsAndNestedBatchesRunInPlace) {
+  WorkPool pool(2);
+  std::atomic<long> sum{0};
+  std::vector<std::thread> callers;
+  for (int c = 0; c < 4; ++c)
+    callers.emplace_back([&] {
+      for (int k = 0; k < 20; ++k)
+        pool.run(10, [&](int i, int) { sum += i; });
+    });
+  for (auto& t : callers)
+    t.join();
+  EXPECT_EQ(sum.load(), 4L * 20 * 45);
+  // A job that starts a batch (e.g. a study inside a study) does not wait for itself.
+  std::atomic<int> inner{0};
+  pool.run(4, [&](int, int) { pool.run(3, [&](int, int) { inner++; }); });
+  EXPECT_EQ(inner.load(), 12);
+}
+
+TEST(WorkPool, TuningGivesTheSameResultOnOneAndOnTwoThreads) {
+  Scenario sc = *preset("pid-altitude");
+  sc.duration_s = 4;
+  TuneSpec spec;
+  spec.params = {{"pid.z.P", 0.05, 5, true, false}, {"pid.z.D", 0.1, 10, true, false}};
+  spec.pso.swarm = 8;
+  spec.pso.iterations = 4;
+  spec.pso.threads = 1;
+  const TuneResult one = tune(sc, spec);
+  spec.pso.threads = 2;
+  const TuneResult two = tune(sc, spec);
+  EXPECT_EQ(one.best_values, two.best_values);
+  EXPECT_EQ(one.best_cost, two.best_cost);
+  EXPECT_EQ(one.history, two.history);
+  EXPECT_EQ(one.evaluations, two.evaluations);
 }

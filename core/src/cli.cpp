@@ -3,9 +3,15 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
+#include <functional>
+#include <mutex>
+#include <optional>
 #include <ostream>
+#include <thread>
 
 #include "quadtrack/metrics.h"
 #include "quadtrack/output.h"
@@ -247,6 +253,89 @@ double freeSpace(const std::string& path) {
   return ec ? INFINITY : static_cast<double>(info.available);
 }
 
+/// Formats and writes the rows of a streamed run on a second thread, while the simulation goes
+/// on: batches of samples come in order through a short queue (at most kMaxBatches wait, so
+/// memory stays bounded when the disk is slower than the simulation) and leave as ~1 MB writes.
+/// The bytes are exactly those of the sequential loop. A write error stops the writer; the
+/// producer sees it at its next batch and at finish().
+class CsvWriter {
+ public:
+  using Write = std::function<std::string(const std::string&)>;
+  explicit CsvWriter(Write write) : write_(std::move(write)), thread_([this] { loop(); }) {}
+  ~CsvWriter() { finish(); }
+  /// Hands a batch over (swapped out: `rows` comes back empty, with its capacity). Returns the
+  /// write error so far (empty while all is well).
+  std::string push(std::vector<Sample>& rows) {
+    std::unique_lock lock(m_);
+    room_.wait(lock, [&] { return queue_.size() < kMaxBatches || !error_.empty(); });
+    if (!error_.empty()) return error_;
+    queue_.emplace_back();
+    queue_.back().swap(rows);
+    if (!spare_.empty()) {  // reuse a drained batch's memory
+      rows.swap(spare_.back());
+      spare_.pop_back();
+    }
+    work_.notify_one();
+    return {};
+  }
+  /// Writes what is queued and the last chunk; returns the first write error.
+  std::string finish() {
+    {
+      const std::lock_guard lock(m_);
+      done_ = true;
+    }
+    work_.notify_one();
+    if (thread_.joinable()) thread_.join();
+    return error_;
+  }
+
+ private:
+  static constexpr std::size_t kMaxBatches = 4;
+  void loop() {
+    std::string chunk = std::string(csvHeader()) + "\n";
+    chunk.reserve((1u << 20) + (1u << 16));
+    auto flush = [&] {
+      std::string why = write_(chunk);
+      chunk.clear();
+      if (!why.empty()) {
+        const std::lock_guard lock(m_);
+        error_ = std::move(why);
+        room_.notify_all();
+        return false;
+      }
+      return true;
+    };
+    for (;;) {
+      std::vector<Sample> batch;
+      {
+        std::unique_lock lock(m_);
+        work_.wait(lock, [&] { return !queue_.empty() || done_; });
+        if (queue_.empty()) break;  // done and drained
+        batch.swap(queue_.front());
+        queue_.pop_front();
+        room_.notify_one();
+      }
+      for (const Sample& smp : batch)
+        appendCsvRow(chunk, smp);
+      batch.clear();
+      {
+        const std::lock_guard lock(m_);
+        spare_.push_back(std::move(batch));
+      }
+      if (chunk.size() >= (1u << 20) && !flush()) return;
+    }
+    flush();
+  }
+  Write write_;
+  std::mutex m_;
+  std::condition_variable work_, room_;
+  std::deque<std::vector<Sample>> queue_;
+  std::vector<std::vector<Sample>> spare_;
+  std::string error_;
+  bool done_ = false;
+  std::thread thread_;  // last: started once the members above exist
+};
+
 /// One scenario, streamed: the CSV goes to its staged file in chunks (to stdout for "-") and the
 /// metrics are computed on the fly, so memory does not grow with the duration. The summary is
 /// staged at the end and both are committed together.
@@ -285,19 +374,20 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
       throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
   StreamedRun stream(sc, csv_file || csv_stdout);
   Simulation sim(sc, &stream);
-  std::string chunk = std::string(csvHeader()) + "\n";
-  auto flush = [&] {
-    if (csv_stdout) {
-      out << chunk;
-    } else if (csv_file) {
-      if (const std::string why = files.append(csv_handle, chunk); !why.empty())
-        throw InputError(
-            {{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
-    }
-    chunk.clear();
+  // The rows are formatted and written on a second thread while the run goes on.
+  std::optional<CsvWriter> writer;
+  if (csv_file || csv_stdout)
+    writer.emplace([&](const std::string& chunk) -> std::string {
+      if (csv_stdout) {
+        out << chunk;
+        return out ? std::string() : std::string("writing to stdout failed");
+      }
+      return files.append(csv_handle, chunk);
+    });
+  auto failed = [&](const std::string& why) {
+    throw InputError({{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
   };
-  // Chunks of one second of controller ticks at most: the rows of one chunk are formatted and
-  // written between chunks, so that the timed part is the simulation loop alone.
+  // Batches of one second of controller ticks: the timed part is the simulation loop alone.
   const long chunk_ticks =
       std::max(1L, static_cast<long>(std::lround(1.0 / sc.controllerPeriod())));
   stream.rows.reserve(static_cast<std::size_t>(chunk_ticks) + 2);
@@ -306,12 +396,11 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
     const auto t0 = std::chrono::steady_clock::now();
     sim.advance(chunk_ticks);
     wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    for (const Sample& s : stream.rows)
-      appendCsvRow(chunk, s);
-    stream.rows.clear();
-    if (chunk.size() >= (1u << 20)) flush();
+    if (writer && !stream.rows.empty())
+      if (const std::string why = writer->push(stream.rows); !why.empty()) failed(why);
   }
-  flush();
+  if (writer)
+    if (const std::string why = writer->finish(); !why.empty()) failed(why);
   const Summary summary = summarize(sim, stream.metrics, wall);
   const std::string json = summaryToJson(summary, sc.name);
   // Both files or neither: a summary that cannot be written leaves the old CSV in place.

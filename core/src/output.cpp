@@ -23,11 +23,14 @@ const char* csvHeader() {
 }
 
 namespace {
-void put(std::string& out, double v) {
-  if (std::isnan(v)) return;  // empty cell
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, r.ptr);
+/// The cells of one row, in file order: t, positions, velocities, angles, rates, the position
+/// and angle references, the rotor speeds, U1..U4 (27 values).
+constexpr int kCells = 27;
+/// Writes one cell at p (nothing for NaN: an empty cell) and returns the end. The shortest
+/// form that reads back to the same double is at most 24 characters.
+char* put(char* p, double v) {
+  if (std::isnan(v)) return p;
+  return std::to_chars(p, p + 32, v).ptr;
 }
 }  // namespace
 
@@ -35,28 +38,32 @@ void appendCsvRow(std::string& out, const Sample& s) {
   // State order in the file: positions, velocities, angles, rates.
   constexpr int order[12] = {ix::x,   ix::y,     ix::z,   ix::vx,   ix::vy,     ix::vz,
                              ix::phi, ix::theta, ix::psi, ix::dphi, ix::dtheta, ix::dpsi};
-  put(out, s.t);
+  // The row is formatted on the stack and appended once: one copy per row instead of 27 small
+  // appends (which cost more than the number formatting itself).
+  char row[kCells * 33 + 1];
+  char* p = put(row, s.t);
   for (int i : order) {
-    out += ',';
-    put(out, s.s[i]);
+    *p++ = ',';
+    p = put(p, s.s[i]);
   }
   for (int i = 0; i < 3; ++i) {
-    out += ',';
-    put(out, s.pos_ref[i]);
+    *p++ = ',';
+    p = put(p, s.pos_ref[i]);
   }
   for (int i = 0; i < 3; ++i) {
-    out += ',';
-    put(out, s.euler_ref[i]);
+    *p++ = ',';
+    p = put(p, s.euler_ref[i]);
   }
   for (int i = 0; i < 4; ++i) {
-    out += ',';
-    put(out, s.omega[i]);
+    *p++ = ',';
+    p = put(p, s.omega[i]);
   }
   for (int i = 0; i < 4; ++i) {
-    out += ',';
-    put(out, s.U[i]);
+    *p++ = ',';
+    p = put(p, s.U[i]);
   }
-  out += '\n';
+  *p++ = '\n';
+  out.append(row, p);
 }
 
 std::string samplesToCsv(const std::vector<Sample>& samples) {
@@ -222,6 +229,15 @@ std::string OutputTransaction::append(std::size_t handle, std::string_view data)
   Staged& s = staged_.at(handle);
   if (s.fd < 0) return "'" + s.path + "' is not open for writing";
   if (const int e = writeAll(s.fd, data)) return "writing '" + s.path + "' failed: " + errnoText(e);
+#ifdef SYNC_FILE_RANGE_WRITE
+  // Start writing this piece to disk now, without waiting: the fsync at commit then waits only
+  // for the rest (a streamed CSV is durable sooner and its commit is shorter). Advisory: an
+  // error here is not one of the file's (the fsync reports those).
+  if (!s.in_place)
+    (void)::sync_file_range(s.fd, s.written, static_cast<off_t>(data.size()),
+                            SYNC_FILE_RANGE_WRITE);
+#endif
+  s.written += static_cast<long long>(data.size());
   return {};
 }
 

@@ -8,6 +8,8 @@
 #include <random>
 #include <thread>
 
+#include "quadtrack/work_pool.h"
+
 #include "json_reader.h"
 #include "quadtrack/metrics.h"
 #include "quadtrack/simulation.h"
@@ -27,23 +29,11 @@ int threadCount(int requested) {
   return std::max(1u, std::thread::hardware_concurrency());
 }
 
-/// Runs f(i) for i in [0, n) on `threads` threads (the results must not depend on the order).
+/// Runs f(i) for i in [0, n) on `threads` threads of the process's persistent pool (the results
+/// must not depend on the order).
 void parallelFor(int n, int threads, const std::function<void(int)>& f) {
-  threads = std::max(1, std::min(threads, n));
-  if (threads == 1) {
-    for (int i = 0; i < n; ++i)
-      f(i);
-    return;
-  }
-  std::atomic<int> next{0};
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t)
-    pool.emplace_back([&] {
-      for (int i = next++; i < n; i = next++)
-        f(i);
-    });
-  for (auto& th : pool)
-    th.join();
+  WorkPool::shared().run(
+      n, [&f](int i, int) { f(i); }, threads);
 }
 
 void readCost(Reader& parent, const char* key, CostSpec& c) {

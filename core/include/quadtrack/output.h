@@ -63,6 +63,7 @@ class OutputTransaction {
     int fd = -1;            // open while being written
     bool unnamed = false;   // an O_TMPFILE not linked yet
     bool in_place = false;  // a non-regular target opened for streaming
+    long long written = 0;  // bytes appended so far (streamed files)
   };
   static std::string finish(Staged& s);
   std::vector<Staged> staged_;
