@@ -18,6 +18,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "quadtrack/dynamics.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
@@ -89,6 +90,41 @@ int main(int argc, char** argv) {
               sc->duration_s / (best * 1e-3));
   std::printf("  integrator       %ld accepted steps, %ld evaluations per run\n", steps, evals);
   std::printf("  RK45 steps/s     median %8.3g\n", steps / (med * 1e-3));
+
+  {
+    // The bench's own reference loop, so that the loop's cost reads as a ratio that does not
+    // move with the machine's load: plain fixed-step RK4 at 1 ms over the same 40 s of the same
+    // right-hand side (the held input changes every step, as the controllers' would), no
+    // controller, no logging. 4 evaluations per millisecond against the loop's 7.
+    const VehicleParams& vp = sc->vehicle;
+    const RigidBodyCoefficients coeffs(vp);
+    EulerTrig trig;
+    std::vector<double> ref_ms;
+    double sink = 0;
+    const long n = std::lround(sc->duration_s / 1e-3);
+    for (int r = 0; r < repeats; ++r) {
+      State y = State::Zero();
+      const auto t0 = Clock::now();
+      for (long k = 0; k < n; ++k) {
+        // A small varying command about hover (a new input at every step).
+        const double w = vp.hoverSpeed() * (1 + 1e-3 * std::sin(1e-3 * static_cast<double>(k)));
+        const QuadrotorOde f{&coeffs, makePlantInput(vp, Vec4(w, w * 1.0001, w, w * 0.9999)),
+                             &trig};
+        const double h = 1e-3, t = k * h;
+        const State k1 = f(t, y), k2 = f(t + h / 2, y + h / 2 * k1),
+                    k3 = f(t + h / 2, y + h / 2 * k2), k4 = f(t + h, y + h * k3);
+        y += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+      }
+      ref_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      sink += y[ix::z];
+    }
+    const double ref = percentile(ref_ms, 0.5);
+    std::printf(
+        "  plain RK4 reference loop (1 ms, %ld steps, 4 evaluations each) median %.2f ms;\n"
+        "  the loop costs %.2fx the reference (measured in the same run: the ratio holds on a busy "
+        "machine)%s\n",
+        n, ref, med / ref, sink == 12345.678 ? " " : "");
+  }
 
   {
     // What a study pays per candidate besides the flight: building the Simulation (controllers,

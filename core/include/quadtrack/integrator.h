@@ -120,8 +120,11 @@ class DormandPrince45 {
         t = last ? t1 : t + h;
         y = ynew;
         k1 = k7;
-        // Grow at most 5x, using the usual safety factor 0.9 and exponent 1/5.
-        const double grow = err == 0 ? 5.0 : std::min(5.0, 0.9 * std::pow(err, -0.2));
+        // Grow at most 5x, using the usual safety factor 0.9 and exponent 1/5. Below
+        // (0.9 / 5)^5 = 1.8896e-4 the cap applies whatever pow rounds to, so pow is skipped
+        // there (most steps of a run sampled every millisecond): the same value, bit for bit.
+        constexpr double kCapped = 1.88e-4;
+        const double grow = err < kCapped ? 5.0 : std::min(5.0, 0.9 * std::pow(err, -0.2));
         // A step shortened only to land on t1 says nothing about the proposal: keep the larger.
         h_ = last ? std::max(h_, h * std::max(1.0, grow)) : h * std::max(0.2, grow);
       } else {
