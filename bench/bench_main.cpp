@@ -58,7 +58,86 @@ double percentile(std::vector<double> v, double p) {
 }
 }  // namespace
 
+/// Discards the samples of a run (the loop's cost without memory growth).
+struct NullSink final : SampleSink {
+  long rows = 0;
+  void logged(const Sample&) override { ++rows; }
+  void metric(const Sample&) override {}
+};
+
+/// Median wall time [ms] of building and of running a scenario (streamed into a NullSink).
+struct RunCost {
+  double build_ms, run_ms;
+  long rows;
+  RunStatus status;
+};
+RunCost runCost(const Scenario& sc, int repeats) {
+  std::vector<double> build, run;
+  RunCost c{};
+  for (int r = 0; r < repeats; ++r) {
+    NullSink sink;
+    const auto t0 = Clock::now();
+    Simulation sim(sc, &sink);
+    const auto t1 = Clock::now();
+    c.status = sim.run();
+    const auto t2 = Clock::now();
+    build.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    run.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+    c.rows = sink.rows;
+  }
+  c.build_ms = percentile(build, 0.5);
+  c.run_ms = percentile(run, 0.5);
+  return c;
+}
+
+/// --scaling: how the cost grows with the duration, the horizon (with its set-up cost), the
+/// MPC sample time and the log interval, on the circle.
+int scaling() {
+  const Scenario base = *preset("mpc-circle");
+  std::printf("QuadTrack scaling (mpc-circle; medians of 3; the run streamed, nothing kept)\n");
+  std::printf("\nduration [s]   run [ms]   per simulated s [ms]\n");
+  for (double d : {10.0, 20.0, 40.0, 80.0, 160.0, 320.0, 640.0}) {
+    Scenario sc = base;
+    sc.duration_s = d;
+    const RunCost c = runCost(sc, 3);
+    std::printf("%12.0f %10.1f %14.3f\n", d, c.run_ms, c.run_ms / d);
+  }
+  std::printf("\nhp = hc   set-up [ms]   run of 40 s [ms]   status\n");
+  for (int h : {6, 12, 18, 36, 72, 144}) {
+    const Scenario sc =
+        applyOverrides(base, {"mpc.hp=" + std::to_string(h), "mpc.hc=" + std::to_string(h)});
+    const RunCost c = runCost(sc, 3);
+    std::printf("%7d %13.3f %18.1f   %s\n", h, c.build_ms, c.run_ms, toString(c.status));
+  }
+  std::printf("\nMPC dt [s]   run of 40 s [ms]   status\n");
+  for (const char* dt : {"0.05", "0.1", "0.2", "0.4"}) {
+    const Scenario sc = applyOverride(base, std::string("mpc.dt=") + dt);
+    const RunCost c = runCost(sc, 3);
+    std::printf("%10s %18.1f   %s\n", dt, c.run_ms, toString(c.status));
+  }
+  std::printf(
+      "\nlog interval [s]   rows   run of 40 s [ms]   (+ CSV formatting of the rows [ms])\n");
+  for (const char* li : {"0.1", "0.01", "0.001"}) {
+    const Scenario sc = applyOverride(base, std::string("log_interval=") + li);
+    const RunCost c = runCost(sc, 3);
+    // The rows' formatting as the headless run does it (on its second thread).
+    Simulation sim(sc);
+    sim.run();
+    std::string out;
+    out.reserve(1u << 20);  // the writer's chunk: 1 MB, reused
+    const auto t0 = Clock::now();
+    for (const Sample& smp : sim.log()) {
+      appendCsvRow(out, smp);
+      if (out.size() >= (1u << 20)) out.clear();
+    }
+    const double fmt = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    std::printf("%16s %6ld %18.1f   (+ %.1f)\n", li, c.rows, c.run_ms, fmt);
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "--scaling") return scaling();
   const std::string name = argc > 1 ? argv[1] : "mpc-circle";
   const int repeats = argc > 2 ? std::max(1, std::atoi(argv[2])) : 20;
   const auto sc = preset(name);
