@@ -6,7 +6,7 @@ set -euo pipefail
 
 PACKAGES=(
   build-essential cmake ninja-build
-  libeigen3-dev nlohmann-json3-dev libgtest-dev libcli11-dev
+  libeigen3-dev nlohmann-json3-dev libgtest-dev libcli11-dev libbenchmark-dev
   qt6-base-dev libqt6opengl6-dev qt6-charts-dev qt6-3d-dev qt6-svg-dev
   xvfb xauth libgl1-mesa-dri
 )

@@ -8,3 +8,11 @@ if(TARGET quadtrack_ui)
   add_executable(quadtrack_ui_bench ui_bench.cpp)
   target_link_libraries(quadtrack_ui_bench PRIVATE quadtrack_ui quadtrack_core quadtrack_warnings)
 endif()
+
+# The kernels one at a time, with Google Benchmark (libbenchmark-dev) where it is installed.
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(quadtrack_micro_bench micro_bench.cpp)
+  target_link_libraries(quadtrack_micro_bench PRIVATE quadtrack_core benchmark::benchmark
+                                                      quadtrack_warnings)
+endif()

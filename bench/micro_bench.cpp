@@ -1,0 +1,102 @@
+// quadtrack_micro_bench: the kernels of the loop one at a time (Google Benchmark): the
+// right-hand side of (2.24), one 1 ms Dormand-Prince interval, the E-SSPC first move, one CSV
+// row, and a batch of the work pool. Figures are printed, nothing is asserted.
+#include <benchmark/benchmark.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <string>
+
+#include "quadtrack/dynamics.h"
+#include "quadtrack/integrator.h"
+#include "quadtrack/output.h"
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+#include "quadtrack/work_pool.h"
+
+using namespace quadtrack;
+
+namespace {
+/// A state near hover with small angles and rates (angles vary per call, so that the trig
+/// cache of EulerTrig does not hit: every evaluation pays its sin/cos, as inside a step).
+State nearHover(double k) {
+  State s = State::Zero();
+  s[ix::z] = 3;
+  s[ix::phi] = 0.01 * std::sin(k);
+  s[ix::theta] = 0.02 * std::cos(k);
+  s[ix::psi] = 0.005 * k;
+  s[ix::dphi] = 0.1;
+  return s;
+}
+}  // namespace
+
+static void RightHandSide(benchmark::State& st) {
+  const VehicleParams vp;
+  const RigidBodyCoefficients c(vp);
+  const PlantInput in = makePlantInput(vp, Vec4::Constant(vp.hoverSpeed() * 1.001));
+  EulerTrig trig;
+  double k = 0;
+  for (auto _ : st) {
+    State s = nearHover(k += 1e-3);
+    benchmark::DoNotOptimize(stateDerivative(c, s, in, trig));
+  }
+}
+BENCHMARK(RightHandSide);
+
+static void DormandPrinceOneMillisecond(benchmark::State& st) {
+  const VehicleParams vp;
+  const RigidBodyCoefficients c(vp);
+  EulerTrig trig;
+  DormandPrince45<12> dp;
+  State y = nearHover(0);
+  double t = 0;
+  for (auto _ : st) {
+    const QuadrotorOde f{&c, makePlantInput(vp, Vec4::Constant(vp.hoverSpeed())), &trig};
+    benchmark::DoNotOptimize(dp.integrate(f, t, t + 1e-3, y));
+    t += 1e-3;
+  }
+  st.counters["evaluations/interval"] =
+      static_cast<double>(dp.stats().evaluations) / static_cast<double>(st.iterations());
+}
+BENCHMARK(DormandPrinceOneMillisecond);
+
+static void EsspcFirstMove(benchmark::State& st) {
+  const Scenario sc = *preset("mpc-circle");
+  Simulation sim(sc);
+  const Esspc<4, 2>& xy = sim.mpcController().xySubsystem();
+  Eigen::Vector4d x(0.1, -0.2, 0.05, 0.01);
+  for (auto _ : st) {
+    x[0] += 1e-9;
+    benchmark::DoNotOptimize(xy.firstMove(0.98, x));
+  }
+}
+BENCHMARK(EsspcFirstMove);
+
+static void CsvRow(benchmark::State& st) {
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 2;
+  Simulation sim(sc);
+  sim.run();
+  const std::vector<Sample>& log = sim.log();
+  std::string out;
+  out.reserve(1u << 20);
+  std::size_t i = 0;
+  for (auto _ : st) {
+    appendCsvRow(out, log[i++ % log.size()]);
+    if (out.size() >= (1u << 20)) out.clear();
+  }
+  st.SetBytesProcessed(static_cast<std::int64_t>(st.iterations()) * 510);
+}
+BENCHMARK(CsvRow);
+
+static void WorkPoolBatchOf30(benchmark::State& st) {
+  // What a swarm iteration pays to hand out its 30 candidates (the jobs are empty).
+  std::atomic<int> sink{0};
+  for (auto _ : st)
+    WorkPool::shared().run(
+        30, [&](int i, int) { sink += i; }, 2);
+}
+BENCHMARK(WorkPoolBatchOf30);
+
+BENCHMARK_MAIN();
