@@ -312,6 +312,16 @@ int runHeadless(const std::vector<std::string>& args, std::ostream& out, std::os
 
 namespace quadtrack::app {
 
+std::optional<CommandLine> parseOrReport(const std::vector<std::string>& args, std::ostream& err) {
+  try {
+    return parseCommandLine(args);
+  } catch (const InputError& e) {
+    for (const auto& i : e.issues())
+      err << "quadtrack: error: " << i.message() << "\n";
+    return std::nullopt;
+  }
+}
+
 std::optional<int> runWithoutWindow(const CommandLine& cl) {
   switch (cl.mode) {
     case CommandLine::Mode::kHelp:

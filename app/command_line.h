@@ -6,6 +6,7 @@
 
 #include <iosfwd>
 #include <optional>
+#include <ostream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -40,6 +41,9 @@ std::string versionText();
 /// mode (--csv without --headless, --run with --headless), a conflict (--tune with --sweep).
 CommandLine parseCommandLine(const std::vector<std::string>& args);
 
+/// parseCommandLine for a main(): on bad input prints every issue ("quadtrack: error: ...") to
+/// `err` and returns nothing (the caller exits with kExitBadInput).
+std::optional<CommandLine> parseOrReport(const std::vector<std::string>& args, std::ostream& err);
 /// Runs what needs no window (--help, --version, a headless run) and returns its exit code;
 /// nothing (and does nothing) for the window mode.
 std::optional<int> runWithoutWindow(const CommandLine& cl);

@@ -16,15 +16,10 @@
 
 int main(int argc, char** argv) {
   using quadtrack::app::CommandLine;
-  const std::vector<std::string> args(argv + 1, argv + argc);
-  CommandLine cl;
-  try {
-    cl = quadtrack::app::parseCommandLine(args);
-  } catch (const quadtrack::InputError& e) {
-    for (const auto& i : e.issues())
-      std::cerr << "quadtrack: error: " << i.message() << "\n";
-    return quadtrack::kExitBadInput;
-  }
+  const std::optional<CommandLine> parsed =
+      quadtrack::app::parseOrReport({argv + 1, argv + argc}, std::cerr);
+  if (!parsed) return quadtrack::kExitBadInput;
+  const CommandLine& cl = *parsed;
   if (const auto code = quadtrack::app::runWithoutWindow(cl)) return *code;
   if (const std::string why = quadtrack::app::missingDisplay(); !why.empty()) {
     std::cerr << quadtrack::app::missingDisplayAdvice(cl, why);
