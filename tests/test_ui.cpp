@@ -442,8 +442,15 @@ TEST(DesktopRun, PacingHoldsRealTimeAndPauseStops) {
   w.run();
   QTest::qWait(600);
   w.pause();
-  QTest::qWait(50);
-  w.repaintNow();
+  // The pause is queued to the worker thread: wait until the window has its acknowledgement
+  // (a fixed 50 ms was too short under ASan with a second test running beside this one).
+  QElapsedTimer ack;
+  ack.start();
+  do {
+    QTest::qWait(10);
+    w.repaintNow();
+  } while (w.status().running && ack.elapsed() < 10000);
+  ASSERT_FALSE(w.status().running) << "the worker did not acknowledge the pause within 10 s";
   // 10x real time for ~0.6 s: about 6 s of flight (generous band for a loaded CI machine).
   EXPECT_GT(w.status().t, 3.0);
   EXPECT_LT(w.status().t, 7.5);
