@@ -26,6 +26,8 @@ add_library(quadtrack_core STATIC
   src/validation.cpp
   src/vehicle.cpp
   src/dynamics.cpp
+  src/environment.cpp
+  src/plant.cpp
   src/pid.cpp
   src/reference.cpp
   src/controllers.cpp

@@ -120,6 +120,10 @@ TEST_P(BadValueMatrix, EveryNumericFieldEndsHonestly) {
           node = &(*node)[rest];
           std::string text = j.dump();
           const std::string marker = "\"@@VALUE@@\"";
+          // An array written as a whole "auto" (plant.drag) becomes one "auto" per element.
+          if (p.size > 1 && !node->is_array())
+            *node = nlohmann::json(std::vector<std::string>(static_cast<std::size_t>(p.size),
+                                                            node->get<std::string>()));
           if (p.size > 1)
             (*node)[static_cast<std::size_t>(i)] = "@@VALUE@@";
           else

@@ -261,7 +261,8 @@ double freeSpace(const std::string& path) {
 class CsvWriter {
  public:
   using Write = std::function<std::string(const std::string&)>;
-  explicit CsvWriter(Write write) : write_(std::move(write)), thread_([this] { loop(); }) {}
+  CsvWriter(Write write, const CsvColumns& columns)
+      : write_(std::move(write)), columns_(columns), thread_([this] { loop(); }) {}
   ~CsvWriter() { finish(); }
   /// Hands a batch over (swapped out: `rows` comes back empty, with its capacity). Returns the
   /// write error so far (empty while all is well).
@@ -292,7 +293,7 @@ class CsvWriter {
  private:
   static constexpr std::size_t kMaxBatches = 4;
   void loop() {
-    std::string chunk = std::string(csvHeader()) + "\n";
+    std::string chunk = csvHeader(columns_) + "\n";
     chunk.reserve((1u << 20) + (1u << 16));
     auto flush = [&] {
       std::string why = write_(chunk);
@@ -316,7 +317,7 @@ class CsvWriter {
         room_.notify_one();
       }
       for (const Sample& smp : batch)
-        appendCsvRow(chunk, smp);
+        appendCsvRow(chunk, smp, columns_);
       batch.clear();
       {
         const std::lock_guard lock(m_);
@@ -327,6 +328,7 @@ class CsvWriter {
     flush();
   }
   Write write_;
+  CsvColumns columns_;
   std::mutex m_;
   std::condition_variable work_, room_;
   std::deque<std::vector<Sample>> queue_;
@@ -383,7 +385,7 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
         return out ? std::string() : std::string("writing to stdout failed");
       }
       return files.append(csv_handle, chunk);
-    });
+    }, CsvColumns::forRun(sc));
   auto failed = [&](const std::string& why) {
     throw InputError({{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
   };

@@ -114,8 +114,8 @@ class Reader {
 
   /// A fixed-length array of numbers.
   template <class V>
-  void vector(const char* key, V& out) {
-    const json* v = get(key);
+  void vector(const char* key, V& out, bool required = false) {
+    const json* v = get(key, required);
     if (!v) return;
     const int n = static_cast<int>(out.size());
     if (!v->is_array() || static_cast<int>(v->size()) != n) {

@@ -22,10 +22,40 @@ const char* csvHeader() {
          "theta_ref,psi_ref,omega1,omega2,omega3,omega4,U1,U2,U3,U4";
 }
 
+CsvColumns CsvColumns::forRun(const Scenario& s) {
+  auto of = [](const Scenario& d) {
+    return CsvColumns{d.environment.windActive(), d.plantVehicle().hasMotorDynamics(),
+                      d.sensors.active()};
+  };
+  CsvColumns c = of(s);
+  // The events in time order, each on top of the ones before (as the run applies them).
+  Scenario cur = s;
+  for (const ScenarioEvent& e : s.eventsByTime()) {
+    try {
+      cur = applyChanges(cur, e.set, "event");
+    } catch (const InputError&) {
+      continue;  // refused at its tick too
+    }
+    c = c | of(cur);
+  }
+  return c;
+}
+
+std::string csvHeader(const CsvColumns& c) {
+  std::string h = csvHeader();
+  if (c.wind) h += ",wind_x,wind_y,wind_z";
+  if (c.rotor_commands) h += ",omega_cmd1,omega_cmd2,omega_cmd3,omega_cmd4";
+  if (c.measured)
+    h += ",x_meas,y_meas,z_meas,vx_meas,vy_meas,vz_meas,phi_meas,theta_meas,psi_meas,"
+         "phi_dot_meas,theta_dot_meas,psi_dot_meas";
+  return h;
+}
+
 namespace {
 /// The cells of one row, in file order: t, positions, velocities, angles, rates, the position
-/// and angle references, the rotor speeds, U1..U4 (27 values).
-constexpr int kCells = 27;
+/// and angle references, the rotor speeds, U1..U4 (27 values), then the extra columns (at most
+/// 19 more).
+constexpr int kCells = 27 + 19;
 /// Writes one cell at p (nothing for NaN: an empty cell) and returns the end. The shortest
 /// form that reads back to the same double is at most 24 characters.
 char* put(char* p, double v) {
@@ -34,7 +64,7 @@ char* put(char* p, double v) {
 }
 }  // namespace
 
-void appendCsvRow(std::string& out, const Sample& s) {
+void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& c) {
   // State order in the file: positions, velocities, angles, rates.
   constexpr int order[12] = {ix::x,   ix::y,     ix::z,   ix::vx,   ix::vy,     ix::vz,
                              ix::phi, ix::theta, ix::psi, ix::dphi, ix::dtheta, ix::dpsi};
@@ -62,17 +92,32 @@ void appendCsvRow(std::string& out, const Sample& s) {
     *p++ = ',';
     p = put(p, s.U[i]);
   }
+  if (c.wind)
+    for (int i = 0; i < 3; ++i) {
+      *p++ = ',';
+      p = put(p, s.wind[i]);
+    }
+  if (c.rotor_commands)
+    for (int i = 0; i < 4; ++i) {
+      *p++ = ',';
+      p = put(p, s.omega_cmd[i]);
+    }
+  if (c.measured)
+    for (int i : order) {
+      *p++ = ',';
+      p = put(p, s.meas[i]);
+    }
   *p++ = '\n';
   out.append(row, p);
 }
 
-std::string samplesToCsv(const std::vector<Sample>& samples) {
+std::string samplesToCsv(const std::vector<Sample>& samples, const CsvColumns& c) {
   std::string out;
-  out.reserve(64 + samples.size() * 27 * 12);
-  out += csvHeader();
+  out.reserve(64 + samples.size() * static_cast<std::size_t>(c.count()) * 12);
+  out += csvHeader(c);
   out += '\n';
   for (const Sample& s : samples)
-    appendCsvRow(out, s);
+    appendCsvRow(out, s, c);
   return out;
 }
 

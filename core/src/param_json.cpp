@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 
 #include "json_reader.h"
 #include "quadtrack/scenario.h"
@@ -41,6 +42,10 @@ bool readNumber(const ParamSpec& p, const json& v, const std::string& field, dou
     out = kInf;
     return true;
   }
+  if (p.auto_allowed && v.is_string() && v.get_ref<const std::string&>() == "auto") {
+    out = std::numeric_limits<double>::quiet_NaN();
+    return true;
+  }
   if (v.is_string()) {
     // A --set literal JSON cannot hold (1e999) arrives as text: say what is wrong with it.
     const std::string& t = v.get_ref<const std::string&>();
@@ -55,6 +60,7 @@ bool readNumber(const ParamSpec& p, const json& v, const std::string& field, dou
   if (!v.is_number()) {
     const char* expected = p.kind == ParamKind::kInteger ? "an integer"
                            : p.none_allowed              ? "a number or \"none\""
+                           : p.auto_allowed              ? "a number or \"auto\""
                                                          : "a number";
     issues.push_back({field, describe(v), std::string("wrong type: expected ") + expected});
     return false;
@@ -77,6 +83,11 @@ void readParamValue(const ParamRef& ref, const json& v, const std::string& field
       if (ref.index >= 0 || p.size <= 1) {
         double x = 0;
         if (readNumber(p, v, field, x, issues)) p.set_number(s, ref.element(), x);
+        return;
+      }
+      if (p.auto_allowed && v.is_string() && v.get_ref<const std::string&>() == "auto") {
+        for (int i = 0; i < p.size; ++i)  // "auto" for the whole array
+          p.set_number(s, i, std::numeric_limits<double>::quiet_NaN());
         return;
       }
       if (!v.is_array() || static_cast<int>(v.size()) != p.size) {
@@ -131,12 +142,19 @@ nlohmann::ordered_json paramToJson(const ParamSpec& p, const Scenario& s) {
     const double v = p.get_number(s, i);
     if (p.kind == ParamKind::kInteger) return oj(static_cast<long>(std::lround(v)));
     if (p.none_allowed && std::isinf(v)) return oj("none");
+    if (p.auto_allowed && std::isnan(v)) return oj("auto");
     return oj(v);
   };
   switch (p.kind) {
     case ParamKind::kReal:
     case ParamKind::kInteger: {
       if (p.size <= 1) return number(0);
+      if (p.auto_allowed) {
+        bool all_auto = true;
+        for (int i = 0; i < p.size; ++i)
+          all_auto = all_auto && std::isnan(p.get_number(s, i));
+        if (all_auto) return oj("auto");
+      }
       oj a = oj::array();
       for (int i = 0; i < p.size; ++i)
         a.push_back(number(i));

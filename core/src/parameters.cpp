@@ -62,6 +62,10 @@ class Decl {
     p_.none_allowed = true;
     return *this;
   }
+  Decl& autoAllowed() {
+    p_.auto_allowed = true;
+    return *this;
+  }
   Decl& slider(double lo, double hi, bool log = false) {
     p_.slider_min = lo;
     p_.slider_max = hi;
@@ -270,71 +274,109 @@ std::vector<ParamSpec> buildRegistry() {
           .label("Metric interval")
           .help("Sampling of the metrics and of SSE (5.1); a multiple of the controller period."));
 
-  // Vehicle (Table 5.1): the plant and every controller read it.
-  auto vehicle = [&](const char* key, auto acc, const char* unit, const char* label, double lo,
+  // Vehicle (Table 5.1): the plant and every controller read it. Each numeric field also
+  // gets its model-mismatch twin "plant.<key>" (declared here, listed after the sensors):
+  // the simulated vehicle's value, "auto" = the same as vehicle.<key>.
+  std::vector<ParamSpec> plant;
+  auto addVehicle = [&](const std::string& key, auto vacc, Decl d) {
+    ParamSpec v = d.take();
+    ParamSpec pl = v;
+    pl.path = "plant." + key;
+    pl.auto_allowed = true;
+    pl.tunable = false;
+    pl.label = "Plant: " + v.label;
+    pl.help = "The simulated vehicle's " + v.label + " (the controllers keep vehicle." + key +
+              "); \"auto\" = the same.";
+    const ParamSpec proto = real(
+                                "", [vacc](auto& s) -> auto& { return vacc(s.plant); })
+                                .take();
+    pl.get_number = proto.get_number;
+    pl.set_number = proto.set_number;
+    r.push_back(std::move(v));
+    plant.push_back(std::move(pl));
+  };
+  auto vehicle = [&](const char* key, auto vacc, const char* unit, const char* label, double lo,
                      double hi, const char* help) {
-    add(real(std::string("vehicle.") + key, acc)
-            .unit(unit)
-            .positive()
-            .slider(lo, hi, true)
-            .update(U::kRebuildController)
-            .label(label)
-            .help(help));
+    addVehicle(key, vacc,
+               real(std::string("vehicle.") + key,
+                    [vacc](auto& s) -> auto& { return vacc(s.vehicle); })
+                   .unit(unit)
+                   .positive()
+                   .slider(lo, hi, true)
+                   .update(U::kRebuildController)
+                   .label(label)
+                   .help(help));
+  };
+  auto vehicleReal = [&](const char* key, auto vacc) {
+    return real(std::string("vehicle.") + key,
+                [vacc](auto& s) -> auto& { return vacc(s.vehicle); });
   };
   vehicle(
-      "arm_length", [](auto& s) -> auto& { return s.vehicle.arm_length_m; }, "m", "Arm length l",
-      0.05, 1, "Rotor centre to vehicle centre.");
+      "arm_length", [](auto& v) -> auto& { return v.arm_length_m; }, "m", "Arm length l", 0.05,
+      1, "Rotor centre to vehicle centre.");
   vehicle(
-      "mass", [](auto& s) -> auto& { return s.vehicle.mass_kg; }, "kg", "Mass m", 0.1, 10,
+      "mass", [](auto& v) -> auto& { return v.mass_kg; }, "kg", "Mass m", 0.1, 10,
       "Vehicle mass.");
   vehicle(
-      "Ixx", [](auto& s) -> auto& { return s.vehicle.Ixx_kgm2; }, "kg m^2", "Inertia Ixx", 1e-4,
-      0.1, "Body inertia about x_B.");
+      "Ixx", [](auto& v) -> auto& { return v.Ixx_kgm2; }, "kg m^2", "Inertia Ixx", 1e-4, 0.1,
+      "Body inertia about x_B.");
   vehicle(
-      "Iyy", [](auto& s) -> auto& { return s.vehicle.Iyy_kgm2; }, "kg m^2", "Inertia Iyy", 1e-4,
-      0.1, "Body inertia about y_B.");
+      "Iyy", [](auto& v) -> auto& { return v.Iyy_kgm2; }, "kg m^2", "Inertia Iyy", 1e-4, 0.1,
+      "Body inertia about y_B.");
   vehicle(
-      "Izz", [](auto& s) -> auto& { return s.vehicle.Izz_kgm2; }, "kg m^2", "Inertia Izz", 1e-4,
-      0.1, "Body inertia about z_B.");
-  add(real(
-          "vehicle.Ir", [](auto& s) -> auto& { return s.vehicle.Ir_kgm2; })
-          .unit("kg m^2")
-          .nonNegative()
-          .slider(1e-8, 1e-4, true)
-          .tunable()
-          .update(U::kRebuildController)
-          .label("Rotor inertia Ir")
-          .help("Rotor inertia of the gyroscopic term (2.20)."));
+      "Izz", [](auto& v) -> auto& { return v.Izz_kgm2; }, "kg m^2", "Inertia Izz", 1e-4, 0.1,
+      "Body inertia about z_B.");
+  {
+    auto acc = [](auto& v) -> auto& { return v.Ir_kgm2; };
+    addVehicle("Ir", acc,
+               vehicleReal("Ir", acc)
+                   .unit("kg m^2")
+                   .nonNegative()
+                   .slider(1e-8, 1e-4, true)
+                   .tunable()
+                   .update(U::kRebuildController)
+                   .label("Rotor inertia Ir")
+                   .help("Rotor inertia of the gyroscopic term (2.20)."));
+  }
   vehicle(
-      "thrust_coeff", [](auto& s) -> auto& { return s.vehicle.thrust_coeff; }, "N s^2",
+      "thrust_coeff", [](auto& v) -> auto& { return v.thrust_coeff; }, "N s^2",
       "Thrust coeff. b", 1e-6, 1e-3, "f_i = b Ω_i² (the thesis's k ≡ b).");
   vehicle(
-      "drag_coeff", [](auto& s) -> auto& { return s.vehicle.drag_coeff; }, "N m s^2",
-      "Drag coeff. d", 1e-8, 1e-4, "τ_i = d Ω_i².");
-  add(real(
-          "vehicle.gravity", [](auto& s) -> auto& { return s.vehicle.gravity_mps2; })
-          .unit("m/s^2")
-          .positive()
-          .slider(0.1, 20)
-          .update(U::kRebuildController)
-          .label("Gravity g"));
-  add(real(
-          "vehicle.omega_min", [](auto& s) -> auto& { return s.vehicle.omega_min_radps; })
-          .unit("rad/s")
-          .nonNegative()
-          .slider(0, 300)
-          .update(U::kRebuildController)
-          .label("Ω min")
-          .help("Lowest rotor speed; squared speeds below are clamped."));
-  add(real(
-          "vehicle.omega_max", [](auto& s) -> auto& { return s.vehicle.omega_max_radps; })
-          .unit("rad/s")
-          .positive()
-          .noneAllowed()
-          .slider(100, 2000)
-          .update(U::kRebuildController)
-          .label("Ω max")
-          .help("Highest rotor speed; \"none\" as in the thesis."));
+      "drag_coeff", [](auto& v) -> auto& { return v.drag_coeff; }, "N m s^2", "Drag coeff. d",
+      1e-8, 1e-4, "τ_i = d Ω_i².");
+  {
+    auto acc = [](auto& v) -> auto& { return v.gravity_mps2; };
+    addVehicle("gravity", acc,
+               vehicleReal("gravity", acc)
+                   .unit("m/s^2")
+                   .positive()
+                   .slider(0.1, 20)
+                   .update(U::kRebuildController)
+                   .label("Gravity g"));
+  }
+  {
+    auto acc = [](auto& v) -> auto& { return v.omega_min_radps; };
+    addVehicle("omega_min", acc,
+               vehicleReal("omega_min", acc)
+                   .unit("rad/s")
+                   .nonNegative()
+                   .slider(0, 300)
+                   .update(U::kRebuildController)
+                   .label("Ω min")
+                   .help("Lowest rotor speed; squared speeds below are clamped."));
+  }
+  {
+    auto acc = [](auto& v) -> auto& { return v.omega_max_radps; };
+    addVehicle("omega_max", acc,
+               vehicleReal("omega_max", acc)
+                   .unit("rad/s")
+                   .positive()
+                   .noneAllowed()
+                   .slider(100, 2000)
+                   .update(U::kRebuildController)
+                   .label("Ω max")
+                   .help("Highest rotor speed; \"none\" as in the thesis."));
+  }
   add(choice(
           "vehicle.gyro_sign", [](auto& s) -> auto& { return s.vehicle.gyro_sign; },
           std::vector<std::pair<std::string, GyroSign>>{
@@ -342,6 +384,43 @@ std::vector<ParamSpec> buildRegistry() {
           .update(U::kRebuildController)
           .label("Gyroscopic sign")
           .help("(2.20): ω_Γ = Ω1 − Ω2 + Ω3 − Ω4, or (2.24) as printed."));
+  // Beyond the thesis (docs/model.md §12): rotor lag and drag, off (0) by default.
+  {
+    auto acc = [](auto& v) -> auto& { return v.motor_time_constant_s; };
+    addVehicle("motor_time_constant", acc,
+               vehicleReal("motor_time_constant", acc)
+                   .unit("s")
+                   .range(0, 1)
+                   .slider(0, 0.2)
+                   .update(U::kRebuildController)
+                   .label("Motor time constant τ")
+                   .help("First-order rotor lag Ω' = (Ω_c − Ω)/τ; 0 = instantaneous rotors (the "
+                         "thesis)."));
+  }
+  {
+    auto acc = [](auto& v) -> auto& { return v.rotor_accel_limit_radps2; };
+    addVehicle("rotor_accel_limit", acc,
+               vehicleReal("rotor_accel_limit", acc)
+                   .unit("rad/s^2")
+                   .positive()
+                   .noneAllowed()
+                   .slider(100, 1e5, true)
+                   .update(U::kRebuildController)
+                   .label("Rotor acceleration limit")
+                   .help("Bound on |Ω'| of the lagged rotors (needs τ > 0); \"none\" for no "
+                         "bound."));
+  }
+  {
+    auto acc = [](auto& v) -> auto& { return v.drag_Nspm; };
+    addVehicle("drag", acc,
+               vehicleReal("drag", acc)
+                   .unit("N s/m")
+                   .range(0, 100)
+                   .slider(0, 2)
+                   .update(U::kRebuildController)
+                   .label("Drag D", xyz)
+                   .help("Diagonal translational drag along x_B, y_B, z_B: F = −D (v − v_wind)."));
+  }
 
   // Integrator.
   add(choice(
@@ -638,6 +717,16 @@ std::vector<ParamSpec> buildRegistry() {
           .slider(-5, 5)
           .update(U::kNeedsReset)
           .label("Angle rate", euler));
+  add(real(
+          "initial_state.omega", [](auto& s) -> auto& { return s.initial_state.omega_radps; })
+          .unit("rad/s")
+          .range(0, 1e4)
+          .autoAllowed()
+          .slider(0, 400)
+          .update(U::kNeedsReset)
+          .label("Rotor speed", rotors)
+          .help("Where lagged rotors (τ > 0) start; \"auto\": hover (closed loop) or the "
+                "commanded speeds (open loop)."));
 
   // Divergence: checked after every tick.
   add(real(
@@ -655,6 +744,108 @@ std::vector<ParamSpec> buildRegistry() {
           .slider(1, 1000, true)
           .label("Maximum distance")
           .help("MPC: from the reference; PID: |z − z_ref|; \"none\" for no limit."));
+
+  // Environment (docs/model.md §12.2-12.3): the wind, off by default. environment.gusts is a
+  // list (read and written by the scenario file, like events).
+  add(real(
+          "environment.wind.constant",
+          [](auto& s) -> auto& { return s.environment.wind_constant_mps; })
+          .unit("m/s")
+          .range(-100, 100)
+          .slider(-10, 10)
+          .label("Constant wind", xyz)
+          .help("World-frame wind velocity."));
+  add(choice(
+          "environment.turbulence.model",
+          [](auto& s) -> auto& { return s.environment.turbulence.model; },
+          std::vector<std::pair<std::string, TurbulenceModel>>{{"none", TurbulenceModel::kNone},
+                                                               {"dryden", TurbulenceModel::kDryden}})
+          .update(U::kNeedsReset)
+          .label("Turbulence")
+          .help("Continuous Dryden turbulence (MIL-HDBK-1797), or none."));
+  add(real(
+          "environment.turbulence.wind_speed_20ft",
+          [](auto& s) -> auto& { return s.environment.turbulence.wind_speed_20ft_mps; })
+          .unit("m/s")
+          .range(0, 50)
+          .slider(0, 25)
+          .update(U::kRebuildController)
+          .label("Wind at 20 ft W20")
+          .help("Sets the intensities: 7.7 light, 15.4 moderate, 23.1 severe (15/30/45 kt)."));
+  add(real(
+          "environment.turbulence.altitude",
+          [](auto& s) -> auto& { return s.environment.turbulence.altitude_m; })
+          .unit("m")
+          .range(3.048, 304.8)
+          .slider(3.048, 304.8, true)
+          .update(U::kRebuildController)
+          .label("Turbulence altitude h")
+          .help("Altitude of the low-altitude scale lengths (10 to 1000 ft)."));
+  add(real(
+          "environment.turbulence.airspeed",
+          [](auto& s) -> auto& { return s.environment.turbulence.airspeed_mps; })
+          .unit("m/s")
+          .range(0.1, 100)
+          .slider(0.5, 30, true)
+          .update(U::kRebuildController)
+          .label("Turbulence airspeed V")
+          .help("Speed of the air past the vehicle: turns the spatial spectra into temporal ones."));
+  add(real(
+          "environment.turbulence.sample_time",
+          [](auto& s) -> auto& { return s.environment.turbulence.sample_time_s; })
+          .unit("s")
+          .range(1e-6, 1)
+          .slider(0.001, 0.1, true)
+          .update(U::kNeedsReset)
+          .label("Turbulence sample time")
+          .help("Generation period (exact discretisation, held in between); a multiple of the "
+                "controller period."));
+  add(integer(
+          "environment.turbulence.seed", [](auto& s) -> auto& { return s.environment.turbulence.seed; })
+          .range(0, 2147483647)
+          .slider(0, 1000)
+          .update(U::kNeedsReset)
+          .label("Turbulence seed"));
+
+  // Sensors (docs/model.md §12.4): what the controllers see.
+  auto noise = [&](const char* key, auto acc, const char* unit, const char* label, double hi) {
+    add(real(std::string("sensors.noise.") + key, acc)
+            .unit(unit)
+            .range(0, 100)
+            .slider(0, hi)
+            .label(label)
+            .help("Standard deviation of the Gaussian noise on what the controllers see."));
+  };
+  noise(
+      "position", [](auto& s) -> auto& { return s.sensors.noise_position_m; }, "m",
+      "Position noise σ", 0.1);
+  noise(
+      "velocity", [](auto& s) -> auto& { return s.sensors.noise_velocity_mps; }, "m/s",
+      "Velocity noise σ", 0.2);
+  noise(
+      "angles", [](auto& s) -> auto& { return s.sensors.noise_angles_rad; }, "rad",
+      "Angle noise σ", 0.02);
+  noise(
+      "rates", [](auto& s) -> auto& { return s.sensors.noise_rates_radps; }, "rad/s",
+      "Rate noise σ", 0.2);
+  add(real(
+          "sensors.delay", [](auto& s) -> auto& { return s.sensors.delay_s; })
+          .unit("s")
+          .range(0, 10)
+          .slider(0, 0.1)
+          .update(U::kNeedsReset)
+          .label("Measurement delay")
+          .help("A multiple of the controller period; the first measurement is held until then."));
+  add(integer(
+          "sensors.seed", [](auto& s) -> auto& { return s.sensors.seed; })
+          .range(0, 2147483647)
+          .slider(0, 1000)
+          .update(U::kNeedsReset)
+          .label("Noise seed"));
+
+  // Model mismatch: the simulated vehicle (declared with the vehicle above).
+  for (ParamSpec& p : plant)
+    r.push_back(std::move(p));
   return r;
 }
 
@@ -700,6 +891,7 @@ std::string ParamSpec::elementLabel(int i) const {
 
 bool ParamSpec::inRange(double v) const {
   if (none_allowed && v == kInf) return true;
+  if (auto_allowed && std::isnan(v)) return true;
   if (!std::isfinite(v)) return false;
   if (min_open ? !(v > min) : !(v >= min)) return false;
   if (max_open ? !(v < max) : !(v <= max)) return false;
@@ -722,6 +914,7 @@ std::string ParamSpec::allowedText() const {
   }
   if (!unit.empty()) t += " " + unit;
   if (none_allowed) t += ", or \"none\"";
+  if (auto_allowed) t += ", or \"auto\"";
   return t;
 }
 
@@ -748,6 +941,7 @@ std::vector<std::string> detail::childNames(std::string_view prefix) {
     addName(rest.substr(0, rest.find('.')));
   }
   if (prefix.empty()) addName("events");
+  if (prefix == "environment") addName("gusts");
   return out;
 }
 
@@ -812,8 +1006,16 @@ std::string paramText(const Scenario& s, const ParamRef& r) {
   if (!r.spec->numeric()) return r.spec->get_text(s);
   auto one = [&](int i) {
     const double v = r.spec->get_number(s, i);
-    return (r.spec->none_allowed && v == kInf) ? std::string("none") : formatNumber(v);
+    if (r.spec->none_allowed && v == kInf) return std::string("none");
+    if (r.spec->auto_allowed && std::isnan(v)) return std::string("auto");
+    return formatNumber(v);
   };
+  if (r.index < 0 && r.spec->size > 1 && r.spec->auto_allowed) {
+    bool all_auto = true;
+    for (int i = 0; i < r.spec->size; ++i)
+      all_auto = all_auto && std::isnan(r.spec->get_number(s, i));
+    if (all_auto) return "auto";
+  }
   if (r.index >= 0 || r.spec->size <= 1) return one(r.element());
   std::string t = "[";
   for (int i = 0; i < r.spec->size; ++i)

@@ -35,12 +35,20 @@ struct Found {
 
 /// Walks one object of the scenario JSON: known fields are collected, sections are walked,
 /// anything else is an unknown field (with the closest valid name).
+/// The two lists of a scenario file (not registry fields): the timed changes and the gusts.
+struct Lists {
+  const json* events = nullptr;
+  const json* gusts = nullptr;
+};
+
 void walk(const json& node, const std::string& prefix, std::vector<const ParamSpec*>& specs,
-          std::vector<Found>& found, const json*& events, Issues& issues) {
+          std::vector<Found>& found, Lists& lists, Issues& issues) {
   for (auto it = node.begin(); it != node.end(); ++it) {
     const std::string path = prefix.empty() ? it.key() : prefix + "." + it.key();
     if (prefix.empty() && it.key() == "events") {
-      events = &it.value();
+      lists.events = &it.value();
+    } else if (path == "environment.gusts") {
+      lists.gusts = &it.value();
     } else if (const ParamSpec* p = findParam(path)) {
       specs.push_back(p);
       found.push_back({&it.value(), path});
@@ -48,7 +56,7 @@ void walk(const json& node, const std::string& prefix, std::vector<const ParamSp
       if (!it.value().is_object()) {
         issues.push_back({path, describe(it.value()), "wrong type: expected an object {...}"});
       } else {
-        walk(it.value(), path, specs, found, events, issues);
+        walk(it.value(), path, specs, found, lists, issues);
       }
     } else {
       const std::vector<std::string> names = detail::childNames(prefix);
@@ -87,6 +95,23 @@ void readEvents(const json& j, Scenario& s, Issues& issues) {
   }
 }
 
+void readGusts(const json& j, Scenario& s, Issues& issues) {
+  if (!j.is_array()) {
+    issues.push_back({"environment.gusts", describe(j),
+                      "wrong type: expected an array of {\"start\": s, \"duration\": s, "
+                      "\"amplitude\": [vx, vy, vz]}"});
+    return;
+  }
+  for (std::size_t i = 0; i < j.size(); ++i) {
+    WindGust g;
+    Reader r(&j[i], "environment.gusts[" + std::to_string(i) + "]", issues);
+    r.number("start", g.start_s, false, true);
+    r.number("duration", g.duration_s, false, true);
+    r.vector("amplitude", g.amplitude_mps, true);
+    s.environment.gusts.push_back(g);
+  }
+}
+
 void readScenario(const json& j, Scenario& s, Issues& issues) {
   if (!j.is_object()) {
     issues.push_back({"(top level)", describe(j), "wrong type: expected an object {...}"});
@@ -94,8 +119,8 @@ void readScenario(const json& j, Scenario& s, Issues& issues) {
   }
   std::vector<const ParamSpec*> specs;
   std::vector<Found> found;
-  const json* events = nullptr;
-  walk(j, "", specs, found, events, issues);
+  Lists lists;
+  walk(j, "", specs, found, lists, issues);
   // Applied in registry order, not file order: pid.table_row comes before the explicit gains.
   for (const ParamSpec& p : parameterRegistry()) {
     bool seen = false;
@@ -106,7 +131,8 @@ void readScenario(const json& j, Scenario& s, Issues& issues) {
       }
     if (p.required && !seen) issues.push_back({p.path, "", "missing required field"});
   }
-  if (events) readEvents(*events, s, issues);
+  if (lists.gusts) readGusts(*lists.gusts, s, issues);
+  if (lists.events) readEvents(*lists.events, s, issues);
 }
 
 ordered toOrderedJson(const Scenario& s) {
@@ -119,6 +145,12 @@ ordered toOrderedJson(const Scenario& s) {
       node = &(*node)[p.path.substr(pos, dot - pos)];
     (*node)[p.path.substr(pos)] = detail::paramToJson(p, s);
   }
+  ordered gusts = ordered::array();
+  for (const WindGust& g : s.environment.gusts)
+    gusts.push_back({{"start", g.start_s},
+                     {"duration", g.duration_s},
+                     {"amplitude", {g.amplitude_mps.x(), g.amplitude_mps.y(), g.amplitude_mps.z()}}});
+  j["environment"]["gusts"] = gusts;
   ordered events = ordered::array();
   for (const ScenarioEvent& e : s.events) {
     ordered set = ordered::object();
@@ -150,6 +182,34 @@ Issues crossFieldIssues(const Scenario& s) {
     c.fail(
         "vehicle.omega_max", formatNumber(v.omega_max_radps),
         "must be greater than vehicle.omega_min = " + formatNumber(v.omega_min_radps) + " rad/s");
+  // The simulated vehicle (vehicle with the plant overrides) obeys the same rules.
+  const VehicleParams pv = s.plantVehicle();
+  if (s.hasPlantMismatch() && std::isfinite(pv.omega_min_radps) && pv.omega_max_radps > 0 &&
+      pv.omega_max_radps <= pv.omega_min_radps)
+    c.fail("plant.omega_max", formatNumber(pv.omega_max_radps),
+           "must be greater than the simulated vehicle's omega_min = " +
+               formatNumber(pv.omega_min_radps) + " rad/s");
+  auto accelNeedsLag = [&](const char* field, const VehicleParams& veh) {
+    if (std::isfinite(veh.rotor_accel_limit_radps2) && !(veh.motor_time_constant_s > 0))
+      c.fail(field, formatNumber(veh.rotor_accel_limit_radps2),
+             "needs a motor time constant > 0 (it bounds the lagged rotors' acceleration): "
+             "set it to \"none\" or set the time constant");
+  };
+  accelNeedsLag("vehicle.rotor_accel_limit", v);
+  if (!std::isnan(s.plant.rotor_accel_limit_radps2) || !std::isnan(s.plant.motor_time_constant_s))
+    accelNeedsLag("plant.rotor_accel_limit", pv);
+  for (std::size_t i = 0; i < s.environment.gusts.size(); ++i) {
+    const WindGust& g = s.environment.gusts[i];
+    const std::string f = "environment.gusts[" + std::to_string(i) + "]";
+    if (!std::isfinite(g.start_s) || g.start_s < 0)
+      c.fail(f + ".start", formatNumber(g.start_s), "must be a finite number >= 0 s");
+    if (!std::isfinite(g.duration_s) || g.duration_s <= 0 || g.duration_s > 1e4)
+      c.fail(f + ".duration", formatNumber(g.duration_s), "must be within (0, 10000] s");
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(g.amplitude_mps[k]) || std::abs(g.amplitude_mps[k]) > 100)
+        c.fail(f + ".amplitude[" + std::to_string(k) + "]", formatNumber(g.amplitude_mps[k]),
+               "must be within [-100, 100] m/s");
+  }
   const MpcSettings& m = s.mpc;
   if (m.hc >= 1 && m.hp >= 1 && m.hc > m.hp)
     c.fail("mpc.hc", std::to_string(m.hc), "must be <= mpc.hp = " + std::to_string(m.hp));
@@ -158,6 +218,18 @@ Issues crossFieldIssues(const Scenario& s) {
     c.fail("mpc.dt", formatNumber(m.dt_s),
            "must be an integer multiple of attitude.period = " + formatNumber(Ta) + " s");
   const double Ts = s.controllerPeriod();
+  if (std::isfinite(Ts) && Ts > 0) {
+    const double Tt = s.environment.turbulence.sample_time_s;
+    if (s.environment.turbulence.model != TurbulenceModel::kNone && std::isfinite(Tt) && Tt > 0 &&
+        !isMultiple(Tt, Ts))
+      c.fail("environment.turbulence.sample_time", formatNumber(Tt),
+             "must be an integer multiple of the controller period " + formatNumber(Ts) + " s");
+    const double d = s.sensors.delay_s;
+    if (std::isfinite(d) && d > 0 && !isMultiple(d, Ts))
+      c.fail("sensors.delay", formatNumber(d),
+             "must be 0 or an integer multiple of the controller period " + formatNumber(Ts) +
+                 " s");
+  }
   for (const auto& [field, iv] : {std::pair<const char*, double>{"log_interval", s.log_interval_s},
                                   {"sse_interval", s.sse_interval_s}}) {
     if (!std::isfinite(iv) || iv <= 0) continue;  // a range issue already
@@ -366,6 +438,45 @@ double Scenario::controllerPeriod() const {
       return attitude.period_s;
   }
   return attitude.period_s;
+}
+
+VehicleParams Scenario::unsetVehicleParams() {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  VehicleParams v;
+  v.arm_length_m = v.mass_kg = v.Ixx_kgm2 = v.Iyy_kgm2 = v.Izz_kgm2 = v.Ir_kgm2 = kNaN;
+  v.thrust_coeff = v.drag_coeff = v.gravity_mps2 = v.omega_min_radps = v.omega_max_radps = kNaN;
+  v.motor_time_constant_s = v.rotor_accel_limit_radps2 = kNaN;
+  v.drag_Nspm.setConstant(kNaN);
+  return v;
+}
+
+VehicleParams Scenario::plantVehicle() const {
+  // Every "plant.<key>" field that holds a number replaces "vehicle.<key>" (the registry
+  // declares the two together, so a new vehicle field needs nothing here).
+  Scenario merged = *this;
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (p.path.rfind("plant.", 0) != 0) continue;
+    const ParamSpec* v = findParam("vehicle." + p.path.substr(6));
+    for (int i = 0; v && i < p.size; ++i) {
+      const double x = p.get_number(*this, i);
+      if (!std::isnan(x)) v->set_number(merged, i, x);
+    }
+  }
+  return merged.vehicle;
+}
+
+bool Scenario::hasPlantMismatch() const {
+  for (const ParamSpec& p : parameterRegistry()) {
+    if (p.path.rfind("plant.", 0) != 0) continue;
+    for (int i = 0; i < p.size; ++i)
+      if (!std::isnan(p.get_number(*this, i))) return true;
+  }
+  return false;
+}
+
+bool Scenario::idealPlant() const {
+  if (hasPlantMismatch()) return false;
+  return !vehicle.hasMotorDynamics() && !vehicle.hasDrag() && !environment.windActive();
 }
 
 Issues Scenario::validate(bool with_events) const {

@@ -1,5 +1,6 @@
 #include "quadtrack/simulation.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -52,7 +53,10 @@ void System::update(const Scenario& sc, bool controllers) {
 void System::build() {
   Ts_ = sc_.controllerPeriod();
   n_mpc_ = ratio(sc_.mpc.dt_s, Ts_);
-  coeffs_ = RigidBodyCoefficients(sc_.vehicle);
+  ideal_ = sc_.idealPlant();
+  plant_ = ideal_ ? sc_.vehicle : sc_.plantVehicle();
+  coeffs_ = RigidBodyCoefficients(plant_);
+  wind_ = WindField(sc_.environment);
   switch (sc_.controller) {
     case ControllerType::kPid:
       pid_.configure(sc_.pid, sc_.vehicle);
@@ -68,24 +72,48 @@ void System::build() {
 // ---------------------------------------------------------------------------------------------
 
 PlantIntegrator::PlantIntegrator(const IntegratorSettings& s)
-    : method_(s.method), dopri_(s), rk4_(s) {}
+    : method_(s.method), dopri_(s), rk4_(s), ext_dopri_(s), ext_rk4_(s) {}
 
 void PlantIntegrator::configure(const IntegratorSettings& s) {
-  if (s.method != method_) dopri_.reset();  // a proposal from before the switch is stale
+  if (s.method != method_) {  // a proposal from before the switch is stale
+    dopri_.reset();
+    ext_dopri_.reset();
+  }
   method_ = s.method;
   dopri_.setSettings(s);
   rk4_.setSettings(s);
+  ext_dopri_.setSettings(s);
+  ext_rk4_.setSettings(s);
 }
 
 StepStatus PlantIntegrator::integrate(const QuadrotorOde& ode, double t0, double t1, State& x) {
+  if (last_extended_) {
+    dopri_.reset();
+    last_extended_ = false;
+  }
   return method_ == IntegratorMethod::kRk4 ? rk4_.integrate(ode, t0, t1, x)
                                            : dopri_.integrate(ode, t0, t1, x);
 }
 
+StepStatus PlantIntegrator::integrate(const ExtendedQuadrotorOde& ode, double t0, double t1,
+                                      PlantState& z) {
+  if (!last_extended_) {
+    ext_dopri_.reset();
+    last_extended_ = true;
+  }
+  return method_ == IntegratorMethod::kRk4 ? ext_rk4_.integrate(ode, t0, t1, z)
+                                           : ext_dopri_.integrate(ode, t0, t1, z);
+}
+
 IntegratorStats PlantIntegrator::stats() const {
-  const IntegratorStats& a = dopri_.stats();
-  const IntegratorStats& b = rk4_.stats();
-  return {a.steps + b.steps, a.rejected + b.rejected, a.evaluations + b.evaluations};
+  IntegratorStats sum;
+  for (const IntegratorStats* x :
+       {&dopri_.stats(), &rk4_.stats(), &ext_dopri_.stats(), &ext_rk4_.stats()}) {
+    sum.steps += x->steps;
+    sum.rejected += x->rejected;
+    sum.evaluations += x->evaluations;
+  }
+  return sum;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -119,6 +147,19 @@ void Simulation::reset() {
   const InitialState& is = sc.initial_state;
   ctx_.x = makeState(is.position_m, is.velocity_mps, is.euler_rad, is.euler_rates_radps);
   ref_now_t_ = -1;
+  // Rotor speeds at t = 0 (they matter when they lag): as given, else hover (closed loop) or
+  // the commanded speeds (open loop), within the simulated vehicle's limits.
+  const VehicleParams& pv = sys_.plantVehicle();
+  for (int i = 0; i < 4; ++i) {
+    double w = is.omega_radps[i];
+    if (std::isnan(w))
+      w = sc.controller == ControllerType::kOpenLoop ? sc.open_loop.omega_radps[i]
+                                                     : pv.hoverSpeed();
+    ctx_.omega[i] = std::clamp(w, pv.omega_min_radps, pv.omega_max_radps);
+  }
+  sys_.wind().start(ctx_.turbulence);
+  if (sc.sensors.active()) ctx_.sensors.reset(sc.sensors, sys_.Ts(), ctx_.x);
+  n_turb_ = ratio(sc.environment.turbulence.sample_time_s, sys_.Ts());
 
   events_ = sc.eventsByTime();
   event_ticks_.clear();
@@ -200,8 +241,20 @@ void Simulation::record(std::vector<Sample>& into, long& counter, bool metric) c
   smp.s = ctx_.x;
   smp.pos_ref = ctx_.held_out.pos_ref;
   smp.euler_ref = ctx_.held_out.euler_ref;
-  smp.omega = ctx_.held_rotors.omega_radps;
+  smp.omega_cmd = ctx_.held_rotors.omega_radps;
   smp.U = ctx_.held_rotors.applied;
+  if (sys_.idealPlant()) {
+    smp.omega = smp.omega_cmd;
+  } else {
+    smp.omega = ctx_.omega;
+    // The forces of the simulated vehicle's rotors at their actual speeds.
+    const VehicleParams& pv = sys_.plantVehicle();
+    if (pv.hasMotorDynamics() || scenario().hasPlantMismatch())
+      smp.U = mixSquared(pv, ctx_.omega.cwiseProduct(ctx_.omega));
+  }
+  if (sys_.wind().active())
+    smp.wind = sys_.wind().steadyAt(ctx_.t) + ctx_.turbulence.wind_W;
+  smp.meas = scenario().sensors.active() ? ctx_.sensors.last() : ctx_.x;
   if (!sink_) {
     into.push_back(smp);
   } else if (metric) {
@@ -279,6 +332,11 @@ void Simulation::tick() {
     applyDueChanges();
   const Scenario& sc = scenario();
   const ReferenceSample ref = referenceNow();
+  // Turbulence: a new sample at its sample instants (t = 0 has the stationary draw of reset()).
+  if (ctx_.k > 0 && sys_.wind().turbulent() && ctx_.k % n_turb_ == 0)
+    sys_.wind().advance(ctx_.turbulence);
+  // What the controllers see: the measurement, or the true state itself.
+  const State& y = sc.sensors.active() ? ctx_.sensors.measure(sc.sensors, ctx_.x) : ctx_.x;
 
   // 2.-3. Controller samples.
   ControlOutput out;
@@ -296,25 +354,31 @@ void Simulation::tick() {
       break;
     }
     case ControllerType::kPid:
-      out = sys_.pid().update(ctx_.x, ref, ctx_.pid, ctx_.counters);
+      out = sys_.pid().update(y, ref, ctx_.pid, ctx_.counters);
       ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.
       break;
     case ControllerType::kMpc:
       if (ctx_.k % sys_.mpcRatio() == 0) {
         const auto t0 = std::chrono::steady_clock::now();
-        sys_.mpc().mpcSample(ctx_.x, ctx_.t, sc.reference, ctx_.mpc, ctx_.counters);
+        sys_.mpc().mpcSample(y, ctx_.t, sc.reference, ctx_.mpc, ctx_.counters);
         const auto t1 = std::chrono::steady_clock::now();
         const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count();
         ctx_.mpc.held.solve_time_ns = ns;
         last_mpc_ns_ = ns;
         if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
       }
-      out = sys_.mpc().attitudeSample(ctx_.x, ref, ctx_.mpc);
+      out = sys_.mpc().attitudeSample(y, ref, ctx_.mpc);
       ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.
       break;
   }
   ctx_.held_out = out;
   if (ctx_.held_rotors.clamped) ++ctx_.rotor_clamps;
+  // Rotors that do not lag run at the commanded speeds (within the simulated vehicle's limits).
+  if (!sys_.plantVehicle().hasMotorDynamics()) {
+    const VehicleParams& pv = sys_.plantVehicle();
+    ctx_.omega = ctx_.held_rotors.omega_radps.cwiseMax(pv.omega_min_radps)
+                     .cwiseMin(pv.omega_max_radps);
+  }
 
   // 5. Log.
   if (ctx_.k % n_log_ == 0) record(log_, rows_logged_, false);
@@ -322,9 +386,30 @@ void Simulation::tick() {
 
   // 6. Integrate to the next sample under the held input.
   const double t_next = std::min(static_cast<double>(ctx_.k + 1) * sys_.Ts(), sc.duration_s);
-  const QuadrotorOde ode{&sys_.coefficients(),
-                         makePlantInput(sc.vehicle, ctx_.held_rotors.omega_radps), &trig_};
-  const StepStatus st = integrator_.integrate(ode, ctx_.t, t_next, ctx_.x);
+  StepStatus st;
+  if (sys_.idealPlant()) {
+    const QuadrotorOde ode{&sys_.coefficients(),
+                           makePlantInput(sc.vehicle, ctx_.held_rotors.omega_radps), &trig_};
+    st = integrator_.integrate(ode, ctx_.t, t_next, ctx_.x);
+  } else {
+    // The extended plant (plant.h): the commanded speeds and the held wind over the interval.
+    const WindField& wind = sys_.wind();
+    const ExtendedQuadrotorOde ode{
+        &sys_.coefficients(),
+        &sys_.plantVehicle(),
+        ctx_.held_rotors.omega_radps,
+        wind.active() ? Eigen::Vector3d(wind.constant() + ctx_.turbulence.wind_W)
+                      : Eigen::Vector3d::Zero(),
+        wind.hasGusts() ? &wind : nullptr,
+        &trig_};
+    PlantState z;
+    z << ctx_.x, ctx_.omega;
+    st = integrator_.integrate(ode, ctx_.t, t_next, z);
+    if (st == StepStatus::kOk) {
+      ctx_.x = z.head<12>();
+      ctx_.omega = z.tail<4>();
+    }
+  }
   if (st == StepStatus::kNonFinite) {
     // The state did not advance: the run ends here, at t_k.
     diverge("the state derivative is not finite (NaN or inf) at t = " + formatDisplay(ctx_.t) +

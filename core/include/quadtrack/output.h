@@ -11,15 +11,39 @@
 
 namespace quadtrack {
 
-/// The CSV header, in order (SI units, radians).
+/// The CSV header of the thesis's columns, in order (SI units, radians).
 const char* csvHeader();
+
+/// The columns beyond the thesis's 27, appended after them only when a run uses them, so that
+/// the files of the thesis's runs and their readers stay as they were (docs/model.md §12):
+///   wind_x, wind_y, wind_z                when a wind model is active (world frame, m/s);
+///   omega_cmd1..omega_cmd4                when the rotors lag (the omega columns are then the
+///                                         actual speeds, these the commanded ones);
+///   x_meas ... psi_dot_meas (12)          when sensor noise or delay is on (what the
+///                                         controllers saw, in the order of the state columns).
+struct CsvColumns {
+  bool wind = false;
+  bool rotor_commands = false;
+  bool measured = false;
+  /// The columns a run of `s` writes: what its description uses at the start or after any of
+  /// its events (a column never appears in the middle of a file).
+  static CsvColumns forRun(const Scenario& s);
+  /// Union (a run whose description was edited live).
+  CsvColumns operator|(const CsvColumns& o) const {
+    return {wind || o.wind, rotor_commands || o.rotor_commands, measured || o.measured};
+  }
+  bool operator==(const CsvColumns&) const = default;
+  int count() const { return 27 + (wind ? 3 : 0) + (rotor_commands ? 4 : 0) + (measured ? 12 : 0); }
+};
+/// The header with the extra columns.
+std::string csvHeader(const CsvColumns& columns);
 
 /// One row per sample; references that a controller does not track are empty. Numbers use the
 /// shortest form that reads back to the same double, so two identical runs give identical bytes.
-std::string samplesToCsv(const std::vector<Sample>& samples);
+std::string samplesToCsv(const std::vector<Sample>& samples, const CsvColumns& columns = {});
 /// Appends one CSV row (with its newline) to `out`: what samplesToCsv writes per sample, for a
 /// streamed run.
-void appendCsvRow(std::string& out, const Sample& s);
+void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& columns = {});
 
 /// Writes `content` to `path` atomically. Returns an empty string on success, else the reason.
 /// A regular file (or a new one) is replaced atomically: the content goes to an unnamed

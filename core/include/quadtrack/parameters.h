@@ -49,6 +49,7 @@ struct ParamSpec {
   double min = -1e300, max = 1e300;
   bool min_open = false, max_open = false;
   bool none_allowed = false;  ///< "none" (no limit) is valid, stored as +inf
+  bool auto_allowed = false;  ///< "auto" (a value derived elsewhere) is valid, stored as NaN
   // What an editor offers.
   double slider_min = 0, slider_max = 1;
   bool log_scale = false;

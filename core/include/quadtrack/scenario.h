@@ -4,6 +4,7 @@
 /// initial state, duration and logging. It loads from and saves to JSON (format in the README).
 
 #include <Eigen/Core>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <string>
@@ -25,6 +26,62 @@ struct InitialState {
   Eigen::Vector3d velocity_mps{0, 0, 0};
   Eigen::Vector3d euler_rad{0, 0, 0};  ///< (phi, theta, psi)
   Eigen::Vector3d euler_rates_radps{0, 0, 0};
+  /// Rotor speeds at t = 0 when the rotors are states (vehicle.motor_time_constant > 0) [rad/s].
+  /// NaN ("auto"): the hover speed of the simulated vehicle for closed-loop runs, the
+  /// commanded speeds for open loop.
+  Vec4 omega_radps = Vec4::Constant(std::numeric_limits<double>::quiet_NaN());
+};
+
+/// A discrete "1 - cos" gust (MIL-HDBK-1797): v(t) = A/2 (1 - cos(2 pi (t - start)/duration))
+/// for start <= t <= start + duration, 0 elsewhere; added to the wind.
+struct WindGust {
+  double start_s = 0;
+  double duration_s = 1;
+  Eigen::Vector3d amplitude_mps = Eigen::Vector3d::Zero();  ///< peak wind of the gust [m/s]
+  bool operator==(const WindGust& o) const = default;
+};
+
+enum class TurbulenceModel { kNone, kDryden };
+
+/// Continuous Dryden turbulence, MIL-HDBK-1797 low-altitude forms (docs/model.md §12.3): the
+/// scale lengths and intensities follow from the altitude h and the wind speed at 20 ft; the
+/// spatial spectra become temporal ones with the airspeed V (Taylor's frozen turbulence). The
+/// filters are discretised exactly at sample_time and their output is held between samples.
+struct TurbulenceSettings {
+  TurbulenceModel model = TurbulenceModel::kNone;
+  double wind_speed_20ft_mps = 7.7;  ///< W20; 7.7 m/s (15 kt) light, 15.4 moderate, 23.1 severe
+  double altitude_m = 10.0;          ///< h of the scale lengths, [3.048, 304.8] m (10..1000 ft)
+  double airspeed_mps = 5.0;         ///< V, the speed of the air past the vehicle [m/s]
+  double sample_time_s = 0.01;       ///< generation period; a multiple of the controller period
+  int seed = 1;
+};
+
+/// The air the vehicle flies in: wind = constant + gusts + turbulence (world frame).
+struct EnvironmentSettings {
+  Eigen::Vector3d wind_constant_mps = Eigen::Vector3d::Zero();
+  std::vector<WindGust> gusts;
+  TurbulenceSettings turbulence;
+  /// True when any wind model is on (the wind columns are then written).
+  bool windActive() const {
+    return wind_constant_mps != Eigen::Vector3d::Zero() || !gusts.empty() ||
+           turbulence.model != TurbulenceModel::kNone;
+  }
+};
+
+/// What the controllers see: the true state, delayed and with seeded Gaussian noise.
+struct SensorSettings {
+  double noise_position_m = 0;      ///< standard deviation on x, y, z [m]
+  double noise_velocity_mps = 0;    ///< on x', y', z' [m/s]
+  double noise_angles_rad = 0;      ///< on phi, theta, psi [rad]
+  double noise_rates_radps = 0;     ///< on phi', theta', psi' [rad/s]
+  double delay_s = 0;               ///< measurement delay; a multiple of the controller period
+  int seed = 1;
+  bool hasNoise() const {
+    return noise_position_m > 0 || noise_velocity_mps > 0 || noise_angles_rad > 0 ||
+           noise_rates_radps > 0;
+  }
+  /// True when the controllers see something other than the true state.
+  bool active() const { return hasNoise() || delay_s > 0; }
 };
 
 /// When a closed-loop run counts as diverged (docs/model.md §11). Open-loop runs tumble on
@@ -56,6 +113,11 @@ struct Scenario {
   AttitudeSettings attitude;
   InitialState initial_state;
   DivergenceSettings divergence;
+  EnvironmentSettings environment;
+  SensorSettings sensors;
+  /// Model mismatch: the simulated vehicle's parameters where they differ from `vehicle` (which
+  /// the controllers keep). A NaN number ("auto") takes the value of `vehicle`.
+  VehicleParams plant = unsetVehicleParams();
   double duration_s = 40.0;           ///< simulated time [s], (0, 1e6]
   double log_interval_s = 0.01;       ///< CSV row spacing [s]; a multiple of the controller period
   double sse_interval_s = 0.01;       ///< sampling of the metrics, SSE (5.1) included [s]
@@ -69,6 +131,16 @@ struct Scenario {
   std::vector<ScenarioEvent> eventsByTime() const;
   /// The controller's base sample time: pid.period, attitude.period or open_loop.period.
   double controllerPeriod() const;
+  /// The simulated vehicle: `vehicle` with the numbers `plant` sets.
+  VehicleParams plantVehicle() const;
+  /// True when `plant` sets any number.
+  bool hasPlantMismatch() const;
+  /// True when the plant is the thesis's ideal one: no motor dynamics, drag, wind or mismatch
+  /// (the 12-state model of (2.24) alone).
+  bool idealPlant() const;
+
+  /// A VehicleParams whose every number is NaN ("auto"): the default of `plant`.
+  static VehicleParams unsetVehicleParams();
 };
 
 /// Largest accepted duration [s] (about 11.6 days of simulated flight).

@@ -19,12 +19,19 @@
 ///   3. Controller sample: the PID loops (set point) or the attitude loops (MPC) compute the
 ///      commanded U1..U4; open loop keeps its fixed rotor speeds.
 ///   4. Rotors: inverse mixer (3.6), W_i^2 clamped to the speed limits, U recomputed (3.4).
-///      The rotor speeds are held constant over [t_k, t_k+1].
+///      The commanded rotor speeds are held constant over [t_k, t_k+1].
 ///   5. If t_k is a log instant: record a Sample (the state at t_k and what is held from t_k).
 ///   6. Integrate the plant from t_k to t_k+1 (adaptive Dormand-Prince or RK4); no step ever
 ///      crosses a controller sample. An integrator that cannot go on (a non-finite derivative,
 ///      a step-size underflow) ends the run as diverged at t_k, with the reason.
 ///   7. Check for divergence on the new state (non-finite; closed loop: flipped or too far).
+///
+/// Beyond the thesis (docs/model.md §12), each off by default: before step 2 the turbulence
+/// advances when t_k is one of its samples (held until the next), and the controllers are
+/// given the measurement (the true state delayed and with noise) instead of the true state;
+/// in step 6 the plant is the extended one of plant.h (the simulated vehicle `plant`, rotor
+/// lag, drag, wind) whenever Scenario::idealPlant() is false. Divergence is judged on the true
+/// state.
 /// The run ends at t = duration (a final Sample is logged when duration is on the log grid) or
 /// at divergence (the log then ends at the last grid instant before it).
 
@@ -34,8 +41,10 @@
 
 #include "quadtrack/controllers.h"
 #include "quadtrack/dynamics.h"
+#include "quadtrack/environment.h"
 #include "quadtrack/integrator.h"
 #include "quadtrack/parameters.h"
+#include "quadtrack/plant.h"
 #include "quadtrack/scenario.h"
 
 namespace quadtrack {
@@ -46,8 +55,12 @@ struct Sample {
   State s;
   Eigen::Vector3d pos_ref;    ///< NaN where no controller tracks it
   Eigen::Vector3d euler_ref;  ///< NaN where no controller tracks it
-  Vec4 omega;                 ///< applied rotor speeds [rad/s]
+  Vec4 omega;                 ///< rotor speeds [rad/s] (the actual ones when they lag)
   Commands U;                 ///< applied U1..U4 (recomputed from the clamped speeds)
+  // Beyond the thesis; written to the CSV only when the scenario uses them (output.h).
+  Eigen::Vector3d wind = Eigen::Vector3d::Zero();  ///< wind velocity at t, world frame [m/s]
+  Vec4 omega_cmd = Vec4::Zero();                   ///< commanded rotor speeds [rad/s]
+  State meas = State::Zero();                      ///< what the controllers saw at t
 };
 
 /// Receives the samples of a streamed run as they are logged, instead of the in-memory log: what
@@ -76,15 +89,24 @@ class System {
   const Scenario& scenario() const { return sc_; }
   double Ts() const { return Ts_; }
   long mpcRatio() const { return n_mpc_; }
+  /// Of the simulated vehicle (plantVehicle()).
   const RigidBodyCoefficients& coefficients() const { return coeffs_; }
   const PidSetpointController& pid() const { return pid_; }
   const MpcController& mpc() const { return mpc_; }
+  /// The simulated vehicle: the scenario's vehicle with its plant overrides.
+  const VehicleParams& plantVehicle() const { return plant_; }
+  /// Scenario::idealPlant() of the description in force.
+  bool idealPlant() const { return ideal_; }
+  const WindField& wind() const { return wind_; }
 
  private:
   void build();
   Scenario sc_;
   double Ts_ = 1e-3;
   long n_mpc_ = 1;
+  VehicleParams plant_;
+  bool ideal_ = true;
+  WindField wind_;
   RigidBodyCoefficients coeffs_{VehicleParams{}};
   PidSetpointController pid_;
   MpcController mpc_;
@@ -101,6 +123,10 @@ struct Context {
   RotorCommand held_rotors;  ///< rotor speeds held over the current interval
   ControlCounters counters;
   long rotor_clamps = 0;
+  /// Rotor speeds of the plant [rad/s]: states when they lag, else the commanded ones.
+  Vec4 omega = Vec4::Zero();
+  TurbulenceState turbulence;
+  SensorModel sensors;
   RunStatus status = RunStatus::kRunning;
   std::string reason;  ///< why a run diverged
 };
@@ -114,6 +140,9 @@ class PlantIntegrator {
   /// proposal unless it was not the method in use.
   void configure(const IntegratorSettings& s);
   StepStatus integrate(const QuadrotorOde& ode, double t0, double t1, State& x);
+  /// The extended plant (rotor lag, drag, wind): its own integrators of the 16 states, with
+  /// the same settings; a switch between the two plants starts the other's step control afresh.
+  StepStatus integrate(const ExtendedQuadrotorOde& ode, double t0, double t1, PlantState& z);
   /// Counters summed over both methods (a run may switch between them).
   IntegratorStats stats() const;
 
@@ -121,6 +150,9 @@ class PlantIntegrator {
   IntegratorMethod method_;
   DormandPrince45<12> dopri_;
   Rk4<12> rk4_;
+  DormandPrince45<16> ext_dopri_;
+  Rk4<16> ext_rk4_;
+  bool last_extended_ = false;
 };
 
 /// One change of the description during a run, as it was applied.
@@ -223,7 +255,7 @@ class Simulation {
   std::vector<AppliedChange> applied_;
   std::string rejection_;
 
-  long n_log_ = 1, n_metric_ = 1;
+  long n_log_ = 1, n_metric_ = 1, n_turb_ = 1;
   long rows_expected_ = 0, metric_rows_expected_ = 0;
   long rows_logged_ = 0, metric_rows_logged_ = 0;
   bool same_grid_ = true;

@@ -34,9 +34,20 @@ struct VehicleParams {
   double omega_min_radps = 0.0;   ///< lowest rotor speed; squared speeds below are clamped
   double omega_max_radps = std::numeric_limits<double>::infinity();  ///< inf = no upper limit
   GyroSign gyro_sign = GyroSign::kEquation2_20;
+  // Beyond the thesis (docs/model.md §12); each default is the thesis's ideal vehicle.
+  /// First-order rotor lag tau [s]: W' = (W_c - W) / tau. 0 = rotors reach W_c at once.
+  double motor_time_constant_s = 0.0;
+  /// Bound on |W'| [rad/s^2] of the lagged rotors; inf ("none") = no bound. Needs tau > 0.
+  double rotor_accel_limit_radps2 = std::numeric_limits<double>::infinity();
+  /// Diagonal translational drag D [N s/m] along x_B, y_B, z_B: F_B = -D R_WB^T (v_W - v_wind_W).
+  Eigen::Vector3d drag_Nspm = Eigen::Vector3d::Zero();
 
   /// Hover speed W_H = sqrt(m g / (4 b)); 212.718 rad/s for Table 5.1.
   double hoverSpeed() const;
+  /// True when the rotors are states of the plant (tau > 0).
+  bool hasMotorDynamics() const { return motor_time_constant_s > 0; }
+  /// True when the vehicle has any aerodynamic drag.
+  bool hasDrag() const { return drag_Nspm != Eigen::Vector3d::Zero(); }
 };
 
 /// The four "basic movements" [U1 thrust N, U2 roll N m, U3 pitch N m, U4 yaw N m].

@@ -1,0 +1,38 @@
+#pragma once
+/// \file plant.h
+/// The plant beyond the thesis (docs/model.md §12): the rigid body of (2.24) with rotor lag,
+/// translational drag and wind. The state grows by the four rotor speeds W1..W4; with every
+/// option off the simulator integrates the 12-state model of dynamics.h alone, so that the
+/// thesis's runs stay bit for bit what they were.
+
+#include <Eigen/Core>
+
+#include "quadtrack/dynamics.h"
+#include "quadtrack/environment.h"
+
+namespace quadtrack {
+
+/// [x1..x12 of (2.24), W1..W4 in rad/s].
+using PlantState = Eigen::Matrix<double, 16, 1>;
+
+/// Rotor-speed derivative of the first-order lag with an optional rate bound:
+/// W' = clamp((W_c - W) / tau, -a_max, a_max); zero when tau = 0 (the rotors are then held at
+/// the commanded speeds by the simulator).
+Vec4 rotorSpeedDerivative(const VehicleParams& plant, const Vec4& omega_cmd, const Vec4& omega);
+
+/// Acceleration [m/s^2] of the body-frame diagonal drag: a = -R_WB D R_WB^T (v_W - v_wind_W) / m.
+Eigen::Vector3d dragAcceleration(const VehicleParams& plant, const Eigen::Matrix3d& R_WB,
+                                 const Eigen::Vector3d& v_W, const Eigen::Vector3d& wind_W);
+
+/// f(t, z) of the extended plant with the command and the held wind over one interval.
+struct ExtendedQuadrotorOde {
+  const RigidBodyCoefficients* coeffs;  ///< of the simulated vehicle
+  const VehicleParams* plant;           ///< the simulated vehicle (mixer, lag, drag)
+  Vec4 omega_cmd;                       ///< commanded rotor speeds, held [rad/s]
+  Eigen::Vector3d wind_held_W;          ///< constant + turbulence sample, held [m/s]
+  const WindField* wind;                ///< adds the gusts at t (nullptr: none)
+  EulerTrig* trig;
+  PlantState operator()(double t, const PlantState& z) const;
+};
+
+}  // namespace quadtrack
