@@ -171,6 +171,48 @@ int main(int argc, char** argv) {
   std::printf("  RK45 steps/s     median %8.3g\n", steps / (med * 1e-3));
 
   {
+    // The same run in the real world of docs/model.md §12, every option on: lagged rotors with
+    // a rate bound, drag, a constant wind, a gust, Dryden turbulence, noise on every group, a
+    // delay and a heavier plant; against the ideal run, interleaved.
+    Scenario world = *sc;
+    world.vehicle.motor_time_constant_s = 0.03;
+    world.vehicle.rotor_accel_limit_radps2 = 5000;
+    world.vehicle.drag_Nspm = {0.2, 0.2, 0.3};
+    world.environment.wind_constant_mps = {1, 0.5, 0};
+    world.environment.gusts.push_back({10, 2, {0, 1.5, 0}});
+    world.environment.turbulence.model = TurbulenceModel::kDryden;
+    world.sensors.noise_position_m = 0.002;
+    world.sensors.noise_velocity_mps = 0.01;
+    world.sensors.noise_angles_rad = 0.001;
+    world.sensors.noise_rates_radps = 0.005;
+    world.sensors.delay_s = 0.005;
+    world.plant.mass_kg = world.vehicle.mass_kg * 1.1;
+    std::vector<double> ideal_ms, world_ms;
+    long world_evals = 0;
+    RunStatus world_status = RunStatus::kRunning;
+    for (int r = 0; r < repeats; ++r) {
+      for (int which = 0; which < 2; ++which) {
+        Simulation sim(which ? world : *sc);
+        const auto t0 = Clock::now();
+        sim.run();
+        (which ? world_ms : ideal_ms)
+            .push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+        if (which) {
+          world_evals = sim.integratorStats().evaluations;
+          world_status = sim.status();
+        }
+      }
+    }
+    const double ideal = percentile(ideal_ms, 0.5), real = percentile(world_ms, 0.5);
+    std::printf(
+        "\nreal world on (rotor lag, drag, wind, gust, Dryden, noise, delay, +10 %% mass)\n");
+    std::printf("  wall time        median %8.2f ms   ideal %8.2f ms   ratio %.2fx (goal <= 3x)\n",
+                real, ideal, real / ideal);
+    std::printf("  integrator       %ld evaluations per run, %s\n", world_evals,
+                toString(world_status));
+  }
+
+  {
     // The bench's own reference loop, so that the loop's cost reads as a ratio that does not
     // move with the machine's load: plain fixed-step RK4 at 1 ms over the same 40 s of the same
     // right-hand side (the held input changes every step, as the controllers' would), no

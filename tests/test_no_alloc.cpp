@@ -60,3 +60,27 @@ TEST(NoAlloc, AsPrintedReferenceModeDoesNotAllocateEither) {
   sim.run();
   EXPECT_EQ(g_allocations.load() - before, 0);
 }
+
+TEST(NoAlloc, EveryRealWorldOptionOnDoesNotAllocateEither) {
+  // Rotor lag with a rate bound, drag, constant wind, a gust, Dryden turbulence, noise on every
+  // group, a delay and a heavier plant (docs/model.md §12).
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 10;
+  sc.vehicle.motor_time_constant_s = 0.03;
+  sc.vehicle.rotor_accel_limit_radps2 = 5000;
+  sc.vehicle.drag_Nspm = {0.2, 0.2, 0.3};
+  sc.environment.wind_constant_mps = {1, 0.5, 0};
+  sc.environment.gusts.push_back({3, 2, {0, 1.5, 0}});
+  sc.environment.turbulence.model = TurbulenceModel::kDryden;
+  sc.sensors.noise_position_m = 0.002;
+  sc.sensors.noise_velocity_mps = 0.01;
+  sc.sensors.noise_angles_rad = 0.001;
+  sc.sensors.noise_rates_radps = 0.005;
+  sc.sensors.delay_s = 0.005;
+  sc.plant.mass_kg = 1.1;
+  Simulation sim(sc);
+  sim.advance(1);
+  const long before = g_allocations.load();
+  EXPECT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
+  EXPECT_EQ(g_allocations.load() - before, 0);
+}

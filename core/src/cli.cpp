@@ -379,13 +379,15 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
   // The rows are formatted and written on a second thread while the run goes on.
   std::optional<CsvWriter> writer;
   if (csv_file || csv_stdout)
-    writer.emplace([&](const std::string& chunk) -> std::string {
-      if (csv_stdout) {
-        out << chunk;
-        return out ? std::string() : std::string("writing to stdout failed");
-      }
-      return files.append(csv_handle, chunk);
-    }, CsvColumns::forRun(sc));
+    writer.emplace(
+        [&](const std::string& chunk) -> std::string {
+          if (csv_stdout) {
+            out << chunk;
+            return out ? std::string() : std::string("writing to stdout failed");
+          }
+          return files.append(csv_handle, chunk);
+        },
+        CsvColumns::forRun(sc));
   auto failed = [&](const std::string& why) {
     throw InputError({{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
   };

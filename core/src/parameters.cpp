@@ -297,26 +297,26 @@ std::vector<ParamSpec> buildRegistry() {
   };
   auto vehicle = [&](const char* key, auto vacc, const char* unit, const char* label, double lo,
                      double hi, const char* help) {
-    addVehicle(key, vacc,
-               real(std::string("vehicle.") + key,
-                    [vacc](auto& s) -> auto& { return vacc(s.vehicle); })
-                   .unit(unit)
-                   .positive()
-                   .slider(lo, hi, true)
-                   .update(U::kRebuildController)
-                   .label(label)
-                   .help(help));
+    addVehicle(
+        key, vacc,
+        real(
+            std::string("vehicle.") + key, [vacc](auto& s) -> auto& { return vacc(s.vehicle); })
+            .unit(unit)
+            .positive()
+            .slider(lo, hi, true)
+            .update(U::kRebuildController)
+            .label(label)
+            .help(help));
   };
   auto vehicleReal = [&](const char* key, auto vacc) {
-    return real(std::string("vehicle.") + key,
-                [vacc](auto& s) -> auto& { return vacc(s.vehicle); });
+    return real(
+        std::string("vehicle.") + key, [vacc](auto& s) -> auto& { return vacc(s.vehicle); });
   };
   vehicle(
-      "arm_length", [](auto& v) -> auto& { return v.arm_length_m; }, "m", "Arm length l", 0.05,
-      1, "Rotor centre to vehicle centre.");
+      "arm_length", [](auto& v) -> auto& { return v.arm_length_m; }, "m", "Arm length l", 0.05, 1,
+      "Rotor centre to vehicle centre.");
   vehicle(
-      "mass", [](auto& v) -> auto& { return v.mass_kg; }, "kg", "Mass m", 0.1, 10,
-      "Vehicle mass.");
+      "mass", [](auto& v) -> auto& { return v.mass_kg; }, "kg", "Mass m", 0.1, 10, "Vehicle mass.");
   vehicle(
       "Ixx", [](auto& v) -> auto& { return v.Ixx_kgm2; }, "kg m^2", "Inertia Ixx", 1e-4, 0.1,
       "Body inertia about x_B.");
@@ -327,7 +327,9 @@ std::vector<ParamSpec> buildRegistry() {
       "Izz", [](auto& v) -> auto& { return v.Izz_kgm2; }, "kg m^2", "Inertia Izz", 1e-4, 0.1,
       "Body inertia about z_B.");
   {
-    auto acc = [](auto& v) -> auto& { return v.Ir_kgm2; };
+    auto acc = [](auto& v) -> auto& {
+      return v.Ir_kgm2;
+    };
     addVehicle("Ir", acc,
                vehicleReal("Ir", acc)
                    .unit("kg m^2")
@@ -339,13 +341,15 @@ std::vector<ParamSpec> buildRegistry() {
                    .help("Rotor inertia of the gyroscopic term (2.20)."));
   }
   vehicle(
-      "thrust_coeff", [](auto& v) -> auto& { return v.thrust_coeff; }, "N s^2",
-      "Thrust coeff. b", 1e-6, 1e-3, "f_i = b Ω_i² (the thesis's k ≡ b).");
+      "thrust_coeff", [](auto& v) -> auto& { return v.thrust_coeff; }, "N s^2", "Thrust coeff. b",
+      1e-6, 1e-3, "f_i = b Ω_i² (the thesis's k ≡ b).");
   vehicle(
-      "drag_coeff", [](auto& v) -> auto& { return v.drag_coeff; }, "N m s^2", "Drag coeff. d",
-      1e-8, 1e-4, "τ_i = d Ω_i².");
+      "drag_coeff", [](auto& v) -> auto& { return v.drag_coeff; }, "N m s^2", "Drag coeff. d", 1e-8,
+      1e-4, "τ_i = d Ω_i².");
   {
-    auto acc = [](auto& v) -> auto& { return v.gravity_mps2; };
+    auto acc = [](auto& v) -> auto& {
+      return v.gravity_mps2;
+    };
     addVehicle("gravity", acc,
                vehicleReal("gravity", acc)
                    .unit("m/s^2")
@@ -355,7 +359,9 @@ std::vector<ParamSpec> buildRegistry() {
                    .label("Gravity g"));
   }
   {
-    auto acc = [](auto& v) -> auto& { return v.omega_min_radps; };
+    auto acc = [](auto& v) -> auto& {
+      return v.omega_min_radps;
+    };
     addVehicle("omega_min", acc,
                vehicleReal("omega_min", acc)
                    .unit("rad/s")
@@ -366,7 +372,9 @@ std::vector<ParamSpec> buildRegistry() {
                    .help("Lowest rotor speed; squared speeds below are clamped."));
   }
   {
-    auto acc = [](auto& v) -> auto& { return v.omega_max_radps; };
+    auto acc = [](auto& v) -> auto& {
+      return v.omega_max_radps;
+    };
     addVehicle("omega_max", acc,
                vehicleReal("omega_max", acc)
                    .unit("rad/s")
@@ -386,7 +394,9 @@ std::vector<ParamSpec> buildRegistry() {
           .help("(2.20): ω_Γ = Ω1 − Ω2 + Ω3 − Ω4, or (2.24) as printed."));
   // Beyond the thesis (docs/model.md §12): rotor lag and drag, off (0) by default.
   {
-    auto acc = [](auto& v) -> auto& { return v.motor_time_constant_s; };
+    auto acc = [](auto& v) -> auto& {
+      return v.motor_time_constant_s;
+    };
     addVehicle("motor_time_constant", acc,
                vehicleReal("motor_time_constant", acc)
                    .unit("s")
@@ -398,7 +408,9 @@ std::vector<ParamSpec> buildRegistry() {
                          "thesis)."));
   }
   {
-    auto acc = [](auto& v) -> auto& { return v.rotor_accel_limit_radps2; };
+    auto acc = [](auto& v) -> auto& {
+      return v.rotor_accel_limit_radps2;
+    };
     addVehicle("rotor_accel_limit", acc,
                vehicleReal("rotor_accel_limit", acc)
                    .unit("rad/s^2")
@@ -411,7 +423,9 @@ std::vector<ParamSpec> buildRegistry() {
                          "bound."));
   }
   {
-    auto acc = [](auto& v) -> auto& { return v.drag_Nspm; };
+    auto acc = [](auto& v) -> auto& {
+      return v.drag_Nspm;
+    };
     addVehicle("drag", acc,
                vehicleReal("drag", acc)
                    .unit("N s/m")
@@ -758,8 +772,8 @@ std::vector<ParamSpec> buildRegistry() {
   add(choice(
           "environment.turbulence.model",
           [](auto& s) -> auto& { return s.environment.turbulence.model; },
-          std::vector<std::pair<std::string, TurbulenceModel>>{{"none", TurbulenceModel::kNone},
-                                                               {"dryden", TurbulenceModel::kDryden}})
+          std::vector<std::pair<std::string, TurbulenceModel>>{
+              {"none", TurbulenceModel::kNone}, {"dryden", TurbulenceModel::kDryden}})
           .update(U::kNeedsReset)
           .label("Turbulence")
           .help("Continuous Dryden turbulence (MIL-HDBK-1797), or none."));
@@ -789,7 +803,8 @@ std::vector<ParamSpec> buildRegistry() {
           .slider(0.5, 30, true)
           .update(U::kRebuildController)
           .label("Turbulence airspeed V")
-          .help("Speed of the air past the vehicle: turns the spatial spectra into temporal ones."));
+          .help(
+              "Speed of the air past the vehicle: turns the spatial spectra into temporal ones."));
   add(real(
           "environment.turbulence.sample_time",
           [](auto& s) -> auto& { return s.environment.turbulence.sample_time_s; })
@@ -801,7 +816,8 @@ std::vector<ParamSpec> buildRegistry() {
           .help("Generation period (exact discretisation, held in between); a multiple of the "
                 "controller period."));
   add(integer(
-          "environment.turbulence.seed", [](auto& s) -> auto& { return s.environment.turbulence.seed; })
+          "environment.turbulence.seed",
+          [](auto& s) -> auto& { return s.environment.turbulence.seed; })
           .range(0, 2147483647)
           .slider(0, 1000)
           .update(U::kNeedsReset)
@@ -823,8 +839,8 @@ std::vector<ParamSpec> buildRegistry() {
       "velocity", [](auto& s) -> auto& { return s.sensors.noise_velocity_mps; }, "m/s",
       "Velocity noise σ", 0.2);
   noise(
-      "angles", [](auto& s) -> auto& { return s.sensors.noise_angles_rad; }, "rad",
-      "Angle noise σ", 0.02);
+      "angles", [](auto& s) -> auto& { return s.sensors.noise_angles_rad; }, "rad", "Angle noise σ",
+      0.02);
   noise(
       "rates", [](auto& s) -> auto& { return s.sensors.noise_rates_radps; }, "rad/s",
       "Rate noise σ", 0.2);

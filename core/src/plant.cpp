@@ -34,8 +34,8 @@ PlantState ExtendedQuadrotorOde::operator()(double t, const PlantState& z) const
         -r.st, r.ct * r.sf, r.ct * r.cf;
     Eigen::Vector3d wind_W = wind_held_W;
     if (wind && wind->hasGusts()) wind_W += wind->gustsAt(t);
-    const Eigen::Vector3d a = dragAcceleration(
-        *plant, R_WB, Eigen::Vector3d(s[ix::vx], s[ix::vy], s[ix::vz]), wind_W);
+    const Eigen::Vector3d a =
+        dragAcceleration(*plant, R_WB, Eigen::Vector3d(s[ix::vx], s[ix::vy], s[ix::vz]), wind_W);
     ds[ix::vx] += a.x();
     ds[ix::vy] += a.y();
     ds[ix::vz] += a.z();

@@ -147,9 +147,10 @@ ordered toOrderedJson(const Scenario& s) {
   }
   ordered gusts = ordered::array();
   for (const WindGust& g : s.environment.gusts)
-    gusts.push_back({{"start", g.start_s},
-                     {"duration", g.duration_s},
-                     {"amplitude", {g.amplitude_mps.x(), g.amplitude_mps.y(), g.amplitude_mps.z()}}});
+    gusts.push_back(
+        {{"start", g.start_s},
+         {"duration", g.duration_s},
+         {"amplitude", {g.amplitude_mps.x(), g.amplitude_mps.y(), g.amplitude_mps.z()}}});
   j["environment"]["gusts"] = gusts;
   ordered events = ordered::array();
   for (const ScenarioEvent& e : s.events) {
@@ -226,9 +227,9 @@ Issues crossFieldIssues(const Scenario& s) {
              "must be an integer multiple of the controller period " + formatNumber(Ts) + " s");
     const double d = s.sensors.delay_s;
     if (std::isfinite(d) && d > 0 && !isMultiple(d, Ts))
-      c.fail("sensors.delay", formatNumber(d),
-             "must be 0 or an integer multiple of the controller period " + formatNumber(Ts) +
-                 " s");
+      c.fail(
+          "sensors.delay", formatNumber(d),
+          "must be 0 or an integer multiple of the controller period " + formatNumber(Ts) + " s");
   }
   for (const auto& [field, iv] : {std::pair<const char*, double>{"log_interval", s.log_interval_s},
                                   {"sse_interval", s.sse_interval_s}}) {
@@ -466,10 +467,15 @@ VehicleParams Scenario::plantVehicle() const {
 }
 
 bool Scenario::hasPlantMismatch() const {
+  // A number the plant block sets that differs from the vehicle's (an override equal to the
+  // vehicle's value is no mismatch: the run is the ideal one, bit for bit).
   for (const ParamSpec& p : parameterRegistry()) {
     if (p.path.rfind("plant.", 0) != 0) continue;
-    for (int i = 0; i < p.size; ++i)
-      if (!std::isnan(p.get_number(*this, i))) return true;
+    const ParamSpec* v = findParam("vehicle." + p.path.substr(6));
+    for (int i = 0; v && i < p.size; ++i) {
+      const double x = p.get_number(*this, i);
+      if (!std::isnan(x) && x != v->get_number(*this, i)) return true;
+    }
   }
   return false;
 }

@@ -252,8 +252,7 @@ void Simulation::record(std::vector<Sample>& into, long& counter, bool metric) c
     if (pv.hasMotorDynamics() || scenario().hasPlantMismatch())
       smp.U = mixSquared(pv, ctx_.omega.cwiseProduct(ctx_.omega));
   }
-  if (sys_.wind().active())
-    smp.wind = sys_.wind().steadyAt(ctx_.t) + ctx_.turbulence.wind_W;
+  if (sys_.wind().active()) smp.wind = sys_.wind().steadyAt(ctx_.t) + ctx_.turbulence.wind_W;
   smp.meas = scenario().sensors.active() ? ctx_.sensors.last() : ctx_.x;
   if (!sink_) {
     into.push_back(smp);
@@ -268,7 +267,9 @@ void Simulation::record(std::vector<Sample>& into, long& counter, bool metric) c
 RunStatus Simulation::advance(long max_ticks) {
   for (long n = 0; ctx_.status == RunStatus::kRunning && (max_ticks < 0 || n < max_ticks); ++n) {
     if (ctx_.t >= scenario().duration_s) {
-      // Final instant: log it if it lies on the grid; the inputs shown are the last ones held.
+      // Final instant: log it if it lies on the grid; the inputs shown are the last ones held,
+      // the measurement is taken at this instant like at every tick.
+      if (scenario().sensors.active()) ctx_.sensors.measure(scenario().sensors, ctx_.x);
       if (rows_logged_ < rows_expected_) record(log_, rows_logged_, false);
       if (!same_grid_ && metric_rows_logged_ < metric_rows_expected_)
         record(metric_log_, metric_rows_logged_, true);
@@ -376,8 +377,8 @@ void Simulation::tick() {
   // Rotors that do not lag run at the commanded speeds (within the simulated vehicle's limits).
   if (!sys_.plantVehicle().hasMotorDynamics()) {
     const VehicleParams& pv = sys_.plantVehicle();
-    ctx_.omega = ctx_.held_rotors.omega_radps.cwiseMax(pv.omega_min_radps)
-                     .cwiseMin(pv.omega_max_radps);
+    ctx_.omega =
+        ctx_.held_rotors.omega_radps.cwiseMax(pv.omega_min_radps).cwiseMin(pv.omega_max_radps);
   }
 
   // 5. Log.
@@ -394,14 +395,14 @@ void Simulation::tick() {
   } else {
     // The extended plant (plant.h): the commanded speeds and the held wind over the interval.
     const WindField& wind = sys_.wind();
-    const ExtendedQuadrotorOde ode{
-        &sys_.coefficients(),
-        &sys_.plantVehicle(),
-        ctx_.held_rotors.omega_radps,
-        wind.active() ? Eigen::Vector3d(wind.constant() + ctx_.turbulence.wind_W)
-                      : Eigen::Vector3d::Zero(),
-        wind.hasGusts() ? &wind : nullptr,
-        &trig_};
+    const ExtendedQuadrotorOde ode{&sys_.coefficients(),
+                                   &sys_.plantVehicle(),
+                                   ctx_.held_rotors.omega_radps,
+                                   wind.active()
+                                       ? Eigen::Vector3d(wind.constant() + ctx_.turbulence.wind_W)
+                                       : Eigen::Vector3d::Zero(),
+                                   wind.hasGusts() ? &wind : nullptr,
+                                   &trig_};
     PlantState z;
     z << ctx_.x, ctx_.omega;
     st = integrator_.integrate(ode, ctx_.t, t_next, z);

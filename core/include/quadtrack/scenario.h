@@ -70,11 +70,11 @@ struct EnvironmentSettings {
 
 /// What the controllers see: the true state, delayed and with seeded Gaussian noise.
 struct SensorSettings {
-  double noise_position_m = 0;      ///< standard deviation on x, y, z [m]
-  double noise_velocity_mps = 0;    ///< on x', y', z' [m/s]
-  double noise_angles_rad = 0;      ///< on phi, theta, psi [rad]
-  double noise_rates_radps = 0;     ///< on phi', theta', psi' [rad/s]
-  double delay_s = 0;               ///< measurement delay; a multiple of the controller period
+  double noise_position_m = 0;    ///< standard deviation on x, y, z [m]
+  double noise_velocity_mps = 0;  ///< on x', y', z' [m/s]
+  double noise_angles_rad = 0;    ///< on phi, theta, psi [rad]
+  double noise_rates_radps = 0;   ///< on phi', theta', psi' [rad/s]
+  double delay_s = 0;             ///< measurement delay; a multiple of the controller period
   int seed = 1;
   bool hasNoise() const {
     return noise_position_m > 0 || noise_velocity_mps > 0 || noise_angles_rad > 0 ||
@@ -133,7 +133,7 @@ struct Scenario {
   double controllerPeriod() const;
   /// The simulated vehicle: `vehicle` with the numbers `plant` sets.
   VehicleParams plantVehicle() const;
-  /// True when `plant` sets any number.
+  /// True when `plant` sets a number that differs from `vehicle`.
   bool hasPlantMismatch() const;
   /// True when the plant is the thesis's ideal one: no motor dynamics, drag, wind or mismatch
   /// (the 12-state model of (2.24) alone).

@@ -1,0 +1,346 @@
+// The plant beyond the thesis (docs/model.md §12), tested from theory: the rotor lag against
+// its closed form, the throttle climb with lagged rotors against the twice-integrated closed
+// form, drag against the terminal velocity, a gust against an independent integration, the
+// Dryden filters against their variance and autocorrelation, the sensors against their
+// statistics and their delay, and every option off against the thesis's runs, bit for bit.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numeric>
+
+#include "quadtrack/environment.h"
+#include "quadtrack/output.h"
+#include "quadtrack/plant.h"
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+
+using namespace quadtrack;
+
+namespace {
+
+/// openloop-throttle at exactly the hover speed: level, no drift (the base of the wind tests).
+Scenario hoverOpenLoop(double duration) {
+  Scenario s = *preset("openloop-throttle");
+  s.duration_s = duration;
+  s.open_loop.omega_radps.setConstant(s.vehicle.hoverSpeed());
+  return s;
+}
+
+std::vector<Sample> runLog(const Scenario& s) {
+  Simulation sim(s);
+  EXPECT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
+  return sim.log();
+}
+
+double column(const Sample& s, int i) {
+  return s.s[i];
+}
+
+}  // namespace
+
+TEST(MotorDynamics, AHeldCommandIsFollowedByTheFirstOrderLagInClosedForm) {
+  // Open loop at 250 rad/s, the rotors starting from hover (212.7 rad/s) with tau = 50 ms:
+  // W(t) = W_c + (W0 - W_c) exp(-t / tau). Tolerance: the integrator's rel_tol 1e-6 on ~250.
+  Scenario s = *preset("openloop-throttle");
+  s.duration_s = 1;
+  const double tau = 0.05, Wc = 250, W0 = s.vehicle.hoverSpeed();
+  s.vehicle.motor_time_constant_s = tau;
+  s.initial_state.omega_radps.setConstant(W0);
+  const std::vector<Sample> log = runLog(s);
+  ASSERT_EQ(log.size(), 101u);
+  double worst = 0;
+  for (const Sample& smp : log) {
+    const double expect = Wc + (W0 - Wc) * std::exp(-smp.t / tau);
+    for (int i = 0; i < 4; ++i)
+      worst = std::max(worst, std::abs(smp.omega[i] - expect));
+    EXPECT_EQ(smp.omega_cmd, Vec4::Constant(Wc));
+  }
+  EXPECT_LT(worst, 1e-4) << "rad/s";
+  EXPECT_GT(std::abs(log[5].omega[0] - Wc), 10) << "the lag is visible at 50 ms";
+}
+
+TEST(MotorDynamics, TheThrottleClimbWithLaggedRotorsMatchesTheClosedForm) {
+  // z'' = 4 b W(t)^2 / m - g with W(t) = Wc + D exp(-t/tau), D = W0 - Wc, integrated twice:
+  // z(t) = (4b/m) [Wc^2 t^2/2 + 2 Wc D tau (t - tau (1 - e^(-t/tau)))
+  //                + D^2 tau/2 (t - tau/2 (1 - e^(-2t/tau)))] - g t^2 / 2.
+  Scenario s = *preset("openloop-throttle");
+  s.duration_s = 2;
+  const double tau = 0.1, Wc = 250, W0 = 200;
+  s.vehicle.motor_time_constant_s = tau;
+  s.initial_state.omega_radps.setConstant(W0);
+  const VehicleParams& v = s.vehicle;
+  const double k = 4 * v.thrust_coeff / v.mass_kg, D = W0 - Wc;
+  double worst = 0;
+  for (const Sample& smp : runLog(s)) {
+    const double t = smp.t;
+    const double z =
+        k * (Wc * Wc * t * t / 2 + 2 * Wc * D * tau * (t - tau * (1 - std::exp(-t / tau))) +
+             D * D * tau / 2 * (t - tau / 2 * (1 - std::exp(-2 * t / tau)))) -
+        v.gravity_mps2 * t * t / 2;
+    worst = std::max(worst, std::abs(column(smp, ix::z) - z));
+    EXPECT_NEAR(smp.s[ix::x], 0, 1e-12);
+    EXPECT_NEAR(smp.s[ix::phi], 0, 1e-12);
+  }
+  EXPECT_LT(worst, 1e-6) << "m";
+}
+
+TEST(MotorDynamics, TheAccelerationLimitMakesALinearRamp) {
+  // tau = 5 ms asks for (250 - 200) / 0.005 = 1e4 rad/s^2; the limit 500 rad/s^2 holds the
+  // ramp W = 200 + 500 t until the lag asks for less ((Wc - W)/tau < 500, i.e. W > 247.5).
+  Scenario s = *preset("openloop-throttle");
+  s.duration_s = 0.2;
+  s.vehicle.motor_time_constant_s = 0.005;
+  s.vehicle.rotor_accel_limit_radps2 = 500;
+  s.initial_state.omega_radps.setConstant(200);
+  for (const Sample& smp : runLog(s))
+    if (smp.t <= 0.09) {
+      EXPECT_NEAR(smp.omega[2], 200 + 500 * smp.t, 1e-6) << smp.t;
+    }
+}
+
+TEST(MotorDynamics, AnAccelerationLimitWithoutALagIsRefusedByName) {
+  Scenario s = *preset("openloop-throttle");
+  s.vehicle.rotor_accel_limit_radps2 = 500;
+  const Issues issues = s.validate();
+  ASSERT_EQ(issues.size(), 1u);
+  EXPECT_EQ(issues[0].field, "vehicle.rotor_accel_limit");
+  EXPECT_NE(issues[0].message().find("motor time constant"), std::string::npos);
+}
+
+TEST(Drag, AConstantWindCarriesTheVehicleToItsTerminalVelocity) {
+  // Level hover with a 2 m/s wind along x and drag D_x = 0.5 N s/m: m v' = -D (v - v_w), so
+  // v(t) = v_w (1 - exp(-D t / m)): terminal velocity v_w, time constant m / D = 2 s.
+  Scenario s = hoverOpenLoop(10);
+  s.vehicle.drag_Nspm = {0.5, 0.5, 0.25};
+  s.environment.wind_constant_mps = {2, 0, 0};
+  const std::vector<Sample> log = runLog(s);
+  double worst = 0;
+  for (const Sample& smp : log) {
+    worst = std::max(worst, std::abs(smp.s[ix::vx] - 2 * (1 - std::exp(-0.5 * smp.t))));
+    EXPECT_EQ(smp.wind, Eigen::Vector3d(2, 0, 0));
+    EXPECT_NEAR(smp.s[ix::vy], 0, 1e-12);
+  }
+  EXPECT_LT(worst, 1e-6) << "m/s";
+  EXPECT_NEAR(log.back().s[ix::vx], 2 * (1 - std::exp(-5.0)), 1e-6);
+}
+
+TEST(Drag, AOneMinusCosineGustMatchesAnIndependentIntegration) {
+  // v' = -(D/m) (v - g(t)), g = A/2 (1 - cos(2 pi (t - t0)/d)) on [t0, t0 + d]: the reference
+  // solution is a fine RK4 of this scalar equation (h = 1e-4 s, error ~1e-14).
+  Scenario s = hoverOpenLoop(6);
+  s.vehicle.drag_Nspm = {0.8, 0.8, 0.8};
+  s.environment.gusts.push_back({1.0, 2.0, {0, 3, 0}});
+  const std::vector<Sample> log = runLog(s);
+  auto g = [](double t) {
+    return (t < 1 || t > 3) ? 0.0 : 1.5 * (1 - std::cos(2 * M_PI * (t - 1) / 2));
+  };
+  auto f = [&](double t, double v) { return -0.8 * (v - g(t)); };
+  double v = 0, t = 0, worst = 0;
+  const double h = 1e-4;
+  for (const Sample& smp : log) {
+    while (t < smp.t - 1e-12) {
+      const double k1 = f(t, v), k2 = f(t + h / 2, v + h / 2 * k1),
+                   k3 = f(t + h / 2, v + h / 2 * k2), k4 = f(t + h, v + h * k3);
+      v += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+      t += h;
+    }
+    worst = std::max(worst, std::abs(smp.s[ix::vy] - v));
+    EXPECT_NEAR(smp.wind.y(), g(smp.t), 1e-12);
+  }
+  EXPECT_LT(worst, 1e-5) << "m/s (the gust peaks at 3 m/s)";
+  EXPECT_GT(std::abs(log[300].s[ix::vy]), 0.5) << "the gust moved the vehicle";
+}
+
+TEST(Dryden, TheFiltersHaveTheSpecifiedStationaryVariance) {
+  // The continuous Lyapunov solution of each shaping filter: C P C^T = sigma^2 exactly (the
+  // MIL-HDBK-1797 normalisation with a unit one-sided input spectrum), to rounding.
+  TurbulenceSettings ts;
+  ts.model = TurbulenceModel::kDryden;
+  ts.wind_speed_20ft_mps = 15.4;
+  ts.altitude_m = 50;
+  ts.airspeed_mps = 8;
+  const DrydenModel m(ts, Eigen::Vector3d::Zero());
+  EXPECT_NEAR(m.sigma_w, 1.54, 1e-12);
+  EXPECT_NEAR(m.u.stationaryVariance(), m.sigma_u * m.sigma_u, 1e-9 * m.sigma_u * m.sigma_u);
+  EXPECT_NEAR(m.v.stationaryVariance(), m.sigma_v * m.sigma_v, 1e-9 * m.sigma_v * m.sigma_v);
+  EXPECT_NEAR(m.w.stationaryVariance(), m.sigma_w * m.sigma_w, 1e-9 * m.sigma_w * m.sigma_w);
+  // Low-altitude scale lengths (h = 164 ft): L_u = h / (0.177 + 0.000823 h)^1.2, 2 L_w = h.
+  const double h_ft = 50 / 0.3048;
+  EXPECT_NEAR(m.L_u, h_ft / std::pow(0.177 + 0.000823 * h_ft, 1.2) * 0.3048, 1e-9);
+  EXPECT_NEAR(m.L_w, 25, 1e-12);
+  EXPECT_NEAR(m.sigma_u / m.sigma_w, 1 / std::pow(0.177 + 0.000823 * h_ft, 0.4), 1e-12);
+}
+
+TEST(Dryden, ALongSeededRunHasTheVarianceAndTheCorrelationTimeOfTheSpectrum) {
+  // 2e6 samples at 50 ms (1e5 s, ~3e4 correlation times of u): the sample variance is within
+  // 10 % of sigma^2 (its statistical spread here is ~1 %), and the autocorrelation follows
+  // R_u(tau) = sigma_u^2 exp(-V tau / L_u) and R_w(tau) = sigma_w^2 e^(-tau/T) (1 - tau/(2T)),
+  // T = 2 L_w / V (which crosses zero at tau = 2T), within 0.05 of R(0).
+  EnvironmentSettings env;
+  env.turbulence.model = TurbulenceModel::kDryden;
+  env.turbulence.altitude_m = 10;
+  env.turbulence.airspeed_mps = 20;
+  env.turbulence.sample_time_s = 0.05;
+  env.turbulence.seed = 7;
+  const WindField wind(env);
+  const DrydenModel& m = *wind.dryden();
+  TurbulenceState st;
+  wind.start(st);
+  const int n = 2000000;
+  std::vector<double> u(n), w(n);
+  for (int k = 0; k < n; ++k) {
+    u[k] = st.wind_W.x();
+    w[k] = st.wind_W.z();
+    wind.advance(st);
+  }
+  auto autocorrelation = [&](const std::vector<double>& x, int lag) {
+    const double mean = std::accumulate(x.begin(), x.end(), 0.0) / n;
+    double c = 0;
+    for (int k = 0; k + lag < n; ++k)
+      c += (x[k] - mean) * (x[k + lag] - mean);
+    return c / (n - lag);
+  };
+  const double var_u = autocorrelation(u, 0), var_w = autocorrelation(w, 0);
+  EXPECT_NEAR(var_u / (m.sigma_u * m.sigma_u), 1, 0.1);
+  EXPECT_NEAR(var_w / (m.sigma_w * m.sigma_w), 1, 0.1);
+  const double Tu = m.L_u / m.V, Tw = 2 * m.L_w / m.V;
+  const int lag_u = static_cast<int>(std::lround(Tu / 0.05)),
+            lag_w = static_cast<int>(std::lround(Tw / 0.05));
+  EXPECT_NEAR(autocorrelation(u, lag_u) / var_u, std::exp(-1.0), 0.05) << "lag " << lag_u;
+  EXPECT_NEAR(autocorrelation(w, lag_w) / var_w, std::exp(-1.0) / 2, 0.05) << "lag " << lag_w;
+  EXPECT_NEAR(autocorrelation(w, 2 * lag_w) / var_w, 0, 0.05) << "the zero crossing at 2T";
+}
+
+TEST(Dryden, TheSameSeedGivesTheSameWindAndTheWindIsLogged) {
+  Scenario s = hoverOpenLoop(3);
+  s.vehicle.drag_Nspm = {0.3, 0.3, 0.3};
+  s.environment.turbulence.model = TurbulenceModel::kDryden;
+  s.environment.turbulence.seed = 11;
+  const std::string a = samplesToCsv(runLog(s), CsvColumns::forRun(s));
+  EXPECT_EQ(a, samplesToCsv(runLog(s), CsvColumns::forRun(s))) << "deterministic";
+  s.environment.turbulence.seed = 12;
+  EXPECT_NE(a, samplesToCsv(runLog(s), CsvColumns::forRun(s)));
+  EXPECT_NE(a.find(",U4,wind_x,wind_y,wind_z\n"), std::string::npos);
+  // Held between samples: at 0.01 s sampling and logging every row carries a new value.
+  const std::vector<Sample> log = runLog(s);
+  EXPECT_NE(log[10].wind, log[11].wind);
+  EXPECT_GT(std::abs(log.back().s[ix::x]), 1e-4) << "the turbulence moves the vehicle";
+}
+
+TEST(Sensors, NoiseHasItsStandardDeviationPerGroupAndGroupsAreIndependent) {
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 10;
+  s.sensors.noise_position_m = 0.01;
+  s.sensors.noise_rates_radps = 0.02;
+  const std::vector<Sample> a = runLog(s);
+  double sum = 0, sum2 = 0;
+  for (const Sample& smp : a) {
+    const double e = smp.meas[ix::x] - smp.s[ix::x];
+    sum += e;
+    sum2 += e * e;
+    EXPECT_EQ(smp.meas[ix::vx], smp.s[ix::vx]) << "no velocity noise";
+  }
+  const double n = static_cast<double>(a.size());
+  EXPECT_NEAR(sum / n, 0, 4 * 0.01 / std::sqrt(n));                     // 4 standard errors
+  EXPECT_NEAR(std::sqrt(sum2 / n), 0.01, 0.01 * 4 / std::sqrt(2 * n));  // ~6 %
+  // More rate noise: the position noise drawn at every tick is the same (its own stream).
+  s.sensors.noise_rates_radps = 0.05;
+  const std::vector<Sample> b = runLog(s);
+  EXPECT_EQ(a[0].meas[ix::y] - a[0].s[ix::y], b[0].meas[ix::y] - b[0].s[ix::y]);
+}
+
+TEST(Sensors, ADelayShowsTheControllersTheStateOfDelayAgo) {
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 3;
+  s.sensors.delay_s = 0.02;  // 20 attitude periods, two log rows
+  const std::vector<Sample> log = runLog(s);
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    const State expect = i >= 2 ? log[i - 2].s : log[0].s;
+    EXPECT_EQ(log[i].meas, expect) << "t = " << log[i].t;
+  }
+  s.sensors.delay_s = 0.0105;
+  const Issues issues = s.validate();
+  ASSERT_FALSE(issues.empty());
+  EXPECT_EQ(issues[0].field, "sensors.delay");
+}
+
+TEST(PlantMismatch, TheControllersKeepTheVehicleWhileThePlantIsHeavier) {
+  // A 20 % heavier plant under the nominal E-SSPC: it hovers below the set point (no
+  // disturbance model), and an override equal to the vehicle is the ideal run, bit for bit.
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 30;
+  const std::string ideal = samplesToCsv(runLog(s));
+  s.plant.mass_kg = s.vehicle.mass_kg;
+  EXPECT_FALSE(s.hasPlantMismatch());
+  EXPECT_EQ(samplesToCsv(runLog(s)), ideal);
+  s.plant.mass_kg = 1.2;
+  EXPECT_EQ(s.plantVehicle().mass_kg, 1.2);
+  EXPECT_EQ(s.vehicle.mass_kg, 1.0);
+  const std::vector<Sample> log = runLog(s);
+  const double z_ref = s.reference.setpoint.position_m.z();
+  EXPECT_LT(log.back().s[ix::z], z_ref - 0.05) << "a steady offset from the unmodelled mass";
+  EXPECT_NEAR(log.back().s[ix::vz], 0, 1e-3) << "but it settles";
+}
+
+TEST(EveryOptionOff, ScenarioFilesWithTheNewFieldsAtTheirDefaultsRunTheThesisBitForBit) {
+  // Each preset written out (with every new field at its default) and read back runs byte for
+  // byte as the preset itself, and its CSV has the thesis's 27 columns only.
+  for (const char* name : {"openloop-roll", "pid-combined", "mpc-circle"}) {
+    Scenario s = *preset(name);
+    s.duration_s = std::min(s.duration_s, 5.0);
+    const Scenario back = scenarioFromJson(scenarioToJson(s));
+    EXPECT_TRUE(back.idealPlant());
+    EXPECT_EQ(CsvColumns::forRun(back), CsvColumns{});
+    EXPECT_EQ(samplesToCsv(runLog(back), CsvColumns::forRun(back)), samplesToCsv(runLog(s)))
+        << name;
+  }
+}
+
+TEST(ScenarioFiles, TheNewFieldsRoundTripAndBadOnesAreNamed) {
+  Scenario s = *preset("mpc-circle");
+  s.vehicle.motor_time_constant_s = 0.03;
+  s.vehicle.drag_Nspm = {0.1, 0.1, 0.2};
+  s.environment.wind_constant_mps = {1, -0.5, 0};
+  s.environment.gusts.push_back({5, 2, {0, 2, 0}});
+  s.environment.turbulence.model = TurbulenceModel::kDryden;
+  s.sensors.noise_angles_rad = 0.001;
+  s.sensors.delay_s = 0.005;
+  s.plant.Ixx_kgm2 = 0.0104;
+  s.initial_state.omega_radps.setConstant(210);
+  const std::string json = scenarioToJson(s);
+  const Scenario back = scenarioFromJson(json);
+  EXPECT_EQ(scenarioToJson(back), json);
+  EXPECT_EQ(back.environment.gusts, s.environment.gusts);
+  EXPECT_EQ(back.plantVehicle().Ixx_kgm2, 0.0104);
+  EXPECT_TRUE(std::isnan(back.plant.mass_kg));
+  const CsvColumns c = CsvColumns::forRun(back);
+  EXPECT_TRUE(c.wind && c.rotor_commands && c.measured);
+  EXPECT_EQ(c.count(), 27 + 3 + 4 + 12);
+
+  auto refusal = [](const std::string& text) {
+    try {
+      (void)scenarioFromJson(text);
+    } catch (const InputError& e) {
+      return e.issues().front().field + ": " + e.issues().front().message();
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(refusal(R"({"controller": "mpc", "duration": 5, "environment": {"gusts": [{"start": 1,
+      "duration": -2, "amplitude": [0, 1, 0]}]}})")
+                .find("environment.gusts[0].duration"),
+            std::string::npos);
+  EXPECT_NE(refusal(R"({"controller": "mpc", "duration": 5, "environment": {"gusts": [{"start": 1,
+      "duration": 2}]}})")
+                .find("environment.gusts[0].amplitude: missing"),
+            std::string::npos);
+  EXPECT_NE(refusal(R"({"controller": "mpc", "duration": 5, "environment": {"gust": []}})")
+                .find("did you mean \"gusts\""),
+            std::string::npos);
+  EXPECT_NE(refusal(R"({"controller": "mpc", "duration": 5, "plant": {"mass": "heavy"}})")
+                .find("plant.mass"),
+            std::string::npos);
+  EXPECT_NE(refusal(R"({"controller": "mpc", "duration": 5, "environment": {"turbulence":
+      {"model": "dryden", "sample_time": 0.0015}}})")
+                .find("environment.turbulence.sample_time"),
+            std::string::npos);
+}
