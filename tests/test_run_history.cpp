@@ -145,21 +145,31 @@ std::vector<std::string> splitCsv(const std::string& line) {
 }  // namespace
 
 TEST(SignalCatalog, EveryCsvColumnIsASignalThatReadsTheValueTheCsvWrites) {
-  // A PID run (untracked position references: empty cells, NaN signals) and an MPC run.
-  for (const char* name : {"pid-combined", "mpc-circle"}) {
-    Scenario sc = *preset(name);
+  // A PID run (untracked position references: empty cells, NaN signals), an MPC run, and an
+  // MPC run in the real world (wind, lagged rotors, noise: every extra column of output.h).
+  for (const char* name : {"pid-combined", "mpc-circle", "real world"}) {
+    const bool world = std::string(name) == "real world";
+    Scenario sc = *preset(world ? "mpc-circle" : name);
     sc.duration_s = 2;
+    if (world) {
+      sc.vehicle.motor_time_constant_s = 0.02;
+      sc.vehicle.drag_Nspm = {0.1, 0.1, 0.1};
+      sc.environment.turbulence.model = TurbulenceModel::kDryden;
+      sc.sensors.noise_angles_rad = 0.001;
+    }
+    const CsvColumns cols = CsvColumns::forRun(sc);
+    EXPECT_EQ(cols.count(), world ? 27 + 19 : 27);
     Simulation sim(sc);
     ASSERT_EQ(sim.run(), RunStatus::kFinished) << name;
     const std::vector<Sample>& log = sim.log();
     ASSERT_GT(log.size(), 100u);
-    const std::vector<std::string> header = splitCsv(csvHeader());
+    const std::vector<std::string> header = splitCsv(csvHeader(cols));
     for (std::size_t c = 1; c < header.size(); ++c) {  // every column but t
       const SignalInfo* sig = findSignal(header[c]);
       ASSERT_NE(sig, nullptr) << "CSV column " << header[c] << " has no signal";
       for (std::size_t r = 0; r < log.size(); r += 37) {
         std::string row;
-        appendCsvRow(row, log[r]);
+        appendCsvRow(row, log[r], cols);
         row.pop_back();  // the newline
         const std::string cell = splitCsv(row)[c];
         const double v = sig->value(log[r]);

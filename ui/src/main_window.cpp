@@ -66,6 +66,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   scenario_panel_ = new ScenarioPanel(&model_, this);
   vehicle_panel_ = new VehiclePanel(&model_, this);
   controller_panel_ = new ControllerPanel(&model_, this);
+  disturbance_panel_ = new DisturbancePanel(&model_, this);
   buildDocks();
   buildActions();
   buildReplay();
@@ -141,9 +142,12 @@ void MainWindow::buildDocks() {
   signals_ = new SignalBrowser(plots_, this);
   signals_dock_ =
       dock(signals_, tr("Signals"), QStringLiteral("signalsDock"), Qt::LeftDockWidgetArea);
+  disturbance_dock_ = dock(disturbance_panel_, tr("Disturbances"),
+                           QStringLiteral("disturbanceDock"), Qt::LeftDockWidgetArea);
   tabifyDockWidget(scenario_dock_, vehicle_dock_);
   tabifyDockWidget(vehicle_dock_, controller_dock_);
-  tabifyDockWidget(controller_dock_, signals_dock_);
+  tabifyDockWidget(controller_dock_, disturbance_dock_);
+  tabifyDockWidget(disturbance_dock_, signals_dock_);
   scenario_dock_->raise();
   compare_ = new ComparePanel(this);
   compare_dock_ =
@@ -313,8 +317,8 @@ void MainWindow::buildActions() {
   });
 
   QMenu* view = menuBar()->addMenu(tr("&View"));
-  for (QDockWidget* d :
-       {scenario_dock_, vehicle_dock_, controller_dock_, signals_dock_, scene_dock_, compare_dock_})
+  for (QDockWidget* d : {scenario_dock_, vehicle_dock_, controller_dock_, disturbance_dock_,
+                         signals_dock_, scene_dock_, compare_dock_})
     view->addAction(d->toggleViewAction());
   view->addSeparator();
   freeze_act_ = view->addAction(tr("&Freeze plot axes"));
@@ -529,6 +533,7 @@ void MainWindow::onScenarioReplaced() {
   scenario_panel_->refreshAll();
   vehicle_panel_->refreshAll();
   controller_panel_->refreshAll();
+  disturbance_panel_->refreshAll();
   updateTitle();
   updateStatusBar();
 }
@@ -538,6 +543,7 @@ void MainWindow::onValueChanged(const QString& path) {
   scenario_panel_->refreshAll();
   vehicle_panel_->refreshAll();
   controller_panel_->refreshAll();
+  disturbance_panel_->refreshAll();
   const Scenario sc = model_.scenario();
   if (instant_) {
     requestInstantRun();
@@ -890,7 +896,12 @@ QString MainWindow::exportCsv(const QString& path) {
                 .arg(store_.cap())
                 .arg(store_.stride());
   } else {
-    error = q(writeFileAtomic(path.toStdString(), samplesToCsv(store_.samples())));
+    // The columns of the run's description, its events and any live edit since (output.h):
+    // the thesis's 27 for its runs, as the headless CSV.
+    CsvColumns cols;
+    if (status_.scenario) cols = CsvColumns::forRun(*status_.scenario);
+    if (status_.current) cols = cols | CsvColumns::forRun(*status_.current);
+    error = q(writeFileAtomic(path.toStdString(), samplesToCsv(store_.samples(), cols)));
   }
   if (!error.isEmpty()) showError(tr("CSV export failed"), tr("File: %1\n\n%2").arg(path, error));
   return error;

@@ -92,6 +92,7 @@ class MainWindow : public QMainWindow {
   SceneView* scene() { return scene_; }
   ControllerPanel* controllerPanel() { return controller_panel_; }
   VehiclePanel* vehiclePanel() { return vehicle_panel_; }
+  DisturbancePanel* disturbancePanel() { return disturbance_panel_; }
   ScenarioPanel* scenarioPanel() { return scenario_panel_; }
   const SampleStore& store() const { return store_; }
   const WorkerStatus& status() const { return status_; }
@@ -203,6 +204,7 @@ class MainWindow : public QMainWindow {
   SceneView* scene_;
   ScenarioPanel* scenario_panel_;
   VehiclePanel* vehicle_panel_;
+  DisturbancePanel* disturbance_panel_;
   ControllerPanel* controller_panel_;
   QDockWidget *scenario_dock_, *vehicle_dock_, *controller_dock_, *scene_dock_;
   QMenu* recent_menu_ = nullptr;
@@ -213,6 +215,7 @@ class MainWindow : public QMainWindow {
   QDockWidget* compare_dock_ = nullptr;
   SignalBrowser* signals_ = nullptr;
   QDockWidget* signals_dock_ = nullptr;
+  QDockWidget* disturbance_dock_ = nullptr;
   int pin_counter_ = 0;
   bool comparison_fresh_ = false;
   QElapsedTimer comparison_clock_;  // when the table was last rebuilt

@@ -20,6 +20,7 @@ QString rangeText(const NumberSpec& s) {
                   .trimmed();
   if (s.log_scale) t += QStringLiteral(" (log scale)");
   if (s.allow_none) t += QStringLiteral("; type \"none\" for no limit");
+  if (s.allow_auto) t += QStringLiteral("; type \"auto\" to derive it");
   return t;
 }
 }  // namespace
@@ -42,6 +43,7 @@ NumberSpec numberSpec(const std::string& path) {
   s.log_scale = p.log_scale;
   s.integer = p.kind == ParamKind::kInteger;
   s.allow_none = p.none_allowed;
+  s.allow_auto = p.auto_allowed;
   s.help = QString::fromStdString(p.help);
   return s;
 }
@@ -101,14 +103,17 @@ void NumberEditor::refresh() {
   const QSignalBlocker b1(edit_), b2(slider_);
   if (const ScenarioModel::Pending* p = model_->pending(spec_.path)) {
     // A refused edit is kept as typed, with its reason, until it fits or is replaced.
-    edit_->setText(QString::fromStdString(p->text == "\"none\"" ? "none" : p->text));
+    edit_->setText(QString::fromStdString(p->text == "\"none\""   ? "none"
+                                          : p->text == "\"auto\"" ? "auto"
+                                                                  : p->text));
     setInvalid(p->issues);
     return;
   }
   const double v = model_->number(spec_.path);
   edit_->setText(QString::fromStdString(model_->displayText(spec_.path)));
   edit_->setCursorPosition(0);
-  slider_->setValue(std::isinf(v) ? kSliderSteps : sliderPosition(v));
+  // "none" (inf) puts the handle at the top, "auto" (NaN) at the bottom.
+  slider_->setValue(std::isinf(v) ? kSliderSteps : std::isnan(v) ? 0 : sliderPosition(v));
   setInvalid({});
 }
 
@@ -121,6 +126,7 @@ void NumberEditor::commitText(const QString& raw) {
   }
   std::string value = text.toStdString();
   if (text == QStringLiteral("none")) value = "\"none\"";
+  if (text == QStringLiteral("auto")) value = "\"auto\"";
   // The value in force, as stored or as shown (6 digits): nothing to change.
   if (model_->valueText(spec_.path) == text.toStdString() ||
       model_->displayText(spec_.path) == text.toStdString()) {

@@ -26,6 +26,7 @@ struct NumberSpec {
   bool log_scale = false;  ///< slider maps logarithmically (weights, tolerances)
   bool integer = false;
   bool allow_none = false;  ///< "none" is a valid entry (no limit)
+  bool allow_auto = false;  ///< "auto" is a valid entry (a value derived elsewhere)
   QString help;             ///< one sentence for the tooltip
 };
 

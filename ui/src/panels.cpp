@@ -177,6 +177,82 @@ void VehiclePanel::refreshAll() {
 
 // ---------------------------------------------------------------------------------------------
 
+DisturbancePanel::DisturbancePanel(ScenarioModel* model, QWidget* parent)
+    : EditorPanel(model, parent) {
+  QGroupBox* now = addGroup(tr("In force"));
+  summary_ = new QLabel(now);
+  summary_->setObjectName(QStringLiteral("disturbanceSummary"));
+  summary_->setWordWrap(true);
+  static_cast<QFormLayout*>(now->layout())->addRow(summary_);
+  QGroupBox* rotors = addGroup(tr("Rotors"));
+  addNumber(rotors, "vehicle.motor_time_constant");
+  addNumber(rotors, "vehicle.rotor_accel_limit");
+  addNumbers(rotors, "initial_state.omega");
+  QGroupBox* air = addGroup(tr("Drag and wind"));
+  addNumbers(air, "vehicle.drag");
+  addNumbers(air, "environment.wind.constant");
+  gusts_ = new QLabel(air);
+  gusts_->setObjectName(QStringLiteral("gustList"));
+  gusts_->setWordWrap(true);
+  static_cast<QFormLayout*>(air->layout())->addRow(tr("Gusts"), gusts_);
+  QGroupBox* turb = addGroup(tr("Dryden turbulence (MIL-HDBK-1797)"));
+  addChoice(turb, "environment.turbulence.model", tr("Turbulence"),
+            {{tr("none"), "none"}, {tr("Dryden"), "dryden"}});
+  for (const char* f : {"wind_speed_20ft", "altitude", "airspeed", "sample_time", "seed"})
+    addNumber(turb, std::string("environment.turbulence.") + f);
+  QGroupBox* sensors = addGroup(tr("Sensors (what the controllers see)"));
+  for (const char* f : {"position", "velocity", "angles", "rates"})
+    addNumber(sensors, std::string("sensors.noise.") + f);
+  addNumber(sensors, "sensors.delay");
+  addNumber(sensors, "sensors.seed");
+  QGroupBox* plant =
+      addGroup(tr("Simulated vehicle (model mismatch; \"auto\" = as the controllers)"));
+  for (const char* f : {"mass", "Ixx", "Iyy", "Izz", "Ir", "thrust_coeff", "drag_coeff",
+                        "arm_length", "motor_time_constant"})
+    addNumber(plant, std::string("plant.") + f);
+  addNumbers(plant, "plant.drag");
+  static_cast<QVBoxLayout*>(body_->layout())->addStretch(1);
+  refreshAll();
+}
+
+void DisturbancePanel::refreshAll() {
+  EditorPanel::refreshAll();
+  const Scenario& sc = model_->scenario();
+  QStringList on;
+  if (sc.vehicle.hasMotorDynamics())
+    on << tr("rotor lag τ = %1 s").arg(sc.vehicle.motor_time_constant_s);
+  if (sc.vehicle.hasDrag()) on << tr("drag");
+  if (sc.environment.wind_constant_mps != Eigen::Vector3d::Zero())
+    on << tr("wind %1 m/s").arg(sc.environment.wind_constant_mps.norm(), 0, 'g', 3);
+  if (!sc.environment.gusts.empty()) on << tr("%n gust(s)", "", int(sc.environment.gusts.size()));
+  if (sc.environment.turbulence.model == TurbulenceModel::kDryden) on << tr("Dryden turbulence");
+  if (sc.sensors.hasNoise()) on << tr("sensor noise");
+  if (sc.sensors.delay_s > 0) on << tr("delay %1 s").arg(sc.sensors.delay_s);
+  if (sc.hasPlantMismatch()) {
+    const VehicleParams pv = sc.plantVehicle();
+    QString m = tr("plant ≠ model");
+    if (pv.mass_kg != sc.vehicle.mass_kg)
+      m +=
+          tr(" (mass %1 kg, the controllers assume %2 kg)").arg(pv.mass_kg).arg(sc.vehicle.mass_kg);
+    on << m;
+  }
+  summary_->setText(on.isEmpty() ? tr("The thesis's ideal world: instantaneous rotors, no air, "
+                                      "perfect measurements, the controllers know the plant.")
+                                 : on.join(QStringLiteral(" · ")));
+  QStringList g;
+  for (const WindGust& gust : sc.environment.gusts)
+    g << tr("%1 s for %2 s, peak (%3, %4, %5) m/s")
+             .arg(gust.start_s)
+             .arg(gust.duration_s)
+             .arg(gust.amplitude_mps.x())
+             .arg(gust.amplitude_mps.y())
+             .arg(gust.amplitude_mps.z());
+  gusts_->setText(g.isEmpty() ? tr("none (a list in the scenario file: environment.gusts)")
+                              : g.join(QStringLiteral("\n")));
+}
+
+// ---------------------------------------------------------------------------------------------
+
 ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
     : EditorPanel(model, parent) {
   mpc_ = addGroup(tr("E-SSPC position control (§4.2.1)"));

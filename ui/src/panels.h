@@ -74,6 +74,20 @@ class VehiclePanel : public EditorPanel {
   QLabel* hover_;
 };
 
+/// The world beyond the thesis (docs/model.md §12): rotor lag, drag, wind, gusts, turbulence,
+/// sensor noise and delay, and the simulated vehicle's differences from the controllers' one.
+/// Every default is the thesis's ideal world.
+class DisturbancePanel : public EditorPanel {
+  Q_OBJECT
+ public:
+  explicit DisturbancePanel(ScenarioModel* model, QWidget* parent = nullptr);
+  void refreshAll() override;
+  QLabel* summaryLabel() { return summary_; }
+
+ private:
+  QLabel *summary_, *gusts_;
+};
+
 class ControllerPanel : public EditorPanel {
   Q_OBJECT
  public:
