@@ -418,7 +418,7 @@ std::vector<ParamSpec> buildRegistry() {
                    .noneAllowed()
                    .slider(100, 1e5, true)
                    .update(U::kRebuildController)
-                   .label("Rotor acceleration limit")
+                   .label("Rotor accel. limit")
                    .help("Bound on |Ω'| of the lagged rotors (needs τ > 0); \"none\" for no "
                          "bound."));
   }
@@ -767,7 +767,7 @@ std::vector<ParamSpec> buildRegistry() {
           .unit("m/s")
           .range(-100, 100)
           .slider(-10, 10)
-          .label("Constant wind", xyz)
+          .label("Wind", xyz)
           .help("World-frame wind velocity."));
   add(choice(
           "environment.turbulence.model",
@@ -784,7 +784,7 @@ std::vector<ParamSpec> buildRegistry() {
           .range(0, 50)
           .slider(0, 25)
           .update(U::kRebuildController)
-          .label("Wind at 20 ft W20")
+          .label("Wind at 20 ft")
           .help("Sets the intensities: 7.7 light, 15.4 moderate, 23.1 severe (15/30/45 kt)."));
   add(real(
           "environment.turbulence.altitude",
@@ -793,7 +793,7 @@ std::vector<ParamSpec> buildRegistry() {
           .range(3.048, 304.8)
           .slider(3.048, 304.8, true)
           .update(U::kRebuildController)
-          .label("Turbulence altitude h")
+          .label("Altitude h")
           .help("Altitude of the low-altitude scale lengths (10 to 1000 ft)."));
   add(real(
           "environment.turbulence.airspeed",
@@ -802,7 +802,7 @@ std::vector<ParamSpec> buildRegistry() {
           .range(0.1, 100)
           .slider(0.5, 30, true)
           .update(U::kRebuildController)
-          .label("Turbulence airspeed V")
+          .label("Airspeed V")
           .help(
               "Speed of the air past the vehicle: turns the spatial spectra into temporal ones."));
   add(real(
@@ -812,7 +812,7 @@ std::vector<ParamSpec> buildRegistry() {
           .range(1e-6, 1)
           .slider(0.001, 0.1, true)
           .update(U::kNeedsReset)
-          .label("Turbulence sample time")
+          .label("Sample time")
           .help("Generation period (exact discretisation, held in between); a multiple of the "
                 "controller period."));
   add(integer(
@@ -821,7 +821,7 @@ std::vector<ParamSpec> buildRegistry() {
           .range(0, 2147483647)
           .slider(0, 1000)
           .update(U::kNeedsReset)
-          .label("Turbulence seed"));
+          .label("Seed"));
 
   // Sensors (docs/model.md §12.4): what the controllers see.
   auto noise = [&](const char* key, auto acc, const char* unit, const char* label, double hi) {
@@ -850,14 +850,14 @@ std::vector<ParamSpec> buildRegistry() {
           .range(0, 10)
           .slider(0, 0.1)
           .update(U::kNeedsReset)
-          .label("Measurement delay")
+          .label("Delay")
           .help("A multiple of the controller period; the first measurement is held until then."));
   add(integer(
           "sensors.seed", [](auto& s) -> auto& { return s.sensors.seed; })
           .range(0, 2147483647)
           .slider(0, 1000)
           .update(U::kNeedsReset)
-          .label("Noise seed"));
+          .label("Seed"));
 
   // Model mismatch: the simulated vehicle (declared with the vehicle above).
   for (ParamSpec& p : plant)

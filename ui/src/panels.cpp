@@ -23,6 +23,10 @@ QSize EditorPanel::minimumSizeHint() const {
   return {w, 160};
 }
 
+QSize EditorPanel::sizeHint() const {
+  return {minimumSizeHint().width(), QScrollArea::sizeHint().height()};
+}
+
 QGroupBox* EditorPanel::addGroup(const QString& title) {
   auto* g = new QGroupBox(title, body_);
   auto* form = new QFormLayout(g);
@@ -31,9 +35,10 @@ QGroupBox* EditorPanel::addGroup(const QString& title) {
   return g;
 }
 
-NumberEditor* EditorPanel::addNumber(QGroupBox* group, const std::string& path) {
+NumberEditor* EditorPanel::addNumber(QGroupBox* group, const std::string& path,
+                                     const QString& label_override) {
   NumberSpec spec = numberSpec(path);  // label, unit, slider and help from the registry
-  const QString label = spec.label;
+  const QString label = label_override.isEmpty() ? spec.label : label_override;
   auto* e = new NumberEditor(model_, std::move(spec), group);
   static_cast<QFormLayout*>(group->layout())->addRow(label, e);
   numbers_.push_back(e);
@@ -183,6 +188,8 @@ DisturbancePanel::DisturbancePanel(ScenarioModel* model, QWidget* parent)
   summary_ = new QLabel(now);
   summary_->setObjectName(QStringLiteral("disturbanceSummary"));
   summary_->setWordWrap(true);
+  // Wrapped text follows the panel's width instead of widening it.
+  summary_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
   static_cast<QFormLayout*>(now->layout())->addRow(summary_);
   QGroupBox* rotors = addGroup(tr("Rotors"));
   addNumber(rotors, "vehicle.motor_time_constant");
@@ -194,23 +201,33 @@ DisturbancePanel::DisturbancePanel(ScenarioModel* model, QWidget* parent)
   gusts_ = new QLabel(air);
   gusts_->setObjectName(QStringLiteral("gustList"));
   gusts_->setWordWrap(true);
+  gusts_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
   static_cast<QFormLayout*>(air->layout())->addRow(tr("Gusts"), gusts_);
-  QGroupBox* turb = addGroup(tr("Dryden turbulence (MIL-HDBK-1797)"));
+  QGroupBox* turb = addGroup(tr("Dryden turbulence"));
   addChoice(turb, "environment.turbulence.model", tr("Turbulence"),
             {{tr("none"), "none"}, {tr("Dryden"), "dryden"}});
   for (const char* f : {"wind_speed_20ft", "altitude", "airspeed", "sample_time", "seed"})
     addNumber(turb, std::string("environment.turbulence.") + f);
-  QGroupBox* sensors = addGroup(tr("Sensors (what the controllers see)"));
+  QGroupBox* sensors = addGroup(tr("Sensors"));
   for (const char* f : {"position", "velocity", "angles", "rates"})
     addNumber(sensors, std::string("sensors.noise.") + f);
   addNumber(sensors, "sensors.delay");
   addNumber(sensors, "sensors.seed");
-  QGroupBox* plant =
-      addGroup(tr("Simulated vehicle (model mismatch; \"auto\" = as the controllers)"));
+  QGroupBox* plant = addGroup(tr("Plant (model mismatch)"));
+  auto* note = new QLabel(tr("The simulated vehicle; \"auto\" = the controllers' vehicle."), plant);
+  note->setWordWrap(true);
+  note->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
+  static_cast<QFormLayout*>(plant->layout())->addRow(note);
+  const QString prefix = QStringLiteral("Plant: ");
+  auto plantField = [&](const std::string& path) {
+    const QString l = numberSpec(path).label;
+    addNumber(plant, path, l.startsWith(prefix) ? l.mid(prefix.size()) : l);
+  };
   for (const char* f : {"mass", "Ixx", "Iyy", "Izz", "Ir", "thrust_coeff", "drag_coeff",
                         "arm_length", "motor_time_constant"})
-    addNumber(plant, std::string("plant.") + f);
-  addNumbers(plant, "plant.drag");
+    plantField(std::string("plant.") + f);
+  for (int i = 0; i < 3; ++i)
+    plantField("plant.drag[" + std::to_string(i) + "]");
   static_cast<QVBoxLayout*>(body_->layout())->addStretch(1);
   refreshAll();
 }

@@ -26,11 +26,15 @@ class EditorPanel : public QScrollArea {
   NumberEditor* editor(const std::string& path) const;
   /// As wide as the editors need (never a horizontal scroll bar, nothing clipped).
   QSize minimumSizeHint() const override;
+  /// Also its preferred width: the dock area starts as narrow as its widest panel needs, and
+  /// the plots get the rest.
+  QSize sizeHint() const override;
 
  protected:
   QGroupBox* addGroup(const QString& title);
   /// A field element's editor, described by the registry.
-  NumberEditor* addNumber(QGroupBox* group, const std::string& path);
+  /// `label` replaces the registry's (e.g. without a prefix the group already says).
+  NumberEditor* addNumber(QGroupBox* group, const std::string& path, const QString& label = {});
   /// One editor per element of an array field (or the scalar itself).
   void addNumbers(QGroupBox* group, const std::string& path);
   ChoiceEditor* addChoice(QGroupBox* group, const std::string& path, const QString& label,
