@@ -171,7 +171,7 @@ int main(int argc, char** argv) {
   std::printf("  RK45 steps/s     median %8.3g\n", steps / (med * 1e-3));
 
   {
-    // The same run in the real world of docs/model.md §12, every option on: lagged rotors with
+    // The same run in the real world of docs/model.md §13, every option on: lagged rotors with
     // a rate bound, drag, a constant wind, a gust, Dryden turbulence, noise on every group, a
     // delay and a heavier plant; against the ideal run, interleaved.
     Scenario world = *sc;

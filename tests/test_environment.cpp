@@ -1,4 +1,4 @@
-// The plant beyond the thesis (docs/model.md §12), tested from theory: the rotor lag against
+// The plant beyond the thesis (docs/model.md §13), tested from theory: the rotor lag against
 // its closed form, the throttle climb with lagged rotors against the twice-integrated closed
 // form, drag against the terminal velocity, a gust against an independent integration, the
 // Dryden filters against their variance and autocorrelation, the sensors against their

@@ -63,7 +63,7 @@ TEST(NoAlloc, AsPrintedReferenceModeDoesNotAllocateEither) {
 
 TEST(NoAlloc, EveryRealWorldOptionOnDoesNotAllocateEither) {
   // Rotor lag with a rate bound, drag, constant wind, a gust, Dryden turbulence, noise on every
-  // group, a delay and a heavier plant (docs/model.md §12).
+  // group, a delay and a heavier plant (docs/model.md §13).
   Scenario sc = *preset("mpc-circle");
   sc.duration_s = 10;
   sc.vehicle.motor_time_constant_s = 0.03;

@@ -392,7 +392,7 @@ std::vector<ParamSpec> buildRegistry() {
           .update(U::kRebuildController)
           .label("Gyroscopic sign")
           .help("(2.20): ω_Γ = Ω1 − Ω2 + Ω3 − Ω4, or (2.24) as printed."));
-  // Beyond the thesis (docs/model.md §12): rotor lag and drag, off (0) by default.
+  // Beyond the thesis (docs/model.md §13): rotor lag and drag, off (0) by default.
   {
     auto acc = [](auto& v) -> auto& {
       return v.motor_time_constant_s;
@@ -759,7 +759,7 @@ std::vector<ParamSpec> buildRegistry() {
           .label("Maximum distance")
           .help("MPC: from the reference; PID: |z − z_ref|; \"none\" for no limit."));
 
-  // Environment (docs/model.md §12.2-12.3): the wind, off by default. environment.gusts is a
+  // Environment (docs/model.md §13.2-13.3): the wind, off by default. environment.gusts is a
   // list (read and written by the scenario file, like events).
   add(real(
           "environment.wind.constant",
@@ -823,7 +823,7 @@ std::vector<ParamSpec> buildRegistry() {
           .update(U::kNeedsReset)
           .label("Seed"));
 
-  // Sensors (docs/model.md §12.4): what the controllers see.
+  // Sensors (docs/model.md §13.4): what the controllers see.
   auto noise = [&](const char* key, auto acc, const char* unit, const char* label, double hi) {
     add(real(std::string("sensors.noise.") + key, acc)
             .unit(unit)

@@ -25,7 +25,7 @@ PlantState ExtendedQuadrotorOde::operator()(double t, const PlantState& z) const
   const PlantInput in = makePlantInput(*plant, omega);
   // 2. The rigid body of (2.24), exactly as the ideal plant.
   State ds = stateDerivative(*coeffs, s, in, *trig);
-  // 3. Drag against the air (docs/model.md §12.2): the wind is the held part plus the gusts.
+  // 3. Drag against the air (docs/model.md §13.2): the wind is the held part plus the gusts.
   if (plant->hasDrag()) {
     const EulerTrig& r = *trig;
     Eigen::Matrix3d R_WB;
@@ -40,7 +40,7 @@ PlantState ExtendedQuadrotorOde::operator()(double t, const PlantState& z) const
     ds[ix::vy] += a.y();
     ds[ix::vz] += a.z();
   }
-  // 4. Rotor lag (docs/model.md §12.1).
+  // 4. Rotor lag (docs/model.md §13.1).
   PlantState dz;
   dz.head<12>() = ds;
   dz.tail<4>() = rotorSpeedDerivative(*plant, omega_cmd, omega);

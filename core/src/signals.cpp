@@ -101,7 +101,7 @@ const std::vector<SignalInfo>& signalCatalog() {
        [](const Sample& s) { return angErr(s, 1); }},
       {"e_psi", "e_ψ", "Errors", "angle error", "rad", K::kAngle, nullptr, 2,
        [](const Sample& s) { return angErr(s, 2); }},
-      // Beyond the thesis (docs/model.md §12): the CSV has these columns only when a run uses
+      // Beyond the thesis (docs/model.md §13): the CSV has these columns only when a run uses
       // them; for an ideal run they read 0 wind, the applied speeds and the true state.
       {"wind_x", "wind x", "Wind", "wind", "m/s", K::kSpeed, nullptr, 0,
        [](const Sample& s) { return s.wind[0]; }},

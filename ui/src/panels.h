@@ -78,7 +78,7 @@ class VehiclePanel : public EditorPanel {
   QLabel* hover_;
 };
 
-/// The world beyond the thesis (docs/model.md §12): rotor lag, drag, wind, gusts, turbulence,
+/// The world beyond the thesis (docs/model.md §13): rotor lag, drag, wind, gusts, turbulence,
 /// sensor noise and delay, and the simulated vehicle's differences from the controllers' one.
 /// Every default is the thesis's ideal world.
 class DisturbancePanel : public EditorPanel {

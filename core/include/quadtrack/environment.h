@@ -1,6 +1,6 @@
 #pragma once
 /// \file environment.h
-/// The world around the thesis's ideal vehicle (docs/model.md §12): the wind (constant, "1 - cos"
+/// The world around the thesis's ideal vehicle (docs/model.md §13): the wind (constant, "1 - cos"
 /// gusts, Dryden turbulence) and the sensors between the plant and the controllers (seeded
 /// Gaussian noise, a delay). Each part splits like the simulator: the settings built once into
 /// a const model (filter matrices, directions), and a small mutable state (filter states,

@@ -15,7 +15,7 @@ namespace quadtrack {
 const char* csvHeader();
 
 /// The columns beyond the thesis's 27, appended after them only when a run uses them, so that
-/// the files of the thesis's runs and their readers stay as they were (docs/model.md §12):
+/// the files of the thesis's runs and their readers stay as they were (docs/model.md §13):
 ///   wind_x, wind_y, wind_z                when a wind model is active (world frame, m/s);
 ///   omega_cmd1..omega_cmd4                when the rotors lag (the omega columns are then the
 ///                                         actual speeds, these the commanded ones);

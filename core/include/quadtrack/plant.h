@@ -1,6 +1,6 @@
 #pragma once
 /// \file plant.h
-/// The plant beyond the thesis (docs/model.md §12): the rigid body of (2.24) with rotor lag,
+/// The plant beyond the thesis (docs/model.md §13): the rigid body of (2.24) with rotor lag,
 /// translational drag and wind. The state grows by the four rotor speeds W1..W4; with every
 /// option off the simulator integrates the 12-state model of dynamics.h alone, so that the
 /// thesis's runs stay bit for bit what they were.

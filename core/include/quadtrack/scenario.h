@@ -43,7 +43,7 @@ struct WindGust {
 
 enum class TurbulenceModel { kNone, kDryden };
 
-/// Continuous Dryden turbulence, MIL-HDBK-1797 low-altitude forms (docs/model.md §12.3): the
+/// Continuous Dryden turbulence, MIL-HDBK-1797 low-altitude forms (docs/model.md §13.3): the
 /// scale lengths and intensities follow from the altitude h and the wind speed at 20 ft; the
 /// spatial spectra become temporal ones with the airspeed V (Taylor's frozen turbulence). The
 /// filters are discretised exactly at sample_time and their output is held between samples.

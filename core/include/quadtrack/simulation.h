@@ -26,7 +26,7 @@
 ///      a step-size underflow) ends the run as diverged at t_k, with the reason.
 ///   7. Check for divergence on the new state (non-finite; closed loop: flipped or too far).
 ///
-/// Beyond the thesis (docs/model.md §12), each off by default: before step 2 the turbulence
+/// Beyond the thesis (docs/model.md §13), each off by default: before step 2 the turbulence
 /// advances when t_k is one of its samples (held until the next), and the controllers are
 /// given the measurement (the true state delayed and with noise) instead of the true state;
 /// in step 6 the plant is the extended one of plant.h (the simulated vehicle `plant`, rotor

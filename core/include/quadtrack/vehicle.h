@@ -34,7 +34,7 @@ struct VehicleParams {
   double omega_min_radps = 0.0;   ///< lowest rotor speed; squared speeds below are clamped
   double omega_max_radps = std::numeric_limits<double>::infinity();  ///< inf = no upper limit
   GyroSign gyro_sign = GyroSign::kEquation2_20;
-  // Beyond the thesis (docs/model.md §12); each default is the thesis's ideal vehicle.
+  // Beyond the thesis (docs/model.md §13); each default is the thesis's ideal vehicle.
   /// First-order rotor lag tau [s]: W' = (W_c - W) / tau. 0 = rotors reach W_c at once.
   double motor_time_constant_s = 0.0;
   /// Bound on |W'| [rad/s^2] of the lagged rotors; inf ("none") = no bound. Needs tau > 0.
