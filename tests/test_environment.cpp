@@ -8,7 +8,9 @@
 #include <cmath>
 #include <numeric>
 
+#include "quadtrack/controllers.h"
 #include "quadtrack/environment.h"
+#include "quadtrack/metrics.h"
 #include "quadtrack/output.h"
 #include "quadtrack/plant.h"
 #include "quadtrack/scenario.h"
@@ -343,4 +345,86 @@ TEST(ScenarioFiles, TheNewFieldsRoundTripAndBadOnesAreNamed) {
       {"model": "dryden", "sample_time": 0.0015}}})")
                 .find("environment.turbulence.sample_time"),
             std::string::npos);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Offset-free E-SSPC (docs/model.md §13.5).
+
+TEST(DisturbanceObserver, TheEstimateErrorShrinksByThePoleAtEverySample) {
+  // The z subsystem's own discrete model with a constant input disturbance d = -1.5 N:
+  // v(k+1) = v(k) + beta (U1 - U1r + d), z(k+1) = z(k) + dt v(k). The observer's estimation
+  // error is then exactly p^(k-1) (0 - d) after sample k (the first sample has nothing to
+  // compare with), to rounding.
+  Scenario sc = *preset("mpc-setpoint");
+  sc.mpc.disturbance_model = DisturbanceModel::kInputStep;
+  sc.mpc.observer_pole = 0.7;
+  MpcController ctl;
+  ctl.configure(sc.mpc, sc.attitude, sc.vehicle);
+  MpcMemory mem;
+  ControlCounters counters;
+  const double d = -1.5, dt = sc.mpc.dt_s, m = sc.vehicle.mass_kg, g = sc.vehicle.gravity_mps2;
+  State s = State::Zero();
+  s[ix::x] = sc.reference.setpoint.position_m.x();  // x-y at the target: no x-y moves
+  s[ix::y] = sc.reference.setpoint.position_m.y();
+  s[ix::z] = 2;
+  for (int k = 1; k <= 30; ++k) {
+    ctl.mpcSample(s, (k - 1) * dt, sc.reference, mem, counters);
+    const double expect = std::pow(0.7, k - 1) * (0 - d);
+    EXPECT_NEAR(mem.held.d_z - d, expect, 1e-12) << "sample " << k;
+    const double U1r = m * g;  // level, constant set point
+    const double v = s[ix::vz];
+    s[ix::vz] = v + dt / m * (mem.held.U1 - U1r + d);
+    s[ix::z] += dt * v;
+  }
+  EXPECT_EQ(mem.held.d_xy, Eigen::Vector2d::Zero());
+}
+
+TEST(DisturbanceObserver, AHeavierPlantLeavesNoOffsetWithTheObserverAndOneWithout) {
+  // The set point with a 20 % heavier simulated vehicle: without the disturbance model the
+  // nominal E-SSPC hovers below the target (the steady error is the weighted balance of the
+  // missing thrust); with it the error vanishes and the estimate is the thrust deficit
+  // d = U1 (m / m_plant - 1) = -g (m_plant - m) = -1.962 N at hover.
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 30;
+  s.plant.mass_kg = 1.2;
+  const double z_ref = s.reference.setpoint.position_m.z();
+  Simulation without(s);
+  ASSERT_EQ(without.run(), RunStatus::kFinished);
+  const double offset = z_ref - without.log().back().s[ix::z];
+  EXPECT_GT(offset, 0.05) << "m below the target";
+  s.mpc.disturbance_model = DisturbanceModel::kInputStep;
+  Simulation with(s);
+  ASSERT_EQ(with.run(), RunStatus::kFinished) << with.reason();
+  const Sample& end = with.log().back();
+  EXPECT_NEAR(end.s[ix::z], z_ref, 1e-3);
+  EXPECT_NEAR((end.pos_ref - Eigen::Vector3d(end.s[ix::x], end.s[ix::y], end.s[ix::z])).norm(), 0,
+              2e-3);
+  EXPECT_NEAR(with.context().mpc.held.d_z, -9.81 * 0.2, 0.02 * 9.81 * 0.2);
+  // The summary's steady-state error (mean over the last 10 %) says the same.
+  auto steadyZ = [](const Simulation& sim) {
+    for (const AxisMetrics& a : summarize(sim, 0).axes)
+      if (a.axis == "z") return a.steady_state_error.value_or(NAN);
+    return double(NAN);
+  };
+  EXPECT_NEAR(steadyZ(without), -offset, 0.01);
+  EXPECT_NEAR(steadyZ(with), 0, 1e-3);
+  std::printf("steady z error: %.4f m without the observer, %.2e m with it\n", offset,
+              z_ref - end.s[ix::z]);
+}
+
+TEST(DisturbanceObserver, AConstantWindIsRejectedToo) {
+  // A 2 m/s wind along x with 0.4 N s/m of drag pushes with 0.8 N at rest: the nominal E-SSPC
+  // hovers downwind of the set point; with the observer it holds it.
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 30;
+  s.vehicle.drag_Nspm = {0.4, 0.4, 0.4};
+  s.environment.wind_constant_mps = {2, 0, 0};
+  Simulation without(s);
+  ASSERT_EQ(without.run(), RunStatus::kFinished);
+  const double target_x = s.reference.setpoint.position_m.x();
+  EXPECT_GT(without.log().back().s[ix::x] - target_x, 0.05) << "downwind";
+  s.mpc.disturbance_model = DisturbanceModel::kInputStep;
+  Simulation with(s);
+  ASSERT_EQ(with.run(), RunStatus::kFinished) << with.reason();
+  EXPECT_NEAR(with.log().back().s[ix::x], target_x, 2e-3);
 }

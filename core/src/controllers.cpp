@@ -72,6 +72,10 @@ const char* toString(MpcReferenceMode m) {
   return m == MpcReferenceMode::kZero ? "zero" : "as_printed";
 }
 
+const char* toString(DisturbanceModel d) {
+  return d == DisturbanceModel::kNone ? "none" : "input_step";
+}
+
 // ---------------------------------------------------------------------------------------------
 
 void PidSetpointController::configure(const PidSetpointSettings& s, const VehicleParams& v) {
@@ -148,6 +152,28 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   const Eigen::Vector2d x_z(s[ix::z] - r.pos_m.z(), s[ix::vz] - r.vel_mps.z());
   const double beta_z = dt * cc / m;                 // (4.10)
   const double U1r = m * (r.acc_mps2.z() + g) / cc;  // (4.5)
+  const Eigen::Vector4d x_xy(s[ix::x] - r.pos_m.x(), s[ix::vx] - r.vel_mps.x(),
+                             s[ix::y] - r.pos_m.y(), s[ix::vy] - r.vel_mps.y());
+
+  // Disturbance observer (docs/model.md §13.5): the model x(k+1) = A x + beta B0 (u + d) with a
+  // constant d. B0 acts on the velocities only, so the velocity innovation (measured minus
+  // predicted) over beta is the disturbance that explains it; the estimate moves towards it by
+  // 1 - p per sample, and its error shrinks by the pole p at every sample.
+  if (s_.disturbance_model == DisturbanceModel::kInputStep && mem.has_previous) {
+    const double gain = 1 - s_.observer_pole;
+    if (mem.beta_z_previous != 0) {
+      const double v_pred =
+          mem.x_z_previous[1] + mem.beta_z_previous * (mem.u_z_previous + mem.held.d_z);
+      mem.held.d_z += gain * (x_z[1] - v_pred) / mem.beta_z_previous;
+    }
+    if (mem.beta_xy_previous != 0) {
+      for (int i = 0; i < 2; ++i) {
+        const double v_pred = mem.x_xy_previous[2 * i + 1] +
+                              mem.beta_xy_previous * (mem.u_xy_previous[i] + mem.held.d_xy[i]);
+        mem.held.d_xy[i] += gain * (x_xy[2 * i + 1] - v_pred) / mem.beta_xy_previous;
+      }
+    }
+  }
   double u_z;
   if (!printed) {
     u_z = z_.firstMove(beta_z, x_z)[0];
@@ -166,11 +192,11 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
     }
     u_z = z_.firstMove(beta_z, x_z, Xr_z_, Ur_z_, Xr_z_.tail<2>())[0];
   }
-  const double U1 = u_z + U1r;  // (4.14)
+  // (4.14); with the observer the input that the model with d needs, u + d = the nominal move
+  // (the cost then weighs the input against its steady-state target U1r - d: offset-free).
+  const double U1 = u_z + U1r - mem.held.d_z;
 
   // x-y subsystem with this sample's U1 (4.20).
-  const Eigen::Vector4d x_xy(s[ix::x] - r.pos_m.x(), s[ix::vx] - r.vel_mps.x(),
-                             s[ix::y] - r.pos_m.y(), s[ix::vy] - r.vel_mps.y());
   const double beta_xy = dt * U1 / m;
   const double inv_U1 = std::abs(U1) > 1e-9 ? 1.0 / U1 : 0.0;
   const Eigen::Vector2d uxy_r = m * inv_U1 * r.acc_mps2.head<2>();  // (4.16)
@@ -190,7 +216,7 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
     }
     u_xy_tilde = xy_.firstMove(beta_xy, x_xy, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>());
   }
-  const Eigen::Vector2d u_xy = u_xy_tilde + uxy_r;  // (4.22)
+  const Eigen::Vector2d u_xy = u_xy_tilde + uxy_r - mem.held.d_xy;  // (4.22)
 
   // Reference angles (4.24)/(4.25), asin arguments clipped to [-1, 1], then the tilt limit.
   const double psi_r = r.euler_rad[2];
@@ -220,6 +246,20 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   mem.U1r_previous = U1r;
   mem.uxy_r_previous = uxy_r;
   mem.has_previous = true;
+  // What the observer predicts the next sample from: the inputs in the model's terms (u - u_r,
+  // i.e. the moves the subsystems applied, disturbance compensation included).
+  mem.x_z_previous = x_z;
+  mem.x_xy_previous = x_xy;
+  mem.beta_z_previous = beta_z;
+  mem.beta_xy_previous = beta_xy;
+  mem.u_z_previous = U1 - U1r;
+  // The (u_x, u_y) the angles really ask for after the clip and the tilt limit, u = R_WB e3
+  // with (phi_r, theta_r, psi_r): a limited command is not mistaken for a disturbance (no
+  // windup of the estimate).
+  const double cf = std::cos(phi_r), sf = std::sin(phi_r), st = std::sin(theta_r),
+               cp = std::cos(psi_r), sp = std::sin(psi_r);
+  const Eigen::Vector2d u_applied(cf * st * cp + sf * sp, cf * st * sp - sf * cp);
+  mem.u_xy_previous = u_applied - uxy_r;
 }
 
 ControlOutput MpcController::attitudeSample(const State& s, const ReferenceSample& r,

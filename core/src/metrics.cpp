@@ -102,6 +102,10 @@ void MetricsAccumulator::add(const Sample& s) {
     const double e = s.s[a.state_index] - refOf(s, a);
     m.sum2 += e * e;
     m.max_abs = std::max(m.max_abs, std::abs(e));
+    if (s.t >= 0.9 * duration_s_) {
+      m.late_sum += e;
+      ++m.late_n;
+    }
     if (m.step) {
       const double d = s.s[a.state_index] - m.target;
       m.peak = std::max(m.peak, m.step_size > 0 ? d : -d);
@@ -140,6 +144,7 @@ Summary MetricsAccumulator::summary() const {
     r.sse = m.sum2;
     r.max_abs_error = m.max_abs;
     r.rmse = std::sqrt(m.sum2 / n);
+    if (m.late_n > 0) r.steady_state_error = m.late_sum / static_cast<double>(m.late_n);
     if (m.step) {
       r.overshoot_pct = 100.0 * m.peak / std::abs(m.step_size);
       const bool settled = std::abs(last_.s[a.state_index] - m.target) <= m.band;
@@ -176,6 +181,7 @@ std::string summaryToJson(const Summary& s, const std::string& scenario_name) {
                  {"max_abs_error", a.max_abs_error},
                  {"overshoot_pct", opt(a.overshoot_pct)},
                  {"settling_time_s", opt(a.settling_time_s)},
+                 {"steady_state_error", opt(a.steady_state_error)},
                  {"sse", a.sse},
                  {"sse_interval_s", s.sse_interval_s}};
   }

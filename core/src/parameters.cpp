@@ -58,6 +58,10 @@ class Decl {
     p_.min_open = true;
     return *this;
   }
+  Decl& openAbove() {
+    p_.max_open = true;
+    return *this;
+  }
   Decl& noneAllowed() {
     p_.none_allowed = true;
     return *this;
@@ -642,6 +646,22 @@ std::vector<ParamSpec> buildRegistry() {
           .update(U::kRebuildController)
           .label("Reference vectors")
           .help("X^r, U~^r of (4.13)/(4.14): zero (consistent) or as printed."));
+  add(choice(
+          "mpc.disturbance_model", [](auto& s) -> auto& { return s.mpc.disturbance_model; },
+          std::vector<std::pair<std::string, DisturbanceModel>>{
+              {"none", DisturbanceModel::kNone}, {"input_step", DisturbanceModel::kInputStep}})
+          .update(U::kRebuildController)
+          .label("Disturbance model")
+          .help("\"input_step\": estimate a constant input disturbance per subsystem and remove "
+                "the steady-state offset it causes (docs/model.md §13.5)."));
+  add(real(
+          "mpc.observer_pole", [](auto& s) -> auto& { return s.mpc.observer_pole; })
+          .range(0, 1)
+          .openAbove()
+          .slider(0, 0.99)
+          .update(U::kRebuildController)
+          .label("Observer pole")
+          .help("Per MPC sample: the disturbance estimate's error shrinks by this factor."));
   add(real(
           "mpc.tilt_limit", [](auto& s) -> auto& { return s.mpc.tilt_limit_rad; })
           .unit("rad")

@@ -281,6 +281,9 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
   addNumber(mpc_, "mpc.tilt_limit");
   for (const char* w : {"Q_z", "R_z", "G_z", "Q_xy", "R_xy", "G_xy"})
     addNumbers(mpc_, std::string("mpc.") + w);
+  addChoice(mpc_, "mpc.disturbance_model", tr("Disturbance model"),
+            {{tr("none (the thesis)"), "none"}, {tr("input step (offset-free)"), "input_step"}});
+  addNumber(mpc_, "mpc.observer_pole");
 
   attitude_ = addGroup(tr("PD attitude loops (§4.2.2)"));
   addNumber(attitude_, "attitude.period");

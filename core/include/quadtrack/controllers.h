@@ -58,6 +58,13 @@ enum class MpcReferenceMode {
   kAsPrinted,  ///< X^r(j) = xi_r(k+j) - xi_r(k), U~^r(j) = U_r(k+j) - U_r(k-1)
 };
 
+/// Offset-free tracking (docs/model.md §13.5): what the E-SSPC assumes about model errors.
+enum class DisturbanceModel {
+  kNone,       ///< the thesis: the model is exact (a constant model error leaves an offset)
+  kInputStep,  ///< a constant input disturbance per subsystem input, estimated by an observer
+};
+const char* toString(DisturbanceModel d);
+
 /// §4.2.1, §5.3: E-SSPC settings. Defaults: the trajectory-tracking tuning of §5.3.2 as read in
 /// docs/model.md §9 (Q per step, R per move, G terminal, each per state of the subsystem).
 struct MpcSettings {
@@ -72,6 +79,10 @@ struct MpcSettings {
   Eigen::Vector4d Q_xy{40, 8, 40, 8};  ///< per-step weight on (x, x', y, y') error
   Eigen::Vector2d R_xy{5, 5};          ///< per-move weight on (u_x, u_y) - reference
   Eigen::Vector4d G_xy{100, 10, 100, 10};  ///< terminal weight on (x, x', y, y') error
+  DisturbanceModel disturbance_model = DisturbanceModel::kNone;
+  /// Pole of the disturbance observer per MPC sample, in [0, 1): the estimation error of a
+  /// constant disturbance shrinks by this factor at every sample (0 = deadbeat).
+  double observer_pole = 0.8;
 };
 
 /// The §5.3.1 set-point tuning (reading (ii) of docs/model.md §9).
@@ -128,6 +139,10 @@ struct MpcHeld {
   double psi_r = 0;                                ///< from the reference
   double U1r = 0;                                  ///< (4.5), for diagnostics
   Eigen::Vector2d u_xy = Eigen::Vector2d::Zero();  ///< (4.22)
+  /// Estimated input disturbances (disturbance_model = input_step): d_z in N of U1, d_xy in
+  /// the units of (u_x, u_y). Zero without the observer.
+  double d_z = 0;
+  Eigen::Vector2d d_xy = Eigen::Vector2d::Zero();
   double solve_time_ns = 0;  ///< wall time of the last MPC sample (filled by the simulation)
 };
 
@@ -137,6 +152,12 @@ struct MpcMemory {
   Eigen::Vector2d uxy_r_previous = Eigen::Vector2d::Zero();
   MpcHeld held;
   PidState roll, pitch, yaw;  ///< attitude loop memory
+  // Disturbance observer: the last sample's error states, inputs and betas (the prediction
+  // the next sample's measurement is compared with).
+  Eigen::Vector2d x_z_previous = Eigen::Vector2d::Zero();
+  Eigen::Vector4d x_xy_previous = Eigen::Vector4d::Zero();
+  double u_z_previous = 0, beta_z_previous = 0, beta_xy_previous = 0;
+  Eigen::Vector2d u_xy_previous = Eigen::Vector2d::Zero();
 };
 
 class MpcController {

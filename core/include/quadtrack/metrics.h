@@ -17,6 +17,9 @@ struct AxisMetrics {
   double sse = 0;                         ///< (5.1), samples every sse_interval
   std::optional<double> overshoot_pct;    ///< set-point steps only: peak beyond target / step
   std::optional<double> settling_time_s;  ///< set-point steps only: last exit from +-2 % band
+  /// Mean signed error (measured - reference) over the last 10 % of the run (t >= 0.9 duration):
+  /// the offset a model error leaves (docs/model.md §13.5). Empty when no sample is that late.
+  std::optional<double> steady_state_error;
 };
 
 /// A change of the description during the run (an event or a live edit), as applied.
@@ -69,6 +72,8 @@ class MetricsAccumulator {
     double sum2 = 0, max_abs = 0;
     bool step = false;  // a set-point step: overshoot and settling are measured
     double target = 0, step_size = 0, band = 0, peak = 0, last_out = -1;
+    double late_sum = 0;  // signed errors over t >= 0.9 duration
+    long late_n = 0;
   };
   double sse_interval_s_, duration_s_, hover_speed_;
   bool setpoint_, angles_;
