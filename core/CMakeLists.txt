@@ -28,6 +28,7 @@ add_library(quadtrack_core STATIC
   src/dynamics.cpp
   src/environment.cpp
   src/plant.cpp
+  src/qp.cpp
   src/pid.cpp
   src/reference.cpp
   src/controllers.cpp

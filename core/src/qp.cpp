@@ -1,0 +1,211 @@
+#include "quadtrack/qp.h"
+
+#include <Eigen/Cholesky>
+#include <cmath>
+#include <limits>
+
+namespace quadtrack {
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+}  // namespace
+
+const char* toString(QpStatus s) {
+  switch (s) {
+    case QpStatus::kSolved:
+      return "solved";
+    case QpStatus::kIterationLimit:
+      return "iteration_limit";
+    case QpStatus::kInfeasible:
+      return "infeasible";
+  }
+  return "?";
+}
+
+void QpSolver::reserve(int n, int m) {
+  n_ = n;
+  m_ = m;
+  J_.resize(n, n);
+  R_.resize(n, n);
+  d_.resize(n);
+  z_.resize(n);
+  r_.resize(n);
+  u_.resize(n + 1);
+  np_.resize(n);
+  lambda_.resize(m);
+  active_.reserve(static_cast<std::size_t>(n) + 1);
+  is_active_.assign(static_cast<std::size_t>(2 * m), 0);
+  L_.resize(n, n);
+}
+
+bool QpSolver::addConstraint(const Eigen::Ref<const Vec>& np, int q) {
+  // d = J' n_p; Givens rotations zero d(q+1..n-1) from the bottom, applied to J's columns, so
+  // that J' N stays [R; 0] with the new column (d(0..q)) appended.
+  d_.noalias() = J_.transpose() * np;
+  for (int j = n_ - 1; j > q; --j) {
+    const double a = d_[j - 1], b = d_[j];
+    if (b == 0) continue;
+    const double h = std::hypot(a, b), c = a / h, s = b / h;
+    d_[j - 1] = h;
+    d_[j] = 0;
+    for (int k = 0; k < n_; ++k) {
+      const double t1 = J_(k, j - 1), t2 = J_(k, j);
+      J_(k, j - 1) = c * t1 + s * t2;
+      J_(k, j) = -s * t1 + c * t2;
+    }
+  }
+  R_.col(q).head(q + 1) = d_.head(q + 1);
+  // A new normal in the span of the active ones cannot be added (its R entry vanishes).
+  return std::abs(d_[q]) > 1e-12 * std::max(1.0, d_.head(q + 1).cwiseAbs().maxCoeff());
+}
+
+void QpSolver::dropConstraint(int l, int q) {
+  // Remove column l of R (q columns in use), then restore the triangle with rotations of rows
+  // j, j+1 (the same rotations of J's columns j, j+1 keep J' N = [R; 0]).
+  for (int k = l; k < q - 1; ++k)
+    R_.col(k).head(q) = R_.col(k + 1).head(q);
+  R_.col(q - 1).setZero();
+  for (int j = l; j < q - 1; ++j) {
+    const double a = R_(j, j), b = R_(j + 1, j);
+    if (b == 0) continue;
+    const double h = std::hypot(a, b), c = a / h, s = b / h;
+    for (int k = j; k < q - 1; ++k) {
+      const double t1 = R_(j, k), t2 = R_(j + 1, k);
+      R_(j, k) = c * t1 + s * t2;
+      R_(j + 1, k) = -s * t1 + c * t2;
+    }
+    for (int k = 0; k < n_; ++k) {
+      const double t1 = J_(k, j), t2 = J_(k, j + 1);
+      J_(k, j) = c * t1 + s * t2;
+      J_(k, j + 1) = -s * t1 + c * t2;
+    }
+  }
+  R_.row(q - 1).setZero();
+}
+
+QpResult QpSolver::solveWithHessian(const Mat& H, const Vec& f, const Mat& C, const Vec& lb,
+                                    const Vec& ub, Vec& x) {
+  if (H.rows() != n_ || C.rows() != m_) reserve(static_cast<int>(H.rows()), static_cast<int>(C.rows()));
+  Eigen::LLT<Mat> llt(H);
+  if (llt.info() != Eigen::Success) return {QpStatus::kInfeasible, 0, 0};
+  // J = L^-T: J J' = (L L')^-1 = H^-1.
+  L_ = llt.matrixL();
+  Mat J = Mat::Identity(n_, n_);
+  L_.transpose().triangularView<Eigen::Upper>().solveInPlace(J);
+  return solve(J, f, C, lb, ub, x);
+}
+
+QpResult QpSolver::solve(const Mat& J, const Vec& f, const Mat& C, const Vec& lb, const Vec& ub,
+                         Vec& x) {
+  const int n = static_cast<int>(J.rows()), m = static_cast<int>(C.rows());
+  if (n != n_ || m != m_) reserve(n, m);
+  const int max_iter = max_iter_ > 0 ? max_iter_ : 10 * (n + 2 * m) + 10;
+  J_ = J;
+  R_.setZero();
+  active_.clear();
+  std::fill(is_active_.begin(), is_active_.end(), 0);
+  lambda_.setZero();
+  // The unconstrained minimum x = -H^-1 f = -J J' f.
+  d_.noalias() = J_.transpose() * f;
+  x.noalias() = -J_ * d_;
+  QpResult res;
+  int q = 0;
+
+  // Inequality k in [0, 2m): k < m is C_k x >= lb_k, k >= m is -C_{k-m} x >= -ub_{k-m}.
+  auto slack = [&](int k) {
+    return k < m ? C.row(k).dot(x) - lb[k] : ub[k - m] - C.row(k - m).dot(x);
+  };
+  auto bound = [&](int k) { return k < m ? lb[k] : ub[k - m]; };
+
+  for (;;) {
+    // Step 1: the most violated inequality (scaled by its row norm).
+    int p = -1;
+    double worst = 0;
+    for (int k = 0; k < 2 * m; ++k) {
+      if (is_active_[static_cast<std::size_t>(k)] || std::isinf(bound(k))) continue;
+      const int row = k < m ? k : k - m;
+      const double nrm = C.row(row).norm();
+      if (nrm == 0) continue;
+      const double s = slack(k) / nrm;
+      const double tol = 1e-10 * (1 + std::abs(bound(k)) / nrm);
+      if (s < -tol && s < worst) {
+        worst = s;
+        p = k;
+      }
+    }
+    if (p < 0) break;  // every inequality holds: optimal
+    const int prow = p < m ? p : p - m;
+    np_ = (p < m ? 1.0 : -1.0) * C.row(prow).transpose();
+    u_[q] = 0;  // the multiplier of p, growing from 0
+
+    // Step 2: move towards feasibility of p, dropping active constraints whose multiplier
+    // would turn negative, until p is satisfied and added.
+    for (;;) {
+      if (++res.iterations > max_iter) {
+        res.status = QpStatus::kIterationLimit;
+        res.active = q;
+        return res;
+      }
+      d_.noalias() = J_.transpose() * np_;
+      z_.noalias() = J_.rightCols(n - q) * d_.tail(n - q);  // primal direction
+      if (q > 0)
+        r_.head(q) =
+            R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().solve(d_.head(q));  // dual
+      // Partial step: the first active multiplier to reach zero.
+      double t1 = kInf;
+      int l = -1;
+      for (int k = 0; k < q; ++k)
+        if (r_[k] > 0) {
+          const double ratio = u_[k] / r_[k];
+          if (ratio < t1) {
+            t1 = ratio;
+            l = k;
+          }
+        }
+      // Full step: p becomes active.
+      const double zn = z_.dot(np_);
+      const double t2 = std::abs(zn) > 1e-14 * std::max(1.0, np_.squaredNorm()) ? -slack(p) / zn
+                                                                               : kInf;
+      const double t = std::min(t1, t2);
+      if (std::isinf(t)) {
+        res.status = QpStatus::kInfeasible;
+        res.active = q;
+        return res;
+      }
+      for (int k = 0; k < q; ++k)
+        u_[k] -= t * r_[k];
+      u_[q] += t;
+      if (std::isfinite(t2)) x.noalias() += t * z_;
+      if (t == t2) {
+        // Add p.
+        if (!addConstraint(np_, q)) {
+          res.status = QpStatus::kInfeasible;  // dependent and violated: no feasible point
+          res.active = q;
+          return res;
+        }
+        active_.push_back(p);
+        is_active_[static_cast<std::size_t>(p)] = 1;
+        ++q;
+        break;
+      }
+      // Drop l (its multiplier reached zero), then try p again.
+      is_active_[static_cast<std::size_t>(active_[static_cast<std::size_t>(l)])] = 0;
+      active_.erase(active_.begin() + l);
+      for (int k = l; k < q; ++k)
+        u_[k] = u_[k + 1];
+      dropConstraint(l, q);
+      --q;
+    }
+  }
+  for (int k = 0; k < q; ++k) {
+    const int a = active_[static_cast<std::size_t>(k)];
+    if (a < m)
+      lambda_[a] += u_[k];
+    else
+      lambda_[a - m] -= u_[k];
+  }
+  res.active = q;
+  return res;
+}
+
+}  // namespace quadtrack
