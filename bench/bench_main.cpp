@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <string>
@@ -315,6 +316,35 @@ int main(int argc, char** argv) {
     std::printf("  p50 %7.2f us   p99 %7.2f us   max %7.2f us\n", percentile(mpc_ns, 0.5) * 1e-3,
                 percentile(mpc_ns, 0.99) * 1e-3,
                 *std::max_element(mpc_ns.begin(), mpc_ns.end()) * 1e-3);
+
+    {
+      // The constrained E-SSPC (docs/model.md §13.6): the set point, whose climb keeps the tilt
+      // and thrust bounds active, sampled as the run goes (each MPC sample = two QPs).
+      Scenario c = *preset("mpc-setpoint");
+      c.mpc.tilt_limit_rad = std::numeric_limits<double>::infinity();
+      c.mpc.constraints.enabled = true;
+      c.vehicle.omega_max_radps = 300;
+      std::vector<double> all, active;
+      long iters = 0;
+      for (int r = 0; r < repeats; ++r) {
+        Simulation sim(c);
+        sim.run();
+        const auto& ns = sim.mpcSolveNs();
+        all.insert(all.end(), ns.begin(), ns.end());
+        iters = std::max(iters, sim.counters().qp_iterations_max);
+        if (r == 0)
+          std::printf(
+              "\nconstrained E-SSPC (mpc-setpoint, hp = hc = %d, tilt 0.3 rad, U1 <= %.1f N), "
+              "%s, binding in %ld of %ld samples\n",
+              c.mpc.hp, 4 * c.vehicle.thrust_coeff * 300 * 300, toString(sim.status()),
+              sim.counters().constraint_active_samples, sim.counters().mpc_steps);
+      }
+      std::printf(
+          "  MPC sample with both QPs: p50 %7.2f us   p99 %7.2f us   max %7.2f us "
+          "(goal p99 <= 20 us per QP); at most %ld QP iterations\n",
+          percentile(all, 0.5) * 1e-3, percentile(all, 0.99) * 1e-3,
+          *std::max_element(all.begin(), all.end()) * 1e-3, iters);
+    }
 
     // The x-y subsystem alone: precomputed fast path vs building H and solving each time.
     Simulation sim(*sc);

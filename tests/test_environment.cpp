@@ -428,3 +428,117 @@ TEST(DisturbanceObserver, AConstantWindIsRejectedToo) {
   ASSERT_EQ(with.run(), RunStatus::kFinished) << with.reason();
   EXPECT_NEAR(with.log().back().s[ix::x], target_x, 2e-3);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Constrained E-SSPC (docs/model.md §13.6).
+
+namespace {
+/// The held reference angles and U1 at every MPC sample (the log holds them at every row; a
+/// row at an MPC instant shows that sample's output).
+std::vector<Sample> mpcRows(const Scenario& s, Simulation& sim) {
+  EXPECT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
+  std::vector<Sample> out;
+  const long every = std::lround(s.mpc.dt_s / s.log_interval_s);
+  for (std::size_t i = 0; i < sim.log().size(); i += static_cast<std::size_t>(every))
+    out.push_back(sim.log()[i]);
+  return out;
+}
+}  // namespace
+
+TEST(ConstrainedMpc, WithNoActiveConstraintTheQpIsTheClosedForm) {
+  // No bound that binds (no tilt bound, no thrust bound) on the circle: the QP's moves equal
+  // the closed form's to rounding, so the two runs agree to 1e-9 m over 40 s.
+  Scenario s = *preset("mpc-circle");
+  s.duration_s = 10;
+  Simulation closed(s);
+  ASSERT_EQ(closed.run(), RunStatus::kFinished);
+  s.mpc.constraints.enabled = true;
+  s.mpc.constraints.tilt_rad = std::numeric_limits<double>::infinity();
+  s.mpc.constraints.thrust = ThrustBound::kNone;
+  Simulation qp(s);
+  ASSERT_EQ(qp.run(), RunStatus::kFinished);
+  double worst = 0;
+  for (std::size_t i = 0; i < closed.log().size(); ++i)
+    for (int k : {ix::x, ix::y, ix::z})
+      worst = std::max(worst, std::abs(closed.log()[i].s[k] - qp.log()[i].s[k]));
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_EQ(qp.counters().qp_solves, 2 * qp.counters().mpc_steps);
+  EXPECT_EQ(qp.counters().qp_solved, qp.counters().qp_solves);
+  EXPECT_EQ(qp.counters().constraint_active_samples, 0);
+}
+
+TEST(ConstrainedMpc, TheTiltBoundHoldsInsideTheOptimisationOnTheSetPoint) {
+  // mpc-setpoint without the post-hoc clip (tilt_limit none, with which the printed law
+  // diverges, docs/model.md §12) and the 0.3 rad bound as a constraint: it arrives, with
+  // |phi_r|, |theta_r| <= 0.3 rad at every sample and less than 1 % overshoot.
+  Scenario s = *preset("mpc-setpoint");
+  s.mpc.tilt_limit_rad = std::numeric_limits<double>::infinity();
+  s.mpc.constraints.enabled = true;
+  s.mpc.constraints.tilt_rad = 0.3;
+  Simulation sim(s);
+  const std::vector<Sample> rows = mpcRows(s, sim);
+  double worst = 0;
+  for (const Sample& r : rows)
+    worst = std::max({worst, std::abs(r.euler_ref[0]), std::abs(r.euler_ref[1])});
+  EXPECT_LE(worst, 0.3 + 1e-9);
+  EXPECT_GT(worst, 0.29) << "the bound is reached";
+  EXPECT_EQ(sim.counters().tilt_limited, 0) << "nothing left for the clip";
+  EXPECT_GT(sim.counters().constraint_active_samples, 0);
+  EXPECT_EQ(sim.counters().qp_solved, sim.counters().qp_solves);
+  const Summary sum = summarize(sim, 0);
+  for (const AxisMetrics& a : sum.axes) {
+    ASSERT_TRUE(a.overshoot_pct.has_value()) << a.axis;
+    EXPECT_LT(*a.overshoot_pct, 1.0) << a.axis;
+  }
+  std::printf("tilt bound active in %ld of %ld samples, at most %ld QP iterations\n",
+              sim.counters().constraint_active_samples, sim.counters().mpc_steps,
+              sim.counters().qp_iterations_max);
+}
+
+TEST(ConstrainedMpc, ThrustAndMoveRateBoundsHold) {
+  // Rotors limited to 300 rad/s (U1 <= 4 b 300^2 = 19.5 N) and U1 changing by at most 1 N per
+  // sample: the held U1 obeys both at every sample (the climb to 10 m asks for more).
+  Scenario s = *preset("mpc-setpoint");
+  s.vehicle.omega_max_radps = 300;
+  s.mpc.constraints.enabled = true;
+  s.mpc.constraints.move_rate = {1.0, 0.2};
+  Simulation sim(s);
+  // The MPC's own U1, sample by sample (the logged U is after the rotors' clamp).
+  const long per_sample = std::lround(s.mpc.dt_s / s.attitude.period_s);
+  std::vector<double> u1;
+  while (sim.advance(per_sample) == RunStatus::kRunning)
+    u1.push_back(sim.context().mpc.held.U1);
+  ASSERT_EQ(sim.status(), RunStatus::kFinished) << sim.reason();
+  const double t_max = 4 * s.vehicle.thrust_coeff * 300 * 300;
+  double worst_rate = 0, peak = 0;
+  for (std::size_t i = 0; i < u1.size(); ++i) {
+    peak = std::max(peak, u1[i]);
+    if (i > 0) worst_rate = std::max(worst_rate, std::abs(u1[i] - u1[i - 1]));
+  }
+  EXPECT_LE(peak, t_max + 1e-9);
+  EXPECT_GT(peak, t_max - 0.5) << "the climb reaches the bound";
+  EXPECT_LE(worst_rate, 1.0 + 1e-9);
+  EXPECT_GT(worst_rate, 0.9) << "and the rate bound";
+  EXPECT_GT(sim.counters().constraint_active_samples, 0);
+}
+
+TEST(ConstrainedMpc, ASoftFloorKeepsThePredictedHeightUp) {
+  // Down from 3 m to a set point at 0.5 m with a floor at 1.5 m: the vehicle stops near the
+  // floor (a soft constraint: within a few centimetres) instead of reaching 0.5 m.
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 15;
+  s.initial_state.position_m = {0, 0, 3};
+  s.reference.setpoint.position_m = {0, 0, 0.5};
+  Simulation free_run(s);
+  ASSERT_EQ(free_run.run(), RunStatus::kFinished);
+  EXPECT_NEAR(free_run.log().back().s[ix::z], 0.5, 0.01);
+  s.mpc.constraints.enabled = true;
+  s.mpc.constraints.z_min_m = 1.5;
+  Simulation floored(s);
+  ASSERT_EQ(floored.run(), RunStatus::kFinished) << floored.reason();
+  double lowest = 1e9;
+  for (const Sample& smp : floored.log())
+    lowest = std::min(lowest, smp.s[ix::z]);
+  EXPECT_GT(lowest, 1.45);
+  EXPECT_NEAR(floored.log().back().s[ix::z], 1.5, 0.05);
+}

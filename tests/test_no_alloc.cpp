@@ -78,6 +78,12 @@ TEST(NoAlloc, EveryRealWorldOptionOnDoesNotAllocateEither) {
   sc.sensors.noise_rates_radps = 0.005;
   sc.sensors.delay_s = 0.005;
   sc.plant.mass_kg = 1.1;
+  // ... and the offset-free, constrained E-SSPC with every bound.
+  sc.mpc.disturbance_model = DisturbanceModel::kInputStep;
+  sc.mpc.constraints.enabled = true;
+  sc.mpc.constraints.move_rate = {2, 0.5};
+  sc.mpc.constraints.z_min_m = 0.5;
+  sc.vehicle.omega_max_radps = 400;
   Simulation sim(sc);
   sim.advance(1);
   const long before = g_allocations.load();

@@ -1,5 +1,7 @@
 #include "quadtrack/controllers.h"
 
+#include <limits>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -76,6 +78,17 @@ const char* toString(DisturbanceModel d) {
   return d == DisturbanceModel::kNone ? "none" : "input_step";
 }
 
+const char* toString(ThrustBound t) {
+  return t == ThrustBound::kRotorLimits ? "rotor_limits" : "none";
+}
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+/// Exact-penalty weight of the soft height floor [per m of violation] and the small quadratic
+/// term that keeps the Hessian positive definite (docs/model.md §13.6).
+constexpr double kFloorPenalty = 1e4, kFloorQuadratic = 1.0;
+}  // namespace
+
 // ---------------------------------------------------------------------------------------------
 
 void PidSetpointController::configure(const PidSetpointSettings& s, const VehicleParams& v) {
@@ -133,6 +146,159 @@ void MpcController::configure(const MpcSettings& mpc, const AttitudeSettings& at
   Ur_z_.setZero(mpc.hc);
   Xr_xy_.setZero(4 * mpc.hp);
   Ur_xy_.setZero(2 * mpc.hc);
+  // The constrained E-SSPC's work space: z has hc moves (+ a slack for a soft floor) and rows
+  // for the thrust box, the move rate, the floor at each prediction step and the slack's sign;
+  // x-y has 2 hc moves and rows for the two tilt bounds and the two move rates of each move.
+  const int hc = mpc.hc, hp = mpc.hp;
+  const bool floor = std::isfinite(mpc.constraints.z_min_m);
+  const int nz = hc + (floor ? 1 : 0), mz = 2 * hc + (floor ? hp + 1 : 0);
+  J_z_.setZero(nz, nz);
+  Jcore_z_.setZero(hc, hc);
+  fcore_z_.setZero(hc);
+  f_z_.setZero(nz);
+  C_z_.setZero(mz, nz);
+  lb_z_.setConstant(mz, -kInf);
+  ub_z_.setConstant(mz, kInf);
+  sol_z_.setZero(nz);
+  qp_z_.reserve(nz, mz);
+  J_xy_.setZero(2 * hc, 2 * hc);
+  f_xy_.setZero(2 * hc);
+  C_xy_.setZero(4 * hc, 2 * hc);
+  lb_xy_.setConstant(4 * hc, -kInf);
+  ub_xy_.setConstant(4 * hc, kInf);
+  sol_xy_.setZero(2 * hc);
+  qp_xy_.reserve(2 * hc, 4 * hc);
+}
+
+void MpcController::countQp(const QpResult& r, const QpSolver& qp, int rows,
+                            ControlCounters& counters, bool& active) const {
+  ++counters.qp_solves;
+  counters.qp_solved += r.status == QpStatus::kSolved;
+  counters.qp_iteration_limit += r.status == QpStatus::kIterationLimit;
+  counters.qp_infeasible += r.status == QpStatus::kInfeasible;
+  counters.qp_iterations_max = std::max<long>(counters.qp_iterations_max, r.iterations);
+  // Binding: a row with a multiplier (the slack's own sign row does not count).
+  for (int i = 0; i < rows; ++i)
+    active = active || qp.multipliers()[i] != 0;
+}
+
+double MpcController::constrainedZ(double beta, const Eigen::Vector2d& x, double U1r, double t,
+                                   const ReferenceSettings& refs, bool printed, MpcMemory& mem,
+                                   ControlCounters& counters, bool& active) const {
+  const MpcConstraints& k = s_.constraints;
+  const int hc = s_.hc, hp = s_.hp;
+  const bool floor = std::isfinite(k.z_min_m);
+  if (printed)
+    z_.qpTerms(beta, x, Xr_z_, Ur_z_, Xr_z_.tail<2>(), Jcore_z_, fcore_z_);
+  else
+    z_.qpTerms(beta, x, Jcore_z_, fcore_z_);
+  J_z_.topLeftCorner(hc, hc) = Jcore_z_;
+  f_z_.head(hc) = fcore_z_;
+  // U1(j) = u(j) + U1r - d: the thrust box and the move rate in the moves u.
+  const double offset = U1r - mem.held.d_z;
+  const double b = v_.thrust_coeff;
+  const double t_min =
+      k.thrust == ThrustBound::kNone ? -kInf : 4 * b * v_.omega_min_radps * v_.omega_min_radps;
+  const double t_max =
+      k.thrust == ThrustBound::kNone ? kInf : 4 * b * v_.omega_max_radps * v_.omega_max_radps;
+  const double rate = k.move_rate[0];
+  C_z_.setZero();
+  for (int j = 0; j < hc; ++j) {
+    C_z_(j, j) = 1;
+    lb_z_[j] = t_min - offset;
+    ub_z_[j] = t_max - offset;
+    const int r = hc + j;
+    C_z_(r, j) = 1;
+    if (j == 0) {
+      const double prev = mem.has_previous ? mem.held.U1 - offset : 0;
+      lb_z_[r] = mem.has_previous ? prev - rate : -kInf;
+      ub_z_[r] = mem.has_previous ? prev + rate : kInf;
+    } else {
+      C_z_(r, j - 1) = -1;
+      lb_z_[r] = -rate;
+      ub_z_[r] = rate;
+    }
+  }
+  int rows = 2 * hc;
+  if (floor) {
+    // z_r(k+i) + e_z(k+i) + s >= z_min, e = P x + beta H0 u (row 2 (i-1)); s >= 0 with the
+    // cost rho s + s^2 / 2 (J(hc, hc) = 1: the slack's Hessian entry is 1).
+    J_z_(hc, hc) = 1 / std::sqrt(kFloorQuadratic);
+    f_z_[hc] = kFloorPenalty;
+    for (int i = 1; i <= hp; ++i) {
+      const int r = 2 * hc + i - 1, row = 2 * (i - 1);
+      C_z_.block(r, 0, 1, hc) = beta * z_.H0().row(row);
+      C_z_(r, hc) = 1;
+      const double z_ref = evaluateReference(refs, t + i * s_.dt_s).pos_m.z();
+      lb_z_[r] = k.z_min_m - z_ref - z_.P().row(row).dot(x);
+    }
+    C_z_(2 * hc + hp, hc) = 1;
+    lb_z_[2 * hc + hp] = 0;
+    rows = 2 * hc + hp;  // the slack's sign row is not a constraint of the flight
+  }
+  const QpResult res = qp_z_.solve(J_z_, f_z_, C_z_, lb_z_, ub_z_, sol_z_);
+  countQp(res, qp_z_, rows, counters, active);
+  if (res.status != QpStatus::kSolved) {
+    // Fallback: the unconstrained move, clipped to the thrust box.
+    const double u = -(Jcore_z_ * (Jcore_z_.transpose() * fcore_z_))[0];
+    return std::clamp(u, lb_z_[0], std::max(lb_z_[0], ub_z_[0]));
+  }
+  return sol_z_[0];
+}
+
+Eigen::Vector2d MpcController::constrainedXy(double beta, const Eigen::Vector4d& x,
+                                             const Eigen::Vector2d& uxy_r, double psi_r,
+                                             bool printed, MpcMemory& mem,
+                                             ControlCounters& counters, bool& active) const {
+  const MpcConstraints& k = s_.constraints;
+  const int hc = s_.hc;
+  if (printed)
+    xy_.qpTerms(beta, x, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>(), J_xy_, f_xy_);
+  else
+    xy_.qpTerms(beta, x, J_xy_, f_xy_);
+  // u(j) = ũ(j) + o, o = u_r - d. The tilt bound on the rotated components (docs/model.md
+  // §13.6): b = u_x sin psi - u_y cos psi = sin phi_r, |b| <= sin L; a = u_x cos psi +
+  // u_y sin psi = cos phi_r sin theta_r, |a| <= sin L cos L, which keeps |theta_r| <= L.
+  const Eigen::Vector2d o = uxy_r - mem.held.d_xy;
+  const double cp = std::cos(psi_r), sp = std::sin(psi_r);
+  const double L = k.tilt_rad;
+  const double b_max = std::isfinite(L) ? std::sin(L) : kInf;
+  const double a_max = std::isfinite(L) ? std::sin(L) * std::cos(L) : kInf;
+  const double rate = k.move_rate[1];
+  C_xy_.setZero();
+  for (int j = 0; j < hc; ++j) {
+    const int ra = 4 * j, rb = 4 * j + 1;
+    C_xy_(ra, 2 * j) = cp;
+    C_xy_(ra, 2 * j + 1) = sp;
+    const double oa = cp * o[0] + sp * o[1];
+    lb_xy_[ra] = -a_max - oa;
+    ub_xy_[ra] = a_max - oa;
+    C_xy_(rb, 2 * j) = sp;
+    C_xy_(rb, 2 * j + 1) = -cp;
+    const double ob = sp * o[0] - cp * o[1];
+    lb_xy_[rb] = -b_max - ob;
+    ub_xy_[rb] = b_max - ob;
+    for (int c = 0; c < 2; ++c) {
+      const int r = 4 * j + 2 + c;
+      C_xy_(r, 2 * j + c) = 1;
+      if (j == 0) {
+        const double prev = mem.u_xy_applied[c] - o[c];
+        lb_xy_[r] = mem.has_previous ? prev - rate : -kInf;
+        ub_xy_[r] = mem.has_previous ? prev + rate : kInf;
+      } else {
+        C_xy_(r, 2 * (j - 1) + c) = -1;
+        lb_xy_[r] = -rate;
+        ub_xy_[r] = rate;
+      }
+    }
+  }
+  const QpResult res = qp_xy_.solve(J_xy_, f_xy_, C_xy_, lb_xy_, ub_xy_, sol_xy_);
+  countQp(res, qp_xy_, 4 * hc, counters, active);
+  if (res.status != QpStatus::kSolved) {
+    // Fallback: the unconstrained move (the post-hoc tilt limit still applies after it).
+    sol_xy_.noalias() = -J_xy_ * (J_xy_.transpose() * f_xy_);
+  }
+  return sol_xy_.head<2>();
 }
 
 void MpcController::mpcSample(const State& s, double t, const ReferenceSettings& refs,
@@ -174,9 +340,12 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
       }
     }
   }
+  const bool constrained = s_.constraints.enabled;
+  bool active = false;
   double u_z;
   if (!printed) {
-    u_z = z_.firstMove(beta_z, x_z)[0];
+    u_z = constrained ? constrainedZ(beta_z, x_z, U1r, t, refs, false, mem, counters, active)
+                      : z_.firstMove(beta_z, x_z)[0];
   } else {
     // (4.13)/(4.14) as printed: differences of the reference state from time k, and of the
     // reference input from time k-1 (the first sample uses U1r(k) for U1r(k-1)).
@@ -190,7 +359,8 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
       const ReferenceSample rj = evaluateReference(refs, t + j * dt);
       Ur_z_[j] = m * (rj.acc_mps2.z() + g) / cc - U1r_prev;
     }
-    u_z = z_.firstMove(beta_z, x_z, Xr_z_, Ur_z_, Xr_z_.tail<2>())[0];
+    u_z = constrained ? constrainedZ(beta_z, x_z, U1r, t, refs, true, mem, counters, active)
+                      : z_.firstMove(beta_z, x_z, Xr_z_, Ur_z_, Xr_z_.tail<2>())[0];
   }
   // (4.14); with the observer the input that the model with d needs, u + d = the nominal move
   // (the cost then weighs the input against its steady-state target U1r - d: offset-free).
@@ -201,8 +371,11 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   const double inv_U1 = std::abs(U1) > 1e-9 ? 1.0 / U1 : 0.0;
   const Eigen::Vector2d uxy_r = m * inv_U1 * r.acc_mps2.head<2>();  // (4.16)
   Eigen::Vector2d u_xy_tilde;
+  const double psi_r = r.euler_rad[2];
   if (!printed) {
-    u_xy_tilde = xy_.firstMove(beta_xy, x_xy);
+    u_xy_tilde = constrained
+                     ? constrainedXy(beta_xy, x_xy, uxy_r, psi_r, false, mem, counters, active)
+                     : xy_.firstMove(beta_xy, x_xy);
   } else {
     const Eigen::Vector2d uxy_r_prev = mem.has_previous ? mem.uxy_r_previous : uxy_r;
     for (int j = 1; j <= s_.hp; ++j) {
@@ -214,12 +387,14 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
       const ReferenceSample rj = evaluateReference(refs, t + j * dt);
       Ur_xy_.segment<2>(2 * j) = m * inv_U1 * rj.acc_mps2.head<2>() - uxy_r_prev;
     }
-    u_xy_tilde = xy_.firstMove(beta_xy, x_xy, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>());
+    u_xy_tilde = constrained
+                     ? constrainedXy(beta_xy, x_xy, uxy_r, psi_r, true, mem, counters, active)
+                     : xy_.firstMove(beta_xy, x_xy, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>());
   }
+  if (active) ++counters.constraint_active_samples;
   const Eigen::Vector2d u_xy = u_xy_tilde + uxy_r - mem.held.d_xy;  // (4.22)
 
   // Reference angles (4.24)/(4.25), asin arguments clipped to [-1, 1], then the tilt limit.
-  const double psi_r = r.euler_rad[2];
   auto clippedAsin = [&](double a) {
     if (a > 1 || a < -1) {
       ++counters.asin_clips;
@@ -260,6 +435,7 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
                cp = std::cos(psi_r), sp = std::sin(psi_r);
   const Eigen::Vector2d u_applied(cf * st * cp + sf * sp, cf * st * sp - sf * cp);
   mem.u_xy_previous = u_applied - uxy_r;
+  mem.u_xy_applied = u_applied;
 }
 
 ControlOutput MpcController::attitudeSample(const State& s, const ReferenceSample& r,

@@ -48,6 +48,14 @@ Summary summarize(const Simulation& sim, const MetricsAccumulator& metrics, doub
   out.rotor_clamp_count = sim.rotorClampCount();
   out.asin_clips = sim.counters().asin_clips;
   out.tilt_limited = sim.counters().tilt_limited;
+  const ControlCounters& cc = sim.counters();
+  out.qp_solves = cc.qp_solves;
+  out.qp_iterations_max = cc.qp_iterations_max;
+  out.qp_solved = cc.qp_solved;
+  out.qp_iteration_limit = cc.qp_iteration_limit;
+  out.qp_infeasible = cc.qp_infeasible;
+  out.constraint_active_fraction =
+      cc.mpc_steps > 0 ? static_cast<double>(cc.constraint_active_samples) / cc.mpc_steps : 0;
   const IntegratorStats st = sim.integratorStats();
   out.integrator_steps = st.steps;
   out.integrator_rejected = st.rejected;
@@ -193,6 +201,14 @@ std::string summaryToJson(const Summary& s, const std::string& scenario_name) {
   j["rotor_clamp_count"] = s.rotor_clamp_count;
   j["asin_clip_count"] = s.asin_clips;
   j["tilt_limit_count"] = s.tilt_limited;
+  if (s.qp_solves > 0)
+    j["qp"] = {{"solves", s.qp_solves},
+               {"iterations_max", s.qp_iterations_max},
+               {"status_counts",
+                {{"solved", s.qp_solved},
+                 {"iteration_limit", s.qp_iteration_limit},
+                 {"infeasible", s.qp_infeasible}}},
+               {"constraint_active_fraction", s.constraint_active_fraction}};
   j["integrator"] = {{"steps", s.integrator_steps},
                      {"rejected", s.integrator_rejected},
                      {"evaluations", s.integrator_evaluations}};

@@ -24,6 +24,11 @@ json parseValueText(const std::string& text) {
   }
 }
 
+bool isSwitch(const ParamSpec& p) {
+  return p.kind == ParamKind::kChoice && p.choices.size() == 2 && p.choices[0] == "false" &&
+         p.choices[1] == "true";
+}
+
 namespace {
 bool validUtf8(const std::string& s) {
   try {
@@ -90,6 +95,11 @@ void readParamValue(const ParamRef& ref, const json& v, const std::string& field
           p.set_number(s, i, std::numeric_limits<double>::quiet_NaN());
         return;
       }
+      if (p.none_allowed && v.is_string() && v.get_ref<const std::string&>() == "none") {
+        for (int i = 0; i < p.size; ++i)  // "none" for the whole array
+          p.set_number(s, i, std::numeric_limits<double>::infinity());
+        return;
+      }
       if (!v.is_array() || static_cast<int>(v.size()) != p.size) {
         issues.push_back(
             {field, describe(v),
@@ -105,6 +115,10 @@ void readParamValue(const ParamRef& ref, const json& v, const std::string& field
       return;
     }
     case ParamKind::kChoice: {
+      if (v.is_boolean() && isSwitch(p)) {
+        p.set_text(s, v.get<bool>() ? "true" : "false");
+        return;
+      }
       if (v.is_string()) {
         const std::string& name = v.get_ref<const std::string&>();
         for (const auto& c : p.choices)
@@ -155,12 +169,20 @@ nlohmann::ordered_json paramToJson(const ParamSpec& p, const Scenario& s) {
           all_auto = all_auto && std::isnan(p.get_number(s, i));
         if (all_auto) return oj("auto");
       }
+      if (p.none_allowed) {
+        bool all_none = true;
+        for (int i = 0; i < p.size; ++i)
+          all_none = all_none && std::isinf(p.get_number(s, i)) && p.get_number(s, i) > 0;
+        if (all_none) return oj("none");
+      }
       oj a = oj::array();
       for (int i = 0; i < p.size; ++i)
         a.push_back(number(i));
       return a;
     }
     case ParamKind::kChoice:
+      if (isSwitch(p)) return oj(p.get_text(s) == "true");
+      return oj(p.get_text(s));
     case ParamKind::kText:
       return oj(p.get_text(s));
   }

@@ -20,6 +20,9 @@ bool isSection(std::string_view path);
 /// text is shortened.
 std::string printable(const std::string& s, std::size_t max = 80);
 
+/// A choice of "false" and "true": read from and written as a JSON boolean.
+bool isSwitch(const ParamSpec& p);
+
 /// A --set value: JSON when it parses as JSON, else the bare word as a JSON string.
 nlohmann::json parseValueText(const std::string& text);
 

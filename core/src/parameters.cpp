@@ -662,6 +662,50 @@ std::vector<ParamSpec> buildRegistry() {
           .update(U::kRebuildController)
           .label("Observer pole")
           .help("Per MPC sample: the disturbance estimate's error shrinks by this factor."));
+  // The constrained E-SSPC (docs/model.md §13.6).
+  add(choice(
+          "mpc.constraints.enabled", [](auto& s) -> auto& { return s.mpc.constraints.enabled; },
+          std::vector<std::pair<std::string, bool>>{{"false", false}, {"true", true}})
+          .update(U::kRebuildController)
+          .label("Constrained (QP)")
+          .help("true: the moves are a QP with the bounds below; false: the closed form and the "
+                "post-hoc tilt limit."));
+  add(real(
+          "mpc.constraints.tilt", [](auto& s) -> auto& { return s.mpc.constraints.tilt_rad; })
+          .unit("rad")
+          .range(0, kPi / 2)
+          .openBelow()
+          .openAbove()
+          .noneAllowed()
+          .slider(0.05, 1.5, false)
+          .update(U::kRebuildController)
+          .label("Tilt bound")
+          .help("|φ_r|, |θ_r| bound enforced inside the QP through (u_x, u_y)."));
+  add(choice(
+          "mpc.constraints.thrust", [](auto& s) -> auto& { return s.mpc.constraints.thrust; },
+          std::vector<std::pair<std::string, ThrustBound>>{
+              {"rotor_limits", ThrustBound::kRotorLimits}, {"none", ThrustBound::kNone}})
+          .update(U::kRebuildController)
+          .label("Thrust bound")
+          .help("U1 between 4 b Ω_min² and 4 b Ω_max² (vehicle.omega_min, omega_max), or none."));
+  add(real(
+          "mpc.constraints.move_rate", [](auto& s) -> auto& { return s.mpc.constraints.move_rate; })
+          .unit("per sample")
+          .positive()
+          .noneAllowed()
+          .slider(0.01, 10, true)
+          .update(U::kRebuildController)
+          .label("Move rate", {"U1 [N]", "u_x, u_y"})
+          .help("Largest change of U1 [N] and of u_x, u_y per MPC sample; \"none\" for no bound."));
+  add(real(
+          "mpc.constraints.z_min", [](auto& s) -> auto& { return s.mpc.constraints.z_min_m; })
+          .unit("m")
+          .finite()
+          .noneAllowed()
+          .slider(-5, 20)
+          .update(U::kRebuildController)
+          .label("Height floor z_min")
+          .help("Soft floor on the predicted height (a slack with an exact penalty); \"none\"."));
   add(real(
           "mpc.tilt_limit", [](auto& s) -> auto& { return s.mpc.tilt_limit_rad; })
           .unit("rad")
@@ -1051,6 +1095,12 @@ std::string paramText(const Scenario& s, const ParamRef& r) {
     for (int i = 0; i < r.spec->size; ++i)
       all_auto = all_auto && std::isnan(r.spec->get_number(s, i));
     if (all_auto) return "auto";
+  }
+  if (r.index < 0 && r.spec->size > 1 && r.spec->none_allowed) {
+    bool all_none = true;
+    for (int i = 0; i < r.spec->size; ++i)
+      all_none = all_none && r.spec->get_number(s, i) == kInf;
+    if (all_none) return "none";
   }
   if (r.index >= 0 || r.spec->size <= 1) return one(r.element());
   std::string t = "[";

@@ -33,6 +33,8 @@ void QpSolver::reserve(int n, int m) {
   u_.resize(n + 1);
   np_.resize(n);
   lambda_.resize(m);
+  row_norm_.resize(m);
+  cx_.resize(m);
   active_.reserve(static_cast<std::size_t>(n) + 1);
   is_active_.assign(static_cast<std::size_t>(2 * m), 0);
   L_.resize(n, n);
@@ -85,7 +87,8 @@ void QpSolver::dropConstraint(int l, int q) {
 
 QpResult QpSolver::solveWithHessian(const Mat& H, const Vec& f, const Mat& C, const Vec& lb,
                                     const Vec& ub, Vec& x) {
-  if (H.rows() != n_ || C.rows() != m_) reserve(static_cast<int>(H.rows()), static_cast<int>(C.rows()));
+  if (H.rows() != n_ || C.rows() != m_)
+    reserve(static_cast<int>(H.rows()), static_cast<int>(C.rows()));
   Eigen::LLT<Mat> llt(H);
   if (llt.info() != Eigen::Success) return {QpStatus::kInfeasible, 0, 0};
   // J = L^-T: J J' = (L L')^-1 = H^-1.
@@ -116,17 +119,19 @@ QpResult QpSolver::solve(const Mat& J, const Vec& f, const Mat& C, const Vec& lb
     return k < m ? C.row(k).dot(x) - lb[k] : ub[k - m] - C.row(k - m).dot(x);
   };
   auto bound = [&](int k) { return k < m ? lb[k] : ub[k - m]; };
+  row_norm_ = C.rowwise().norm();
 
   for (;;) {
-    // Step 1: the most violated inequality (scaled by its row norm).
+    // Step 1: the most violated inequality (scaled by its row norm), from one product C x.
+    cx_.noalias() = C * x;
     int p = -1;
     double worst = 0;
     for (int k = 0; k < 2 * m; ++k) {
       if (is_active_[static_cast<std::size_t>(k)] || std::isinf(bound(k))) continue;
       const int row = k < m ? k : k - m;
-      const double nrm = C.row(row).norm();
+      const double nrm = row_norm_[row];
       if (nrm == 0) continue;
-      const double s = slack(k) / nrm;
+      const double s = (k < m ? cx_[row] - lb[row] : ub[row] - cx_[row]) / nrm;
       const double tol = 1e-10 * (1 + std::abs(bound(k)) / nrm);
       if (s < -tol && s < worst) {
         worst = s;
@@ -164,8 +169,8 @@ QpResult QpSolver::solve(const Mat& J, const Vec& f, const Mat& C, const Vec& lb
         }
       // Full step: p becomes active.
       const double zn = z_.dot(np_);
-      const double t2 = std::abs(zn) > 1e-14 * std::max(1.0, np_.squaredNorm()) ? -slack(p) / zn
-                                                                               : kInf;
+      const double t2 =
+          std::abs(zn) > 1e-14 * std::max(1.0, np_.squaredNorm()) ? -slack(p) / zn : kInf;
       const double t = std::min(t1, t2);
       if (std::isinf(t)) {
         res.status = QpStatus::kInfeasible;

@@ -284,6 +284,13 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
   addChoice(mpc_, "mpc.disturbance_model", tr("Disturbance model"),
             {{tr("none (the thesis)"), "none"}, {tr("input step (offset-free)"), "input_step"}});
   addNumber(mpc_, "mpc.observer_pole");
+  addChoice(mpc_, "mpc.constraints.enabled", tr("Constraints"),
+            {{tr("off: closed form + tilt clip"), "false"}, {tr("on: QP (§13.6)"), "true"}});
+  addNumber(mpc_, "mpc.constraints.tilt");
+  addChoice(mpc_, "mpc.constraints.thrust", tr("Thrust bound"),
+            {{tr("rotor limits"), "rotor_limits"}, {tr("none"), "none"}});
+  addNumbers(mpc_, "mpc.constraints.move_rate");
+  addNumber(mpc_, "mpc.constraints.z_min");
 
   attitude_ = addGroup(tr("PD attitude loops (§4.2.2)"));
   addNumber(attitude_, "attitude.period");

@@ -12,6 +12,7 @@
 #include "quadtrack/dynamics.h"
 #include "quadtrack/esspc.h"
 #include "quadtrack/pid.h"
+#include "quadtrack/qp.h"
 #include "quadtrack/reference.h"
 #include "quadtrack/vehicle.h"
 
@@ -65,6 +66,25 @@ enum class DisturbanceModel {
 };
 const char* toString(DisturbanceModel d);
 
+/// Where U1 is bounded inside the constrained E-SSPC.
+enum class ThrustBound {
+  kRotorLimits,  ///< between the thrusts of omega_min and omega_max: 4 b W^2 (controllers' vehicle)
+  kNone,
+};
+const char* toString(ThrustBound t);
+
+/// The constrained E-SSPC (docs/model.md §13.6): the law becomes a QP over the hc moves.
+struct MpcConstraints {
+  bool enabled = false;  ///< false: the closed form (4.13)/(4.21) and the post-hoc tilt clip
+  /// |phi_r|, |theta_r| <= tilt, enforced inside the QP through (u_x, u_y); inf = none.
+  double tilt_rad = 0.3;
+  ThrustBound thrust = ThrustBound::kRotorLimits;
+  /// |change of the input per MPC sample|: [U1 in N, u_x and u_y]; inf = none.
+  Eigen::Vector2d move_rate = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+  /// Soft floor on the predicted height [m] (slack with an exact penalty); inf = none.
+  double z_min_m = std::numeric_limits<double>::infinity();
+};
+
 /// §4.2.1, §5.3: E-SSPC settings. Defaults: the trajectory-tracking tuning of §5.3.2 as read in
 /// docs/model.md §9 (Q per step, R per move, G terminal, each per state of the subsystem).
 struct MpcSettings {
@@ -83,6 +103,7 @@ struct MpcSettings {
   /// Pole of the disturbance observer per MPC sample, in [0, 1): the estimation error of a
   /// constant disturbance shrinks by this factor at every sample (0 = deadbeat).
   double observer_pole = 0.8;
+  MpcConstraints constraints;
 };
 
 /// The §5.3.1 set-point tuning (reading (ii) of docs/model.md §9).
@@ -106,6 +127,11 @@ struct ControlCounters {
   long asin_clips = 0;    ///< (4.24)/(4.25) arguments clipped to [-1, 1]
   long tilt_limited = 0;  ///< reference angles limited by tilt_limit
   long u1r_guards = 0;    ///< cos(theta) cos(phi) < 0.05 in (4.5)
+  // Constrained E-SSPC: one QP per subsystem and MPC sample.
+  long qp_solves = 0;
+  long qp_solved = 0, qp_iteration_limit = 0, qp_infeasible = 0;  ///< by status
+  long qp_iterations_max = 0;
+  long constraint_active_samples = 0;  ///< MPC samples with any constraint active
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -158,6 +184,8 @@ struct MpcMemory {
   Eigen::Vector4d x_xy_previous = Eigen::Vector4d::Zero();
   double u_z_previous = 0, beta_z_previous = 0, beta_xy_previous = 0;
   Eigen::Vector2d u_xy_previous = Eigen::Vector2d::Zero();
+  /// The (u_x, u_y) the held angles ask for (move-rate bounds of the constrained E-SSPC).
+  Eigen::Vector2d u_xy_applied = Eigen::Vector2d::Zero();
 };
 
 class MpcController {
@@ -179,8 +207,22 @@ class MpcController {
   Esspc<2, 1> z_;
   Esspc<4, 2> xy_;
   Pid roll_, pitch_, yaw_;
+  /// The constrained first moves (docs/model.md §13.6); return ũ(k|k) of each subsystem.
+  double constrainedZ(double beta, const Eigen::Vector2d& x, double U1r, double t,
+                      const ReferenceSettings& refs, bool printed, MpcMemory& mem,
+                      ControlCounters& counters, bool& active) const;
+  Eigen::Vector2d constrainedXy(double beta, const Eigen::Vector4d& x, const Eigen::Vector2d& uxy_r,
+                                double psi_r, bool printed, MpcMemory& mem,
+                                ControlCounters& counters, bool& active) const;
+  void countQp(const QpResult& r, const QpSolver& qp, int rows, ControlCounters& counters,
+               bool& active) const;
+
   // Work vectors for the as-printed reference vectors, sized in configure().
   mutable Eigen::VectorXd Xr_z_, Ur_z_, Xr_xy_, Ur_xy_;
+  // The QPs' work space (sized in configure(); no allocation per sample).
+  mutable QpSolver qp_z_, qp_xy_;
+  mutable Eigen::MatrixXd J_z_, C_z_, J_xy_, C_xy_, Jcore_z_;
+  mutable Eigen::VectorXd f_z_, lb_z_, ub_z_, sol_z_, f_xy_, lb_xy_, ub_xy_, sol_xy_, fcore_z_;
 };
 
 const char* toString(MpcReferenceMode m);

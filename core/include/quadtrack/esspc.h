@@ -83,6 +83,9 @@ class Esspc {
     TX_ = VtDinv * QH0.transpose();
     TG_ = VtDinv * GF0.transpose();
     TR_ = V.transpose() * d.asDiagonal();
+    QH0_ = QH0;
+    GF0_ = GF0;
+    DinvV_ = dinv.asDiagonal() * V;
     c_.resize(n);
     tmp_.resize(n);
   }
@@ -120,6 +123,23 @@ class Esspc {
     return M.partialPivLu().solve(rhs);
   }
 
+  /// The constrained problem of one sample (docs/model.md §13.6): the cost in the moves is
+  /// 1/2 u' H u + f' u with H = beta^2 S0 + R; returns a factor J with J J' = H^-1 (from the
+  /// eigendecomposition kept by configure(): O(n^2), no factorisation) and f for the zero
+  /// reference vectors.
+  void qpTerms(double beta, const StateVec& x, Mat& J, Vec& f) const {
+    J = DinvV_ * (beta * beta * lambda_.array() + 1.0).rsqrt().matrix().asDiagonal();
+    f.noalias() = beta * (K0_ * x);
+  }
+  /// ... with the reference vectors of (4.13)/(4.14).
+  void qpTerms(double beta, const StateVec& x, const Vec& Xr, const Vec& Ur, const StateVec& xr_hp,
+               Mat& J, Vec& f) const {
+    qpTerms(beta, x, J, f);
+    f.noalias() -= beta * (QH0_.transpose() * Xr);
+    f.noalias() -= beta * (GF0_.transpose() * xr_hp);
+    f -= r_.cwiseProduct(Ur);
+  }
+
   const Mat& P() const { return P_; }
   const Mat& H0() const { return H0_; }
   const StateMat& A() const { return A_; }
@@ -141,7 +161,8 @@ class Esspc {
   Vec lambda_;
   Eigen::Matrix<double, NU, Eigen::Dynamic> W_;
   Mat L_, TX_, TG_, TR_;
-  mutable Vec c_, tmp_;  // work vectors, sized once in configure()
+  Mat QH0_, GF0_, DinvV_;  // for the QP terms
+  mutable Vec c_, tmp_;    // work vectors, sized once in configure()
 };
 
 }  // namespace quadtrack

@@ -46,6 +46,10 @@ struct Summary {
   long rotor_clamp_count = 0;
   long asin_clips = 0;
   long tilt_limited = 0;
+  // Constrained E-SSPC (docs/model.md §13.6); all 0 without it.
+  long qp_solves = 0, qp_iterations_max = 0;
+  long qp_solved = 0, qp_iteration_limit = 0, qp_infeasible = 0;
+  double constraint_active_fraction = 0;  ///< MPC samples with a binding constraint / all
   long integrator_steps = 0;
   long integrator_rejected = 0;
   long integrator_evaluations = 0;

@@ -43,8 +43,8 @@ class QpSolver {
   QpResult solve(const Mat& J, const Vec& f, const Mat& C, const Vec& lb, const Vec& ub, Vec& x);
   /// The same from H itself (Cholesky H = L L', J = L^-T). Returns kInfeasible when H is not
   /// positive definite (an invariant violation for the callers in QuadTrack).
-  QpResult solveWithHessian(const Mat& H, const Vec& f, const Mat& C, const Vec& lb,
-                            const Vec& ub, Vec& x);
+  QpResult solveWithHessian(const Mat& H, const Vec& f, const Mat& C, const Vec& lb, const Vec& ub,
+                            Vec& x);
 
   /// Lagrange multipliers of the rows at the last solution (>= 0 on a lower bound, <= 0 on an
   /// upper bound, 0 when inactive): H x + f = C' lambda. For the KKT tests.
@@ -56,7 +56,7 @@ class QpSolver {
 
   int n_ = 0, m_ = 0, max_iter_ = -1;
   Mat J_, R_;
-  Vec d_, z_, r_, u_, lambda_, np_;
+  Vec d_, z_, r_, u_, lambda_, np_, row_norm_, cx_;
   std::vector<int> active_;  // signed row ids: +(i+1) lower bound of row i, -(i+1) upper
   std::vector<char> is_active_;
   Mat L_;  // Cholesky work for solveWithHessian
