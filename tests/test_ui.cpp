@@ -1472,3 +1472,51 @@ TEST(Desktop3D, TheReferenceIsDrawnOnTopAndThePathCanBeColouredByTimeOrError) {
   v->setPathColour(SceneView::PathColour::kSolid);
   EXPECT_EQ(v->flownColours().front(), solid.front());
 }
+
+TEST(DesktopWorld, TheDisturbancesDockEditsTheRealWorldAndTheWindIsDrawnAndExported) {
+  // Rotor lag, drag and a constant wind set in the Disturbances dock: the dock says what is in
+  // force, the run draws the wind as an arrow at the vehicle (the logged wind), and the CSV
+  // export carries the wind and rotor-command columns the headless run writes.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-setpoint")));
+  DisturbancePanel* d = w.disturbancePanel();
+  EXPECT_TRUE(d->summaryLabel()->text().contains(QStringLiteral("ideal world")));
+  EXPECT_FALSE(w.scene()->windArrowVisible());
+  ASSERT_NE(d->editor("vehicle.motor_time_constant"), nullptr);
+  d->editor("vehicle.motor_time_constant")->commitText(QStringLiteral("0.02"));
+  d->editor("vehicle.drag[0]")->commitText(QStringLiteral("0.3"));
+  d->editor("environment.wind.constant[1]")->commitText(QStringLiteral("2"));
+  d->editor("plant.mass")->commitText(QStringLiteral("1.1"));
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+  const Scenario& sc = w.model()->scenario();
+  EXPECT_EQ(sc.vehicle.motor_time_constant_s, 0.02);
+  EXPECT_EQ(sc.environment.wind_constant_mps, Eigen::Vector3d(0, 2, 0));
+  EXPECT_EQ(sc.plantVehicle().mass_kg, 1.1);
+  EXPECT_EQ(sc.vehicle.mass_kg, 1.0) << "the controllers keep the vehicle";
+  const QString summary = d->summaryLabel()->text();
+  EXPECT_TRUE(summary.contains(QStringLiteral("rotor lag")) &&
+              summary.contains(QStringLiteral("wind")) &&
+              summary.contains(QStringLiteral("1.1 kg")))
+      << summary.toStdString();
+  // "auto" goes back to the vehicle's value.
+  d->editor("plant.mass")->commitText(QStringLiteral("auto"));
+  EXPECT_TRUE(std::isnan(w.model()->scenario().plant.mass_kg));
+  EXPECT_EQ(d->editor("plant.mass")->field()->text(), QStringLiteral("auto"));
+  w.resetRun();
+  w.scene()->resize(400, 300);
+  ASSERT_TRUE(runToEnd(w));
+  EXPECT_TRUE(w.scene()->windArrowVisible());
+  EXPECT_EQ(w.scene()->windShown(), QVector3D(0, 2, 0));
+  EXPECT_TRUE(w.scene()->legendText().contains(QStringLiteral("wind 2.0 m/s")));
+  QTemporaryDir dir;
+  const QString path = dir.filePath(QStringLiteral("world.csv"));
+  ASSERT_TRUE(w.exportCsv(path).isEmpty());
+  QFile f(path);
+  ASSERT_TRUE(f.open(QIODevice::ReadOnly));
+  const QByteArray header = f.readLine().trimmed();
+  EXPECT_TRUE(
+      header.endsWith("U4,wind_x,wind_y,wind_z,omega_cmd1,omega_cmd2,omega_cmd3,omega_cmd4"))
+      << header.toStdString();
+}

@@ -280,6 +280,8 @@ void SceneView::buildStatic() {
   marker(QColor(0x2c, 0xa0, 0x2c), start_tf_);
   target_entity_ = marker(QColor(0xff, 0x8c, 0x1a), target_tf_);
   flown_line_ = std::make_unique<LineGeometry>(root_, QColor(0x10, 0x6e, 0xd8), true);
+  wind_line_ = std::make_unique<LineGeometry>(root_, QColor(0x94, 0x67, 0xbd), false);
+  wind_line_->entity()->setEnabled(false);
 
   // The vehicle: rotors 1/3 on the body x axis (1 at +x, the nose), 2/4 on y (4 at +y), as the
   // mixer (3.4) places them.
@@ -340,6 +342,11 @@ void SceneView::clear(const Scenario& sc) {
   setReference(sc);
   const InitialState& is = sc.initial_state;
   setPose(makeState(is.position_m, is.velocity_mps, is.euler_rad, is.euler_rates_radps));
+  // The wind arrow, when a wind model is on: the constant part until the first sample.
+  wind_on_ = sc.environment.windActive();
+  const Eigen::Vector3d& w = sc.environment.wind_constant_mps;
+  wind_ = toQ(w.x(), w.y(), w.z());
+  updateWindArrow();
   resetView();
   redraw();
 }
@@ -462,6 +469,9 @@ void SceneView::updateLegend() {
                     "<span style=\"color:#2ca02c\">●</span> start")
                      .arg(step, flown);
   if (has_target_) text += tr(" &nbsp; <span style=\"color:#ff8c1a\">●</span> target");
+  if (wind_on_)
+    text += tr(" &nbsp; <span style=\"color:#9467bd\">➝</span> wind %1 m/s")
+                .arg(static_cast<double>(wind_.length()), 0, 'f', 1);
   if (vehicle_scale_ > 1)
     text += tr(" &nbsp; vehicle drawn %1× size").arg(static_cast<double>(vehicle_scale_));
   legend_->setText(text);
@@ -504,7 +514,36 @@ void SceneView::append(const std::vector<Sample>& batch) {
     }
     path_dirty_ = true;
   }
-  if (!batch.empty()) setPose(batch.back().s);
+  if (!batch.empty()) {
+    setPose(batch.back().s);
+    if (wind_on_) {
+      const Eigen::Vector3d& w = batch.back().wind;
+      wind_ = toQ(w.x(), w.y(), w.z());
+      updateWindArrow();
+    }
+  }
+}
+
+bool SceneView::windArrowVisible() const {
+  return wind_line_->entity()->isEnabled();
+}
+
+void SceneView::updateWindArrow() {
+  // From the vehicle downwind: 0.5 m per m/s (times the vehicle's drawing scale), with a head of
+  // two strokes at +-25 degrees in the vertical plane of the arrow (or the x-z plane).
+  const float speed = wind_.length();
+  wind_line_->entity()->setEnabled(wind_on_ && speed > 1e-6f);
+  if (!wind_line_->entity()->isEnabled()) return;
+  const QVector3D dir = wind_ / speed;
+  const QVector3D tail = last_vehicle_;
+  const QVector3D tip = tail + dir * (0.5f * speed * vehicle_scale_);
+  QVector3D side = QVector3D::crossProduct(dir, QVector3D(0, 0, 1));
+  if (side.length() < 1e-3f) side = QVector3D(1, 0, 0);
+  side.normalize();
+  const float head = std::min(0.3f * vehicle_scale_, 0.35f * (tip - tail).length());
+  const QVector3D back = -dir * head * 0.906f, out = side * head * 0.423f;  // cos/sin 25 deg
+  wind_line_->setPoints({tail, tip, tip, tip + back + out, tip, tip + back - out});
+  updateLegend();
 }
 
 void SceneView::redraw() {

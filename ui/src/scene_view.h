@@ -114,6 +114,9 @@ class SceneView : public QWidget {
   QVector3D vehiclePosition() const { return last_vehicle_; }
   /// A dark or light background.
   void setDark(bool dark);
+  /// The wind at the vehicle as drawn (world frame, m/s; zero and hidden without a wind model).
+  QVector3D windShown() const { return wind_on_ ? wind_ : QVector3D(); }
+  bool windArrowVisible() const;
   /// The legend under the view ("grid 1 m, ..."), for tests.
   QString legendText() const;
 
@@ -155,6 +158,10 @@ class SceneView : public QWidget {
   std::unique_ptr<LineGeometry> axes_[3];
   std::unique_ptr<LineGeometry> reference_;
   std::unique_ptr<LineGeometry> flown_line_;
+  std::unique_ptr<LineGeometry> wind_line_;  // the wind arrow at the vehicle
+  bool wind_on_ = false;
+  QVector3D wind_;
+  void updateWindArrow();
   std::vector<QVector3D> flown_;
   std::vector<float> flown_t_, flown_e_;  // time and |e| of each flown point (NaN: no error)
   PathColour colouring_ = PathColour::kSolid;
