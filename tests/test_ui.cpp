@@ -1520,3 +1520,46 @@ TEST(DesktopWorld, TheDisturbancesDockEditsTheRealWorldAndTheWindIsDrawnAndExpor
       header.endsWith("U4,wind_x,wind_y,wind_z,omega_cmd1,omega_cmd2,omega_cmd3,omega_cmd4"))
       << header.toStdString();
 }
+
+TEST(DesktopWorld, ConstraintBoundsAreDrawnOnThePlotsTheyBound) {
+  // The constrained E-SSPC (docs/model.md §13.6): the tilt bound on the attitude plot (it
+  // bounds phi_ref and theta_ref), U1's bounds on a plot of U1, in degrees when angles are.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-setpoint")));
+  PlotPanel* p = w.plots();
+  for (int c = 0; c < p->chartCount(); ++c)
+    EXPECT_TRUE(p->boundSeries(c).empty()) << "no bounds without constraints";
+  ASSERT_TRUE(w.model()->edit("mpc.constraints.enabled", "true").empty());
+  ASSERT_TRUE(w.model()->edit("vehicle.omega_max", "300").empty());
+  p->addPlot({QStringLiteral("Thrust"), {QStringLiteral("U1")}});
+  auto values = [&](int c) {
+    std::vector<double> v;
+    for (QLineSeries* s : p->boundSeries(c))
+      v.push_back(s->at(0).y());
+    return v;
+  };
+  int attitude = -1, thrust = -1;
+  for (int c = 0; c < p->chartCount(); ++c) {
+    if (p->plots()[c].signal_keys.contains(QStringLiteral("phi_ref"))) attitude = c;
+    if (p->plots()[c].signal_keys.contains(QStringLiteral("U1"))) thrust = c;
+  }
+  ASSERT_GE(attitude, 0);
+  ASSERT_GE(thrust, 0);
+  // One bound per key of the plot (phi_ref and theta_ref share the value): four lines.
+  const std::vector<double> tilt = values(attitude);
+  ASSERT_EQ(tilt.size(), 4u);
+  EXPECT_DOUBLE_EQ(tilt[0], -0.3);
+  EXPECT_DOUBLE_EQ(tilt[1], 0.3);
+  const std::vector<double> u1 = values(thrust);
+  ASSERT_EQ(u1.size(), 2u);
+  EXPECT_DOUBLE_EQ(u1[0], 0.0);
+  EXPECT_NEAR(u1[1], 4 * 54.2e-6 * 300 * 300, 1e-9);
+  p->setAnglesInDegrees(true);
+  EXPECT_NEAR(values(attitude)[1], 0.3 * 180 / M_PI, 1e-9);
+  // Off again: the lines go.
+  ASSERT_TRUE(w.model()->edit("mpc.constraints.enabled", "false").empty());
+  for (int c = 0; c < p->chartCount(); ++c)
+    EXPECT_TRUE(p->boundSeries(c).empty());
+}

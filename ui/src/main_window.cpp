@@ -521,8 +521,45 @@ void MainWindow::openInitialScenario() {
   if (!openScenario(last)) openScenario(QStringLiteral("mpc-circle"));
 }
 
+namespace {
+/// What a constrained E-SSPC keeps within bounds, for the plots (docs/model.md §13.6).
+std::vector<PlotPanel::Bound> constraintBounds(const Scenario& sc) {
+  std::vector<PlotPanel::Bound> out;
+  const MpcConstraints& k = sc.mpc.constraints;
+  if (sc.controller != ControllerType::kMpc || !k.enabled) return out;
+  if (std::isfinite(k.tilt_rad)) {
+    const QString label = QObject::tr("tilt bound ±%1 rad").arg(k.tilt_rad);
+    out.push_back({QStringLiteral("phi_ref"), -k.tilt_rad, k.tilt_rad, label});
+    out.push_back({QStringLiteral("theta_ref"), -k.tilt_rad, k.tilt_rad, label});
+  }
+  if (k.thrust == ThrustBound::kRotorLimits) {
+    const VehicleParams& v = sc.vehicle;
+    out.push_back({QStringLiteral("U1"), 4 * v.thrust_coeff * v.omega_min_radps * v.omega_min_radps,
+                   4 * v.thrust_coeff * v.omega_max_radps * v.omega_max_radps,
+                   QObject::tr("U1 bounds")});
+  }
+  if (std::isfinite(k.z_min_m))
+    out.push_back({QStringLiteral("z"), k.z_min_m, std::numeric_limits<double>::infinity(),
+                   QObject::tr("z_min (soft)")});
+  return out;
+}
+
+bool sameBounds(const std::vector<PlotPanel::Bound>& a, const std::vector<PlotPanel::Bound>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (a[i].key != b[i].key || a[i].lo != b[i].lo || a[i].hi != b[i].hi) return false;
+  return true;
+}
+}  // namespace
+
+void MainWindow::updateBounds(const Scenario& sc) {
+  std::vector<PlotPanel::Bound> b = constraintBounds(sc);
+  if (!sameBounds(b, plots_->bounds())) plots_->setBounds(std::move(b));
+}
+
 void MainWindow::onScenarioReplaced() {
   const Scenario sc = model_.scenario();
+  updateBounds(sc);
   store_.clear();
   plots_->clear(sc);
   scene_->clear(sc);
@@ -545,6 +582,7 @@ void MainWindow::onValueChanged(const QString& path) {
   controller_panel_->refreshAll();
   disturbance_panel_->refreshAll();
   const Scenario sc = model_.scenario();
+  updateBounds(sc);
   if (instant_) {
     requestInstantRun();
     return;

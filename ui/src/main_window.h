@@ -170,6 +170,8 @@ class MainWindow : public QMainWindow {
   QString layoutKey(const QString& what) const;
   bool persist_layout_ = true;
   void onScenarioReplaced();
+  /// The constraint bounds of the description on the plots.
+  void updateBounds(const Scenario& sc);
   void onValueChanged(const QString& path);
   void onSamplesReady();
   void updateTitle();

@@ -407,6 +407,7 @@ void PlotPanel::rebuild() {
   signals_.clear();
   markers_.clear();
   overlay_series_.clear();
+  bound_series_.clear();
   // Two plots per row (one plot fills the panel); stretch keeps the rows equal.
   for (int r = 0; r < grid_->rowCount(); ++r)
     grid_->setRowStretch(r, 0);
@@ -529,6 +530,44 @@ void PlotPanel::buildChart(int i) {
   m->attachAxis(y);
   markers_.push_back(m);
   showInLegend(chart, m, false);
+
+  // Bounds of the signals shown here: dashed dark-red lines, one legend entry per label.
+  QStringList labelled;
+  for (const Bound& b : bounds_) {
+    if (!spec.signal_keys.contains(b.key)) continue;
+    const SignalInfo* info = findSignal(b.key.toStdString());
+    const double k = degrees_ && info && isAngular(*info) ? 180.0 / std::numbers::pi : 1.0;
+    bool first = !labelled.contains(b.label);
+    labelled << b.label;
+    for (double v : {b.lo, b.hi}) {
+      if (!std::isfinite(v)) continue;
+      auto* line = new QLineSeries;
+      line->setName(b.label);
+      QPen pen(QColor(0xa0, 0x1e, 0x1e), 1.0);
+      pen.setStyle(Qt::DashDotLine);
+      line->setPen(pen);
+      line->append(0, v * k);
+      line->append(std::max(duration_, 1e-3), v * k);
+      chart->addSeries(line);
+      line->attachAxis(x);
+      line->attachAxis(y);
+      showInLegend(chart, line, first);
+      first = false;
+      bound_series_.emplace_back(i, line);
+    }
+  }
+}
+
+void PlotPanel::setBounds(std::vector<Bound> bounds) {
+  bounds_ = std::move(bounds);
+  rebuild();
+}
+
+std::vector<QLineSeries*> PlotPanel::boundSeries(int i) const {
+  std::vector<QLineSeries*> out;
+  for (const auto& [c, s] : bound_series_)
+    if (c == i) out.push_back(s);
+  return out;
 }
 
 void PlotPanel::addSignal(int c, const SignalInfo& info, const QColor& color) {
@@ -749,6 +788,12 @@ void PlotPanel::redraw() {
       markers_[c]->replace(
           QList<QPointF>{{diverged_t_, yaxes_[c]->min()}, {diverged_t_, yaxes_[c]->max()}});
     }
+  }
+  // Bounds span the time axis as it is now.
+  for (const auto& [c, line] : bound_series_) {
+    const double v = line->at(0).y();
+    if (line->at(1).x() != xaxes_[c]->max() || line->at(0).x() != xaxes_[c]->min())
+      line->replace(QList<QPointF>{{xaxes_[c]->min(), v}, {xaxes_[c]->max(), v}});
   }
 }
 

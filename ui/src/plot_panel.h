@@ -141,6 +141,18 @@ class PlotPanel : public QWidget {
   void setOverlays(const std::vector<Overlay>& overlays);
   int overlaySeriesCount() const { return static_cast<int>(overlay_series_.size()); }
 
+  /// Bounds a constrained controller keeps (docs/model.md §13.6), drawn as dashed horizontal
+  /// lines on every plot that shows the signal `key` (lo or hi may be infinite: one line).
+  struct Bound {
+    QString key;
+    double lo, hi;
+    QString label;
+  };
+  void setBounds(std::vector<Bound> bounds);
+  const std::vector<Bound>& bounds() const { return bounds_; }
+  /// The bound lines of chart i (for tests).
+  std::vector<QLineSeries*> boundSeries(int i) const;
+
   /// Angles in degrees or radians (View -> Angles in degrees): the attitude plot, its axis title
   /// and its readouts; the stored history is re-read, nothing is re-simulated.
   void setAnglesInDegrees(bool on);
@@ -210,6 +222,8 @@ class PlotPanel : public QWidget {
     double lo, hi;
   };
   std::vector<OverlaySeries> overlay_series_;
+  std::vector<Bound> bounds_;
+  std::vector<std::pair<int, QLineSeries*>> bound_series_;
   std::vector<Overlay> overlays_;  // what the crosshair reads of the pinned runs
   const SampleStore* store_ = nullptr;
   double duration_ = 1;
