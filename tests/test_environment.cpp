@@ -542,3 +542,29 @@ TEST(ConstrainedMpc, ASoftFloorKeepsThePredictedHeightUp) {
   EXPECT_GT(lowest, 1.45);
   EXPECT_NEAR(floored.log().back().s[ix::z], 1.5, 0.05);
 }
+
+TEST(LiveWorld, NoiseAndWindTurnedOnDuringARunTakeEffectAtTheNextTick) {
+  // From the ideal world mid-run: sensor noise and a constant wind with drag (live fields), as
+  // the window's sliders send them. The run goes on, and the change shows from its tick on.
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 4;
+  s.vehicle.drag_Nspm = {0.3, 0.3, 0.3};  // drag on from the start, wind not yet
+  Simulation sim(s);
+  ASSERT_EQ(sim.advance(1000), RunStatus::kRunning);
+  Scenario edited = s;
+  edited.sensors.noise_position_m = 0.01;
+  edited.environment.wind_constant_mps = {3, 0, 0};
+  ASSERT_TRUE(sim.scheduleUpdate(edited).empty());
+  ASSERT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
+  const std::vector<Sample>& log = sim.log();
+  const Sample& before = log[50];  // t = 0.5 s
+  const Sample& after = log.back();
+  EXPECT_EQ(before.meas, before.s);
+  EXPECT_EQ(before.wind, Eigen::Vector3d::Zero());
+  EXPECT_NE(after.meas[ix::x], after.s[ix::x]);
+  EXPECT_EQ(after.wind, Eigen::Vector3d(3, 0, 0));
+  // The same run without the edit differs (the wind pushes along x).
+  Simulation calm(s);
+  ASSERT_EQ(calm.run(), RunStatus::kFinished);
+  EXPECT_GT(std::abs(after.s[ix::vx] - calm.log().back().s[ix::vx]), 1e-3);
+}

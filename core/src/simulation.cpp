@@ -46,17 +46,29 @@ System::System(const Scenario& sc) : sc_(sc) {
 }
 
 void System::update(const Scenario& sc, bool controllers) {
+  const bool wind_changed =
+      !(sc.environment.wind_constant_mps == sc_.environment.wind_constant_mps);
   sc_ = sc;
-  if (controllers) build();
+  if (controllers) {
+    build();
+  } else if (wind_changed) {
+    // The constant wind is read at every tick (a live change needs no controller rebuild), but
+    // it decides whether the plant is the ideal one and orients the turbulence.
+    buildPlant();
+  }
+}
+
+void System::buildPlant() {
+  ideal_ = sc_.idealPlant();
+  plant_ = ideal_ ? sc_.vehicle : sc_.plantVehicle();
+  coeffs_ = RigidBodyCoefficients(plant_);
+  wind_ = WindField(sc_.environment);
 }
 
 void System::build() {
   Ts_ = sc_.controllerPeriod();
   n_mpc_ = ratio(sc_.mpc.dt_s, Ts_);
-  ideal_ = sc_.idealPlant();
-  plant_ = ideal_ ? sc_.vehicle : sc_.plantVehicle();
-  coeffs_ = RigidBodyCoefficients(plant_);
-  wind_ = WindField(sc_.environment);
+  buildPlant();
   switch (sc_.controller) {
     case ControllerType::kPid:
       pid_.configure(sc_.pid, sc_.vehicle);
@@ -158,7 +170,8 @@ void Simulation::reset() {
     ctx_.omega[i] = std::clamp(w, pv.omega_min_radps, pv.omega_max_radps);
   }
   sys_.wind().start(ctx_.turbulence);
-  if (sc.sensors.active()) ctx_.sensors.reset(sc.sensors, sys_.Ts(), ctx_.x);
+  // Always sized (one state without a delay): noise may be turned on during the run.
+  ctx_.sensors.reset(sc.sensors, sys_.Ts(), ctx_.x);
   n_turb_ = ratio(sc.environment.turbulence.sample_time_s, sys_.Ts());
 
   events_ = sc.eventsByTime();

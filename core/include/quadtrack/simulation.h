@@ -101,6 +101,7 @@ class System {
 
  private:
   void build();
+  void buildPlant();  ///< the simulated vehicle, its coefficients and the wind
   Scenario sc_;
   double Ts_ = 1e-3;
   long n_mpc_ = 1;
