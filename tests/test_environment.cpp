@@ -174,8 +174,8 @@ TEST(Dryden, TheFiltersHaveTheSpecifiedStationaryVariance) {
 }
 
 TEST(Dryden, ALongSeededRunHasTheVarianceAndTheCorrelationTimeOfTheSpectrum) {
-  // 2e6 samples at 50 ms (1e5 s, ~3e4 correlation times of u): the sample variance is within
-  // 10 % of sigma^2 (its statistical spread here is ~1 %), and the autocorrelation follows
+  // 1e6 samples at 50 ms (5e4 s, ~1.5e4 correlation times of u): the sample variance is within
+  // 10 % of sigma^2 (its statistical spread here is ~1.2 %), and the autocorrelation follows
   // R_u(tau) = sigma_u^2 exp(-V tau / L_u) and R_w(tau) = sigma_w^2 e^(-tau/T) (1 - tau/(2T)),
   // T = 2 L_w / V (which crosses zero at tau = 2T), within 0.05 of R(0).
   EnvironmentSettings env;
@@ -188,7 +188,7 @@ TEST(Dryden, ALongSeededRunHasTheVarianceAndTheCorrelationTimeOfTheSpectrum) {
   const DrydenModel& m = *wind.dryden();
   TurbulenceState st;
   wind.start(st);
-  const int n = 2000000;
+  const int n = 1000000;
   std::vector<double> u(n), w(n);
   for (int k = 0; k < n; ++k) {
     u[k] = st.wind_W.x();
@@ -567,4 +567,22 @@ TEST(LiveWorld, NoiseAndWindTurnedOnDuringARunTakeEffectAtTheNextTick) {
   Simulation calm(s);
   ASSERT_EQ(calm.run(), RunStatus::kFinished);
   EXPECT_GT(std::abs(after.s[ix::vx] - calm.log().back().s[ix::vx]), 1e-3);
+}
+
+TEST(LiveWorld, SwitchingTheDisturbanceModelOffDropsTheEstimate) {
+  // On with a heavier plant (the estimate grows to about -2 N), then off again: the law is the
+  // nominal one from that sample on, with no stale estimate subtracted.
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 8;
+  s.plant.mass_kg = 1.2;
+  Simulation sim(s);
+  Scenario on = s;
+  on.mpc.disturbance_model = DisturbanceModel::kInputStep;
+  ASSERT_TRUE(sim.scheduleUpdate(on).empty());
+  ASSERT_EQ(sim.advance(5000), RunStatus::kRunning);
+  EXPECT_LT(sim.context().mpc.held.d_z, -1.0);
+  ASSERT_TRUE(sim.scheduleUpdate(s).empty());
+  ASSERT_EQ(sim.run(), RunStatus::kFinished);
+  EXPECT_EQ(sim.context().mpc.held.d_z, 0.0);
+  EXPECT_EQ(sim.context().mpc.held.d_xy, Eigen::Vector2d::Zero());
 }

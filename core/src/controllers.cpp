@@ -325,7 +325,11 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   // constant d. B0 acts on the velocities only, so the velocity innovation (measured minus
   // predicted) over beta is the disturbance that explains it; the estimate moves towards it by
   // 1 - p per sample, and its error shrinks by the pole p at every sample.
-  if (s_.disturbance_model == DisturbanceModel::kInputStep && mem.has_previous) {
+  if (s_.disturbance_model == DisturbanceModel::kNone) {
+    // Without the model there is no estimate (also after a live switch away from it).
+    mem.held.d_z = 0;
+    mem.held.d_xy.setZero();
+  } else if (mem.has_previous) {
     const double gain = 1 - s_.observer_pole;
     if (mem.beta_z_previous != 0) {
       const double v_pred =
