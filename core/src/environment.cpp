@@ -108,6 +108,11 @@ void step(const ShapingFilter& f, Eigen::Vector2d& x, Rng& rng) {
   x = f.Phi * x + f.L_Q * n;
 }
 
+/// The three filter outputs along their world-frame directions.
+Eigen::Vector3d windOf(const DrydenModel& m, const TurbulenceState& st) {
+  return output(m.u, st.xu) * m.e_u + output(m.v, st.xv) * m.e_v + output(m.w, st.xw) * m.e_w;
+}
+
 void draw(const ShapingFilter& f, Eigen::Vector2d& x, Rng& rng) {
   if (f.n == 1) {
     x(0) = f.L_P(0, 0) * rng.normal();
@@ -224,8 +229,7 @@ void WindField::start(TurbulenceState& st) const {
   draw(dryden_.u, st.xu, st.rng);
   draw(dryden_.v, st.xv, st.rng);
   draw(dryden_.w, st.xw, st.rng);
-  st.wind_W = output(dryden_.u, st.xu) * dryden_.e_u + output(dryden_.v, st.xv) * dryden_.e_v +
-              output(dryden_.w, st.xw) * dryden_.e_w;
+  st.wind_W = windOf(dryden_, st);
 }
 
 void WindField::advance(TurbulenceState& st) const {
@@ -233,8 +237,7 @@ void WindField::advance(TurbulenceState& st) const {
   step(dryden_.u, st.xu, st.rng);
   step(dryden_.v, st.xv, st.rng);
   step(dryden_.w, st.xw, st.rng);
-  st.wind_W = output(dryden_.u, st.xu) * dryden_.e_u + output(dryden_.v, st.xv) * dryden_.e_v +
-              output(dryden_.w, st.xw) * dryden_.e_w;
+  st.wind_W = windOf(dryden_, st);
 }
 
 Eigen::Vector3d WindField::gustsAt(double t) const {
