@@ -188,6 +188,9 @@ int main(int argc, char** argv) {
     world.sensors.noise_rates_radps = 0.005;
     world.sensors.delay_s = 0.005;
     world.plant.mass_kg = world.vehicle.mass_kg * 1.1;
+    // ... flown by the offset-free, constrained E-SSPC (tilt and thrust bounds in the QP).
+    world.mpc.disturbance_model = DisturbanceModel::kInputStep;
+    world.mpc.constraints.enabled = true;
     std::vector<double> ideal_ms, world_ms;
     long world_evals = 0;
     RunStatus world_status = RunStatus::kRunning;
@@ -206,7 +209,8 @@ int main(int argc, char** argv) {
     }
     const double ideal = percentile(ideal_ms, 0.5), real = percentile(world_ms, 0.5);
     std::printf(
-        "\nreal world on (rotor lag, drag, wind, gust, Dryden, noise, delay, +10 %% mass)\n");
+        "\nreal world on (rotor lag, drag, wind, gust, Dryden, noise, delay, +10 %% mass; "
+        "offset-free constrained E-SSPC)\n");
     std::printf("  wall time        median %8.2f ms   ideal %8.2f ms   ratio %.2fx (goal <= 3x)\n",
                 real, ideal, real / ideal);
     std::printf("  integrator       %ld evaluations per run, %s\n", world_evals,
@@ -324,13 +328,15 @@ int main(int argc, char** argv) {
       c.mpc.tilt_limit_rad = std::numeric_limits<double>::infinity();
       c.mpc.constraints.enabled = true;
       c.vehicle.omega_max_radps = 300;
-      std::vector<double> all, active;
+      std::vector<double> all;
+      LatencyHistogram qp;
       long iters = 0;
       for (int r = 0; r < repeats; ++r) {
         Simulation sim(c);
         sim.run();
         const auto& ns = sim.mpcSolveNs();
         all.insert(all.end(), ns.begin(), ns.end());
+        qp.merge(sim.qpSolveTimes());
         iters = std::max(iters, sim.counters().qp_iterations_max);
         if (r == 0)
           std::printf(
@@ -340,10 +346,13 @@ int main(int argc, char** argv) {
               sim.counters().constraint_active_samples, sim.counters().mpc_steps);
       }
       std::printf(
-          "  MPC sample with both QPs: p50 %7.2f us   p99 %7.2f us   max %7.2f us "
-          "(goal p99 <= 20 us per QP); at most %ld QP iterations\n",
-          percentile(all, 0.5) * 1e-3, percentile(all, 0.99) * 1e-3,
-          *std::max_element(all.begin(), all.end()) * 1e-3, iters);
+          "  QP solve (box solver, warm-started), %lld solves: p50 %6.2f us   p99 %6.2f us   "
+          "max %6.2f us (goal p99 <= 20 us); at most %ld iterations\n",
+          static_cast<long long>(qp.count()), qp.quantileNs(0.5) * 1e-3, qp.quantileNs(0.99) * 1e-3,
+          qp.maxNs() * 1e-3, iters);
+      std::printf("  MPC sample with both QPs: p50 %7.2f us   p99 %7.2f us   max %7.2f us\n",
+                  percentile(all, 0.5) * 1e-3, percentile(all, 0.99) * 1e-3,
+                  *std::max_element(all.begin(), all.end()) * 1e-3);
     }
 
     // The x-y subsystem alone: precomputed fast path vs building H and solving each time.

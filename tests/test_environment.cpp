@@ -522,6 +522,65 @@ TEST(ConstrainedMpc, ThrustAndMoveRateBoundsHold) {
   EXPECT_GT(sim.counters().constraint_active_samples, 0);
 }
 
+TEST(ConstrainedMpc, TheBoxSolverEqualsTheDualMethod) {
+  // Tilt and thrust bounds only take the warm-started box solver (qp.h); a move-rate bound so
+  // wide that it never binds takes the dual method on the same problem. The two flights agree
+  // to 1e-9 m over the set point's 20 s (both solve the same strictly convex QPs to rounding).
+  Scenario s = *preset("mpc-setpoint");
+  s.mpc.tilt_limit_rad = std::numeric_limits<double>::infinity();
+  s.mpc.constraints.enabled = true;
+  s.vehicle.omega_max_radps = 300;
+  Simulation box(s);
+  ASSERT_EQ(box.run(), RunStatus::kFinished) << box.reason();
+  s.mpc.constraints.move_rate = {1e6, 1e6};
+  Simulation dual(s);
+  ASSERT_EQ(dual.run(), RunStatus::kFinished) << dual.reason();
+  double worst = 0;
+  for (std::size_t i = 0; i < box.log().size(); ++i)
+    for (int k : {ix::x, ix::y, ix::z})
+      worst = std::max(worst, std::abs(box.log()[i].s[k] - dual.log()[i].s[k]));
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_GT(box.counters().constraint_active_samples, 0) << "the bounds bind";
+  EXPECT_EQ(box.counters().qp_solved, box.counters().qp_solves);
+  EXPECT_EQ(box.qpSolveTimes().count(), box.counters().qp_solves) << "every solve is timed";
+  const Summary sum = summarize(box, 0);
+  EXPECT_GT(sum.qp_solve_p99_us, 0);
+  EXPECT_LE(sum.qp_solve_p50_us, sum.qp_solve_p99_us);
+  EXPECT_LE(sum.qp_solve_p99_us, sum.qp_solve_max_us * (1 + 1e-9));
+}
+
+TEST(ConstrainedMpc, AnInfeasibleMoveRateIsSoftenedNotIgnored) {
+  // Climbing with U1 changing by at most 0.5 N per sample, U1 is 16.4 N at t = 0.2 s; then the
+  // rotors' limit drops from 300 to 250 rad/s (U1 <= 4 b 250^2 = 13.6 N) at t = 0.3 s: no move
+  // meets both bounds, so the QP is solved again without the move rate (the physical bound
+  // wins), counted as "softened", and U1 is inside the new box from that sample on.
+  Scenario s = *preset("mpc-setpoint");
+  s.duration_s = 5;
+  s.vehicle.omega_max_radps = 300;
+  s.mpc.constraints.enabled = true;
+  s.mpc.constraints.move_rate = {0.5, 0.2};
+  s.events.push_back({0.3, {{"vehicle.omega_max", "250"}}});
+  Simulation sim(s);
+  const long per_sample = std::lround(s.mpc.dt_s / s.attitude.period_s);
+  const double t_max = 4 * s.vehicle.thrust_coeff * 250 * 250;
+  std::vector<std::pair<double, double>> u1;  // (t of the sample, U1)
+  sim.advance(1);
+  u1.emplace_back(0.0, sim.context().mpc.held.U1);
+  while (sim.advance(per_sample) == RunStatus::kRunning)
+    u1.emplace_back(sim.time() - s.attitude.period_s, sim.context().mpc.held.U1);
+  ASSERT_EQ(sim.status(), RunStatus::kFinished) << sim.reason();
+  EXPECT_GE(sim.counters().qp_softened, 1);
+  EXPECT_EQ(sim.counters().qp_infeasible, 0);
+  int jumps = 0;
+  for (std::size_t i = 0; i < u1.size(); ++i) {
+    if (u1[i].first > 0.3 - 1e-9) {
+      EXPECT_LE(u1[i].second, t_max + 1e-9) << "t " << u1[i].first;
+    }
+    if (i > 0 && std::abs(u1[i].second - u1[i - 1].second) > 0.5 + 1e-9) ++jumps;
+  }
+  EXPECT_EQ(jumps, 1) << "the move rate gives way once, at the event";
+}
+
 TEST(ConstrainedMpc, ASoftFloorKeepsThePredictedHeightUp) {
   // Down from 3 m to a set point at 0.5 m with a floor at 1.5 m: the vehicle stops near the
   // floor (a soft constraint: within a few centimetres) instead of reaching 0.5 m.

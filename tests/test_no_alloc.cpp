@@ -2,6 +2,8 @@
 // "no allocation inside a step", cf. Drake's limit-malloc tests).
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -89,4 +91,19 @@ TEST(NoAlloc, EveryRealWorldOptionOnDoesNotAllocateEither) {
   const long before = g_allocations.load();
   EXPECT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
   EXPECT_EQ(g_allocations.load() - before, 0);
+}
+
+TEST(NoAlloc, TheWarmStartedBoxQpDoesNotAllocate) {
+  // Tilt and thrust bounds only (the box solver, whose warm start lives in the context): its
+  // active sets are sized at the first sample, then reused.
+  Scenario sc = *preset("mpc-setpoint");
+  sc.mpc.tilt_limit_rad = std::numeric_limits<double>::infinity();
+  sc.mpc.constraints.enabled = true;
+  sc.vehicle.omega_max_radps = 300;
+  Simulation sim(sc);
+  sim.advance(1);
+  const long before = g_allocations.load();
+  EXPECT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_GT(sim.counters().constraint_active_samples, 0);
 }

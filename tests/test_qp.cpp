@@ -6,10 +6,12 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
 
+#include "quadtrack/latency.h"
 #include "quadtrack/qp.h"
 
 using namespace quadtrack;
@@ -191,4 +193,172 @@ TEST(Qp, AnyFactorOfTheInverseHessianGivesTheSameSolution) {
   ASSERT_EQ(qp.solveWithHessian(in.H, in.f, in.C, in.lb, in.ub, a).status, QpStatus::kSolved);
   ASSERT_EQ(qp.solve(J, in.f, in.C, in.lb, in.ub, b).status, QpStatus::kSolved);
   EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-10);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bounds only: the primal active-set solver (BoxQpSolver), checked against the dual method on
+// C = I, the KKT conditions, a brute force, and for what its warm start promises.
+
+namespace {
+/// A random box QP: the unconstrained minimum lies outside the box in many coordinates (f is
+/// large against the box), some bounds one-sided or absent.
+Instance randomBox(std::mt19937& rng, int n) {
+  Instance in = randomInstance(rng, n, n);
+  in.C = Mat::Identity(n, n);
+  std::uniform_real_distribution<double> U(0.05, 1.0);
+  for (int i = 0; i < n; ++i) {
+    in.lb[i] = -U(rng);
+    in.ub[i] = U(rng);
+    if (i % 5 == 1) in.lb[i] = -kInf;
+    if (i % 5 == 2) in.ub[i] = kInf;
+    if (i % 7 == 3) in.lb[i] = in.ub[i] = 0.25;  // fixed
+  }
+  return in;
+}
+}  // namespace
+
+TEST(BoxQp, RandomInstancesEqualTheDualMethodAndMeetKkt) {
+  // 300 instances of n = 4..36 (36 = the x-y subsystem's moves at hc = 18). Tolerances: the
+  // two methods solve the same strictly convex problem, so they agree to rounding (1e-9);
+  // stationarity H x + f = lambda holds to 1e-9 and complementarity exactly (a free variable
+  // has no multiplier, a held one sits at its bound).
+  std::mt19937 rng(11);
+  QpSolver dual;
+  BoxQpSolver box;
+  for (int trial = 0; trial < 300; ++trial) {
+    const int n = 4 + trial % 33;
+    const Instance in = randomBox(rng, n);
+    Vec xd(n), xb = Vec::Zero(n);
+    ASSERT_EQ(dual.solveWithHessian(in.H, in.f, in.C, in.lb, in.ub, xd).status, QpStatus::kSolved);
+    BoxQpSolver::ActiveSet active;
+    const QpResult r = box.solve(in.H, in.f, in.lb, in.ub, xb, active);
+    ASSERT_EQ(r.status, QpStatus::kSolved) << "trial " << trial;
+    EXPECT_LT((xb - xd).cwiseAbs().maxCoeff(), 1e-9) << "trial " << trial;
+    const Vec g = in.H * xb + in.f;
+    EXPECT_LT((g - box.multipliers()).cwiseAbs().maxCoeff(), 1e-9) << "trial " << trial;
+    for (int i = 0; i < n; ++i) {
+      EXPECT_GE(xb[i], in.lb[i]);
+      EXPECT_LE(xb[i], in.ub[i]);
+      if (active[i] == 0) {
+        EXPECT_EQ(box.multipliers()[i], 0);
+      } else {
+        EXPECT_EQ(xb[i], active[i] < 0 ? in.lb[i] : in.ub[i]);
+        if (in.lb[i] != in.ub[i]) {
+          if (active[i] < 0) {
+            EXPECT_GE(box.multipliers()[i], -1e-9) << "trial " << trial << " i " << i;
+          } else {
+            EXPECT_LE(box.multipliers()[i], 1e-9) << "trial " << trial << " i " << i;
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(BoxQp, RandomSmallInstancesEqualABruteForceSolve) {
+  std::mt19937 rng(12);
+  BoxQpSolver box;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Instance in = randomBox(rng, 2 + trial % 4);
+    const Vec ref = bruteForce(in);
+    ASSERT_GT(ref.size(), 0);
+    Vec x = Vec::Zero(ref.size());
+    BoxQpSolver::ActiveSet active;
+    ASSERT_EQ(box.solve(in.H, in.f, in.lb, in.ub, x, active).status, QpStatus::kSolved);
+    EXPECT_LT((x - ref).cwiseAbs().maxCoeff(), 1e-9) << "trial " << trial;
+  }
+}
+
+TEST(BoxQp, AWarmStartChangesTheWorkNotTheAnswer) {
+  // From the solution's own active set: no iteration, the same active set and the same
+  // solution; from a wrong guess (every variable at its upper bound): the same after more
+  // iterations. "The same" is to rounding (1e-12 relative): the factor is updated along
+  // different paths.
+  std::mt19937 rng(13);
+  BoxQpSolver box;
+  for (int trial = 0; trial < 100; ++trial) {
+    const int n = 6 + trial % 31;
+    const Instance in = randomBox(rng, n);
+    Vec cold = Vec::Zero(n);
+    BoxQpSolver::ActiveSet a_cold;
+    const QpResult rc = box.solve(in.H, in.f, in.lb, in.ub, cold, a_cold);
+    ASSERT_EQ(rc.status, QpStatus::kSolved);
+    const double tol = 1e-12 * (1 + cold.cwiseAbs().maxCoeff()) * in.H.norm();
+
+    Vec warm = Vec::Zero(n);
+    BoxQpSolver::ActiveSet a_warm = a_cold;
+    const QpResult rw = box.solve(in.H, in.f, in.lb, in.ub, warm, a_warm);
+    EXPECT_EQ(rw.iterations, 0) << "trial " << trial;
+    EXPECT_EQ(a_warm, a_cold) << "trial " << trial;
+    EXPECT_LT((warm - cold).cwiseAbs().maxCoeff(), tol) << "trial " << trial;
+
+    Vec wrong = Vec::Zero(n);
+    BoxQpSolver::ActiveSet a_wrong = BoxQpSolver::ActiveSet::Ones(n);
+    const QpResult rr = box.solve(in.H, in.f, in.lb, in.ub, wrong, a_wrong);
+    ASSERT_EQ(rr.status, QpStatus::kSolved);
+    EXPECT_EQ(a_wrong, a_cold) << "trial " << trial;
+    EXPECT_LT((wrong - cold).cwiseAbs().maxCoeff(), tol) << "trial " << trial;
+  }
+}
+
+TEST(BoxQp, WithoutActiveBoundsItIsTheClosedForm) {
+  std::mt19937 rng(14);
+  const Instance in = randomInstance(rng, 12, 1);
+  const Vec x_star = -in.H.llt().solve(in.f);
+  const Vec lb = Vec::Constant(12, -1e3), ub = Vec::Constant(12, 1e3);
+  Vec x = Vec::Zero(12);
+  BoxQpSolver box;
+  BoxQpSolver::ActiveSet active;
+  const QpResult r = box.solve(in.H, in.f, lb, ub, x, active);
+  EXPECT_EQ(r.status, QpStatus::kSolved);
+  EXPECT_EQ(r.iterations, 0);
+  EXPECT_EQ(r.active, 0);
+  EXPECT_LT((x - x_star).cwiseAbs().maxCoeff(), 1e-12 * (1 + x_star.cwiseAbs().maxCoeff()));
+}
+
+TEST(BoxQp, AnEmptyBoxIsInfeasibleAndTheLimitReturnsAFeasiblePoint) {
+  std::mt19937 rng(15);
+  Instance in = randomBox(rng, 20);
+  BoxQpSolver box;
+  Vec x = Vec::Zero(20);
+  BoxQpSolver::ActiveSet active;
+  Vec lb = in.lb;
+  lb[4] = in.ub[4] + 0.1;
+  EXPECT_EQ(box.solve(in.H, in.f, lb, in.ub, x, active).status, QpStatus::kInfeasible);
+
+  // A cap of one change: not optimal, but every iterate of the primal method is in the box.
+  box.setIterationLimit(1);
+  active.resize(0);
+  x.setZero();
+  const QpResult r = box.solve(in.H, in.f, in.lb, in.ub, x, active);
+  ASSERT_EQ(r.status, QpStatus::kIterationLimit);
+  for (int i = 0; i < 20; ++i) {
+    EXPECT_GE(x[i], in.lb[i]);
+    EXPECT_LE(x[i], in.ub[i]);
+  }
+}
+
+TEST(LatencyHistogram, PercentilesAreWithinOnePercentOfTheOrderStatistics) {
+  // 1e5 log-normal durations around 5 us: the nearest-rank p50/p99 of the sorted sample and
+  // the histogram's agree within its 1 % bins; max is exact; merging two halves is the whole.
+  std::mt19937 rng(3);
+  std::lognormal_distribution<double> d(std::log(5000.0), 1.0);
+  std::vector<double> v(100000);
+  LatencyHistogram all, a, b;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    v[i] = d(rng);
+    all.add(v[i]);
+    (i % 2 ? a : b).add(v[i]);
+  }
+  a.merge(b);
+  std::vector<double> sorted = v;
+  std::sort(sorted.begin(), sorted.end());
+  for (double q : {0.5, 0.9, 0.99}) {
+    const double exact = sorted[static_cast<std::size_t>(std::ceil(q * v.size())) - 1];
+    EXPECT_NEAR(all.quantileNs(q), exact, 0.01 * exact) << q;
+    EXPECT_EQ(a.quantileNs(q), all.quantileNs(q)) << q;
+  }
+  EXPECT_EQ(all.maxNs(), sorted.back());
+  EXPECT_EQ(all.count(), 100000);
+  EXPECT_EQ(LatencyHistogram().quantileNs(0.5), 0);
 }

@@ -3,6 +3,7 @@
 #include <limits>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numbers>
 
@@ -168,19 +169,54 @@ void MpcController::configure(const MpcSettings& mpc, const AttitudeSettings& at
   ub_xy_.setConstant(4 * hc, kInf);
   sol_xy_.setZero(2 * hc);
   qp_xy_.reserve(2 * hc, 4 * hc);
+  // ... and the box solver's (bounds only).
+  H_z_.setZero(hc, hc);
+  lbb_z_.setZero(hc);
+  ubb_z_.setZero(hc);
+  solb_z_.setZero(hc);
+  box_z_.reserve(hc);
+  H_xy_.setZero(2 * hc, 2 * hc);
+  lbb_xy_.setZero(2 * hc);
+  ubb_xy_.setZero(2 * hc);
+  box_xy_.reserve(2 * hc);
 }
 
-void MpcController::countQp(const QpResult& r, const QpSolver& qp, int rows,
+void MpcController::countQp(const QpResult& r, const Eigen::VectorXd& multipliers, int rows,
                             ControlCounters& counters, bool& active) const {
   ++counters.qp_solves;
   counters.qp_solved += r.status == QpStatus::kSolved;
   counters.qp_iteration_limit += r.status == QpStatus::kIterationLimit;
   counters.qp_infeasible += r.status == QpStatus::kInfeasible;
+  counters.qp_softened += r.status == QpStatus::kSoftened;
   counters.qp_iterations_max = std::max<long>(counters.qp_iterations_max, r.iterations);
   // Binding: a row with a multiplier (the slack's own sign row does not count).
   for (int i = 0; i < rows; ++i)
-    active = active || qp.multipliers()[i] != 0;
+    active = active || multipliers[i] != 0;
 }
+
+bool MpcController::boxOnlyZ() const {
+  return std::isinf(s_.constraints.move_rate[0]) && !std::isfinite(s_.constraints.z_min_m);
+}
+bool MpcController::boxOnlyXy() const {
+  return std::isinf(s_.constraints.move_rate[1]);
+}
+
+namespace {
+/// The warm start of a box QP: last sample's active set shifted by one move (`per_move`
+/// variables), the last move repeated; a fresh (all free) guess when the size changed.
+void shiftActiveSet(BoxQpSolver::ActiveSet& a, int n, int per_move) {
+  if (a.size() != n) {
+    a.setZero(n);  // the first constrained sample, or hc changed
+    return;
+  }
+  for (int i = 0; i + per_move < n; ++i)
+    a[i] = a[i + per_move];
+}
+
+double nsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
 
 double MpcController::constrainedZ(double beta, const Eigen::Vector2d& x, double U1r, double t,
                                    const ReferenceSettings& refs, bool printed, MpcMemory& mem,
@@ -188,12 +224,6 @@ double MpcController::constrainedZ(double beta, const Eigen::Vector2d& x, double
   const MpcConstraints& k = s_.constraints;
   const int hc = s_.hc, hp = s_.hp;
   const bool floor = std::isfinite(k.z_min_m);
-  if (printed)
-    z_.qpTerms(beta, x, Xr_z_, Ur_z_, Xr_z_.tail<2>(), Jcore_z_, fcore_z_);
-  else
-    z_.qpTerms(beta, x, Jcore_z_, fcore_z_);
-  J_z_.topLeftCorner(hc, hc) = Jcore_z_;
-  f_z_.head(hc) = fcore_z_;
   // U1(j) = u(j) + U1r - d: the thrust box and the move rate in the moves u.
   const double offset = U1r - mem.held.d_z;
   const double b = v_.thrust_coeff;
@@ -201,6 +231,38 @@ double MpcController::constrainedZ(double beta, const Eigen::Vector2d& x, double
       k.thrust == ThrustBound::kNone ? -kInf : 4 * b * v_.omega_min_radps * v_.omega_min_radps;
   const double t_max =
       k.thrust == ThrustBound::kNone ? kInf : 4 * b * v_.omega_max_radps * v_.omega_max_radps;
+
+  if (boxOnlyZ()) {
+    // The thrust box alone: the primal solver on H itself, warm-started (docs/model.md §13.6).
+    z_.qpHessian(beta, H_z_);
+    if (printed)
+      z_.qpTerms(beta, x, Xr_z_, Ur_z_, Xr_z_.tail<2>(), Jcore_z_, fcore_z_);
+    else
+      z_.qpTerms(beta, x, Jcore_z_, fcore_z_);
+    lbb_z_.setConstant(t_min - offset);
+    ubb_z_.setConstant(t_max - offset);
+    shiftActiveSet(mem.qp_active_z, hc, 1);
+    solb_z_.setZero();
+    const auto t0 = std::chrono::steady_clock::now();
+    const QpResult res =
+        box_z_.solve(H_z_, fcore_z_, lbb_z_, ubb_z_, solb_z_, mem.qp_active_z, &Jcore_z_);
+    mem.qp_ns[0] = nsSince(t0);
+    countQp(res, box_z_.multipliers(), hc, counters, active);
+    // Every iterate is in the box, so an iteration limit still gives a usable (feasible) move;
+    // infeasible means H is not positive definite (an invariant violation): the plain law.
+    if (res.status == QpStatus::kInfeasible) {
+      return std::clamp(-(Jcore_z_ * (Jcore_z_.transpose() * fcore_z_))[0], t_min - offset,
+                        t_max - offset);
+    }
+    return solb_z_[0];
+  }
+
+  if (printed)
+    z_.qpTerms(beta, x, Xr_z_, Ur_z_, Xr_z_.tail<2>(), Jcore_z_, fcore_z_);
+  else
+    z_.qpTerms(beta, x, Jcore_z_, fcore_z_);
+  J_z_.topLeftCorner(hc, hc) = Jcore_z_;
+  f_z_.head(hc) = fcore_z_;
   const double rate = k.move_rate[0];
   C_z_.setZero();
   for (int j = 0; j < hc; ++j) {
@@ -236,9 +298,23 @@ double MpcController::constrainedZ(double beta, const Eigen::Vector2d& x, double
     lb_z_[2 * hc + hp] = 0;
     rows = 2 * hc + hp;  // the slack's sign row is not a constraint of the flight
   }
-  const QpResult res = qp_z_.solve(J_z_, f_z_, C_z_, lb_z_, ub_z_, sol_z_);
-  countQp(res, qp_z_, rows, counters, active);
-  if (res.status != QpStatus::kSolved) {
+  const auto t0 = std::chrono::steady_clock::now();
+  QpResult res = qp_z_.solve(J_z_, f_z_, C_z_, lb_z_, ub_z_, sol_z_);
+  if (res.status == QpStatus::kInfeasible && std::isfinite(rate)) {
+    // The move rate cannot be met inside the thrust box (e.g. the previous thrust lies outside
+    // a box that a live edit just narrowed): the physical bound wins, the move rate is relaxed.
+    for (int j = 0; j < hc; ++j) {
+      lb_z_[hc + j] = -kInf;
+      ub_z_[hc + j] = kInf;
+    }
+    const int first = res.iterations;
+    res = qp_z_.solve(J_z_, f_z_, C_z_, lb_z_, ub_z_, sol_z_);
+    res.iterations += first;
+    if (res.status == QpStatus::kSolved) res.status = QpStatus::kSoftened;
+  }
+  mem.qp_ns[0] = nsSince(t0);
+  countQp(res, qp_z_.multipliers(), rows, counters, active);
+  if (res.status != QpStatus::kSolved && res.status != QpStatus::kSoftened) {
     // Fallback: the unconstrained move, clipped to the thrust box.
     const double u = -(Jcore_z_ * (Jcore_z_.transpose() * fcore_z_))[0];
     return std::clamp(u, lb_z_[0], std::max(lb_z_[0], ub_z_[0]));
@@ -252,10 +328,6 @@ Eigen::Vector2d MpcController::constrainedXy(double beta, const Eigen::Vector4d&
                                              ControlCounters& counters, bool& active) const {
   const MpcConstraints& k = s_.constraints;
   const int hc = s_.hc;
-  if (printed)
-    xy_.qpTerms(beta, x, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>(), J_xy_, f_xy_);
-  else
-    xy_.qpTerms(beta, x, J_xy_, f_xy_);
   // u(j) = ũ(j) + o, o = u_r - d. The tilt bound on the rotated components (docs/model.md
   // §13.6): b = u_x sin psi - u_y cos psi = sin phi_r, |b| <= sin L; a = u_x cos psi +
   // u_y sin psi = cos phi_r sin theta_r, |a| <= sin L cos L, which keeps |theta_r| <= L.
@@ -264,18 +336,74 @@ Eigen::Vector2d MpcController::constrainedXy(double beta, const Eigen::Vector4d&
   const double L = k.tilt_rad;
   const double b_max = std::isfinite(L) ? std::sin(L) : kInf;
   const double a_max = std::isfinite(L) ? std::sin(L) * std::cos(L) : kInf;
+  const double oa = cp * o[0] + sp * o[1], ob = sp * o[0] - cp * o[1];
+
+  if (boxOnlyXy()) {
+    // The tilt bounds alone are a box in v = T u, T = [cos psi  sin psi; sin psi  -cos psi]
+    // per move (orthogonal and its own inverse): H_v = T H T, f_v = T f.
+    // J_v = T J (J J' = H^-1) gives the unconstrained start without a factorisation.
+    xy_.qpHessian(beta, H_xy_);
+    if (printed)
+      xy_.qpTerms(beta, x, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>(), J_xy_, f_xy_);
+    else
+      xy_.qpTerms(beta, x, J_xy_, f_xy_);
+    const int n = 2 * hc;
+    for (int j = 0; j < hc; ++j) {
+      const int ia = 2 * j, ib = 2 * j + 1;
+      // Rows, then columns, of the pair (ia, ib).
+      for (int c = 0; c < n; ++c) {
+        const double h0 = H_xy_(ia, c), h1 = H_xy_(ib, c);
+        H_xy_(ia, c) = cp * h0 + sp * h1;
+        H_xy_(ib, c) = sp * h0 - cp * h1;
+      }
+      for (int r = 0; r < n; ++r) {
+        const double h0 = H_xy_(r, ia), h1 = H_xy_(r, ib);
+        H_xy_(r, ia) = cp * h0 + sp * h1;
+        H_xy_(r, ib) = sp * h0 - cp * h1;
+      }
+      for (int c = 0; c < n; ++c) {
+        const double j0 = J_xy_(ia, c), j1 = J_xy_(ib, c);
+        J_xy_(ia, c) = cp * j0 + sp * j1;
+        J_xy_(ib, c) = sp * j0 - cp * j1;
+      }
+      const double f0 = f_xy_[ia], f1 = f_xy_[ib];
+      f_xy_[ia] = cp * f0 + sp * f1;
+      f_xy_[ib] = sp * f0 - cp * f1;
+      lbb_xy_[ia] = -a_max - oa;
+      ubb_xy_[ia] = a_max - oa;
+      lbb_xy_[ib] = -b_max - ob;
+      ubb_xy_[ib] = b_max - ob;
+    }
+    shiftActiveSet(mem.qp_active_xy, n, 2);
+    sol_xy_.setZero();
+    const auto t0 = std::chrono::steady_clock::now();
+    const QpResult res =
+        box_xy_.solve(H_xy_, f_xy_, lbb_xy_, ubb_xy_, sol_xy_, mem.qp_active_xy, &J_xy_);
+    mem.qp_ns[1] = nsSince(t0);
+    countQp(res, box_xy_.multipliers(), n, counters, active);
+    if (res.status == QpStatus::kInfeasible) {
+      // Not reachable with finite data (the box is symmetric about -o): the unconstrained move.
+      sol_xy_.noalias() = -J_xy_ * (J_xy_.transpose() * f_xy_);
+      return {cp * sol_xy_[0] + sp * sol_xy_[1], sp * sol_xy_[0] - cp * sol_xy_[1]};
+    }
+    // Back to the moves: u = T v.
+    return {cp * sol_xy_[0] + sp * sol_xy_[1], sp * sol_xy_[0] - cp * sol_xy_[1]};
+  }
+
+  if (printed)
+    xy_.qpTerms(beta, x, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>(), J_xy_, f_xy_);
+  else
+    xy_.qpTerms(beta, x, J_xy_, f_xy_);
   const double rate = k.move_rate[1];
   C_xy_.setZero();
   for (int j = 0; j < hc; ++j) {
     const int ra = 4 * j, rb = 4 * j + 1;
     C_xy_(ra, 2 * j) = cp;
     C_xy_(ra, 2 * j + 1) = sp;
-    const double oa = cp * o[0] + sp * o[1];
     lb_xy_[ra] = -a_max - oa;
     ub_xy_[ra] = a_max - oa;
     C_xy_(rb, 2 * j) = sp;
     C_xy_(rb, 2 * j + 1) = -cp;
-    const double ob = sp * o[0] - cp * o[1];
     lb_xy_[rb] = -b_max - ob;
     ub_xy_[rb] = b_max - ob;
     for (int c = 0; c < 2; ++c) {
@@ -292,9 +420,23 @@ Eigen::Vector2d MpcController::constrainedXy(double beta, const Eigen::Vector4d&
       }
     }
   }
-  const QpResult res = qp_xy_.solve(J_xy_, f_xy_, C_xy_, lb_xy_, ub_xy_, sol_xy_);
-  countQp(res, qp_xy_, 4 * hc, counters, active);
-  if (res.status != QpStatus::kSolved) {
+  const auto t0 = std::chrono::steady_clock::now();
+  QpResult res = qp_xy_.solve(J_xy_, f_xy_, C_xy_, lb_xy_, ub_xy_, sol_xy_);
+  if (res.status == QpStatus::kInfeasible) {
+    // The move rate cannot be met inside the tilt bounds: the tilt wins, the rate is relaxed.
+    for (int j = 0; j < hc; ++j)
+      for (int c = 0; c < 2; ++c) {
+        lb_xy_[4 * j + 2 + c] = -kInf;
+        ub_xy_[4 * j + 2 + c] = kInf;
+      }
+    const int first = res.iterations;
+    res = qp_xy_.solve(J_xy_, f_xy_, C_xy_, lb_xy_, ub_xy_, sol_xy_);
+    res.iterations += first;
+    if (res.status == QpStatus::kSolved) res.status = QpStatus::kSoftened;
+  }
+  mem.qp_ns[1] = nsSince(t0);
+  countQp(res, qp_xy_.multipliers(), 4 * hc, counters, active);
+  if (res.status != QpStatus::kSolved && res.status != QpStatus::kSoftened) {
     // Fallback: the unconstrained move (the post-hoc tilt limit still applies after it).
     sol_xy_.noalias() = -J_xy_ * (J_xy_.transpose() * f_xy_);
   }
@@ -307,6 +449,7 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   const ReferenceSample r = evaluateReference(refs, t);
   const bool printed = s_.reference_mode == MpcReferenceMode::kAsPrinted;
   ++counters.mpc_steps;
+  mem.qp_ns[0] = mem.qp_ns[1] = -1;
 
   // z subsystem. Error state (4.8) against the moving reference; the angles are frozen
   // parameters over the horizon (§4.2).

@@ -54,6 +54,11 @@ Summary summarize(const Simulation& sim, const MetricsAccumulator& metrics, doub
   out.qp_solved = cc.qp_solved;
   out.qp_iteration_limit = cc.qp_iteration_limit;
   out.qp_infeasible = cc.qp_infeasible;
+  out.qp_softened = cc.qp_softened;
+  const LatencyHistogram& qt = sim.qpSolveTimes();
+  out.qp_solve_p50_us = qt.quantileNs(0.5) * 1e-3;
+  out.qp_solve_p99_us = qt.quantileNs(0.99) * 1e-3;
+  out.qp_solve_max_us = qt.maxNs() * 1e-3;
   out.constraint_active_fraction =
       cc.mpc_steps > 0 ? static_cast<double>(cc.constraint_active_samples) / cc.mpc_steps : 0;
   const IntegratorStats st = sim.integratorStats();
@@ -202,13 +207,17 @@ std::string summaryToJson(const Summary& s, const std::string& scenario_name) {
   j["asin_clip_count"] = s.asin_clips;
   j["tilt_limit_count"] = s.tilt_limited;
   if (s.qp_solves > 0)
-    j["qp"] = {{"solves", s.qp_solves},
-               {"iterations_max", s.qp_iterations_max},
-               {"status_counts",
-                {{"solved", s.qp_solved},
-                 {"iteration_limit", s.qp_iteration_limit},
-                 {"infeasible", s.qp_infeasible}}},
-               {"constraint_active_fraction", s.constraint_active_fraction}};
+    j["qp"] = {
+        {"solves", s.qp_solves},
+        {"iterations_max", s.qp_iterations_max},
+        {"status_counts",
+         {{"solved", s.qp_solved},
+          {"iteration_limit", s.qp_iteration_limit},
+          {"softened", s.qp_softened},
+          {"infeasible", s.qp_infeasible}}},
+        {"constraint_active_fraction", s.constraint_active_fraction},
+        {"solve_time_us",
+         {{"p50", s.qp_solve_p50_us}, {"p99", s.qp_solve_p99_us}, {"max", s.qp_solve_max_us}}}};
   j["integrator"] = {{"steps", s.integrator_steps},
                      {"rejected", s.integrator_rejected},
                      {"evaluations", s.integrator_evaluations}};

@@ -1,6 +1,7 @@
 #include "quadtrack/qp.h"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -18,6 +19,8 @@ const char* toString(QpStatus s) {
       return "iteration_limit";
     case QpStatus::kInfeasible:
       return "infeasible";
+    case QpStatus::kSoftened:
+      return "softened";
   }
   return "?";
 }
@@ -210,6 +213,210 @@ QpResult QpSolver::solve(const Mat& J, const Vec& f, const Mat& C, const Vec& lb
       lambda_[a - m] -= u_[k];
   }
   res.active = q;
+  return res;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Box constraints: primal active set
+
+void BoxQpSolver::reserve(int n) {
+  n_ = n;
+  L_.resize(n, n);
+  rhs_.resize(n);
+  lambda_.resize(n);
+  tmp_.resize(n);
+  g_.resize(n);
+  free_.reserve(static_cast<std::size_t>(n));
+}
+
+bool BoxQpSolver::factorFree(const Mat& H, int nf) {
+  // Left-looking Cholesky on the rows of the row-major L_ (contiguous dot products).
+  for (int j = 0; j < nf; ++j) {
+    const int fj = free_[static_cast<std::size_t>(j)];
+    const auto lj = L_.row(j).head(j);
+    const double s = H(fj, fj) - lj.squaredNorm();
+    if (!(s > 0)) return false;
+    const double d = std::sqrt(s);
+    L_(j, j) = d;
+    for (int i = j + 1; i < nf; ++i)
+      L_(i, j) = (H(free_[static_cast<std::size_t>(i)], fj) - L_.row(i).head(j).dot(lj)) / d;
+  }
+  return true;
+}
+
+void BoxQpSolver::solveFree(int nf) {
+  auto y = rhs_.head(nf);
+  const auto L = L_.topLeftCorner(nf, nf);
+  L.triangularView<Eigen::Lower>().solveInPlace(y);
+  L.transpose().triangularView<Eigen::Upper>().solveInPlace(y);
+}
+
+bool BoxQpSolver::appendFree(const Mat& H, int i) {
+  // The new last row of the factor of H_FF with i appended: L l = H_F,i, d^2 = H_ii - l'l.
+  const int nf = static_cast<int>(free_.size());
+  for (int a = 0; a < nf; ++a)
+    L_(nf, a) =
+        (H(free_[static_cast<std::size_t>(a)], i) - L_.row(a).head(a).dot(L_.row(nf).head(a))) /
+        L_(a, a);
+  const double s = H(i, i) - L_.row(nf).head(nf).squaredNorm();
+  if (!(s > 0)) return false;
+  L_(nf, nf) = std::sqrt(s);
+  free_.push_back(i);
+  return true;
+}
+
+void BoxQpSolver::removeFree(int a) {
+  // Drop row a of the factor; the rows below then have one column too many, which rotations of
+  // the column pairs (j, j+1) fold back into a triangle (L G G' L' = L L').
+  const int nf = static_cast<int>(free_.size());
+  for (int r = a; r + 1 < nf; ++r)
+    L_.row(r).head(r + 2) = L_.row(r + 1).head(r + 2);
+  for (int j = a; j + 1 < nf; ++j) {
+    const double p = L_(j, j), q = L_(j, j + 1);
+    if (q == 0) continue;
+    const double h = std::sqrt(p * p + q * q), c = p / h, s = q / h;
+    for (int r = j; r + 1 < nf; ++r) {
+      const double t1 = L_(r, j), t2 = L_(r, j + 1);
+      L_(r, j) = c * t1 + s * t2;
+      L_(r, j + 1) = -s * t1 + c * t2;
+    }
+  }
+  free_.erase(free_.begin() + a);
+}
+
+QpResult BoxQpSolver::solve(const Mat& H, const Vec& f, const Vec& lb, const Vec& ub, Vec& x,
+                            ActiveSet& active, const Mat* J) {
+  const int n = static_cast<int>(H.rows());
+  if (n != n_) reserve(n);
+  const int max_iter = max_iter_ > 0 ? max_iter_ : 10 * n + 10;
+  if (active.size() != n) active.setZero(n);
+  QpResult res;
+  // The start: the guess's bounds, free variables clipped into the box.
+  for (int i = 0; i < n; ++i) {
+    if (!(lb[i] <= ub[i])) {
+      res.status = QpStatus::kInfeasible;  // an empty box (or a NaN bound)
+      return res;
+    }
+    if (active[i] < 0 && std::isinf(lb[i])) active[i] = 0;
+    if (active[i] > 0 && std::isinf(ub[i])) active[i] = 0;
+    if (lb[i] == ub[i]) active[i] = -1;  // fixed: held at its only value
+    x[i] = active[i] < 0 ? lb[i] : active[i] > 0 ? ub[i] : std::clamp(x[i], lb[i], ub[i]);
+  }
+  lambda_.setZero(n);
+  free_.clear();
+  for (int i = 0; i < n; ++i)
+    if (active[i] == 0) free_.push_back(i);
+  bool factored = false;     // L_ is the factor of H_FF for free_
+  bool have_newton = false;  // rhs_ holds the Newton point of the current free set
+  auto notPositiveDefinite = [&] {
+    res.status = QpStatus::kInfeasible;  // H not positive definite: an invariant violation
+    return res;
+  };
+  if (static_cast<int>(free_.size()) == n) {
+    // No guess: the unconstrained minimum -H^-1 f is the answer when it is in the box; else
+    // the first step goes from x towards it, as the loop would.
+    if (J) {
+      tmp_.noalias() = J->transpose() * f;
+      rhs_.noalias() = -(*J) * tmp_;
+    } else {
+      if (!factorFree(H, n)) return notPositiveDefinite();
+      factored = true;
+      rhs_ = -f;
+      solveFree(n);
+    }
+    bool inside = true;
+    for (int i = 0; i < n && inside; ++i)
+      inside = rhs_[i] >= lb[i] && rhs_[i] <= ub[i];
+    if (inside) {
+      x = rhs_;
+      return res;
+    }
+    have_newton = true;
+  }
+  // Multipliers below -tol release a bound; the tolerance keeps rounding from cycling.
+  const double tol = 1e-10 * (1 + f.cwiseAbs().maxCoeff());
+  for (;;) {
+    // Newton point of the free variables with the held ones fixed: H_FF x_F = -(f_F + H_FB x_B).
+    const int nf = static_cast<int>(free_.size());
+    if (nf > 0 && !have_newton) {
+      if (!factored) {
+        if (!factorFree(H, nf)) return notPositiveDefinite();
+        factored = true;
+      }
+      // H x_B as one dense product (x with the free entries zeroed): cheaper than gathering.
+      for (int k = 0; k < n; ++k)
+        tmp_[k] = active[k] != 0 ? x[k] : 0.0;
+      g_.noalias() = H * tmp_;
+      for (int a = 0; a < nf; ++a) {
+        const int i = free_[static_cast<std::size_t>(a)];
+        rhs_[a] = -f[i] - g_[i];
+      }
+      solveFree(nf);
+    }
+    have_newton = false;
+    // Step from x towards it; the first free variable to meet a bound stops the step.
+    double alpha = 1;
+    int block = -1;
+    bool block_lower = false;
+    for (int a = 0; a < nf; ++a) {
+      const int i = free_[static_cast<std::size_t>(a)];
+      const double p = rhs_[a] - x[i];
+      if (p < 0 && std::isfinite(lb[i])) {
+        const double t = std::max(0.0, (lb[i] - x[i]) / p);
+        if (t < alpha) alpha = t, block = a, block_lower = true;
+      } else if (p > 0 && std::isfinite(ub[i])) {
+        const double t = std::max(0.0, (ub[i] - x[i]) / p);
+        if (t < alpha) alpha = t, block = a, block_lower = false;
+      }
+    }
+    if (block >= 0) {
+      if (++res.iterations > max_iter) {
+        res.status = QpStatus::kIterationLimit;
+        break;
+      }
+      for (int a = 0; a < nf; ++a) {
+        const int i = free_[static_cast<std::size_t>(a)];
+        x[i] += alpha * (rhs_[a] - x[i]);
+      }
+      const int i = free_[static_cast<std::size_t>(block)];
+      active[i] = block_lower ? -1 : 1;
+      x[i] = block_lower ? lb[i] : ub[i];
+      if (factored)
+        removeFree(block);
+      else
+        free_.erase(free_.begin() + block);
+      continue;
+    }
+    // The whole step: x_F is the Newton point.
+    for (int a = 0; a < nf; ++a)
+      x[free_[static_cast<std::size_t>(a)]] = rhs_[a];
+    // Optimal unless a held variable's multiplier has the wrong sign: release the worst one.
+    int worst = -1;
+    double worst_mult = -tol;
+    g_.noalias() = H * x;
+    g_ += f;
+    for (int i = 0; i < n; ++i) {
+      if (active[i] == 0 || lb[i] == ub[i]) continue;
+      const double mult = active[i] < 0 ? g_[i] : -g_[i];  // >= 0 when the bound holds rightly
+      if (mult < worst_mult) worst_mult = mult, worst = i;
+    }
+    if (worst < 0) break;
+    if (++res.iterations > max_iter) {
+      res.status = QpStatus::kIterationLimit;
+      break;
+    }
+    active[worst] = 0;
+    if (!factored) {
+      free_.push_back(worst);
+    } else if (!appendFree(H, worst)) {
+      return notPositiveDefinite();
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    if (active[i] == 0) continue;
+    lambda_[i] = H.col(i).dot(x) + f[i];
+    ++res.active;
+  }
   return res;
 }
 

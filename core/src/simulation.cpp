@@ -198,6 +198,7 @@ void Simulation::reset() {
   metric_log_.clear();
   mpc_ns_.clear();
   last_mpc_ns_ = 0;
+  qp_times_.clear();
   if (!sink_) {
     log_.reserve(rows_expected_ + 1);
     if (!same_grid_) metric_log_.reserve(metric_rows_expected_ + 1);
@@ -380,6 +381,8 @@ void Simulation::tick() {
         ctx_.mpc.held.solve_time_ns = ns;
         last_mpc_ns_ = ns;
         if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
+        for (const double qp_ns : ctx_.mpc.qp_ns)
+          if (qp_ns >= 0) qp_times_.add(qp_ns);
       }
       out = sys_.mpc().attitudeSample(y, ref, ctx_.mpc);
       ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.

@@ -130,6 +130,7 @@ struct ControlCounters {
   // Constrained E-SSPC: one QP per subsystem and MPC sample.
   long qp_solves = 0;
   long qp_solved = 0, qp_iteration_limit = 0, qp_infeasible = 0;  ///< by status
+  long qp_softened = 0;  ///< infeasible with the move-rate bounds, solved without them
   long qp_iterations_max = 0;
   long constraint_active_samples = 0;  ///< MPC samples with any constraint active
 };
@@ -186,6 +187,12 @@ struct MpcMemory {
   Eigen::Vector2d u_xy_previous = Eigen::Vector2d::Zero();
   /// The (u_x, u_y) the held angles ask for (move-rate bounds of the constrained E-SSPC).
   Eigen::Vector2d u_xy_applied = Eigen::Vector2d::Zero();
+  /// Wall time of this sample's QP solves [ns] (z, x-y; -1 where no QP was solved). Timing
+  /// only: nothing in the flight depends on it.
+  double qp_ns[2] = {-1, -1};
+  /// The box QPs' active sets at the last sample (z, x-y; the next sample's warm start, shifted
+  /// by one move). Sized at the first constrained sample (or after hc changes).
+  BoxQpSolver::ActiveSet qp_active_z, qp_active_xy;
 };
 
 class MpcController {
@@ -214,15 +221,20 @@ class MpcController {
   Eigen::Vector2d constrainedXy(double beta, const Eigen::Vector4d& x, const Eigen::Vector2d& uxy_r,
                                 double psi_r, bool printed, MpcMemory& mem,
                                 ControlCounters& counters, bool& active) const;
-  void countQp(const QpResult& r, const QpSolver& qp, int rows, ControlCounters& counters,
-               bool& active) const;
+  void countQp(const QpResult& r, const Eigen::VectorXd& multipliers, int rows,
+               ControlCounters& counters, bool& active) const;
+  /// Bounds only (no move rate, no floor): the warm-started box solver instead of the dual one.
+  bool boxOnlyZ() const;
+  bool boxOnlyXy() const;
 
   // Work vectors for the as-printed reference vectors, sized in configure().
   mutable Eigen::VectorXd Xr_z_, Ur_z_, Xr_xy_, Ur_xy_;
   // The QPs' work space (sized in configure(); no allocation per sample).
   mutable QpSolver qp_z_, qp_xy_;
-  mutable Eigen::MatrixXd J_z_, C_z_, J_xy_, C_xy_, Jcore_z_;
+  mutable BoxQpSolver box_z_, box_xy_;
+  mutable Eigen::MatrixXd J_z_, C_z_, J_xy_, C_xy_, Jcore_z_, H_z_, H_xy_;
   mutable Eigen::VectorXd f_z_, lb_z_, ub_z_, sol_z_, f_xy_, lb_xy_, ub_xy_, sol_xy_, fcore_z_;
+  mutable Eigen::VectorXd lbb_z_, ubb_z_, solb_z_, lbb_xy_, ubb_xy_;
 };
 
 const char* toString(MpcReferenceMode m);

@@ -129,12 +129,25 @@ class Esspc {
   /// reference vectors.
   void qpTerms(double beta, const StateVec& x, Mat& J, Vec& f) const {
     J = DinvV_ * (beta * beta * lambda_.array() + 1.0).rsqrt().matrix().asDiagonal();
-    f.noalias() = beta * (K0_ * x);
+    qpGradient(beta, x, f);
   }
   /// ... with the reference vectors of (4.13)/(4.14).
   void qpTerms(double beta, const StateVec& x, const Vec& Xr, const Vec& Ur, const StateVec& xr_hp,
                Mat& J, Vec& f) const {
-    qpTerms(beta, x, J, f);
+    J = DinvV_ * (beta * beta * lambda_.array() + 1.0).rsqrt().matrix().asDiagonal();
+    qpGradient(beta, x, Xr, Ur, xr_hp, f);
+  }
+  /// The Hessian H = beta^2 S0 + R itself (for the box solver, which factors parts of it).
+  void qpHessian(double beta, Mat& H) const {
+    H.noalias() = (beta * beta) * S0_;
+    H.diagonal() += r_;
+  }
+  /// The linear term f for the zero reference vectors.
+  void qpGradient(double beta, const StateVec& x, Vec& f) const { f.noalias() = beta * (K0_ * x); }
+  /// ... with the reference vectors of (4.13)/(4.14).
+  void qpGradient(double beta, const StateVec& x, const Vec& Xr, const Vec& Ur,
+                  const StateVec& xr_hp, Vec& f) const {
+    qpGradient(beta, x, f);
     f.noalias() -= beta * (QH0_.transpose() * Xr);
     f.noalias() -= beta * (GF0_.transpose() * xr_hp);
     f -= r_.cwiseProduct(Ur);

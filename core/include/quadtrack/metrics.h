@@ -48,7 +48,9 @@ struct Summary {
   long tilt_limited = 0;
   // Constrained E-SSPC (docs/model.md §13.6); all 0 without it.
   long qp_solves = 0, qp_iterations_max = 0;
-  long qp_solved = 0, qp_iteration_limit = 0, qp_infeasible = 0;
+  long qp_solved = 0, qp_iteration_limit = 0, qp_infeasible = 0, qp_softened = 0;
+  /// QP solve wall time [us]: median, 99th percentile and maximum (timing: varies run to run).
+  double qp_solve_p50_us = 0, qp_solve_p99_us = 0, qp_solve_max_us = 0;
   double constraint_active_fraction = 0;  ///< MPC samples with a binding constraint / all
   long integrator_steps = 0;
   long integrator_rejected = 0;

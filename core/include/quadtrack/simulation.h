@@ -43,6 +43,7 @@
 #include "quadtrack/dynamics.h"
 #include "quadtrack/environment.h"
 #include "quadtrack/integrator.h"
+#include "quadtrack/latency.h"
 #include "quadtrack/parameters.h"
 #include "quadtrack/plant.h"
 #include "quadtrack/scenario.h"
@@ -224,6 +225,9 @@ class Simulation {
   IntegratorStats integratorStats() const { return integrator_.stats(); }
   /// Wall time of each MPC sample [ns], in order (empty for a streamed run).
   const std::vector<double>& mpcSolveNs() const { return mpc_ns_; }
+  /// Wall times of the constrained E-SSPC's QP solves so far (both subsystems; empty without
+  /// constraints), in constant memory: kept for streamed runs too.
+  const LatencyHistogram& qpSolveTimes() const { return qp_times_; }
   /// Wall time of the last MPC sample [ns] (0 before the first).
   double lastMpcSolveNs() const { return last_mpc_ns_; }
   const MpcController& mpcController() const { return sys_.mpc(); }
@@ -264,6 +268,7 @@ class Simulation {
   std::vector<Sample> log_, metric_log_;
   std::vector<double> mpc_ns_;
   double last_mpc_ns_ = 0;
+  LatencyHistogram qp_times_;
   SampleSink* sink_ = nullptr;
   EulerTrig trig_;  // a cache of sin/cos (bit-identical either way, dynamics.h)
   ReferenceSample ref_now_;
