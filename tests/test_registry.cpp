@@ -244,3 +244,24 @@ TEST(Docs, TheParameterTableIsGeneratedFromTheRegistry) {
   EXPECT_EQ(doc.substr(a + begin.size(), b - a - begin.size()), parameterTableMarkdown())
       << "docs/parameters.md is stale: regenerate it with quadtrack --list-parameters";
 }
+
+TEST(Registry, RobustnessSweepsMayVaryThePlantAloneAndTheWind) {
+  // A sweep's candidates (tunableParams with the plant): the vehicle, its plant.* twins (model
+  // mismatch) and the constant wind, never gravity; without the plant only controller fields.
+  const Scenario s = *preset("mpc-circle");
+  std::vector<std::string> with, without;
+  for (const ParamRef& r : tunableParams(s, true))
+    with.push_back(r.path());
+  for (const ParamRef& r : tunableParams(s, false))
+    without.push_back(r.path());
+  auto has = [](const std::vector<std::string>& v, const std::string& p) {
+    return std::find(v.begin(), v.end(), p) != v.end();
+  };
+  for (const char* p : {"vehicle.mass", "plant.mass", "plant.Ixx", "plant.drag[1]",
+                        "environment.wind.constant[0]", "environment.wind.constant[2]"})
+    EXPECT_TRUE(has(with, p)) << p;
+  for (const char* p : {"vehicle.gravity", "plant.gravity"})
+    EXPECT_FALSE(has(with, p)) << p;
+  for (const std::string& p : without)
+    EXPECT_TRUE(p.rfind("mpc.", 0) == 0 || p.rfind("attitude.", 0) == 0) << p;
+}

@@ -137,7 +137,8 @@ void copyParam(Scenario& to, const Scenario& from, const ParamRef& r);
 
 /// What a tuner may vary for the active controller, one entry per element, in registry order:
 /// the PID gains for "pid"; the MPC sample time, horizons, tilt limit, weights and the attitude
-/// loops' P and D for "mpc". With `with_plant`, the vehicle parameters too (sweeps: robustness).
+/// loops' P and D for "mpc". With `with_plant`, the vehicle parameters too, the simulated
+/// vehicle's overrides (plant.*) and the constant wind (sweeps: robustness).
 std::vector<ParamRef> tunableParams(const Scenario& s, bool with_plant = false);
 
 /// Range problems of every field of `s`, whatever controller is active.
