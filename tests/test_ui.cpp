@@ -2,6 +2,7 @@
 // live tuning through a slider, export, undo/redo, invalid input and faults.
 #include <gtest/gtest.h>
 
+#include <QComboBox>
 #include <QDir>
 #include <QDockWidget>
 #include <QFile>
@@ -381,6 +382,27 @@ TEST(DesktopFaults, ABadScenarioFileShowsFileFieldAndReasonAndChangesNothing) {
   EXPECT_TRUE(errors.text.contains(QStringLiteral("mpc.hc")));
   EXPECT_TRUE(errors.text.contains(QStringLiteral("<= mpc.hp = 5")));
   EXPECT_EQ(w.model()->scenario().name, "mpc-helix");
+}
+
+TEST(DesktopEdit, ThePresetComboNamesOnlyAPreset) {
+  // Opening a file whose scenario is not a bundled preset blanks the preset combo (its
+  // placeholder says so) instead of leaving the last preset's name on screen.
+  QTemporaryDir dir;
+  MainWindow w;
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-helix")));
+  auto* combo = w.findChild<QComboBox*>(QStringLiteral("presetCombo"));
+  ASSERT_NE(combo, nullptr);
+  EXPECT_EQ(combo->currentText(), QStringLiteral("mpc-helix"));
+  const QString file = dir.filePath(QStringLiteral("mine.json"));
+  QFile f(file);
+  ASSERT_TRUE(f.open(QIODevice::WriteOnly));
+  f.write(R"({"name": "my climb", "controller": "mpc", "duration": 5})");
+  f.close();
+  ASSERT_TRUE(w.openScenario(file));
+  EXPECT_EQ(combo->currentIndex(), -1);
+  EXPECT_EQ(combo->placeholderText(), QStringLiteral("(not a preset)"));
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  EXPECT_EQ(combo->currentText(), QStringLiteral("mpc-circle"));
 }
 
 TEST(DesktopFaults, ADivergingRunStopsWithItsReasonAndAMarker) {

@@ -1228,10 +1228,9 @@ std::vector<ParamRef> tunableParams(const Scenario& s, bool with_plant) {
                        (under(p.path, "mpc.") || under(p.path, "attitude."))));
     // Robustness: the vehicle, the simulated vehicle alone (plant.*: mismatch, the controllers
     // keep `vehicle`), and the constant wind.
-    const bool plant = with_plant &&
-                       ((under(p.path, "vehicle.") && p.path != "vehicle.gravity") ||
-                        (under(p.path, "plant.") && p.path != "plant.gravity") ||
-                        p.path == "environment.wind.constant");
+    const bool plant = with_plant && ((under(p.path, "vehicle.") && p.path != "vehicle.gravity") ||
+                                      (under(p.path, "plant.") && p.path != "plant.gravity") ||
+                                      p.path == "environment.wind.constant");
     if (!controller && !plant) continue;
     for (int i = 0; i < p.size; ++i)
       out.push_back({&p, p.size > 1 ? i : -1});

@@ -85,6 +85,7 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
   for (const auto& n : presetNames())
     presets_->addItem(QString::fromStdString(n));
   presets_->setToolTip(tr("Bundled thesis experiments (resources/scenarios/)"));
+  presets_->setPlaceholderText(tr("(not a preset)"));
   auto* row = new QHBoxLayout;
   auto* open = new QPushButton(tr("Open…"), top);
   auto* save = new QPushButton(tr("Save…"), top);
@@ -138,8 +139,9 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
 void ScenarioPanel::refreshAll() {
   EditorPanel::refreshAll();
   const QSignalBlocker b(presets_);
-  const int i = presets_->findText(QString::fromStdString(model_->scenario().name));
-  if (i >= 0) presets_->setCurrentIndex(i);
+  // A scenario that is not a bundled preset (a file, a new name) shows no preset's name: the
+  // combo goes blank with its placeholder instead of keeping the last preset chosen.
+  presets_->setCurrentIndex(presets_->findText(QString::fromStdString(model_->scenario().name)));
   description_->setText(QString::fromStdString(model_->scenario().description));
 }
 
