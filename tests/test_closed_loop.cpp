@@ -32,8 +32,9 @@ Scenario load(const std::string& name) {
 }
 }  // namespace
 
-TEST(Presets, AllTwelveLoadAndRunToTheirEnd) {
-  ASSERT_EQ(presetNames().size(), 12u);
+TEST(Presets, AllFourteenLoadAndRunToTheirEnd) {
+  // The thesis's twelve experiments, then the figure-eight and the waypoints (issue 12).
+  ASSERT_EQ(presetNames().size(), 14u);
   for (const auto& name : presetNames()) {
     PresetRun r(load(name));
     EXPECT_EQ(r.sim.status(), RunStatus::kFinished) << name << ": " << r.sim.reason();

@@ -518,7 +518,17 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   const double inv_U1 = std::abs(U1) > 1e-9 ? 1.0 / U1 : 0.0;
   const Eigen::Vector2d uxy_r = m * inv_U1 * r.acc_mps2.head<2>();  // (4.16)
   Eigen::Vector2d u_xy_tilde;
-  const double psi_r = r.euler_rad[2];
+  double psi_r = r.euler_rad[2];
+  if (refs.heading == HeadingMode::kVelocity && refs.type != ReferenceType::kSetpoint) {
+    // Face the direction of travel (docs/model.md §14.3): unwrapped against the previous
+    // sample's psi_r (the nearest branch), held while the reference is at rest.
+    const double travel = travelHeading(r);
+    if (mem.has_previous) {
+      psi_r = std::isnan(travel)
+                  ? mem.held.psi_r
+                  : mem.held.psi_r + std::remainder(travel - mem.held.psi_r, 2 * std::numbers::pi);
+    }
+  }
   if (!printed) {
     u_xy_tilde = constrained
                      ? constrainedXy(beta_xy, x_xy, uxy_r, psi_r, false, mem, counters, active)

@@ -481,10 +481,22 @@ std::vector<ParamSpec> buildRegistry() {
   // Reference (§5.3): evaluated at every tick.
   add(choice(
           "reference.type", [](auto& s) -> auto& { return s.reference.type; },
-          std::vector<std::pair<std::string, ReferenceType>>{{"setpoint", ReferenceType::kSetpoint},
-                                                             {"circle", ReferenceType::kCircle},
-                                                             {"helix", ReferenceType::kHelix}})
+          std::vector<std::pair<std::string, ReferenceType>>{
+              {"setpoint", ReferenceType::kSetpoint},
+              {"circle", ReferenceType::kCircle},
+              {"helix", ReferenceType::kHelix},
+              {"figure8", ReferenceType::kFigure8},
+              {"waypoints", ReferenceType::kWaypoints}})
           .label("Reference"));
+  add(choice(
+          "reference.heading", [](auto& s) -> auto& { return s.reference.heading; },
+          std::vector<std::pair<std::string, HeadingMode>>{
+              {"fixed", HeadingMode::kFixed},
+              {"from_reference", HeadingMode::kFromReference},
+              {"velocity", HeadingMode::kVelocity}})
+          .label("Heading ψ_r")
+          .help("Trajectories: \"fixed\" (the type's yaw), \"from_reference\" (the waypoints' "
+                "psi) or \"velocity\" (face the direction of travel, unwrapped)."));
   add(real(
           "reference.setpoint.position",
           [](auto& s) -> auto& { return s.reference.setpoint.position_m; })
@@ -562,6 +574,64 @@ std::vector<ParamSpec> buildRegistry() {
           .range(-kPi, kPi)
           .slider(-3.14, 3.14)
           .label("Yaw ψ_r"));
+
+  // Figure-eight and waypoints (beyond the thesis, docs/model.md §14).
+  add(real(
+          "reference.figure8.center", [](auto& s) -> auto& { return s.reference.figure8.center_m; })
+          .unit("m")
+          .finite()
+          .slider(-10, 10)
+          .label("Centre", {"x", "y"}));
+  add(real(
+          "reference.figure8.amplitude_x",
+          [](auto& s) -> auto& { return s.reference.figure8.amplitude_x_m; })
+          .unit("m")
+          .finite()
+          .slider(-10, 10)
+          .label("Amplitude a (x)")
+          .help("x = cx + a sin(ω t)."));
+  add(real(
+          "reference.figure8.amplitude_y",
+          [](auto& s) -> auto& { return s.reference.figure8.amplitude_y_m; })
+          .unit("m")
+          .finite()
+          .slider(-10, 10)
+          .label("Amplitude b (y)")
+          .help("y = cy + b sin(2 ω t)."));
+  add(real(
+          "reference.figure8.period", [](auto& s) -> auto& { return s.reference.figure8.period_s; })
+          .unit("s")
+          .range(0.1, 1e6)
+          .slider(1, 200, true)
+          .label("Period 2π/ω"));
+  add(real(
+          "reference.figure8.z", [](auto& s) -> auto& { return s.reference.figure8.z_m; })
+          .unit("m")
+          .finite()
+          .slider(0, 20)
+          .label("Height z0"));
+  add(real(
+          "reference.figure8.yaw", [](auto& s) -> auto& { return s.reference.figure8.yaw_rad; })
+          .unit("rad")
+          .range(-kPi, kPi)
+          .slider(-3.14, 3.14)
+          .label("Yaw ψ_r"));
+  add(choice(
+          "reference.waypoints.interpolation",
+          [](auto& s) -> auto& { return s.reference.waypoints.interpolation; },
+          std::vector<std::pair<std::string, WaypointInterpolation>>{
+              {"min_jerk", WaypointInterpolation::kMinJerk},
+              {"smooth", WaypointInterpolation::kSmooth}})
+          .label("Interpolation")
+          .help("\"min_jerk\": a rest-to-rest quintic per leg (stops at every waypoint); "
+                "\"smooth\": minimum snap through them (docs/model.md §14.2)."));
+  add(real(
+          "reference.waypoints.yaw", [](auto& s) -> auto& { return s.reference.waypoints.yaw_rad; })
+          .unit("rad")
+          .range(-kPi, kPi)
+          .slider(-3.14, 3.14)
+          .label("Yaw ψ_r")
+          .help("The heading for reference.heading = fixed."));
 
   // Open loop (§5.1).
   add(real(
@@ -1022,6 +1092,7 @@ std::vector<std::string> detail::childNames(std::string_view prefix) {
   }
   if (prefix.empty()) addName("events");
   if (prefix == "environment") addName("gusts");
+  if (prefix == "reference.waypoints") addName("points");
   return out;
 }
 

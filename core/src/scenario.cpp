@@ -39,6 +39,7 @@ struct Found {
 struct Lists {
   const json* events = nullptr;
   const json* gusts = nullptr;
+  const json* waypoints = nullptr;
 };
 
 void walk(const json& node, const std::string& prefix, std::vector<const ParamSpec*>& specs,
@@ -49,6 +50,8 @@ void walk(const json& node, const std::string& prefix, std::vector<const ParamSp
       lists.events = &it.value();
     } else if (path == "environment.gusts") {
       lists.gusts = &it.value();
+    } else if (path == "reference.waypoints.points") {
+      lists.waypoints = &it.value();
     } else if (const ParamSpec* p = findParam(path)) {
       specs.push_back(p);
       found.push_back({&it.value(), path});
@@ -112,6 +115,44 @@ void readGusts(const json& j, Scenario& s, Issues& issues) {
   }
 }
 
+void readWaypoints(const json& j, Scenario& s, Issues& issues) {
+  const std::string f = "reference.waypoints.points";
+  if (!j.is_array()) {
+    issues.push_back({f, describe(j),
+                      "wrong type: expected an array of [t, x, y, z] rows "
+                      "(optionally [t, x, y, z, psi])"});
+    return;
+  }
+  std::vector<Waypoint> points;
+  bool ok = true;
+  for (std::size_t i = 0; i < j.size(); ++i) {
+    const std::string row = f + "[" + std::to_string(i) + "]";
+    const json& r = j[i];
+    if (!r.is_array() || (r.size() != 4 && r.size() != 5)) {
+      issues.push_back({row, describe(r), "must be a row [t, x, y, z] or [t, x, y, z, psi]"});
+      ok = false;
+      continue;
+    }
+    double v[5] = {0, 0, 0, 0, std::numeric_limits<double>::quiet_NaN()};
+    for (std::size_t k = 0; k < r.size(); ++k) {
+      if (!r[k].is_number()) {
+        issues.push_back(
+            {row + "[" + std::to_string(k) + "]", describe(r[k]), "wrong type: expected a number"});
+        ok = false;
+      } else {
+        v[k] = r[k].get<double>();
+      }
+    }
+    points.push_back({v[0], Eigen::Vector3d(v[1], v[2], v[3]), v[4]});
+  }
+  if (!ok) return;
+  try {
+    s.reference.waypoints.path = std::make_shared<const WaypointPath>(std::move(points));
+  } catch (const InputError& e) {
+    append(issues, e.issues());
+  }
+}
+
 void readScenario(const json& j, Scenario& s, Issues& issues) {
   if (!j.is_object()) {
     issues.push_back({"(top level)", describe(j), "wrong type: expected an object {...}"});
@@ -132,6 +173,7 @@ void readScenario(const json& j, Scenario& s, Issues& issues) {
     if (p.required && !seen) issues.push_back({p.path, "", "missing required field"});
   }
   if (lists.gusts) readGusts(*lists.gusts, s, issues);
+  if (lists.waypoints) readWaypoints(*lists.waypoints, s, issues);
   if (lists.events) readEvents(*lists.events, s, issues);
 }
 
@@ -152,6 +194,16 @@ ordered toOrderedJson(const Scenario& s) {
          {"duration", g.duration_s},
          {"amplitude", {g.amplitude_mps.x(), g.amplitude_mps.y(), g.amplitude_mps.z()}}});
   j["environment"]["gusts"] = gusts;
+  // The waypoints, only when there are some (files without them stay as they were).
+  if (s.reference.waypoints.path) {
+    ordered rows = ordered::array();
+    for (const Waypoint& w : s.reference.waypoints.path->points()) {
+      ordered r = {w.t_s, w.pos_m.x(), w.pos_m.y(), w.pos_m.z()};
+      if (!std::isnan(w.psi_rad)) r.push_back(w.psi_rad);
+      rows.push_back(r);
+    }
+    j["reference"]["waypoints"]["points"] = rows;
+  }
   ordered events = ordered::array();
   for (const ScenarioEvent& e : s.events) {
     ordered set = ordered::object();
@@ -211,6 +263,18 @@ Issues crossFieldIssues(const Scenario& s) {
         c.fail(f + ".amplitude[" + std::to_string(k) + "]", formatNumber(g.amplitude_mps[k]),
                "must be within [-100, 100] m/s");
   }
+  const ReferenceSettings& ref = s.reference;
+  if (s.controller != ControllerType::kOpenLoop && ref.type == ReferenceType::kWaypoints &&
+      !ref.waypoints.path)
+    c.fail("reference.waypoints.points", "none",
+           "needs at least 2 rows [t, x, y, z] for reference.type = waypoints");
+  if (s.controller != ControllerType::kOpenLoop && ref.type != ReferenceType::kSetpoint &&
+      ref.heading == HeadingMode::kFromReference &&
+      !(ref.type == ReferenceType::kWaypoints && ref.waypoints.path &&
+        ref.waypoints.path->hasHeading()))
+    c.fail("reference.heading", "from_reference",
+           std::string("needs a reference with its own heading (waypoints with a psi column); ") +
+               toString(ref.type) + " has none: use \"fixed\" or \"velocity\"");
   const MpcSettings& m = s.mpc;
   if (m.hc >= 1 && m.hp >= 1 && m.hc > m.hp)
     c.fail("mpc.hc", std::to_string(m.hc), "must be <= mpc.hp = " + std::to_string(m.hp));

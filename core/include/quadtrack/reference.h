@@ -3,13 +3,21 @@
 /// Reference trajectories of §5.2/§5.3 with analytic position, velocity and acceleration.
 
 #include <Eigen/Core>
+#include <limits>
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "quadtrack/validation.h"
 
 namespace quadtrack {
 
-enum class ReferenceType { kSetpoint, kCircle, kHelix };
+enum class ReferenceType { kSetpoint, kCircle, kHelix, kFigure8, kWaypoints };
+
+/// Where psi_r comes from for a trajectory (docs/model.md §14.3): the type's `yaw` field, the
+/// reference's own heading (the waypoints' psi), or the direction of travel atan2(v_y, v_x)
+/// (unwrapped by the E-SSPC against its previous sample, held while the reference is at rest).
+enum class HeadingMode { kFixed, kFromReference, kVelocity };
 
 /// Constant target. For the PID set-point controller (§5.2) z and the Euler angles are tracked;
 /// for the MPC (§5.3.1) the position, with psi_r = euler_rad.z().
@@ -42,11 +50,69 @@ struct HelixRef {
   double yaw_rad = 0.0;
 };
 
+/// A figure-eight (a Lissajous 1:2 curve), w = 2 pi / period:
+///   x = cx + a sin(w t),  y = cy + b sin(2 w t),  z = z0.
+struct Figure8Ref {
+  Eigen::Vector2d center_m{0, 0};
+  double amplitude_x_m = 2.0;  ///< a
+  double amplitude_y_m = 1.0;  ///< b
+  double period_s = 20.0;
+  double z_m = 2.0;
+  double yaw_rad = 0.0;
+};
+
+/// One waypoint: reached at t_s; psi_rad is NaN when the row gives no heading.
+struct Waypoint {
+  double t_s = 0;
+  Eigen::Vector3d pos_m = Eigen::Vector3d::Zero();
+  double psi_rad = std::numeric_limits<double>::quiet_NaN();
+  bool operator==(const Waypoint& o) const;
+};
+
+enum class WaypointInterpolation {
+  kMinJerk,  ///< rest-to-rest quintic per leg: stops at every waypoint
+  kSmooth,   ///< minimum snap through the waypoints, continuous to the 6th derivative
+};
+
+/// The waypoints and what is built from them, immutable once made (settings copy a pointer):
+/// for "smooth", per axis one degree-7 polynomial per leg from the banded linear system of the
+/// minimum-snap conditions (docs/model.md §14.2). Throws InputError naming the row on bad input.
+class WaypointPath {
+ public:
+  explicit WaypointPath(std::vector<Waypoint> points);
+  const std::vector<Waypoint>& points() const { return points_; }
+  bool hasHeading() const { return has_psi_; }
+  /// Position, velocity, acceleration and jerk (rows) at t for the given interpolation; the
+  /// first point before the first time, the last after the last.
+  Eigen::Matrix<double, 3, 4> evaluate(WaypointInterpolation mode, double t) const;
+  /// The heading at t: psi interpolated like the positions (NaN when the rows give none).
+  double heading(WaypointInterpolation mode, double t) const;
+
+ private:
+  std::size_t leg(double t) const;  ///< the leg [t_i, t_i+1] that holds t
+  std::vector<Waypoint> points_;
+  bool has_psi_ = false;
+  // Smooth: coefficients c_k of sum c_k s^k, s = (t - t_i) / T_i in [0, 1], 8 per leg and
+  // axis (x, y, z, psi).
+  std::vector<Eigen::Matrix<double, 8, 4>> coeffs_;
+};
+
+/// Waypoints joined by min_jerk or smooth; the last point is held after its time.
+struct WaypointsRef {
+  WaypointInterpolation interpolation = WaypointInterpolation::kMinJerk;
+  double yaw_rad = 0.0;                      ///< psi_r for heading = fixed
+  std::shared_ptr<const WaypointPath> path;  ///< null: no waypoints (refused for this type)
+  bool operator==(const WaypointsRef& o) const;
+};
+
 struct ReferenceSettings {
   ReferenceType type = ReferenceType::kCircle;
+  HeadingMode heading = HeadingMode::kFixed;
   SetpointRef setpoint;
   CircleRef circle;
   HelixRef helix;
+  Figure8Ref figure8;
+  WaypointsRef waypoints;
 };
 
 /// What the controllers track at one instant.
@@ -61,5 +127,8 @@ struct ReferenceSample {
 ReferenceSample evaluateReference(const ReferenceSettings& r, double t);
 
 const char* toString(ReferenceType t);
+
+/// The heading of travel, atan2(v_y, v_x), in (-pi, pi]; NaN below 1e-6 m/s (undefined).
+double travelHeading(const ReferenceSample& r);
 
 }  // namespace quadtrack
