@@ -115,7 +115,13 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
   addChoice(reference_, "reference.type", tr("Type"),
             {{tr("Set point"), "setpoint"},
              {tr("Circle (§5.3.2.1)"), "circle"},
-             {tr("Helix (§5.3.2.2)"), "helix"}});
+             {tr("Helix (§5.3.2.2)"), "helix"},
+             {tr("Figure-eight"), "figure8"},
+             {tr("Waypoints"), "waypoints"}});
+  addChoice(reference_, "reference.heading", tr("Heading ψ_r"),
+            {{tr("fixed (the yaw below)"), "fixed"},
+             {tr("from the reference (waypoint ψ)"), "from_reference"},
+             {tr("direction of travel"), "velocity"}});
   setpoint_ = addGroup(tr("Set point"));
   addNumbers(setpoint_, "reference.setpoint.position");
   addNumbers(setpoint_, "reference.setpoint.euler");
@@ -125,6 +131,20 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
   helix_ = addGroup(tr("Helix: x = r cos ωt, y = r sin ωt, z = z0 + c t"));
   for (const char* f : {"radius", "period", "z_start", "climb_rate", "center", "yaw"})
     addNumbers(helix_, std::string("reference.helix.") + f);
+
+  figure8_ = addGroup(tr("Figure-eight: x = cx + a sin ωt, y = cy + b sin 2ωt, z = z0"));
+  for (const char* f : {"amplitude_x", "amplitude_y", "period", "z", "center", "yaw"})
+    addNumbers(figure8_, std::string("reference.figure8.") + f);
+  waypoints_ = addGroup(tr("Waypoints"));
+  addChoice(waypoints_, "reference.waypoints.interpolation", tr("Interpolation"),
+            {{tr("min jerk (stop at each)"), "min_jerk"}, {tr("smooth (minimum snap)"), "smooth"}});
+  addNumber(waypoints_, "reference.waypoints.yaw");
+  waypoint_list_ = new QLabel(waypoints_);
+  waypoint_list_->setObjectName(QStringLiteral("waypointList"));
+  waypoint_list_->setWordWrap(true);
+  waypoint_list_->setTextInteractionFlags(Qt::TextSelectableByMouse);
+  waypoint_list_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
+  static_cast<QFormLayout*>(waypoints_->layout())->addRow(tr("Points"), waypoint_list_);
 
   open_loop_ = addGroup(tr("Open-loop rotor speeds"));
   addNumbers(open_loop_, "open_loop.omega");
@@ -143,6 +163,22 @@ void ScenarioPanel::refreshAll() {
   // combo goes blank with its placeholder instead of keeping the last preset chosen.
   presets_->setCurrentIndex(presets_->findText(QString::fromStdString(model_->scenario().name)));
   description_->setText(QString::fromStdString(model_->scenario().description));
+  // The waypoints are a list in the scenario file (reference.waypoints.points): listed here.
+  const auto& path = model_->scenario().reference.waypoints.path;
+  QStringList rows;
+  if (path) {
+    for (const Waypoint& w : path->points()) {
+      auto num = [](double v) { return QString::fromStdString(formatDisplay(v)); };
+      QString row = tr("t %1 s: (%2, %3, %4) m")
+                        .arg(num(w.t_s), num(w.pos_m.x()), num(w.pos_m.y()), num(w.pos_m.z()));
+      if (!std::isnan(w.psi_rad)) row += tr(", ψ %1 rad").arg(num(w.psi_rad));
+      rows << row;
+    }
+  }
+  waypoint_list_->setText(rows.isEmpty()
+                              ? tr("none (a list of [t, x, y, z] rows in the scenario file: "
+                                   "reference.waypoints.points)")
+                              : rows.join(QStringLiteral("\n")));
 }
 
 void ScenarioPanel::updateVisibility() {
@@ -152,6 +188,8 @@ void ScenarioPanel::updateVisibility() {
   setpoint_->setVisible(!open && s.reference.type == ReferenceType::kSetpoint);
   circle_->setVisible(!open && s.reference.type == ReferenceType::kCircle);
   helix_->setVisible(!open && s.reference.type == ReferenceType::kHelix);
+  figure8_->setVisible(!open && s.reference.type == ReferenceType::kFigure8);
+  waypoints_->setVisible(!open && s.reference.type == ReferenceType::kWaypoints);
   open_loop_->setVisible(open);
 }
 

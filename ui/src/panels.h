@@ -64,7 +64,8 @@ class ScenarioPanel : public EditorPanel {
   void updateVisibility() override;
   QComboBox* presets_;
   QLabel* description_;
-  QGroupBox *setpoint_, *circle_, *helix_, *reference_, *open_loop_;
+  QGroupBox *setpoint_, *circle_, *helix_, *figure8_, *waypoints_, *reference_, *open_loop_;
+  QLabel* waypoint_list_ = nullptr;
 };
 
 class VehiclePanel : public EditorPanel {

@@ -1,0 +1,243 @@
+// The references beyond the thesis (docs/model.md §14): figure-eight and waypoints (min_jerk,
+// smooth), and the heading modes. Derivatives are checked against central differences of the
+// reference's own position, the waypoint curves against their defining conditions, and the
+// closed loop against the tracking the issue asks for.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include "quadtrack/metrics.h"
+#include "quadtrack/reference.h"
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+
+using namespace quadtrack;
+
+namespace {
+std::shared_ptr<const WaypointPath> square(bool with_psi = false) {
+  // The mpc-waypoints square with uneven legs (the smooth system's scaling is exercised).
+  std::vector<Waypoint> p = {{0, {0, 0, 0}},  {5, {0, 0, 2}},    {9, {2, 0, 2}},
+                             {15, {2, 2, 2}}, {20, {0, 2, 2.5}}, {26, {0, 0, 2}}};
+  if (with_psi)
+    for (std::size_t i = 0; i < p.size(); ++i)
+      p[i].psi_rad = 0.5 * static_cast<double>(i);
+  return std::make_shared<const WaypointPath>(p);
+}
+
+ReferenceSettings waypointRef(WaypointInterpolation mode, bool with_psi = false) {
+  ReferenceSettings r;
+  r.type = ReferenceType::kWaypoints;
+  r.waypoints.interpolation = mode;
+  r.waypoints.path = square(with_psi);
+  return r;
+}
+
+/// Central differences of position (for velocity) and velocity (for acceleration) at many
+/// instants. Tolerance: h = 1e-5 s gives a truncation error h^2/6 |p'''| ~ 1e-10 and a rounding
+/// error ~ 1e-16 |p| / h ~ 1e-10 for these sizes; 1e-6 leaves room and still catches any
+/// wrong factor or sign.
+void expectDerivativesMatchDifferences(const ReferenceSettings& r, double t_end, const char* what) {
+  const double h = 1e-5;
+  for (double t = 0.013; t < t_end; t += 0.37) {
+    const ReferenceSample a = evaluateReference(r, t - h), b = evaluateReference(r, t + h),
+                          s = evaluateReference(r, t);
+    const Eigen::Vector3d v_fd = (b.pos_m - a.pos_m) / (2 * h);
+    const Eigen::Vector3d a_fd = (b.vel_mps - a.vel_mps) / (2 * h);
+    EXPECT_LT((v_fd - s.vel_mps).cwiseAbs().maxCoeff(), 1e-6) << what << " t " << t;
+    EXPECT_LT((a_fd - s.acc_mps2).cwiseAbs().maxCoeff(), 1e-6) << what << " t " << t;
+  }
+}
+}  // namespace
+
+TEST(References, EveryTypeHasTheDerivativesOfItsOwnPosition) {
+  ReferenceSettings r;
+  r.type = ReferenceType::kFigure8;
+  r.figure8.center_m = {1, -2};
+  r.figure8.amplitude_x_m = 2.5;
+  r.figure8.amplitude_y_m = -1.2;
+  r.figure8.period_s = 13;
+  expectDerivativesMatchDifferences(r, 30, "figure8");
+  r.type = ReferenceType::kCircle;
+  expectDerivativesMatchDifferences(r, 30, "circle");
+  r.type = ReferenceType::kHelix;
+  expectDerivativesMatchDifferences(r, 30, "helix");
+  expectDerivativesMatchDifferences(waypointRef(WaypointInterpolation::kMinJerk), 30, "min_jerk");
+  expectDerivativesMatchDifferences(waypointRef(WaypointInterpolation::kSmooth), 30, "smooth");
+}
+
+TEST(References, TheFigureEightIsTheLissajousCurveOfItsFields) {
+  // x = cx + a sin(w t), y = cy + b sin(2 w t), z = z0: at a quarter period x is at its extreme
+  // and y back at the centre; it crosses itself at the centre every half period.
+  ReferenceSettings r;
+  r.type = ReferenceType::kFigure8;
+  r.figure8 = Figure8Ref{};  // a = 2, b = 1, period 20 s, z = 2 (the issue's defaults)
+  const ReferenceSample q = evaluateReference(r, 5);
+  EXPECT_NEAR(q.pos_m.x(), 2, 1e-12);
+  EXPECT_NEAR(q.pos_m.y(), 0, 1e-12);
+  EXPECT_EQ(q.pos_m.z(), 2);
+  const ReferenceSample h = evaluateReference(r, 10);
+  EXPECT_NEAR(h.pos_m.norm() - 2, 0, 1e-12);                   // (0, 0, 2)
+  EXPECT_NEAR(evaluateReference(r, 2.5).pos_m.y(), 1, 1e-12);  // b at an eighth
+}
+
+TEST(References, MinJerkStopsAtEveryWaypoint) {
+  // The rest-to-rest quintic passes through each waypoint with zero velocity and acceleration
+  // (exactly: sigma(1) = 1, sigma'(1) = sigma''(1) = 0), and holds the last point after it.
+  const ReferenceSettings r = waypointRef(WaypointInterpolation::kMinJerk);
+  for (const Waypoint& w : r.waypoints.path->points()) {
+    for (double dt : {-1e-12, 0.0, 1e-12}) {
+      const ReferenceSample s = evaluateReference(r, w.t_s + dt);
+      EXPECT_LT((s.pos_m - w.pos_m).norm(), 1e-9) << w.t_s;
+      EXPECT_LT(s.vel_mps.norm(), 1e-9) << w.t_s;
+      EXPECT_LT(s.acc_mps2.norm(), 1e-9) << w.t_s;
+    }
+  }
+  EXPECT_EQ(evaluateReference(r, 100).pos_m, r.waypoints.path->points().back().pos_m);
+  // Half way along a leg: half the displacement at the peak speed 15/8 d/T.
+  const ReferenceSample mid = evaluateReference(r, 7);  // leg 5 -> 9 s, (0,0,2) -> (2,0,2)
+  EXPECT_NEAR(mid.pos_m.x(), 1, 1e-12);
+  EXPECT_NEAR(mid.vel_mps.x(), 15.0 / 8 * 2 / 4, 1e-12);
+}
+
+TEST(References, SmoothPassesThroughTheWaypointsContinuousToJerk) {
+  // Minimum snap: through every waypoint, position, velocity, acceleration and jerk continuous
+  // at the interior knots (left and right limits 1e-9 s apart agree to 1e-6 in each), at rest
+  // (velocity, acceleration, jerk 0) at the first and the last point.
+  const std::shared_ptr<const WaypointPath> path = square();
+  const auto& pts = path->points();
+  const auto mode = WaypointInterpolation::kSmooth;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const Eigen::Matrix<double, 3, 4> at = path->evaluate(mode, pts[i].t_s);
+    EXPECT_LT((at.col(0) - pts[i].pos_m).norm(), 1e-9) << i;
+    if (i == 0 || i + 1 == pts.size()) {
+      // At the ends the path holds: the limit from inside the leg is at rest too.
+      const double inside = i == 0 ? pts[i].t_s + 1e-9 : pts[i].t_s - 1e-9;
+      const Eigen::Matrix<double, 3, 4> e = path->evaluate(mode, inside);
+      for (int r = 1; r <= 3; ++r)
+        EXPECT_LT(e.col(r).norm(), 1e-6) << "end " << i << " derivative " << r;
+      continue;
+    }
+    const Eigen::Matrix<double, 3, 4> l = path->evaluate(mode, pts[i].t_s - 1e-9),
+                                      r = path->evaluate(mode, pts[i].t_s + 1e-9);
+    for (int k = 0; k < 4; ++k)
+      EXPECT_LT((l.col(k) - r.col(k)).norm(), 1e-6) << "knot " << i << " derivative " << k;
+    EXPECT_GT(at.col(1).norm(), 0.05) << "it flies through, not stopping (knot " << i << ")";
+  }
+}
+
+TEST(References, SmoothOnTwoPointsIsTheRestToRestMinimumSnapPolynomial) {
+  // One leg with six end conditions: the degree-7 polynomial 35 s^4 - 84 s^5 + 70 s^6 - 20 s^7
+  // (the unique one with x(0) = 0, x(1) = 1 and derivatives 1..3 zero at both ends).
+  const WaypointPath p({{0, {0, 0, 0}}, {4, {4, 0, 0}}});
+  for (double s : {0.1, 0.3, 0.5, 0.8}) {
+    const double x =
+        4 * (35 * std::pow(s, 4) - 84 * std::pow(s, 5) + 70 * std::pow(s, 6) - 20 * std::pow(s, 7));
+    EXPECT_NEAR(p.evaluate(WaypointInterpolation::kSmooth, 4 * s)(0, 0), x, 1e-12) << s;
+  }
+}
+
+TEST(References, BadWaypointsNameTheirRowAndColumn) {
+  auto issueOf = [](const std::string& points) {
+    const std::string text = R"({"controller": "mpc", "duration": 5,
+        "reference": {"type": "waypoints",
+        "waypoints": {"points": )" +
+                             points + "}}}";
+    try {
+      scenarioFromJson(text);
+    } catch (const InputError& e) {
+      std::string all;
+      for (const Issue& i : e.issues())
+        all += i.message() + "\n";
+      return all;
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(issueOf("[[0,0,0,1],[2,1,0,1],[1,2,0,1]]").find("reference.waypoints.points[2][0]"),
+            std::string::npos);
+  EXPECT_NE(issueOf("[[0,0,0,1],[2,1,0,1],[1,2,0,1]]").find("later than the row before"),
+            std::string::npos);
+  EXPECT_NE(issueOf("[[0,0,0,1],[2,1,0]]").find("reference.waypoints.points[1]"),
+            std::string::npos);
+  EXPECT_NE(issueOf("[[0,0,0,1],[2,1,\"a\",1]]").find("reference.waypoints.points[1][2]"),
+            std::string::npos);
+  EXPECT_NE(issueOf("[[0,0,0,1,0.5],[2,1,0,1]]").find("psi in every row or in none"),
+            std::string::npos);
+  EXPECT_NE(issueOf("[[0,0,0,1]]").find("at least 2 rows"), std::string::npos);
+  EXPECT_NE(issueOf("{\"t\": 0}").find("expected an array"), std::string::npos);
+  // No points at all for the waypoints type.
+  try {
+    scenarioFromJson(R"({"controller": "mpc", "duration": 5, "reference": {"type": "waypoints"}})");
+    ADD_FAILURE() << "accepted a waypoint reference without points";
+  } catch (const InputError& e) {
+    ASSERT_FALSE(e.issues().empty());
+    EXPECT_EQ(e.issues().front().field, "reference.waypoints.points");
+  }
+}
+
+TEST(References, WaypointsSurviveAWriteAndARead) {
+  Scenario s = *preset("mpc-waypoints");
+  s.reference.waypoints.path = square(true);
+  s.reference.waypoints.interpolation = WaypointInterpolation::kSmooth;
+  s.reference.heading = HeadingMode::kFromReference;
+  const Scenario back = scenarioFromJson(scenarioToJson(s));
+  ASSERT_TRUE(back.reference.waypoints.path);
+  EXPECT_EQ(back.reference.waypoints, s.reference.waypoints);
+  EXPECT_EQ(back.reference.heading, HeadingMode::kFromReference);
+  EXPECT_EQ(scenarioToJson(back), scenarioToJson(s));
+}
+
+TEST(References, TheFigureEightIsTrackedWithinOneCentimetreAfterFiveSeconds) {
+  // The mpc-figure8 preset (the issue's defaults, the thesis's circle weights): from rest at the
+  // origin, below the curve's start, the position error stays under 1 cm from t = 5 s on.
+  const Scenario s = *preset("mpc-figure8");
+  Simulation sim(s);
+  ASSERT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
+  double worst = 0;
+  for (const Sample& r : sim.log())
+    if (r.t >= 5)
+      worst =
+          std::max(worst, (Eigen::Vector3d(r.s[ix::x], r.s[ix::y], r.s[ix::z]) - r.pos_ref).norm());
+  EXPECT_LT(worst, 0.01);
+  std::printf("figure-eight: max position error after 5 s %.4f m\n", worst);
+}
+
+TEST(References, TheVelocityHeadingIsUnwrappedAndFlown) {
+  // On the circle (period 40 s) facing the direction of travel, psi_r turns once: it ends
+  // 2 pi above where it started (unwrapped, no jump between MPC samples larger than the
+  // circle's turn in one sample), and the yaw loop follows it (|psi - psi_r| < 0.05 rad after
+  // the first 10 s). The vehicle starts facing the way the circle starts (psi = pi/2): a
+  // heading step of pi/2 at t = 0 diverges with the thesis's loops, since (4.24)/(4.25) rotate
+  // the tilt by psi_r, not psi (docs/model.md §14.3).
+  Scenario s = *preset("mpc-circle");
+  s.reference.heading = HeadingMode::kVelocity;
+  s.initial_state.euler_rad.z() = std::numbers::pi / 2;
+  Simulation sim(s);
+  ASSERT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
+  const auto& log = sim.log();
+  double worst_jump = 0, worst_follow = 0;
+  for (std::size_t i = 1; i < log.size(); ++i) {
+    worst_jump = std::max(worst_jump, std::abs(log[i].euler_ref[2] - log[i - 1].euler_ref[2]));
+    if (log[i].t >= 10)
+      worst_follow = std::max(worst_follow, std::abs(log[i].s[ix::psi] - log[i].euler_ref[2]));
+  }
+  // One MPC sample (0.1 s) of a 40 s circle turns the heading by 2 pi / 400.
+  EXPECT_LT(worst_jump, 2 * std::numbers::pi / 400 + 1e-9);
+  EXPECT_NEAR(log.back().euler_ref[2] - log.front().euler_ref[2], 2 * std::numbers::pi, 0.02);
+  EXPECT_LT(worst_follow, 0.05);
+}
+
+TEST(References, AHeadingFromTheReferenceNeedsOne) {
+  // Waypoints with psi: psi_r is the interpolated psi (min_jerk: psi(t_i) exactly); a circle
+  // has no heading of its own, so from_reference is refused by name.
+  ReferenceSettings r = waypointRef(WaypointInterpolation::kMinJerk, true);
+  r.heading = HeadingMode::kFromReference;
+  for (const Waypoint& w : r.waypoints.path->points())
+    EXPECT_NEAR(evaluateReference(r, w.t_s).euler_rad.z(), w.psi_rad, 1e-12);
+  Scenario s = *preset("mpc-circle");
+  s.reference.heading = HeadingMode::kFromReference;
+  const Issues issues = s.validate();
+  ASSERT_FALSE(issues.empty());
+  EXPECT_EQ(issues.front().field, "reference.heading");
+}
