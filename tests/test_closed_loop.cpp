@@ -32,9 +32,10 @@ Scenario load(const std::string& name) {
 }
 }  // namespace
 
-TEST(Presets, AllFourteenLoadAndRunToTheirEnd) {
-  // The thesis's twelve experiments, then the figure-eight and the waypoints (issue 12).
-  ASSERT_EQ(presetNames().size(), 14u);
+TEST(Presets, AllFifteenLoadAndRunToTheirEnd) {
+  // The thesis's twelve experiments, then the figure-eight, the waypoints and the imported
+  // spiral (issue 12).
+  ASSERT_EQ(presetNames().size(), 15u);
   for (const auto& name : presetNames()) {
     PresetRun r(load(name));
     EXPECT_EQ(r.sim.status(), RunStatus::kFinished) << name << ": " << r.sim.reason();

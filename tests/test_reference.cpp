@@ -4,7 +4,11 @@
 // closed loop against the tracking the issue asks for.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <numbers>
 #include <string>
 
@@ -240,4 +244,102 @@ TEST(References, AHeadingFromTheReferenceNeedsOne) {
   const Issues issues = s.validate();
   ASSERT_FALSE(issues.empty());
   EXPECT_EQ(issues.front().field, "reference.heading");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Imported trajectories (reference.type = "csv")
+
+TEST(CsvReference, TheNotAKnotSplineReproducesACubicExactly) {
+  // Not a knot: with 4 or more rows sampled from one cubic the spline IS that cubic, so its
+  // position, velocity and acceleration equal the cubic's to rounding (1e-9) everywhere,
+  // also between uneven rows.
+  auto p = [](double t) {
+    return Eigen::Vector3d(1 + 2 * t - 0.5 * t * t + 0.1 * t * t * t, -3 + 0.2 * t * t * t, 2 - t);
+  };
+  auto v = [](double t) { return Eigen::Vector3d(2 - t + 0.3 * t * t, 0.6 * t * t, -1); };
+  auto a = [](double t) { return Eigen::Vector3d(-1 + 0.6 * t, 1.2 * t, 0); };
+  std::string text = "t,x,y,z\n";
+  for (double t : {0.0, 0.7, 1.5, 2.0, 3.6, 4.0, 5.5}) {
+    const Eigen::Vector3d q = p(t);
+    text += std::to_string(t) + "," + formatNumber(q.x()) + "," + formatNumber(q.y()) + "," +
+            formatNumber(q.z()) + "\n";
+  }
+  const auto path = SplinePath::fromCsv(text, "cubic.csv");
+  for (double t = 0.05; t < 5.5; t += 0.23) {
+    const Eigen::Matrix<double, 3, 3> e = path->evaluate(t);
+    EXPECT_LT((e.col(0) - p(t)).cwiseAbs().maxCoeff(), 1e-9) << t;
+    EXPECT_LT((e.col(1) - v(t)).cwiseAbs().maxCoeff(), 1e-9) << t;
+    EXPECT_LT((e.col(2) - a(t)).cwiseAbs().maxCoeff(), 1e-9) << t;
+  }
+  // After the last row: the last point, at rest.
+  EXPECT_LT((path->evaluate(9).col(0) - p(5.5)).norm(), 1e-9);
+  EXPECT_EQ(path->evaluate(9).col(1), Eigen::Vector3d::Zero());
+}
+
+TEST(CsvReference, TheBundledSpiralHasTheDerivativesOfItsPositionAndIsFlown) {
+  // mpc-csv: the bundled spiral.csv (a preset's file by its bare name), splined, facing the
+  // mast from its psi column: within 5 mm after 5 s and the yaw within 0.05 rad of psi_r.
+  Scenario s = *preset("mpc-csv");
+  ASSERT_TRUE(s.reference.csv.path);
+  EXPECT_TRUE(s.reference.csv.path->hasHeading());
+  expectDerivativesMatchDifferences(s.reference, 40, "spiral.csv");
+  Simulation sim(s);
+  ASSERT_EQ(sim.run(), RunStatus::kFinished) << sim.reason();
+  double worst = 0, worst_psi = 0;
+  for (const Sample& r : sim.log())
+    if (r.t >= 5) {
+      worst =
+          std::max(worst, (Eigen::Vector3d(r.s[ix::x], r.s[ix::y], r.s[ix::z]) - r.pos_ref).norm());
+      worst_psi = std::max(worst_psi, std::abs(r.s[ix::psi] - r.euler_ref[2]));
+    }
+  EXPECT_LT(worst, 0.005);
+  EXPECT_LT(worst_psi, 0.05);
+}
+
+TEST(CsvReference, BadFilesAreRefusedNamingTheLineAndColumn) {
+  auto message = [](const std::string& text) {
+    try {
+      SplinePath::fromCsv(text, "bad.csv");
+    } catch (const InputError& e) {
+      return e.issues().front().message();
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(message("t,x,y,z\n0,0,0,0\n1,1,0,0\n2,2,abc,0\n3,3,0,0\n")
+                .find("line 4, column 3 (y): \"abc\" is not a number"),
+            std::string::npos);
+  EXPECT_NE(message("0,0,0,0\n1,1,0,0\n1,2,0,0\n3,3,0,0\n").find("line 3, column 1 (t)"),
+            std::string::npos);
+  EXPECT_NE(message("0,0,0,0\n1,1,0,0\n2,2,0\n").find("line 3: 3 columns"), std::string::npos);
+  EXPECT_NE(message("0,0,0,0\n1,1,0,0,0\n").find("where the rows before have 4"),
+            std::string::npos);
+  EXPECT_NE(message("# only\n0,0,0,0\n1,1,0,0\n2,2,0,0\n").find("needs at least 4 rows"),
+            std::string::npos);
+  EXPECT_EQ(message("# comment\n\nt x y z\n0 0 0 0\n1 1 0 0\r\n2 2 0 0\n3 3 0 0\n"), "accepted")
+      << "blanks, comments, a header and CRLF are fine";
+}
+
+TEST(CsvReference, RelativePathsResolveAgainstTheScenarioFile) {
+  // A scenario in one folder names "path.csv" in the same folder: found from any working
+  // directory; a missing file is refused naming the field and where it looked.
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("qt_csv_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  {
+    std::ofstream(dir / "path.csv") << "t,x,y,z\n0,0,0,1\n5,1,0,1\n10,1,1,1\n15,0,1,1\n";
+    std::ofstream(dir / "s.json") << R"({"controller": "mpc", "duration": 15,
+              "reference": {"type": "csv", "csv": {"file": "path.csv"}}})";
+  }
+  const Scenario s = loadScenario((dir / "s.json").string());
+  ASSERT_TRUE(s.reference.csv.path);
+  EXPECT_EQ(s.reference.csv.path->rows(), 4u);
+  EXPECT_NEAR(evaluateReference(s.reference, 5).pos_m.x(), 1, 1e-12);
+  try {
+    applyOverride(s, "reference.csv.file=missing.csv");
+    ADD_FAILURE() << "accepted a missing file";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.issues().front().field, "reference.csv.file");
+    EXPECT_NE(e.issues().front().message().find("missing.csv"), std::string::npos);
+  }
+  std::filesystem::remove_all(dir);
 }

@@ -6,6 +6,7 @@
 #include <QDir>
 #include <QDockWidget>
 #include <QFile>
+#include <QLabel>
 #include <QLegendMarker>
 #include <QMenu>
 #include <QMenuBar>
@@ -17,6 +18,7 @@
 #include <QTest>
 #include <QToolBar>
 #include <QTreeWidgetItem>
+#include <QUrl>
 #include <cmath>
 #include <numbers>
 #include <sstream>
@@ -403,6 +405,52 @@ TEST(DesktopEdit, ThePresetComboNamesOnlyAPreset) {
   EXPECT_EQ(combo->placeholderText(), QStringLiteral("(not a preset)"));
   ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
   EXPECT_EQ(combo->currentText(), QStringLiteral("mpc-circle"));
+}
+
+TEST(DesktopEdit, ACsvDroppedOnTheWindowBecomesTheReference) {
+  // Dropping a .csv of t, x, y, z rows: reference.type = csv with that file, one undo step, the
+  // panel lists it; a bad file is refused with its line and column and changes nothing.
+  QTemporaryDir dir;
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  const QString good = dir.filePath(QStringLiteral("track.csv"));
+  {
+    QFile f(good);
+    ASSERT_TRUE(f.open(QIODevice::WriteOnly));
+    f.write("t,x,y,z\n0,0,0,1\n4,1,0,1\n8,1,1,1.5\n12,0,1,2\n16,0,0,2\n");
+  }
+  QMimeData mime;
+  mime.setUrls({QUrl::fromLocalFile(good)});
+  QDragEnterEvent enter(QPoint(50, 50), Qt::CopyAction, &mime, Qt::LeftButton, Qt::NoModifier);
+  QApplication::sendEvent(&w, &enter);
+  EXPECT_TRUE(enter.isAccepted());
+  QDropEvent drop(QPointF(50, 50), Qt::CopyAction, &mime, Qt::LeftButton, Qt::NoModifier);
+  QApplication::sendEvent(&w, &drop);
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+  const Scenario& s = w.model()->scenario();
+  EXPECT_EQ(s.reference.type, ReferenceType::kCsv);
+  ASSERT_TRUE(s.reference.csv.path);
+  EXPECT_EQ(s.reference.csv.path->rows(), 5u);
+  auto* label = w.findChild<QLabel*>(QStringLiteral("csvFile"));
+  ASSERT_NE(label, nullptr);
+  EXPECT_TRUE(label->text().contains(QStringLiteral("5 rows"))) << label->text().toStdString();
+  // One undo step back to the circle.
+  w.model()->undoStack()->undo();
+  EXPECT_EQ(w.model()->scenario().reference.type, ReferenceType::kCircle);
+
+  const QString bad = dir.filePath(QStringLiteral("bad.csv"));
+  {
+    QFile f(bad);
+    ASSERT_TRUE(f.open(QIODevice::WriteOnly));
+    f.write("t,x,y,z\n0,0,0,1\n4,1,zero,1\n8,1,1,1\n12,0,1,2\n");
+  }
+  EXPECT_FALSE(w.importReferenceCsv(bad));
+  EXPECT_EQ(errors.count, 1);
+  EXPECT_TRUE(errors.text.contains(QStringLiteral("line 3, column 3 (y)")))
+      << errors.text.toStdString();
+  EXPECT_EQ(w.model()->scenario().reference.type, ReferenceType::kCircle);
 }
 
 TEST(DesktopFaults, ADivergingRunStopsWithItsReasonAndAMarker) {

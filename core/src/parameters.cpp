@@ -486,7 +486,8 @@ std::vector<ParamSpec> buildRegistry() {
               {"circle", ReferenceType::kCircle},
               {"helix", ReferenceType::kHelix},
               {"figure8", ReferenceType::kFigure8},
-              {"waypoints", ReferenceType::kWaypoints}})
+              {"waypoints", ReferenceType::kWaypoints},
+              {"csv", ReferenceType::kCsv}})
           .label("Reference"));
   add(choice(
           "reference.heading", [](auto& s) -> auto& { return s.reference.heading; },
@@ -627,6 +628,19 @@ std::vector<ParamSpec> buildRegistry() {
                 "\"smooth\": minimum snap through them (docs/model.md §14.2)."));
   add(real(
           "reference.waypoints.yaw", [](auto& s) -> auto& { return s.reference.waypoints.yaw_rad; })
+          .unit("rad")
+          .range(-kPi, kPi)
+          .slider(-3.14, 3.14)
+          .label("Yaw ψ_r")
+          .help("The heading for reference.heading = fixed."));
+
+  add(text(
+          "reference.csv.file", [](auto& s) -> auto& { return s.reference.csv.file; })
+          .label("CSV file")
+          .help("Rows t, x, y, z[, psi] (a header line and # comments allowed), splined; a path "
+                "relative to the scenario file, or a bundled example (spiral.csv)."));
+  add(real(
+          "reference.csv.yaw", [](auto& s) -> auto& { return s.reference.csv.yaw_rad; })
           .unit("rad")
           .range(-kPi, kPi)
           .slider(-3.14, 3.14)
@@ -1216,6 +1230,7 @@ Scenario applyChanges(const Scenario& s, const std::vector<Assignment>& changes,
   Scenario out = s;
   Issues issues;
   detail::applyAssignments(out, changes, source, "", false, issues);
+  if (issues.empty()) resolveReferenceFiles(out, issues);
   if (issues.empty()) issues = out.validate();
   if (!issues.empty()) throw InputError(std::move(issues));
   return out;

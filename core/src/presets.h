@@ -8,4 +8,6 @@ struct PresetText {
   const char* json;
 };
 extern const std::vector<PresetText> kPresets;
+/// The bundled example trajectories (resources/references/*.csv), by file name.
+extern const std::vector<PresetText> kReferenceFiles;
 }  // namespace quadtrack::detail

@@ -1,9 +1,13 @@
 #include "quadtrack/reference.h"
 
+#include "presets.h"
+
 #include <Eigen/SparseLU>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <numbers>
+#include <sstream>
 
 namespace quadtrack {
 
@@ -19,6 +23,8 @@ const char* toString(ReferenceType t) {
       return "figure8";
     case ReferenceType::kWaypoints:
       return "waypoints";
+    case ReferenceType::kCsv:
+      return "csv";
   }
   return "?";
 }
@@ -32,6 +38,19 @@ bool WaypointsRef::operator==(const WaypointsRef& o) const {
   if (interpolation != o.interpolation || yaw_rad != o.yaw_rad) return false;
   if (!path || !o.path) return !path && !o.path;
   return path == o.path || path->points() == o.path->points();
+}
+
+std::string bundledReferenceCsv(const std::string& name) {
+  for (const auto& f : detail::kReferenceFiles)
+    if (name == f.name) return f.json;
+  return {};
+}
+
+std::vector<std::string> bundledReferenceNames() {
+  std::vector<std::string> out;
+  for (const auto& f : detail::kReferenceFiles)
+    out.emplace_back(f.name);
+  return out;
 }
 
 double travelHeading(const ReferenceSample& r) {
@@ -215,6 +234,182 @@ void circleXY(const Eigen::Vector2d& c, double r, double w, double t, ReferenceS
 }
 }  // namespace
 
+// ---------------------------------------------------------------------------------------------
+// Imported trajectories: not-a-knot cubic splines (docs/model.md §14.4)
+
+SplinePath::SplinePath(std::vector<Eigen::Matrix<double, 5, 1>> rows, bool with_psi,
+                       std::string source, std::vector<int> lines)
+    : with_psi_(with_psi) {
+  const char* names[] = {"t", "x", "y", "z", "psi"};
+  auto where = [&](std::size_t i, int col) {
+    const int line = i < lines.size() ? lines[i] : static_cast<int>(i) + 1;
+    return "line " + std::to_string(line) + ", column " + std::to_string(col + 1) + " (" +
+           names[col] + ")";
+  };
+  Issues issues;
+  const int cols = with_psi ? 5 : 4;
+  if (rows.size() < 4)
+    issues.push_back({"reference.csv.file", source,
+                      "has " + std::to_string(rows.size()) +
+                          " rows: needs at least 4 rows t, x, y, z[, psi] for a cubic spline"});
+  for (std::size_t i = 0; i < rows.size() && issues.size() < 10; ++i) {
+    for (int c = 0; c < cols; ++c)
+      if (!std::isfinite(rows[i][c]) || std::abs(rows[i][c]) > 1e7)
+        issues.push_back({"reference.csv.file", source,
+                          where(i, c) + ": " + formatNumber(rows[i][c]) +
+                              " must be a finite number within [-1e7, 1e7]"});
+    if (i > 0 && !(rows[i][0] > rows[i - 1][0]))
+      issues.push_back({"reference.csv.file", source,
+                        where(i, 0) + ": t = " + formatNumber(rows[i][0]) +
+                            " must be later than the row before (" + formatNumber(rows[i - 1][0]) +
+                            " s)"});
+  }
+  if (!issues.empty()) throw InputError(issues);
+
+  // Second derivatives M_i of each column: the interior rows of the classic moment equations
+  // h_{i-1} M_{i-1} + 2 (h_{i-1} + h_i) M_i + h_i M_{i+1} = 6 (d_i - d_{i-1}), closed by
+  // "not a knot" (the third derivative continuous at t_1 and t_{n-2}, so the first two and the
+  // last two intervals are one cubic each): banded, solved by a sparse LU once per file.
+  const int n = static_cast<int>(rows.size());
+  t_.resize(rows.size());
+  for (int i = 0; i < n; ++i)
+    t_[i] = rows[i][0];
+  std::vector<double> h(n - 1);
+  for (int i = 0; i + 1 < n; ++i)
+    h[i] = t_[i + 1] - t_[i];
+  Eigen::MatrixXd y(n, 4), rhs = Eigen::MatrixXd::Zero(n, 4);
+  for (int i = 0; i < n; ++i)
+    y.row(i) << rows[i][1], rows[i][2], rows[i][3], with_psi ? rows[i][4] : 0.0;
+  std::vector<Eigen::Triplet<double>> a;
+  a.emplace_back(0, 0, h[1]);
+  a.emplace_back(0, 1, -(h[0] + h[1]));
+  a.emplace_back(0, 2, h[0]);
+  for (int i = 1; i + 1 < n; ++i) {
+    a.emplace_back(i, i - 1, h[i - 1]);
+    a.emplace_back(i, i, 2 * (h[i - 1] + h[i]));
+    a.emplace_back(i, i + 1, h[i]);
+    rhs.row(i) = 6 * ((y.row(i + 1) - y.row(i)) / h[i] - (y.row(i) - y.row(i - 1)) / h[i - 1]);
+  }
+  a.emplace_back(n - 1, n - 3, h[n - 2]);
+  a.emplace_back(n - 1, n - 2, -(h[n - 3] + h[n - 2]));
+  a.emplace_back(n - 1, n - 1, h[n - 3]);
+  Eigen::SparseMatrix<double> A(n, n);
+  A.setFromTriplets(a.begin(), a.end());
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
+  lu.compute(A);
+  if (lu.info() != Eigen::Success)
+    throw InputError({{"reference.csv.file", source, "cannot be splined (singular system)"}});
+  const Eigen::MatrixXd M = lu.solve(rhs);
+  c_.resize(static_cast<std::size_t>(n - 1));
+  for (int i = 0; i + 1 < n; ++i) {
+    Eigen::Matrix<double, 4, 4>& c = c_[static_cast<std::size_t>(i)];
+    const Eigen::RowVector4d slope =
+        (y.row(i + 1) - y.row(i)) / h[i] - h[i] * (2 * M.row(i) + M.row(i + 1)) / 6;
+    c.row(0) = y.row(i);
+    c.row(1) = slope;
+    c.row(2) = M.row(i) / 2;
+    c.row(3) = (M.row(i + 1) - M.row(i)) / (6 * h[i]);
+  }
+}
+
+std::shared_ptr<const SplinePath> SplinePath::fromCsv(const std::string& text,
+                                                      const std::string& source) {
+  std::vector<Eigen::Matrix<double, 5, 1>> rows;
+  std::vector<int> lines;
+  int columns = 0, line_no = 0;
+  bool first = true;
+  std::istringstream in(text);
+  std::string line;
+  auto fail = [&](const std::string& what) {
+    throw InputError({{"reference.csv.file", source, "line " + std::to_string(line_no) + what}});
+  };
+  const char* names[] = {"t", "x", "y", "z", "psi"};
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const std::size_t start = line.find_first_not_of(" \t");
+    if (start == std::string::npos || line[start] == '#') continue;
+    // Fields separated by commas, semicolons or blanks.
+    std::vector<std::string> fields;
+    std::string cur;
+    bool in_field = false;
+    for (char ch : line) {
+      if (ch == ',' || ch == ';' || ch == ' ' || ch == '\t') {
+        if (in_field || ch == ',' || ch == ';') fields.push_back(cur);
+        cur.clear();
+        in_field = false;
+        if (ch == ' ' || ch == '\t') continue;
+      } else {
+        cur += ch;
+        in_field = true;
+      }
+    }
+    if (in_field) fields.push_back(cur);
+    fields.erase(std::remove(fields.begin(), fields.end(), std::string()), fields.end());
+    auto number = [](const std::string& f, double& v) {
+      char* end = nullptr;
+      v = std::strtod(f.c_str(), &end);
+      return !f.empty() && end == f.c_str() + f.size();
+    };
+    double probe = 0;
+    if (first && !fields.empty() && !number(fields[0], probe)) {
+      first = false;  // a header line, e.g. "t,x,y,z,psi"
+      continue;
+    }
+    first = false;
+    const int nf = static_cast<int>(fields.size());
+    if (nf != 4 && nf != 5)
+      fail(": " + std::to_string(nf) + " columns, expected 4 (t, x, y, z) or 5 (t, x, y, z, psi)");
+    if (columns == 0) columns = nf;
+    if (nf != columns)
+      fail(": " + std::to_string(nf) + " columns where the rows before have " +
+           std::to_string(columns));
+    Eigen::Matrix<double, 5, 1> r = Eigen::Matrix<double, 5, 1>::Zero();
+    for (int c = 0; c < nf; ++c)
+      if (!number(fields[c], r[c]))
+        fail(", column " + std::to_string(c + 1) + " (" + names[c] + "): \"" + fields[c] +
+             "\" is not a number");
+    rows.push_back(r);
+    lines.push_back(line_no);
+  }
+  return std::make_shared<const SplinePath>(std::move(rows), columns == 5, source,
+                                            std::move(lines));
+}
+
+Eigen::Matrix<double, 3, 3> SplinePath::evaluate(double t) const {
+  Eigen::Matrix<double, 3, 3> out = Eigen::Matrix<double, 3, 3>::Zero();
+  if (t <= t_.front()) {
+    out.col(0) = c_.front().row(0).head<3>().transpose();
+    return out;
+  }
+  if (t >= t_.back()) {
+    const Eigen::Matrix<double, 4, 4>& c = c_.back();
+    const double d = t_.back() - t_[t_.size() - 2];
+    out.col(0) = (c.row(0) + d * (c.row(1) + d * (c.row(2) + d * c.row(3)))).head<3>().transpose();
+    return out;
+  }
+  const std::size_t i =
+      static_cast<std::size_t>(std::upper_bound(t_.begin(), t_.end(), t) - t_.begin()) - 1;
+  const Eigen::Matrix<double, 4, 4>& c = c_[i];
+  const double d = t - t_[i];
+  out.col(0) = (c.row(0) + d * (c.row(1) + d * (c.row(2) + d * c.row(3)))).head<3>().transpose();
+  out.col(1) = (c.row(1) + d * (2 * c.row(2) + 3 * d * c.row(3))).head<3>().transpose();
+  out.col(2) = (2 * c.row(2) + 6 * d * c.row(3)).head<3>().transpose();
+  return out;
+}
+
+double SplinePath::heading(double t) const {
+  if (!with_psi_) return std::numeric_limits<double>::quiet_NaN();
+  const std::size_t i =
+      t <= t_.front() ? 0
+      : t >= t_.back()
+          ? c_.size() - 1
+          : static_cast<std::size_t>(std::upper_bound(t_.begin(), t_.end(), t) - t_.begin()) - 1;
+  const double d = std::clamp(t, t_.front(), t_.back()) - t_[i];
+  const Eigen::Matrix<double, 4, 4>& c = c_[i];
+  return c(0, 3) + d * (c(1, 3) + d * (c(2, 3) + d * c(3, 3)));
+}
+
 ReferenceSample evaluateReference(const ReferenceSettings& r, double t) {
   ReferenceSample s;
   switch (r.type) {
@@ -273,6 +468,23 @@ ReferenceSample evaluateReference(const ReferenceSettings& r, double t) {
       s.acc_mps2 = e.col(2);
       if (r.heading == HeadingMode::kFromReference && wp.path->hasHeading())
         s.euler_rad.z() = wp.path->heading(wp.interpolation, t);
+      break;
+    }
+    case ReferenceType::kCsv: {
+      const CsvRef& c = r.csv;
+      s.euler_rad = Eigen::Vector3d(0, 0, c.yaw_rad);
+      if (!c.path) {  // refused by validation; a hold at the origin rather than a crash
+        s.pos_m.setZero();
+        s.vel_mps.setZero();
+        s.acc_mps2.setZero();
+        break;
+      }
+      const Eigen::Matrix<double, 3, 3> e = c.path->evaluate(t);
+      s.pos_m = e.col(0);
+      s.vel_mps = e.col(1);
+      s.acc_mps2 = e.col(2);
+      if (r.heading == HeadingMode::kFromReference && c.path->hasHeading())
+        s.euler_rad.z() = c.path->heading(t);
       break;
     }
   }

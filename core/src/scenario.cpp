@@ -264,6 +264,9 @@ Issues crossFieldIssues(const Scenario& s) {
                "must be within [-100, 100] m/s");
   }
   const ReferenceSettings& ref = s.reference;
+  if (s.controller != ControllerType::kOpenLoop && ref.type == ReferenceType::kCsv && !ref.csv.path)
+    c.fail("reference.csv.file", ref.csv.file.empty() ? "\"\"" : ref.csv.file,
+           "needs a CSV file of t, x, y, z[, psi] rows for reference.type = csv");
   if (s.controller != ControllerType::kOpenLoop && ref.type == ReferenceType::kWaypoints &&
       !ref.waypoints.path)
     c.fail("reference.waypoints.points", "none",
@@ -271,10 +274,12 @@ Issues crossFieldIssues(const Scenario& s) {
   if (s.controller != ControllerType::kOpenLoop && ref.type != ReferenceType::kSetpoint &&
       ref.heading == HeadingMode::kFromReference &&
       !(ref.type == ReferenceType::kWaypoints && ref.waypoints.path &&
-        ref.waypoints.path->hasHeading()))
-    c.fail("reference.heading", "from_reference",
-           std::string("needs a reference with its own heading (waypoints with a psi column); ") +
-               toString(ref.type) + " has none: use \"fixed\" or \"velocity\"");
+        ref.waypoints.path->hasHeading()) &&
+      !(ref.type == ReferenceType::kCsv && ref.csv.path && ref.csv.path->hasHeading()))
+    c.fail(
+        "reference.heading", "from_reference",
+        std::string("needs a reference with its own heading (waypoints or a CSV file with psi); ") +
+            toString(ref.type) + " has none: use \"fixed\" or \"velocity\"");
   const MpcSettings& m = s.mpc;
   if (m.hc >= 1 && m.hp >= 1 && m.hc > m.hp)
     c.fail("mpc.hc", std::to_string(m.hc), "must be <= mpc.hp = " + std::to_string(m.hp));
@@ -564,11 +569,56 @@ std::string scenarioToJson(const Scenario& s) {
   return toOrderedJson(s).dump(2) + "\n";
 }
 
-Scenario scenarioFromJson(const std::string& text, const std::string& source) {
+void resolveReferenceFiles(Scenario& s, Issues& issues) {
+  CsvRef& c = s.reference.csv;
+  if (c.file.empty()) {
+    c.path.reset();
+    c.loaded.clear();
+    return;
+  }
+  if (c.path && c.loaded == c.file) return;
+  namespace fs = std::filesystem;
+  fs::path p(c.file);
+  if (p.is_relative() && !s.base_dir.empty()) p = fs::path(s.base_dir) / p;
+  std::error_code ec;
+  std::string text;
+  if (fs::is_regular_file(p, ec)) {
+    std::ifstream in(p, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    if (!in && !in.eof()) {
+      issues.push_back({"reference.csv.file", c.file, "cannot be read"});
+      return;
+    }
+    text = ss.str();
+  } else {
+    text = bundledReferenceCsv(c.file);
+    if (text.empty()) {
+      std::string names;
+      for (const std::string& n : bundledReferenceNames())
+        names += (names.empty() ? "" : ", ") + n;
+      issues.push_back({"reference.csv.file", c.file,
+                        "is not a readable file (looked for " + p.string() +
+                            ") nor a bundled example (" + names + ")"});
+      return;
+    }
+  }
+  try {
+    c.path = SplinePath::fromCsv(text, c.file);
+    c.loaded = c.file;
+  } catch (const InputError& e) {
+    append(issues, e.issues());
+  }
+}
+
+Scenario scenarioFromJson(const std::string& text, const std::string& source,
+                          const std::string& base_dir) {
   const json j = detail::parseJsonText(text, source);
   Scenario s;
+  s.base_dir = base_dir;
   Issues issues;
   readScenario(j, s, issues);
+  if (issues.empty()) resolveReferenceFiles(s, issues);
   if (issues.empty()) issues = s.validate();
   if (!issues.empty()) throw InputError(std::move(issues));
   return s;
@@ -630,7 +680,8 @@ Scenario loadScenario(const std::string& name_or_path) {
   }
   std::stringstream ss;
   ss << in.rdbuf();
-  return scenarioFromJson(ss.str(), name_or_path);
+  const std::string dir = std::filesystem::path(name_or_path).parent_path().string();
+  return scenarioFromJson(ss.str(), name_or_path, dir.empty() ? "." : dir);
 }
 
 }  // namespace quadtrack

@@ -2,10 +2,13 @@
 
 #include <QApplication>
 #include <QCloseEvent>
+#include <QDragEnterEvent>
+#include <QDropEvent>
 #include <QFileDialog>
 #include <QFileInfo>
 #include <QMenuBar>
 #include <QMessageBox>
+#include <QMimeData>
 #include <QPalette>
 #include <QScreen>
 #include <QSettings>
@@ -14,6 +17,8 @@
 #include <QStatusBar>
 #include <QStyle>
 #include <QToolBar>
+#include <QUrl>
+#include <nlohmann/json.hpp>
 
 #include "handoff.h"
 #include "quadtrack/output.h"
@@ -45,6 +50,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     QMessageBox::critical(this, title, text);
   };
   confirmDiscard = [this] { return askDiscard(); };
+  setAcceptDrops(true);
 
   worker_ = new SimulationWorker;
   worker_->moveToThread(&thread_);
@@ -88,6 +94,12 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
       openScenario(n);
     else
       scenario_panel_->refreshAll();
+  });
+  connect(scenario_panel_, &ScenarioPanel::csvRequested, this, [this] {
+    const QString f =
+        QFileDialog::getOpenFileName(this, tr("Import a reference trajectory"), QString(),
+                                     tr("CSV files (*.csv);;All files (*)"));
+    if (!f.isEmpty()) importReferenceCsv(f);
   });
   connect(scenario_panel_, &ScenarioPanel::openRequested, this, [this] {
     if (!confirmDiscard()) return;
@@ -513,6 +525,51 @@ bool MainWindow::openScenario(const QString& name_or_path) {
     showError(tr("Cannot open scenario"), text);
     return false;
   }
+}
+
+bool MainWindow::importReferenceCsv(const QString& path) {
+  const std::string file = QFileInfo(path).absoluteFilePath().toStdString();
+  const Issues issues = model_.editMany(
+      {{"reference.type", "csv"}, {"reference.csv.file", nlohmann::json(file).dump()}},
+      tr("Import reference %1").arg(QFileInfo(path).fileName()));
+  if (issues.empty()) return true;
+  QString text = tr("File: %1\n\n").arg(path);
+  for (const Issue& i : issues)
+    text += q(i.message()) + QLatin1Char('\n');
+  text += tr("\nThe current scenario is unchanged.");
+  showError(tr("Cannot import the reference"), text);
+  return false;
+}
+
+namespace {
+/// The first local file of a drag whose suffix is .csv or .json (case-insensitive).
+QString droppedFile(const QMimeData* m) {
+  if (!m || !m->hasUrls()) return {};
+  for (const QUrl& u : m->urls()) {
+    const QString f = u.toLocalFile();
+    const QString suffix = QFileInfo(f).suffix().toLower();
+    if (!f.isEmpty() && (suffix == QStringLiteral("csv") || suffix == QStringLiteral("json")))
+      return f;
+  }
+  return {};
+}
+}  // namespace
+
+void MainWindow::dragEnterEvent(QDragEnterEvent* e) {
+  if (!droppedFile(e->mimeData()).isEmpty())
+    e->acceptProposedAction();
+  else
+    QMainWindow::dragEnterEvent(e);
+}
+
+void MainWindow::dropEvent(QDropEvent* e) {
+  const QString f = droppedFile(e->mimeData());
+  if (f.isEmpty()) return QMainWindow::dropEvent(e);
+  e->acceptProposedAction();
+  if (QFileInfo(f).suffix().toLower() == QStringLiteral("csv"))
+    importReferenceCsv(f);
+  else if (confirmDiscard())
+    openScenario(f);
 }
 
 void MainWindow::openInitialScenario() {

@@ -144,8 +144,16 @@ class MainWindow : public QMainWindow {
   /// offers to save).
   std::function<bool()> confirmDiscard;
 
+ public:
+  /// Flies an imported trajectory: reference.type = csv with this file, one undo step; a bad
+  /// file is refused with its line and column (the scenario unchanged). What a dropped .csv does.
+  bool importReferenceCsv(const QString& path);
+
  protected:
   void closeEvent(QCloseEvent* e) override;
+  /// A .csv dropped on the window becomes the reference; a .json opens as the scenario.
+  void dragEnterEvent(QDragEnterEvent* e) override;
+  void dropEvent(QDropEvent* e) override;
 
  private:
   void buildActions();

@@ -117,7 +117,8 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
              {tr("Circle (§5.3.2.1)"), "circle"},
              {tr("Helix (§5.3.2.2)"), "helix"},
              {tr("Figure-eight"), "figure8"},
-             {tr("Waypoints"), "waypoints"}});
+             {tr("Waypoints"), "waypoints"},
+             {tr("Imported (CSV)"), "csv"}});
   addChoice(reference_, "reference.heading", tr("Heading ψ_r"),
             {{tr("fixed (the yaw below)"), "fixed"},
              {tr("from the reference (waypoint ψ)"), "from_reference"},
@@ -145,6 +146,20 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
   waypoint_list_->setTextInteractionFlags(Qt::TextSelectableByMouse);
   waypoint_list_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
   static_cast<QFormLayout*>(waypoints_->layout())->addRow(tr("Points"), waypoint_list_);
+
+  csv_ = addGroup(tr("Imported trajectory (t, x, y, z[, ψ] rows, splined)"));
+  csv_file_ = new QLabel(csv_);
+  csv_file_->setObjectName(QStringLiteral("csvFile"));
+  csv_file_->setWordWrap(true);
+  csv_file_->setTextInteractionFlags(Qt::TextSelectableByMouse);
+  csv_file_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
+  auto* choose = new QPushButton(tr("Choose…"), csv_);
+  choose->setObjectName(QStringLiteral("chooseCsv"));
+  choose->setToolTip(tr("Pick a CSV file of t, x, y, z[, psi] rows (or drop one on the window)"));
+  connect(choose, &QPushButton::clicked, this, &ScenarioPanel::csvRequested);
+  static_cast<QFormLayout*>(csv_->layout())->addRow(tr("File"), csv_file_);
+  static_cast<QFormLayout*>(csv_->layout())->addRow(QString(), choose);
+  addNumber(csv_, "reference.csv.yaw");
 
   open_loop_ = addGroup(tr("Open-loop rotor speeds"));
   addNumbers(open_loop_, "open_loop.omega");
@@ -175,6 +190,14 @@ void ScenarioPanel::refreshAll() {
       rows << row;
     }
   }
+  const CsvRef& csv = model_->scenario().reference.csv;
+  csv_file_->setText(csv.path ? tr("%1: %2 rows, t %3 … %4 s%5")
+                                    .arg(QString::fromStdString(csv.file))
+                                    .arg(csv.path->rows())
+                                    .arg(QString::fromStdString(formatDisplay(csv.path->tBegin())),
+                                         QString::fromStdString(formatDisplay(csv.path->tEnd())),
+                                         csv.path->hasHeading() ? tr(", with ψ") : QString())
+                              : tr("none: choose a file or drop a .csv on the window"));
   waypoint_list_->setText(rows.isEmpty()
                               ? tr("none (a list of [t, x, y, z] rows in the scenario file: "
                                    "reference.waypoints.points)")
@@ -190,6 +213,11 @@ void ScenarioPanel::updateVisibility() {
   helix_->setVisible(!open && s.reference.type == ReferenceType::kHelix);
   figure8_->setVisible(!open && s.reference.type == ReferenceType::kFigure8);
   waypoints_->setVisible(!open && s.reference.type == ReferenceType::kWaypoints);
+  // Also while "csv" waits for its file (refused without one): the group offers the file.
+  const auto* pending_type = model_->pending("reference.type");
+  csv_->setVisible(!open &&
+                   (s.reference.type == ReferenceType::kCsv ||
+                    (pending_type && pending_type->text.find("csv") != std::string::npos)));
   open_loop_->setVisible(open);
 }
 

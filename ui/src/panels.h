@@ -58,14 +58,17 @@ class ScenarioPanel : public EditorPanel {
  signals:
   void presetChosen(const QString& name);
   void openRequested();
+  /// "Choose..." in the imported-trajectory group: the window asks for a CSV file.
+  void csvRequested();
   void saveRequested();
 
  private:
   void updateVisibility() override;
   QComboBox* presets_;
   QLabel* description_;
-  QGroupBox *setpoint_, *circle_, *helix_, *figure8_, *waypoints_, *reference_, *open_loop_;
+  QGroupBox *setpoint_, *circle_, *helix_, *figure8_, *waypoints_, *csv_, *reference_, *open_loop_;
   QLabel* waypoint_list_ = nullptr;
+  QLabel* csv_file_ = nullptr;
 };
 
 class VehiclePanel : public EditorPanel {

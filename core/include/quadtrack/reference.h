@@ -12,7 +12,7 @@
 
 namespace quadtrack {
 
-enum class ReferenceType { kSetpoint, kCircle, kHelix, kFigure8, kWaypoints };
+enum class ReferenceType { kSetpoint, kCircle, kHelix, kFigure8, kWaypoints, kCsv };
 
 /// Where psi_r comes from for a trajectory (docs/model.md §14.3): the type's `yaw` field, the
 /// reference's own heading (the waypoints' psi), or the direction of travel atan2(v_y, v_x)
@@ -105,6 +105,49 @@ struct WaypointsRef {
   bool operator==(const WaypointsRef& o) const;
 };
 
+/// A trajectory imported from rows t, x, y, z[, psi] (docs/model.md §14.4): a not-a-knot cubic
+/// spline per column, whose derivatives give the velocity and the acceleration. Immutable once
+/// made; before the first time the first point, after the last the last point (at rest).
+class SplinePath {
+ public:
+  /// `rows` are (t, x, y, z[, psi]); `source` names the file and `lines` the file line of each
+  /// row in messages. Throws InputError naming the row and column.
+  SplinePath(std::vector<Eigen::Matrix<double, 5, 1>> rows, bool with_psi, std::string source,
+             std::vector<int> lines = {});
+  /// Parses CSV text: numbers separated by commas (or whitespace); an optional header line,
+  /// '#' comments and blank lines are skipped; 4 or 5 columns, the same in every row.
+  static std::shared_ptr<const SplinePath> fromCsv(const std::string& text,
+                                                   const std::string& source);
+  bool hasHeading() const { return with_psi_; }
+  std::size_t rows() const { return t_.size(); }
+  double tBegin() const { return t_.front(); }
+  double tEnd() const { return t_.back(); }
+  /// Position, velocity and acceleration (columns) at t.
+  Eigen::Matrix<double, 3, 3> evaluate(double t) const;
+  double heading(double t) const;
+
+ private:
+  std::vector<double> t_;
+  bool with_psi_ = false;
+  // Per interval i and column (x, y, z, psi): value, slope, curvature / 2, cubic / 6 coefficients
+  // of dt = t - t_i.
+  std::vector<Eigen::Matrix<double, 4, 4>> c_;
+};
+
+/// An imported trajectory: `file` (relative paths resolve against the scenario file's folder; a
+/// bundled example by its bare name when no such file exists) and what was read from it.
+struct CsvRef {
+  std::string file;
+  double yaw_rad = 0.0;                    ///< psi_r for heading = fixed
+  std::shared_ptr<const SplinePath> path;  ///< loaded by resolveReferenceFiles()
+  std::string loaded;                      ///< the `file` that `path` was read for
+  bool operator==(const CsvRef& o) const { return file == o.file && yaw_rad == o.yaw_rad; }
+};
+
+/// The bundled example trajectories (resources/references/*.csv): the CSV text or empty.
+std::string bundledReferenceCsv(const std::string& name);
+std::vector<std::string> bundledReferenceNames();
+
 struct ReferenceSettings {
   ReferenceType type = ReferenceType::kCircle;
   HeadingMode heading = HeadingMode::kFixed;
@@ -113,6 +156,7 @@ struct ReferenceSettings {
   HelixRef helix;
   Figure8Ref figure8;
   WaypointsRef waypoints;
+  CsvRef csv;
 };
 
 /// What the controllers track at one instant.

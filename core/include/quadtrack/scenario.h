@@ -103,6 +103,9 @@ struct ScenarioEvent {
 struct Scenario {
   std::string name = "untitled";
   std::string description;
+  /// The folder of the file this scenario was read from ("" for presets and text): relative
+  /// paths in it (reference.csv.file) resolve against it. Not written, not compared.
+  std::string base_dir;
   ControllerType controller = ControllerType::kMpc;
   VehicleParams vehicle;
   IntegratorSettings integrator;
@@ -150,7 +153,12 @@ inline constexpr double kMaxDuration = 1e6;
 std::string scenarioToJson(const Scenario& s);
 /// Parses and validates JSON text; throws InputError naming each bad field (with line/column for
 /// malformed JSON). `source` names the file in messages.
-Scenario scenarioFromJson(const std::string& text, const std::string& source = "scenario");
+Scenario scenarioFromJson(const std::string& text, const std::string& source = "scenario",
+                          const std::string& base_dir = "");
+/// Reads the files a scenario refers to (reference.csv.file) when they are not read yet or the
+/// name changed: a path relative to s.base_dir, else a bundled example by its bare name.
+/// Problems (unreadable file, bad rows with their line and column) are appended to `issues`.
+void resolveReferenceFiles(Scenario& s, Issues& issues);
 /// Applies one --set KEY=VALUE as a transaction (applyChanges() with one change): KEY is a JSON
 /// path ("mpc.dt", "vehicle.mass", "mpc.Q_z[0]"), VALUE is JSON (numbers, "none", arrays) or a
 /// bare word taken as a string. Throws InputError.
