@@ -294,6 +294,14 @@ TEST(CsvReference, TheBundledSpiralHasTheDerivativesOfItsPositionAndIsFlown) {
     }
   EXPECT_LT(worst, 0.005);
   EXPECT_LT(worst_psi, 0.05);
+  // The turning heading is followed at the attitude rate, not as the MPC's 10 Hz staircase
+  // whose every step kicked the yaw loop's D term (rotors then chattered between 170 and
+  // 250 rad/s): after 5 s every rotor stays within 5 rad/s of hover (212.7 rad/s).
+  double spread = 0;
+  for (const Sample& r : sim.log())
+    if (r.t >= 5)
+      spread = std::max(spread, (r.omega.array() - s.vehicle.hoverSpeed()).abs().maxCoeff());
+  EXPECT_LT(spread, 5.0);
 }
 
 TEST(CsvReference, BadFilesAreRefusedNamingTheLineAndColumn) {

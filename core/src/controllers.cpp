@@ -604,7 +604,14 @@ ControlOutput MpcController::attitudeSample(const State& s, const ReferenceSampl
   out.U_cmd[0] = h.U1;                                                       // (4.14)
   out.U_cmd[1] = v_.Ixx_kgm2 * roll_.update(mem.roll, h.phi_r, s[ix::phi]);  // (4.29)
   out.U_cmd[2] = v_.Iyy_kgm2 * pitch_.update(mem.pitch, h.theta_r, s[ix::theta]);
-  out.U_cmd[3] = v_.Izz_kgm2 * yaw_.update(mem.yaw, h.psi_r, s[ix::psi]);
+  // A heading that moves (docs/model.md §14.3) is followed at the attitude rate: the reference's
+  // psi_r(t) on the branch nearest the MPC's held psi_r (so the wrapped travel heading is
+  // unwrapped too), instead of a 10 Hz staircase whose every step would kick the D term.
+  const double psi_r =
+      r.heading_varies ? h.psi_r + std::remainder(r.euler_rad.z() - h.psi_r, 2 * std::numbers::pi)
+                       : h.psi_r;
+  out.euler_ref[2] = psi_r;
+  out.U_cmd[3] = v_.Izz_kgm2 * yaw_.update(mem.yaw, psi_r, s[ix::psi]);
   return out;
 }
 

@@ -466,8 +466,10 @@ ReferenceSample evaluateReference(const ReferenceSettings& r, double t) {
       s.pos_m = e.col(0);
       s.vel_mps = e.col(1);
       s.acc_mps2 = e.col(2);
-      if (r.heading == HeadingMode::kFromReference && wp.path->hasHeading())
+      if (r.heading == HeadingMode::kFromReference && wp.path->hasHeading()) {
         s.euler_rad.z() = wp.path->heading(wp.interpolation, t);
+        s.heading_varies = true;
+      }
       break;
     }
     case ReferenceType::kCsv: {
@@ -483,15 +485,20 @@ ReferenceSample evaluateReference(const ReferenceSettings& r, double t) {
       s.pos_m = e.col(0);
       s.vel_mps = e.col(1);
       s.acc_mps2 = e.col(2);
-      if (r.heading == HeadingMode::kFromReference && c.path->hasHeading())
+      if (r.heading == HeadingMode::kFromReference && c.path->hasHeading()) {
         s.euler_rad.z() = c.path->heading(t);
+        s.heading_varies = true;
+      }
       break;
     }
   }
   // The travel heading, wrapped: the E-SSPC unwraps it against its previous sample.
   if (r.heading == HeadingMode::kVelocity && r.type != ReferenceType::kSetpoint) {
     const double psi = travelHeading(s);
-    if (!std::isnan(psi)) s.euler_rad.z() = psi;
+    if (!std::isnan(psi)) {
+      s.euler_rad.z() = psi;
+      s.heading_varies = true;
+    }
   }
   return s;
 }

@@ -121,7 +121,7 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
              {tr("Imported (CSV)"), "csv"}});
   addChoice(reference_, "reference.heading", tr("Heading ψ_r"),
             {{tr("fixed (the yaw below)"), "fixed"},
-             {tr("from the reference (waypoint ψ)"), "from_reference"},
+             {tr("from the reference (its ψ)"), "from_reference"},
              {tr("direction of travel"), "velocity"}});
   setpoint_ = addGroup(tr("Set point"));
   addNumbers(setpoint_, "reference.setpoint.position");

@@ -165,6 +165,9 @@ struct ReferenceSample {
   Eigen::Vector3d vel_mps;
   Eigen::Vector3d acc_mps2;
   Eigen::Vector3d euler_rad;  ///< set-point Euler targets; for trajectories (0, 0, yaw)
+  /// The heading euler_rad.z() changes with t (heading from_reference, or velocity while the
+  /// reference moves): the yaw loop then follows it at its own rate, not the MPC's held psi_r.
+  bool heading_varies = false;
 };
 
 /// Evaluates the reference analytically at time t.
