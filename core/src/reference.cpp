@@ -86,10 +86,10 @@ WaypointPath::WaypointPath(std::vector<Waypoint> points) : points_(std::move(poi
     const Waypoint& w = points_[i];
     if (!std::isfinite(w.t_s) || w.t_s < 0 || w.t_s > 1e7)
       issues.push_back({row(i, 0), formatNumber(w.t_s), "must be a time within [0, 1e7] s"});
-    else if (i > 0 && std::isfinite(points_[i - 1].t_s) && !(w.t_s > points_[i - 1].t_s))
-      issues.push_back(
-          {row(i, 0), formatNumber(w.t_s),
-           "must be later than the row before (t = " + formatNumber(points_[i - 1].t_s) + " s)"});
+    else if (i > 0 && std::isfinite(points_[i - 1].t_s) && !(w.t_s >= points_[i - 1].t_s + 1e-3))
+      issues.push_back({row(i, 0), formatNumber(w.t_s),
+                        "must be later than the row before (t = " +
+                            formatNumber(points_[i - 1].t_s) + " s) by at least 1 ms"});
     for (int k = 0; k < 3; ++k)
       if (!std::isfinite(w.pos_m[k]) || std::abs(w.pos_m[k]) > 1e6)
         issues.push_back({row(i, k + 1), formatNumber(w.pos_m[k]),
@@ -258,11 +258,11 @@ SplinePath::SplinePath(std::vector<Eigen::Matrix<double, 5, 1>> rows, bool with_
         issues.push_back({"reference.csv.file", source,
                           where(i, c) + ": " + formatNumber(rows[i][c]) +
                               " must be a finite number within [-1e7, 1e7]"});
-    if (i > 0 && !(rows[i][0] > rows[i - 1][0]))
+    if (i > 0 && !(rows[i][0] >= rows[i - 1][0] + 1e-6))
       issues.push_back({"reference.csv.file", source,
                         where(i, 0) + ": t = " + formatNumber(rows[i][0]) +
                             " must be later than the row before (" + formatNumber(rows[i - 1][0]) +
-                            " s)"});
+                            " s) by at least 1 us"});
   }
   if (!issues.empty()) throw InputError(issues);
 

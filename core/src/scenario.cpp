@@ -583,6 +583,16 @@ void resolveReferenceFiles(Scenario& s, Issues& issues) {
   std::error_code ec;
   std::string text;
   if (fs::is_regular_file(p, ec)) {
+    // Sized before it is read: an empty "file" (e.g. under /proc, whose reads can block) and
+    // anything beyond 64 MB (about 2 million rows) are refused without reading.
+    const auto size = fs::file_size(p, ec);
+    if (ec || size == 0 || size > (64u << 20)) {
+      issues.push_back({"reference.csv.file", c.file,
+                        ec          ? "cannot be read: " + ec.message()
+                        : size == 0 ? std::string("is empty: needs rows t, x, y, z[, psi]")
+                                    : "is larger than 64 MB"});
+      return;
+    }
     std::ifstream in(p, std::ios::binary);
     std::stringstream ss;
     ss << in.rdbuf();
