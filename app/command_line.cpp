@@ -28,6 +28,8 @@ const std::vector<std::string> kOptions = {"--help",
                                            "--sweep",
                                            "--out",
                                            "--report",
+                                           "--analyze",
+                                           "--predictions",
                                            "--list-scenarios",
                                            "--dump-scenario",
                                            "--list-parameters",
@@ -38,8 +40,8 @@ const std::vector<std::string> kOptions = {"--help",
 // Options that only the window reads (rendering it without a person).
 const std::vector<std::string> kWindowOnly = {"--screenshot", "--export-3d", "--size", "--at-time"};
 // Options that only a headless run reads.
-const std::vector<std::string> kHeadlessOnly = {"--duration", "--set", "--at",    "--csv",
-                                                "--summary",  "--out", "--report"};
+const std::vector<std::string> kHeadlessOnly = {"--duration", "--set", "--at",     "--csv",
+                                                "--summary",  "--out", "--report", "--predictions"};
 
 std::string optionName(const std::string& arg) {
   return arg.substr(0, arg.find('='));
@@ -108,9 +110,11 @@ std::string usage(const std::string& program) {
   const std::string p = "  " + program;
   return "Usage:\n" + p + " [--scenario NAME|FILE.json] [--run]\n" + p +
          " --headless --scenario NAME|FILE.json [--duration S] [--set KEY=VALUE]...\n"
-         "        [--at T:KEY=VALUE]... [--csv OUT.csv|-] [--summary OUT.json|-]\n" +
-         p + " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" +
-         p + " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv\n" + p +
+         "        [--at T:KEY=VALUE]... [--csv OUT.csv|-] [--summary OUT.json|-]\n"
+         "        [--predictions PRED.csv]\n" +
+         p + " --analyze NAME|FILE.json [--set KEY=VALUE]...\n" + p +
+         " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" + p +
+         " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv\n" + p +
          " --scenario X --screenshot OUT.png [--export-3d OUT3D.png] [--size WxH] [--at-time T]\n" +
          p +
          " --list-scenarios | --list-parameters | --dump-scenario NAME | --help | --version\n"
@@ -150,6 +154,14 @@ std::string usage(const std::string& program) {
          "                    temporary and renamed into place at the end; '-' for stdout\n"
          "  --summary OUT     write the summary JSON to OUT, or to stdout with '-'\n"
          "                    (default: stdout when no --csv is given)\n"
+         "  --predictions P   write the E-SSPC's predicted positions of every MPC sample to P:\n"
+         "                    rows t,j,x,y,z (j = 0..hp steps of mpc.dt ahead of t; j = 0 is\n"
+         "                    the state the prediction starts from), streamed and atomic\n"
+         "  --analyze X       the linear analysis of scenario X at hover, as JSON on stdout\n"
+         "                    (no run): the E-SSPC's first-move gains K, closed-loop matrices,\n"
+         "                    eigenvalues and stability; each PID/PD loop's gain and phase\n"
+         "                    margins, crossover and closed-loop poles (docs/model.md §15);\n"
+         "                    an infinite gain margin (no phase crossover) is null\n"
          "  --tune SPEC       particle swarm tuning of the parameters listed in SPEC (see the\n"
          "                    README); writes the tuned scenario to --out (atomically) and the\n"
          "                    report (costs, parameters, history) to --report or stdout\n"
@@ -199,6 +211,8 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   app.add_option("--sweep", h.sweep);
   app.add_option("--out", h.out);
   app.add_option("--report", h.report);
+  app.add_option("--analyze", h.analyze);
+  app.add_option("--predictions", h.predictions);
   app.add_flag("--list-scenarios", h.list_scenarios);
   app.add_flag("--list-parameters", h.list_parameters);
   app.add_option("--dump-scenario", h.dump);
@@ -228,7 +242,7 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   if (!duration.empty()) h.sets.insert(h.sets.begin(), "duration=" + duration);
 
   const bool action = h.list_scenarios || h.list_parameters || !h.dump.empty() || !h.tune.empty() ||
-                      !h.sweep.empty();
+                      !h.sweep.empty() || !h.analyze.empty();
   Issues issues;
   auto given = [&](const std::string& opt) {
     for (const std::string& a : args)
@@ -260,10 +274,19 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   auto unused = [&](const char* opt, const char* why) {
     if (given(opt)) issues.push_back({opt, "", why});
   };
+  if (given("--analyze") && h.analyze.empty())
+    issues.push_back({"--analyze", "", "needs a scenario: a preset name or a JSON file"});
+  if (given("--predictions") && h.predictions.empty())
+    issues.push_back({"--predictions", "", "needs a CSV file name"});
   if (listing) {
     for (const char* opt : {"--scenario", "--set", "--at", "--duration", "--csv", "--summary",
-                            "--out", "--report", "--tune", "--sweep"})
+                            "--out", "--report", "--tune", "--sweep", "--analyze", "--predictions"})
       unused(opt, "is not read by --list-scenarios, --list-parameters or --dump-scenario");
+  } else if (!h.analyze.empty()) {
+    unused("--scenario", "is not needed with --analyze, which names the scenario itself");
+    for (const char* opt : {"--at", "--duration", "--csv", "--summary", "--out", "--report",
+                            "--tune", "--sweep", "--predictions"})
+      unused(opt, "is not read by --analyze (it prints the analysis of the description; no run)");
   } else {
     if (h.tune.empty()) {
       unused("--out", "is the tuned scenario of --tune; without --tune it would be ignored");
@@ -271,6 +294,7 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
     }
     if (!h.tune.empty()) unused("--csv", "is not written by --tune (see --out and --report)");
     if (study) {
+      unused("--predictions", "is written by one headless run, not by --tune or --sweep");
       unused("--summary", "is not written by --tune or --sweep");
       unused("--at", "applies to one run; --tune and --sweep vary parameters, not timed changes");
     }

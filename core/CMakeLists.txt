@@ -47,6 +47,7 @@ add_library(quadtrack_core STATIC
   src/environment.cpp
   src/plant.cpp
   src/qp.cpp
+  src/analysis.cpp
   src/pid.cpp
   src/reference.cpp
   src/controllers.cpp

@@ -13,6 +13,7 @@
 #include <ostream>
 #include <thread>
 
+#include "quadtrack/analysis.h"
 #include "quadtrack/metrics.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
@@ -220,7 +221,9 @@ class StreamedRun final : public SampleSink {
     if (keep_rows_) rows.push_back(s);
   }
   void metric(const Sample& s) override { metrics.add(s); }
+  void predicted(const MpcPrediction& p) override { appendPredictionRows(predictions, p); }
   std::vector<Sample> rows;
+  std::string predictions;  ///< --predictions rows not yet written
   MetricsAccumulator metrics;
 
  private:
@@ -345,7 +348,15 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
                 const std::string& program) {
   if (o.csv == "-" && o.summary == "-")
     throw InputError({{"--summary", "-", "and --csv - cannot both go to stdout: give one a file"}});
-  checkOutputs({{"--csv", o.csv}, {"--summary", o.summary}});
+  checkOutputs({{"--csv", o.csv}, {"--summary", o.summary}, {"--predictions", o.predictions}});
+  if (o.predictions == "-")
+    throw InputError(
+        {{"--predictions", "-", "must be a file (stdout holds the summary or the CSV)"}});
+  if (!o.predictions.empty() && sc.controller != ControllerType::kMpc)
+    throw InputError({{"--predictions", o.predictions,
+                       std::string("needs controller = mpc (the E-SSPC predicts; this scenario's "
+                                   "controller is ") +
+                           toString(sc.controller) + ")"}});
   const bool csv_file = !o.csv.empty() && o.csv != "-";
   const bool csv_stdout = o.csv == "-";
   const bool summary_to_stdout = o.summary == "-" || (o.summary.empty() && o.csv.empty());
@@ -374,8 +385,23 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
   if (csv_file)
     if (const std::string why = files.open(o.csv, csv_handle); !why.empty())
       throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
+  std::size_t pred_handle = 0;
+  if (!o.predictions.empty())
+    if (const std::string why = files.open(o.predictions, pred_handle); !why.empty())
+      throw InputError({{"--predictions", o.predictions, "cannot be written: " + why}});
   StreamedRun stream(sc, csv_file || csv_stdout);
   Simulation sim(sc, &stream);
+  if (!o.predictions.empty()) {
+    sim.keepPredictions(true);
+    stream.predictions = std::string(predictionCsvHeader()) + "\n";
+  }
+  auto writePredictions = [&](std::size_t at_least) {
+    if (o.predictions.empty() || stream.predictions.size() < at_least) return;
+    if (const std::string why = files.append(pred_handle, stream.predictions); !why.empty())
+      throw InputError({{"--predictions", o.predictions,
+                         "cannot be written: " + why + " (no output was changed)"}});
+    stream.predictions.clear();
+  };
   // The rows are formatted and written on a second thread while the run goes on.
   std::optional<CsvWriter> writer;
   if (csv_file || csv_stdout)
@@ -402,7 +428,9 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
     wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (writer && !stream.rows.empty())
       if (const std::string why = writer->push(stream.rows); !why.empty()) failed(why);
+    writePredictions(1u << 20);
   }
+  writePredictions(0);
   if (writer)
     if (const std::string why = writer->finish(); !why.empty()) failed(why);
   const Summary summary = summarize(sim, stream.metrics, wall);
@@ -447,6 +475,12 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
                                "; see --list-scenarios"}});
       }
       out << scenarioToJson(*p);
+      return kExitFinished;
+    }
+    if (!o.analyze.empty()) {
+      // The linear analysis of the description (with its --set), no run.
+      const Scenario sc = applyOverrides(loadScenario(o.analyze), o.sets);
+      out << analysisToJson(analyze(sc));
       return kExitFinished;
     }
     if (o.scenario.empty())

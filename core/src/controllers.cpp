@@ -179,10 +179,14 @@ void MpcController::configure(const MpcSettings& mpc, const AttitudeSettings& at
   lbb_xy_.setZero(2 * hc);
   ubb_xy_.setZero(2 * hc);
   box_xy_.reserve(2 * hc);
+  moves_z_.setZero(hc);
+  moves_xy_.setZero(2 * hc);
+  pred_z_.setZero(2 * hp);
+  pred_xy_.setZero(4 * hp);
 }
 
 void MpcController::countQp(const QpResult& r, const Eigen::VectorXd& multipliers, int rows,
-                            ControlCounters& counters, bool& active) const {
+                            ControlCounters& counters, bool& active, int& active_rows) const {
   ++counters.qp_solves;
   counters.qp_solved += r.status == QpStatus::kSolved;
   counters.qp_iteration_limit += r.status == QpStatus::kIterationLimit;
@@ -190,8 +194,10 @@ void MpcController::countQp(const QpResult& r, const Eigen::VectorXd& multiplier
   counters.qp_softened += r.status == QpStatus::kSoftened;
   counters.qp_iterations_max = std::max<long>(counters.qp_iterations_max, r.iterations);
   // Binding: a row with a multiplier (the slack's own sign row does not count).
+  active_rows = 0;
   for (int i = 0; i < rows; ++i)
-    active = active || multipliers[i] != 0;
+    active_rows += multipliers[i] != 0;
+  active = active || active_rows > 0;
 }
 
 bool MpcController::boxOnlyZ() const {
@@ -247,13 +253,15 @@ double MpcController::constrainedZ(double beta, const Eigen::Vector2d& x, double
     const QpResult res =
         box_z_.solve(H_z_, fcore_z_, lbb_z_, ubb_z_, solb_z_, mem.qp_active_z, &Jcore_z_);
     mem.qp_ns[0] = nsSince(t0);
-    countQp(res, box_z_.multipliers(), hc, counters, active);
+    countQp(res, box_z_.multipliers(), hc, counters, active, mem.qp_active_rows[0]);
     // Every iterate is in the box, so an iteration limit still gives a usable (feasible) move;
     // infeasible means H is not positive definite (an invariant violation): the plain law.
     if (res.status == QpStatus::kInfeasible) {
-      return std::clamp(-(Jcore_z_ * (Jcore_z_.transpose() * fcore_z_))[0], t_min - offset,
-                        t_max - offset);
+      moves_z_.noalias() = -(Jcore_z_ * (Jcore_z_.transpose() * fcore_z_));
+      moves_z_ = moves_z_.cwiseMax(t_min - offset).cwiseMin(t_max - offset);
+      return moves_z_[0];
     }
+    moves_z_ = solb_z_;
     return solb_z_[0];
   }
 
@@ -313,12 +321,14 @@ double MpcController::constrainedZ(double beta, const Eigen::Vector2d& x, double
     if (res.status == QpStatus::kSolved) res.status = QpStatus::kSoftened;
   }
   mem.qp_ns[0] = nsSince(t0);
-  countQp(res, qp_z_.multipliers(), rows, counters, active);
+  countQp(res, qp_z_.multipliers(), rows, counters, active, mem.qp_active_rows[0]);
   if (res.status != QpStatus::kSolved && res.status != QpStatus::kSoftened) {
     // Fallback: the unconstrained move, clipped to the thrust box.
-    const double u = -(Jcore_z_ * (Jcore_z_.transpose() * fcore_z_))[0];
-    return std::clamp(u, lb_z_[0], std::max(lb_z_[0], ub_z_[0]));
+    moves_z_.noalias() = -(Jcore_z_ * (Jcore_z_.transpose() * fcore_z_));
+    moves_z_ = moves_z_.cwiseMax(lb_z_[0]).cwiseMin(std::max(lb_z_[0], ub_z_[0]));
+    return moves_z_[0];
   }
+  moves_z_ = sol_z_.head(hc);
   return sol_z_[0];
 }
 
@@ -380,14 +390,18 @@ Eigen::Vector2d MpcController::constrainedXy(double beta, const Eigen::Vector4d&
     const QpResult res =
         box_xy_.solve(H_xy_, f_xy_, lbb_xy_, ubb_xy_, sol_xy_, mem.qp_active_xy, &J_xy_);
     mem.qp_ns[1] = nsSince(t0);
-    countQp(res, box_xy_.multipliers(), n, counters, active);
+    countQp(res, box_xy_.multipliers(), n, counters, active, mem.qp_active_rows[1]);
     if (res.status == QpStatus::kInfeasible) {
       // Not reachable with finite data (the box is symmetric about -o): the unconstrained move.
       sol_xy_.noalias() = -J_xy_ * (J_xy_.transpose() * f_xy_);
-      return {cp * sol_xy_[0] + sp * sol_xy_[1], sp * sol_xy_[0] - cp * sol_xy_[1]};
     }
     // Back to the moves: u = T v.
-    return {cp * sol_xy_[0] + sp * sol_xy_[1], sp * sol_xy_[0] - cp * sol_xy_[1]};
+    for (int j = 0; j < hc; ++j) {
+      const double va = sol_xy_[2 * j], vb = sol_xy_[2 * j + 1];
+      moves_xy_[2 * j] = cp * va + sp * vb;
+      moves_xy_[2 * j + 1] = sp * va - cp * vb;
+    }
+    return moves_xy_.head<2>();
   }
 
   if (printed)
@@ -435,21 +449,24 @@ Eigen::Vector2d MpcController::constrainedXy(double beta, const Eigen::Vector4d&
     if (res.status == QpStatus::kSolved) res.status = QpStatus::kSoftened;
   }
   mem.qp_ns[1] = nsSince(t0);
-  countQp(res, qp_xy_.multipliers(), 4 * hc, counters, active);
+  countQp(res, qp_xy_.multipliers(), 4 * hc, counters, active, mem.qp_active_rows[1]);
   if (res.status != QpStatus::kSolved && res.status != QpStatus::kSoftened) {
     // Fallback: the unconstrained move (the post-hoc tilt limit still applies after it).
     sol_xy_.noalias() = -J_xy_ * (J_xy_.transpose() * f_xy_);
   }
+  moves_xy_ = sol_xy_;
   return sol_xy_.head<2>();
 }
 
 void MpcController::mpcSample(const State& s, double t, const ReferenceSettings& refs,
-                              MpcMemory& mem, ControlCounters& counters) const {
+                              MpcMemory& mem, ControlCounters& counters,
+                              MpcPrediction* prediction) const {
   const double m = v_.mass_kg, g = v_.gravity_mps2, dt = s_.dt_s;
   const ReferenceSample r = evaluateReference(refs, t);
   const bool printed = s_.reference_mode == MpcReferenceMode::kAsPrinted;
   ++counters.mpc_steps;
   mem.qp_ns[0] = mem.qp_ns[1] = -1;
+  mem.qp_active_rows[0] = mem.qp_active_rows[1] = 0;
 
   // z subsystem. Error state (4.8) against the moving reference; the angles are frozen
   // parameters over the horizon (§4.2).
@@ -550,6 +567,14 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   }
   if (active) ++counters.constraint_active_samples;
   const Eigen::Vector2d u_xy = u_xy_tilde + uxy_r - mem.held.d_xy;  // (4.22)
+  if (prediction) {
+    // The closed forms computed the first moves only: the rest from the same solve.
+    if (!constrained) {
+      z_.lastMoves(moves_z_);
+      xy_.lastMoves(moves_xy_);
+    }
+    predict(t, refs, x_z, beta_z, x_xy, beta_xy, mem, *prediction);
+  }
 
   // Reference angles (4.24)/(4.25), asin arguments clipped to [-1, 1], then the tilt limit.
   auto clippedAsin = [&](double a) {
@@ -593,6 +618,28 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   const Eigen::Vector2d u_applied(cf * st * cp + sf * sp, cf * st * sp - sf * cp);
   mem.u_xy_previous = u_applied - uxy_r;
   mem.u_xy_applied = u_applied;
+}
+
+void MpcController::predict(double t, const ReferenceSettings& refs, const Eigen::Vector2d& x_z,
+                            double beta_z, const Eigen::Vector4d& x_xy, double beta_xy,
+                            const MpcMemory& mem, MpcPrediction& p) const {
+  const int hp = s_.hp;
+  // (4.12)/(4.17): the error states over the horizon for the chosen moves.
+  pred_z_.noalias() = z_.P() * x_z;
+  pred_z_.noalias() += beta_z * (z_.H0() * moves_z_);
+  pred_xy_.noalias() = xy_.P() * x_xy;
+  pred_xy_.noalias() += beta_xy * (xy_.H0() * moves_xy_);
+  if (p.pos_m.cols() != hp + 1) p.pos_m.resize(3, hp + 1);
+  p.t = t;
+  const ReferenceSample r0 = evaluateReference(refs, t);
+  p.pos_m.col(0) = r0.pos_m + Eigen::Vector3d(x_xy[0], x_xy[2], x_z[0]);
+  for (int j = 1; j <= hp; ++j) {
+    const ReferenceSample rj = evaluateReference(refs, t + j * s_.dt_s);
+    p.pos_m.col(j) = rj.pos_m + Eigen::Vector3d(pred_xy_[4 * (j - 1)], pred_xy_[4 * (j - 1) + 2],
+                                                pred_z_[2 * (j - 1)]);
+  }
+  p.active_rows[0] = mem.qp_active_rows[0];
+  p.active_rows[1] = mem.qp_active_rows[1];
 }
 
 ControlOutput MpcController::attitudeSample(const State& s, const ReferenceSample& r,

@@ -64,6 +64,25 @@ char* put(char* p, double v) {
 }
 }  // namespace
 
+const char* predictionCsvHeader() {
+  return "t,j,x,y,z";
+}
+
+void appendPredictionRows(std::string& out, const MpcPrediction& pr) {
+  char row[5 * 33 + 1];
+  for (Eigen::Index j = 0; j < pr.pos_m.cols(); ++j) {
+    char* p = put(row, pr.t);
+    *p++ = ',';
+    p = std::to_chars(p, p + 12, static_cast<long>(j)).ptr;
+    for (int i = 0; i < 3; ++i) {
+      *p++ = ',';
+      p = put(p, pr.pos_m(i, j));
+    }
+    *p++ = '\n';
+    out.append(row, static_cast<std::size_t>(p - row));
+  }
+}
+
 void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& c) {
   // State order in the file: positions, velocities, angles, rates.
   constexpr int order[12] = {ix::x,   ix::y,     ix::z,   ix::vx,   ix::vy,     ix::vz,

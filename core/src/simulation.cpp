@@ -197,6 +197,7 @@ void Simulation::reset() {
   log_.clear();
   metric_log_.clear();
   mpc_ns_.clear();
+  predictions_.clear();
   last_mpc_ns_ = 0;
   qp_times_.clear();
   if (!sink_) {
@@ -241,6 +242,11 @@ Issues Simulation::scheduleUpdate(const Scenario& edited) {
   pending_from_ = edited;
   last_sent_ = edited;
   return issues;
+}
+
+void Simulation::takePredictions(std::vector<MpcPrediction>& out) {
+  out.insert(out.end(), predictions_.begin(), predictions_.end());
+  predictions_.clear();
 }
 
 void Simulation::takeLog(std::vector<Sample>& out) {
@@ -375,7 +381,8 @@ void Simulation::tick() {
     case ControllerType::kMpc:
       if (ctx_.k % sys_.mpcRatio() == 0) {
         const auto t0 = std::chrono::steady_clock::now();
-        sys_.mpc().mpcSample(y, ctx_.t, sc.reference, ctx_.mpc, ctx_.counters);
+        sys_.mpc().mpcSample(y, ctx_.t, sc.reference, ctx_.mpc, ctx_.counters,
+                             keep_predictions_ ? &prediction_ : nullptr);
         const auto t1 = std::chrono::steady_clock::now();
         const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count();
         ctx_.mpc.held.solve_time_ns = ns;
@@ -383,6 +390,13 @@ void Simulation::tick() {
         if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
         for (const double qp_ns : ctx_.mpc.qp_ns)
           if (qp_ns >= 0) qp_times_.add(qp_ns);
+        if (keep_predictions_) {
+          prediction_.solve_ns = ns;
+          if (sink_)
+            sink_->predicted(prediction_);
+          else
+            predictions_.push_back(prediction_);
+        }
       }
       out = sys_.mpc().attitudeSample(y, ref, ctx_.mpc);
       ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.

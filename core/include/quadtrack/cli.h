@@ -30,6 +30,8 @@ struct HeadlessOptions {
   std::string csv, summary;       ///< --csv, --summary (OUT or "-")
   std::string tune, sweep;        ///< --tune SPEC, --sweep SPEC
   std::string out, report;        ///< --out (tuned scenario), --report (tuning report)
+  std::string analyze;            ///< --analyze NAME|FILE.json: the linear analysis at hover
+  std::string predictions;        ///< --predictions OUT.csv: the E-SSPC's predicted horizons
 };
 
 /// Adds the --at T:KEY=VALUE changes to `sc` as events, grouped by T (all changes at one instant

@@ -190,9 +190,23 @@ struct MpcMemory {
   /// Wall time of this sample's QP solves [ns] (z, x-y; -1 where no QP was solved). Timing
   /// only: nothing in the flight depends on it.
   double qp_ns[2] = {-1, -1};
+  /// Binding rows of this sample's QPs (z, x-y; 0 without constraints): the active-constraint
+  /// timeline of the window's Analysis dock.
+  int qp_active_rows[2] = {0, 0};
   /// The box QPs' active sets at the last sample (z, x-y; the next sample's warm start, shifted
   /// by one move). Sized at the first constrained sample (or after hc changes).
   BoxQpSolver::ActiveSet qp_active_z, qp_active_xy;
+};
+
+/// What the E-SSPC predicts at one MPC sample (docs/model.md §15.3): the positions of its own
+/// model over the horizon for the moves it chose, x(k+j) = xi_r(t + j dt) + e(k+j) with the
+/// error prediction e = P x + beta H0 U of (4.12)/(4.17) (disturbance estimate included).
+/// The gap between this and the flight is the model error the user tunes against.
+struct MpcPrediction {
+  double t = 0;            ///< the MPC sample's time [s]
+  Eigen::Matrix3Xd pos_m;  ///< column j = 0..hp: position at t + j dt (j = 0: the measured one)
+  int active_rows[2] = {0, 0};  ///< binding QP rows (z, x-y)
+  double solve_ns = 0;          ///< wall time of the sample (filled by the simulation)
 };
 
 class MpcController {
@@ -200,8 +214,10 @@ class MpcController {
   void configure(const MpcSettings& mpc, const AttitudeSettings& att, const VehicleParams& v);
   /// One E-SSPC sample: z subsystem (4.9)-(4.14), then x-y (4.16)-(4.22) with the new U1, then the
   /// reference angles (4.24)/(4.25). Writes mem.held.
+  /// With `prediction`, also fills the predicted horizon (sized once: no allocation after the
+  /// first sample while hp stays).
   void mpcSample(const State& s, double t, const ReferenceSettings& ref, MpcMemory& mem,
-                 ControlCounters& counters) const;
+                 ControlCounters& counters, MpcPrediction* prediction = nullptr) const;
   /// One attitude sample (4.28)/(4.29) with the held MPC output; returns the commands.
   ControlOutput attitudeSample(const State& s, const ReferenceSample& r, MpcMemory& mem) const;
 
@@ -222,7 +238,11 @@ class MpcController {
                                 double psi_r, bool printed, MpcMemory& mem,
                                 ControlCounters& counters, bool& active) const;
   void countQp(const QpResult& r, const Eigen::VectorXd& multipliers, int rows,
-               ControlCounters& counters, bool& active) const;
+               ControlCounters& counters, bool& active, int& active_rows) const;
+  /// The predicted horizon from this sample's moves (moves_z_, moves_xy_).
+  void predict(double t, const ReferenceSettings& refs, const Eigen::Vector2d& x_z, double beta_z,
+               const Eigen::Vector4d& x_xy, double beta_xy, const MpcMemory& mem,
+               MpcPrediction& p) const;
   /// Bounds only (no move rate, no floor): the warm-started box solver instead of the dual one.
   bool boxOnlyZ() const;
   bool boxOnlyXy() const;
@@ -235,6 +255,8 @@ class MpcController {
   mutable Eigen::MatrixXd J_z_, C_z_, J_xy_, C_xy_, Jcore_z_, H_z_, H_xy_;
   mutable Eigen::VectorXd f_z_, lb_z_, ub_z_, sol_z_, f_xy_, lb_xy_, ub_xy_, sol_xy_, fcore_z_;
   mutable Eigen::VectorXd lbb_z_, ubb_z_, solb_z_, lbb_xy_, ubb_xy_;
+  // Every move of the last sample (hc for z, 2 hc for x-y), for the predicted horizon.
+  mutable Eigen::VectorXd moves_z_, moves_xy_, pred_z_, pred_xy_;
 };
 
 const char* toString(MpcReferenceMode m);

@@ -111,6 +111,9 @@ class Esspc {
     return scaleAndMap(beta);
   }
 
+  /// Every move (NU * hc) of the last firstMove() call, into U (sized by the caller).
+  void lastMoves(Vec& U) const { U.noalias() = DinvV_ * tmp_; }
+
   /// Textbook path: builds H = beta H0, F = beta F0 and solves (4.13) for all moves.
   Vec solvePlain(double beta, const StateVec& x, const Vec& Xr, const Vec& Ur,
                  const StateVec& xr_hp) const {

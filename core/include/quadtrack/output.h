@@ -45,6 +45,11 @@ std::string samplesToCsv(const std::vector<Sample>& samples, const CsvColumns& c
 /// streamed run.
 void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& columns = {});
 
+/// The header of `--predictions`: t,j,x,y,z.
+const char* predictionCsvHeader();
+/// One MPC sample's predicted horizon as rows t,j,x,y,z (j = 0..hp; numbers as in the CSV).
+void appendPredictionRows(std::string& out, const MpcPrediction& p);
+
 /// Writes `content` to `path` atomically. Returns an empty string on success, else the reason.
 /// A regular file (or a new one) is replaced atomically: the content goes to an unnamed
 /// temporary file in the same folder (O_TMPFILE where the file system has it, so a kill leaves

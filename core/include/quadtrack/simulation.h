@@ -74,6 +74,8 @@ class SampleSink {
   virtual void logged(const Sample& s) = 0;
   /// A sample on the sse_interval grid.
   virtual void metric(const Sample& s) = 0;
+  /// The E-SSPC's predicted horizon at an MPC sample (only with Simulation::keepPredictions).
+  virtual void predicted(const MpcPrediction& /*p*/) {}
 };
 
 enum class RunStatus { kRunning, kFinished, kDiverged };
@@ -231,6 +233,14 @@ class Simulation {
   /// Wall time of the last MPC sample [ns] (0 before the first).
   double lastMpcSolveNs() const { return last_mpc_ns_; }
   const MpcController& mpcController() const { return sys_.mpc(); }
+  /// Keeps the E-SSPC's predicted horizon of every MPC sample from now on (off by default: it
+  /// costs the prediction's matrix products and, kept in memory, a copy per sample). A streamed
+  /// run passes each to the sink instead.
+  void keepPredictions(bool on) { keep_predictions_ = on; }
+  /// The predictions kept (what has not been taken with takePredictions()).
+  const std::vector<MpcPrediction>& predictions() const { return predictions_; }
+  /// Moves the predictions kept since the last call to the end of `out`.
+  void takePredictions(std::vector<MpcPrediction>& out);
   /// Tick at which the last change took effect (-1: none yet).
   long lastUpdateTick() const { return applied_.empty() ? -1 : applied_.back().tick; }
 
@@ -270,6 +280,9 @@ class Simulation {
   double last_mpc_ns_ = 0;
   LatencyHistogram qp_times_;
   SampleSink* sink_ = nullptr;
+  bool keep_predictions_ = false;
+  MpcPrediction prediction_;
+  std::vector<MpcPrediction> predictions_;
   EulerTrig trig_;  // a cache of sin/cos (bit-identical either way, dynamics.h)
   ReferenceSample ref_now_;
   double ref_now_t_ = -1;
