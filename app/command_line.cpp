@@ -36,9 +36,11 @@ const std::vector<std::string> kOptions = {"--help",
                                            "--screenshot",
                                            "--export-3d",
                                            "--size",
-                                           "--at-time"};
+                                           "--at-time",
+                                           "--show"};
 // Options that only the window reads (rendering it without a person).
-const std::vector<std::string> kWindowOnly = {"--screenshot", "--export-3d", "--size", "--at-time"};
+const std::vector<std::string> kWindowOnly = {"--screenshot", "--export-3d", "--size", "--at-time",
+                                              "--show"};
 // Options that only a headless run reads.
 const std::vector<std::string> kHeadlessOnly = {"--duration", "--set", "--at",     "--csv",
                                                 "--summary",  "--out", "--report", "--predictions"};
@@ -102,6 +104,12 @@ const std::vector<std::string>& optionNames() {
   return kOptions;
 }
 
+const std::vector<std::string>& dockNames() {
+  static const std::vector<std::string> names = {
+      "scenario", "vehicle", "controller", "disturbances", "signals", "3d", "analysis", "compare"};
+  return names;
+}
+
 std::string versionText() {
   return std::string("quadtrack ") + QUADTRACK_VERSION;
 }
@@ -115,7 +123,8 @@ std::string usage(const std::string& program) {
          p + " --analyze NAME|FILE.json [--set KEY=VALUE]...\n" + p +
          " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" + p +
          " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv\n" + p +
-         " --scenario X --screenshot OUT.png [--export-3d OUT3D.png] [--size WxH] [--at-time T]\n" +
+         " --scenario X --screenshot OUT.png [--export-3d OUT3D.png] [--size WxH] [--at-time T]\n"
+         "        [--show DOCK[,DOCK]]\n" +
          p +
          " --list-scenarios | --list-parameters | --dump-scenario NAME | --help | --version\n"
          "\n"
@@ -134,6 +143,8 @@ std::string usage(const std::string& program) {
          "  --export-3d PNG   the same for the 3D view alone (needs OpenGL: a display or Xvfb)\n"
          "  --size WxH        the window's size for the capture, e.g. 1280x720\n"
          "  --at-time T       capture at t = T s instead of the end\n"
+         "  --show D[,D]      raise these docks at start (and in a capture): scenario, vehicle,\n"
+         "                    controller, disturbances, signals, 3d, analysis, compare\n"
          "\n"
          "Headless runs (no window, no Qt):\n"
          "  --headless        run the scenario without a window\n"
@@ -221,6 +232,8 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   app.add_option("--export-3d", c.export_3d);
   app.add_option("--size", size);
   app.add_option("--at-time", at_time);
+  std::vector<std::string> show;
+  app.add_option("--show", show)->allow_extra_args(false);
   try {
     std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 pops from the back
     app.parse(reversed);
@@ -257,6 +270,27 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
                           "is an option of the headless runs: add --headless (the "
                           "window reads only --scenario and --run)"});
     parseCapture(c, size, at_time, given, issues);
+    for (const std::string& list : show) {
+      std::size_t start = 0;
+      while (start <= list.size()) {
+        const std::size_t comma = std::min(list.find(',', start), list.size());
+        const std::string name = list.substr(start, comma - start);
+        const auto& known = dockNames();
+        if (std::find(known.begin(), known.end(), name) == known.end()) {
+          std::string all;
+          for (const std::string& k : known)
+            all += (all.empty() ? "" : ", ") + k;
+          const std::string near = closestName(name, known);
+          issues.push_back({"--show", name,
+                            "is not a dock" +
+                                (near.empty() ? std::string() : " (did you mean " + near + "?)") +
+                                "; the docks are " + all});
+        } else {
+          c.show.push_back(name);
+        }
+        start = comma + 1;
+      }
+    }
     if (!issues.empty()) throw InputError(std::move(issues));
     c.scenario = h.scenario;
     c.mode = CommandLine::Mode::kWindow;

@@ -27,7 +27,11 @@ struct CommandLine {
   std::string export_3d;           ///< --export-3d OUT.png: the 3D view
   std::pair<int, int> size{0, 0};  ///< --size WxH (0: the default size)
   double at_time = -1;             ///< --at-time T (< 0: the end of the run)
+  std::vector<std::string> show;   ///< --show DOCK[,DOCK]: docks raised at start (kDockNames)
 };
+
+/// The dock names of --show, in the View menu's order.
+const std::vector<std::string>& dockNames();
 
 /// Every long option of both modes ("--help", "--scenario", ...), as the parser knows them.
 const std::vector<std::string>& optionNames();

@@ -42,6 +42,8 @@ int main(int argc, char** argv) {
   capture.export_3d = QString::fromStdString(cl.export_3d);
   if (cl.size.first > 0) capture.size = QSize(cl.size.first, cl.size.second);
   capture.at_time = cl.at_time;
+  for (const std::string& d : cl.show)
+    capture.show << QString::fromStdString(d);
   const bool capturing = !capture.screenshot.isEmpty() || !capture.export_3d.isEmpty();
   if (capturing) {
     if (const QString why = quadtrack::ui::checkCapture(capture); !why.isEmpty()) {
@@ -62,6 +64,9 @@ int main(int argc, char** argv) {
     w.openInitialScenario();
   }
   w.show();
+  if (!capturing)
+    for (const QString& d : capture.show)
+      w.showDock(d);
   if (capturing)
     QTimer::singleShot(0, &w, [&w, capture] { quadtrack::ui::startCapture(w, capture); });
   else if (cl.run)

@@ -8,6 +8,7 @@
 #include <QFile>
 #include <QLabel>
 #include <QLegendMarker>
+#include <QLineSeries>
 #include <QMenu>
 #include <QMenuBar>
 #include <QMimeData>
@@ -1632,4 +1633,63 @@ TEST(DesktopWorld, ConstraintBoundsAreDrawnOnThePlotsTheyBound) {
   ASSERT_TRUE(w.model()->edit("mpc.constraints.enabled", "false").empty());
   for (int c = 0; c < p->chartCount(); ++c)
     EXPECT_TRUE(p->boundSeries(c).empty());
+}
+
+// The Analysis dock (docs/model.md §15): the description's loops, recomputed as a gain changes;
+// the run's MPC samples in the Solver tab; the E-SSPC's predicted horizon in the plots and the
+// 3D view, following the replay cursor.
+TEST(DesktopAnalysis, TheDockFollowsTheGainsAndTheRun) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.analysisDock()->show();
+  w.analysisDock()->raise();
+  QTest::qWait(200);
+  w.refreshAnalysis();
+  AnalysisPanel* a = w.analysisPanel();
+  ASSERT_TRUE(a->analysis().has_value());
+  EXPECT_EQ(a->loopSelector()->count(), 5);  // E-SSPC z, x-y, three attitude PDs
+  EXPECT_TRUE(a->tableText().contains(QStringLiteral("attitude.roll")));
+  EXPECT_FALSE(a->tableText().contains(QStringLiteral("NO")));
+  EXPECT_GT(a->polesShown(), 0);
+  a->loopSelector()->setCurrentIndex(a->loopSelector()->findText(QStringLiteral("attitude.roll")));
+  const auto* mag = qobject_cast<QLineSeries*>(a->magnitudeChart()->series().at(0));
+  ASSERT_NE(mag, nullptr);
+  EXPECT_GT(mag->count(), 100);
+  const double pm = a->analysis()->loops.at(0).phase_margin_deg;
+  EXPECT_NEAR(pm, 47.5, 1.0);  // as the core test finds (test_analysis)
+
+  // A derivative gain of 0 makes the roll PD a P loop on a double integrator: unstable, and
+  // the table says so after the edit (recomputed by itself, a moment later).
+  ASSERT_TRUE(w.model()->edit("attitude.roll.D", "0").empty());
+  QTest::qWait(400);
+  ASSERT_TRUE(a->analysis().has_value());
+  EXPECT_FALSE(a->analysis()->loops.at(0).stable);
+  EXPECT_TRUE(a->tableText().contains(QStringLiteral("NO")));
+  w.model()->undoStack()->undo();
+  QTest::qWait(400);
+  EXPECT_TRUE(a->analysis()->loops.at(0).stable);
+
+  // The run: one prediction per MPC sample, the newest drawn, the cursor's after a replay move.
+  ASSERT_TRUE(runToEnd(w));
+  const auto& preds = w.predictions();
+  ASSERT_EQ(preds.size(), 400u);  // 40 s at mpc.dt = 0.1 s
+  ASSERT_EQ(w.shownPrediction(), &preds.back());
+  EXPECT_EQ(a->histogramSamples(), 400);
+  EXPECT_GT(w.plots()->predictionSeries(0).size(), 0u);  // the position plot
+  EXPECT_EQ(w.scene()->predictionPoints(), 19);          // hp + 1
+  ASSERT_TRUE(w.setReplayTime(5.0));
+  ASSERT_NE(w.shownPrediction(), nullptr);
+  EXPECT_NEAR(w.shownPrediction()->t, 5.0, 1e-9);
+  const auto* line = w.plots()->predictionSeries(0).front();
+  EXPECT_NEAR(line->at(0).x(), 5.0, 1e-9);
+  // View -> Predicted horizon off: gone from the plots and the 3D view.
+  w.setPredictionShown(false);
+  EXPECT_EQ(w.plots()->predictionSeries(0).size(), 0u);
+  EXPECT_EQ(w.scene()->predictionPoints(), 0);
+  w.setPredictionShown(true);
+  EXPECT_EQ(w.scene()->predictionPoints(), 19);
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }

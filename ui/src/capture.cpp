@@ -46,6 +46,8 @@ void startCapture(MainWindow& w, const CaptureRequest& r) {
   w.confirmDiscard = [] { return true; };
   w.setPersistLayout(false);
   w.resetLayout(r.size);
+  for (const QString& d : r.show)
+    w.showDock(d);
   w.setPacing(SimulationWorker::kAsFastAsPossible);
   if (r.at_time >= 0) w.stopAt(r.at_time);
   w.run();

@@ -6,6 +6,7 @@
 
 #include <QSize>
 #include <QString>
+#include <QStringList>
 
 namespace quadtrack::ui {
 
@@ -16,6 +17,7 @@ struct CaptureRequest {
   QString export_3d;    ///< the 3D view alone, PNG (empty: none)
   QSize size;           ///< the window's size (invalid: the default)
   double at_time = -1;  ///< capture at this simulated time [s]; < 0: at the end of the run
+  QStringList show;     ///< docks raised after the default layout (MainWindow::showDock)
 };
 
 /// Checks that the outputs can be written (before any work); empty, or the message.

@@ -124,6 +124,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   setTheme(static_cast<Theme>(
       std::clamp(settings.value(QStringLiteral("view/theme"), 0).toInt(), 0, 2)));
   placeDocksFor(defaultSize());
+  setPredictionShown(prediction_act_->isChecked());
   restoreGeometry(settings.value(layoutKey(QStringLiteral("geometry"))).toByteArray());
   restoreState(settings.value(layoutKey(QStringLiteral("state"))).toByteArray());
   onScenarioReplaced();
@@ -161,6 +162,19 @@ void MainWindow::buildDocks() {
   tabifyDockWidget(controller_dock_, disturbance_dock_);
   tabifyDockWidget(disturbance_dock_, signals_dock_);
   scenario_dock_->raise();
+  // The Analysis dock shares the 3D view's place (placeDocksFor), so that the Controller editor
+  // and the margins it changes are on screen together.
+  analysis_ = new AnalysisPanel(this);
+  analysis_dock_ =
+      dock(analysis_, tr("Analysis"), QStringLiteral("analysisDock"), Qt::RightDockWidgetArea);
+  analysis_timer_.setSingleShot(true);
+  analysis_timer_.setInterval(120);  // coalesces a slider drag into a few recomputations
+  connect(&analysis_timer_, &QTimer::timeout, this, &MainWindow::refreshAnalysis);
+  connect(analysis_dock_, &QDockWidget::visibilityChanged, this, [this](bool visible) {
+    if (!visible) return;
+    if (analysis_stale_) refreshAnalysis();
+    updateAnalysisRun(true);
+  });
   compare_ = new ComparePanel(this);
   compare_dock_ =
       dock(compare_, tr("Compare runs"), QStringLiteral("compareDock"), Qt::BottomDockWidgetArea);
@@ -330,9 +344,16 @@ void MainWindow::buildActions() {
 
   QMenu* view = menuBar()->addMenu(tr("&View"));
   for (QDockWidget* d : {scenario_dock_, vehicle_dock_, controller_dock_, disturbance_dock_,
-                         signals_dock_, scene_dock_, compare_dock_})
+                         signals_dock_, scene_dock_, analysis_dock_, compare_dock_})
     view->addAction(d->toggleViewAction());
   view->addSeparator();
+  prediction_act_ = view->addAction(tr("&Predicted horizon"));
+  prediction_act_->setCheckable(true);
+  prediction_act_->setChecked(QSettings().value(QStringLiteral("view/prediction"), true).toBool());
+  prediction_act_->setToolTip(
+      tr("The E-SSPC's predicted positions over its horizon: a fading line ahead of the run in "
+         "the position plots and from the vehicle in the 3D view"));
+  connect(prediction_act_, &QAction::toggled, this, &MainWindow::setPredictionShown);
   freeze_act_ = view->addAction(tr("&Freeze plot axes"));
   freeze_act_->setCheckable(true);
   connect(freeze_act_, &QAction::toggled, plots_, &PlotPanel::setFrozen);
@@ -623,7 +644,11 @@ void MainWindow::onScenarioReplaced() {
   divergence_marked_ = false;
   started_ = false;
   status_ = WorkerStatus{};
+  predictions_.clear();
+  showPredictionAt(std::nan(""));
   toWorker([w = worker_, sc] { w->load(sc); });
+  analysis_stale_ = true;
+  if (analysis_dock_->isVisible()) analysis_timer_.start();
   scenario_panel_->refreshAll();
   vehicle_panel_->refreshAll();
   controller_panel_->refreshAll();
@@ -640,6 +665,8 @@ void MainWindow::onValueChanged(const QString& path) {
   disturbance_panel_->refreshAll();
   const Scenario sc = model_.scenario();
   updateBounds(sc);
+  analysis_stale_ = true;
+  if (analysis_dock_->isVisible()) analysis_timer_.start();
   if (instant_) {
     requestInstantRun();
     return;
@@ -818,8 +845,12 @@ void MainWindow::onSamplesReady() {
 
 void MainWindow::repaintNow() {
   std::vector<Sample> batch;
-  worker_->take(batch, status_);
+  std::vector<MpcPrediction> preds;
+  worker_->take(batch, status_, preds);
+  bool new_run = false;
   if (status_.run_id != shown_run_id_ && status_.scenario) {
+    new_run = true;
+    predictions_.clear();
     // A new run (load, reset or what-if): start the history, plots and path afresh, from the
     // run's own description (the editor may already hold a newer one).
     shown_run_id_ = status_.run_id;
@@ -837,6 +868,15 @@ void MainWindow::repaintNow() {
     store_.append(s);
   plots_->append(batch);
   scene_->append(batch);
+  const bool new_predictions = !preds.empty();
+  predictions_.insert(predictions_.end(), std::make_move_iterator(preds.begin()),
+                      std::make_move_iterator(preds.end()));
+  if (new_predictions || new_run) {
+    // The newest while the run goes on (or a what-if arrived whole): the replay cursor moves it.
+    shown_prediction_ = nullptr;
+    showPredictionAt(std::nan(""));
+    updateAnalysisRun(new_run || runEnded());
+  }
   if (status_.status == RunStatus::kDiverged && !divergence_marked_) {
     divergence_marked_ = true;
     plots_->markDivergence(status_.t, q(status_.reason));
@@ -930,7 +970,62 @@ bool MainWindow::setReplayTime(double t) {
   replay_label_->setText(QStringLiteral("t = %1 s").arg(replay_t_, 0, 'f', 2));
   plots_->showCursorAt(replay_t_, true);
   scene_->showPose(smp[i].s);
+  showPredictionAt(replay_t_);
   return true;
+}
+
+bool MainWindow::showDock(const QString& name) {
+  const std::pair<const char*, QDockWidget*> docks[] = {
+      {"scenario", scenario_dock_},     {"vehicle", vehicle_dock_},
+      {"controller", controller_dock_}, {"disturbances", disturbance_dock_},
+      {"signals", signals_dock_},       {"3d", scene_dock_},
+      {"analysis", analysis_dock_},     {"compare", compare_dock_}};
+  for (const auto& [n, d] : docks)
+    if (name == QLatin1String(n)) {
+      d->show();
+      d->raise();
+      return true;
+    }
+  return false;
+}
+
+void MainWindow::showPredictionAt(double t) {
+  // The last MPC sample at or before t (they are in time order); the newest for NaN.
+  const MpcPrediction* p = nullptr;
+  if (!predictions_.empty()) {
+    if (std::isnan(t)) {
+      p = &predictions_.back();
+    } else {
+      auto it = std::upper_bound(predictions_.begin(), predictions_.end(), t + 1e-9,
+                                 [](double v, const MpcPrediction& q) { return v < q.t; });
+      if (it != predictions_.begin()) p = &*(it - 1);
+    }
+  }
+  shown_prediction_ = p;
+  const double dt = status_.current ? status_.current->mpc.dt_s : model_.scenario().mpc.dt_s;
+  plots_->setPrediction(p, dt);
+  scene_->setPrediction(p ? &p->pos_m : nullptr);
+}
+
+void MainWindow::setPredictionShown(bool on) {
+  if (prediction_act_ && prediction_act_->isChecked() != on) prediction_act_->setChecked(on);
+  plots_->setPredictionShown(on);
+  scene_->setPredictionShown(on);
+  if (persist_layout_) QSettings().setValue(QStringLiteral("view/prediction"), on);
+}
+
+void MainWindow::refreshAnalysis() {
+  analysis_timer_.stop();
+  analysis_->setScenario(model_.scenario());
+  analysis_stale_ = false;
+}
+
+void MainWindow::updateAnalysisRun(bool force) {
+  if (!analysis_dock_->isVisible()) return;
+  if (!force && analysis_run_clock_.isValid() && analysis_run_clock_.elapsed() < 500) return;
+  analysis_run_clock_.start();
+  const bool constrained = status_.current && status_.current->mpc.constraints.enabled;
+  analysis_->setRun(predictions_, constrained);
 }
 
 void MainWindow::playReplay(bool on) {
@@ -1151,6 +1246,7 @@ void MainWindow::setTheme(Theme t) {
   }
   plots_->setDark(dark);
   scene_->setDark(dark);
+  analysis_->setDark(dark);
   for (QAction* a : theme_group_ ? theme_group_->actions() : QList<QAction*>())
     a->setChecked(a->data().toInt() == static_cast<int>(t));
   QSettings().setValue(QStringLiteral("view/theme"), static_cast<int>(t));
@@ -1176,6 +1272,8 @@ void MainWindow::placeDocksFor(QSize size) {
     addDockWidget(Qt::LeftDockWidgetArea, scene_dock_, Qt::Vertical);  // under the tab group
     resizeDocks({scenario_dock_, scene_dock_}, {600, 400}, Qt::Vertical);
   }
+  tabifyDockWidget(scene_dock_, analysis_dock_);
+  scene_dock_->raise();
 }
 
 QImage MainWindow::grabWindowImage() {

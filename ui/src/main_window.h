@@ -15,6 +15,7 @@
 #include <QTimer>
 #include <functional>
 
+#include "analysis_panel.h"
 #include "compare_panel.h"
 #include "panels.h"
 #include "plot_panel.h"
@@ -93,6 +94,20 @@ class MainWindow : public QMainWindow {
   ControllerPanel* controllerPanel() { return controller_panel_; }
   VehiclePanel* vehiclePanel() { return vehicle_panel_; }
   DisturbancePanel* disturbancePanel() { return disturbance_panel_; }
+  AnalysisPanel* analysisPanel() { return analysis_; }
+  /// Shows and raises a dock by its --show name (scenario, vehicle, controller, disturbances,
+  /// signals, 3d, analysis, compare); false for another name.
+  bool showDock(const QString& name);
+  QDockWidget* analysisDock() { return analysis_dock_; }
+  /// The E-SSPC's predicted horizons of the run on screen, one per MPC sample so far.
+  const std::vector<MpcPrediction>& predictions() const { return predictions_; }
+  /// The prediction drawn now: the newest while running, the one at the replay cursor after.
+  const MpcPrediction* shownPrediction() const { return shown_prediction_; }
+  /// View -> Predicted horizon: the E-SSPC's prediction in the position plots and the 3D view.
+  void setPredictionShown(bool on);
+  /// Recomputes the Analysis dock from the editor's description now (it does so by itself, a
+  /// moment after each edit, while the dock is visible).
+  void refreshAnalysis();
   ScenarioPanel* scenarioPanel() { return scenario_panel_; }
   const SampleStore& store() const { return store_; }
   const WorkerStatus& status() const { return status_; }
@@ -226,6 +241,17 @@ class MainWindow : public QMainWindow {
   SignalBrowser* signals_ = nullptr;
   QDockWidget* signals_dock_ = nullptr;
   QDockWidget* disturbance_dock_ = nullptr;
+  AnalysisPanel* analysis_ = nullptr;
+  QDockWidget* analysis_dock_ = nullptr;
+  QTimer analysis_timer_;
+  bool analysis_stale_ = true;
+  QElapsedTimer analysis_run_clock_;  // the Solver tab refreshes at most twice a second
+  std::vector<MpcPrediction> predictions_;
+  const MpcPrediction* shown_prediction_ = nullptr;
+  QAction* prediction_act_ = nullptr;
+  /// Draws the prediction at time t (NaN: the newest) in the plots and the 3D view.
+  void showPredictionAt(double t);
+  void updateAnalysisRun(bool force);
   int pin_counter_ = 0;
   bool comparison_fresh_ = false;
   QElapsedTimer comparison_clock_;  // when the table was last rebuilt

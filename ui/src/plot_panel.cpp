@@ -408,6 +408,7 @@ void PlotPanel::rebuild() {
   markers_.clear();
   overlay_series_.clear();
   bound_series_.clear();
+  prediction_series_.clear();
   // Two plots per row (one plot fills the panel); stretch keeps the rows equal.
   for (int r = 0; r < grid_->rowCount(); ++r)
     grid_->setRowStretch(r, 0);
@@ -435,6 +436,7 @@ void PlotPanel::rebuild() {
   }
   setDark(dark_);
   setOverlays(std::vector<Overlay>(overlays_));  // redraws
+  updatePrediction();
   if (diverged_t_ >= 0)
     for (int c = 0; c < chartCount(); ++c) {
       markers_[c]->setName(diverged_name_);
@@ -519,6 +521,26 @@ void PlotPanel::buildChart(int i) {
     }
     given.emplace_back(key, colour);
     addSignal(i, *info, colour);
+    // The predicted horizon of x, y, z: thin, in the signal's colour, fading with the step.
+    static const QString kCoords[3] = {QStringLiteral("x"), QStringLiteral("y"),
+                                       QStringLiteral("z")};
+    for (int coord = 0; coord < 3; ++coord) {
+      if (key != kCoords[coord]) continue;
+      for (int part = 0; part < kPredictionParts; ++part) {
+        auto* line = new QLineSeries;
+        line->setName(key + QStringLiteral(" predicted"));
+        QColor c = colour;
+        c.setAlphaF(0.95 - 0.3 * part);
+        QPen pen(c, 2.2);  // dotted: what the controller expects, not what flew
+        pen.setStyle(Qt::DotLine);
+        line->setPen(pen);
+        chart->addSeries(line);
+        line->attachAxis(x);
+        line->attachAxis(y);
+        showInLegend(chart, line, false);
+        prediction_series_.push_back({i, coord, part, line});
+      }
+    }
   }
   y->setTitleText(yTitle(i));
 
@@ -561,6 +583,46 @@ void PlotPanel::buildChart(int i) {
 void PlotPanel::setBounds(std::vector<Bound> bounds) {
   bounds_ = std::move(bounds);
   rebuild();
+}
+
+void PlotPanel::setPrediction(const MpcPrediction* p, double dt) {
+  has_prediction_ = p && p->pos_m.cols() > 1;
+  if (has_prediction_) {
+    prediction_t_ = p->t;
+    prediction_dt_ = dt;
+    prediction_pos_ = p->pos_m;
+  }
+  updatePrediction();
+}
+
+void PlotPanel::setPredictionShown(bool on) {
+  prediction_shown_ = on;
+  updatePrediction();
+}
+
+void PlotPanel::updatePrediction() {
+  const bool on = has_prediction_ && prediction_shown_;
+  const int n = on ? static_cast<int>(prediction_pos_.cols()) : 0;
+  for (const PredictionSeries& ps : prediction_series_) {
+    if (!on) {
+      if (ps.series->count()) ps.series->clear();
+      continue;
+    }
+    // Steps [part * (n - 1) / parts, (part + 1) * (n - 1) / parts]: neighbours share a point.
+    const int a = ps.part * (n - 1) / kPredictionParts;
+    const int b = (ps.part + 1) * (n - 1) / kPredictionParts;
+    QList<QPointF> pts;
+    for (int j = a; j <= b; ++j)
+      pts.append(QPointF(prediction_t_ + j * prediction_dt_, prediction_pos_(ps.coord, j)));
+    ps.series->replace(pts);
+  }
+}
+
+std::vector<QLineSeries*> PlotPanel::predictionSeries(int i) const {
+  std::vector<QLineSeries*> out;
+  for (const PredictionSeries& ps : prediction_series_)
+    if (ps.chart == i && ps.series->count() > 0) out.push_back(ps.series);
+  return out;
 }
 
 std::vector<QLineSeries*> PlotPanel::boundSeries(int i) const {
@@ -656,6 +718,8 @@ int PlotPanel::pointBudget(int i) const {
 void PlotPanel::clear(const Scenario& sc) {
   duration_ = sc.duration_s;
   diverged_t_ = -1;
+  has_prediction_ = false;
+  updatePrediction();
   zoomed_ = false;
   for (Signal& s : signals_) {
     s.dec.clear();

@@ -153,6 +153,15 @@ class PlotPanel : public QWidget {
   /// The bound lines of chart i (for tests).
   std::vector<QLineSeries*> boundSeries(int i) const;
 
+  /// The E-SSPC's predicted horizon (docs/model.md §15.3), drawn from its sample time over the
+  /// next hp steps of dt in every plot that shows x, y or z: a line in the signal's colour that
+  /// fades in three steps (nullptr: none). Not in the legend; kept across rebuilds.
+  void setPrediction(const MpcPrediction* p, double dt);
+  void setPredictionShown(bool on);
+  bool predictionShown() const { return prediction_shown_; }
+  /// The prediction segments of chart i (for tests; empty when hidden or none).
+  std::vector<QLineSeries*> predictionSeries(int i) const;
+
   /// Angles in degrees or radians (View -> Angles in degrees): the attitude plot, its axis title
   /// and its readouts; the stored history is re-read, nothing is re-simulated.
   void setAnglesInDegrees(bool on);
@@ -224,6 +233,18 @@ class PlotPanel : public QWidget {
   std::vector<OverlaySeries> overlay_series_;
   std::vector<Bound> bounds_;
   std::vector<std::pair<int, QLineSeries*>> bound_series_;
+  struct PredictionSeries {
+    int chart;
+    int coord;  // 0 x, 1 y, 2 z
+    int part;   // 0..kPredictionParts-1, fading
+    QLineSeries* series;
+  };
+  static constexpr int kPredictionParts = 3;
+  std::vector<PredictionSeries> prediction_series_;
+  bool has_prediction_ = false, prediction_shown_ = true;
+  double prediction_t_ = 0, prediction_dt_ = 0.1;
+  Eigen::Matrix3Xd prediction_pos_;
+  void updatePrediction();
   std::vector<Overlay> overlays_;  // what the crosshair reads of the pinned runs
   const SampleStore* store_ = nullptr;
   double duration_ = 1;

@@ -328,9 +328,49 @@ void SceneView::buildStatic() {
   // must stay visible (thin and grey, it hides little of the path).
   reference_ = std::make_unique<LineGeometry>(root_, QColor(0x90, 0x90, 0x90), false);
   reference_->drawOnTop();
+  // The predicted horizon over everything too: it starts inside the vehicle.
+  prediction_line_ = std::make_unique<LineGeometry>(root_, QColor(0xe6, 0x7e, 0x22), true);
+  prediction_line_->drawOnTop();
+  prediction_line_->entity()->setEnabled(false);
+}
+
+void SceneView::setPrediction(const Eigen::Matrix3Xd* pos_m) {
+  if (pos_m)
+    prediction_ = *pos_m;
+  else
+    prediction_.resize(3, 0);
+  uploadPrediction();
+}
+
+void SceneView::setPredictionShown(bool on) {
+  prediction_shown_ = on;
+  uploadPrediction();
+}
+
+int SceneView::predictionPoints() const {
+  return prediction_line_->entity()->isEnabled() ? prediction_line_->vertexCount() : 0;
+}
+
+void SceneView::uploadPrediction() {
+  const int n = static_cast<int>(prediction_.cols());
+  const bool on = prediction_shown_ && n >= 2;
+  prediction_line_->entity()->setEnabled(on);
+  if (!on) return;
+  // Orange fading into the background colour along the horizon.
+  const QVector3D from(0xe6 / 255.0f, 0x7e / 255.0f, 0x22 / 255.0f);
+  const QVector3D bg =
+      dark_ ? QVector3D(0x1e, 0x21, 0x24) / 255.0f : QVector3D(0xf4, 0xf6, 0xf8) / 255.0f;
+  std::vector<QVector3D> pts, rgb;
+  for (int j = 0; j < n; ++j) {
+    pts.push_back(toQ(prediction_(0, j), prediction_(1, j), prediction_(2, j)));
+    const float f = 0.8f * static_cast<float>(j) / static_cast<float>(n - 1);
+    rgb.push_back(from * (1 - f) + bg * f);
+  }
+  prediction_line_->setPoints(pts, rgb);
 }
 
 void SceneView::clear(const Scenario& sc) {
+  setPrediction(nullptr);
   flown_.clear();
   flown_t_.clear();
   flown_e_.clear();
@@ -444,6 +484,7 @@ void SceneView::setDark(bool dark) {
   reference_->setColor(dark ? QColor(0xb0, 0xb0, 0xb0) : QColor(0x90, 0x90, 0x90));
   flown_line_->setColor(dark ? QColor(0x5a, 0xa9, 0xff) : QColor(0x10, 0x6e, 0xd8));
   if (colouring_ != PathColour::kSolid) uploadFlown();  // keeps its colour map
+  if (prediction_line_) uploadPrediction();             // fades into the new background
 }
 
 QString SceneView::legendText() const {

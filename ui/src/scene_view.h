@@ -90,6 +90,13 @@ class SceneView : public QWidget {
   /// Whether the reference is drawn over the flown path (for tests).
   bool referenceOnTop() const;
 
+  /// The E-SSPC's predicted positions (docs/model.md §15.3) as a line from the vehicle that
+  /// fades into the background with the step; nullptr or an empty matrix hides it.
+  void setPrediction(const Eigen::Matrix3Xd* pos_m);
+  void setPredictionShown(bool on);
+  bool predictionShown() const { return prediction_shown_; }
+  /// Vertices of the prediction line as uploaded (0 when hidden; for tests).
+  int predictionPoints() const;
   /// Flown paths of pinned runs, each in its colour.
   void setOverlays(const std::vector<std::pair<std::vector<QVector3D>, QColor>>& paths);
   int overlayCount() const { return static_cast<int>(overlays_.size()); }
@@ -159,6 +166,10 @@ class SceneView : public QWidget {
   std::unique_ptr<LineGeometry> reference_;
   std::unique_ptr<LineGeometry> flown_line_;
   std::unique_ptr<LineGeometry> wind_line_;  // the wind arrow at the vehicle
+  std::unique_ptr<LineGeometry> prediction_line_;
+  Eigen::Matrix3Xd prediction_;
+  bool prediction_shown_ = true;
+  void uploadPrediction();
   bool wind_on_ = false;
   QVector3D wind_;
   void updateWindArrow();

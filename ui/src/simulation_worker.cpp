@@ -28,6 +28,17 @@ void SimulationWorker::take(std::vector<Sample>& out, WorkerStatus& status) {
   signal_pending_ = false;
 }
 
+void SimulationWorker::take(std::vector<Sample>& out, WorkerStatus& status,
+                            std::vector<MpcPrediction>& predictions) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  out.swap(buffer_);
+  buffer_.clear();
+  predictions.swap(pred_buffer_);
+  pred_buffer_.clear();
+  status = status_;
+  signal_pending_ = false;
+}
+
 void SimulationWorker::beginRun(std::unique_ptr<Simulation> sim, long instant_generation) {
   sim_ = std::move(sim);
   run_scenario_ = std::make_shared<const Scenario>(sim_->initialScenario());
@@ -38,13 +49,16 @@ void SimulationWorker::beginRun(std::unique_ptr<Simulation> sim, long instant_ge
   rtf_ = 0;
   std::lock_guard<std::mutex> lock(mutex_);
   buffer_.clear();
+  pred_buffer_.clear();
   status_ = WorkerStatus{};  // nothing of the previous run (e.g. a rejected edit) carries over
 }
 
 void SimulationWorker::load(const quadtrack::Scenario& scenario) {
   timer_->stop();
   running_ = false;
-  beginRun(std::make_unique<Simulation>(scenario), -1);
+  auto sim = std::make_unique<Simulation>(scenario);
+  sim->keepPredictions(true);
+  beginRun(std::move(sim), -1);
   publish(true);
 }
 
@@ -56,11 +70,14 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
   timer_->stop();
   running_ = false;
   auto sim = std::make_unique<Simulation>(scenario);
+  sim->keepPredictions(true);
   std::vector<Sample> rows;
   rows.reserve(sim->log().capacity());
+  std::vector<MpcPrediction> predictions;
   while (sim->status() == RunStatus::kRunning) {
     sim->advance(2000);  // ~1 ms of work between checks for a newer request
     sim->takeLog(rows);
+    sim->takePredictions(predictions);
     if (generation != latest_generation_.load()) {
       ++abandoned_;
       return;
@@ -71,6 +88,7 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
     // The rows and the run they belong to are published together (publish() below).
     std::lock_guard<std::mutex> lock(mutex_);
     buffer_.swap(rows);
+    pred_buffer_.swap(predictions);
   }
   publish(true);
 }
@@ -171,6 +189,7 @@ void SimulationWorker::publish(bool state_changed) {
         run_current_ = std::make_shared<const Scenario>(sim_->scenario());
       }
       sim_->takeLog(buffer_);
+      sim_->takePredictions(pred_buffer_);
       status_.status = sim_->status();
       status_.t = sim_->time();
       status_.ticks = sim_->ticks();

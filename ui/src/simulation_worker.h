@@ -51,6 +51,10 @@ class SimulationWorker : public QObject {
   /// Called from the UI thread: moves the samples produced since the last call into `out`
   /// and copies the status. Cheap: swaps a vector under the lock.
   void take(std::vector<Sample>& out, WorkerStatus& status);
+  /// The same, with the E-SSPC's predicted horizons of the MPC samples since the last call
+  /// (every run of the window keeps them: the Analysis dock and the prediction lines read them).
+  void take(std::vector<Sample>& out, WorkerStatus& status,
+            std::vector<MpcPrediction>& predictions);
 
   /// Pacing value for "as fast as possible".
   static constexpr double kAsFastAsPossible = 0;
@@ -110,6 +114,7 @@ class SimulationWorker : public QObject {
 
   std::mutex mutex_;
   std::vector<Sample> buffer_;
+  std::vector<MpcPrediction> pred_buffer_;
   WorkerStatus status_;
   bool signal_pending_ = false;
 };

@@ -1,0 +1,77 @@
+#pragma once
+// The Analysis dock: inside the controller. From the editor's description (recomputed live as
+// gains and weights change; core analysis.h): a table of every loop's stability, margins and
+// crossover, the closed-loop poles of the chosen loop on the unit circle, and its Bode plots
+// with the margins marked. From the run: the MPC sample times as a histogram and, with the
+// constrained E-SSPC, the binding constraints over time.
+
+#include <QChart>
+#include <QChartView>
+#include <QComboBox>
+#include <QLabel>
+#include <QLineSeries>
+#include <QLogValueAxis>
+#include <QScatterSeries>
+#include <QTabWidget>
+#include <QValueAxis>
+#include <QWidget>
+#include <optional>
+#include <vector>
+
+#include "quadtrack/analysis.h"
+#include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
+
+namespace quadtrack::ui {
+
+class AnalysisPanel : public QWidget {
+  Q_OBJECT
+ public:
+  explicit AnalysisPanel(QWidget* parent = nullptr);
+
+  /// Recomputes the analysis of `sc` (an invalid description shows its first problem instead).
+  void setScenario(const Scenario& sc);
+  /// The run's MPC samples: their wall times (histogram) and binding rows (timeline).
+  void setRun(const std::vector<MpcPrediction>& samples, bool constrained);
+  void setDark(bool dark);
+
+  /// The analysis shown (none for an invalid description).
+  const std::optional<Analysis>& analysis() const { return analysis_; }
+  QString message() const { return message_->text(); }
+  QString tableText() const { return table_->text(); }
+  QComboBox* loopSelector() { return loop_; }
+  QTabWidget* tabs() { return tabs_; }
+  QChart* polesChart() { return poles_view_->chart(); }
+  QChart* magnitudeChart() { return mag_view_->chart(); }
+  QChart* phaseChart() { return phase_view_->chart(); }
+  QChart* histogramChart() { return hist_view_->chart(); }
+  QChart* timelineChart() { return timeline_view_->chart(); }
+  /// Points of the poles shown (for tests).
+  int polesShown() const { return poles_ ? static_cast<int>(poles_->count()) : 0; }
+  /// Samples in the histogram (for tests).
+  long histogramSamples() const { return hist_samples_; }
+
+ private:
+  void showLoop();
+  void fillTable();
+  QChartView* makeView(QChart* chart);
+
+  std::optional<Analysis> analysis_;
+  QLabel* message_;
+  QLabel* table_;
+  QComboBox* loop_;
+  QTabWidget* tabs_;
+  QChartView *poles_view_, *mag_view_, *phase_view_, *hist_view_, *timeline_view_;
+  QScatterSeries* poles_ = nullptr;
+  QLineSeries* circle_ = nullptr;
+  QLineSeries *mag_ = nullptr, *phase_ = nullptr, *mag_zero_ = nullptr, *phase_line_ = nullptr;
+  QScatterSeries *pm_mark_ = nullptr, *gm_mark_ = nullptr;
+  QLineSeries* hist_ = nullptr;
+  QLineSeries *active_z_ = nullptr, *active_xy_ = nullptr;
+  QLabel* solver_note_;
+  long hist_samples_ = 0;
+  QString preferred_loop_;  // the loop the user chose last (kept when the list is rebuilt)
+  bool dark_ = false;
+};
+
+}  // namespace quadtrack::ui
