@@ -369,3 +369,15 @@ TEST(PredictionsCommand, WritesOneRowPerStepAndIsRefusedWithoutTheEsspc) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--predictions"), std::string::npos) << r.err;
 }
+
+TEST(ShowOption, UnknownDocksAreRefusedWithTheList) {
+  using testing_support::cli;
+  const auto r = cli({"--scenario", "mpc-circle", "--show", "analysis,controler"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("did you mean controller"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("analysis, compare"), std::string::npos) << r.err;
+  // A window option: refused for a headless run.
+  const auto h = cli({"--headless", "--scenario", "mpc-circle", "--show", "analysis"});
+  EXPECT_EQ(h.code, 2);
+  EXPECT_NE(h.err.find("--show"), std::string::npos) << h.err;
+}
