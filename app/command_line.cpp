@@ -14,30 +14,14 @@ namespace quadtrack::app {
 
 namespace {
 // Every option, for "did you mean": the parser knows them too, this list only names them.
-const std::vector<std::string> kOptions = {"--help",
-                                           "--version",
-                                           "--headless",
-                                           "--scenario",
-                                           "--run",
-                                           "--duration",
-                                           "--set",
-                                           "--at",
-                                           "--csv",
-                                           "--summary",
-                                           "--tune",
-                                           "--sweep",
-                                           "--out",
-                                           "--report",
-                                           "--analyze",
-                                           "--predictions",
-                                           "--list-scenarios",
-                                           "--dump-scenario",
-                                           "--list-parameters",
-                                           "--screenshot",
-                                           "--export-3d",
-                                           "--size",
-                                           "--at-time",
-                                           "--show"};
+const std::vector<std::string> kOptions = {
+    "--help",          "--version",         "--headless",   "--scenario",
+    "--run",           "--duration",        "--set",        "--at",
+    "--csv",           "--summary",         "--tune",       "--sweep",
+    "--out",           "--report",          "--analyze",    "--predictions",
+    "--montecarlo",    "--shard",           "--merge",      "--list-scenarios",
+    "--dump-scenario", "--list-parameters", "--screenshot", "--export-3d",
+    "--size",          "--at-time",         "--show"};
 // Options that only the window reads (rendering it without a person).
 const std::vector<std::string> kWindowOnly = {"--screenshot", "--export-3d", "--size", "--at-time",
                                               "--show"};
@@ -177,6 +161,15 @@ std::string usage(const std::string& program) {
          "                    README); writes the tuned scenario to --out (atomically) and the\n"
          "                    report (costs, parameters, history) to --report or stdout\n"
          "  --sweep SPEC      runs a grid of one or two parameters; one CSV row per run\n"
+         "  --montecarlo SPEC N seeded runs with parameters drawn from distributions (uniform,\n"
+         "                    normal, relative +-%; see the README): one CSV row per run with\n"
+         "                    its values, seeds, status and metrics; the summary (p5/p50/p95 of\n"
+         "                    every metric, the divergence rate with its Wilson 95 % interval)\n"
+         "                    to --summary or stdout\n"
+         "  --shard K/N       only the runs i with i mod N = K - 1 (1 <= K <= N), for splitting\n"
+         "                    a --montecarlo study over machines (the runs do not change)\n"
+         "  --merge OUT SHARDS the shards' CSVs as the unsharded study's file (byte for byte) and\n"
+         "                    its summary, recomputed (to --summary or stdout)\n"
          "  --list-scenarios  list the bundled presets with their descriptions\n"
          "  --list-parameters every scenario field: path, unit, range, default, update class\n"
          "  --dump-scenario N print preset N as JSON (loadable again with --scenario)\n"
@@ -224,6 +217,10 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   app.add_option("--report", h.report);
   app.add_option("--analyze", h.analyze);
   app.add_option("--predictions", h.predictions);
+  app.add_option("--montecarlo", h.montecarlo);
+  std::string shard;
+  app.add_option("--shard", shard);
+  app.add_option("--merge", h.merge)->expected(1, 1 << 20);
   app.add_flag("--list-scenarios", h.list_scenarios);
   app.add_flag("--list-parameters", h.list_parameters);
   app.add_option("--dump-scenario", h.dump);
@@ -255,7 +252,8 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   if (!duration.empty()) h.sets.insert(h.sets.begin(), "duration=" + duration);
 
   const bool action = h.list_scenarios || h.list_parameters || !h.dump.empty() || !h.tune.empty() ||
-                      !h.sweep.empty() || !h.analyze.empty();
+                      !h.sweep.empty() || !h.analyze.empty() || !h.montecarlo.empty() ||
+                      !h.merge.empty();
   Issues issues;
   auto given = [&](const std::string& opt) {
     for (const std::string& a : args)
@@ -302,9 +300,33 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   if (c.run) issues.push_back({"--run", "", "starts the window's run; a headless run always runs"});
   if (!h.tune.empty() && !h.sweep.empty())
     issues.push_back({"--sweep", h.sweep, "cannot go with --tune: run one study at a time"});
+  if (!h.montecarlo.empty() && (!h.tune.empty() || !h.sweep.empty()))
+    issues.push_back({"--montecarlo", h.montecarlo,
+                      "cannot go with --tune or --sweep: run one study at a time"});
+  if (given("--shard")) {
+    // K/N with 1 <= K <= N <= 100000.
+    const std::size_t slash = shard.find('/');
+    int k = 0, n = 0;
+    bool ok = slash != std::string::npos;
+    if (ok) {
+      const auto rk = std::from_chars(shard.data(), shard.data() + slash, k);
+      const auto rn = std::from_chars(shard.data() + slash + 1, shard.data() + shard.size(), n);
+      ok = rk.ec == std::errc() && rk.ptr == shard.data() + slash && rn.ec == std::errc() &&
+           rn.ptr == shard.data() + shard.size() && n >= 1 && n <= 100000 && k >= 1 && k <= n;
+    }
+    if (!ok)
+      issues.push_back(
+          {"--shard", shard, "must be K/N with integers 1 <= K <= N <= 100000, e.g. 2/8"});
+    else if (h.montecarlo.empty())
+      issues.push_back({"--shard", shard, "splits a --montecarlo study; give --montecarlo SPEC"});
+    else {
+      h.shard_k = k;
+      h.shard_n = n;
+    }
+  }
   // Options the chosen command would ignore are refused, naming what reads them.
   const bool listing = h.list_scenarios || h.list_parameters || !h.dump.empty();
-  const bool study = !h.tune.empty() || !h.sweep.empty();
+  const bool study = !h.tune.empty() || !h.sweep.empty() || !h.montecarlo.empty();
   auto unused = [&](const char* opt, const char* why) {
     if (given(opt)) issues.push_back({opt, "", why});
   };
@@ -316,10 +338,20 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
     for (const char* opt : {"--scenario", "--set", "--at", "--duration", "--csv", "--summary",
                             "--out", "--report", "--tune", "--sweep", "--analyze", "--predictions"})
       unused(opt, "is not read by --list-scenarios, --list-parameters or --dump-scenario");
+  } else if (!h.merge.empty()) {
+    if (h.merge.size() < 2)
+      issues.push_back({"--merge", h.merge.front(),
+                        "needs the output and at least one shard: --merge OUT.csv SHARD.csv..."});
+    for (const char* opt :
+         {"--scenario", "--set", "--at", "--duration", "--csv", "--out", "--report", "--tune",
+          "--sweep", "--analyze", "--predictions", "--montecarlo", "--shard"})
+      unused(opt,
+             "is not read by --merge (it merges the shards' CSVs; the summary may go to "
+             "--summary)");
   } else if (!h.analyze.empty()) {
     unused("--scenario", "is not needed with --analyze, which names the scenario itself");
     for (const char* opt : {"--at", "--duration", "--csv", "--summary", "--out", "--report",
-                            "--tune", "--sweep", "--predictions"})
+                            "--tune", "--sweep", "--predictions", "--montecarlo"})
       unused(opt, "is not read by --analyze (it prints the analysis of the description; no run)");
   } else {
     if (h.tune.empty()) {
@@ -328,9 +360,12 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
     }
     if (!h.tune.empty()) unused("--csv", "is not written by --tune (see --out and --report)");
     if (study) {
-      unused("--predictions", "is written by one headless run, not by --tune or --sweep");
-      unused("--summary", "is not written by --tune or --sweep");
-      unused("--at", "applies to one run; --tune and --sweep vary parameters, not timed changes");
+      unused("--predictions", "is written by one headless run, not by a study");
+      // A Monte Carlo study writes a summary, and its runs fly the timed changes too.
+      if (h.montecarlo.empty()) {
+        unused("--summary", "is not written by --tune or --sweep");
+        unused("--at", "applies to one run; --tune and --sweep vary parameters, not timed changes");
+      }
     }
   }
   if (!issues.empty()) throw InputError(std::move(issues));

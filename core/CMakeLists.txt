@@ -48,6 +48,7 @@ add_library(quadtrack_core STATIC
   src/plant.cpp
   src/qp.cpp
   src/analysis.cpp
+  src/montecarlo.cpp
   src/pid.cpp
   src/reference.cpp
   src/controllers.cpp

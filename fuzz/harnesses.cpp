@@ -6,6 +6,7 @@
 
 #include "command_line.h"
 #include "quadtrack/cli.h"
+#include "quadtrack/montecarlo.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
 #include "quadtrack/tuning.h"
@@ -101,7 +102,19 @@ int specs(const std::uint8_t* data, std::size_t size) {
   const Scenario base = *preset(presetByByte(data[1]));
   const std::string text(reinterpret_cast<const char*>(data) + 2, size - 2);
   try {
-    if (data[0] % 2 == 0) {
+    if (data[0] == 'M') {
+      // A Monte Carlo spec: parsed, validated against the preset, its first run drawn.
+      const MonteCarloSpec spec = monteCarloSpecFromJson(text, base, "mc.json");
+      if (spec.runs < 1 || spec.runs > kHardMaxMonteCarloRuns ||
+          (spec.runs > kMaxMonteCarloRuns && !spec.confirm_large))
+        finding("a Monte Carlo study of " + std::to_string(spec.runs) + " runs was accepted");
+      Scenario sc;
+      try {
+        (void)drawRun(base, spec, 0, sc);
+      } catch (const InputError& e) {
+        if (e.issues().empty()) finding("an invalid draw without a message");
+      }
+    } else if (data[0] % 2 == 0) {
       const TuneSpec spec = tuneSpecFromJson(text, "tune.json");
       (void)spec.validate(base);
     } else {

@@ -33,6 +33,8 @@ quadtrack_core_test(test_environment test_environment.cpp)
 quadtrack_core_test(test_qp test_qp.cpp)
 quadtrack_core_test(test_reference test_reference.cpp)
 quadtrack_core_test(test_analysis test_analysis.cpp)
+quadtrack_core_test(test_montecarlo test_montecarlo.cpp)
+target_link_libraries(test_montecarlo PRIVATE quadtrack_cli)
 target_link_libraries(test_analysis PRIVATE quadtrack_cli)
 # The fuzz targets on their corpus and on every input a fuzzer found (fuzz/).
 quadtrack_core_test(test_fuzz_replay test_fuzz_replay.cpp)

@@ -349,7 +349,7 @@ TEST(Predictions, ConstrainedMovesAndActiveRows) {
 
 TEST(PredictionsCommand, WritesOneRowPerStepAndIsRefusedWithoutTheEsspc) {
   using testing_support::cli;
-  const std::string path = ::testing::TempDir() + "pred.csv";
+  const std::string path = ::testing::TempDir() + "qt-predictions.csv";
   auto r = cli({"--headless", "--scenario", "mpc-setpoint", "--duration", "2", "--predictions",
                 path, "--summary", "-"});
   ASSERT_EQ(r.code, 0) << r.err;

@@ -15,6 +15,7 @@
 
 #include "quadtrack/analysis.h"
 #include "quadtrack/metrics.h"
+#include "quadtrack/montecarlo.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
@@ -212,6 +213,106 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
   err << program << ": " << runs << " runs written to " << o.csv << "\n";
   return kExitFinished;
 }
+/// A Monte Carlo study (montecarlo.h): rows streamed to --csv in run order as they complete,
+/// the summary (percentiles, divergence rate and its Wilson interval) to --summary or stdout.
+std::string percent(double fraction) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", 100 * fraction);
+  return buf;
+}
+
+int runMonteCarlo(const Options& o, const Scenario& sc, std::ostream& out, std::ostream& err,
+                  const std::string& program) {
+  if (o.csv.empty()) throw InputError({{"--csv", "", "is required with --montecarlo"}});
+  if (o.csv == "-") throw InputError({{"--csv", "-", "must be a file with --montecarlo"}});
+  checkOutputs({{"--csv", o.csv}, {"--summary", o.summary}});
+  const MonteCarloSpec spec =
+      monteCarloSpecFromJson(readSpec("--montecarlo", o.montecarlo), sc, o.montecarlo);
+  const long mine =
+      spec.runs > o.shard_k - 1 ? (spec.runs - (o.shard_k - 1) + o.shard_n - 1) / o.shard_n : 0;
+  err << program << ": Monte Carlo: " << spec.runs << " runs of " << formatNumber(sc.duration_s)
+      << " s of flight, " << spec.parameters.size() << " parameters, seed " << spec.seed;
+  if (o.shard_n > 1) err << "; shard " << o.shard_k << "/" << o.shard_n << ": " << mine << " runs";
+  err << ", one row each to " << o.csv << "\n";
+  OutputTransaction files;
+  std::size_t handle = 0;
+  if (const std::string why = files.open(o.csv, handle); !why.empty())
+    throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
+  std::string chunk = monteCarloCsvHeader(spec);
+  std::string write_error;
+  auto flush = [&] {
+    if (write_error.empty()) write_error = files.append(handle, chunk);
+    chunk.clear();
+  };
+  std::atomic<bool> stop{false};
+  ProgressThrottle throttle;
+  std::vector<MonteCarloRun> runs;  // for the summary (reasons dropped: a few doubles per run)
+  runs.reserve(static_cast<std::size_t>(mine));
+  monteCarloStream(
+      sc, spec, o.shard_k, o.shard_n,
+      [&](const MonteCarloRun& r) {
+        appendMonteCarloRow(chunk, r);
+        if (chunk.size() >= (1u << 16)) flush();
+        if (!write_error.empty()) stop = true;
+        runs.push_back(r);
+        runs.back().reason.clear();
+      },
+      [&](long done, long total) {
+        if (throttle.due(done == total)) progressBar(err, "Monte Carlo", done, total, std::nan(""));
+      },
+      &stop);
+  err << "\n";
+  flush();
+  if (!write_error.empty())
+    throw InputError(
+        {{"--csv", o.csv, "cannot be written: " + write_error + " (no output was changed)"}});
+  const MonteCarloSummary summary = summarizeMonteCarlo(spec, runs);
+  const std::string json = monteCarloSummaryToJson(summary, sc.name);
+  const bool summary_to_stdout = o.summary.empty() || o.summary == "-";
+  if (!summary_to_stdout)
+    if (const std::string why = files.stage(o.summary, json); !why.empty())
+      throw InputError(
+          {{"--summary", o.summary, "cannot be written: " + why + " (no output was changed)"}});
+  if (const std::string why = files.commit(); !why.empty()) throw InputError({{"output", "", why}});
+  if (summary_to_stdout) out << json;
+  err << program << ": " << runs.size() << " runs written to " << o.csv << ": " << summary.finished
+      << " finished, " << summary.diverged << " diverged (" << percent(summary.divergence_rate)
+      << " %, Wilson 95 % [" << percent(summary.wilson95.first) << ", "
+      << percent(summary.wilson95.second) << "] %), " << summary.invalid << " invalid\n";
+  return kExitFinished;
+}
+
+/// --merge OUT.csv SHARD.csv...: the shards of a Monte Carlo study as the unsharded file, and
+/// its summary recomputed (to --summary or stdout).
+int runMerge(const Options& o, std::ostream& out, std::ostream& err, const std::string& program) {
+  if (o.merge.size() < 2)
+    throw InputError({{"--merge", o.merge.empty() ? "" : o.merge.front(),
+                       "needs the output and at least one shard: --merge OUT.csv SHARD.csv..."}});
+  const std::string& target = o.merge.front();
+  std::vector<std::pair<std::string, std::string>> shards;
+  for (std::size_t i = 1; i < o.merge.size(); ++i) {
+    if (o.merge[i] == target)
+      throw InputError({{"--merge", target, "is also a shard: write the merge to a new file"}});
+    shards.emplace_back(o.merge[i], readSpec("--merge", o.merge[i]));
+  }
+  checkOutputs({{"--merge", target}, {"--summary", o.summary}});
+  MonteCarloSummary summary;
+  const std::string csv = mergeMonteCarloCsv(shards, summary);
+  OutputTransaction files;
+  if (const std::string why = files.stage(target, csv); !why.empty())
+    throw InputError({{"--merge", target, "cannot be written: " + why}});
+  const std::string json = monteCarloSummaryToJson(summary, "merged");
+  const bool summary_to_stdout = o.summary.empty() || o.summary == "-";
+  if (!summary_to_stdout)
+    if (const std::string why = files.stage(o.summary, json); !why.empty())
+      throw InputError({{"--summary", o.summary, "cannot be written: " + why}});
+  if (const std::string why = files.commit(); !why.empty()) throw InputError({{"output", "", why}});
+  if (summary_to_stdout) out << json;
+  err << program << ": " << summary.runs << " runs of " << shards.size() << " shards merged into "
+      << target << "\n";
+  return kExitFinished;
+}
+
 /// The samples of a streamed run: rows wait here for the next chunk to be written, metrics are
 /// computed as they come. Memory is one chunk, whatever the duration.
 class StreamedRun final : public SampleSink {
@@ -483,6 +584,7 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
       out << analysisToJson(analyze(sc));
       return kExitFinished;
     }
+    if (!o.merge.empty()) return runMerge(o, out, err, program);
     if (o.scenario.empty())
       throw InputError({{"--scenario", "", "is required: a preset name or a JSON file"}});
     // All --set are one transaction (validated together), then the --at events join it.
@@ -490,6 +592,7 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
     addTimedChanges(o.ats, sc);
     if (!o.tune.empty()) return runTune(o, sc, out, err, program);
     if (!o.sweep.empty()) return runSweep(o, sc, err, program);
+    if (!o.montecarlo.empty()) return runMonteCarlo(o, sc, out, err, program);
 
     return runScenario(o, sc, out, err, program);
   } catch (const InputError& e) {

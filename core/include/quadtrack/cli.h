@@ -21,17 +21,20 @@ enum ExitCode : int {
 
 /// What a headless command asks for (the command line's options, parsed).
 struct HeadlessOptions {
-  bool list_scenarios = false;    ///< --list-scenarios
-  bool list_parameters = false;   ///< --list-parameters
-  std::string dump;               ///< --dump-scenario NAME
-  std::string scenario;           ///< --scenario NAME|FILE.json
-  std::vector<std::string> sets;  ///< --set KEY=VALUE (and --duration S as duration=S)
-  std::vector<std::string> ats;   ///< --at T:KEY=VALUE
-  std::string csv, summary;       ///< --csv, --summary (OUT or "-")
-  std::string tune, sweep;        ///< --tune SPEC, --sweep SPEC
-  std::string out, report;        ///< --out (tuned scenario), --report (tuning report)
-  std::string analyze;            ///< --analyze NAME|FILE.json: the linear analysis at hover
-  std::string predictions;        ///< --predictions OUT.csv: the E-SSPC's predicted horizons
+  bool list_scenarios = false;     ///< --list-scenarios
+  bool list_parameters = false;    ///< --list-parameters
+  std::string dump;                ///< --dump-scenario NAME
+  std::string scenario;            ///< --scenario NAME|FILE.json
+  std::vector<std::string> sets;   ///< --set KEY=VALUE (and --duration S as duration=S)
+  std::vector<std::string> ats;    ///< --at T:KEY=VALUE
+  std::string csv, summary;        ///< --csv, --summary (OUT or "-")
+  std::string tune, sweep;         ///< --tune SPEC, --sweep SPEC
+  std::string out, report;         ///< --out (tuned scenario), --report (tuning report)
+  std::string analyze;             ///< --analyze NAME|FILE.json: the linear analysis at hover
+  std::string predictions;         ///< --predictions OUT.csv: the E-SSPC's predicted horizons
+  std::string montecarlo;          ///< --montecarlo SPEC.json
+  int shard_k = 1, shard_n = 1;    ///< --shard K/N: the runs i with i mod N = K - 1
+  std::vector<std::string> merge;  ///< --merge OUT.csv SHARD.csv...: OUT first
 };
 
 /// Adds the --at T:KEY=VALUE changes to `sc` as events, grouped by T (all changes at one instant
