@@ -48,6 +48,11 @@ add_test(NAME app_smoke_headless_circle
          COMMAND quadtrack --headless --scenario mpc-circle --duration 2 --summary -)
 set_tests_properties(app_smoke_headless_circle PROPERTIES LABELS core
                      PASS_REGULAR_EXPRESSION "\"status\": \"finished\"")
+# The Slurm script's job modes, run as Slurm runs them (no Slurm needed).
+add_test(NAME cluster_script_shards_merge
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_cluster_script.sh $<TARGET_FILE:quadtrack>
+                 ${PROJECT_SOURCE_DIR}/resources/cluster/slurm-montecarlo.sh)
+set_tests_properties(cluster_script_shards_merge PROPERTIES LABELS core)
 # The presets' CSVs, byte for byte (tests/golden/presets.sha256).
 add_test(NAME presets_golden_csv
          COMMAND ${CMAKE_COMMAND} -DQUADTRACK=$<TARGET_FILE:quadtrack>
