@@ -1693,3 +1693,53 @@ TEST(DesktopAnalysis, TheDockFollowsTheGainsAndTheRun) {
   EXPECT_EQ(w.scene()->predictionPoints(), 19);
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
+
+// Tools -> Monte Carlo: the study of the form equals the headless one (same spec, same runs),
+// the histogram and the table fill, and a click on a run loads its values and seeds (one undo).
+TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-helix")));
+  MonteCarloDialog* d = w.monteCarloDialog();
+  d->show();
+  d->setRuns(12, 4);
+  d->setParameter(0, true, "vehicle.mass", Distribution::kRelative, 20, 0);
+  d->setParameter(1, true, "initial_state.euler[2]", Distribution::kUniform, 0.0, 0.3);
+  d->setParameter(2, false, "vehicle.Ixx", Distribution::kRelative, 20, 0);
+  d->setParameter(3, false, "vehicle.Izz", Distribution::kRelative, 20, 0);
+  ASSERT_TRUE(d->start());
+  QElapsedTimer clock;
+  clock.start();
+  while (d->isRunning() && clock.elapsed() < 120000)
+    QTest::qWait(20);
+  ASSERT_FALSE(d->isRunning());
+  ASSERT_EQ(d->runs().size(), 12u);
+  // The same study headless.
+  std::vector<MonteCarloRun> headless;
+  monteCarloStream(*preset("mpc-helix"), d->spec(), 1, 1,
+                   [&](const MonteCarloRun& r) { headless.push_back(r); });
+  ASSERT_EQ(headless.size(), 12u);
+  for (std::size_t i = 0; i < 12; ++i) {
+    EXPECT_EQ(d->runs()[i].values, headless[i].values);
+    EXPECT_EQ(d->runs()[i].status, headless[i].status);
+  }
+  EXPECT_EQ(d->summary().runs, 12);
+  EXPECT_GT(d->summary().diverged, 0);  // the larger initial yaws (docs/model.md §16)
+  EXPECT_GT(d->summary().finished, 0);
+  EXPECT_EQ(d->runTable()->rowCount(), 12);
+  EXPECT_TRUE(d->statusText().contains(QStringLiteral("Wilson")));
+  auto* hist = qobject_cast<QLineSeries*>(d->histogramChart()->series().at(0));
+  EXPECT_GT(hist->count(), 0);
+  if (const QString dir = qEnvironmentVariable("QUADTRACK_ARTIFACTS"); !dir.isEmpty())
+    d->grab().save(dir + QStringLiteral("/montecarlo-dialog.png"));
+  // Load run 5: its yaw, mass and seeds in the scenario, one undo step.
+  const int undo_before = w.model()->undoStack()->count();
+  ASSERT_TRUE(d->loadRun(5));
+  EXPECT_EQ(w.model()->scenario().initial_state.euler_rad[2], d->runs()[5].values[1]);
+  EXPECT_EQ(w.model()->scenario().vehicle.mass_kg, d->runs()[5].values[0]);
+  EXPECT_EQ(w.model()->scenario().sensors.seed, d->runs()[5].noise_seed);
+  EXPECT_EQ(w.model()->undoStack()->count(), undo_before + 1);
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}

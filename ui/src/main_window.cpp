@@ -341,6 +341,12 @@ void MainWindow::buildActions() {
     d->show();
     d->raise();
   });
+  tools->addAction(tr("&Monte Carlo…"), this, [this] {
+    MonteCarloDialog* d = monteCarloDialog();
+    if (!d->isRunning()) d->reload();
+    d->show();
+    d->raise();
+  });
 
   QMenu* view = menuBar()->addMenu(tr("&View"));
   for (QDockWidget* d : {scenario_dock_, vehicle_dock_, controller_dock_, disturbance_dock_,
@@ -778,6 +784,14 @@ SweepDialog* MainWindow::sweepDialog() {
     connect(sweep_, &SweepDialog::pointLoaded, this, &MainWindow::showRunOfCurrentValues);
   }
   return sweep_;
+}
+
+MonteCarloDialog* MainWindow::monteCarloDialog() {
+  if (!montecarlo_) {
+    montecarlo_ = new MonteCarloDialog(&model_, this);
+    connect(montecarlo_, &MonteCarloDialog::runLoaded, this, &MainWindow::showRunOfCurrentValues);
+  }
+  return montecarlo_;
 }
 
 TuningDialog* MainWindow::tuningDialog() {

@@ -17,6 +17,7 @@
 
 #include "analysis_panel.h"
 #include "compare_panel.h"
+#include "montecarlo_dialog.h"
 #include "panels.h"
 #include "plot_panel.h"
 #include "quadtrack/run_history.h"
@@ -79,6 +80,8 @@ class MainWindow : public QMainWindow {
   TuningDialog* tuningDialog();
   /// The sweep dialog (created on first use).
   SweepDialog* sweepDialog();
+  /// The Monte Carlo dialog (created on first use).
+  MonteCarloDialog* monteCarloDialog();
 
   // Export. Each returns an empty string on success, else the reason (also shown to the user).
   QString exportCsv(const QString& path);
@@ -235,6 +238,7 @@ class MainWindow : public QMainWindow {
   QMenu* recent_menu_ = nullptr;
   TuningDialog* tuning_ = nullptr;
   SweepDialog* sweep_ = nullptr;
+  MonteCarloDialog* montecarlo_ = nullptr;
   std::vector<PinnedRun> pinned_;
   ComparePanel* compare_ = nullptr;
   QDockWidget* compare_dock_ = nullptr;

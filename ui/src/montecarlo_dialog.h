@@ -1,0 +1,91 @@
+#pragma once
+// Monte Carlo in the window (core montecarlo.h): up to four parameters with their distributions,
+// N seeded runs in the background on all cores with progress and cancel, then a histogram of
+// any metric with its p5/p50/p95, the divergence rate with its Wilson 95 % interval, and the
+// table of runs: a click loads a run's drawn values (and seeds) into the scenario, one undo step.
+
+#include <QChartView>
+#include <QCheckBox>
+#include <QComboBox>
+#include <QDialog>
+#include <QDoubleSpinBox>
+#include <QLabel>
+#include <QLineSeries>
+#include <QProgressBar>
+#include <QPushButton>
+#include <QSpinBox>
+#include <QTableWidget>
+#include <atomic>
+#include <thread>
+#include <vector>
+
+#include "quadtrack/montecarlo.h"
+#include "scenario_model.h"
+
+namespace quadtrack::ui {
+
+class MonteCarloDialog : public QDialog {
+  Q_OBJECT
+ public:
+  explicit MonteCarloDialog(ScenarioModel* model, QWidget* parent = nullptr);
+  ~MonteCarloDialog() override;
+  /// Refills the parameter lists from the scenario (keeps what the user chose where it exists).
+  void reload();
+
+  static constexpr int kRows = 4;
+  /// Sets parameter row i as a user would: a, b are low/high (uniform), mean/std (normal) or
+  /// percent (relative; b unused).
+  void setParameter(int i, bool on, const std::string& path, Distribution d, double a, double b);
+  void setRuns(int runs, int seed);
+  /// The spec of the form (throws InputError naming the row and field).
+  MonteCarloSpec spec() const;
+  bool start();
+  void cancel();
+  bool isRunning() const { return running_; }
+  const std::vector<MonteCarloRun>& runs() const { return runs_; }
+  const MonteCarloSummary& summary() const { return summary_; }
+  QString statusText() const { return status_->text(); }
+  QComboBox* metricSelector() { return metric_; }
+  QTableWidget* runTable() { return table_; }
+  QChart* histogramChart() { return hist_view_->chart(); }
+  /// Loads run i's drawn values and seeds into the scenario (one undo step).
+  bool loadRun(long i);
+
+ signals:
+  void finished();
+  /// A run was loaded into the scenario (the window then shows it).
+  void runLoaded();
+
+ private:
+  struct Row {
+    QCheckBox* on;
+    QComboBox* path;
+    QComboBox* dist;
+    QDoubleSpinBox *a, *b;
+  };
+  void onDone(std::vector<MonteCarloRun> runs);
+  void showResult();
+  void showHistogram();
+  void join();
+
+  ScenarioModel* model_;
+  Row rows_[kRows];
+  QSpinBox *runs_box_, *seed_;
+  QCheckBox* reseed_;
+  QPushButton *start_, *cancel_;
+  QProgressBar* progress_;
+  QLabel *status_, *stats_;
+  QComboBox* metric_;
+  QChartView* hist_view_;
+  QLineSeries* hist_;
+  QTableWidget* table_;
+  std::thread thread_;
+  std::atomic<bool> cancel_flag_{false};
+  bool running_ = false;
+  Scenario base_;
+  MonteCarloSpec spec_;
+  std::vector<MonteCarloRun> runs_;
+  MonteCarloSummary summary_;
+};
+
+}  // namespace quadtrack::ui
