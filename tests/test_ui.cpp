@@ -2,6 +2,7 @@
 // live tuning through a slider, export, undo/redo, invalid input and faults.
 #include <gtest/gtest.h>
 
+#include <QAreaSeries>
 #include <QComboBox>
 #include <QDir>
 #include <QDockWidget>
@@ -1734,6 +1735,24 @@ TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
   EXPECT_GT(hist->count(), 0);
   if (const QString dir = qEnvironmentVariable("QUADTRACK_ARTIFACTS"); !dir.isEmpty())
     d->grab().save(dir + QStringLiteral("/montecarlo-dialog.png"));
+  // The band of the finished runs behind the position and attitude plots, and off again.
+  EXPECT_EQ(d->envelope().runs, d->summary().finished);
+  ASSERT_TRUE(w.plots()->hasEnvelope());
+  EXPECT_EQ(w.plots()->envelopeSeries(0).size(), 3u);  // x, y, z
+  EXPECT_EQ(w.plots()->envelopeSeries(1).size(), 3u);  // phi, theta, psi
+  const auto* band = w.plots()->envelopeSeries(0).front();
+  for (int j = 0; j < band->upperSeries()->count(); ++j)
+    ASSERT_GE(band->upperSeries()->at(j).y(), band->lowerSeries()->at(j).y());
+  if (const QString dir = qEnvironmentVariable("QUADTRACK_ARTIFACTS"); !dir.isEmpty()) {
+    w.resize(1600, 1000);
+    QTest::qWait(300);  // the loaded run's what-if arrives
+    w.repaintNow();
+    w.plots()->grab().save(dir + QStringLiteral("/montecarlo-band.png"));
+  }
+  d->setBandShown(false);
+  EXPECT_FALSE(w.plots()->hasEnvelope());
+  d->setBandShown(true);
+  EXPECT_TRUE(w.plots()->hasEnvelope());
   // Load run 5: its yaw, mass and seeds in the scenario, one undo step.
   const int undo_before = w.model()->undoStack()->count();
   ASSERT_TRUE(d->loadRun(5));

@@ -34,13 +34,23 @@ long seedFrom(Rng& rng) {
   return static_cast<long>(rng.next() >> 33);
 }
 
-/// Collects the streamed metrics of one run.
+/// Collects the streamed metrics of one run, and every `stride`-th metric sample's pose.
 class MetricsOnly final : public SampleSink {
  public:
-  explicit MetricsOnly(const Scenario& s) : metrics(s) {}
+  MetricsOnly(const Scenario& s, long stride, std::vector<float>* trace)
+      : metrics(s), stride_(stride), trace_(trace) {}
   void logged(const Sample&) override {}
-  void metric(const Sample& s) override { metrics.add(s); }
+  void metric(const Sample& s) override {
+    metrics.add(s);
+    if (trace_ && n_++ % stride_ == 0)
+      for (int i : {ix::x, ix::y, ix::z, ix::phi, ix::theta, ix::psi})
+        trace_->push_back(static_cast<float>(s.s[i]));
+  }
   MetricsAccumulator metrics;
+
+ private:
+  long stride_, n_ = 0;
+  std::vector<float>* trace_;
 };
 
 std::string number(double v) {
@@ -217,7 +227,15 @@ void runOne(const Scenario& base, const MonteCarloSpec& spec, long index, MonteC
     run.reason = e.issues().empty() ? "invalid scenario" : e.issues().front().message();
     return;
   }
-  MetricsOnly sink(sc);
+  // The trace: every stride-th metric sample (sse_interval apart), about trace_points of them.
+  long stride = 1;
+  if (spec.trace_points > 0) {
+    const double samples = sc.duration_s / sc.sse_interval_s;
+    stride = std::max(1L, static_cast<long>(std::ceil(samples / spec.trace_points)));
+    run.trace_dt = stride * sc.sse_interval_s;
+    run.trace.reserve(static_cast<std::size_t>(6 * (samples / stride + 2)));
+  }
+  MetricsOnly sink(sc, stride, spec.trace_points > 0 ? &run.trace : nullptr);
   Simulation sim(sc, &sink);
   while (sim.status() == RunStatus::kRunning) {
     sim.advance(2000);
@@ -307,6 +325,41 @@ void appendMonteCarloRow(std::string& out, const MonteCarloRun& r) {
   for (double m : r.metrics)
     out += "," + number(m);
   out += "\n";
+}
+
+MonteCarloEnvelope monteCarloEnvelope(const std::vector<MonteCarloRun>& runs, double lo_q,
+                                      double hi_q) {
+  MonteCarloEnvelope e;
+  std::size_t n = 0;
+  double dt = 0;
+  for (const MonteCarloRun& r : runs)
+    if (r.status == "finished" && !r.trace.empty()) {
+      n = std::max(n, r.trace.size() / 6);
+      dt = r.trace_dt;
+      ++e.runs;
+    }
+  if (e.runs == 0) return e;
+  std::vector<double> col;
+  col.reserve(static_cast<std::size_t>(e.runs));
+  auto q = [&](double p) {
+    // Linear interpolation between order statistics, as for the summary.
+    const double h = (static_cast<double>(col.size()) - 1) * p;
+    const std::size_t lo = static_cast<std::size_t>(std::floor(h));
+    const std::size_t hi = std::min(col.size() - 1, lo + 1);
+    return col[lo] + (h - static_cast<double>(lo)) * (col[hi] - col[lo]);
+  };
+  for (std::size_t j = 0; j < n; ++j) {
+    e.t.push_back(static_cast<double>(j) * dt);
+    for (int k = 0; k < 6; ++k) {
+      col.clear();
+      for (const MonteCarloRun& r : runs)
+        if (r.status == "finished" && 6 * j + k < r.trace.size()) col.push_back(r.trace[6 * j + k]);
+      std::sort(col.begin(), col.end());
+      e.lo[k].push_back(col.empty() ? kNaN : q(lo_q));
+      e.hi[k].push_back(col.empty() ? kNaN : q(hi_q));
+    }
+  }
+  return e;
 }
 
 std::pair<double, double> wilson95(long k, long n) {

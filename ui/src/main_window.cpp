@@ -790,6 +790,7 @@ MonteCarloDialog* MainWindow::monteCarloDialog() {
   if (!montecarlo_) {
     montecarlo_ = new MonteCarloDialog(&model_, this);
     connect(montecarlo_, &MonteCarloDialog::runLoaded, this, &MainWindow::showRunOfCurrentValues);
+    connect(montecarlo_, &MonteCarloDialog::envelopeChanged, plots_, &PlotPanel::setEnvelope);
   }
   return montecarlo_;
 }

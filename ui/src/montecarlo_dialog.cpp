@@ -80,6 +80,11 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
   form->addWidget(new QLabel(tr("Seed"), this));
   form->addWidget(seed_);
   form->addWidget(reseed_);
+  band_ = new QCheckBox(tr("p5–p95 band in the plots"), this);
+  band_->setChecked(true);
+  band_->setToolTip(tr("The band of the finished runs' x, y, z and angles behind every time plot"));
+  connect(band_, &QCheckBox::toggled, this, [this] { publishEnvelope(); });
+  form->addWidget(band_);
   form->addStretch(1);
   lay->addLayout(form);
 
@@ -219,6 +224,7 @@ bool MonteCarloDialog::start() {
   base_ = model_->scenario();
   try {
     spec_ = spec();
+    spec_.trace_points = 400;  // the band: ~400 instants per run
   } catch (const InputError& e) {
     status_->setText(tr("Not started:\n") + QString::fromStdString(e.what()));
     return false;
@@ -257,6 +263,12 @@ void MonteCarloDialog::onDone(std::vector<MonteCarloRun> runs) {
   running_ = false;
   runs_ = std::move(runs);
   summary_ = summarizeMonteCarlo(spec_, runs_);
+  envelope_ = monteCarloEnvelope(runs_);
+  for (MonteCarloRun& r : runs_) {  // the band keeps what the plots need
+    r.trace.clear();
+    r.trace.shrink_to_fit();
+  }
+  publishEnvelope();
   start_->setEnabled(true);
   cancel_->setEnabled(false);
   showResult();
@@ -357,6 +369,10 @@ void MonteCarloDialog::showHistogram() {
                           .arg(st.p95, 0, 'g', 4)
                           .arg(st.min, 0, 'g', 4)
                           .arg(st.max, 0, 'g', 4));
+}
+
+void MonteCarloDialog::publishEnvelope() {
+  emit envelopeChanged(band_->isChecked() && envelope_.runs > 0 ? &envelope_ : nullptr);
 }
 
 bool MonteCarloDialog::loadRun(long i) {

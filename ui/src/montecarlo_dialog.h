@@ -55,6 +55,8 @@ class MonteCarloDialog : public QDialog {
   void finished();
   /// A run was loaded into the scenario (the window then shows it).
   void runLoaded();
+  /// The band to draw in the time plots changed (nullptr: none; valid during the call).
+  void envelopeChanged(const quadtrack::MonteCarloEnvelope* envelope);
 
  private:
   struct Row {
@@ -71,7 +73,7 @@ class MonteCarloDialog : public QDialog {
   ScenarioModel* model_;
   Row rows_[kRows];
   QSpinBox *runs_box_, *seed_;
-  QCheckBox* reseed_;
+  QCheckBox *reseed_, *band_;
   QPushButton *start_, *cancel_;
   QProgressBar* progress_;
   QLabel *status_, *stats_;
@@ -86,6 +88,13 @@ class MonteCarloDialog : public QDialog {
   MonteCarloSpec spec_;
   std::vector<MonteCarloRun> runs_;
   MonteCarloSummary summary_;
+  MonteCarloEnvelope envelope_;
+  void publishEnvelope();
+
+ public:
+  /// Whether the p5-p95 band of the finished runs is drawn in the window's plots.
+  void setBandShown(bool on) { band_->setChecked(on); }
+  const MonteCarloEnvelope& envelope() const { return envelope_; }
 };
 
 }  // namespace quadtrack::ui

@@ -409,6 +409,7 @@ void PlotPanel::rebuild() {
   overlay_series_.clear();
   bound_series_.clear();
   prediction_series_.clear();
+  envelope_series_.clear();
   // Two plots per row (one plot fills the panel); stretch keeps the rows equal.
   for (int r = 0; r < grid_->rowCount(); ++r)
     grid_->setRowStretch(r, 0);
@@ -521,6 +522,39 @@ void PlotPanel::buildChart(int i) {
     }
     given.emplace_back(key, colour);
     addSignal(i, *info, colour);
+    // The Monte Carlo band of x, y, z, phi, theta, psi behind its signal.
+    static const QString kBandKeys[6] = {QStringLiteral("x"),     QStringLiteral("y"),
+                                         QStringLiteral("z"),     QStringLiteral("phi"),
+                                         QStringLiteral("theta"), QStringLiteral("psi")};
+    for (int k = 0; k < 6 && envelope_; ++k) {
+      if (key != kBandKeys[k]) continue;
+      const double scale = k >= 3 && degrees_ ? 180.0 / std::numbers::pi : 1.0;
+      auto* upper = new QLineSeries;
+      auto* lower = new QLineSeries;
+      QList<QPointF> up, lo;
+      for (std::size_t j = 0; j < envelope_->t.size(); ++j) {
+        if (std::isnan(envelope_->lo[k][j])) continue;
+        up.append({envelope_->t[j], scale * envelope_->hi[k][j]});
+        lo.append({envelope_->t[j], scale * envelope_->lo[k][j]});
+      }
+      upper->replace(up);
+      lower->replace(lo);
+      auto* area = new QAreaSeries(upper, lower);
+      upper->setParent(area);
+      lower->setParent(area);
+      QColor c = colour;
+      c.setAlpha(55);
+      area->setBrush(c);
+      area->setPen(Qt::NoPen);
+      const bool first = std::none_of(envelope_series_.begin(), envelope_series_.end(),
+                                      [i](const auto& e) { return e.first == i; });
+      area->setName(tr("p5–p95 of %1 runs").arg(envelope_->runs));
+      chart->addSeries(area);
+      area->attachAxis(x);
+      area->attachAxis(y);
+      showInLegend(chart, area, first);
+      envelope_series_.emplace_back(i, area);
+    }
     // The predicted horizon of x, y, z: thin, in the signal's colour, fading with the step.
     static const QString kCoords[3] = {QStringLiteral("x"), QStringLiteral("y"),
                                        QStringLiteral("z")};
@@ -583,6 +617,21 @@ void PlotPanel::buildChart(int i) {
 void PlotPanel::setBounds(std::vector<Bound> bounds) {
   bounds_ = std::move(bounds);
   rebuild();
+}
+
+void PlotPanel::setEnvelope(const MonteCarloEnvelope* e) {
+  if (e)
+    envelope_ = *e;
+  else
+    envelope_.reset();
+  rebuild();
+}
+
+std::vector<QAreaSeries*> PlotPanel::envelopeSeries(int i) const {
+  std::vector<QAreaSeries*> out;
+  for (const auto& [c, a] : envelope_series_)
+    if (c == i) out.push_back(a);
+  return out;
 }
 
 void PlotPanel::setPrediction(const MpcPrediction* p, double dt) {
@@ -842,6 +891,16 @@ void PlotPanel::redraw() {
       lo = any ? std::min(lo, o.lo) : o.lo;
       hi = any ? std::max(hi, o.hi) : o.hi;
       any = true;
+    }
+    for (const auto& [ec, area] : envelope_series_) {
+      if (ec != c) continue;
+      for (const QPointF& p : area->upperSeries()->points()) {
+        hi = any ? std::max(hi, p.y()) : p.y();
+        lo = any ? std::min(lo, p.y()) : p.y();
+        any = true;
+      }
+      for (const QPointF& p : area->lowerSeries()->points())
+        lo = std::min(lo, p.y());
     }
     if (any && !frozen_ && !zoomed_) {
       const double span = std::max(hi - lo, 1e-3 * std::max(1.0, std::abs(hi)));

@@ -7,6 +7,7 @@
 // rubber-band zoom, wheel zoom, middle-drag pan, double-click to reset; a crosshair reads out
 // time and values; signals dragged from the signal browser drop into a plot.
 
+#include <QAreaSeries>
 #include <QChartView>
 #include <QGraphicsLineItem>
 #include <QGraphicsSimpleTextItem>
@@ -16,8 +17,10 @@
 #include <QWidget>
 #include <cmath>
 #include <functional>
+#include <optional>
 #include <vector>
 
+#include "quadtrack/montecarlo.h"
 #include "quadtrack/run_history.h"
 #include "quadtrack/signals.h"
 
@@ -162,6 +165,13 @@ class PlotPanel : public QWidget {
   /// The prediction segments of chart i (for tests; empty when hidden or none).
   std::vector<QLineSeries*> predictionSeries(int i) const;
 
+  /// A Monte Carlo study's p5-p95 band of x, y, z and the Euler angles, drawn behind every plot
+  /// that shows one of them, in the signal's colour (nullptr: none). Kept across rebuilds.
+  void setEnvelope(const MonteCarloEnvelope* e);
+  bool hasEnvelope() const { return envelope_.has_value(); }
+  /// The band areas of chart i (for tests).
+  std::vector<QAreaSeries*> envelopeSeries(int i) const;
+
   /// Angles in degrees or radians (View -> Angles in degrees): the attitude plot, its axis title
   /// and its readouts; the stored history is re-read, nothing is re-simulated.
   void setAnglesInDegrees(bool on);
@@ -241,6 +251,8 @@ class PlotPanel : public QWidget {
   };
   static constexpr int kPredictionParts = 3;
   std::vector<PredictionSeries> prediction_series_;
+  std::optional<MonteCarloEnvelope> envelope_;
+  std::vector<std::pair<int, QAreaSeries*>> envelope_series_;
   bool has_prediction_ = false, prediction_shown_ = true;
   double prediction_t_ = 0, prediction_dt_ = 0.1;
   Eigen::Matrix3Xd prediction_pos_;

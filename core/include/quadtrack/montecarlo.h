@@ -49,6 +49,9 @@ struct MonteCarloSpec {
   bool reseed = true;
   bool confirm_large = false;
   int threads = 0;  ///< 0 = all cores
+  /// Keep each run's trace of x, y, z, phi, theta, psi at about this many instants (0: none; not
+  /// in the JSON: the window's envelope bands use it).
+  int trace_points = 0;
   /// Every problem with its field ("parameters[1].std") against the scenario it varies.
   Issues validate(const Scenario& base) const;
 };
@@ -65,7 +68,20 @@ struct MonteCarloRun {
   std::string status;                          ///< "finished", "diverged", "invalid" or "cancelled"
   std::string reason;                          ///< why it diverged or was invalid
   std::vector<double> metrics;                 ///< in the order of monteCarloMetricNames()
+  /// With spec.trace_points: x, y, z, phi, theta, psi at t = j trace_dt (6 per instant; a run
+  /// that ended early has fewer instants).
+  std::vector<float> trace;
+  double trace_dt = 0;
 };
+
+/// The p5-p95 band of the finished runs' traces at every trace instant (docs/model.md §16).
+struct MonteCarloEnvelope {
+  std::vector<double> t;
+  std::vector<double> lo[6], hi[6];  ///< x, y, z, phi, theta, psi
+  long runs = 0;                     ///< finished runs in the band
+};
+MonteCarloEnvelope monteCarloEnvelope(const std::vector<MonteCarloRun>& runs, double lo_q = 0.05,
+                                      double hi_q = 0.95);
 
 /// The metric columns, in CSV order: t_end, rmse_pos, rmse_pos_last_half, time_to_track_s,
 /// control_effort, then rmse_ and max_abs_error_ of x, y, z, phi, theta, psi.
