@@ -106,7 +106,8 @@ std::string usage(const std::string& program) {
          "        [--predictions PRED.csv]\n" +
          p + " --analyze NAME|FILE.json [--set KEY=VALUE]...\n" + p +
          " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" + p +
-         " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv\n" + p +
+         " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv [--shard K/N]\n" +
+         p +
          " --scenario X --screenshot OUT.png [--export-3d OUT3D.png] [--size WxH] [--at-time T]\n"
          "        [--show DOCK[,DOCK]]\n" +
          p +
@@ -167,9 +168,11 @@ std::string usage(const std::string& program) {
          "                    every metric, the divergence rate with its Wilson 95 % interval)\n"
          "                    to --summary or stdout\n"
          "  --shard K/N       only the runs i with i mod N = K - 1 (1 <= K <= N), for splitting\n"
-         "                    a --montecarlo study over machines (the runs do not change)\n"
-         "  --merge OUT SHARDS the shards' CSVs as the unsharded study's file (byte for byte) and\n"
-         "                    its summary, recomputed (to --summary or stdout)\n"
+         "                    a --montecarlo or --sweep study over machines (the runs do not\n"
+         "                    change; a sweep shard's rows carry their grid index first)\n"
+         "  --merge OUT SHARDS the shards' CSVs as the unsharded study's file (byte for byte) "
+         "and,\n"
+         "                    for Monte Carlo, its summary recomputed (to --summary or stdout)\n"
          "  --list-scenarios  list the bundled presets with their descriptions\n"
          "  --list-parameters every scenario field: path, unit, range, default, update class\n"
          "  --dump-scenario N print preset N as JSON (loadable again with --scenario)\n"
@@ -317,8 +320,9 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
     if (!ok)
       issues.push_back(
           {"--shard", shard, "must be K/N with integers 1 <= K <= N <= 100000, e.g. 2/8"});
-    else if (h.montecarlo.empty())
-      issues.push_back({"--shard", shard, "splits a --montecarlo study; give --montecarlo SPEC"});
+    else if (h.montecarlo.empty() && h.sweep.empty())
+      issues.push_back(
+          {"--shard", shard, "splits a study: give --montecarlo SPEC or --sweep SPEC"});
     else {
       h.shard_k = k;
       h.shard_n = n;

@@ -51,7 +51,7 @@ set_tests_properties(app_smoke_headless_circle PROPERTIES LABELS core
 # The Slurm script's job modes, run as Slurm runs them (no Slurm needed).
 add_test(NAME cluster_script_shards_merge
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_cluster_script.sh $<TARGET_FILE:quadtrack>
-                 ${PROJECT_SOURCE_DIR}/resources/cluster/slurm-montecarlo.sh)
+                 ${PROJECT_SOURCE_DIR}/resources/cluster/slurm-study.sh)
 set_tests_properties(cluster_script_shards_merge PROPERTIES LABELS core)
 # The presets' CSVs, byte for byte (tests/golden/presets.sha256).
 add_test(NAME presets_golden_csv

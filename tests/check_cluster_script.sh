@@ -20,14 +20,29 @@ grep -q '"duration": 3' "$work/base.json"
 mkdir "$work/out"
 for k in 1 2 3; do
   SLURM_ARRAY_TASK_ID=$k SLURM_ARRAY_TASK_COUNT=3 QUADTRACK=$quadtrack \
-    "$script" shard "$work/spec.json" "$work/base.json" "$work/out" 2>/dev/null
+    "$script" shard montecarlo "$work/spec.json" "$work/base.json" "$work/out" 2>/dev/null
 done
-QUADTRACK=$quadtrack "$script" merge "$work/out" 2>/dev/null
+QUADTRACK=$quadtrack "$script" merge montecarlo "$work/out" 2>/dev/null
 cmp "$work/out/runs.csv" "$work/whole.csv"
 test -s "$work/out/summary.json"
+# A sweep the same way (its shards carry the grid index; the merge drops it).
+cat > "$work/sweep.json" <<'SPEC'
+{ "parameters": [ { "path": "mpc.R_xy[0]", "from": 1, "to": 20, "steps": 4, "log": true },
+                  { "path": "mpc.hp", "values": [18, 20] } ] }
+SPEC
+"$quadtrack" --sweep "$work/sweep.json" --scenario "$work/base.json" --csv "$work/sweep.csv" \
+  2>/dev/null
+mkdir "$work/sweep"
+for k in 1 2 3; do
+  SLURM_ARRAY_TASK_ID=$k SLURM_ARRAY_TASK_COUNT=3 QUADTRACK=$quadtrack \
+    "$script" shard sweep "$work/sweep.json" "$work/base.json" "$work/sweep" 2>/dev/null
+done
+QUADTRACK=$quadtrack "$script" merge sweep "$work/sweep" 2>/dev/null
+cmp "$work/sweep/runs.csv" "$work/sweep.csv"
 # Outside an array job the shard mode refuses to run.
-if QUADTRACK=$quadtrack "$script" shard "$work/spec.json" mpc-setpoint "$work/out" 2>/dev/null; then
+if QUADTRACK=$quadtrack "$script" shard montecarlo "$work/spec.json" mpc-setpoint "$work/out" \
+  2>/dev/null; then
   echo "shard mode ran without SLURM_ARRAY_TASK_ID" >&2
   exit 1
 fi
-echo "cluster script: 3 shards merged into the unsharded file"
+echo "cluster script: Monte Carlo and sweep shards merged into the unsharded files"

@@ -281,3 +281,38 @@ TEST(MonteCarloCommand, WritesRowsAndSummaryAndRefusesBadUse) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("also a shard"), std::string::npos) << r.err;
 }
+
+// A sweep splits the same way: each shard's rows carry their grid index, and the merge is the
+// whole sweep's file (without that column) byte for byte.
+TEST(SweepShards, MergeToTheWholeSweep) {
+  using testing_support::cli;
+  const std::string dir = ::testing::TempDir();
+  const std::string spec = dir + "qt-sweep-spec.json";
+  std::ofstream(spec) << R"({"parameters": [{"path": "mpc.R_xy[0]", "values": [1, 5, 20]},
+                                             {"path": "mpc.hp", "values": [18, 20]}]})";
+  const std::vector<std::string> base = {"--sweep",      spec,         "--scenario",
+                                         "mpc-setpoint", "--duration", "2"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> a = base;
+    a.insert(a.end(), extra.begin(), extra.end());
+    return cli(a);
+  };
+  ASSERT_EQ(with({"--csv", dir + "qt-sweep-whole.csv"}).code, 0);
+  ASSERT_EQ(with({"--csv", dir + "qt-sweep-1.csv", "--shard", "1/2"}).code, 0);
+  ASSERT_EQ(with({"--csv", dir + "qt-sweep-2.csv", "--shard", "2/2"}).code, 0);
+  auto read = [](const std::string& p) {
+    std::ifstream f(p);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return ss.str();
+  };
+  const std::string shard2 = read(dir + "qt-sweep-2.csv");
+  EXPECT_EQ(shard2.rfind("run,mpc.R_xy[0],mpc.hp,cost,status,reason\n1,1,20,", 0), 0u) << shard2;
+  const auto r =
+      cli({"--merge", dir + "qt-sweep-merged.csv", dir + "qt-sweep-2.csv", dir + "qt-sweep-1.csv"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(read(dir + "qt-sweep-merged.csv"), read(dir + "qt-sweep-whole.csv"));
+  EXPECT_EQ(
+      cli({"--merge", dir + "qt-sweep-m2.csv", dir + "qt-sweep-1.csv", "--summary", "-"}).code,
+      2);  // a sweep has no summary (and run 1 is missing)
+}

@@ -176,16 +176,20 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
     append(issues, checkNumericPath(sc, spec.axes[i].path,
                                     o.sweep + ": parameters[" + std::to_string(i) + "].path"));
   if (!issues.empty()) throw InputError(std::move(issues));
-  const long runs = sweepRuns(spec);
-  err << program << ": sweep: " << runs << " runs of " << formatNumber(sc.duration_s)
-      << " s of flight, one row each to " << o.csv << "\n";
+  const long grid = sweepRuns(spec);
+  const long runs = grid > o.shard_k - 1 ? (grid - (o.shard_k - 1) + o.shard_n - 1) / o.shard_n : 0;
+  err << program << ": sweep: " << runs << " runs";
+  if (o.shard_n > 1) err << " (shard " << o.shard_k << "/" << o.shard_n << " of " << grid << ")";
+  err << " of " << formatNumber(sc.duration_s) << " s of flight, one row each to " << o.csv << "\n";
 
   // Rows are written as they complete, in grid order: memory does not grow with the grid.
   OutputTransaction files;
   std::size_t handle = 0;
   if (const std::string why = files.open(o.csv, handle); !why.empty())
     throw InputError({{"--csv", o.csv, "cannot be written: " + why}});
-  std::string chunk = sweepCsvHeader(spec);
+  // A shard's rows carry their grid index first, for --merge (the whole sweep's file has none).
+  const bool sharded = o.shard_n > 1;
+  std::string chunk = (sharded ? "run," : "") + sweepCsvHeader(spec);
   std::string write_error;
   auto flush = [&] {
     if (write_error.empty()) write_error = files.append(handle, chunk);
@@ -195,7 +199,8 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
   ProgressThrottle throttle;
   sweepStream(
       sc, spec,
-      [&](long, const SweepPoint& p) {
+      [&](long index, const SweepPoint& p) {
+        if (sharded) chunk += std::to_string(index) + ",";
         appendSweepRow(chunk, p);
         if (chunk.size() >= (1u << 16)) flush();
         if (!write_error.empty()) stop = true;  // the disk is full: the remaining runs are moot
@@ -203,7 +208,7 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
       [&](long done, long total) {
         if (throttle.due(done == total)) progressBar(err, "sweep", done, total, std::nan(""));
       },
-      &stop);
+      &stop, o.shard_k, o.shard_n);
   err << "\n";
   flush();
   if (!write_error.empty())
@@ -297,13 +302,17 @@ int runMerge(const Options& o, std::ostream& out, std::ostream& err, const std::
   }
   checkOutputs({{"--merge", target}, {"--summary", o.summary}});
   MonteCarloSummary summary;
-  const std::string csv = mergeMonteCarloCsv(shards, summary);
+  bool sweep = false;
+  const std::string csv = mergeMonteCarloCsv(shards, summary, &sweep);
+  if (sweep && !o.summary.empty())
+    throw InputError(
+        {{"--summary", o.summary, "is written for Monte Carlo shards; a sweep has none"}});
   OutputTransaction files;
   if (const std::string why = files.stage(target, csv); !why.empty())
     throw InputError({{"--merge", target, "cannot be written: " + why}});
   const std::string json = monteCarloSummaryToJson(summary, "merged");
-  const bool summary_to_stdout = o.summary.empty() || o.summary == "-";
-  if (!summary_to_stdout)
+  const bool summary_to_stdout = !sweep && (o.summary.empty() || o.summary == "-");
+  if (!sweep && !summary_to_stdout)
     if (const std::string why = files.stage(o.summary, json); !why.empty())
       throw InputError({{"--summary", o.summary, "cannot be written: " + why}});
   if (const std::string why = files.commit(); !why.empty()) throw InputError({{"output", "", why}});

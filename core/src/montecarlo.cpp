@@ -432,7 +432,7 @@ MonteCarloSummary summarizeMonteCarlo(const MonteCarloSpec& spec,
 }
 
 std::string mergeMonteCarloCsv(const std::vector<std::pair<std::string, std::string>>& shards,
-                               MonteCarloSummary& summary) {
+                               MonteCarloSummary& summary, bool* sweep) {
   if (shards.empty()) throw InputError({{"--merge", "", "needs at least one shard CSV"}});
   std::string header;
   std::map<long, std::string> rows;  // run -> its line, as written
@@ -446,10 +446,15 @@ std::string mergeMonteCarloCsv(const std::vector<std::pair<std::string, std::str
       pos = end + 1;
       ++line_no;
       if (line_no == 1) {
-        if (line.rfind("run,", 0) != 0 || line.find(",status,reason,") == std::string::npos)
-          throw InputError(
-              {{name + ":1", line.substr(0, 60),
-                "is not the header of a --montecarlo CSV (run,...,status,reason,...)"}});
+        const bool mc = line.find(",status,reason,") != std::string::npos;
+        const std::string sweep_end = ",cost,status,reason";
+        const bool sw =
+            line.size() > sweep_end.size() &&
+            line.compare(line.size() - sweep_end.size(), sweep_end.size(), sweep_end) == 0;
+        if (line.rfind("run,", 0) != 0 || !(mc || sw))
+          throw InputError({{name + ":1", line.substr(0, 60),
+                             "is not the header of a --montecarlo or sharded --sweep CSV "
+                             "(run,...,status,reason...)"}});
         if (header.empty())
           header = line;
         else if (line != header)
@@ -487,6 +492,17 @@ std::string mergeMonteCarloCsv(const std::vector<std::pair<std::string, std::str
                 std::to_string(rows.rbegin()->first) + "): is a shard missing?"}});
     ++expect;
   }
+  if (header.find(",noise_seed,") == std::string::npos) {
+    // A sweep: the whole sweep's file has no run column.
+    if (sweep) *sweep = true;
+    summary = MonteCarloSummary{};
+    summary.runs = static_cast<long>(rows.size());
+    std::string out = header.substr(4) + "\n";
+    for (const auto& [index, line] : rows)
+      out += line.substr(line.find(',') + 1) + "\n";
+    return out;
+  }
+  if (sweep) *sweep = false;
   // The summary from the rows: parameters between "run" and "noise_seed", metrics after
   // "reason", by the header's names.
   std::vector<std::string> cols;

@@ -496,8 +496,14 @@ long sweepRuns(const SweepSpec& spec) {
 
 void sweepStream(const Scenario& base, const SweepSpec& spec,
                  const std::function<void(long, const SweepPoint&)>& row,
-                 const std::function<void(long, long)>& progress, const std::atomic<bool>* cancel) {
-  const long total = sweepRuns(spec);
+                 const std::function<void(long, long)>& progress, const std::atomic<bool>* cancel,
+                 int shard_k, int shard_n) {
+  if (!(shard_n >= 1 && shard_k >= 1 && shard_k <= shard_n))
+    throw std::invalid_argument("sweepStream: shard k/n needs 1 <= k <= n");
+  const long grid = sweepRuns(spec);
+  const long first = shard_k - 1;
+  // The points of this shard: first, first + n, ... (all of them for 1/1).
+  const long total = grid > first ? (grid - first + shard_n - 1) / shard_n : 0;
   const std::size_t n1 = spec.axes.size() > 1 ? spec.axes[1].values.size() : 1;
   auto valuesAt = [&](long index) {
     std::vector<double> v{spec.axes[0].values[static_cast<std::size_t>(index) / n1]};
@@ -511,7 +517,8 @@ void sweepStream(const Scenario& base, const SweepSpec& spec,
   std::mutex mutex;  // guards the reorder buffer and the callbacks
   std::map<long, SweepPoint> ahead;
   long next = 0, done = 0;
-  parallelFor(static_cast<int>(total), threadCount(spec.threads), [&](int i) {
+  parallelFor(static_cast<int>(total), threadCount(spec.threads), [&](int j) {
+    const long i = first + static_cast<long>(j) * shard_n;  // the grid index
     SweepPoint p;
     p.values = valuesAt(i);
     if (cancel && cancel->load()) {
@@ -524,9 +531,9 @@ void sweepStream(const Scenario& base, const SweepSpec& spec,
       }
     }
     const std::lock_guard<std::mutex> lock(mutex);
-    ahead.emplace(i, std::move(p));
+    ahead.emplace(j, std::move(p));
     for (auto it = ahead.begin(); it != ahead.end() && it->first == next; it = ahead.erase(it)) {
-      if (row) row(next, it->second);
+      if (row) row(first + next * shard_n, it->second);
       ++next;
     }
     ++done;

@@ -126,8 +126,11 @@ MonteCarloSummary summarizeMonteCarlo(const MonteCarloSpec& spec,
 /// same header in every shard, each run once, rows in run order, byte for byte as written.
 /// Fills `summary` from the merged rows. Throws InputError naming the file and line of a header
 /// that differs, a malformed row or a run given twice.
+/// Sweep shards (`--sweep --shard K/N`: a "run" column first) merge the same way into the
+/// unsharded sweep's file (without that column); `sweep` then reports true and the summary holds
+/// only the run count.
 std::string mergeMonteCarloCsv(const std::vector<std::pair<std::string, std::string>>& shards,
-                               MonteCarloSummary& summary);
+                               MonteCarloSummary& summary, bool* sweep = nullptr);
 
 std::string monteCarloSummaryToJson(const MonteCarloSummary& s, const std::string& scenario);
 

@@ -153,10 +153,12 @@ long sweepRuns(const SweepSpec& spec);
 /// finished ahead of a slower one are held, so memory does not grow with the grid. `row` and
 /// `progress` are called on one thread at a time. Cancellable between runs (the remaining points
 /// come as cancelled).
+/// With shard_n > 1 only the points i (grid order) with i mod shard_n = shard_k - 1 are run
+/// (`index` stays the grid index): the split of `--shard K/N`.
 void sweepStream(const Scenario& base, const SweepSpec& spec,
                  const std::function<void(long index, const SweepPoint& point)>& row,
                  const std::function<void(long done, long total)>& progress = {},
-                 const std::atomic<bool>* cancel = nullptr);
+                 const std::atomic<bool>* cancel = nullptr, int shard_k = 1, int shard_n = 1);
 /// The same, every point kept (what the desktop's heat map shows).
 std::vector<SweepPoint> sweep(const Scenario& base, const SweepSpec& spec,
                               const std::function<void(long done, long total)>& progress = {},
