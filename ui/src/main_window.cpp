@@ -901,6 +901,7 @@ void MainWindow::repaintNow() {
   if (runEnded() && !comparison_fresh_) {
     comparison_fresh_ = true;
     refreshComparison();
+    updateAnalysisRun(true);  // the whole run, whatever the throttle held back
   } else if (!runEnded() && !batch.empty() &&
              (!comparison_has_current_ || comparison_clock_.elapsed() > 1000)) {
     refreshComparison();  // the running run's metrics so far, marked partial, once a second
