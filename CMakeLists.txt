@@ -29,12 +29,13 @@ if(QUADTRACK_WERROR)
   target_compile_options(quadtrack_warnings INTERFACE -Werror)
 endif()
 if(QUADTRACK_SANITIZE)
+  # -g1: line tables only (file:line in every report) for a smaller, faster sanitizer build.
   target_compile_options(quadtrack_warnings INTERFACE
-    -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+    -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g1)
   target_link_options(quadtrack_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 if(QUADTRACK_TSAN)
-  target_compile_options(quadtrack_warnings INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_compile_options(quadtrack_warnings INTERFACE -fsanitize=thread -fno-omit-frame-pointer -g1)
   target_link_options(quadtrack_warnings INTERFACE -fsanitize=thread)
 endif()
 

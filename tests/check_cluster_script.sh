@@ -11,12 +11,12 @@ cat > "$work/spec.json" <<'SPEC'
   { "path": "vehicle.mass", "distribution": "uniform", "low": 0.9, "high": 1.1 },
   { "path": "initial_state.euler[2]", "distribution": "normal", "mean": 0, "std": 0.05 } ] }
 SPEC
-"$quadtrack" --montecarlo "$work/spec.json" --scenario mpc-setpoint --duration 3 \
+"$quadtrack" --montecarlo "$work/spec.json" --scenario mpc-setpoint --duration 2 \
   --csv "$work/whole.csv" --summary "$work/whole.json" 2>/dev/null
 # The scenario with its duration, as a file the jobs read.
 "$quadtrack" --dump-scenario mpc-setpoint > "$work/base.json"
-sed -i 's/"duration": 20/"duration": 3/' "$work/base.json"
-grep -q '"duration": 3' "$work/base.json"
+sed -i 's/"duration": 20/"duration": 2/' "$work/base.json"
+grep -q '"duration": 2' "$work/base.json"
 mkdir "$work/out"
 for k in 1 2 3; do
   SLURM_ARRAY_TASK_ID=$k SLURM_ARRAY_TASK_COUNT=3 QUADTRACK=$quadtrack \

@@ -81,17 +81,18 @@ TEST(MonteCarloStats, PercentilesOfFinishedRuns) {
   EXPECT_NEAR(s.divergence_rate, 1.0 / 101, 1e-15);
 }
 
-// The draws follow their distributions: 20 000 runs' values (drawn, not flown) have the mean and
-// spread of U(0.8, 1.2) (sd 0.1155), N(0, 0.1) and the relative +-20 % box of Ixx, within 4
-// standard errors; integer fields are rounded.
+// The draws follow their distributions: 5 000 runs' values (drawn, not flown) have the mean and
+// spread of U(0.8, 1.2) (sd 0.1155), N(0, 0.1) and the relative +-20 % box of Ixx, the means
+// within 4 standard errors, the spreads within 4 % (the sd of an sd estimate is ~1 %);
+// integer fields are rounded.
 TEST(MonteCarloDraws, ValuesFollowTheirDistributions) {
   const Scenario base = *preset("mpc-setpoint");
-  const MonteCarloSpec spec = specOf(R"({"runs": 20000, "seed": 7, "parameters": [
+  const MonteCarloSpec spec = specOf(R"({"runs": 5000, "seed": 7, "parameters": [
       {"path": "vehicle.mass", "distribution": "uniform", "low": 0.8, "high": 1.2},
       {"path": "initial_state.euler[2]", "distribution": "normal", "mean": 0, "std": 0.1},
       {"path": "vehicle.Ixx", "distribution": "relative", "percent": 20},
       {"path": "mpc.hp", "distribution": "uniform", "low": 18, "high": 24}]})");
-  const int n = 20000;
+  const int n = 5000;
   double sum[3] = {0, 0, 0}, sq[3] = {0, 0, 0}, lo = 1, hi = 0;
   for (int i = 0; i < n; ++i) {
     Scenario sc;
@@ -110,20 +111,20 @@ TEST(MonteCarloDraws, ValuesFollowTheirDistributions) {
   auto mean = [&](int k) { return sum[k] / n; };
   auto sd = [&](int k) { return std::sqrt(sq[k] / n - mean(k) * mean(k)); };
   EXPECT_NEAR(mean(0), 1.0, 4 * 0.1155 / std::sqrt(n));
-  EXPECT_NEAR(sd(0), 0.4 / std::sqrt(12.0), 0.002);
+  EXPECT_NEAR(sd(0), 0.4 / std::sqrt(12.0), 0.04 * 0.4 / std::sqrt(12.0));
   EXPECT_NEAR(mean(1), 0.0, 4 * 0.1 / std::sqrt(n));
-  EXPECT_NEAR(sd(1), 0.1, 0.002);
+  EXPECT_NEAR(sd(1), 0.1, 0.004);
   EXPECT_GE(lo, 0.8);
   EXPECT_LE(hi, 1.2);
-  EXPECT_LT(lo, 0.801);
-  EXPECT_GT(hi, 1.199);
+  EXPECT_LT(lo, 0.802);  // P(no draw below) = 0.995^5000 ~ 1e-11
+  EXPECT_GT(hi, 1.198);
 }
 
 // Same study, same file: on 1 or 2 threads, and as three shards merged (in any order) byte for
 // byte; run i is the same run in every split.
 TEST(MonteCarloStudy, DeterministicAcrossThreadsAndShards) {
   Scenario base = *preset("mpc-setpoint");
-  base.duration_s = 4;
+  base.duration_s = 2;
   MonteCarloSpec spec = specOf(R"({"runs": 10, "seed": 3, "parameters": [
       {"path": "vehicle.mass", "distribution": "uniform", "low": 0.9, "high": 1.1},
       {"path": "sensors.noise.position", "distribution": "uniform", "low": 0, "high": 0.01}]})");
@@ -155,6 +156,7 @@ TEST(MonteCarloStudy, DeterministicAcrossThreadsAndShards) {
 // a divergence rate.
 TEST(MonteCarloStudy, InitialYawDivergesTheHelixUnlessTheDerivativeIsOnTheMeasurement) {
   Scenario base = *preset("mpc-helix");
+  base.duration_s = 10;  // yaw 0.2 diverges at 7.1 s, 0.3 at 4.5 s (the full 40 s: the same)
   const MonteCarloSpec spec = monteCarloSpecFromJson(
       R"({"runs": 8, "seed": 1, "parameters": [
         {"path": "initial_state.euler[2]", "distribution": "uniform", "low": 0.2, "high": 0.3}]})",

@@ -1673,12 +1673,14 @@ TEST(DesktopAnalysis, TheDockFollowsTheGainsAndTheRun) {
   QTest::qWait(400);
   EXPECT_TRUE(a->analysis()->loops.at(0).stable);
 
-  // The run: one prediction per MPC sample, the newest drawn, the cursor's after a replay move.
+  // The run (10 s: short under sanitizers): one prediction per MPC sample, the newest drawn, the
+  // cursor's after a replay move.
+  ASSERT_TRUE(w.model()->edit("duration", "10").empty());
   ASSERT_TRUE(runToEnd(w));
   const auto& preds = w.predictions();
-  ASSERT_EQ(preds.size(), 400u);  // 40 s at mpc.dt = 0.1 s
+  ASSERT_EQ(preds.size(), 100u);  // 10 s at mpc.dt = 0.1 s
   ASSERT_EQ(w.shownPrediction(), &preds.back());
-  EXPECT_EQ(a->histogramSamples(), 400);
+  EXPECT_EQ(a->histogramSamples(), 100);
   EXPECT_GT(w.plots()->predictionSeries(0).size(), 0u);  // the position plot
   EXPECT_EQ(w.scene()->predictionPoints(), 19);          // hp + 1
   ASSERT_TRUE(w.setReplayTime(5.0));
@@ -1703,9 +1705,11 @@ TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
   captureErrors(w, errors);
   w.show();
   ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-helix")));
+  // 10 s of the helix (the larger initial yaws diverge within 7.2 s): short under sanitizers.
+  ASSERT_TRUE(w.model()->edit("duration", "10").empty());
   MonteCarloDialog* d = w.monteCarloDialog();
   d->show();
-  d->setRuns(12, 4);
+  d->setRuns(6, 4);
   d->setParameter(0, true, "vehicle.mass", Distribution::kRelative, 20, 0);
   d->setParameter(1, true, "initial_state.euler[2]", Distribution::kUniform, 0.0, 0.3);
   d->setParameter(2, false, "vehicle.Ixx", Distribution::kRelative, 20, 0);
@@ -1716,20 +1720,20 @@ TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
   while (d->isRunning() && clock.elapsed() < 120000)
     QTest::qWait(20);
   ASSERT_FALSE(d->isRunning());
-  ASSERT_EQ(d->runs().size(), 12u);
+  ASSERT_EQ(d->runs().size(), 6u);
   // The same study headless.
   std::vector<MonteCarloRun> headless;
-  monteCarloStream(*preset("mpc-helix"), d->spec(), 1, 1,
+  monteCarloStream(w.model()->scenario(), d->spec(), 1, 1,
                    [&](const MonteCarloRun& r) { headless.push_back(r); });
-  ASSERT_EQ(headless.size(), 12u);
-  for (std::size_t i = 0; i < 12; ++i) {
+  ASSERT_EQ(headless.size(), 6u);
+  for (std::size_t i = 0; i < 6; ++i) {
     EXPECT_EQ(d->runs()[i].values, headless[i].values);
     EXPECT_EQ(d->runs()[i].status, headless[i].status);
   }
-  EXPECT_EQ(d->summary().runs, 12);
+  EXPECT_EQ(d->summary().runs, 6);
   EXPECT_GT(d->summary().diverged, 0);  // the larger initial yaws (docs/model.md §16)
   EXPECT_GT(d->summary().finished, 0);
-  EXPECT_EQ(d->runTable()->rowCount(), 12);
+  EXPECT_EQ(d->runTable()->rowCount(), 6);
   EXPECT_TRUE(d->statusText().contains(QStringLiteral("Wilson")));
   auto* hist = qobject_cast<QLineSeries*>(d->histogramChart()->series().at(0));
   EXPECT_GT(hist->count(), 0);
