@@ -21,13 +21,14 @@ const std::vector<std::string> kOptions = {
     "--out",           "--report",          "--analyze",    "--predictions",
     "--montecarlo",    "--shard",           "--merge",      "--list-scenarios",
     "--dump-scenario", "--list-parameters", "--screenshot", "--export-3d",
-    "--size",          "--at-time",         "--show"};
+    "--size",          "--at-time",         "--show",       "--report-tuning"};
 // Options that only the window reads (rendering it without a person).
 const std::vector<std::string> kWindowOnly = {"--screenshot", "--export-3d", "--size", "--at-time",
                                               "--show"};
 // Options that only a headless run reads.
-const std::vector<std::string> kHeadlessOnly = {"--duration", "--set", "--at",     "--csv",
-                                                "--summary",  "--out", "--report", "--predictions"};
+const std::vector<std::string> kHeadlessOnly = {"--duration", "--set",         "--at",
+                                                "--csv",      "--summary",     "--out",
+                                                "--report",   "--predictions", "--report-tuning"};
 
 std::string optionName(const std::string& arg) {
   return arg.substr(0, arg.find('='));
@@ -105,7 +106,9 @@ std::string usage(const std::string& program) {
          "        [--at T:KEY=VALUE]... [--csv OUT.csv|-] [--summary OUT.json|-]\n"
          "        [--predictions PRED.csv]\n" +
          p + " --analyze NAME|FILE.json [--set KEY=VALUE]...\n" + p +
-         " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" + p +
+         " --report thesis|NAME|FILE.json --out DIR [--set KEY=VALUE]... [--report-tuning off]\n" +
+         p + " --tune SPEC.json --scenario X [--set KEY=VALUE]... --out BEST.json [--report R]\n" +
+         p +
          " --sweep SPEC.json --scenario X [--set KEY=VALUE]... --csv SWEEP.csv [--shard K/N]\n" +
          p +
          " --scenario X --screenshot OUT.png [--export-3d OUT3D.png] [--size WxH] [--at-time T]\n"
@@ -158,6 +161,18 @@ std::string usage(const std::string& program) {
          "                    eigenvalues and stability; each PID/PD loop's gain and phase\n"
          "                    margins, crossover and closed-loop poles (docs/model.md §15);\n"
          "                    an infinite gain margin (no phase crossover) is null\n"
+         "  --report thesis   Chapter 5 of the thesis regenerated as DIR/report.html (one file,\n"
+         "                    figures as inline SVG) and DIR/report.pdf: every figure of\n"
+         "                    5.1-5.3 from the presets, the chapter's claims checked (PASS/FAIL\n"
+         "                    with the measured value), the Table 5.2 study, the particle swarm\n"
+         "                    tuning (about a minute; --report-tuning off skips it), the model's\n"
+         "                    corrections, and every run's scenario JSON. Deterministic apart\n"
+         "                    from the date and speed line; with SOURCE_DATE_EPOCH set, byte for\n"
+         "                    byte\n"
+         "  --report X        the same for one scenario (a preset or a file, with its --set):\n"
+         "                    plots, metrics, linear analysis, parameters and JSON\n"
+         "  --out DIR         the report's folder (created when missing; both files are\n"
+         "                    written atomically, together)\n"
          "  --tune SPEC       particle swarm tuning of the parameters listed in SPEC (see the\n"
          "                    README); writes the tuned scenario to --out (atomically) and the\n"
          "                    report (costs, parameters, history) to --report or stdout\n"
@@ -218,6 +233,8 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   app.add_option("--sweep", h.sweep);
   app.add_option("--out", h.out);
   app.add_option("--report", h.report);
+  std::string report_tuning;
+  app.add_option("--report-tuning", report_tuning);
   app.add_option("--analyze", h.analyze);
   app.add_option("--predictions", h.predictions);
   app.add_option("--montecarlo", h.montecarlo);
@@ -253,10 +270,12 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
     return c;
   }
   if (!duration.empty()) h.sets.insert(h.sets.begin(), "duration=" + duration);
+  h.version = QUADTRACK_VERSION;
+  h.commit = QUADTRACK_COMMIT;
 
   const bool action = h.list_scenarios || h.list_parameters || !h.dump.empty() || !h.tune.empty() ||
                       !h.sweep.empty() || !h.analyze.empty() || !h.montecarlo.empty() ||
-                      !h.merge.empty();
+                      !h.merge.empty() || (!h.report.empty() && h.tune.empty());
   Issues issues;
   auto given = [&](const std::string& opt) {
     for (const std::string& a : args)
@@ -352,6 +371,30 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
       unused(opt,
              "is not read by --merge (it merges the shards' CSVs; the summary may go to "
              "--summary)");
+  } else if (!h.report.empty() && h.tune.empty()) {
+    // The document report: --report thesis|NAME|FILE.json --out DIR.
+    h.report_document = true;
+    if (h.out.empty())
+      issues.push_back({"--out", "",
+                        "is required with --report: the folder that receives report.html and "
+                        "report.pdf, e.g. --report thesis --out report/"});
+    if (h.report == "thesis") {
+      unused("--set", "is not read by --report thesis (it flies the bundled presets as they are)");
+    } else {
+      unused("--report-tuning", "applies to --report thesis (the particle swarm section)");
+    }
+    unused("--scenario", "is not needed with --report, which names the scenario itself");
+    for (const char* opt : {"--at", "--duration", "--csv", "--summary", "--sweep", "--analyze",
+                            "--predictions", "--montecarlo", "--shard"})
+      unused(opt, "is not read by --report (it writes report.html and report.pdf to --out)");
+    if (!report_tuning.empty()) {
+      if (report_tuning == "off")
+        h.report_tuning = false;
+      else if (report_tuning == "on")
+        h.report_tuning = true;
+      else
+        issues.push_back({"--report-tuning", report_tuning, "must be on or off"});
+    }
   } else if (!h.analyze.empty()) {
     unused("--scenario", "is not needed with --analyze, which names the scenario itself");
     for (const char* opt : {"--at", "--duration", "--csv", "--summary", "--out", "--report",
@@ -360,8 +403,8 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   } else {
     if (h.tune.empty()) {
       unused("--out", "is the tuned scenario of --tune; without --tune it would be ignored");
-      unused("--report", "is the report of --tune; without --tune it would be ignored");
     }
+    unused("--report-tuning", "applies to --report thesis");
     if (!h.tune.empty()) unused("--csv", "is not written by --tune (see --out and --report)");
     if (study) {
       unused("--predictions", "is written by one headless run, not by a study");

@@ -36,6 +36,8 @@ quadtrack_core_test(test_analysis test_analysis.cpp)
 quadtrack_core_test(test_montecarlo test_montecarlo.cpp)
 target_link_libraries(test_montecarlo PRIVATE quadtrack_cli)
 target_link_libraries(test_analysis PRIVATE quadtrack_cli)
+quadtrack_core_test(test_report test_report.cpp)
+target_link_libraries(test_report PRIVATE quadtrack_cli)
 # The fuzz targets on their corpus and on every input a fuzzer found (fuzz/).
 quadtrack_core_test(test_fuzz_replay test_fuzz_replay.cpp)
 target_link_libraries(test_fuzz_replay PRIVATE quadtrack_fuzz_harnesses)

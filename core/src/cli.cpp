@@ -5,6 +5,9 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
 #include <deque>
 #include <filesystem>
 #include <functional>
@@ -17,6 +20,7 @@
 #include "quadtrack/metrics.h"
 #include "quadtrack/montecarlo.h"
 #include "quadtrack/output.h"
+#include "quadtrack/report.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
 #include "quadtrack/tuning.h"
@@ -560,6 +564,75 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
 }
 }  // namespace
 
+namespace {
+
+/// The date line of a report: SOURCE_DATE_EPOCH (reproducible builds' convention; the speed
+/// figures are then left out, so two reports are byte-identical) or now, in UTC.
+std::string reportDate(bool& reproducible) {
+  std::time_t t = std::time(nullptr);
+  reproducible = false;
+  if (const char* e = std::getenv("SOURCE_DATE_EPOCH"); e && *e) {
+    long long v = 0;
+    const auto r = std::from_chars(e, e + std::strlen(e), v);
+    if (r.ec != std::errc() || *r.ptr != '\0' || v < 0 || v > 253402300799LL)
+      throw InputError({{"SOURCE_DATE_EPOCH", e,
+                         "must be seconds since 1970-01-01 UTC (an integer up to 253402300799)"}});
+    t = static_cast<std::time_t>(v);
+    reproducible = true;
+  }
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[64];
+  std::strftime(buf, sizeof buf, "%Y-%m-%d %H:%M UTC", &tm);
+  return buf;
+}
+
+/// --report thesis|NAME|FILE.json --out DIR: report.html and report.pdf (report.h).
+int runReport(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
+              const std::string& program) {
+  ReportOptions ro;
+  ro.version = o.version;
+  ro.commit = o.commit;
+  bool reproducible = false;
+  ro.generated = reportDate(reproducible);
+  ro.timing = !reproducible;
+  ro.tuning = o.report_tuning;
+  ro.progress = [&](const std::string& what) { err << program << ": " << what << "\n"; };
+  // Refuse an unwritable folder before a minute of work.
+  {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const fs::path dir(o.out);
+    if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+      throw InputError({{"--out", o.out,
+                         "is not a folder: --report writes report.html and report.pdf into a "
+                         "folder (created when missing)"}});
+  }
+  Report rep;
+  if (o.report == "thesis") {
+    rep = thesisReport(ro);
+  } else {
+    const Scenario sc = applyOverrides(loadScenario(o.report), o.sets);
+    rep = scenarioReport(sc, o.report, ro);
+  }
+  if (std::string why = writeReport(rep, o.out); !why.empty())
+    throw InputError({{"--out", o.out, why}});
+  long passed = 0;
+  for (const Claim& c : rep.claims)
+    passed += c.pass ? 1 : 0;
+  out << "wrote " << (std::filesystem::path(o.out) / "report.html").string() << " and "
+      << (std::filesystem::path(o.out) / "report.pdf").string() << " (" << rep.runs << " runs";
+  if (!rep.claims.empty())
+    out << "; " << passed << " of " << rep.claims.size() << " claims of Chapter 5 pass";
+  out << ")\n";
+  for (const Claim& c : rep.claims)
+    if (!c.pass)
+      out << "  FAIL " << c.section << ": " << c.statement << " (" << c.measured << ")\n";
+  return kExitFinished;
+}
+
+}  // namespace
+
 int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
                 const std::string& program) {
   try {
@@ -594,6 +667,7 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
       return kExitFinished;
     }
     if (!o.merge.empty()) return runMerge(o, out, err, program);
+    if (o.report_document) return runReport(o, out, err, program);
     if (o.scenario.empty())
       throw InputError({{"--scenario", "", "is required: a preset name or a JSON file"}});
     // All --set are one transaction (validated together), then the --at events join it.

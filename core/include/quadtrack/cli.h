@@ -35,6 +35,10 @@ struct HeadlessOptions {
   std::string montecarlo;          ///< --montecarlo SPEC.json
   int shard_k = 1, shard_n = 1;    ///< --shard K/N: the runs i with i mod N = K - 1
   std::vector<std::string> merge;  ///< --merge OUT.csv SHARD.csv...: OUT first
+  /// --report thesis|NAME|FILE.json --out DIR (without --tune): the document report (report.h).
+  bool report_document = false;
+  bool report_tuning = true;  ///< --report-tuning on|off: the thesis report's swarm section
+  std::string version = "unknown", commit = "unknown";  ///< the program's, for the provenance
 };
 
 /// Adds the --at T:KEY=VALUE changes to `sc` as events, grouped by T (all changes at one instant
