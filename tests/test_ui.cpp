@@ -216,6 +216,42 @@ TEST(DesktopExport, CsvEqualsTheHeadlessCsvByteForByte) {
   EXPECT_TRUE(a == b);
 }
 
+TEST(DesktopExport, ReportOfTheEditedScenarioEqualsTheHeadlessOne) {
+  QTemporaryDir dir;
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-roll")));
+  ASSERT_TRUE(w.exportReport(dir.filePath(QStringLiteral("gui"))).isEmpty());
+  const QByteArray html = readAll(dir.filePath(QStringLiteral("gui/report.html")));
+  EXPECT_TRUE(html.startsWith("<!DOCTYPE html>"));
+  EXPECT_TRUE(html.contains("Metrics per axis"));
+  EXPECT_TRUE(readAll(dir.filePath(QStringLiteral("gui/report.pdf"))).startsWith("%PDF-1.4"));
+  // The same figures as the headless report of the preset (the provenance lines differ).
+  std::ostringstream out, err;
+  ASSERT_EQ(runHeadless(std::vector<std::string>{"--report", "pid-roll", "--out",
+                                                 dir.filePath(QStringLiteral("cli")).toStdString()},
+                        out, err),
+            0)
+      << err.str();
+  const QByteArray cli = readAll(dir.filePath(QStringLiteral("cli/report.html")));
+  // From the first section to the provenance (which names the source and the date).
+  auto body = [](const QByteArray& h) {
+    const qsizetype from = h.indexOf("<h3");
+    return h.mid(from, h.indexOf("Provenance</h3>") - from);
+  };
+  EXPECT_GT(body(html).size(), 10000);
+  EXPECT_TRUE(body(html) == body(cli));
+  // A file where the folder should be: an error naming it, shown once.
+  const QString file = dir.filePath(QStringLiteral("a-file"));
+  QFile f(file);
+  ASSERT_TRUE(f.open(QIODevice::WriteOnly));
+  f.close();
+  errors.count = 0;
+  EXPECT_FALSE(w.exportReport(file).isEmpty());
+  EXPECT_EQ(errors.count, 1);
+}
+
 TEST(DesktopExport, PlotsToPngSvgPdfWithTitlesAndUnwritablePathsFailCleanly) {
   QTemporaryDir dir;
   MainWindow w;

@@ -577,7 +577,9 @@ void drawLines(Canvas& c, const Plot& p, double x0, double y0, double w, double 
   if (!p.y_label.empty()) c.text(x0 + 9, 0.5 * (top + bottom), p.y_label, 8, 0, true);
   // Curves, decimated to what the width can show.
   const auto columns = static_cast<std::size_t>(std::max(1.0, right - left));
-  for (const Series& s : p.series) {
+  // Drawn last to first: the first series (the flown one) ends on top of its reference.
+  for (auto it = p.series.rbegin(); it != p.series.rend(); ++it) {
+    const Series& s = *it;
     // A time plot keeps each column's extremes; a path (x not monotone, a top view) keeps
     // every k-th point.
     const std::size_t n = std::min(s.x.size(), s.y.size());
@@ -668,7 +670,8 @@ void drawIsometric(Canvas& c, const Plot& p, double x0, double y0, double w, dou
   }
   // The curves, each with its shadow on the floor.
   for (int pass = 0; pass < 2; ++pass) {
-    for (const Series& ser : p.series) {
+    for (auto it = p.series.rbegin(); it != p.series.rend(); ++it) {
+      const Series& ser = *it;
       const std::size_t n = std::min({ser.x.size(), ser.y.size(), ser.z.size()});
       const std::size_t step = std::max<std::size_t>(1, n / 1500);
       std::vector<Pt> pts;

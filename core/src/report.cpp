@@ -659,11 +659,15 @@ void table52(doc::Document& d, const ReportOptions& o, std::vector<Flight>& deri
                         : "falls on " + std::to_string(improving) + " of the 6 steps") +
         " (the direction of " + std::to_string(agree) + " of 6 steps agrees). Our best row is " +
         std::to_string(best) + (best == 7 ? ", the thesis's choice" : " (the thesis chose row 7)") +
-        ". The implied sampling interval ranges from " + num(lo, 3) + " s to " + num(hi, 3) + " s" +
-        (hi > 1.5 * lo ? ": it is not one interval, so the printed SSE did not come from "
-                         "these trajectories sampled uniformly (the thesis's runs, solver "
-                         "and sampling differ from ours in ways it does not print)."
-                       : ": close to one interval, consistent with a uniformly sampled sum."));
+        ". The implied sampling interval ranges from " + num(lo, 3) + " s to " + num(hi, 3) +
+        " s (a factor " + num(hi / lo, 3) + ")" +
+        (hi > 1.2 * lo
+             ? ": not one interval, so the printed SSE cannot be our trajectories sampled "
+               "uniformly; the thesis's trajectories differ from ours (its Simulink model's "
+               "details, solver settings and sampling are not printed) and only the ordering "
+               "of the rows can be compared."
+             : ": nearly one interval, consistent with our trajectories summed at about that "
+               "interval."));
   }
 }
 

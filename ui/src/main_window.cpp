@@ -2,6 +2,8 @@
 
 #include <QApplication>
 #include <QCloseEvent>
+#include <QDateTime>
+#include <QDir>
 #include <QDragEnterEvent>
 #include <QDropEvent>
 #include <QFileDialog>
@@ -22,6 +24,7 @@
 
 #include "handoff.h"
 #include "quadtrack/output.h"
+#include "quadtrack/report.h"
 
 namespace quadtrack::ui {
 
@@ -277,6 +280,16 @@ void MainWindow::buildActions() {
     const QString f =
         askSave(tr("Export pinned runs"), QStringLiteral("pinned-runs.csv"), tr("CSV (*.csv)"));
     if (!f.isEmpty()) exportPinnedCsv(f);
+  });
+  file->addAction(tr("Export &report (HTML and PDF)…"), this, [this] {
+    QSettings settings;
+    const QString start =
+        settings.value(QStringLiteral("reportFolder"), QDir::homePath()).toString();
+    const QString d =
+        QFileDialog::getExistingDirectory(this, tr("Folder for report.html and report.pdf"), start);
+    if (d.isEmpty()) return;
+    settings.setValue(QStringLiteral("reportFolder"), d);
+    exportReport(d);
   });
   file->addAction(tr("Export &3D view (PNG)…"), this, [this] {
     const QString f = askSave(tr("Export 3D view"),
@@ -1131,6 +1144,33 @@ QString MainWindow::export3d(const QString& path) {
   const QString error = scene_->exportPng(path);
   if (!error.isEmpty()) showError(tr("3D export failed"), tr("File: %1\n\n%2").arg(path, error));
   return error;
+}
+
+QString MainWindow::exportReport(const QString& dir) {
+  // Flown afresh (one run at full speed, like the headless report), so the report carries the
+  // description it ran and not a run that live edits changed on the way.
+  ReportOptions o;
+  o.version = QApplication::applicationVersion().toStdString();
+  o.commit = "see quadtrack --version";
+  o.generated = QDateTime::currentDateTimeUtc()
+                    .toString(QStringLiteral("yyyy-MM-dd HH:mm 'UTC'"))
+                    .toStdString();
+  QString error;
+  QApplication::setOverrideCursor(Qt::WaitCursor);
+  try {
+    const Report r = scenarioReport(model_.scenario(), model_.displayName().toStdString(), o);
+    error = q(writeReport(r, dir.toStdString()));
+  } catch (const InputError& e) {
+    error = q(e.issues().front().message());
+  }
+  QApplication::restoreOverrideCursor();
+  if (!error.isEmpty()) {
+    showError(tr("Report export failed"), tr("Folder: %1\n\n%2").arg(dir, error));
+    return error;
+  }
+  statusBar()->showMessage(
+      tr("Report written: %1").arg(QDir(dir).filePath(QStringLiteral("report.html"))), 8000);
+  return {};
 }
 
 QString MainWindow::saveScenario(const QString& path) {

@@ -87,6 +87,9 @@ class MainWindow : public QMainWindow {
   QString exportCsv(const QString& path);
   QString exportPlot(int chart, const QString& path);  ///< chart < 0: all four on one sheet
   QString export3d(const QString& path);
+  /// The report of the scenario being edited (report.h): DIR/report.html and DIR/report.pdf,
+  /// flown afresh from the description (as `quadtrack --report FILE.json --out DIR` would).
+  QString exportReport(const QString& dir);
   QString saveScenario(const QString& path);
 
   // For tests and the status bar.
