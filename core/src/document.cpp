@@ -515,6 +515,21 @@ void drawLegend(Canvas& c, const Plot& p, double right, double top) {
 /// Splits a curve at non-finite points into drawable runs.
 void drawCurve(Canvas& c, const std::vector<Pt>& pts, const std::vector<bool>& ok,
                const Series& s) {
+  // A curve that stays on one point (a set point in space) is drawn as a cross.
+  double lo_x = 1e300, hi_x = -1e300, lo_y = 1e300, hi_y = -1e300;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    if (!ok[i]) continue;
+    lo_x = std::min(lo_x, pts[i].x);
+    hi_x = std::max(hi_x, pts[i].x);
+    lo_y = std::min(lo_y, pts[i].y);
+    hi_y = std::max(hi_y, pts[i].y);
+  }
+  if (lo_x <= hi_x && hi_x - lo_x < 0.5 && hi_y - lo_y < 0.5) {
+    const double x = 0.5 * (lo_x + hi_x), y = 0.5 * (lo_y + hi_y);
+    c.polyline({{x - 4, y - 4}, {x + 4, y + 4}}, paletteColour(s.colour), 1.4, false);
+    c.polyline({{x - 4, y + 4}, {x + 4, y - 4}}, paletteColour(s.colour), 1.4, false);
+    return;
+  }
   std::vector<Pt> run;
   for (std::size_t i = 0; i < pts.size(); ++i) {
     if (ok[i]) {
@@ -622,53 +637,68 @@ void drawIsometric(Canvas& c, const Plot& p, double x0, double y0, double w, dou
   }
   for (Range& q : r)
     q.openFlat();
-  // Unit cube coordinates, then the isometric map: x to the lower right, y to the lower left,
-  // z up (the viewer looks from (+x, +y, +z) at the origin's corner... at the box's far corner).
-  const double c30 = std::cos(M_PI / 6), s30 = 0.5;
+  // Each axis scaled to [0, 1] (as MATLAB's plot3 does by default), then seen from azimuth
+  // -55 degrees (from the +x, -y side) and 28 degrees above the floor: far from the box's
+  // diagonals, so a straight climb from one corner to the opposite one stays visible, and
+  // square on to the thesis's tilted circle (its plane x/r + z/a = const).
+  const double az = -55.0 * M_PI / 180.0, el = 28.0 * M_PI / 180.0;
+  const double rx = -std::sin(az), ry = std::cos(az);  // screen right
+  const double ux = -std::cos(az) * std::sin(el), uy = -std::sin(az) * std::sin(el),
+               uz = std::cos(el);  // screen up
   auto proj = [&](double X, double Y, double Z) {
-    return Pt{(X - Y) * c30, -(X + Y) * s30 + 1.2 * Z};
+    return Pt{rx * X + ry * Y, ux * X + uy * Y + uz * Z};
   };
-  // Fit [-c30, c30] x [-1, 1.2] into the panel with room for labels.
-  const double top = y0 + (p.title.empty() ? 8 : 20), bottom = y0 + h - 22;
-  const double left = x0 + 30, right = x0 + w - 30;
-  const double su = (right - left) / (2 * c30), sv = (bottom - top) / 2.2;
-  const double s = std::min(su, sv);
+  double umin = 1e9, umax = -1e9, vmin = 1e9, vmax = -1e9;
+  for (int k = 0; k < 8; ++k) {
+    const Pt q = proj(k & 1, (k >> 1) & 1, (k >> 2) & 1);
+    umin = std::min(umin, q.x);
+    umax = std::max(umax, q.x);
+    vmin = std::min(vmin, q.y);
+    vmax = std::max(vmax, q.y);
+  }
+  const double top = y0 + (p.title.empty() ? 14 : 26), bottom = y0 + h - 26;
+  const double left = x0 + 38, right = x0 + w - 30;
+  const double s = std::min((right - left) / (umax - umin), (bottom - top) / (vmax - vmin));
   const double cu = 0.5 * (left + right), cv = 0.5 * (top + bottom);
-  auto screen = [&](Pt q) { return Pt{cu + s * q.x, cv - s * (q.y - 0.1)}; };
-  auto P = [&](double X, double Y, double Z) { return screen(proj(X, Y, Z)); };
+  const double mu = 0.5 * (umin + umax), mv = 0.5 * (vmin + vmax);
+  auto P = [&](double X, double Y, double Z) {
+    const Pt q = proj(X, Y, Z);
+    return Pt{cu + s * (q.x - mu), cv - s * (q.y - mv)};
+  };
   auto norm = [&](int a, double v) { return (v - r[a].lo) / (r[a].hi - r[a].lo); };
-  // The box: the floor, the three far vertical edges and the far top edges.
+  // The box: the floor, the three far vertical edges and the far top edges (the viewer is on
+  // the side of the corner x = 1, y = 0).
   const std::string edge = "#9a9a9a";
   c.polyline({P(0, 0, 0), P(1, 0, 0), P(1, 1, 0), P(0, 1, 0), P(0, 0, 0)}, edge, 0.7, false);
-  for (const auto& [X, Y] : {std::pair{1.0, 0.0}, {1.0, 1.0}, {0.0, 1.0}})
+  for (const auto& [X, Y] : {std::pair{0.0, 0.0}, {0.0, 1.0}, {1.0, 1.0}})
     c.polyline({P(X, Y, 0), P(X, Y, 1)}, edge, 0.7, false);
-  c.polyline({P(1, 0, 1), P(1, 1, 1), P(0, 1, 1)}, edge, 0.7, false);
-  // Floor grid at the x and y ticks.
+  c.polyline({P(0, 0, 1), P(0, 1, 1), P(1, 1, 1)}, edge, 0.7, false);
+  // Floor grid at the x and y ticks, labelled along the near edges; z on the left far edge.
   for (const double t : niceTicks(r[0].lo, r[0].hi, 4)) {
     const double X = norm(0, t);
     c.polyline({P(X, 0, 0), P(X, 1, 0)}, "#e4e4e4", 0.5, false);
-    const Pt a = P(X, 1, 0);
-    if (X < 0.9) c.text(a.x - 3, a.y + 9, formatNumber(t, 4), 7, 1);  // clear of the y labels
+    const Pt a = P(X, 0, 0);
+    if (X < 0.92) c.text(a.x - 2, a.y + 10, formatNumber(t, 4), 7, 0);  // clear of the y labels
   }
   for (const double t : niceTicks(r[1].lo, r[1].hi, 4)) {
     const double Y = norm(1, t);
     c.polyline({P(0, Y, 0), P(1, Y, 0)}, "#e4e4e4", 0.5, false);
     const Pt a = P(1, Y, 0);
-    c.text(a.x + 3, a.y + 9, formatNumber(t, 4), 7, -1);
+    c.text(a.x + 4, a.y + 7, formatNumber(t, 4), 7, -1);
   }
   for (const double t : niceTicks(r[2].lo, r[2].hi, 4)) {
     const double Z = norm(2, t);
-    const Pt a = P(0, 1, Z);
-    c.polyline({P(1, 1, Z), a}, "#ececec", 0.5, false);
+    const Pt a = P(0, 0, Z);
+    c.polyline({P(0, 1, Z), a}, "#ececec", 0.5, false);
     c.text(a.x - 3, a.y + 2.5, formatNumber(t, 4), 7, 1);
   }
   {
-    const Pt ax = P(0.5, 1, 0), ay = P(1, 0.5, 0), az = P(0, 1, 1.08);
-    c.text(ax.x - 22, ax.y + 18, p.x_label.empty() ? "x" : p.x_label, 8, 0);
+    const Pt ax = P(0.5, 0, 0), ay = P(1, 0.5, 0), az_ = P(0, 0, 1);
+    c.text(ax.x - 10, ax.y + 22, p.x_label.empty() ? "x" : p.x_label, 8, 0);
     c.text(ay.x + 22, ay.y + 18, p.y_label.empty() ? "y" : p.y_label, 8, 0);
-    c.text(az.x, az.y - 2, p.z_label.empty() ? "z" : p.z_label, 8, 0);
+    c.text(az_.x, az_.y - 6, p.z_label.empty() ? "z" : p.z_label, 8, 0);
   }
-  // The curves, each with its shadow on the floor.
+  // The curves, each with its shadow on the floor; drawn last to first (the flown one on top).
   for (int pass = 0; pass < 2; ++pass) {
     for (auto it = p.series.rbegin(); it != p.series.rend(); ++it) {
       const Series& ser = *it;
@@ -684,9 +714,6 @@ void drawIsometric(Canvas& c, const Plot& p, double x0, double y0, double w, dou
         ok.push_back(finite);
       }
       if (pass == 0) {
-        Series shadow = ser;
-        shadow.colour = 5;
-        shadow.dashed = false;
         std::vector<Pt> run;
         for (std::size_t i = 0; i < pts.size(); ++i) {
           if (ok[i]) run.push_back(pts[i]);
