@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "command_line.h"
+#include "quadtrack/cli.h"
 #include "quadtrack/parameters.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
@@ -186,6 +187,35 @@ TEST(Events, AreReadWrittenAndAppliedAtTheirTick) {
   EXPECT_EQ(sim.appliedChanges()[1].diffs.size(), 2u);
   EXPECT_EQ(sim.scenario().vehicle.mass_kg, 1.5);
   EXPECT_EQ(sim.initialScenario().vehicle.mass_kg, 1.0);
+}
+
+TEST(Events, ChangesOfOneInstantKeepTheirWrittenOrder) {
+  // One event is a transaction applied in order: a whole array and then one of its elements is
+  // not the same as the other way round. A parsed JSON object sorts its keys; the file's order
+  // must survive, and a written scenario must read back to the same text (a fuzz finding: two
+  // --at at one instant in non-alphabetical order changed on the round trip).
+  const auto load = [](const std::string& set) {
+    return scenarioFromJson(R"({"controller": "mpc", "duration": 2, "events": [{"t": 1, "set": )" +
+                            set + "}]}");
+  };
+  const Scenario whole_then_one = load(R"({"mpc.Q_z": [1, 2], "mpc.Q_z[0]": 3})");
+  const Scenario one_then_whole = load(R"({"mpc.Q_z[0]": 3, "mpc.Q_z": [1, 2]})");
+  ASSERT_EQ(whole_then_one.events[0].set.size(), 2u);
+  EXPECT_EQ(whole_then_one.events[0].set[0].key, "mpc.Q_z");
+  EXPECT_EQ(one_then_whole.events[0].set[0].key, "mpc.Q_z[0]");
+  Simulation a(whole_then_one), b(one_then_whole);
+  a.run();
+  b.run();
+  EXPECT_EQ(a.scenario().mpc.Q_z[0], 3);  // the element last
+  EXPECT_EQ(b.scenario().mpc.Q_z[0], 1);  // the array last
+  for (const Scenario& s : {whole_then_one, one_then_whole}) {
+    const std::string once = scenarioToJson(s);
+    EXPECT_EQ(scenarioToJson(scenarioFromJson(once)), once);
+  }
+  Scenario cli = *preset("openloop-throttle");
+  addTimedChanges({"1:vehicle.mass=2", "1:mpc.hc=5"}, cli);
+  const std::string once = scenarioToJson(cli);
+  EXPECT_EQ(scenarioToJson(scenarioFromJson(once)), once);
 }
 
 TEST(Events, StructuralOrInvalidEventsAreRefusedAtLoad) {

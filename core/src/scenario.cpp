@@ -621,6 +621,39 @@ void resolveReferenceFiles(Scenario& s, Issues& issues) {
   }
 }
 
+namespace {
+/// An event's changes are one transaction applied in the order written ("mpc.Q_z": [1, 2] then
+/// "mpc.Q_z[0]": 3 is not the other way round), but a parsed JSON object sorts its keys: the
+/// order is taken from a second, order-keeping parse of the text (only when an event has more
+/// than one change), so that a file reads as it was written and a written scenario reads back
+/// to the same text.
+void keepEventOrder(const std::string& text, const json& j, Scenario& s) {
+  bool needed = false;
+  for (const ScenarioEvent& e : s.events)
+    needed = needed || e.set.size() > 1;
+  if (!needed || !j.is_object() || !j.contains("events")) return;
+  const nlohmann::ordered_json o = nlohmann::ordered_json::parse(text, nullptr, false);
+  if (o.is_discarded() || !o.contains("events") || !o["events"].is_array() ||
+      o["events"].size() != s.events.size())
+    return;
+  for (std::size_t i = 0; i < s.events.size(); ++i) {
+    const nlohmann::ordered_json& ev = o["events"][i];
+    if (!ev.is_object() || !ev.contains("set") || !ev["set"].is_object()) continue;
+    const nlohmann::ordered_json& set = ev["set"];
+    std::vector<Assignment>& changes = s.events[i].set;
+    if (set.size() != changes.size()) continue;  // a key given twice: the scout reported it
+    std::vector<Assignment> ordered_changes;
+    for (auto it = set.begin(); it != set.end(); ++it) {
+      const auto found = std::find_if(changes.begin(), changes.end(),
+                                      [&](const Assignment& a) { return a.key == it.key(); });
+      if (found == changes.end()) return;
+      ordered_changes.push_back(*found);
+    }
+    changes = std::move(ordered_changes);
+  }
+}
+}  // namespace
+
 Scenario scenarioFromJson(const std::string& text, const std::string& source,
                           const std::string& base_dir) {
   const json j = detail::parseJsonText(text, source);
@@ -628,6 +661,7 @@ Scenario scenarioFromJson(const std::string& text, const std::string& source,
   s.base_dir = base_dir;
   Issues issues;
   readScenario(j, s, issues);
+  keepEventOrder(text, j, s);
   if (issues.empty()) resolveReferenceFiles(s, issues);
   if (issues.empty()) issues = s.validate();
   if (!issues.empty()) throw InputError(std::move(issues));
