@@ -1773,8 +1773,29 @@ TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
   EXPECT_TRUE(d->statusText().contains(QStringLiteral("Wilson")));
   auto* hist = qobject_cast<QLineSeries*>(d->histogramChart()->series().at(0));
   EXPECT_GT(hist->count(), 0);
+  // A click on a bar lists only its runs: each bar's runs, together, are every finished run.
+  // The bar's top edge is the points 4i+1 .. 4i+2 of the outline; click just under its middle.
+  int listed = 0;
+  const int bins = hist->count() / 4;
+  for (int bin = 0; bin < bins; ++bin) {
+    const QPointF a = hist->at(4 * bin + 1), b = hist->at(4 * bin + 2);
+    if (a.y() < 1) continue;  // an empty bin has no bar to click
+    QChart* c = d->histogramChart();
+    const QPointF scene =
+        c->mapToScene(c->mapToPosition(QPointF(0.5 * (a.x() + b.x()), 0.5 * a.y()), hist));
+    QChartView* view = qobject_cast<QChartView*>(c->scene()->views().front());
+    QTest::mouseClick(view->viewport(), Qt::LeftButton, {}, view->mapFromScene(scene));
+    EXPECT_EQ(d->selectedBin(), bin);
+    int shown = 0;
+    for (int row = 0; row < d->runTable()->rowCount(); ++row)
+      shown += d->runTable()->isRowHidden(row) ? 0 : 1;
+    EXPECT_EQ(shown, static_cast<int>(a.y())) << "bin " << bin;
+    listed += shown;
+  }
+  EXPECT_EQ(listed, d->summary().finished);
   if (const QString dir = qEnvironmentVariable("QUADTRACK_ARTIFACTS"); !dir.isEmpty())
-    d->grab().save(dir + QStringLiteral("/montecarlo-dialog.png"));
+    d->grab().save(dir + QStringLiteral("/montecarlo-dialog.png"));  // the last bar selected
+  EXPECT_EQ(d->selectBin(-1), 6);  // beside the bars: every run again
   // The band of the finished runs behind the position and attitude plots, and off again.
   EXPECT_EQ(d->envelope().runs, d->summary().finished);
   ASSERT_TRUE(w.plots()->hasEnvelope());

@@ -4,6 +4,7 @@
 #include <QGridLayout>
 #include <QHBoxLayout>
 #include <QHeaderView>
+#include <QMouseEvent>
 #include <QVBoxLayout>
 #include <QValueAxis>
 #include <algorithm>
@@ -108,6 +109,9 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
   hist_ = new QLineSeries;
   hist_->setPen(QPen(QColor(0x1f, 0x77, 0xb4), 1.6));
   chart->addSeries(hist_);
+  hist_sel_ = new QLineSeries;
+  hist_sel_->setPen(QPen(QColor(0xd6, 0x27, 0x28), 2.6));
+  chart->addSeries(hist_sel_);
   auto* hx = new QValueAxis;
   auto* hy = new QValueAxis;
   hx->setLabelFormat(QStringLiteral("%.4g"));
@@ -119,8 +123,12 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
   chart->addAxis(hy, Qt::AlignLeft);
   hist_->attachAxis(hx);
   hist_->attachAxis(hy);
+  hist_sel_->attachAxis(hx);
+  hist_sel_->attachAxis(hy);
   hist_view_ = new QChartView(chart, this);
   hist_view_->setMinimumHeight(200);
+  hist_view_->setToolTip(tr("Click a bar to list only its runs; click beside the bars for all"));
+  hist_view_->viewport()->installEventFilter(this);
   lay->addWidget(hist_view_, 2);
   stats_ = new QLabel(this);
   stats_->setWordWrap(true);
@@ -332,6 +340,8 @@ void MonteCarloDialog::showHistogram() {
   x->setTitleText(metric_->currentText());
   if (v.empty()) {
     hist_->clear();
+    bin_count_.clear();
+    selectBin(-1);
     stats_->setText(runs_.empty() ? QString() : tr("No finished run has this metric."));
     return;
   }
@@ -357,6 +367,10 @@ void MonteCarloDialog::showHistogram() {
     top = std::max(top, count[static_cast<std::size_t>(i)]);
   }
   hist_->replace(pts);
+  bin_lo_ = lo;
+  bin_w_ = w;
+  bin_count_ = count;
+  selectBin(-1);
   setAxisRange(x, lo - 0.02 * (hi - lo + w), hi + 0.02 * (hi - lo + w));
   setAxisRange(y, 0, top * 1.1);
   for (const auto& [name, st] : summary_.metrics)
@@ -369,6 +383,75 @@ void MonteCarloDialog::showHistogram() {
                           .arg(st.p95, 0, 'g', 4)
                           .arg(st.min, 0, 'g', 4)
                           .arg(st.max, 0, 'g', 4));
+}
+
+int MonteCarloDialog::binAt(QPointF value) const {
+  const int bins = static_cast<int>(bin_count_.size());
+  if (bins == 0 || !(bin_w_ > 0)) return -1;
+  const double f = (value.x() - bin_lo_) / bin_w_;
+  if (f < 0 || f > bins) return -1;
+  const int bin = std::min(static_cast<int>(f), bins - 1);
+  // On the bar: between the axis and its top (a little slack under the axis for the click).
+  const double top = bin_count_[static_cast<std::size_t>(bin)];
+  return value.y() >= -0.05 * top && value.y() <= top ? bin : -1;
+}
+
+int MonteCarloDialog::selectBin(int bin) {
+  const int bins = static_cast<int>(bin_count_.size());
+  if (bin >= bins) bin = -1;
+  selected_bin_ = bin;
+  const int m = metric_->currentIndex();
+  const double a = bin_lo_ + bin * bin_w_, b = a + bin_w_;
+  if (bin < 0) {
+    hist_sel_->clear();
+  } else {
+    const double n = bin_count_[static_cast<std::size_t>(bin)];
+    hist_sel_->replace(QList<QPointF>{{a, 0}, {a, n}, {b, n}, {b, 0}, {a, 0}});
+  }
+  // The table's rows: the runs whose metric falls in the bin (the last bin is closed).
+  int shown = 0;
+  for (int row = 0; row < table_->rowCount(); ++row) {
+    bool in = true;
+    if (bin >= 0) {
+      in = false;
+      if (QTableWidgetItem* it = table_->item(row, 0)) {
+        const long i = it->data(Qt::UserRole).toLongLong();
+        const auto r = std::find_if(runs_.begin(), runs_.end(),
+                                    [i](const MonteCarloRun& q) { return q.index == i; });
+        if (r != runs_.end() && r->status == "finished" && m >= 0) {
+          const double v = r->metrics[static_cast<std::size_t>(m)];
+          const int k = std::clamp(static_cast<int>((v - bin_lo_) / bin_w_), 0, bins - 1);
+          in = !std::isnan(v) && k == bin;
+        }
+      }
+    }
+    table_->setRowHidden(row, !in);
+    shown += in ? 1 : 0;
+  }
+  const QString base = stats_->text().section(QStringLiteral("  Listing"), 0, 0);
+  if (bin >= 0)
+    stats_->setText(base + tr("  Listing the %n run(s) with %1 in [%2, %3]; click beside the bars "
+                              "for all.",
+                              "", shown)
+                               .arg(metric_->currentText())
+                               .arg(a, 0, 'g', 4)
+                               .arg(b, 0, 'g', 4));
+  else
+    stats_->setText(base);
+  return shown;
+}
+
+bool MonteCarloDialog::eventFilter(QObject* watched, QEvent* event) {
+  if (watched == hist_view_->viewport() && event->type() == QEvent::MouseButtonPress) {
+    const auto* me = static_cast<QMouseEvent*>(event);
+    if (me->button() == Qt::LeftButton) {
+      QChart* c = hist_view_->chart();
+      const QPointF at = c->mapToValue(c->mapFromScene(hist_view_->mapToScene(me->pos())), hist_);
+      selectBin(binAt(at));
+      return true;
+    }
+  }
+  return QDialog::eventFilter(watched, event);
 }
 
 void MonteCarloDialog::publishEnvelope() {

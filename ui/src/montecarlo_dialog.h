@@ -50,6 +50,13 @@ class MonteCarloDialog : public QDialog {
   QChart* histogramChart() { return hist_view_->chart(); }
   /// Loads run i's drawn values and seeds into the scenario (one undo step).
   bool loadRun(long i);
+  /// Selects histogram bin `bin` (0 = the lowest values; -1 = none): the bar is outlined and the
+  /// runs' table shows only the runs in it. A click on a bar does the same; a click beside the
+  /// bars shows every run again. Returns the number of runs shown.
+  int selectBin(int bin);
+  int selectedBin() const { return selected_bin_; }
+  /// The bin under a point of the histogram's value space (-1: not on a bar).
+  int binAt(QPointF value) const;
 
  signals:
   void finished();
@@ -80,6 +87,12 @@ class MonteCarloDialog : public QDialog {
   QComboBox* metric_;
   QChartView* hist_view_;
   QLineSeries* hist_;
+  QLineSeries* hist_sel_;  // the selected bar's outline
+  // The bins of the histogram shown: [lo + i w, lo + (i + 1) w), the last one closed.
+  double bin_lo_ = 0, bin_w_ = 1;
+  std::vector<int> bin_count_;
+  int selected_bin_ = -1;
+  bool eventFilter(QObject* watched, QEvent* event) override;
   QTableWidget* table_;
   std::thread thread_;
   std::atomic<bool> cancel_flag_{false};
