@@ -133,6 +133,10 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
   stats_ = new QLabel(this);
   stats_->setWordWrap(true);
   lay->addWidget(stats_);
+  filter_ = new QLabel(this);
+  filter_->setStyleSheet(QStringLiteral("color: #b3141d"));
+  filter_->hide();
+  lay->addWidget(filter_);
   table_ = new QTableWidget(this);
   table_->setEditTriggers(QAbstractItemView::NoEditTriggers);
   table_->setSelectionBehavior(QAbstractItemView::SelectRows);
@@ -428,16 +432,14 @@ int MonteCarloDialog::selectBin(int bin) {
     table_->setRowHidden(row, !in);
     shown += in ? 1 : 0;
   }
-  const QString base = stats_->text().section(QStringLiteral("  Listing"), 0, 0);
+  filter_->setVisible(bin >= 0);
   if (bin >= 0)
-    stats_->setText(base + tr("  Listing the %n run(s) with %1 in [%2, %3]; click beside the bars "
-                              "for all.",
-                              "", shown)
-                               .arg(metric_->currentText())
-                               .arg(a, 0, 'g', 4)
-                               .arg(b, 0, 'g', 4));
-  else
-    stats_->setText(base);
+    filter_->setText(tr("Listing %1 of %2 runs: %3 in [%4, %5]. Click beside the bars for all.")
+                         .arg(shown)
+                         .arg(table_->rowCount())
+                         .arg(metric_->currentText())
+                         .arg(a, 0, 'g', 4)
+                         .arg(b, 0, 'g', 4));
   return shown;
 }
 

@@ -83,7 +83,7 @@ class MonteCarloDialog : public QDialog {
   QCheckBox *reseed_, *band_;
   QPushButton *start_, *cancel_;
   QProgressBar* progress_;
-  QLabel *status_, *stats_;
+  QLabel *status_, *stats_, *filter_;
   QComboBox* metric_;
   QChartView* hist_view_;
   QLineSeries* hist_;
