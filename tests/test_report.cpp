@@ -233,6 +233,29 @@ TEST(ScenarioReport, HasTheRunsMetricsAnalysisAndParameters) {
   EXPECT_THROW(scenarioReport(sc, "bad", quietOptions()), InputError);
 }
 
+TEST(ScenarioReport, KeepsBoundedRowsOfALongRunAndItsWholeMetrics) {
+  // 300 s logged every 1 ms: 300001 rows, of which the report keeps every 16th (<= 20000, more
+  // than a figure can show); the metrics are the whole run's (equal to a stored run's).
+  Scenario sc = *preset("pid-yaw");
+  sc.duration_s = 300;
+  sc.log_interval_s = 1e-3;
+  const Report r = scenarioReport(sc, "long", quietOptions());
+  std::size_t longest = 0;
+  for (const doc::Block& b : r.document.blocks)
+    for (const doc::Plot& p : b.figure.panels)
+      for (const doc::Series& s : p.series)
+        longest = std::max(longest, s.x.size());
+  EXPECT_GT(longest, 15000u);
+  EXPECT_LE(longest, 20001u);
+  Simulation stored(sc);
+  stored.run();
+  const Summary whole = summarize(stored, 0);
+  double sse = -1;
+  for (const AxisMetrics& a : whole.axes)
+    if (a.axis == "psi") sse = a.sse;
+  EXPECT_NE(doc::toHtml(r.document).find(">" + doc::formatNumber(sse) + "<"), std::string::npos);
+}
+
 TEST(ReportFiles, WrittenTogetherIntoAFolderThatIsCreated) {
   const fs::path dir = freshDir("write") / "nested";
   Scenario sc = *preset("pid-roll");

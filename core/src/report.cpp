@@ -56,16 +56,44 @@ struct Flight {
   double wall_s = 0;
 };
 
+/// What a report keeps of a run: every k-th logged row (at most kMaxRows, more than a figure can
+/// show) and the metrics computed on the fly, so memory stays bounded for any duration (a 1e6 s
+/// scenario included); the metrics are those of the whole run, bit for bit (metrics.h).
+class ReportSink : public SampleSink {
+ public:
+  static constexpr long kMaxRows = 20000;
+  ReportSink(const Scenario& sc, std::vector<Sample>& rows) : metrics(sc), rows_(rows) {
+    const double expected = sc.duration_s / sc.log_interval_s + 1;
+    stride_ = std::max<long>(1, static_cast<long>(std::ceil(expected / kMaxRows)));
+  }
+  void logged(const Sample& s) override {
+    if (n_++ % stride_ == 0) rows_.push_back(s);
+    last_ = s;
+  }
+  void metric(const Sample& s) override { metrics.add(s); }
+  /// The last row always closes the plot.
+  void finish() {
+    if (n_ > 0 && (n_ - 1) % stride_ != 0) rows_.push_back(last_);
+  }
+  MetricsAccumulator metrics;
+
+ private:
+  std::vector<Sample>& rows_;
+  long stride_ = 1, n_ = 0;
+  Sample last_{};
+};
+
 Flight fly(const Scenario& sc, std::string how) {
   Flight f;
   f.sc = sc;
   f.how = std::move(how);
+  ReportSink sink(sc, f.log);
   const auto t0 = Clock::now();
-  Simulation sim(sc);
+  Simulation sim(sc, &sink);
   sim.run();
   f.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  f.summary = summarize(sim, f.wall_s);
-  f.log = sim.log();
+  sink.finish();
+  f.summary = summarize(sim, sink.metrics, f.wall_s);
   return f;
 }
 
