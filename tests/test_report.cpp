@@ -6,7 +6,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <set>
 #include <sstream>
 
@@ -99,8 +98,13 @@ TEST(ThesisReport, CaptionsEveryFigureOfChapter5) {
   // Figures 5.2 to 5.46 are the simulations of §5.1-§5.3 (5.1 is the Simulink diagram).
   const std::string html = doc::toHtml(thesis().document);
   for (int n = 2; n <= 46; ++n) {
-    const std::regex fig("Figure 5\\." + std::to_string(n) + "[^0-9]");
-    EXPECT_TRUE(std::regex_search(html, fig)) << "Figure 5." << n;
+    // "Figure 5.N" not followed by a digit (5.4 is not 5.40).
+    const std::string fig = "Figure 5." + std::to_string(n);
+    bool found = false;
+    for (std::size_t at = html.find(fig); at != std::string::npos && !found;
+         at = html.find(fig, at + 1))
+      found = !std::isdigit(static_cast<unsigned char>(html[at + fig.size()]));
+    EXPECT_TRUE(found) << fig;
   }
   EXPECT_NE(html.find("Table 5.2, Height"), std::string::npos);
   EXPECT_NE(html.find("Corrections and choices"), std::string::npos);
@@ -183,15 +187,17 @@ TEST(ThesisReport, IsDeterministicAndThePdfIsWellFormed) {
         << "object " << i;
   }
   // Pages: the tree's count equals the page objects, and every content stream's length is right.
-  const std::regex count_re("/Type /Pages /Kids \\[[^\\]]*\\] /Count ([0-9]+)");
-  std::smatch m;
-  ASSERT_TRUE(std::regex_search(pdf, m, count_re));
+  const std::size_t tree = pdf.find("/Type /Pages /Kids [");
+  ASSERT_NE(tree, std::string::npos);
+  const std::size_t count_at = pdf.find("] /Count ", tree);
+  ASSERT_NE(count_at, std::string::npos);
+  const std::size_t count_pages = std::stoul(pdf.substr(count_at + 9));
   std::size_t pages = 0, pos = 0;
   while ((pos = pdf.find("/Type /Page /Parent", pos)) != std::string::npos) {
     ++pages;
     ++pos;
   }
-  EXPECT_EQ(std::to_string(pages), m[1].str());
+  EXPECT_EQ(pages, count_pages);
   EXPECT_GT(pages, 20u);
   pos = 0;
   while ((pos = pdf.find("<< /Length ", pos)) != std::string::npos) {
