@@ -44,6 +44,9 @@ target_link_libraries(test_fuzz_replay PRIVATE quadtrack_fuzz_harnesses)
 target_compile_definitions(test_fuzz_replay PRIVATE QUADTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Replaces the global operator new, so it gets an executable of its own.
 quadtrack_core_test(test_no_alloc test_no_alloc.cpp)
+# Its replacement operator delete frees what its operator new mallocs; once inlined (-O1 and up)
+# GCC 12 takes that for a mismatched new/free.
+target_compile_options(test_no_alloc PRIVATE -Wno-mismatched-new-delete)
 
 # The app binary as a smoke test: a short circle through the real command line.
 add_test(NAME app_smoke_headless_circle
