@@ -607,6 +607,11 @@ int runReport(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
       throw InputError({{"--out", o.out,
                          "is not a folder: --report writes report.html and report.pdf into a "
                          "folder (created when missing)"}});
+    fs::create_directories(dir, ec);
+    if (ec) throw InputError({{"--out", o.out, "cannot create the folder: " + ec.message()}});
+    for (const char* name : {"report.html", "report.pdf"})
+      if (std::string why = OutputTransaction::checkWritable((dir / name).string()); !why.empty())
+        throw InputError({{"--out", o.out, why}});
   }
   Report rep;
   if (o.report == "thesis") {

@@ -1145,11 +1145,9 @@ std::string writeReport(const Report& r, const std::string& dir) {
   std::error_code ec;
   const fs::path folder(dir);
   if (fs::exists(folder, ec) && !fs::is_directory(folder, ec))
-    return "--out " + dir +
-           ": is not a folder (the report writes report.html and report.pdf "
-           "into a folder)";
+    return "is not a folder (the report writes report.html and report.pdf into a folder)";
   fs::create_directories(folder, ec);
-  if (ec) return "--out " + dir + ": cannot create the folder: " + ec.message();
+  if (ec) return "cannot create the folder: " + ec.message();
   const std::string html = (folder / "report.html").string();
   const std::string pdf = (folder / "report.pdf").string();
   OutputTransaction tx;
