@@ -324,37 +324,43 @@ Scenario presetOrThrow(const std::string& name) {
 
 // ---- §5.1 ------------------------------------------------------------------------------------
 
-struct OpenLoopCase {
+/// One section of §5.1 or §5.2: its preset, its three two-panel figures and their captions.
+struct SectionCase {
   const char* preset;
   const char* section;
-  const char* command;                 // "Throttle"
+  const char* title;                   // the heading after the section number
+  const char* command;                 // §5.1: "Throttle command", the captions' "for the ..."
   std::array<const char*, 3> figures;  // "5.2", ...
   std::array<const char*, 3> pair_a;   // first panel of each figure
   std::array<const char*, 3> pair_b;   // second panel
 };
 
-const std::array<OpenLoopCase, 4> kOpenLoop = {{
+const std::array<SectionCase, 4> kOpenLoop = {{
     {"openloop-throttle",
      "5.1.1",
-     "Throttle",
+     "Throttle command",
+     "Throttle command",
      {"5.2", "5.3", "5.4"},
      {"z", "x", "y"},
      {"psi", "phi", "theta"}},
     {"openloop-roll",
      "5.1.2",
-     "Roll",
+     "Roll command",
+     "Roll command",
      {"5.5", "5.6", "5.7"},
      {"z", "y", "x"},
      {"psi", "phi", "theta"}},
     {"openloop-pitch",
      "5.1.3",
-     "Pitch",
+     "Pitch command",
+     "Pitch command",
      {"5.8", "5.9", "5.10"},
      {"z", "x", "y"},
      {"psi", "theta", "phi"}},
     {"openloop-yaw",
      "5.1.4",
-     "Yaw",
+     "Yaw command",
+     "Yaw command",
      {"5.11", "5.12", "5.13"},
      {"z", "x", "y"},
      {"psi", "theta", "phi"}},
@@ -366,7 +372,7 @@ std::string pairCaption(const char* figure, const std::string& a, const std::str
          (what.empty() ? "" : " for the " + what);
 }
 
-void openLoopClaims(const Flight& f, const OpenLoopCase& c, Claims& claims) {
+void openLoopClaims(const Flight& f, const SectionCase& c, Claims& claims) {
   const std::string s = c.section;
   const std::string figs = std::string(c.figures[0]) + "–" + c.figures[2];
   const double tiny = 1e-9;
@@ -424,49 +430,45 @@ void openLoopClaims(const Flight& f, const OpenLoopCase& c, Claims& claims) {
 
 // ---- §5.2 ------------------------------------------------------------------------------------
 
-struct PidCase {
-  const char* preset;
-  const char* section;
-  const char* title;
-  std::array<const char*, 3> figures;
-  std::array<const char*, 3> pair_a;
-  std::array<const char*, 3> pair_b;
-};
-
-const std::array<PidCase, 5> kPid = {{
+const std::array<SectionCase, 5> kPid = {{
     {"pid-altitude",
      "5.2.1",
      "Reaching a certain altitude z",
+     "",
      {"5.14", "5.15", "5.16"},
      {"z", "x", "y"},
      {"psi", "theta", "phi"}},
     {"pid-roll",
      "5.2.2",
      "Reaching a certain Euler angle φ",
+     "",
      {"5.17", "5.18", "5.19"},
      {"z", "x", "y"},
      {"psi", "theta", "phi"}},
     {"pid-pitch",
      "5.2.3",
      "Reaching a certain Euler angle θ",
+     "",
      {"5.20", "5.21", "5.22"},
      {"z", "x", "y"},
      {"psi", "theta", "phi"}},
     {"pid-yaw",
      "5.2.4",
      "Reaching a certain Euler angle ψ",
+     "",
      {"5.23", "5.24", "5.25"},
      {"z", "x", "y"},
      {"psi", "theta", "phi"}},
     {"pid-combined",
      "5.2.5",
      "Reaching a complex set of desired values",
+     "",
      {"5.26", "5.27", "5.28"},
      {"z", "x", "phi"},
      {"psi", "theta", "y"}},
 }};
 
-void pidClaims(const Flight& f, const PidCase& c, Claims& claims) {
+void pidClaims(const Flight& f, const SectionCase& c, Claims& claims) {
   const std::string s = c.section;
   const std::string figs = std::string(c.figures[0]) + "–" + c.figures[2];
   const Scenario& sc = f.sc;
@@ -571,6 +573,17 @@ void trackingClaims(const Flight& f, const std::string& s, const std::string& fi
   const double psi = maxAbs(f, ix::psi);
   claims.add(s, figs, "Angle ψ remains close to its reference value (0) during the simulation",
              "max |ψ| ≤ 0.01 rad", num(psi, 3) + " rad", psi <= 0.01);
+}
+
+/// A §5.1 or §5.2 section: its heading, its three figures and its claims.
+void sectionFigures(doc::Document& d, const Flight& f, const SectionCase& c, const Claims& claims) {
+  d.heading(2, std::string(c.section) + " " + c.title);
+  for (std::size_t k = 0; k < 3; ++k)
+    d.figure(pairFigure(f, pairCaption(c.figures[k], c.pair_a[k], c.pair_b[k], c.command),
+                        c.pair_a[k], c.pair_b[k]));
+  Table t = claims.table(c.section);
+  t.caption = std::string("Claims of §") + c.section;
+  d.table(std::move(t));
 }
 
 // ---- Table 5.2 -------------------------------------------------------------------------------
@@ -887,12 +900,12 @@ Report thesisReport(const ReportOptions& o) {
       "chapter's claims checked, and the Table 5.2 study.";
 
   // §5.1 to §5.3: every flight first (the claims summary goes at the top).
-  for (const OpenLoopCase& c : kOpenLoop) {
+  for (const SectionCase& c : kOpenLoop) {
     progress(o, std::string("§") + c.section + " " + c.preset);
     flights.push_back(fly(presetOrThrow(c.preset), std::string("preset ") + c.preset));
     openLoopClaims(flights.back(), c, claims);
   }
-  for (const PidCase& c : kPid) {
+  for (const SectionCase& c : kPid) {
     progress(o, std::string("§") + c.section + " " + c.preset);
     flights.push_back(fly(presetOrThrow(c.preset), std::string("preset ") + c.preset));
     pidClaims(flights.back(), c, claims);
@@ -940,40 +953,16 @@ Report thesisReport(const ReportOptions& o) {
       "integrator is the Dormand-Prince 5(4) pair of ode45. Throttle: all four at 250 rad/s. "
       "Roll: Ω2 = 211, Ω4 = 215 rad/s, Ω1 = Ω3 at hover. Pitch: Ω1 = 210, Ω3 = 216 rad/s. "
       "Yaw: Ω1 = Ω3 = 211, Ω2 = Ω4 = 215 rad/s.");
-  for (std::size_t i = 0; i < kOpenLoop.size(); ++i) {
-    const OpenLoopCase& c = kOpenLoop[i];
-    const Flight& f = flights[i];
-    d.heading(2, std::string(c.section) + " " + c.command + " command");
-    for (int k = 0; k < 3; ++k)
-      d.figure(pairFigure(
-          f,
-          pairCaption(c.figures[static_cast<std::size_t>(k)], c.pair_a[static_cast<std::size_t>(k)],
-                      c.pair_b[static_cast<std::size_t>(k)], std::string(c.command) + " command"),
-          c.pair_a[static_cast<std::size_t>(k)], c.pair_b[static_cast<std::size_t>(k)]));
-    Table t = claims.table(c.section);
-    t.caption = std::string("Claims of §") + c.section;
-    d.table(std::move(t));
-  }
+  for (std::size_t i = 0; i < kOpenLoop.size(); ++i)
+    sectionFigures(d, flights[i], kOpenLoop[i], claims);
 
   // §5.2
   d.heading(1, "5.2 Closed loop simulations using PID controllers");
   d.paragraph(
       "Four PID loops (z, φ, θ, ψ) in Simulink's parallel form P + I/s + D N s/(s + N), sampled "
       "every 1 ms, with Table 5.2's last row; every run starts hovering at z = 1 m.");
-  for (std::size_t i = 0; i < kPid.size(); ++i) {
-    const PidCase& c = kPid[i];
-    const Flight& f = flights[4 + i];
-    d.heading(2, std::string(c.section) + " " + c.title);
-    for (int k = 0; k < 3; ++k)
-      d.figure(pairFigure(
-          f,
-          pairCaption(c.figures[static_cast<std::size_t>(k)], c.pair_a[static_cast<std::size_t>(k)],
-                      c.pair_b[static_cast<std::size_t>(k)], ""),
-          c.pair_a[static_cast<std::size_t>(k)], c.pair_b[static_cast<std::size_t>(k)]));
-    Table t = claims.table(c.section);
-    t.caption = std::string("Claims of §") + c.section;
-    d.table(std::move(t));
-  }
+  for (std::size_t i = 0; i < kPid.size(); ++i)
+    sectionFigures(d, flights[4 + i], kPid[i], claims);
   table52(d, o, derived, rep.runs);
 
   // §5.3
