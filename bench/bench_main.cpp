@@ -292,6 +292,7 @@ int main(int argc, char** argv) {
   {
     // The whole process, as a user starts it (dynamic loading, parsing, the run, the file).
     const std::string csv = "/tmp/quadtrack_bench_" + std::to_string(::getpid()) + ".csv";
+    const std::string shm_csv = "/dev/shm/quadtrack_bench_" + std::to_string(::getpid()) + ".csv";
     struct Job {
       const char* label;
       std::vector<std::string> args;
@@ -301,17 +302,28 @@ int main(int argc, char** argv) {
         {"--headless, no output", {"--headless", "--scenario", name}},
         {"--headless --csv (log 0.01 s)", {"--headless", "--scenario", name, "--csv", csv}},
         {"--headless --csv (log 0.001 s)",
-         {"--headless", "--scenario", name, "--set", "log_interval=0.001", "--csv", csv}}};
+         {"--headless", "--scenario", name, "--set", "log_interval=0.001", "--csv", csv}},
+        // The same two to a RAM file system: the CPU's share without the disk's (the commit's
+        // fsync waits for 10x the bytes to reach the disk above).
+        {"--csv to tmpfs (log 0.01 s)", {"--headless", "--scenario", name, "--csv", shm_csv}},
+        {"--csv to tmpfs (log 0.001 s)",
+         {"--headless", "--scenario", name, "--set", "log_interval=0.001", "--csv", shm_csv}}};
+    const bool shm = ::access("/dev/shm", W_OK) == 0;
     std::printf("\nprocess wall time (%s), median of 15, interleaved\n", QUADTRACK_BINARY);
     std::vector<std::vector<double>> t(jobs.size());
+    const std::size_t n_jobs = shm ? jobs.size() : 4;
     for (int r = 0; r < 15; ++r)
-      for (std::size_t j = 0; j < jobs.size(); ++j)
+      for (std::size_t j = 0; j < n_jobs; ++j)
         t[j].push_back(processMs(jobs[j].args));
-    for (std::size_t j = 0; j < jobs.size(); ++j)
+    for (std::size_t j = 0; j < n_jobs; ++j)
       std::printf("  %-34s %7.1f ms\n", jobs[j].label, percentile(t[j], 0.5));
-    std::printf("  log 0.001 s / log 0.01 s: %.2fx (10x the rows)\n",
+    std::printf("  log 0.001 s / log 0.01 s: %.2fx on disk (10x the rows)",
                 percentile(t[3], 0.5) / percentile(t[2], 0.5));
+    if (shm)
+      std::printf(", %.2fx to tmpfs (goal <= 1.3x)", percentile(t[5], 0.5) / percentile(t[4], 0.5));
+    std::printf("\n");
     std::remove(csv.c_str());
+    std::remove(shm_csv.c_str());
   }
 #endif
 

@@ -22,6 +22,7 @@
 #include "command_line.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
 
 using namespace quadtrack;
 namespace fs = std::filesystem;
@@ -594,6 +595,27 @@ TEST(Outputs, TheCsvStreamsToStdoutWithADashAndEqualsTheFile) {
             std::string::npos)
       << both.err;
   EXPECT_TRUE(both.out.empty());
+}
+
+TEST(Outputs, TheStreamedCsvFormattedInParallelEqualsTheSequentialOne) {
+  // The headless CSV is formatted by several threads, a batch each, and written in batch
+  // order (cli.cpp, CsvWriter). At log_interval = 0.001 the 20 s roll step makes 20001 rows:
+  // ~80 batches over the formatters and ~10 writes of 1 MB, so any batch out of order, lost
+  // or doubled shows as a byte difference against the one-thread format of the stored run.
+  const fs::path d = tempDir();
+  const CliResult r =
+      cli({"--headless", "--scenario", "pid-roll", "--set", "log_interval=0.001", "--csv",
+           (d / "roll.csv").string(), "--summary", (d / "s.json").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  Scenario sc = *preset("pid-roll");
+  sc.log_interval_s = 0.001;
+  Simulation sim(sc);
+  sim.run();
+  ASSERT_EQ(sim.log().size(), 20001u);
+  const std::string sequential = samplesToCsv(sim.log(), CsvColumns::forRun(sc));
+  const std::string streamed = readFile(d / "roll.csv");
+  EXPECT_EQ(streamed.size(), sequential.size());
+  EXPECT_TRUE(streamed == sequential) << "the streamed CSV differs from the sequential format";
 }
 
 TEST(Formatting, NumbersForPeopleHaveAtMostSixSignificantDigits) {

@@ -370,29 +370,47 @@ double freeSpace(const std::string& path) {
   return ec ? INFINITY : static_cast<double>(info.available);
 }
 
-/// Formats and writes the rows of a streamed run on a second thread, while the simulation goes
-/// on: batches of samples come in order through a short queue (at most kMaxBatches wait, so
-/// memory stays bounded when the disk is slower than the simulation) and leave as ~1 MB writes.
-/// The bytes are exactly those of the sequential loop. A write error stops the writer; the
-/// producer sees it at its next batch and at finish().
+/// How many threads format a streamed CSV: one per core, at most 4 (beyond that the file
+/// write sets the pace).
+int csvFormatters() {
+  return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
+}
+
+/// Formats and writes the rows of a streamed run on other threads while the simulation goes
+/// on. Batches of samples come in order through a short queue (at most kMaxBatches wait, so
+/// memory stays bounded when the disk is slower than the simulation); up to kFormatters
+/// threads format a batch each, and each formatted batch is handed to the file in batch order
+/// (a batch waits for its turn), gathered into writes of about 1 MB. The bytes are exactly
+/// those of the sequential loop. Formatting a row (27+ shortest round-trip numbers, ~1 us)
+/// costs more than simulating it at log_interval = 0.001, so one formatter would set the pace;
+/// with two the run's work spreads over both cores once the simulation is done. A write error
+/// stops the writers; the producer sees it at its next batch and at finish().
 class CsvWriter {
  public:
   using Write = std::function<std::string(const std::string&)>;
-  CsvWriter(Write write, const CsvColumns& columns)
-      : write_(std::move(write)), columns_(columns), thread_([this] { loop(); }) {}
+  CsvWriter(Write write, const CsvColumns& columns, int formatters)
+      : write_(std::move(write)), columns_(columns), pending_(csvHeader(columns_) + "\n") {
+    pending_.reserve(2 * kWriteBytes);
+    for (int i = 0; i < std::max(1, formatters); ++i)
+      threads_.emplace_back([this] { loop(); });
+  }
   ~CsvWriter() { finish(); }
-  /// Hands a batch over (swapped out: `rows` comes back empty, with its capacity). Returns the
-  /// write error so far (empty while all is well).
+  CsvWriter(const CsvWriter&) = delete;
+  CsvWriter& operator=(const CsvWriter&) = delete;
+  /// Hands a batch over (swapped out: `rows` comes back empty, with a drained batch's
+  /// capacity when one is spare). Returns the write error so far (empty while all is well).
   std::string push(std::vector<Sample>& rows) {
     std::unique_lock lock(m_);
     room_.wait(lock, [&] { return queue_.size() < kMaxBatches || !error_.empty(); });
     if (!error_.empty()) return error_;
-    queue_.emplace_back();
-    queue_.back().swap(rows);
-    if (!spare_.empty()) {  // reuse a drained batch's memory
+    queue_.push_back({next_in_++, {}});
+    const std::size_t capacity = rows.capacity();
+    queue_.back().rows.swap(rows);
+    if (!spare_.empty()) {
       rows.swap(spare_.back());
       spare_.pop_back();
     }
+    rows.reserve(capacity);  // no regrowth (and no fresh pages) while the batch fills
     work_.notify_one();
     return {};
   }
@@ -400,59 +418,79 @@ class CsvWriter {
   std::string finish() {
     {
       const std::lock_guard lock(m_);
+      if (done_) return error_;
       done_ = true;
     }
-    work_.notify_one();
-    if (thread_.joinable()) thread_.join();
+    work_.notify_all();
+    for (std::thread& t : threads_)
+      if (t.joinable()) t.join();
+    if (error_.empty() && !pending_.empty()) {
+      std::string why = write_(pending_);
+      pending_.clear();
+      if (!why.empty()) error_ = std::move(why);
+    }
     return error_;
   }
 
  private:
   static constexpr std::size_t kMaxBatches = 4;
+  static constexpr std::size_t kWriteBytes = 1u << 20;
+  struct Batch {
+    long seq;
+    std::vector<Sample> rows;
+  };
   void loop() {
-    std::string chunk = csvHeader(columns_) + "\n";
-    chunk.reserve((1u << 20) + (1u << 16));
-    auto flush = [&] {
-      std::string why = write_(chunk);
-      chunk.clear();
-      if (!why.empty()) {
-        const std::lock_guard lock(m_);
-        error_ = std::move(why);
-        room_.notify_all();
-        return false;
-      }
-      return true;
-    };
+    std::string text;  // this thread's formatted batch, its capacity reused
+    text.reserve(kWriteBytes / 2);
     for (;;) {
-      std::vector<Sample> batch;
+      Batch batch;
       {
         std::unique_lock lock(m_);
-        work_.wait(lock, [&] { return !queue_.empty() || done_; });
-        if (queue_.empty()) break;  // done and drained
-        batch.swap(queue_.front());
+        work_.wait(lock, [&] { return !queue_.empty() || done_ || !error_.empty(); });
+        if (!error_.empty() || queue_.empty()) return;  // failed, or done and drained
+        batch = std::move(queue_.front());
         queue_.pop_front();
         room_.notify_one();
       }
-      for (const Sample& smp : batch)
-        appendCsvRow(chunk, smp, columns_);
-      batch.clear();
-      {
-        const std::lock_guard lock(m_);
-        spare_.push_back(std::move(batch));
+      text.clear();
+      for (const Sample& smp : batch.rows)
+        appendCsvRow(text, smp, columns_);
+      batch.rows.clear();
+      std::unique_lock lock(m_);
+      spare_.push_back(std::move(batch.rows));
+      // Its turn: the batches before it are in the file (or in pending_).
+      turn_.wait(lock, [&] { return next_out_ == batch.seq || !error_.empty(); });
+      if (!error_.empty()) return;
+      // Only the thread whose turn it is touches pending_ and the file, so they are written
+      // outside the lock; the next batch's thread waits for next_out_.
+      lock.unlock();
+      pending_ += text;
+      std::string why;
+      if (pending_.size() >= kWriteBytes) {
+        why = write_(pending_);
+        pending_.clear();
       }
-      if (chunk.size() >= (1u << 20) && !flush()) return;
+      lock.lock();
+      if (!why.empty()) {
+        error_ = std::move(why);
+        room_.notify_all();
+        work_.notify_all();
+      }
+      ++next_out_;
+      turn_.notify_all();
     }
-    flush();
   }
   Write write_;
   CsvColumns columns_;
+  std::string pending_;  // formatted rows not yet written (header first)
   std::mutex m_;
-  std::condition_variable work_, room_;
-  std::deque<std::vector<Sample>> queue_;
+  std::condition_variable work_, room_, turn_;
+  std::deque<Batch> queue_;
   std::vector<std::vector<Sample>> spare_;
   std::string error_;
+  long next_in_ = 0, next_out_ = 0;
   bool done_ = false;
-  std::thread thread_;  // last: started once the members above exist
+  std::vector<std::thread> threads_;  // last: started once the members above exist
 };
 
 /// One scenario, streamed: the CSV goes to its staged file in chunks (to stdout for "-") and the
@@ -527,13 +565,16 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
           }
           return files.append(csv_handle, chunk);
         },
-        CsvColumns::forRun(sc));
+        CsvColumns::forRun(sc), csvFormatters());
   auto failed = [&](const std::string& why) {
     throw InputError({{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
   };
-  // Batches of one second of controller ticks: the timed part is the simulation loop alone.
-  const long chunk_ticks =
-      std::max(1L, static_cast<long>(std::lround(1.0 / sc.controllerPeriod())));
+  // Batches of about 256 rows, at most one second of controller ticks: small enough to stay in
+  // the cache on their way to the formatters (fresh pages cost more than the copy), large
+  // enough that handing them over is rare. The timed part is the simulation loop alone.
+  const double ticks_per_second = 1.0 / sc.controllerPeriod();
+  const long chunk_ticks = std::max(
+      1L, std::lround(std::min(ticks_per_second, 256 * sc.log_interval_s * ticks_per_second)));
   stream.rows.reserve(static_cast<std::size_t>(chunk_ticks) + 2);
   double wall = 0;
   while (sim.status() == RunStatus::kRunning) {
