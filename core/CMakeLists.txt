@@ -68,6 +68,7 @@ add_library(quadtrack_core STATIC
   src/environment.cpp
   src/plant.cpp
   src/qp.cpp
+  src/nmpc.cpp
   src/analysis.cpp
   src/montecarlo.cpp
   src/pid.cpp

@@ -311,7 +311,13 @@ TEST(StreamedRun, GivesTheStoredRunsRowsAndMetricsBitForBit) {
     EXPECT_TRUE(streamed.metricSamples().empty());
     EXPECT_EQ(streamed.status(), stored.status());
     EXPECT_EQ(samplesToCsv(sink.rows), samplesToCsv(stored.log()));
-    EXPECT_EQ(summaryToJson(summarize(streamed, sink.metrics, 0), sc.name),
-              summaryToJson(summarize(stored, 0), sc.name));
+    // Every number but the wall times of the controller's samples (timing, not results).
+    auto untimed = [](Summary s) {
+      s.sample_p50_us = s.sample_p99_us = s.sample_max_us = 0;
+      s.qp_solve_p50_us = s.qp_solve_p99_us = s.qp_solve_max_us = 0;
+      return s;
+    };
+    EXPECT_EQ(summaryToJson(untimed(summarize(streamed, sink.metrics, 0)), sc.name),
+              summaryToJson(untimed(summarize(stored, 0)), sc.name));
   }
 }

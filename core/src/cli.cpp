@@ -504,9 +504,10 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
   if (o.predictions == "-")
     throw InputError(
         {{"--predictions", "-", "must be a file (stdout holds the summary or the CSV)"}});
-  if (!o.predictions.empty() && sc.controller != ControllerType::kMpc)
+  if (!o.predictions.empty() && sc.controller != ControllerType::kMpc &&
+      sc.controller != ControllerType::kNmpc)
     throw InputError({{"--predictions", o.predictions,
-                       std::string("needs controller = mpc (the E-SSPC predicts; this scenario's "
+                       std::string("needs controller = mpc or nmpc (they predict; this scenario's "
                                    "controller is ") +
                            toString(sc.controller) + ")"}});
   const bool csv_file = !o.csv.empty() && o.csv != "-";

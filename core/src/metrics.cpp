@@ -59,6 +59,10 @@ Summary summarize(const Simulation& sim, const MetricsAccumulator& metrics, doub
   out.qp_solve_p50_us = qt.quantileNs(0.5) * 1e-3;
   out.qp_solve_p99_us = qt.quantileNs(0.99) * 1e-3;
   out.qp_solve_max_us = qt.maxNs() * 1e-3;
+  const LatencyHistogram& smp = sim.sampleTimes();
+  out.sample_p50_us = smp.quantileNs(0.5) * 1e-3;
+  out.sample_p99_us = smp.quantileNs(0.99) * 1e-3;
+  out.sample_max_us = smp.maxNs() * 1e-3;
   out.constraint_active_fraction =
       cc.mpc_steps > 0 ? static_cast<double>(cc.constraint_active_samples) / cc.mpc_steps : 0;
   const IntegratorStats st = sim.integratorStats();
@@ -203,6 +207,9 @@ std::string summaryToJson(const Summary& s, const std::string& scenario_name) {
   j["time_to_track_s"] = opt(s.time_to_track_s);
   j["control_effort"] = s.control_effort;
   j["mpc_steps"] = s.mpc_steps;
+  if (s.mpc_steps > 0)
+    j["sample_time_us"] = {
+        {"p50", s.sample_p50_us}, {"p99", s.sample_p99_us}, {"max", s.sample_max_us}};
   j["rotor_clamp_count"] = s.rotor_clamp_count;
   j["asin_clip_count"] = s.asin_clips;
   j["tilt_limit_count"] = s.tilt_limited;

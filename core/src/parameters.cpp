@@ -247,11 +247,13 @@ std::vector<ParamSpec> buildRegistry() {
           std::vector<std::pair<std::string, ControllerType>>{
               {"open_loop", ControllerType::kOpenLoop},
               {"pid", ControllerType::kPid},
-              {"mpc", ControllerType::kMpc}})
+              {"mpc", ControllerType::kMpc},
+              {"nmpc", ControllerType::kNmpc}})
           .required()
           .update(U::kNeedsReset)
           .label("Controller")
-          .help("E-SSPC + PD attitude (§4.2), PID set point (§3) or open loop (§5.1)."));
+          .help("E-SSPC + PD attitude (§4.2), nonlinear MPC on the full model (§16 of "
+                "docs/model.md), PID set point (§3) or open loop (§5.1)."));
   add(real(
           "duration", [](auto& s) -> auto& { return s.duration_s; })
           .unit("s")
@@ -849,6 +851,115 @@ std::vector<ParamSpec> buildRegistry() {
   pidLoop(
       r, "attitude.yaw", "yaw", [](auto& s) -> auto& { return s.attitude.yaw; }, false);
 
+  // Nonlinear MPC on the full model (docs/model.md §16).
+  add(real(
+          "nmpc.dt", [](auto& s) -> auto& { return s.nmpc.dt_s; })
+          .unit("s")
+          .range(1e-3, 1.0)
+          .slider(0.01, 0.2, true)
+          .tunable()
+          .update(U::kRebuildController)
+          .label("Sample time Δt")
+          .help("Sample time and shooting interval; a multiple of attitude.period."));
+  add(integer(
+          "nmpc.horizon", [](auto& s) -> auto& { return s.nmpc.horizon; })
+          .range(1, 200)
+          .slider(2, 60)
+          .update(U::kRebuildController)
+          .label("Horizon N")
+          .help("Intervals of Δt predicted by the full model."));
+  add(integer(
+          "nmpc.rk4_steps", [](auto& s) -> auto& { return s.nmpc.rk4_steps; })
+          .range(1, 50)
+          .slider(1, 8)
+          .update(U::kRebuildController)
+          .label("RK4 steps per Δt")
+          .help("Of the prediction model's discretisation."));
+  auto nweight = [&](const char* key, auto acc, const char* label,
+                     std::vector<std::string> elements, const char* help, bool positive) {
+    Decl d = real(std::string("nmpc.") + key, acc);
+    if (positive)
+      d.positive();
+    else
+      d.nonNegative();
+    add(d.slider(0.01, 1000, true)
+            .tunable()
+            .update(U::kRebuildController)
+            .label(label, std::move(elements))
+            .help(help));
+  };
+  nweight(
+      "Q_position", [](auto& s) -> auto& { return s.nmpc.Q_position; }, "Q position", xyz,
+      "Per step, on the position error.", false);
+  nweight(
+      "Q_velocity", [](auto& s) -> auto& { return s.nmpc.Q_velocity; }, "Q velocity",
+      {"ẋ", "ẏ", "ż"}, "Per step, on the velocity error.", false);
+  nweight(
+      "Q_attitude", [](auto& s) -> auto& { return s.nmpc.Q_attitude; }, "Q attitude", euler,
+      "Per step, on φ, θ (reference 0) and ψ − ψ_r.", false);
+  nweight(
+      "Q_rates", [](auto& s) -> auto& { return s.nmpc.Q_rates; }, "Q rates", {"φ̇", "θ̇", "ψ̇"},
+      "Per step, on the Euler rates (reference 0).", false);
+  nweight(
+      "R_input", [](auto& s) -> auto& { return s.nmpc.R_input; }, "R input", {},
+      "Per move and rotor, on Ω²/Ω_H² minus the thrust feed-forward; > 0.", true);
+  nweight(
+      "terminal_factor", [](auto& s) -> auto& { return s.nmpc.terminal_factor; }, "Terminal factor",
+      {}, "The last step's weight is this times Q.", false);
+  add(integer(
+          "nmpc.max_iterations", [](auto& s) -> auto& { return s.nmpc.max_iterations; })
+          .range(1, 100)
+          .slider(1, 20)
+          .update(U::kRebuildController)
+          .label("SQP iterations")
+          .help("1: real-time iteration (one Gauss-Newton step per sample); more: iterate until "
+                "the moves change by less than the tolerance."));
+  add(real(
+          "nmpc.tolerance", [](auto& s) -> auto& { return s.nmpc.tolerance; })
+          .range(0, 1)
+          .openBelow()
+          .slider(1e-12, 1e-2, true)
+          .update(U::kRebuildController)
+          .label("SQP tolerance")
+          .help("Largest change of a normalised move that ends the iterations."));
+  add(choice(
+          "nmpc.constraints.enabled", [](auto& s) -> auto& { return s.nmpc.constraints.enabled; },
+          std::vector<std::pair<std::string, bool>>{{"false", false}, {"true", true}})
+          .update(U::kRebuildController)
+          .label("State constraints")
+          .help("true: the tilt, floor and thrust-rate bounds below act on the predicted "
+                "trajectory; the rotor-speed limits always do."));
+  add(real(
+          "nmpc.constraints.tilt", [](auto& s) -> auto& { return s.nmpc.constraints.tilt_rad; })
+          .unit("rad")
+          .range(0, kPi / 2)
+          .openBelow()
+          .openAbove()
+          .noneAllowed()
+          .slider(0.05, 1.5, false)
+          .update(U::kRebuildController)
+          .label("Tilt bound")
+          .help("|φ|, |θ| of the predicted states."));
+  add(real(
+          "nmpc.constraints.move_rate",
+          [](auto& s) -> auto& { return s.nmpc.constraints.move_rate[0]; })
+          .unit("N per sample")
+          .positive()
+          .noneAllowed()
+          .slider(0.01, 10, true)
+          .update(U::kRebuildController)
+          .label("Thrust rate")
+          .help("Largest change of U1 from one move to the next; \"none\" for no bound."));
+  add(real(
+          "nmpc.constraints.z_min", [](auto& s) -> auto& { return s.nmpc.constraints.z_min_m; })
+          .unit("m")
+          .finite()
+          .noneAllowed()
+          .slider(-5, 20)
+          .update(U::kRebuildController)
+          .label("Height floor z_min")
+          .help("Hard floor on the predicted height; \"none\"."));
+
   // Initial state: where the run starts (only t = 0 reads it).
   add(real(
           "initial_state.position", [](auto& s) -> auto& { return s.initial_state.position_m; })
@@ -1311,7 +1422,8 @@ std::vector<ParamRef> tunableParams(const Scenario& s, bool with_plant) {
     const bool controller =
         p.tunable && ((s.controller == ControllerType::kPid && under(p.path, "pid.")) ||
                       (s.controller == ControllerType::kMpc &&
-                       (under(p.path, "mpc.") || under(p.path, "attitude."))));
+                       (under(p.path, "mpc.") || under(p.path, "attitude."))) ||
+                      (s.controller == ControllerType::kNmpc && under(p.path, "nmpc.")));
     // Robustness: the vehicle, the simulated vehicle alone (plant.*: mismatch, the controllers
     // keep `vehicle`), and the constant wind.
     const bool plant = with_plant && ((under(p.path, "vehicle.") && p.path != "vehicle.gravity") ||

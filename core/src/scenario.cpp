@@ -287,6 +287,10 @@ Issues crossFieldIssues(const Scenario& s) {
   if (std::isfinite(m.dt_s) && m.dt_s > 0 && std::isfinite(Ta) && Ta > 0 && !isMultiple(m.dt_s, Ta))
     c.fail("mpc.dt", formatNumber(m.dt_s),
            "must be an integer multiple of attitude.period = " + formatNumber(Ta) + " s");
+  const double nd = s.nmpc.dt_s;
+  if (std::isfinite(nd) && nd > 0 && std::isfinite(Ta) && Ta > 0 && !isMultiple(nd, Ta))
+    c.fail("nmpc.dt", formatNumber(nd),
+           "must be an integer multiple of attitude.period = " + formatNumber(Ta) + " s");
   const double Ts = s.controllerPeriod();
   if (std::isfinite(Ts) && Ts > 0) {
     const double Tt = s.environment.turbulence.sample_time_s;
@@ -487,6 +491,8 @@ const char* toString(ControllerType c) {
       return "pid";
     case ControllerType::kMpc:
       return "mpc";
+    case ControllerType::kNmpc:
+      return "nmpc";
   }
   return "?";
 }
@@ -505,6 +511,7 @@ double Scenario::controllerPeriod() const {
     case ControllerType::kPid:
       return pid.period_s;
     case ControllerType::kMpc:
+    case ControllerType::kNmpc:
       return attitude.period_s;
   }
   return attitude.period_s;

@@ -67,7 +67,7 @@ void System::buildPlant() {
 
 void System::build() {
   Ts_ = sc_.controllerPeriod();
-  n_mpc_ = ratio(sc_.mpc.dt_s, Ts_);
+  n_mpc_ = ratio(sc_.controller == ControllerType::kNmpc ? sc_.nmpc.dt_s : sc_.mpc.dt_s, Ts_);
   buildPlant();
   switch (sc_.controller) {
     case ControllerType::kPid:
@@ -75,6 +75,9 @@ void System::build() {
       break;
     case ControllerType::kMpc:
       mpc_.configure(sc_.mpc, sc_.attitude, sc_.vehicle);
+      break;
+    case ControllerType::kNmpc:
+      nmpc_.configure(sc_.nmpc, sc_.vehicle);
       break;
     case ControllerType::kOpenLoop:
       break;
@@ -200,10 +203,14 @@ void Simulation::reset() {
   predictions_.clear();
   last_mpc_ns_ = 0;
   qp_times_.clear();
+  sample_times_.clear();
   if (!sink_) {
     log_.reserve(rows_expected_ + 1);
     if (!same_grid_) metric_log_.reserve(metric_rows_expected_ + 1);
-    mpc_ns_.reserve(static_cast<std::size_t>(sc.duration_s / sc.mpc.dt_s) + 2);
+    mpc_ns_.reserve(
+        static_cast<std::size_t>(
+            sc.duration_s / (sc.controller == ControllerType::kNmpc ? sc.nmpc.dt_s : sc.mpc.dt_s)) +
+        2);
   }
 }
 
@@ -387,6 +394,7 @@ void Simulation::tick() {
         const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count();
         ctx_.mpc.held.solve_time_ns = ns;
         last_mpc_ns_ = ns;
+        sample_times_.add(ns);
         if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
         for (const double qp_ns : ctx_.mpc.qp_ns)
           if (qp_ns >= 0) qp_times_.add(qp_ns);
@@ -399,6 +407,30 @@ void Simulation::tick() {
         }
       }
       out = sys_.mpc().attitudeSample(y, ref, ctx_.mpc);
+      ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.
+      break;
+    case ControllerType::kNmpc:
+      // 2. The NMPC's first move, held (zero-order hold) until its next sample.
+      if (ctx_.k % sys_.mpcRatio() == 0) {
+        const auto t0 = std::chrono::steady_clock::now();
+        sys_.nmpc().sample(y, ctx_.t, sc.reference, ctx_.nmpc, ctx_.counters,
+                           keep_predictions_ ? &prediction_ : nullptr);
+        const double ns =
+            std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+        last_mpc_ns_ = ns;
+        sample_times_.add(ns);
+        if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
+        for (int i = 0; i < std::min(ctx_.nmpc.stats.iterations, 8); ++i)
+          qp_times_.add(ctx_.nmpc.stats.qp_ns[i]);
+        if (keep_predictions_) {
+          prediction_.solve_ns = ns;
+          if (sink_)
+            sink_->predicted(prediction_);
+          else
+            predictions_.push_back(prediction_);
+        }
+      }
+      out = sys_.nmpc().hold(ref, ctx_.nmpc);
       ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.
       break;
   }
@@ -491,7 +523,7 @@ void Simulation::checkDivergence() {
   const ReferenceSample& r = referenceNow();
   const Eigen::Vector3d p(x[ix::x], x[ix::y], x[ix::z]);
   const double dist =
-      sc.controller == ControllerType::kMpc ? (p - r.pos_m).norm() : std::abs(p.z() - r.pos_m.z());
+      sc.controller == ControllerType::kPid ? std::abs(p.z() - r.pos_m.z()) : (p - r.pos_m).norm();
   if (dist > sc.divergence.max_distance_m)
     diverge("distance from the reference " + formatDisplay(dist) +
             " m exceeds divergence.max_distance = " + formatDisplay(sc.divergence.max_distance_m) +

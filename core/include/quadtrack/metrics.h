@@ -51,6 +51,8 @@ struct Summary {
   long qp_solved = 0, qp_iteration_limit = 0, qp_infeasible = 0, qp_softened = 0;
   /// QP solve wall time [us]: median, 99th percentile and maximum (timing: varies run to run).
   double qp_solve_p50_us = 0, qp_solve_p99_us = 0, qp_solve_max_us = 0;
+  /// Wall time of the predictive controller's samples (E-SSPC or NMPC) [us].
+  double sample_p50_us = 0, sample_p99_us = 0, sample_max_us = 0;
   double constraint_active_fraction = 0;  ///< MPC samples with a binding constraint / all
   long integrator_steps = 0;
   long integrator_rejected = 0;

@@ -12,13 +12,14 @@
 
 #include "quadtrack/controllers.h"
 #include "quadtrack/integrator.h"
+#include "quadtrack/nmpc.h"
 #include "quadtrack/parameters.h"
 #include "quadtrack/reference.h"
 #include "quadtrack/vehicle.h"
 
 namespace quadtrack {
 
-enum class ControllerType { kOpenLoop, kPid, kMpc };
+enum class ControllerType { kOpenLoop, kPid, kMpc, kNmpc };
 const char* toString(ControllerType c);
 
 struct InitialState {
@@ -114,6 +115,7 @@ struct Scenario {
   PidSetpointSettings pid;
   MpcSettings mpc;
   AttitudeSettings attitude;
+  NmpcSettings nmpc;  ///< controller "nmpc" (docs/model.md §16)
   InitialState initial_state;
   DivergenceSettings divergence;
   EnvironmentSettings environment;
@@ -132,7 +134,8 @@ struct Scenario {
   Issues validate(bool with_events = true) const;
   /// The events ordered by time (stable: events at one instant keep their order).
   std::vector<ScenarioEvent> eventsByTime() const;
-  /// The controller's base sample time: pid.period, attitude.period or open_loop.period.
+  /// The controller's base sample time: pid.period, attitude.period (mpc, and nmpc, whose
+  /// held move is applied on that grid) or open_loop.period.
   double controllerPeriod() const;
   /// The simulated vehicle: `vehicle` with the numbers `plant` sets.
   VehicleParams plantVehicle() const;

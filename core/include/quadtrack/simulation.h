@@ -91,11 +91,13 @@ class System {
 
   const Scenario& scenario() const { return sc_; }
   double Ts() const { return Ts_; }
+  /// Controller ticks per sample of the predictive controller in use (mpc.dt or nmpc.dt).
   long mpcRatio() const { return n_mpc_; }
   /// Of the simulated vehicle (plantVehicle()).
   const RigidBodyCoefficients& coefficients() const { return coeffs_; }
   const PidSetpointController& pid() const { return pid_; }
   const MpcController& mpc() const { return mpc_; }
+  const NmpcController& nmpc() const { return nmpc_; }
   /// The simulated vehicle: the scenario's vehicle with its plant overrides.
   const VehicleParams& plantVehicle() const { return plant_; }
   /// Scenario::idealPlant() of the description in force.
@@ -114,6 +116,7 @@ class System {
   RigidBodyCoefficients coeffs_{VehicleParams{}};
   PidSetpointController pid_;
   MpcController mpc_;
+  NmpcController nmpc_;
 };
 
 /// The mutable state of one run.
@@ -123,6 +126,7 @@ struct Context {
   State x = State::Zero();
   PidSetpointMemory pid;
   MpcMemory mpc;
+  NmpcMemory nmpc;
   ControlOutput held_out;    ///< what the controllers commanded at the last tick
   RotorCommand held_rotors;  ///< rotor speeds held over the current interval
   ControlCounters counters;
@@ -230,6 +234,9 @@ class Simulation {
   /// Wall times of the constrained E-SSPC's QP solves so far (both subsystems; empty without
   /// constraints), in constant memory: kept for streamed runs too.
   const LatencyHistogram& qpSolveTimes() const { return qp_times_; }
+  /// Wall time of every sample of the predictive controller (E-SSPC or NMPC), streamed runs
+  /// included.
+  const LatencyHistogram& sampleTimes() const { return sample_times_; }
   /// Wall time of the last MPC sample [ns] (0 before the first).
   double lastMpcSolveNs() const { return last_mpc_ns_; }
   const MpcController& mpcController() const { return sys_.mpc(); }
@@ -279,6 +286,7 @@ class Simulation {
   std::vector<double> mpc_ns_;
   double last_mpc_ns_ = 0;
   LatencyHistogram qp_times_;
+  LatencyHistogram sample_times_;
   SampleSink* sink_ = nullptr;
   bool keep_predictions_ = false;
   MpcPrediction prediction_;
