@@ -5,7 +5,7 @@
 set(QUADTRACK_PRESETS
   openloop-throttle openloop-roll openloop-pitch openloop-yaw
   pid-altitude pid-roll pid-pitch pid-yaw pid-combined
-  mpc-setpoint mpc-circle mpc-helix mpc-figure8 mpc-waypoints mpc-csv)
+  mpc-setpoint mpc-circle mpc-helix mpc-figure8 mpc-waypoints mpc-csv nmpc-figure8)
 set(_preset_entries "")
 foreach(p IN LISTS QUADTRACK_PRESETS)
   set(_file "${PROJECT_SOURCE_DIR}/resources/scenarios/${p}.json")

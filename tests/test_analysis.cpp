@@ -194,6 +194,13 @@ TEST(Analysis, EveryClosedLoopPresetIsStableAtHover) {
       EXPECT_TRUE(a.loops.empty());
       continue;
     }
+    if (sc.controller == ControllerType::kNmpc) {
+      // No PID/PD loops: the NMPC's own linearisation at hover.
+      EXPECT_TRUE(a.has_nmpc);
+      EXPECT_TRUE(a.nmpc.stable) << name << ": spectral radius " << a.nmpc.spectral_radius;
+      EXPECT_TRUE(a.loops.empty());
+      continue;
+    }
     if (sc.controller == ControllerType::kMpc) {
       EXPECT_TRUE(a.z.stable && a.xy.stable) << name;
       EXPECT_EQ(a.loops.size(), 3u);

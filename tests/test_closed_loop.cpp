@@ -35,7 +35,7 @@ Scenario load(const std::string& name) {
 TEST(Presets, AllFifteenLoadAndRunToTheirEnd) {
   // The thesis's twelve experiments, then the figure-eight, the waypoints and the imported
   // spiral (issue 12).
-  ASSERT_EQ(presetNames().size(), 15u);
+  ASSERT_EQ(presetNames().size(), 16u);
   for (const auto& name : presetNames()) {
     PresetRun r(load(name));
     EXPECT_EQ(r.sim.status(), RunStatus::kFinished) << name << ": " << r.sim.reason();

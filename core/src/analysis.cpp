@@ -1,5 +1,6 @@
 #include "quadtrack/analysis.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
@@ -9,6 +10,7 @@
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "quadtrack/controllers.h"
+#include "quadtrack/nmpc.h"
 #include "quadtrack/scenario.h"
 
 namespace quadtrack {
@@ -69,6 +71,60 @@ EsspcLoopAnalysis esspcLoop(const Esspc<NX, NU>& e, const std::string& name,
     a.has_plant = true;
     a.beta_plant = beta_plant;
     a.eigenvalues_plant = sortedEigenvalues(e.A() + beta_plant * e.B0() * a.K);
+    a.spectral_radius_plant = spectralRadius(a.eigenvalues_plant);
+    a.stable_plant = a.spectral_radius_plant < 1;
+  }
+  return a;
+}
+
+/// The NMPC at hover: the unconstrained condensed program about the equilibrium (u = 1) gives
+/// du = -H^-1 G' W Phi dx0, whose first block is K; then the eigenvalues of Ad + Bd K.
+NmpcHoverAnalysis nmpcHover(const NmpcSettings& s, const VehicleParams& v, const VehicleParams& p,
+                            bool mismatch) {
+  NmpcHoverAnalysis a;
+  a.dt_s = s.dt_s;
+  const int N = s.horizon, n = 4 * N;
+  State hover = State::Zero();
+  const NmpcModel model(v);
+  Mat12 Ad;
+  Mat12x4 Bd;
+  model.step(hover, Vec4::Ones(), s.dt_s, s.rk4_steps, &Ad, &Bd);
+  Eigen::Matrix<double, 12, 1> w;
+  w << s.Q_position[0], s.Q_velocity[0], s.Q_position[1], s.Q_velocity[1], s.Q_position[2],
+      s.Q_velocity[2], s.Q_attitude[0], s.Q_rates[0], s.Q_attitude[1], s.Q_rates[1],
+      s.Q_attitude[2], s.Q_rates[2];
+  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(12 * N, n), Phi(12 * N, 12);
+  Eigen::VectorXd W(12 * N);
+  Mat12 Ak = Mat12::Identity();
+  for (int k = 1; k <= N; ++k) {
+    Ak = Ad * Ak;
+    Phi.block<12, 12>(12 * (k - 1), 0) = Ak;
+    W.segment<12>(12 * (k - 1)) = (k == N ? s.terminal_factor : 1.0) * w;
+    Mat12x4 M = Bd;
+    for (int j = k - 1; j >= 0; --j) {  // block (k, j) = Ad^(k-1-j) Bd
+      G.block<12, 4>(12 * (k - 1), 4 * j) = M;
+      M = Ad * M;
+    }
+  }
+  const Eigen::MatrixXd H =
+      G.transpose() * W.asDiagonal() * G + s.R_input * Eigen::MatrixXd::Identity(n, n);
+  const Eigen::MatrixXd F = G.transpose() * W.asDiagonal() * Phi;
+  a.K = -H.ldlt().solve(F).topRows(4);
+  a.eigenvalues = sortedEigenvalues(Ad + Bd * a.K);
+  a.spectral_radius = spectralRadius(a.eigenvalues);
+  a.stable = a.spectral_radius < 1;
+  if (mismatch) {
+    // The same law about the simulated vehicle (K acts on u = W^2 / W_H^2 of the controllers'
+    // vehicle: the plant's hover needs W_H^2 of its own, so its discrete model is taken at the
+    // controllers' hover input, which it does not hold exactly; the linearisation is about it).
+    const NmpcModel plant(p);
+    Mat12 Ap;
+    Mat12x4 Bp;
+    plant.step(hover, Vec4::Constant(model.hoverSquared() / plant.hoverSquared()), s.dt_s,
+               s.rk4_steps, &Ap, &Bp);
+    Bp *= model.hoverSquared() / plant.hoverSquared();  // per controllers' normalised unit
+    a.has_plant = true;
+    a.eigenvalues_plant = sortedEigenvalues(Ap + Bp * a.K);
     a.spectral_radius_plant = spectralRadius(a.eigenvalues_plant);
     a.stable_plant = a.spectral_radius_plant < 1;
   }
@@ -303,6 +359,10 @@ Analysis analyze(const Scenario& sc) {
         analyzeLoop("pitch", "attitude.pitch", s.pitch, Ts, k_theta, 0, tau, delay));
     out.loops.push_back(analyzeLoop("yaw", "attitude.yaw", s.yaw, Ts, k_psi, 0, tau, delay));
   }
+  if (sc.controller == ControllerType::kNmpc) {
+    out.has_nmpc = true;
+    out.nmpc = nmpcHover(sc.nmpc, v, p, sc.hasPlantMismatch());
+  }
   return out;
 }
 
@@ -364,6 +424,19 @@ std::string analysisToJson(const Analysis& a) {
     j["esspc"] = {{"z", esspcJson(a.z)}, {"xy", esspcJson(a.xy)}};
   else
     j["esspc"] = nullptr;
+  if (a.has_nmpc) {
+    J n;
+    n["dt_s"] = a.nmpc.dt_s;
+    n["K"] = matrix(a.nmpc.K);
+    n["eigenvalues"] = complexList(a.nmpc.eigenvalues);
+    n["spectral_radius"] = a.nmpc.spectral_radius;
+    n["stable"] = a.nmpc.stable;
+    if (a.nmpc.has_plant)
+      n["with_plant"] = {{"eigenvalues", complexList(a.nmpc.eigenvalues_plant)},
+                         {"spectral_radius", a.nmpc.spectral_radius_plant},
+                         {"stable", a.nmpc.stable_plant}};
+    j["nmpc"] = n;
+  }
   J pid = J::object();
   for (const PidLoopAnalysis& l : a.loops) {
     J e;

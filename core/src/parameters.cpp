@@ -865,6 +865,7 @@ std::vector<ParamSpec> buildRegistry() {
           "nmpc.horizon", [](auto& s) -> auto& { return s.nmpc.horizon; })
           .range(1, 200)
           .slider(2, 60)
+          .tunable()
           .update(U::kRebuildController)
           .label("Horizon N")
           .help("Intervals of Δt predicted by the full model."));

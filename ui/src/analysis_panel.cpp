@@ -265,7 +265,19 @@ void AnalysisPanel::setScenario(const Scenario& sc) {
     }
     for (const PidLoopAnalysis& l : analysis_->loops)
       loop_->addItem(QString::fromStdString(l.settings), QString::fromStdString(l.settings));
-    if (analysis_->loops.empty() && !analysis_->has_esspc) {
+    if (analysis_->has_nmpc) {
+      const NmpcHoverAnalysis& n = analysis_->nmpc;
+      QString text = tr("Nonlinear MPC linearised at hover: closed-loop spectral radius per "
+                        "sample %1 (%2).")
+                         .arg(n.spectral_radius, 0, 'f', 4)
+                         .arg(n.stable ? tr("stable") : tr("unstable"));
+      if (n.has_plant)
+        text += tr(" With the simulated vehicle: %1 (%2).")
+                    .arg(n.spectral_radius_plant, 0, 'f', 4)
+                    .arg(n.stable_plant ? tr("stable") : tr("unstable"));
+      message_->setText(text + tr(" It has no PID/PD loops to plot."));
+      message_->show();
+    } else if (analysis_->loops.empty() && !analysis_->has_esspc) {
       message_->setText(tr("Open loop: no controller to analyse."));
       message_->show();
     }

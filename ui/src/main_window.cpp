@@ -622,8 +622,22 @@ namespace {
 /// What a constrained E-SSPC keeps within bounds, for the plots (docs/model.md §13.6).
 std::vector<PlotPanel::Bound> constraintBounds(const Scenario& sc) {
   std::vector<PlotPanel::Bound> out;
-  const MpcConstraints& k = sc.mpc.constraints;
-  if (sc.controller != ControllerType::kMpc || !k.enabled) return out;
+  const bool nmpc = sc.controller == ControllerType::kNmpc;
+  const MpcConstraints& k = nmpc ? sc.nmpc.constraints : sc.mpc.constraints;
+  if ((sc.controller != ControllerType::kMpc && !nmpc) || !k.enabled) return out;
+  if (nmpc) {
+    // The NMPC bounds the flown angles themselves (the plots of phi and theta) and keeps the
+    // rotor limits always; its floor is hard.
+    if (std::isfinite(k.tilt_rad)) {
+      const QString label = QObject::tr("tilt bound ±%1 rad").arg(k.tilt_rad);
+      out.push_back({QStringLiteral("phi"), -k.tilt_rad, k.tilt_rad, label});
+      out.push_back({QStringLiteral("theta"), -k.tilt_rad, k.tilt_rad, label});
+    }
+    if (std::isfinite(k.z_min_m))
+      out.push_back({QStringLiteral("z"), k.z_min_m, std::numeric_limits<double>::infinity(),
+                     QObject::tr("z_min")});
+    return out;
+  }
   if (std::isfinite(k.tilt_rad)) {
     const QString label = QObject::tr("tilt bound ±%1 rad").arg(k.tilt_rad);
     out.push_back({QStringLiteral("phi_ref"), -k.tilt_rad, k.tilt_rad, label});
@@ -1096,6 +1110,8 @@ void MainWindow::updateStatusBar() {
                           : tr("—× real time"));
   mpc_label_->setText(run.controller == ControllerType::kMpc
                           ? tr("MPC solve %1 µs").arg(status_.last_mpc_us, 0, 'f', 2)
+                      : run.controller == ControllerType::kNmpc
+                          ? tr("NMPC sample %1 µs").arg(status_.last_mpc_us, 0, 'f', 1)
                           : QString());
   run_act_->setEnabled(!runEnded() && !status_.running);
   pause_act_->setEnabled(status_.running);

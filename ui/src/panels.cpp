@@ -106,6 +106,7 @@ ScenarioPanel::ScenarioPanel(ScenarioModel* model, QWidget* parent) : EditorPane
   QGroupBox* run = addGroup(tr("Run"));
   addChoice(run, "controller", tr("Controller"),
             {{tr("E-SSPC + PD attitude (§4.2)"), "mpc"},
+             {tr("Nonlinear MPC, full model"), "nmpc"},
              {tr("PID set point (§3, §5.2)"), "pid"},
              {tr("Open loop (§5.1)"), "open_loop"}});
   addNumber(run, "duration");
@@ -360,6 +361,23 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
   addNumbers(mpc_, "mpc.constraints.move_rate");
   addNumber(mpc_, "mpc.constraints.z_min");
 
+  nmpc_ = addGroup(tr("Nonlinear MPC on the full model"));
+  addNumber(nmpc_, "nmpc.dt");
+  addNumber(nmpc_, "nmpc.horizon");
+  addNumber(nmpc_, "nmpc.rk4_steps");
+  for (const char* w : {"Q_position", "Q_velocity", "Q_attitude", "Q_rates"})
+    addNumbers(nmpc_, std::string("nmpc.") + w);
+  addNumber(nmpc_, "nmpc.R_input");
+  addNumber(nmpc_, "nmpc.terminal_factor");
+  addNumber(nmpc_, "nmpc.max_iterations");
+  addNumber(nmpc_, "nmpc.tolerance");
+  addChoice(
+      nmpc_, "nmpc.constraints.enabled", tr("State constraints"),
+      {{tr("off: rotor limits only"), "false"}, {tr("on: tilt, floor, thrust rate"), "true"}});
+  addNumber(nmpc_, "nmpc.constraints.tilt");
+  addNumber(nmpc_, "nmpc.constraints.move_rate");
+  addNumber(nmpc_, "nmpc.constraints.z_min");
+
   attitude_ = addGroup(tr("PD attitude loops (§4.2.2)"));
   addNumber(attitude_, "attitude.period");
   for (const char* loop : {"roll", "pitch", "yaw"})
@@ -388,6 +406,7 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
 void ControllerPanel::updateVisibility() {
   const ControllerType c = model_->scenario().controller;
   mpc_->setVisible(c == ControllerType::kMpc);
+  nmpc_->setVisible(c == ControllerType::kNmpc);
   attitude_->setVisible(c == ControllerType::kMpc);
   pid_->setVisible(c == ControllerType::kPid);
 }

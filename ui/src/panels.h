@@ -103,7 +103,7 @@ class ControllerPanel : public EditorPanel {
 
  private:
   void updateVisibility() override;
-  QGroupBox *mpc_, *attitude_, *pid_;
+  QGroupBox *mpc_, *nmpc_, *attitude_, *pid_;
 };
 
 }  // namespace quadtrack::ui

@@ -291,7 +291,14 @@ void SweepDialog::reload() {
     a.path->clear();
     a.path->addItems(paths);
   }
-  const bool mpc = model_->scenario().controller == ControllerType::kMpc;
+  const ControllerType ctl = model_->scenario().controller;
+  if (ctl == ControllerType::kNmpc) {
+    setAxis(0, "nmpc.horizon", 5, 40, 8, false);
+    setAxis(1, "nmpc.R_input", 1, 100, 12, true);
+    setSecondAxisEnabled(second_->isChecked());
+    return;
+  }
+  const bool mpc = ctl == ControllerType::kMpc;
   // hp from hc = 18 up (hp < hc would be invalid and show grey).
   setAxis(0, mpc ? "mpc.hp" : "pid.z.P", mpc ? 18 : 0.1, mpc ? 40 : 5, mpc ? 12 : 12, !mpc);
   setAxis(1, mpc ? "mpc.R_xy[0]" : "pid.z.D", mpc ? 0.5 : 0.1, mpc ? 50 : 5, 12, true);

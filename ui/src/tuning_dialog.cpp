@@ -196,6 +196,11 @@ void TuningDialog::reload() {
   // Default selection: the gains of the loops that have a step (PID), or the weights (MPC).
   std::vector<std::string> pick;
   for (const Candidate& c : cands) {
+    if (s.controller == ControllerType::kNmpc) {
+      for (const char* w : {"nmpc.Q_", "nmpc.R_"})
+        if (c.path.rfind(w, 0) == 0) pick.push_back(c.path);
+      continue;
+    }
     if (s.controller == ControllerType::kMpc) {
       // The weights Q, R, G of both subsystems.
       for (const char* w : {"mpc.Q_", "mpc.R_", "mpc.G_"})

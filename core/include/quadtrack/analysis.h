@@ -119,9 +119,27 @@ PidLoopAnalysis analyzeLoop(const std::string& name, const std::string& settings
 
 /// Everything `quadtrack --analyze` prints. Which loops exist follows the controller: the
 /// E-SSPC and its attitude PDs (mpc), the four PIDs (pid), nothing (open loop).
+/// The NMPC linearised at hover (docs/model.md §16.4): with no bound active the converged
+/// program is a linear MPC in the 12 states, whose first move is u = K x; the closed loop over one
+/// sample is x+ = (Ad + Bd K) x with the discrete model of the controllers' vehicle (and, with a
+/// plant mismatch, of the simulated one).
+struct NmpcHoverAnalysis {
+  double dt_s = 0;
+  Eigen::MatrixXd K;  ///< 4 x 12, on the normalised squared rotor speeds
+  std::vector<std::complex<double>> eigenvalues;  ///< largest modulus first
+  double spectral_radius = 0;
+  bool stable = false;
+  bool has_plant = false;
+  std::vector<std::complex<double>> eigenvalues_plant;
+  double spectral_radius_plant = 0;
+  bool stable_plant = false;
+};
+
 struct Analysis {
   std::string scenario;
   std::string controller;
+  bool has_nmpc = false;
+  NmpcHoverAnalysis nmpc;
   bool has_esspc = false;
   EsspcLoopAnalysis z, xy;
   std::vector<PidLoopAnalysis> loops;
