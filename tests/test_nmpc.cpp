@@ -263,3 +263,29 @@ TEST(Nmpc, SameScenarioSameFlight) {
   for (std::size_t i = 0; i < a.log().size(); ++i)
     ASSERT_EQ(a.log()[i].s, b.log()[i].s) << "row " << i;
 }
+
+TEST(Nmpc, TheDisturbanceObserverRemovesTheOffsetOfAModelMismatch) {
+  // The circle with a plant the NMPC does not know: mass +30 %, drag 0.3 N s/m per axis, a
+  // 1.5 m/s wind. Without a disturbance model the prediction misses ~3 m/s^2 of acceleration and
+  // the last half is 0.26 m off (measured); with the acceleration-step observer 1.6 mm. On the
+  // nominal plant the observer changes nothing measurable (same RMSE to 1e-9 m).
+  Scenario s = nmpcScenario("mpc-circle");
+  s.plant.mass_kg = 1.3;
+  s.plant.drag_Nspm = Eigen::Vector3d::Constant(0.3);
+  s.environment.wind_constant_mps = {1.5, 0, 0};
+  auto lastHalf = [](const Scenario& sc) {
+    Simulation sim(sc);
+    sim.run();
+    EXPECT_EQ(sim.status(), RunStatus::kFinished) << sim.reason();
+    return summarize(sim, 0).rmse_pos_last_half.value_or(NAN);
+  };
+  const double plain = lastHalf(s);
+  s.nmpc.disturbance_model = DisturbanceModel::kInputStep;
+  const double offset_free = lastHalf(s);
+  EXPECT_GT(plain, 0.1);
+  EXPECT_LT(offset_free, 5e-3);
+  Scenario nominal = nmpcScenario("mpc-circle");
+  const double n0 = lastHalf(nominal);
+  nominal.nmpc.disturbance_model = DisturbanceModel::kInputStep;
+  EXPECT_NEAR(lastHalf(nominal), n0, 1e-9);
+}

@@ -45,13 +45,20 @@ Commands NmpcModel::commands(const Vec4& u) const {
 
 State NmpcModel::derivative(const State& x, const Vec4& u) const {
   EulerTrig trig;
-  return stateDerivative(c_, x, input(u), trig);
+  State f = stateDerivative(c_, x, input(u), trig);
+  f[ix::vx] += d_.x();
+  f[ix::vy] += d_.y();
+  f[ix::vz] += d_.z();
+  return f;
 }
 
 State NmpcModel::derivative(const State& x, const Vec4& u, Mat12& A, Mat12x4& B) const {
   const PlantInput in = input(u);
   EulerTrig tr;
-  const State f = stateDerivative(c_, x, in, tr);
+  State f = stateDerivative(c_, x, in, tr);
+  f[ix::vx] += d_.x();  // a constant disturbance: no Jacobian entry
+  f[ix::vy] += d_.y();
+  f[ix::vz] += d_.z();
   const double cf = tr.cf, sf = tr.sf, ct = tr.ct, st = tr.st, cp = tr.cp, sp = tr.sp;
   const double T = in.U[0] * c_.inv_m;  // thrust per mass
   const double p = x[ix::dphi], q = x[ix::dtheta], r = x[ix::dpsi], wg = in.omega_gamma;
@@ -364,6 +371,17 @@ QpResult NmpcController::solveStep(const Eigen::MatrixXd& u, double U1_previous,
 void NmpcController::sample(const State& x, double t, const ReferenceSettings& ref, NmpcMemory& mem,
                             ControlCounters& counters, MpcPrediction* prediction) const {
   const int N = s_.horizon, n = 4 * N;
+  // Offset-free: the velocity the model predicted for now under the held move, against the
+  // measured one; a constant acceleration d changes the velocity by d dt per sample, so the
+  // estimate moves by (1 - pole) of the error over dt.
+  if (s_.disturbance_model == DisturbanceModel::kInputStep && mem.has_previous) {
+    const Eigen::Vector3d e(x[ix::vx] - mem.x_predicted[ix::vx],
+                            x[ix::vy] - mem.x_predicted[ix::vy],
+                            x[ix::vz] - mem.x_predicted[ix::vz]);
+    mem.d_accel += (1 - s_.observer_pole) * e / s_.dt_s;
+  }
+  model_.setDisturbance(
+      s_.disturbance_model == DisturbanceModel::kInputStep ? mem.d_accel : Eigen::Vector3d::Zero());
   references(t, x, ref);
   // Warm start: the previous plan shifted by one interval (its last move repeated), or the
   // feed-forward at the first sample.
@@ -421,6 +439,8 @@ void NmpcController::sample(const State& x, double t, const ReferenceSettings& r
   mem.U_held = model_.commands(mem.u.col(0));
   mem.U1_previous = mem.U_held[0];
   mem.has_previous = true;
+  if (s_.disturbance_model == DisturbanceModel::kInputStep)
+    mem.x_predicted = model_.step(x, mem.u.col(0), s_.dt_s, s_.rk4_steps);
   if (prediction) {
     prediction->t = t;
     prediction->pos_m.resize(3, N + 1);

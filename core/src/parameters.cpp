@@ -907,6 +907,22 @@ std::vector<ParamSpec> buildRegistry() {
   nweight(
       "terminal_factor", [](auto& s) -> auto& { return s.nmpc.terminal_factor; }, "Terminal factor",
       {}, "The last step's weight is this times Q.", false);
+  add(choice(
+          "nmpc.disturbance_model", [](auto& s) -> auto& { return s.nmpc.disturbance_model; },
+          std::vector<std::pair<std::string, DisturbanceModel>>{
+              {"none", DisturbanceModel::kNone}, {"input_step", DisturbanceModel::kInputStep}})
+          .update(U::kRebuildController)
+          .label("Disturbance model")
+          .help("\"input_step\": estimate a constant acceleration the model misses (mass, drag, "
+                "wind) and predict with it: no steady offset (docs/model.md §16.3)."));
+  add(real(
+          "nmpc.observer_pole", [](auto& s) -> auto& { return s.nmpc.observer_pole; })
+          .range(0, 1)
+          .openAbove()
+          .slider(0, 0.99)
+          .update(U::kRebuildController)
+          .label("Observer pole")
+          .help("Per NMPC sample: the disturbance estimate's error shrinks by this factor."));
   add(integer(
           "nmpc.max_iterations", [](auto& s) -> auto& { return s.nmpc.max_iterations; })
           .range(1, 100)

@@ -369,6 +369,9 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
     addNumbers(nmpc_, std::string("nmpc.") + w);
   addNumber(nmpc_, "nmpc.R_input");
   addNumber(nmpc_, "nmpc.terminal_factor");
+  addChoice(nmpc_, "nmpc.disturbance_model", tr("Disturbance model"),
+            {{tr("none"), "none"}, {tr("acceleration step (offset-free)"), "input_step"}});
+  addNumber(nmpc_, "nmpc.observer_pole");
   addNumber(nmpc_, "nmpc.max_iterations");
   addNumber(nmpc_, "nmpc.tolerance");
   addChoice(

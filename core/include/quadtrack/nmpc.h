@@ -54,8 +54,13 @@ struct NmpcSettings {
   Eigen::Vector3d Q_rates{0.5, 0.5, 0.5};     ///< on the Euler rates (reference 0)
   double R_input = 10;                        ///< on each normalised squared rotor speed minus u_ff
   double terminal_factor = 10;                ///< Q_N = terminal_factor Q
-  int max_iterations = 1;                     ///< 1: real-time iteration; > 1: SQP until converged
-  double tolerance = 1e-9;                    ///< max |change of u| that ends the iterations
+  /// Offset-free tracking (docs/model.md §16.3): input_step estimates a constant world-frame
+  /// acceleration the model misses (mass, drag, wind) from the one-step prediction error of the
+  /// velocity, and predicts with it.
+  DisturbanceModel disturbance_model = DisturbanceModel::kNone;
+  double observer_pole = 0.8;  ///< per sample: the estimate's error shrinks by this factor
+  int max_iterations = 1;      ///< 1: real-time iteration; > 1: SQP until converged
+  double tolerance = 1e-9;     ///< max |change of u| that ends the iterations
   /// tilt, z_min and move_rate[0] (U1 per sample [N]) act on the predicted trajectory when
   /// enabled; thrust = rotor_limits is always in force (the rotors' real limits are the box).
   MpcConstraints constraints = nmpcDefaultConstraints();
@@ -80,6 +85,9 @@ class NmpcModel {
   /// U1..U4 of u (the mixer (3.4) on W^2 = u W_H^2).
   Commands commands(const Vec4& u) const;
   double hoverSquared() const { return w_h2_; }
+  /// A constant world-frame acceleration added to (2.22) [m/s^2] (the disturbance estimate).
+  void setDisturbance(const Eigen::Vector3d& d) { d_ = d; }
+  const Eigen::Vector3d& disturbance() const { return d_; }
   const VehicleParams& vehicle() const { return v_; }
 
  private:
@@ -89,6 +97,7 @@ class NmpcModel {
   double w_h2_ = 1;        ///< W_H^2
   Eigen::Matrix4d dU_du_;  ///< the mixer times W_H^2
   double gyro_sign_ = 1;
+  Eigen::Vector3d d_ = Eigen::Vector3d::Zero();
 };
 
 /// One sample's diagnostics.
@@ -110,6 +119,9 @@ struct NmpcMemory {
   BoxQpSolver::ActiveSet active;       ///< the box solver's active set (shifted)
   Commands U_held = Commands::Zero();  ///< the first move's U1..U4, held until the next sample
   double U1_previous = 0;              ///< for the move-rate bound
+  /// Disturbance observer: the estimate [m/s^2] and the state the model predicted for now.
+  Eigen::Vector3d d_accel = Eigen::Vector3d::Zero();
+  State x_predicted = State::Zero();
   NmpcStats stats;
 };
 
@@ -151,7 +163,7 @@ class NmpcController {
   bool stateRows() const;
 
   NmpcSettings s_;
-  NmpcModel model_;
+  mutable NmpcModel model_;  ///< its disturbance is the sample's estimate
   double u_min_ = 0, u_max_ = 1e300;
   Eigen::Matrix<double, 12, 1> w_, wN_;  ///< diagonal stage and terminal weights
   // Work space, sized in configure() (no allocation per sample).
