@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "quadtrack/dynamics.h"
+#include "quadtrack/metrics.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
@@ -393,6 +394,39 @@ int main(int argc, char** argv) {
     std::printf("  precomputed fast path %8.3f us   fresh build + LU solve %8.2f us   (%.0fx)\n",
                 fast_ns * 1e-3, plain_ns * 1e-3, plain_ns / fast_ns);
     if (sink == 12345.678) std::printf(" ");  // keep the loops from being optimised away
+  }
+
+  {
+    // Nonlinear MPC on the full model (docs/model.md §16): horizon 20 at 20 Hz, one real-time
+    // iteration per sample, on the figure-eight preset and on the 40 s circle.
+    for (const char* name_n : {"nmpc-figure8", "mpc-circle"}) {
+      Scenario n = *preset(name_n);
+      n.controller = ControllerType::kNmpc;
+      LatencyHistogram samples, qps;
+      std::vector<double> wall;
+      RunStatus st = RunStatus::kRunning;
+      double rmse = 0;
+      const int reps = std::max(1, repeats / 4);
+      for (int r = 0; r < reps; ++r) {
+        Simulation sim(n);
+        const auto t0 = Clock::now();
+        sim.run();
+        wall.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
+        samples.merge(sim.sampleTimes());
+        qps.merge(sim.qpSolveTimes());
+        st = sim.status();
+        rmse = summarize(sim, 0).rmse_pos_last_half.value_or(NAN);
+      }
+      const double w = percentile(wall, 0.5);
+      std::printf(
+          "\nNMPC on %s (N = %d, dt = %.3g s, RK4 x %d, RTI), %s, last-half RMSE %.2e m\n"
+          "  sample p50 %7.1f us   p99 %7.1f us   max %7.1f us (goal p99 <= 2000 us); QP step "
+          "(condense + solve) p50 %.1f us\n"
+          "  %.0f s of flight in %.3f s = %.0fx real time (goal >= 20x)\n",
+          name_n, n.nmpc.horizon, n.nmpc.dt_s, n.nmpc.rk4_steps, toString(st), rmse,
+          samples.quantileNs(0.5) * 1e-3, samples.quantileNs(0.99) * 1e-3, samples.maxNs() * 1e-3,
+          qps.quantileNs(0.5) * 1e-3, n.duration_s, w, n.duration_s / w);
+    }
   }
 
   // Automatic tuning: 30 particles x 40 iterations on the 40 s circle, the 15 E-SSPC weights on
