@@ -397,7 +397,7 @@ int main(int argc, char** argv) {
   }
 
   {
-    // Nonlinear MPC on the full model (docs/model.md §16): horizon 20 at 20 Hz, one real-time
+    // Nonlinear MPC on the full model (docs/model.md §17): horizon 20 at 20 Hz, one real-time
     // iteration per sample, on the figure-eight preset and on the 40 s circle.
     for (const char* name_n : {"nmpc-figure8", "mpc-circle"}) {
       Scenario n = *preset(name_n);

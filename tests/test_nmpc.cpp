@@ -1,4 +1,4 @@
-// Nonlinear MPC (core/include/quadtrack/nmpc.h, docs/model.md §16): the model's Jacobians and
+// Nonlinear MPC (core/include/quadtrack/nmpc.h, docs/model.md §17): the model's Jacobians and
 // the RK4 sensitivities against finite differences, the converged SQP against the KKT
 // conditions of the nonlinear program, constraints at every sample, and flights.
 #include <gtest/gtest.h>

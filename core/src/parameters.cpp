@@ -252,7 +252,7 @@ std::vector<ParamSpec> buildRegistry() {
           .required()
           .update(U::kNeedsReset)
           .label("Controller")
-          .help("E-SSPC + PD attitude (§4.2), nonlinear MPC on the full model (§16 of "
+          .help("E-SSPC + PD attitude (§4.2), nonlinear MPC on the full model (§17 of "
                 "docs/model.md), PID set point (§3) or open loop (§5.1)."));
   add(real(
           "duration", [](auto& s) -> auto& { return s.duration_s; })
@@ -851,7 +851,7 @@ std::vector<ParamSpec> buildRegistry() {
   pidLoop(
       r, "attitude.yaw", "yaw", [](auto& s) -> auto& { return s.attitude.yaw; }, false);
 
-  // Nonlinear MPC on the full model (docs/model.md §16).
+  // Nonlinear MPC on the full model (docs/model.md §17).
   add(real(
           "nmpc.dt", [](auto& s) -> auto& { return s.nmpc.dt_s; })
           .unit("s")
@@ -914,7 +914,7 @@ std::vector<ParamSpec> buildRegistry() {
           .update(U::kRebuildController)
           .label("Disturbance model")
           .help("\"input_step\": estimate a constant acceleration the model misses (mass, drag, "
-                "wind) and predict with it: no steady offset (docs/model.md §16.3)."));
+                "wind) and predict with it: no steady offset (docs/model.md §17.3)."));
   add(real(
           "nmpc.observer_pole", [](auto& s) -> auto& { return s.nmpc.observer_pole; })
           .range(0, 1)

@@ -119,7 +119,7 @@ PidLoopAnalysis analyzeLoop(const std::string& name, const std::string& settings
 
 /// Everything `quadtrack --analyze` prints. Which loops exist follows the controller: the
 /// E-SSPC and its attitude PDs (mpc), the four PIDs (pid), nothing (open loop).
-/// The NMPC linearised at hover (docs/model.md §16.4): with no bound active the converged
+/// The NMPC linearised at hover (docs/model.md §17.4): with no bound active the converged
 /// program is a linear MPC in the 12 states, whose first move is u = K x; the closed loop over one
 /// sample is x+ = (Ad + Bd K) x with the discrete model of the controllers' vehicle (and, with a
 /// plant mismatch, of the simulated one).

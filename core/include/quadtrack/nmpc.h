@@ -1,6 +1,6 @@
 #pragma once
 /// \file nmpc.h
-/// Nonlinear MPC on the full model (docs/model.md §16), the thesis's "future work" (Chapter 6):
+/// Nonlinear MPC on the full model (docs/model.md §17), the thesis's "future work" (Chapter 6):
 /// the prediction model is the 12-state Newton-Euler model (2.24) itself, driven by the four
 /// squared rotor speeds, discretised by RK4 over each sample interval, and the optimal control
 /// problem
@@ -54,7 +54,7 @@ struct NmpcSettings {
   Eigen::Vector3d Q_rates{0.5, 0.5, 0.5};     ///< on the Euler rates (reference 0)
   double R_input = 10;                        ///< on each normalised squared rotor speed minus u_ff
   double terminal_factor = 10;                ///< Q_N = terminal_factor Q
-  /// Offset-free tracking (docs/model.md §16.3): input_step estimates a constant world-frame
+  /// Offset-free tracking (docs/model.md §17.3): input_step estimates a constant world-frame
   /// acceleration the model misses (mass, drag, wind) from the one-step prediction error of the
   /// velocity, and predicts with it.
   DisturbanceModel disturbance_model = DisturbanceModel::kNone;

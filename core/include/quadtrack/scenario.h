@@ -115,7 +115,7 @@ struct Scenario {
   PidSetpointSettings pid;
   MpcSettings mpc;
   AttitudeSettings attitude;
-  NmpcSettings nmpc;  ///< controller "nmpc" (docs/model.md §16)
+  NmpcSettings nmpc;  ///< controller "nmpc" (docs/model.md §17)
   InitialState initial_state;
   DivergenceSettings divergence;
   EnvironmentSettings environment;
