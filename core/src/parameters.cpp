@@ -863,15 +863,16 @@ std::vector<ParamSpec> buildRegistry() {
           .help("Sample time and shooting interval; a multiple of attitude.period."));
   add(integer(
           "nmpc.horizon", [](auto& s) -> auto& { return s.nmpc.horizon; })
-          .range(1, 200)
+          .range(1, 60)
           .slider(2, 60)
           .tunable()
           .update(U::kRebuildController)
           .label("Horizon N")
-          .help("Intervals of Δt predicted by the full model."));
+          .help("Intervals of Δt predicted by the full model (at most 60: a sample's cost grows "
+                "as N^3)."));
   add(integer(
           "nmpc.rk4_steps", [](auto& s) -> auto& { return s.nmpc.rk4_steps; })
-          .range(1, 50)
+          .range(1, 10)
           .slider(1, 8)
           .update(U::kRebuildController)
           .label("RK4 steps per Δt")
@@ -925,7 +926,7 @@ std::vector<ParamSpec> buildRegistry() {
           .help("Per NMPC sample: the disturbance estimate's error shrinks by this factor."));
   add(integer(
           "nmpc.max_iterations", [](auto& s) -> auto& { return s.nmpc.max_iterations; })
-          .range(1, 100)
+          .range(1, 50)
           .slider(1, 20)
           .update(U::kRebuildController)
           .label("SQP iterations")
