@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "quadtrack/analysis.h"
 #include "quadtrack/metrics.h"
 #include "quadtrack/nmpc.h"
 #include "quadtrack/scenario.h"
@@ -288,4 +289,40 @@ TEST(Nmpc, TheDisturbanceObserverRemovesTheOffsetOfAModelMismatch) {
   const double n0 = lastHalf(nominal);
   nominal.nmpc.disturbance_model = DisturbanceModel::kInputStep;
   EXPECT_NEAR(lastHalf(nominal), n0, 1e-9);
+}
+
+TEST(Nmpc, FirstMoveOfASmallStepApproachesTheLinearisedLaw) {
+  // For a small offset from hover the converged NMPC's first move is the linear MPC's
+  // (--analyze's K, the unconstrained law of the program linearised at hover) up to terms of
+  // second order: the relative difference falls about tenfold when the offset does.
+  Scenario sc = nmpcScenario("mpc-setpoint");
+  sc.nmpc.constraints.enabled = false;
+  sc.reference.setpoint.position_m = {0, 0, 2};
+  const Analysis a = analyze(sc);
+  ASSERT_TRUE(a.has_nmpc);
+  NmpcSettings s = converging(sc.nmpc);
+  s.max_iterations = 50;
+  NmpcController c;
+  c.configure(s, sc.vehicle);
+  double previous = 0;
+  for (const double step : {1e-2, 1e-3}) {
+    State x = State::Zero();
+    x[ix::x] = step;
+    x[ix::y] = -0.5 * step;
+    x[ix::z] = 2 + 0.3 * step;
+    State dx = x;
+    dx[ix::z] -= 2;  // the offset from the hover point
+    NmpcMemory mem;
+    ControlCounters counters;
+    c.sample(x, 0, sc.reference, mem, counters);
+    const Vec4 nonlinear = mem.u.col(0) - Vec4::Ones();
+    const Vec4 linear = a.nmpc.K * dx;
+    const double rel = (nonlinear - linear).norm() / linear.norm();
+    SCOPED_TRACE(step);
+    EXPECT_LT(rel, step < 5e-3 ? 2e-3 : 2e-2);
+    if (previous > 0) {
+      EXPECT_LT(rel, previous / 5);
+    }
+    previous = rel;
+  }
 }
