@@ -354,6 +354,22 @@ void Simulation::applyDueChanges() {
     applied_.push_back(std::move(c));
 }
 
+double Simulation::predictiveSampleDone(std::chrono::steady_clock::time_point t0) {
+  const double ns =
+      std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
+  last_mpc_ns_ = ns;
+  sample_times_.add(ns);
+  if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
+  if (keep_predictions_) {
+    prediction_.solve_ns = ns;
+    if (sink_)
+      sink_->predicted(prediction_);
+    else
+      predictions_.push_back(prediction_);
+  }
+  return ns;
+}
+
 void Simulation::tick() {
   // 1. Changes due at this boundary (a live edit, then the events).
   if (!pending_.empty() || (next_event_ < events_.size() && event_ticks_[next_event_] <= ctx_.k))
@@ -390,21 +406,9 @@ void Simulation::tick() {
         const auto t0 = std::chrono::steady_clock::now();
         sys_.mpc().mpcSample(y, ctx_.t, sc.reference, ctx_.mpc, ctx_.counters,
                              keep_predictions_ ? &prediction_ : nullptr);
-        const auto t1 = std::chrono::steady_clock::now();
-        const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count();
-        ctx_.mpc.held.solve_time_ns = ns;
-        last_mpc_ns_ = ns;
-        sample_times_.add(ns);
-        if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
+        ctx_.mpc.held.solve_time_ns = predictiveSampleDone(t0);
         for (const double qp_ns : ctx_.mpc.qp_ns)
           if (qp_ns >= 0) qp_times_.add(qp_ns);
-        if (keep_predictions_) {
-          prediction_.solve_ns = ns;
-          if (sink_)
-            sink_->predicted(prediction_);
-          else
-            predictions_.push_back(prediction_);
-        }
       }
       out = sys_.mpc().attitudeSample(y, ref, ctx_.mpc);
       ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.
@@ -415,20 +419,9 @@ void Simulation::tick() {
         const auto t0 = std::chrono::steady_clock::now();
         sys_.nmpc().sample(y, ctx_.t, sc.reference, ctx_.nmpc, ctx_.counters,
                            keep_predictions_ ? &prediction_ : nullptr);
-        const double ns =
-            std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
-        last_mpc_ns_ = ns;
-        sample_times_.add(ns);
-        if (mpc_ns_.size() < mpc_ns_.capacity()) mpc_ns_.push_back(ns);
+        predictiveSampleDone(t0);
         for (int i = 0; i < std::min(ctx_.nmpc.stats.iterations, 8); ++i)
           qp_times_.add(ctx_.nmpc.stats.qp_ns[i]);
-        if (keep_predictions_) {
-          prediction_.solve_ns = ns;
-          if (sink_)
-            sink_->predicted(prediction_);
-          else
-            predictions_.push_back(prediction_);
-        }
       }
       out = sys_.nmpc().hold(ref, ctx_.nmpc);
       ctx_.held_rotors = commandRotors(sc.vehicle, out.U_cmd);  // 4.

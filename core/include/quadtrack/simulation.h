@@ -253,6 +253,9 @@ class Simulation {
 
  private:
   void tick();
+  /// After a sample of the predictive controller (E-SSPC or NMPC) that started at t0: records
+  /// its wall time and hands its predicted horizon on; returns the time [ns].
+  double predictiveSampleDone(std::chrono::steady_clock::time_point t0);
   void applyDueChanges();
   void record(std::vector<Sample>& into, long& counter, bool metric) const;
   void checkDivergence();
