@@ -256,6 +256,10 @@ double NmpcController::cost(const State& x, double t, const ReferenceSettings& r
                             const Eigen::MatrixXd& u) const {
   references(t, x, ref);
   rollout(x, u, false);
+  return objective(u);
+}
+
+double NmpcController::objective(const Eigen::MatrixXd& u) const {
   double J = 0;
   for (int k = 1; k <= s_.horizon; ++k) {
     const State e = xbar_[static_cast<std::size_t>(k)] - r_[static_cast<std::size_t>(k)];
@@ -434,13 +438,14 @@ void NmpcController::sample(const State& x, double t, const ReferenceSettings& r
   ++counters.mpc_steps;
   // The plan's own trajectory (the nonlinear model under the new moves): the cost and the
   // drawn horizon.
-  st.cost = cost(x, t, ref, mem.u);
+  rollout(x, mem.u, false);  // the references of this sample are in r_ already
+  st.cost = objective(mem.u);
   mem.stats = st;
   mem.U_held = model_.commands(mem.u.col(0));
   mem.U1_previous = mem.U_held[0];
   mem.has_previous = true;
   if (s_.disturbance_model == DisturbanceModel::kInputStep)
-    mem.x_predicted = model_.step(x, mem.u.col(0), s_.dt_s, s_.rk4_steps);
+    mem.x_predicted = xbar_[1];  // the plan's first interval under the move it applies
   if (prediction) {
     prediction->t = t;
     prediction->pos_m.resize(3, N + 1);

@@ -156,6 +156,8 @@ class NmpcController {
   void references(double t, const State& x, const ReferenceSettings& ref) const;
   /// Rolls the model out from x under mem.u, with sensitivities: xbar_, A_, B_.
   void rollout(const State& x, const Eigen::MatrixXd& u, bool sensitivities) const;
+  /// The objective along xbar_ (rolled out under u) against r_ and uff_.
+  double objective(const Eigen::MatrixXd& u) const;
   /// One Gauss-Newton step: condenses, solves the QP, returns the step du (4N).
   QpResult solveStep(const Eigen::MatrixXd& u, double U1_previous, bool has_previous,
                      NmpcMemory& mem, bool& softened) const;
