@@ -216,7 +216,9 @@ TEST(Nmpc, FliesEveryReferenceOfThePresets) {
   for (const char* name :
        {"mpc-circle", "mpc-helix", "mpc-figure8", "mpc-waypoints", "mpc-csv", "mpc-setpoint"}) {
     SCOPED_TRACE(name);
-    Simulation sim(nmpcScenario(name));
+    // 20 s of each (the last half starts after every transient; the run is 7x slower under
+    // the sanitizers).
+    Simulation sim(applyOverrides(nmpcScenario(name), {"duration=20"}));
     sim.run();
     ASSERT_EQ(sim.status(), RunStatus::kFinished) << sim.reason();
     const Summary sum = summarize(sim, 0);
@@ -268,9 +270,9 @@ TEST(Nmpc, SameScenarioSameFlight) {
 TEST(Nmpc, TheDisturbanceObserverRemovesTheOffsetOfAModelMismatch) {
   // The circle with a plant the NMPC does not know: mass +30 %, drag 0.3 N s/m per axis, a
   // 1.5 m/s wind. Without a disturbance model the prediction misses ~3 m/s^2 of acceleration and
-  // the last half is 0.26 m off (measured); with the acceleration-step observer 1.6 mm. On the
-  // nominal plant the observer changes nothing measurable (same RMSE to 1e-9 m).
-  Scenario s = nmpcScenario("mpc-circle");
+  // the last half (10-20 s) is 0.27 m off (measured); with the acceleration-step observer 1.8 mm.
+  // On the nominal plant the observer changes nothing measurable (same RMSE to 1e-9 m).
+  Scenario s = applyOverrides(nmpcScenario("mpc-circle"), {"duration=20"});
   s.plant.mass_kg = 1.3;
   s.plant.drag_Nspm = Eigen::Vector3d::Constant(0.3);
   s.environment.wind_constant_mps = {1.5, 0, 0};
@@ -285,7 +287,7 @@ TEST(Nmpc, TheDisturbanceObserverRemovesTheOffsetOfAModelMismatch) {
   const double offset_free = lastHalf(s);
   EXPECT_GT(plain, 0.1);
   EXPECT_LT(offset_free, 5e-3);
-  Scenario nominal = nmpcScenario("mpc-circle");
+  Scenario nominal = applyOverrides(nmpcScenario("mpc-circle"), {"duration=20"});
   const double n0 = lastHalf(nominal);
   nominal.nmpc.disturbance_model = DisturbanceModel::kInputStep;
   EXPECT_NEAR(lastHalf(nominal), n0, 1e-9);
