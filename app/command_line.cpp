@@ -14,21 +14,28 @@ namespace quadtrack::app {
 
 namespace {
 // Every option, for "did you mean": the parser knows them too, this list only names them.
-const std::vector<std::string> kOptions = {
-    "--help",          "--version",         "--headless",   "--scenario",
-    "--run",           "--duration",        "--set",        "--at",
-    "--csv",           "--summary",         "--tune",       "--sweep",
-    "--out",           "--report",          "--analyze",    "--predictions",
-    "--montecarlo",    "--shard",           "--merge",      "--list-scenarios",
-    "--dump-scenario", "--list-parameters", "--screenshot", "--export-3d",
-    "--size",          "--at-time",         "--show",       "--report-tuning"};
+const std::vector<std::string> kOptions = {"--help",          "--version",
+                                           "--headless",      "--scenario",
+                                           "--run",           "--duration",
+                                           "--set",           "--at",
+                                           "--csv",           "--summary",
+                                           "--tune",          "--sweep",
+                                           "--out",           "--report",
+                                           "--analyze",       "--predictions",
+                                           "--montecarlo",    "--shard",
+                                           "--merge",         "--list-scenarios",
+                                           "--dump-scenario", "--list-parameters",
+                                           "--screenshot",    "--export-3d",
+                                           "--size",          "--at-time",
+                                           "--show",          "--report-tuning",
+                                           "--learn",         "--spec"};
 // Options that only the window reads (rendering it without a person).
 const std::vector<std::string> kWindowOnly = {"--screenshot", "--export-3d", "--size", "--at-time",
                                               "--show"};
 // Options that only a headless run reads.
-const std::vector<std::string> kHeadlessOnly = {"--duration", "--set",         "--at",
-                                                "--csv",      "--summary",     "--out",
-                                                "--report",   "--predictions", "--report-tuning"};
+const std::vector<std::string> kHeadlessOnly = {
+    "--duration", "--set",    "--at",          "--csv",           "--summary",
+    "--out",      "--report", "--predictions", "--report-tuning", "--spec"};
 
 std::string optionName(const std::string& arg) {
   return arg.substr(0, arg.find('='));
@@ -182,6 +189,12 @@ std::string usage(const std::string& program) {
          "                    its values, seeds, status and metrics; the summary (p5/p50/p95 of\n"
          "                    every metric, the divergence rate with its Wilson 95 % interval)\n"
          "                    to --summary or stdout\n"
+         "  --learn           fly --scenario (with its --set: plant.*, drag, wind may differ\n"
+         "                    from the controller's vehicle) and seeded excitation manoeuvres,\n"
+         "                    and learn the acceleration the nominal model misses (an MLP;\n"
+         "                    docs/model.md §18); writes the model file to --out (atomically)\n"
+         "                    for nmpc.learned_model\n"
+         "  --spec SPEC       --learn's settings (seed, hidden widths, flights, epochs, ...)\n"
          "  --shard K/N       only the runs i with i mod N = K - 1 (1 <= K <= N), for splitting\n"
          "                    a --montecarlo or --sweep study over machines (the runs do not\n"
          "                    change; a sweep shard's rows carry their grid index first)\n"
@@ -238,6 +251,8 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   app.add_option("--analyze", h.analyze);
   app.add_option("--predictions", h.predictions);
   app.add_option("--montecarlo", h.montecarlo);
+  app.add_flag("--learn", h.learn);
+  app.add_option("--spec", h.learn_spec);
   std::string shard;
   app.add_option("--shard", shard);
   app.add_option("--merge", h.merge)->expected(1, 1 << 20);
@@ -275,7 +290,7 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
 
   const bool action = h.list_scenarios || h.list_parameters || !h.dump.empty() || !h.tune.empty() ||
                       !h.sweep.empty() || !h.analyze.empty() || !h.montecarlo.empty() ||
-                      !h.merge.empty() || (!h.report.empty() && h.tune.empty());
+                      !h.merge.empty() || (!h.report.empty() && h.tune.empty()) || h.learn;
   Issues issues;
   auto given = [&](const std::string& opt) {
     for (const std::string& a : args)
@@ -325,6 +340,11 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
   if (!h.montecarlo.empty() && (!h.tune.empty() || !h.sweep.empty()))
     issues.push_back({"--montecarlo", h.montecarlo,
                       "cannot go with --tune or --sweep: run one study at a time"});
+  if (h.learn && (!h.tune.empty() || !h.sweep.empty() || !h.montecarlo.empty()))
+    issues.push_back(
+        {"--learn", "", "cannot go with --tune, --sweep or --montecarlo: one at a time"});
+  if (given("--spec") && !h.learn)
+    issues.push_back({"--spec", h.learn_spec, "is the learning spec of --learn; add --learn"});
   if (given("--shard")) {
     // K/N with 1 <= K <= N <= 100000.
     const std::size_t slash = shard.find('/');
@@ -395,6 +415,14 @@ CommandLine parseCommandLine(const std::vector<std::string>& args) {
       else
         issues.push_back({"--report-tuning", report_tuning, "must be on or off"});
     }
+  } else if (h.learn) {
+    if (h.scenario.empty())
+      issues.push_back({"--scenario", "", "is required with --learn: the scenario to fly"});
+    if (h.out.empty())
+      issues.push_back({"--out", "", "is required with --learn: the model file to write"});
+    for (const char* opt : {"--at", "--csv", "--summary", "--report", "--report-tuning",
+                            "--analyze", "--predictions", "--shard"})
+      unused(opt, "is not read by --learn (it writes the model file to --out)");
   } else if (!h.analyze.empty()) {
     unused("--scenario", "is not needed with --analyze, which names the scenario itself");
     for (const char* opt : {"--at", "--duration", "--csv", "--summary", "--out", "--report",

@@ -69,6 +69,8 @@ add_library(quadtrack_core STATIC
   src/plant.cpp
   src/qp.cpp
   src/nmpc.cpp
+  src/learned_model.cpp
+  src/learning.cpp
   src/analysis.cpp
   src/montecarlo.cpp
   src/pid.cpp

@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "quadtrack/analysis.h"
+#include "quadtrack/learning.h"
 #include "quadtrack/metrics.h"
 #include "quadtrack/montecarlo.h"
 #include "quadtrack/output.h"
@@ -288,6 +289,60 @@ int runMonteCarlo(const Options& o, const Scenario& sc, std::ostream& out, std::
       << " finished, " << summary.diverged << " diverged (" << percent(summary.divergence_rate)
       << " %, Wilson 95 % [" << percent(summary.wilson95.first) << ", "
       << percent(summary.wilson95.second) << "] %), " << summary.invalid << " invalid\n";
+  return kExitFinished;
+}
+
+/// --learn --scenario X [--set ...] [--spec SPEC.json] --out model.json (learning.h).
+int runLearn(const Options& o, const Scenario& sc, std::ostream& out, std::ostream& err,
+             const std::string& program) {
+  if (o.out.empty())
+    throw InputError({{"--out", "", "is required with --learn: the model file to write"}});
+  checkOutputs({{"--out", o.out}});
+  const LearnSpec spec = o.learn_spec.empty()
+                             ? LearnSpec{}
+                             : learnSpecFromJson(readSpec("--spec", o.learn_spec), o.learn_spec);
+  if (Issues issues = spec.validate(sc); !issues.empty()) {
+    for (Issue& i : issues)
+      i.field = (o.learn_spec.empty() ? "--learn" : o.learn_spec) + ": " + i.field;
+    throw InputError(std::move(issues));
+  }
+  std::string net = std::to_string(kLearnedInputs);
+  for (int h : spec.hidden)
+    net += "-" + std::to_string(h);
+  net += "-3";
+  err << program << ": learning the model correction of " << sc.name << ": "
+      << 1 + spec.excitation_flights << " flights of " << formatNumber(spec.flight_duration_s)
+      << " s (the scenario and " << spec.excitation_flights << " excitation manoeuvres), network "
+      << net << ", seed " << spec.seed << "\n";
+  ProgressThrottle throttle;
+  LearnResult r = learnModel(
+      sc, spec,
+      [&](const std::string& phase, int done, int total) {
+        if (phase == "flying" && throttle.due(done == total))
+          progressBar(err, "flying  ", done, total, std::nan(""));
+        if (phase == "training" && done == 0) err << "\n";
+      },
+      [&](const LearnEpoch& e) {
+        if (throttle.due(false) || e.epoch == 1)
+          err << "\rtraining epoch " << e.epoch << "  train " << formatDisplay(e.train_rms, 4)
+              << "  validation " << formatDisplay(e.validation_rms, 4) << " m/s^2   " << std::flush;
+      });
+  err << "\n";
+  const LearnedModelInfo& i = r.model.info;
+  OutputTransaction files;
+  if (std::string why = files.stage(o.out, r.model.toJson()); !why.empty())
+    throw InputError({{"--out", o.out, "cannot be written: " + why}});
+  if (std::string why = files.commit(); !why.empty()) throw InputError({{"--out", o.out, why}});
+  out << "wrote " << o.out << ": " << i.train_samples << " training and " << i.validation_samples
+      << " validation windows of " << formatNumber(i.window_s) << " s; "
+      << (r.status == LearnStatus::kStopped ? "stopped early at epoch " : "epoch ") << i.epochs
+      << " (best " << i.best_epoch << ")\n"
+      << "one-step residual on the validation data: " << formatDisplay(i.nominal_validation_rms, 4)
+      << " m/s^2 (nominal model) -> " << formatDisplay(i.validation_rms, 4)
+      << " m/s^2 (with the learned model)\n"
+      << "flying " << formatDisplay(r.seconds_flying, 3) << " s, training "
+      << formatDisplay(r.seconds_training, 3)
+      << " s; use it with --set nmpc.learned_model=" << o.out << "\n";
   return kExitFinished;
 }
 
@@ -723,6 +778,7 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
     if (!o.tune.empty()) return runTune(o, sc, out, err, program);
     if (!o.sweep.empty()) return runSweep(o, sc, err, program);
     if (!o.montecarlo.empty()) return runMonteCarlo(o, sc, out, err, program);
+    if (o.learn) return runLearn(o, sc, out, err, program);
 
     return runScenario(o, sc, out, err, program);
   } catch (const InputError& e) {

@@ -46,9 +46,11 @@ Commands NmpcModel::commands(const Vec4& u) const {
 State NmpcModel::derivative(const State& x, const Vec4& u) const {
   EulerTrig trig;
   State f = stateDerivative(c_, x, input(u), trig);
-  f[ix::vx] += d_.x();
-  f[ix::vy] += d_.y();
-  f[ix::vz] += d_.z();
+  Eigen::Vector3d a = d_;
+  if (learned_) a += learned_->residual(x, u);  // §18: what the nominal model misses
+  f[ix::vx] += a.x();
+  f[ix::vy] += a.y();
+  f[ix::vz] += a.z();
   return f;
 }
 
@@ -98,6 +100,18 @@ State NmpcModel::derivative(const State& x, const Vec4& u, Mat12& A, Mat12x4& B)
                       std::sqrt(std::max(u[i], kSqrtFloor));
     B(ix::dphi, i) += dfdwg_phi * dw;
     B(ix::dtheta, i) += dfdwg_theta * dw;
+  }
+  if (learned_) {
+    // §18: the learned residual acceleration and its Jacobians through the network.
+    Eigen::Matrix<double, 3, 12> Jx;
+    Eigen::Matrix<double, 3, 4> Ju;
+    const Eigen::Vector3d a = learned_->residual(x, u, &Jx, &Ju);
+    const int v[3] = {ix::vx, ix::vy, ix::vz};
+    for (int i = 0; i < 3; ++i) {
+      f[v[i]] += a[i];
+      A.row(v[i]) += Jx.row(i);
+      B.row(v[i]) += Ju.row(i);
+    }
   }
   return f;
 }
@@ -161,6 +175,7 @@ void NmpcController::configure(const NmpcSettings& s, const VehicleParams& v) {
     throw std::invalid_argument("NmpcController: invalid settings (validate() first)");
   s_ = s;
   model_ = NmpcModel(v);
+  model_.setLearned(s.learned);
   u_min_ = v.omega_min_radps * v.omega_min_radps / model_.hoverSquared();
   u_max_ = std::isfinite(v.omega_max_radps)
                ? v.omega_max_radps * v.omega_max_radps / model_.hoverSquared()

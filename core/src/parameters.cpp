@@ -978,6 +978,14 @@ std::vector<ParamSpec> buildRegistry() {
           .label("Height floor z_min")
           .help("Hard floor on the predicted height; \"none\"."));
 
+  add(text(
+          "nmpc.learned_model", [](auto& s) -> auto& { return s.nmpc.learned_model; })
+          .update(U::kRebuildController)
+          .label("Learned model")
+          .help("A model file of quadtrack --learn: its residual acceleration is added to the "
+                "prediction model (docs/model.md §18); \"\" for none. A path relative to the "
+                "scenario file."));
+
   // Initial state: where the run starts (only t = 0 reads it).
   add(real(
           "initial_state.position", [](auto& s) -> auto& { return s.initial_state.position_m; })

@@ -291,6 +291,15 @@ Issues crossFieldIssues(const Scenario& s) {
   if (std::isfinite(nd) && nd > 0 && std::isfinite(Ta) && Ta > 0 && !isMultiple(nd, Ta))
     c.fail("nmpc.dt", formatNumber(nd),
            "must be an integer multiple of attitude.period = " + formatNumber(Ta) + " s");
+  if (!s.nmpc.learned_model.empty()) {
+    if (!s.nmpc.learned || s.nmpc.learned_loaded != s.nmpc.learned_model)
+      c.fail("nmpc.learned_model", s.nmpc.learned_model,
+             "is not read: needs a model file of quadtrack --learn");
+    else
+      for (Issue& i :
+           s.nmpc.learned->compatibility(s.vehicle, "nmpc.learned_model", s.nmpc.learned_model))
+        c.fail(i.field, i.value, i.allowed);
+  }
   const double Ts = s.controllerPeriod();
   if (std::isfinite(Ts) && Ts > 0) {
     const double Tt = s.environment.turbulence.sample_time_s;
@@ -576,7 +585,69 @@ std::string scenarioToJson(const Scenario& s) {
   return toOrderedJson(s).dump(2) + "\n";
 }
 
+namespace {
+/// Reads a file named in a scenario (a path relative to base_dir), sized before it is read: an
+/// empty "file" (e.g. under /proc, whose reads can block) and anything beyond `max_bytes` are
+/// refused without reading. Returns false with the problem in `why` (empty: no such file).
+bool readScenarioFile(const std::string& name, const std::string& base_dir,
+                      std::uintmax_t max_bytes, std::string& text, std::string& why,
+                      std::string& looked_for) {
+  namespace fs = std::filesystem;
+  fs::path p(name);
+  if (p.is_relative() && !base_dir.empty()) p = fs::path(base_dir) / p;
+  looked_for = p.string();
+  std::error_code ec;
+  why.clear();
+  if (!fs::is_regular_file(p, ec)) return false;
+  const auto size = fs::file_size(p, ec);
+  if (ec || size == 0 || size > max_bytes) {
+    why = ec          ? "cannot be read: " + ec.message()
+          : size == 0 ? std::string("is empty")
+                      : "is larger than " + std::to_string(max_bytes >> 20) + " MB";
+    return false;
+  }
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  if (!in && !in.eof()) {
+    why = "cannot be read";
+    return false;
+  }
+  text = ss.str();
+  return true;
+}
+
+/// Reads nmpc.learned_model when it is not read yet or the name changed.
+void resolveLearnedModel(Scenario& s, Issues& issues) {
+  NmpcSettings& n = s.nmpc;
+  if (n.learned_model.empty()) {
+    n.learned.reset();
+    n.learned_loaded.clear();
+    return;
+  }
+  if (n.learned && n.learned_loaded == n.learned_model) return;
+  n.learned.reset();
+  n.learned_loaded.clear();
+  std::string text, why, looked_for;
+  if (!readScenarioFile(n.learned_model, s.base_dir, 16u << 20, text, why, looked_for)) {
+    issues.push_back({"nmpc.learned_model", n.learned_model,
+                      why.empty() ? "is not a readable file (looked for " + looked_for +
+                                        "); write one with quadtrack --learn"
+                                  : why + " (a model file of quadtrack --learn, at most 16 MB)"});
+    return;
+  }
+  try {
+    n.learned = std::make_shared<const LearnedModel>(
+        LearnedModel::fromJson(text, n.learned_model, "nmpc.learned_model"));
+    n.learned_loaded = n.learned_model;
+  } catch (const InputError& e) {
+    append(issues, e.issues());
+  }
+}
+}  // namespace
+
 void resolveReferenceFiles(Scenario& s, Issues& issues) {
+  resolveLearnedModel(s, issues);
   CsvRef& c = s.reference.csv;
   if (c.file.empty()) {
     c.path.reset();

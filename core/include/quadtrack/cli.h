@@ -33,6 +33,8 @@ struct HeadlessOptions {
   std::string analyze;             ///< --analyze NAME|FILE.json: the linear analysis at hover
   std::string predictions;         ///< --predictions OUT.csv: the E-SSPC's predicted horizons
   std::string montecarlo;          ///< --montecarlo SPEC.json
+  bool learn = false;              ///< --learn: fly and learn a model correction (--out)
+  std::string learn_spec;          ///< --spec SPEC.json of --learn
   int shard_k = 1, shard_n = 1;    ///< --shard K/N: the runs i with i mod N = K - 1
   std::vector<std::string> merge;  ///< --merge OUT.csv SHARD.csv...: OUT first
   /// --report thesis|NAME|FILE.json --out DIR (without --tune): the document report (report.h).

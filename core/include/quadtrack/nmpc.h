@@ -21,10 +21,13 @@
 
 #include <Eigen/Core>
 #include <chrono>
+#include <memory>
+#include <string>
 #include <vector>
 
 #include "quadtrack/controllers.h"
 #include "quadtrack/dynamics.h"
+#include "quadtrack/learned_model.h"
 #include "quadtrack/qp.h"
 #include "quadtrack/reference.h"
 #include "quadtrack/vehicle.h"
@@ -64,6 +67,12 @@ struct NmpcSettings {
   /// tilt, z_min and move_rate[0] (U1 per sample [N]) act on the predicted trajectory when
   /// enabled; thrust = rotor_limits is always in force (the rotors' real limits are the box).
   MpcConstraints constraints = nmpcDefaultConstraints();
+  /// A model file of quadtrack --learn (docs/model.md §18): its residual acceleration is added
+  /// to the prediction model. "" = none. A relative path resolves against the scenario file.
+  std::string learned_model;
+  /// What was read for `learned_model` (resolveReferenceFiles()); not written, not compared.
+  std::shared_ptr<const LearnedModel> learned;
+  std::string learned_loaded;  ///< the `learned_model` that `learned` was read for
 };
 
 using Mat12 = Eigen::Matrix<double, 12, 12>;
@@ -88,6 +97,9 @@ class NmpcModel {
   /// A constant world-frame acceleration added to (2.22) [m/s^2] (the disturbance estimate).
   void setDisturbance(const Eigen::Vector3d& d) { d_ = d; }
   const Eigen::Vector3d& disturbance() const { return d_; }
+  /// The learned residual acceleration added to (2.22) (null: the nominal model alone).
+  void setLearned(std::shared_ptr<const LearnedModel> m) { learned_ = std::move(m); }
+  const LearnedModel* learned() const { return learned_.get(); }
   const VehicleParams& vehicle() const { return v_; }
 
  private:
@@ -98,6 +110,7 @@ class NmpcModel {
   Eigen::Matrix4d dU_du_;  ///< the mixer times W_H^2
   double gyro_sign_ = 1;
   Eigen::Vector3d d_ = Eigen::Vector3d::Zero();
+  std::shared_ptr<const LearnedModel> learned_;
 };
 
 /// One sample's diagnostics.

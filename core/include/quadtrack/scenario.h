@@ -158,8 +158,9 @@ std::string scenarioToJson(const Scenario& s);
 /// malformed JSON). `source` names the file in messages.
 Scenario scenarioFromJson(const std::string& text, const std::string& source = "scenario",
                           const std::string& base_dir = "");
-/// Reads the files a scenario refers to (reference.csv.file) when they are not read yet or the
-/// name changed: a path relative to s.base_dir, else a bundled example by its bare name.
+/// Reads the files a scenario refers to (reference.csv.file, nmpc.learned_model) when they are
+/// not read yet or the name changed: a path relative to s.base_dir, else (a CSV) a bundled
+/// example by its bare name.
 /// Problems (unreadable file, bad rows with their line and column) are appended to `issues`.
 void resolveReferenceFiles(Scenario& s, Issues& issues);
 /// Applies one --set KEY=VALUE as a transaction (applyChanges() with one change): KEY is a JSON
