@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "quadtrack/dynamics.h"
+#include "quadtrack/learning.h"
 #include "quadtrack/metrics.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
@@ -426,6 +427,44 @@ int main(int argc, char** argv) {
           name_n, n.nmpc.horizon, n.nmpc.dt_s, n.nmpc.rk4_steps, toString(st), rmse,
           samples.quantileNs(0.5) * 1e-3, samples.quantileNs(0.99) * 1e-3, samples.maxNs() * 1e-3,
           qps.quantileNs(0.5) * 1e-3, n.duration_s, w, n.duration_s / w);
+    }
+  }
+
+  {
+    // Learning the NMPC's model correction (docs/model.md §18) with the default spec on the
+    // circle under the README's mismatch, then the NMPC flying the 40 s circle with it.
+    const Scenario m = applyOverrides(
+        *preset("mpc-circle"), {"controller=nmpc", "plant.mass=1.3", "plant.drag=[0.3,0.3,0.3]",
+                                "environment.wind.constant=[1.5,0,0]"});
+    const LearnSpec spec;
+    const auto t0 = Clock::now();
+    const LearnResult r = learnModel(m, spec);
+    const double total = std::chrono::duration<double>(Clock::now() - t0).count();
+    const LearnedModelInfo& i = r.model.info;
+    std::printf(
+        "\nLearning the model correction (default spec: %d flights of %.0f s, network %ld "
+        "weights), mpc-circle with mismatch\n"
+        "  flying %.2f s + training %.2f s = %.2f s (goal <= 60 s); %ld + %ld windows, %d epochs "
+        "(best %d)\n"
+        "  one-step residual on the validation blocks: nominal %.3f -> learned %.4f m/s^2\n",
+        i.flights, spec.flight_duration_s, r.model.net.parameterCount(), r.seconds_flying,
+        r.seconds_training, total, i.train_samples, i.validation_samples, i.epochs, i.best_epoch,
+        i.nominal_validation_rms, i.validation_rms);
+    Scenario with = m;
+    with.nmpc.learned = std::make_shared<const LearnedModel>(r.model);
+    with.nmpc.learned_model = with.nmpc.learned_loaded = "bench";
+    for (const Scenario* s : {&m, static_cast<const Scenario*>(&with)}) {
+      Simulation sim(*s);
+      const auto t1 = Clock::now();
+      sim.run();
+      const double w = std::chrono::duration<double>(Clock::now() - t1).count();
+      std::printf(
+          "  NMPC%s: last-half RMSE %.2e m, sample p50 %.1f us p99 %.1f us, %.0fx real "
+          "time\n",
+          s == &m ? "                " : " + learned model",
+          summarize(sim, 0).rmse_pos_last_half.value_or(NAN),
+          sim.sampleTimes().quantileNs(0.5) * 1e-3, sim.sampleTimes().quantileNs(0.99) * 1e-3,
+          s->duration_s / w);
     }
   }
 

@@ -52,7 +52,9 @@ LearnedModel randomModel(const VehicleParams& v, std::uint64_t seed) {
     m.in_std[i] = 0.3 + u();
   }
   m.out_mean = Eigen::Vector3d(0.1, -0.2, -2.0);
-  m.out_std = Eigen::Vector3d(0.5, 0.7, 1.1);
+  m.net_scale = Eigen::Vector3d(0.5, 0.7, 1.1);
+  for (Eigen::Index i = 0; i < m.linear.size(); ++i)
+    m.linear.data()[i] = u() - 0.5;
   m.nominal_mass_kg = v.mass_kg;
   m.nominal_hover_radps = v.hoverSpeed();
   return m;
@@ -270,7 +272,7 @@ LearnResult* Learned::result_ = nullptr;
 TEST_F(Learned, ItLowersTheOneStepPredictionErrorOnFlightsItNeverSaw) {
   // Held-out flights: other manoeuvres (another seed), not the scenario. The nominal model's
   // one-step residual there is ~3 m/s^2 (mostly the 30 % mass error: 0.23 g); measured with
-  // the learned model 0.12 m/s^2 (this small spec). Asserted: at most a fifth.
+  // the learned model 9.5e-4 m/s^2 (this small spec). Asserted: at most a hundredth.
   LearnSpec other = smallSpec();
   other.seed = 99;
   other.excitation_flights = 3;
@@ -282,10 +284,11 @@ TEST_F(Learned, ItLowersTheOneStepPredictionErrorOnFlightsItNeverSaw) {
   const double learned = predictionRms(held_out, &result_->model);
   EXPECT_GT(nominal, 1.0);
   std::printf("held-out one-step RMS: nominal %.4g, learned %.4g m/s^2\n", nominal, learned);
-  EXPECT_LT(learned, 0.2 * nominal) << "nominal " << nominal << ", learned " << learned;
+  EXPECT_LT(learned, 0.01 * nominal) << "nominal " << nominal << ", learned " << learned;
   // The model's own record agrees: it learned on its training data and validated on its blocks.
   const LearnedModelInfo& i = result_->model.info;
-  EXPECT_LT(i.validation_rms, 0.2 * i.nominal_validation_rms);
+  EXPECT_LT(i.validation_rms, 0.01 * i.nominal_validation_rms);
+  EXPECT_LE(i.validation_rms, i.linear_validation_rms) << "epoch 0 is the linear path alone";
   EXPECT_GT(i.train_samples, 4 * i.validation_samples / 2);
   int best = 0;
   double v = 1e300;
@@ -320,7 +323,38 @@ TEST_F(Learned, TheNmpcWithItTracksBetterThanTheNmpcAloneUnderMismatch) {
   const double e_plain = rmse(plain), e_learned = rmse(with);
   std::printf("last-half RMSE: NMPC %.4g m, NMPC + learned model %.4g m\n", e_plain, e_learned);
   EXPECT_GT(e_plain, 0.1);
-  EXPECT_LT(e_learned, 0.2 * e_plain) << "plain " << e_plain << " m, learned " << e_learned << " m";
+  EXPECT_LT(e_learned, 0.05 * e_plain)
+      << "plain " << e_plain << " m, learned " << e_learned << " m";
+}
+
+TEST(Learning, TheNetworkLearnsWhatTheLinearPathCannot) {
+  // Synthetic data whose targets are not linear in the inputs (sin, a product, |.|): the linear
+  // path leaves most of them, the network must take the validation error well below that
+  // (measured: 0.021 m/s^2 against 0.61 for the linear path). Asserted: a fifth.
+  const Scenario sc = mismatchCircle();
+  LearnData d;
+  const int n = 3000;
+  d.X.resize(kLearnedInputs, n);
+  d.Y.resize(3, n);
+  std::mt19937_64 rng(4);
+  auto u = [&rng] { return static_cast<double>(rng() >> 11) * 0x1.0p-53 * 2 - 1; };
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < kLearnedInputs; ++i)
+      d.X(i, j) = u();
+    d.Y.col(j) << std::sin(3 * d.X(0, j)), d.X(1, j) * d.X(2, j), std::abs(d.X(3, j)) + d.X(4, j);
+    d.flight.push_back(0);
+    d.block.push_back(j / 50);
+  }
+  d.flights = 1;
+  d.blocks = n / 50;
+  LearnSpec spec;
+  spec.max_epochs = 150;
+  const LearnResult r = fitLearnedModel(d, sc, spec);
+  const LearnedModelInfo& i = r.model.info;
+  std::printf("synthetic: linear path %.4f, with the network %.4f\n", i.linear_validation_rms,
+              i.validation_rms);
+  EXPECT_GT(i.linear_validation_rms, 0.2);
+  EXPECT_LT(i.validation_rms, 0.2 * i.linear_validation_rms);
 }
 
 TEST(Learning, TheSameSeedLearnsTheSameFile) {
@@ -350,11 +384,16 @@ TEST(Learning, TheCommandLineWritesAModelTheNmpcFliesWith) {
   const auto r = cli(args);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("one-step residual on the validation data"), std::string::npos) << r.out;
-  std::vector<std::string> fly = {"--headless", "--scenario", "mpc-circle", "--set",
-                                  "nmpc.learned_model=" + model};
+  std::vector<std::string> fly = {
+      "--headless", "--scenario", "mpc-circle", "--set", "nmpc.learned_model=" + model,
+      "--summary",  "-"};
   fly.insert(fly.end(), mismatch.begin(), mismatch.end());
   const auto f = cli(fly);
   EXPECT_EQ(f.code, 0) << f.err;
+  // The run names the model it flew with: the file and the digest of its text.
+  std::ifstream in(model);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(f.out.find("\"fnv1a64\": \"" + fnv1aHex(text) + "\""), std::string::npos) << f.out;
   // Refusals name the option or the spec's field, and write nothing.
   std::ofstream(spec) << R"({"hidden": [0], "epochs": 3})";
   const auto bad = cli(

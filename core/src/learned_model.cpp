@@ -151,16 +151,17 @@ Eigen::Vector3d LearnedModel::residual(const State& x, const Vec4& u,
   for (std::size_t l = 0; l + 1 < L; ++l)
     a[l + 1] = (net.W[l] * a[l] + net.b[l]).array().tanh();
   const Eigen::Vector3d z = net.W[L - 1] * a[L - 1] + net.b[L - 1];
-  const Eigen::Vector3d y = out_mean + out_std.cwiseProduct(z);
+  const Eigen::Vector3d y =
+      out_mean + linear * a[0].head<kLearnedInputs>() + net_scale.cwiseProduct(z);
   if (jac) {
     // Reverse mode (three outputs against 16 inputs): G = d y / d a_l, from the output layer
     // back through each tanh (derivative 1 - a^2) and weight matrix.
-    Rows G = out_std.asDiagonal() * net.W[L - 1];
+    Rows G = net_scale.asDiagonal() * net.W[L - 1];
     for (std::size_t l = L - 1; l-- > 0;) {
       const Rows Gd = G * (1 - a[l + 1].array().square()).matrix().asDiagonal();
       G.noalias() = Gd * net.W[l];
     }
-    const Eigen::Matrix<double, 3, kLearnedInputs> Jf = G * inv_std.asDiagonal();
+    const Eigen::Matrix<double, 3, kLearnedInputs> Jf = (G + linear) * inv_std.asDiagonal();
     if (Jx) Jx->noalias() = Jf * Fx;
     if (Ju) Ju->noalias() = Jf * Fu;
   }
@@ -169,8 +170,9 @@ Eigen::Vector3d LearnedModel::residual(const State& x, const Vec4& u,
 
 Eigen::MatrixXd LearnedModel::residuals(const Eigen::MatrixXd& F) const {
   Eigen::MatrixXd Z = (F.colwise() - in_mean).array().colwise() / in_std.array();
-  Eigen::MatrixXd Y = net.forward(Z);
-  return (Y.array().colwise() * out_std.array()).colwise() + out_mean.array();
+  Eigen::MatrixXd Y = net.forward(Z).array().colwise() * net_scale.array();
+  Y.noalias() += linear * Z;
+  return Y.colwise() + out_mean;
 }
 
 std::string fnv1aHex(const std::string& text) {
@@ -234,7 +236,11 @@ std::string LearnedModel::toJson() const {
   j["input_mean"] = numbers(in_mean);
   j["input_std"] = numbers(in_std);
   j["output_mean"] = numbers(out_mean);
-  j["output_std"] = numbers(out_std);
+  ojson lin = ojson::array();
+  for (int r = 0; r < 3; ++r)
+    lin.push_back(numbers(linear.row(r)));
+  j["linear"] = lin;
+  j["net_scale"] = numbers(net_scale);
   ojson layers = ojson::array();
   for (std::size_t l = 0; l < net.W.size(); ++l) {
     ojson w = ojson::array();
@@ -253,6 +259,7 @@ std::string LearnedModel::toJson() const {
                    {"window", info.window_s},
                    {"train_rms", info.train_rms},
                    {"validation_rms", info.validation_rms},
+                   {"linear_validation_rms", info.linear_validation_rms},
                    {"nominal_validation_rms", info.nominal_validation_rms},
                    {"train_curve", info.train_curve},
                    {"validation_curve", info.validation_curve}};
@@ -302,13 +309,22 @@ LearnedModel LearnedModel::fromJson(const std::string& text, const std::string& 
   readNumbers(get("input_mean"), p + ": input_mean", kLearnedInputs, m.in_mean, issues);
   readNumbers(get("input_std"), p + ": input_std", kLearnedInputs, m.in_std, issues);
   readNumbers(get("output_mean"), p + ": output_mean", 3, m.out_mean, issues);
-  readNumbers(get("output_std"), p + ": output_std", 3, m.out_std, issues);
+  readNumbers(get("net_scale"), p + ": net_scale", 3, m.net_scale, issues);
+  if (const json* lin = get("linear"); !lin || !lin->is_array() || lin->size() != 3) {
+    fail("linear", lin ? detail::describe(*lin) : "", "must be 3 rows of 16 numbers");
+  } else {
+    Eigen::Matrix<double, 1, kLearnedInputs> row;
+    for (int r = 0; r < 3; ++r)
+      if (readNumbers(&(*lin)[static_cast<std::size_t>(r)],
+                      p + ": linear[" + std::to_string(r) + "]", kLearnedInputs, row, issues))
+        m.linear.row(r) = row;
+  }
   for (int i = 0; i < kLearnedInputs; ++i)
     if (!(m.in_std[i] > 0))
       fail("input_std[" + std::to_string(i) + "]", formatNumber(m.in_std[i]), "must be > 0");
   for (int i = 0; i < 3; ++i)
-    if (!(m.out_std[i] > 0))
-      fail("output_std[" + std::to_string(i) + "]", formatNumber(m.out_std[i]), "must be > 0");
+    if (!(m.net_scale[i] > 0))
+      fail("net_scale[" + std::to_string(i) + "]", formatNumber(m.net_scale[i]), "must be > 0");
   if (const json* nv = get("nominal_vehicle"); nv && nv->is_object()) {
     auto scalar = [&](const char* k, double& out) {
       const json* v = nv->contains(k) ? &(*nv)[k] : nullptr;
@@ -377,6 +393,7 @@ LearnedModel LearnedModel::fromJson(const std::string& text, const std::string& 
     m.info.train_rms = num("train_rms", 0);
     m.info.validation_rms = num("validation_rms", 0);
     m.info.nominal_validation_rms = num("nominal_validation_rms", 0);
+    m.info.linear_validation_rms = num("linear_validation_rms", 0);
     for (const char* k : {"train_curve", "validation_curve"}) {
       auto& curve = std::string(k) == "train_curve" ? m.info.train_curve : m.info.validation_curve;
       if (t->contains(k) && (*t)[k].is_array())

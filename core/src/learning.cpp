@@ -218,7 +218,9 @@ FlightWindows windowsOf(const FlightRecorder& rec, const NmpcModel& nominal, dou
     const Eigen::Vector3d dv(x1[ix::vx] - xp[ix::vx], x1[ix::vy] - xp[ix::vy],
                              x1[ix::vz] - xp[ix::vz]);
     if (!x0.allFinite() || !x1.allFinite() || !dv.allFinite()) break;
-    w.f.push_back(learnedFeatures(x0, u_mean));
+    // The mean over the window is the residual at its middle to second order in its length:
+    // the inputs are taken there (the state) and over it (the mean command).
+    w.f.push_back(learnedFeatures(rec.x[static_cast<std::size_t>(k + m / 2)], u_mean));
     w.y.push_back(dv / (static_cast<double>(m) * Ts));
     w.block.push_back(static_cast<int>(std::floor(static_cast<double>(k) * Ts / block_s)));
   }
@@ -341,17 +343,29 @@ LearnResult fitLearnedModel(const LearnData& data, const Scenario& sc, const Lea
     }
   };
   standardise(Xt, m.in_mean, m.in_std);
-  standardise(Yt, m.out_mean, m.out_std);
+  m.out_mean = Yt.rowwise().mean();
   auto normX = [&](const Eigen::MatrixXd& X) -> Eigen::MatrixXd {
     return (X.colwise() - Eigen::VectorXd(m.in_mean)).array().colwise() / m.in_std.array();
   };
-  auto normY = [&](const Eigen::MatrixXd& Y) -> Eigen::MatrixXd {
-    return (Y.colwise() - Eigen::VectorXd(m.out_mean)).array().colwise() / m.out_std.array();
-  };
-  const Eigen::MatrixXd Zt = normX(Xt), Tt = normY(Yt), Zv = normX(Xv), Tv = normY(Yv);
-  // RMS of the acceleration-error vector [m/s^2] of normalised predictions P against targets T.
+  const Eigen::MatrixXd Zt = normX(Xt), Zv = normX(Xv);
+  const Eigen::MatrixXd Yct = Yt.colwise() - m.out_mean, Ycv = Yv.colwise() - m.out_mean;
+  // The linear path: least squares of the centred targets on the standardised inputs (a tiny
+  // ridge keeps a constant or collinear input harmless).
+  {
+    Eigen::MatrixXd G = Zt * Zt.transpose();
+    G.diagonal().array() += 1e-9 * static_cast<double>(Zt.cols());
+    m.linear = G.ldlt().solve(Zt * Yct.transpose()).transpose();
+  }
+  // The network learns what the linear path leaves, in units of its spread per axis.
+  const Eigen::MatrixXd Rt = Yct - m.linear * Zt, Rv = Ycv - m.linear * Zv;
+  for (int i = 0; i < 3; ++i)
+    m.net_scale[i] =
+        std::max(1e-6, std::sqrt(Rt.row(i).squaredNorm() / static_cast<double>(Rt.cols())));
+  const Eigen::MatrixXd Tt = Rt.array().colwise() / m.net_scale.array();
+  const Eigen::MatrixXd Tv = Rv.array().colwise() / m.net_scale.array();
+  // RMS of the acceleration-error vector [m/s^2] of network outputs P against targets T.
   auto rms = [&](const Eigen::MatrixXd& P, const Eigen::MatrixXd& T) {
-    const Eigen::MatrixXd e = (P - T).array().colwise() * m.out_std.array();
+    const Eigen::MatrixXd e = (P - T).array().colwise() * m.net_scale.array();
     return std::sqrt(e.squaredNorm() / static_cast<double>(T.cols()));
   };
 
@@ -359,6 +373,7 @@ LearnResult fitLearnedModel(const LearnData& data, const Scenario& sc, const Lea
   sizes.insert(sizes.end(), spec.hidden.begin(), spec.hidden.end());
   sizes.push_back(kLearnedOutputs);
   Mlp net(sizes, spec.seed);
+  net.W.back().setZero();  // starts as the linear path alone (epoch 0)
   Mlp best = net;
   // Adam (Kingma & Ba 2015) with its usual constants.
   const double b1 = 0.9, b2 = 0.999, eps = 1e-8;
@@ -371,8 +386,9 @@ LearnResult fitLearnedModel(const LearnData& data, const Scenario& sc, const Lea
     vb.push_back(mb.back());
   }
   long step = 0;
-  double best_val = std::numeric_limits<double>::infinity();
+  double best_val = rms(net.forward(Zv), Tv);
   int best_epoch = 0;
+  m.info.linear_validation_rms = best_val;
   std::vector<int> order(train.size());
   for (std::size_t i = 0; i < order.size(); ++i)
     order[i] = static_cast<int>(i);

@@ -63,6 +63,11 @@ Summary summarize(const Simulation& sim, const MetricsAccumulator& metrics, doub
   out.sample_p50_us = smp.quantileNs(0.5) * 1e-3;
   out.sample_p99_us = smp.quantileNs(0.99) * 1e-3;
   out.sample_max_us = smp.maxNs() * 1e-3;
+  if (const NmpcSettings& n = sim.scenario().nmpc;
+      sim.scenario().controller == ControllerType::kNmpc && n.learned) {
+    out.learned_model = n.learned_model;
+    out.learned_model_digest = n.learned->digest;
+  }
   out.constraint_active_fraction =
       cc.mpc_steps > 0 ? static_cast<double>(cc.constraint_active_samples) / cc.mpc_steps : 0;
   const IntegratorStats st = sim.integratorStats();
@@ -210,6 +215,8 @@ std::string summaryToJson(const Summary& s, const std::string& scenario_name) {
   if (s.mpc_steps > 0)
     j["sample_time_us"] = {
         {"p50", s.sample_p50_us}, {"p99", s.sample_p99_us}, {"max", s.sample_max_us}};
+  if (!s.learned_model.empty())
+    j["learned_model"] = {{"file", s.learned_model}, {"fnv1a64", s.learned_model_digest}};
   j["rotor_clamp_count"] = s.rotor_clamp_count;
   j["asin_clip_count"] = s.asin_clips;
   j["tilt_limit_count"] = s.tilt_limited;

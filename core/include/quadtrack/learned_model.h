@@ -6,13 +6,16 @@
 /// state and its normalised squared rotor speeds) to the world-frame acceleration that the
 /// nominal model (2.22) misses: a heavier vehicle, drag, a steady wind, rotor lag.
 ///
-///   a_residual = out_mean + out_std .* mlp((f(x, u) - in_mean) ./ in_std)
+///   z = (f(x, u) - in_mean) ./ in_std,   a_residual = out_mean + L z + net_scale .* mlp(z)
 ///
-/// The network: tanh hidden layers, a linear output layer. It is QuadTrack's own (Eigen only):
-/// a network of ~2 000 weights is evaluated ~160 times per NMPC sample with its input Jacobian,
-/// which a small fixed-storage Eigen kernel does in microseconds without allocation, and the
-/// learned file must be bit-reproducible from a seed (docs/model.md §18.4 says why not libtorch
-/// or dlib).
+/// A linear path L (least squares on the training data) carries what is linear in the inputs
+/// (a mass error is linear in the thrust vector, a linear drag in the velocity through the air);
+/// the network, trained on what L leaves and started from zero output, adds what is not (rotor
+/// lag, the couplings of a manoeuvre). The network: tanh hidden layers, a linear output layer. It
+/// is QuadTrack's own (Eigen only): a network of ~2 000 weights is evaluated ~160 times per NMPC
+/// sample with its input Jacobian, which a small fixed-storage Eigen kernel does in microseconds
+/// without allocation, and the learned file must be bit-reproducible from a seed (docs/model.md
+/// §18.4 says why not libtorch or dlib).
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -83,6 +86,7 @@ struct LearnedModelInfo {
   double window_s = 0;                ///< the interval the targets average over [s]
   double train_rms = 0;               ///< residual left on the training data [m/s^2]
   double validation_rms = 0;          ///< ... on the validation data, at the best epoch
+  double linear_validation_rms = 0;   ///< ... with the linear path alone (epoch 0)
   double nominal_validation_rms = 0;  ///< the nominal model's residual on the validation data
   std::vector<double> train_curve;    ///< train RMS per epoch [m/s^2]
   std::vector<double> validation_curve;
@@ -96,7 +100,12 @@ class LearnedModel {
 
   Mlp net;
   LearnedFeatures in_mean = LearnedFeatures::Zero(), in_std = LearnedFeatures::Ones();
-  Eigen::Vector3d out_mean = Eigen::Vector3d::Zero(), out_std = Eigen::Vector3d::Ones();
+  Eigen::Vector3d out_mean = Eigen::Vector3d::Zero();
+  /// The linear path [m/s^2 per standardised input].
+  Eigen::Matrix<double, 3, kLearnedInputs> linear =
+      Eigen::Matrix<double, 3, kLearnedInputs>::Zero();
+  /// The network's output scale [m/s^2] (the spread of what the linear path leaves).
+  Eigen::Vector3d net_scale = Eigen::Vector3d::Ones();
   /// The controller's vehicle the residual was learned against: its mass and hover speed
   /// (which also scales u). Another vehicle needs another model.
   double nominal_mass_kg = 0, nominal_hover_radps = 0;

@@ -53,6 +53,9 @@ struct Summary {
   double qp_solve_p50_us = 0, qp_solve_p99_us = 0, qp_solve_max_us = 0;
   /// Wall time of the predictive controller's samples (E-SSPC or NMPC) [us].
   double sample_p50_us = 0, sample_p99_us = 0, sample_max_us = 0;
+  /// The NMPC's learned model (nmpc.learned_model) and the FNV-1a digest of the file it read:
+  /// a run names the exact model it flew with. Empty without one.
+  std::string learned_model, learned_model_digest;
   double constraint_active_fraction = 0;  ///< MPC samples with a binding constraint / all
   long integrator_steps = 0;
   long integrator_rejected = 0;
