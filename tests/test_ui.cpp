@@ -28,6 +28,7 @@
 #include "command_line.h"
 #include "main_window.h"
 #include "quadtrack/dynamics.h"
+#include "quadtrack/learning.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
 
@@ -1735,6 +1736,66 @@ TEST(DesktopAnalysis, TheDockFollowsTheGainsAndTheRun) {
 
 // Tools -> Monte Carlo: the study of the form equals the headless one (same spec, same runs),
 // the histogram and the table fill, and a click on a run loads its values and seeds (one undo).
+TEST(DesktopLearn, TheDialogLearnsWritesTheModelAndTheNmpcUsesIt) {
+  // Tools -> Learn model on the circle with the README's mismatch, a small spec (seconds in a
+  // release build): the curves fill epoch by epoch, the file is written and is the one the same
+  // spec learns headless (deterministic), and "Use in scenario" sets nmpc.learned_model.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(w.model()
+                  ->editMany({{"plant.mass", "1.3"},
+                              {"plant.drag", "[0.3, 0.3, 0.3]"},
+                              {"environment.wind.constant", "[1.5, 0, 0]"}},
+                             QStringLiteral("mismatch"))
+                  .empty());
+  LearnDialog* d = w.learnDialog();
+  d->show();
+  d->reload();
+  LearnSpec spec;
+  spec.excitation_flights = 1;
+  spec.flight_duration_s = 6;
+  spec.max_epochs = 6;
+  spec.hidden = {8};
+  d->setSpec(spec);
+  QTemporaryDir dir;
+  const QString file = dir.filePath(QStringLiteral("model.json"));
+  d->setOutput(file);
+  ASSERT_TRUE(d->start());
+  EXPECT_FALSE(d->start()) << "one learning at a time";
+  QElapsedTimer clock;
+  clock.start();
+  while (d->isRunning() && clock.elapsed() < 120000)
+    QTest::qWait(20);
+  ASSERT_FALSE(d->isRunning());
+  EXPECT_TRUE(d->statusText().startsWith(QStringLiteral("Wrote ")))
+      << d->statusText().toStdString();
+  EXPECT_EQ(d->trainPoints(), static_cast<int>(d->result().epochs.size()));
+  QFile f(file);
+  ASSERT_TRUE(f.open(QIODevice::ReadOnly));
+  const std::string text = f.readAll().toStdString();
+  EXPECT_EQ(text, learnModel(w.model()->scenario(), d->spec()).model.toJson());
+  // Use it: the controller becomes the NMPC and predicts with the file (one undo step).
+  ASSERT_TRUE(d->useInScenario());
+  EXPECT_EQ(w.model()->scenario().controller, ControllerType::kNmpc);
+  ASSERT_TRUE(w.model()->scenario().nmpc.learned);
+  EXPECT_EQ(w.model()->scenario().nmpc.learned->digest, fnv1aHex(text));
+  // A folder that does not exist is refused before any flight.
+  d->setOutput(dir.filePath(QStringLiteral("no/such/folder/m.json")));
+  EXPECT_FALSE(d->start());
+  EXPECT_TRUE(d->statusText().contains(QStringLiteral("cannot be written")));
+  // A bad hidden-layer list names the field.
+  d->setOutput(file);
+  spec.hidden = {0};
+  d->setSpec(spec);
+  EXPECT_FALSE(d->start());
+  EXPECT_TRUE(d->statusText().contains(QStringLiteral("hidden[0]")))
+      << d->statusText().toStdString();
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
 TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
   MainWindow w;
   Captured errors;

@@ -21,6 +21,7 @@ add_library(quadtrack_ui STATIC
   src/sweep_dialog.h src/sweep_dialog.cpp
   src/analysis_panel.h src/analysis_panel.cpp
   src/montecarlo_dialog.h src/montecarlo_dialog.cpp
+  src/learn_dialog.h src/learn_dialog.cpp
   src/main_window.h src/main_window.cpp
   src/capture.h src/capture.cpp)
 target_include_directories(quadtrack_ui PUBLIC src)

@@ -75,6 +75,12 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   scenario_panel_ = new ScenarioPanel(&model_, this);
   vehicle_panel_ = new VehiclePanel(&model_, this);
   controller_panel_ = new ControllerPanel(&model_, this);
+  connect(controller_panel_, &ControllerPanel::learnRequested, this, [this] {
+    LearnDialog* d = learnDialog();
+    if (!d->isRunning()) d->reload();
+    d->show();
+    d->raise();
+  });
   disturbance_panel_ = new DisturbancePanel(&model_, this);
   buildDocks();
   buildActions();
@@ -356,6 +362,12 @@ void MainWindow::buildActions() {
   });
   tools->addAction(tr("&Monte Carlo…"), this, [this] {
     MonteCarloDialog* d = monteCarloDialog();
+    if (!d->isRunning()) d->reload();
+    d->show();
+    d->raise();
+  });
+  tools->addAction(tr("&Learn model (NMPC)…"), this, [this] {
+    LearnDialog* d = learnDialog();
     if (!d->isRunning()) d->reload();
     d->show();
     d->raise();
@@ -811,6 +823,11 @@ SweepDialog* MainWindow::sweepDialog() {
     connect(sweep_, &SweepDialog::pointLoaded, this, &MainWindow::showRunOfCurrentValues);
   }
   return sweep_;
+}
+
+LearnDialog* MainWindow::learnDialog() {
+  if (!learn_) learn_ = new LearnDialog(&model_, this);
+  return learn_;
 }
 
 MonteCarloDialog* MainWindow::monteCarloDialog() {

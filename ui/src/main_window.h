@@ -17,6 +17,7 @@
 
 #include "analysis_panel.h"
 #include "compare_panel.h"
+#include "learn_dialog.h"
 #include "montecarlo_dialog.h"
 #include "panels.h"
 #include "plot_panel.h"
@@ -82,6 +83,7 @@ class MainWindow : public QMainWindow {
   SweepDialog* sweepDialog();
   /// The Monte Carlo dialog (created on first use).
   MonteCarloDialog* monteCarloDialog();
+  LearnDialog* learnDialog();
 
   // Export. Each returns an empty string on success, else the reason (also shown to the user).
   QString exportCsv(const QString& path);
@@ -242,6 +244,7 @@ class MainWindow : public QMainWindow {
   TuningDialog* tuning_ = nullptr;
   SweepDialog* sweep_ = nullptr;
   MonteCarloDialog* montecarlo_ = nullptr;
+  LearnDialog* learn_ = nullptr;
   std::vector<PinnedRun> pinned_;
   ComparePanel* compare_ = nullptr;
   QDockWidget* compare_dock_ = nullptr;

@@ -1,10 +1,14 @@
 #include "panels.h"
 
+#include <QFileDialog>
+#include <QFileInfo>
 #include <QHBoxLayout>
+#include <QPushButton>
 #include <QScrollBar>
 #include <QSignalBlocker>
 #include <QVBoxLayout>
 #include <cmath>
+#include <nlohmann/json.hpp>
 
 namespace quadtrack::ui {
 
@@ -380,6 +384,41 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
   addNumber(nmpc_, "nmpc.constraints.tilt");
   addNumber(nmpc_, "nmpc.constraints.move_rate");
   addNumber(nmpc_, "nmpc.constraints.z_min");
+  // The learned model correction (docs/model.md §18): a file of Tools -> Learn model.
+  learned_ = new QLabel(nmpc_);
+  learned_->setObjectName(QStringLiteral("learnedModel"));
+  learned_->setWordWrap(true);
+  learned_->setTextInteractionFlags(Qt::TextSelectableByMouse);
+  learned_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
+  auto* lrow = new QHBoxLayout;
+  auto* lchoose = new QPushButton(tr("Choose…"), nmpc_);
+  lchoose->setObjectName(QStringLiteral("chooseLearnedModel"));
+  lchoose->setToolTip(tr("A model file of Tools → Learn model or quadtrack --learn"));
+  auto* lnone = new QPushButton(tr("None"), nmpc_);
+  lnone->setObjectName(QStringLiteral("clearLearnedModel"));
+  auto* llearn = new QPushButton(tr("Learn…"), nmpc_);
+  llearn->setObjectName(QStringLiteral("learnModel"));
+  lrow->addWidget(lchoose);
+  lrow->addWidget(lnone);
+  lrow->addWidget(llearn);
+  lrow->addStretch(1);
+  static_cast<QFormLayout*>(nmpc_->layout())->addRow(tr("Learned model"), learned_);
+  static_cast<QFormLayout*>(nmpc_->layout())->addRow(QString(), lrow);
+  connect(lchoose, &QPushButton::clicked, this, [this] {
+    const QString f = QFileDialog::getOpenFileName(this, tr("Learned model"), QString(),
+                                                   tr("Learned model (*.json)"));
+    if (f.isEmpty()) return;
+    const Issues issues =
+        model_->editMany({{"nmpc.learned_model",
+                           nlohmann::json(QFileInfo(f).absoluteFilePath().toStdString()).dump()}},
+                         tr("Learned model %1").arg(QFileInfo(f).fileName()));
+    if (!issues.empty())
+      learned_->setText(tr("Not used: %1").arg(QString::fromStdString(issues.front().message())));
+  });
+  connect(lnone, &QPushButton::clicked, this, [this] {
+    model_->editMany({{"nmpc.learned_model", "\"\""}}, tr("No learned model"));
+  });
+  connect(llearn, &QPushButton::clicked, this, &ControllerPanel::learnRequested);
 
   attitude_ = addGroup(tr("PD attitude loops (§4.2.2)"));
   addNumber(attitude_, "attitude.period");
@@ -406,10 +445,30 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
   refreshAll();
 }
 
+QString ControllerPanel::learnedModelText() const {
+  const NmpcSettings& n = model_->scenario().nmpc;
+  if (!n.learned) return tr("none: the nominal model (2.24)");
+  const LearnedModelInfo& i = n.learned->info;
+  return tr("%1 (from %2): residual %3 → %4 m/s²")
+      .arg(QFileInfo(QString::fromStdString(n.learned_model)).fileName(),
+           QString::fromStdString(i.scenario),
+           QString::fromStdString(formatDisplay(i.nominal_validation_rms, 3)),
+           QString::fromStdString(formatDisplay(i.validation_rms, 3)));
+}
+
 void ControllerPanel::updateVisibility() {
   const ControllerType c = model_->scenario().controller;
   mpc_->setVisible(c == ControllerType::kMpc);
   nmpc_->setVisible(c == ControllerType::kNmpc);
+  if (learned_) {
+    learned_->setText(learnedModelText());
+    const NmpcSettings& n = model_->scenario().nmpc;
+    learned_->setToolTip(n.learned ? tr("%1\n%2 weights (linear path and network), digest %3")
+                                         .arg(QString::fromStdString(n.learned_model))
+                                         .arg(n.learned->net.parameterCount() + 3 * kLearnedInputs)
+                                         .arg(QString::fromStdString(n.learned->digest))
+                                   : QString());
+  }
   attitude_->setVisible(c == ControllerType::kMpc);
   pid_->setVisible(c == ControllerType::kPid);
 }

@@ -100,10 +100,17 @@ class ControllerPanel : public EditorPanel {
   Q_OBJECT
  public:
   explicit ControllerPanel(ScenarioModel* model, QWidget* parent = nullptr);
+  /// The NMPC's learned model line: the file and what it learned, or "none".
+  QString learnedModelText() const;
+
+ signals:
+  /// "Learn…" in the NMPC group: open Tools -> Learn model.
+  void learnRequested();
 
  private:
   void updateVisibility() override;
   QGroupBox *mpc_, *nmpc_, *attitude_, *pid_;
+  QLabel* learned_ = nullptr;
 };
 
 }  // namespace quadtrack::ui
