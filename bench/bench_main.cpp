@@ -19,6 +19,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "quadtrack/comparison.h"
 #include "quadtrack/dynamics.h"
 #include "quadtrack/learning.h"
 #include "quadtrack/metrics.h"
@@ -139,8 +140,27 @@ int scaling() {
   return 0;
 }
 
+/// --comparison: the README's table of E-SSPC, NMPC and NMPC + learned model (comparison.h),
+/// with the learning and the sample times measured on this machine.
+int comparison() {
+  const auto t0 = Clock::now();
+  ComparisonOptions o;
+  o.progress = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+  const Comparison c = nmpcComparison(o);
+  std::printf("%s", comparisonMarkdown(c).c_str());
+  std::printf(
+      "\nLearned models (from the circle): nominal plant %.3g -> %.3g m/s^2, mismatch %.3g -> "
+      "%.3g m/s^2 (linear path alone %.3g); learning both took %.1f s, everything %.1f s\n",
+      c.nominal_model.nominal_validation_rms, c.nominal_model.validation_rms,
+      c.mismatch_model.nominal_validation_rms, c.mismatch_model.validation_rms,
+      c.mismatch_model.linear_validation_rms, c.learn_seconds,
+      std::chrono::duration<double>(Clock::now() - t0).count());
+  return 0;
+}
+
 int main(int argc, char** argv) {
   if (argc > 1 && std::string(argv[1]) == "--scaling") return scaling();
+  if (argc > 1 && std::string(argv[1]) == "--comparison") return comparison();
   const std::string name = argc > 1 ? argv[1] : "mpc-circle";
   const int repeats = argc > 2 ? std::max(1, std::atoi(argv[2])) : 20;
   const auto sc = preset(name);

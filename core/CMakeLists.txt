@@ -71,6 +71,7 @@ add_library(quadtrack_core STATIC
   src/nmpc.cpp
   src/learned_model.cpp
   src/learning.cpp
+  src/comparison.cpp
   src/analysis.cpp
   src/montecarlo.cpp
   src/pid.cpp

@@ -298,9 +298,10 @@ TEST_F(Learned, ItLowersTheOneStepPredictionErrorOnFlightsItNeverSaw) {
 }
 
 TEST_F(Learned, TheNmpcWithItTracksBetterThanTheNmpcAloneUnderMismatch) {
-  // README comparison, circle with mismatch, 20 s: the plain NMPC keeps ~0.25 m of offset
-  // (the thrust it thinks hovers lifts 1/1.3 of the vehicle); with the learned model of this small
-  // spec 5.9 mm (the default spec: 2.7 mm). Asserted: a fifth.
+  // README comparison, circle with mismatch, 20 s: the plain NMPC keeps ~0.27 m of offset
+  // (the thrust it thinks hovers lifts 1/1.3 of the vehicle); with the learned model of this
+  // small spec 0.18 mm. Asserted: below 0.5 mm, which also needs the thrust target of the
+  // corrected model (§18.3: with the nominal hover as the input weight's target it was 0.86 mm).
   Scenario plain = *sc_;
   plain.duration_s = 20;
   Scenario with = plain;
@@ -323,7 +324,7 @@ TEST_F(Learned, TheNmpcWithItTracksBetterThanTheNmpcAloneUnderMismatch) {
   const double e_plain = rmse(plain), e_learned = rmse(with);
   std::printf("last-half RMSE: NMPC %.4g m, NMPC + learned model %.4g m\n", e_plain, e_learned);
   EXPECT_GT(e_plain, 0.1);
-  EXPECT_LT(e_learned, 0.05 * e_plain)
+  EXPECT_LT(e_learned, 0.5e-3)
       << "plain " << e_plain << " m, learned " << e_learned << " m";
 }
 

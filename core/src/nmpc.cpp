@@ -240,9 +240,24 @@ void NmpcController::references(double t, const State& x, const ReferenceSetting
     r[ix::vz] = rs.vel_mps.z();
     r[ix::psi] = psi;
     if (k < N) {
-      // Thrust feed-forward: |a_r + g e3| / g on every rotor (hover = 1).
+      // Thrust feed-forward: |a_r + g e3| / g on every rotor (hover = 1) ...
       const double g = model_.vehicle().gravity_mps2;
-      const double a = (rs.acc_mps2 + Eigen::Vector3d(0, 0, g)).norm() / g;
+      const Eigen::Vector3d need = rs.acc_mps2 + Eigen::Vector3d(0, 0, g);
+      double a = need.norm() / g;
+      if (model_.learned() || model_.disturbance() != Eigen::Vector3d::Zero()) {
+        // ... of the prediction model itself when it has more than (2.24) (§17.3, §18.3): the
+        // thrust that makes the model follow the reference, |a_r + g e3 - d - a_res| / g, with
+        // the learned residual at the reference's position and velocity, level, under that
+        // thrust (a fixed point: the residual of a mass error is linear in the thrust, with a
+        // slope well below 1; three passes). Else the input weight would pull the moves to the
+        // nominal hover and leave an offset no model correction removes.
+        State xr = r;
+        for (int pass = 0; pass < 3; ++pass) {
+          Eigen::Vector3d f = need - model_.disturbance();
+          if (model_.learned()) f -= model_.learned()->residual(xr, Vec4::Constant(a));
+          a = f.norm() / g;
+        }
+      }
       uff_.col(k).setConstant(std::clamp(a, u_min_, u_max_));
     }
   }
