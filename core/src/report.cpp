@@ -4,6 +4,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <sstream>
@@ -714,6 +715,73 @@ void table52(doc::Document& d, const ReportOptions& o, std::vector<Flight>& deri
 
 // ---- tuning ----------------------------------------------------------------------------------
 
+/// Chapter 6's second direction, done (docs/model.md §17, §18): the NMPC and its learned model
+/// against the E-SSPC, nominal and under mismatch (comparison.h).
+void comparisonSection(doc::Document& d, const ReportOptions& o, long& runs) {
+  d.heading(2, "Nonlinear MPC and a learned model (Chapter 6: nonlinear modelling in the MPC)");
+  if (!o.comparison) {
+    d.paragraph(
+        "Skipped for this report. With it, two model corrections are learned and the E-SSPC, "
+        "the NMPC and the NMPC with the learned model fly the circle, the helix and the "
+        "figure-eight, nominal and under mismatch (quadtrack_bench --comparison prints the same "
+        "table).");
+    return;
+  }
+  ComparisonOptions co = o.comparison_options;
+  co.progress = [&](const std::string& s) { progress(o, s); };
+  const Comparison c = nmpcComparison(co);
+  runs += static_cast<long>(c.rows.size()) + c.nominal_model.flights + c.mismatch_model.flights;
+  d.paragraph(
+      "The thesis closes with \"integrate in the MPC scheme nonlinear modeling techniques, e.g. "
+      "neural networks\". QuadTrack's NMPC predicts with the full Newton-Euler model of §2 "
+      "(RK4, real-time iteration, docs/model.md §17); its learned correction adds the "
+      "acceleration the nominal model misses, a linear path plus a tanh network fitted to "
+      "flights of the circle and seeded excitation manoeuvres (§18). One correction is learned "
+      "per plant from the circle alone, so the helix and the figure-eight show how far it "
+      "carries. Mismatch: the simulated vehicle 30 % heavier than the controllers think, drag "
+      "0.3 N·s/m per axis, a 1.5 m/s wind. The observers estimate a constant acceleration "
+      "(offset-free MPC). Errors are of the last half of each " +
+      num(co.duration_s) + " s flight" +
+      (co.duration_s != 40 ? std::string(" (shorter than the presets' 40 s for this report)")
+                           : std::string()) +
+      ".");
+  Table t;
+  t.caption = "E-SSPC, NMPC and NMPC + learned model";
+  t.header = {"reference", "plant", "controller", "RMSE [m]", "max |e| [m]", "effort"};
+  if (o.timing) t.header.push_back("sample p50 / p99 [µs]");
+  for (const ComparisonRow& r : c.rows) {
+    std::vector<std::string> row = {
+        r.reference,
+        r.plant,
+        r.controller + (r.status == "finished" ? "" : " (" + r.status + ")"),
+        num(r.rmse_last_half_m, 3),
+        num(r.max_error_last_half_m, 3),
+        num(r.control_effort, 3)};
+    if (o.timing) {
+      auto us = [](double v) {
+        char b[32];
+        std::snprintf(b, sizeof b, v < 10 ? "%.2f" : "%.0f", v);
+        return std::string(b);
+      };
+      row.push_back(us(r.sample_p50_us) + " / " + us(r.sample_p99_us));
+    }
+    t.rows.push_back(std::move(row));
+  }
+  d.table(std::move(t));
+  const LearnedModelInfo& m = c.mismatch_model;
+  d.paragraph("The learned corrections: on the nominal plant the one-step residual is " +
+              num(c.nominal_model.nominal_validation_rms, 3) + " m/s² before and " +
+              num(c.nominal_model.validation_rms, 3) +
+              " after (nothing to learn, and the NMPC's rows are unchanged); under mismatch " +
+              num(m.nominal_validation_rms, 3) + " m/s² before, " +
+              num(m.linear_validation_rms, 3) + " with the linear path alone and " +
+              num(m.validation_rms, 3) + " with the network (validation blocks, " +
+              std::to_string(m.train_samples) + " training and " +
+              std::to_string(m.validation_samples) + " validation windows of " + num(m.window_s) +
+              " s, best epoch " + std::to_string(m.best_epoch) + " of " + std::to_string(m.epochs) +
+              ").");
+}
+
 void tuningSection(doc::Document& d, const ReportOptions& o, long& runs, double& wall) {
   d.heading(2, "The tuning result (Chapter 6: automatic tuning by particle swarm)");
   if (!o.tuning) {
@@ -1012,6 +1080,7 @@ Report thesisReport(const ReportOptions& o) {
   d.heading(1, "Beyond the chapter");
   double tuning_s = 0;
   tuningSection(d, o, rep.runs, tuning_s);
+  comparisonSection(d, o, rep.runs);
   correctionsSection(d);
   const double total = std::chrono::duration<double>(Clock::now() - t0).count();
   provenance(d, o, flights, derived,

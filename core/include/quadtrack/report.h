@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "quadtrack/comparison.h"
 #include "quadtrack/document.h"
 #include "quadtrack/scenario.h"
 
@@ -32,6 +33,12 @@ struct ReportOptions {
   /// Overrides of the specs' swarm size and iterations (0 = as the spec says); a smaller swarm
   /// gives a quicker, different (still deterministic) result, and the section says so.
   int tuning_swarm = 0, tuning_iterations = 0;
+  /// Thesis report: the comparison of Chapter 6's future work (comparison.h: two learned
+  /// models and 36 flights, ~20 s on two cores). Off: the section says it was skipped.
+  bool comparison = true;
+  /// Its settings (a shorter flight or a smaller learning spec gives a quicker, different
+  /// table; the section says so when the flights are not the presets' 40 s).
+  ComparisonOptions comparison_options;
   /// Called with a short line as each part starts (e.g. "Table 5.2: row 3 of 7").
   std::function<void(const std::string&)> progress;
 };
