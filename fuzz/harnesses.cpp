@@ -6,6 +6,7 @@
 
 #include "command_line.h"
 #include "quadtrack/cli.h"
+#include "quadtrack/learning.h"
 #include "quadtrack/montecarlo.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
@@ -102,7 +103,26 @@ int specs(const std::uint8_t* data, std::size_t size) {
   const Scenario base = *preset(presetByByte(data[1]));
   const std::string text(reinterpret_cast<const char*>(data) + 2, size - 2);
   try {
-    if (data[0] == 'M') {
+    if (data[0] == 'L') {
+      // A --learn spec: parsed and validated against the preset; what is accepted is bounded.
+      const LearnSpec spec = learnSpecFromJson(text, "learn.json");
+      if (spec.validate(base).empty()) {
+        if (spec.hidden.empty() || spec.hidden.size() > 4 || spec.excitation_flights > 200 ||
+            spec.max_epochs > 100000)
+          finding("an unbounded learning spec was accepted");
+      }
+    } else if (data[0] == 'W') {
+      // A learned model file: when accepted, written and read again to the same text, and
+      // evaluated (with its Jacobian) at hover without tripping a sanitizer.
+      const LearnedModel m = LearnedModel::fromJson(text, "model.json");
+      const std::string again = m.toJson();
+      if (LearnedModel::fromJson(again, "again.json").toJson() != again)
+        finding("a learned model's file changed on its round trip");
+      Eigen::Matrix<double, 3, 12> Jx;
+      Eigen::Matrix<double, 3, 4> Ju;
+      (void)m.residual(State::Zero(), Vec4::Ones(), &Jx, &Ju);
+      (void)m.compatibility(base.vehicle, "nmpc.learned_model", "model.json");
+    } else if (data[0] == 'M') {
       // A Monte Carlo spec: parsed, validated against the preset, its first run drawn.
       const MonteCarloSpec spec = monteCarloSpecFromJson(text, base, "mc.json");
       if (spec.runs < 1 || spec.runs > kHardMaxMonteCarloRuns ||
