@@ -11,6 +11,7 @@
 
 #include "cli_helpers.h"
 #include "quadtrack/learning.h"
+#include "quadtrack/metrics.h"
 #include "quadtrack/nmpc.h"
 #include "quadtrack/simulation.h"
 
@@ -326,6 +327,37 @@ TEST_F(Learned, TheNmpcWithItTracksBetterThanTheNmpcAloneUnderMismatch) {
   EXPECT_GT(e_plain, 0.1);
   EXPECT_LT(e_learned, 0.5e-3)
       << "plain " << e_plain << " m, learned " << e_learned << " m";
+}
+
+TEST_F(Learned, AsTheEsspcsFeedForwardItRemovesMostOfTheOffset) {
+  // mpc.learned_feedforward: the residual as a known input disturbance of each subsystem. The
+  // plain E-SSPC keeps 0.15 m under the mismatch; with the feed-forward, 20 s: 0.12 mm.
+  // Asserted: below 1 mm.
+  Scenario plain = *sc_;
+  plain.controller = ControllerType::kMpc;
+  plain.duration_s = 20;
+  Scenario with = plain;
+  with.mpc.learned_feedforward = true;
+  with.nmpc.learned = std::make_shared<const LearnedModel>(result_->model);
+  with.nmpc.learned_model = with.nmpc.learned_loaded = "memory";
+  const auto rmse = [](const Scenario& s) {
+    Simulation sim(s);
+    EXPECT_EQ(sim.run(), RunStatus::kFinished);
+    return summarize(sim, 0).rmse_pos_last_half.value_or(NAN);
+  };
+  const double e_plain = rmse(plain), e_ff = rmse(with);
+  std::printf("E-SSPC last-half RMSE: %.4g m, with the learned feed-forward %.4g m\n", e_plain,
+              e_ff);
+  EXPECT_GT(e_plain, 0.1);
+  EXPECT_LT(e_ff, 1e-3);
+  // Without a model file the switch is refused, naming both fields.
+  try {
+    applyOverride(plain, "mpc.learned_feedforward=true");
+    ADD_FAILURE() << "accepted without a model";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.issues().at(0).field, "mpc.learned_feedforward");
+    EXPECT_NE(e.issues().at(0).allowed.find("nmpc.learned_model"), std::string::npos);
+  }
 }
 
 TEST(Learning, TheNetworkLearnsWhatTheLinearPathCannot) {

@@ -83,6 +83,7 @@ Comparison nmpcComparison(const ComparisonOptions& o) {
           s.nmpc.disturbance_model = DisturbanceModel::kInputStep;
         }
         if (learned) {
+          s.mpc.learned_feedforward = c == ControllerType::kMpc;
           s.nmpc.learned = models[p];
           s.nmpc.learned_model = s.nmpc.learned_loaded = p ? "mismatch model" : "nominal model";
         }
@@ -90,6 +91,7 @@ Comparison nmpcComparison(const ComparisonOptions& o) {
       };
       add("E-SSPC (thesis)", ControllerType::kMpc, false, false);
       add("E-SSPC + observer", ControllerType::kMpc, true, false);
+      add("E-SSPC + learned feed-forward", ControllerType::kMpc, false, true);
       add("NMPC (RTI)", ControllerType::kNmpc, false, false);
       add("NMPC + observer", ControllerType::kNmpc, true, false);
       add("NMPC + learned model", ControllerType::kNmpc, false, true);

@@ -478,6 +478,15 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   const Eigen::Vector2d x_z(s[ix::z] - r.pos_m.z(), s[ix::vz] - r.vel_mps.z());
   const double beta_z = dt * cc / m;                 // (4.10)
   const double U1r = m * (r.acc_mps2.z() + g) / cc;  // (4.5)
+  // Learned feed-forward (docs/model.md §18.3): the residual acceleration of the learned model
+  // at the measured state, under the last thrust (each rotor at its share: u = U1 / (m g)),
+  // taken as a known input disturbance of each subsystem: d = m a / cc for z, m a / U1 for x-y.
+  Eigen::Vector3d a_ff = Eigen::Vector3d::Zero();
+  if (learned_) {
+    const double U1_est = mem.has_previous ? mem.held.U1 : U1r;
+    a_ff = learned_->residual(s, Vec4::Constant(U1_est / (m * g)));
+  }
+  const double dk_z = m * a_ff.z() / cc;
   const Eigen::Vector4d x_xy(s[ix::x] - r.pos_m.x(), s[ix::vx] - r.vel_mps.x(),
                              s[ix::y] - r.pos_m.y(), s[ix::vy] - r.vel_mps.y());
 
@@ -493,13 +502,15 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
     const double gain = 1 - s_.observer_pole;
     if (mem.beta_z_previous != 0) {
       const double v_pred =
-          mem.x_z_previous[1] + mem.beta_z_previous * (mem.u_z_previous + mem.held.d_z);
+          mem.x_z_previous[1] +
+          mem.beta_z_previous * (mem.u_z_previous + mem.held.d_z + mem.dk_z_previous);
       mem.held.d_z += gain * (x_z[1] - v_pred) / mem.beta_z_previous;
     }
     if (mem.beta_xy_previous != 0) {
       for (int i = 0; i < 2; ++i) {
         const double v_pred = mem.x_xy_previous[2 * i + 1] +
-                              mem.beta_xy_previous * (mem.u_xy_previous[i] + mem.held.d_xy[i]);
+                              mem.beta_xy_previous *
+                                  (mem.u_xy_previous[i] + mem.held.d_xy[i] + mem.dk_xy_previous[i]);
         mem.held.d_xy[i] += gain * (x_xy[2 * i + 1] - v_pred) / mem.beta_xy_previous;
       }
     }
@@ -528,12 +539,13 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   }
   // (4.14); with the observer the input that the model with d needs, u + d = the nominal move
   // (the cost then weighs the input against its steady-state target U1r - d: offset-free).
-  const double U1 = u_z + U1r - mem.held.d_z;
+  const double U1 = u_z + U1r - mem.held.d_z - dk_z;
 
   // x-y subsystem with this sample's U1 (4.20).
   const double beta_xy = dt * U1 / m;
   const double inv_U1 = std::abs(U1) > 1e-9 ? 1.0 / U1 : 0.0;
   const Eigen::Vector2d uxy_r = m * inv_U1 * r.acc_mps2.head<2>();  // (4.16)
+  const Eigen::Vector2d dk_xy = m * inv_U1 * a_ff.head<2>();
   Eigen::Vector2d u_xy_tilde;
   double psi_r = r.euler_rad[2];
   if (refs.heading == HeadingMode::kVelocity && refs.type != ReferenceType::kSetpoint) {
@@ -566,7 +578,7 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
                      : xy_.firstMove(beta_xy, x_xy, Xr_xy_, Ur_xy_, Xr_xy_.tail<4>());
   }
   if (active) ++counters.constraint_active_samples;
-  const Eigen::Vector2d u_xy = u_xy_tilde + uxy_r - mem.held.d_xy;  // (4.22)
+  const Eigen::Vector2d u_xy = u_xy_tilde + uxy_r - mem.held.d_xy - dk_xy;  // (4.22)
   if (prediction) {
     // The closed forms computed the first moves only: the rest from the same solve.
     if (!constrained) {
@@ -609,6 +621,8 @@ void MpcController::mpcSample(const State& s, double t, const ReferenceSettings&
   mem.x_xy_previous = x_xy;
   mem.beta_z_previous = beta_z;
   mem.beta_xy_previous = beta_xy;
+  mem.dk_z_previous = dk_z;
+  mem.dk_xy_previous = dk_xy;
   mem.u_z_previous = U1 - U1r;
   // The (u_x, u_y) the angles really ask for after the clip and the tilt limit, u = R_WB e3
   // with (phi_r, theta_r, psi_r): a limited command is not mistaken for a disturbance (no

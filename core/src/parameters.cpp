@@ -740,6 +740,13 @@ std::vector<ParamSpec> buildRegistry() {
           .label("Disturbance model")
           .help("\"input_step\": estimate a constant input disturbance per subsystem and remove "
                 "the steady-state offset it causes (docs/model.md §13.5)."));
+  add(choice(
+          "mpc.learned_feedforward", [](auto& s) -> auto& { return s.mpc.learned_feedforward; },
+          std::vector<std::pair<std::string, bool>>{{"false", false}, {"true", true}})
+          .update(U::kRebuildController)
+          .label("Learned feed-forward")
+          .help("true: the residual acceleration of nmpc.learned_model is fed forward as a known "
+                "disturbance of each subsystem (docs/model.md §18.3)."));
   add(real(
           "mpc.observer_pole", [](auto& s) -> auto& { return s.mpc.observer_pole; })
           .range(0, 1)

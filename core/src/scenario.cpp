@@ -291,6 +291,9 @@ Issues crossFieldIssues(const Scenario& s) {
   if (std::isfinite(nd) && nd > 0 && std::isfinite(Ta) && Ta > 0 && !isMultiple(nd, Ta))
     c.fail("nmpc.dt", formatNumber(nd),
            "must be an integer multiple of attitude.period = " + formatNumber(Ta) + " s");
+  if (s.mpc.learned_feedforward && s.nmpc.learned_model.empty())
+    c.fail("mpc.learned_feedforward", "true",
+           "needs nmpc.learned_model: the model file whose residual is fed forward");
   if (!s.nmpc.learned_model.empty()) {
     if (!s.nmpc.learned || s.nmpc.learned_loaded != s.nmpc.learned_model)
       c.fail("nmpc.learned_model", s.nmpc.learned_model,

@@ -75,6 +75,7 @@ void System::build() {
       break;
     case ControllerType::kMpc:
       mpc_.configure(sc_.mpc, sc_.attitude, sc_.vehicle);
+      mpc_.setLearned(sc_.mpc.learned_feedforward ? sc_.nmpc.learned : nullptr);
       break;
     case ControllerType::kNmpc:
       nmpc_.configure(sc_.nmpc, sc_.vehicle);

@@ -4,8 +4,10 @@
 #include <QFileDialog>
 #include <QFileInfo>
 #include <QFormLayout>
+#include <QGuiApplication>
 #include <QHBoxLayout>
 #include <QSaveFile>
+#include <QScreen>
 #include <QVBoxLayout>
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -108,7 +110,7 @@ LearnDialog::LearnDialog(ScenarioModel* model, QWidget* parent) : QDialog(parent
     s->attachAxis(ey_);
   }
   chart_view_ = new QChartView(chart, this);
-  chart_view_->setMinimumHeight(220);
+  chart_view_->setMinimumHeight(140);
   chart_view_->setRenderHint(QPainter::Antialiasing);
   lay->addWidget(chart_view_, 1);
 
@@ -132,7 +134,11 @@ LearnDialog::LearnDialog(ScenarioModel* model, QWidget* parent) : QDialog(parent
   connect(cancel_, &QPushButton::clicked, this, &LearnDialog::cancel);
   connect(use_, &QPushButton::clicked, this, [this] { useInScenario(); });
   connect(close, &QPushButton::clicked, this, &QDialog::close);
-  resize(640, 720);
+  // 640 x 720 where the screen allows it (the chart takes what a smaller one leaves).
+  QSize size(640, 720);
+  if (const QScreen* sc = parent ? parent->screen() : QGuiApplication::primaryScreen())
+    size = size.boundedTo(sc->availableGeometry().size() - QSize(40, 60));
+  resize(size);
   reload();
 }
 

@@ -364,6 +364,9 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
             {{tr("rotor limits"), "rotor_limits"}, {tr("none"), "none"}});
   addNumbers(mpc_, "mpc.constraints.move_rate");
   addNumber(mpc_, "mpc.constraints.z_min");
+  addChoice(mpc_, "mpc.learned_feedforward", tr("Learned feed-forward"),
+            {{tr("off"), "false"}, {tr("on: the learned model's residual (§18.3)"), "true"}});
+  addLearnedModelRow(mpc_);
 
   nmpc_ = addGroup(tr("Nonlinear MPC on the full model"));
   addNumber(nmpc_, "nmpc.dt");
@@ -384,41 +387,7 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
   addNumber(nmpc_, "nmpc.constraints.tilt");
   addNumber(nmpc_, "nmpc.constraints.move_rate");
   addNumber(nmpc_, "nmpc.constraints.z_min");
-  // The learned model correction (docs/model.md §18): a file of Tools -> Learn model.
-  learned_ = new QLabel(nmpc_);
-  learned_->setObjectName(QStringLiteral("learnedModel"));
-  learned_->setWordWrap(true);
-  learned_->setTextInteractionFlags(Qt::TextSelectableByMouse);
-  learned_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
-  auto* lrow = new QHBoxLayout;
-  auto* lchoose = new QPushButton(tr("Choose…"), nmpc_);
-  lchoose->setObjectName(QStringLiteral("chooseLearnedModel"));
-  lchoose->setToolTip(tr("A model file of Tools → Learn model or quadtrack --learn"));
-  auto* lnone = new QPushButton(tr("None"), nmpc_);
-  lnone->setObjectName(QStringLiteral("clearLearnedModel"));
-  auto* llearn = new QPushButton(tr("Learn…"), nmpc_);
-  llearn->setObjectName(QStringLiteral("learnModel"));
-  lrow->addWidget(lchoose);
-  lrow->addWidget(lnone);
-  lrow->addWidget(llearn);
-  lrow->addStretch(1);
-  static_cast<QFormLayout*>(nmpc_->layout())->addRow(tr("Learned model"), learned_);
-  static_cast<QFormLayout*>(nmpc_->layout())->addRow(QString(), lrow);
-  connect(lchoose, &QPushButton::clicked, this, [this] {
-    const QString f = QFileDialog::getOpenFileName(this, tr("Learned model"), QString(),
-                                                   tr("Learned model (*.json)"));
-    if (f.isEmpty()) return;
-    const Issues issues =
-        model_->editMany({{"nmpc.learned_model",
-                           nlohmann::json(QFileInfo(f).absoluteFilePath().toStdString()).dump()}},
-                         tr("Learned model %1").arg(QFileInfo(f).fileName()));
-    if (!issues.empty())
-      learned_->setText(tr("Not used: %1").arg(QString::fromStdString(issues.front().message())));
-  });
-  connect(lnone, &QPushButton::clicked, this, [this] {
-    model_->editMany({{"nmpc.learned_model", "\"\""}}, tr("No learned model"));
-  });
-  connect(llearn, &QPushButton::clicked, this, &ControllerPanel::learnRequested);
+  addLearnedModelRow(nmpc_);
 
   attitude_ = addGroup(tr("PD attitude loops (§4.2.2)"));
   addNumber(attitude_, "attitude.period");
@@ -445,6 +414,48 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
   refreshAll();
 }
 
+void ControllerPanel::addLearnedModelRow(QGroupBox* group) {
+  // The learned model correction (docs/model.md §18): a file of Tools -> Learn model.
+  auto* label = new QLabel(group);
+  label->setObjectName(QStringLiteral("learnedModel"));
+  label->setWordWrap(true);
+  label->setTextInteractionFlags(Qt::TextSelectableByMouse);
+  label->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
+  learned_.push_back(label);
+  auto* lrow = new QHBoxLayout;
+  auto* lchoose = new QPushButton(tr("Choose…"), group);
+  lchoose->setObjectName(QStringLiteral("chooseLearnedModel"));
+  lchoose->setToolTip(tr("A model file of Tools → Learn model or quadtrack --learn"));
+  auto* lnone = new QPushButton(tr("None"), group);
+  lnone->setObjectName(QStringLiteral("clearLearnedModel"));
+  auto* llearn = new QPushButton(tr("Learn…"), group);
+  llearn->setObjectName(QStringLiteral("learnModel"));
+  lrow->addWidget(lchoose);
+  lrow->addWidget(lnone);
+  lrow->addWidget(llearn);
+  lrow->addStretch(1);
+  static_cast<QFormLayout*>(group->layout())->addRow(tr("Learned model"), label);
+  static_cast<QFormLayout*>(group->layout())->addRow(QString(), lrow);
+  connect(lchoose, &QPushButton::clicked, this, [this, label] {
+    const QString f = QFileDialog::getOpenFileName(this, tr("Learned model"), QString(),
+                                                   tr("Learned model (*.json)"));
+    if (f.isEmpty()) return;
+    const Issues issues =
+        model_->editMany({{"nmpc.learned_model",
+                           nlohmann::json(QFileInfo(f).absoluteFilePath().toStdString()).dump()}},
+                         tr("Learned model %1").arg(QFileInfo(f).fileName()));
+    if (!issues.empty())
+      label->setText(tr("Not used: %1").arg(QString::fromStdString(issues.front().message())));
+  });
+  connect(lnone, &QPushButton::clicked, this, [this] {
+    std::vector<Assignment> changes = {{"nmpc.learned_model", "\"\""}};
+    if (model_->scenario().mpc.learned_feedforward)
+      changes.insert(changes.begin(), {"mpc.learned_feedforward", "false"});
+    model_->editMany(changes, tr("No learned model"));
+  });
+  connect(llearn, &QPushButton::clicked, this, &ControllerPanel::learnRequested);
+}
+
 QString ControllerPanel::learnedModelText() const {
   const NmpcSettings& n = model_->scenario().nmpc;
   if (!n.learned) return tr("none: the nominal model (2.24)");
@@ -460,14 +471,14 @@ void ControllerPanel::updateVisibility() {
   const ControllerType c = model_->scenario().controller;
   mpc_->setVisible(c == ControllerType::kMpc);
   nmpc_->setVisible(c == ControllerType::kNmpc);
-  if (learned_) {
-    learned_->setText(learnedModelText());
+  for (QLabel* learned : learned_) {
+    learned->setText(learnedModelText());
     const NmpcSettings& n = model_->scenario().nmpc;
-    learned_->setToolTip(n.learned ? tr("%1\n%2 weights (linear path and network), digest %3")
-                                         .arg(QString::fromStdString(n.learned_model))
-                                         .arg(n.learned->net.parameterCount() + 3 * kLearnedInputs)
-                                         .arg(QString::fromStdString(n.learned->digest))
-                                   : QString());
+    learned->setToolTip(n.learned ? tr("%1\n%2 weights (linear path and network), digest %3")
+                                        .arg(QString::fromStdString(n.learned_model))
+                                        .arg(n.learned->net.parameterCount() + 3 * kLearnedInputs)
+                                        .arg(QString::fromStdString(n.learned->digest))
+                                  : QString());
   }
   attitude_->setVisible(c == ControllerType::kMpc);
   pid_->setVisible(c == ControllerType::kPid);

@@ -109,8 +109,10 @@ class ControllerPanel : public EditorPanel {
 
  private:
   void updateVisibility() override;
+  /// The learned model's line and its buttons (Choose, None, Learn) in `group`.
+  void addLearnedModelRow(QGroupBox* group);
   QGroupBox *mpc_, *nmpc_, *attitude_, *pid_;
-  QLabel* learned_ = nullptr;
+  std::vector<QLabel*> learned_;
 };
 
 }  // namespace quadtrack::ui

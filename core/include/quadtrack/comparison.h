@@ -1,7 +1,8 @@
 #pragma once
 /// \file comparison.h
 /// The comparison the thesis could not make (docs/model.md §18.5): the E-SSPC, the NMPC and the
-/// NMPC with a learned model correction, each with and without its offset-free observer, on the
+/// NMPC with a learned model correction, each with and without its offset-free observer, and
+/// the E-SSPC with the learned correction as its feed-forward, on the
 /// circle, the helix and the figure-eight, on the nominal plant and with the mismatch of the
 /// README (the simulated vehicle 30 % heavier than the controllers think, drag 0.3 N s/m per
 /// axis, a 1.5 m/s wind). One model is learned per plant, from the circle only: the helix and

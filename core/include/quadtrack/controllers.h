@@ -7,10 +7,12 @@
 
 #include <Eigen/Core>
 #include <limits>
+#include <memory>
 #include <string>
 
 #include "quadtrack/dynamics.h"
 #include "quadtrack/esspc.h"
+#include "quadtrack/learned_model.h"
 #include "quadtrack/pid.h"
 #include "quadtrack/qp.h"
 #include "quadtrack/reference.h"
@@ -104,6 +106,9 @@ struct MpcSettings {
   /// constant disturbance shrinks by this factor at every sample (0 = deadbeat).
   double observer_pole = 0.8;
   MpcConstraints constraints;
+  /// Adds the residual acceleration of the learned model nmpc.learned_model to the E-SSPC's
+  /// feed-forward, as a known input disturbance of each subsystem (docs/model.md §18.3).
+  bool learned_feedforward = false;
 };
 
 /// The §5.3.1 set-point tuning (reading (ii) of docs/model.md §9).
@@ -185,6 +190,10 @@ struct MpcMemory {
   Eigen::Vector4d x_xy_previous = Eigen::Vector4d::Zero();
   double u_z_previous = 0, beta_z_previous = 0, beta_xy_previous = 0;
   Eigen::Vector2d u_xy_previous = Eigen::Vector2d::Zero();
+  /// The learned feed-forward of the last sample, in the units of d_z and d_xy (the observer's
+  /// prediction includes it).
+  double dk_z_previous = 0;
+  Eigen::Vector2d dk_xy_previous = Eigen::Vector2d::Zero();
   /// The (u_x, u_y) the held angles ask for (move-rate bounds of the constrained E-SSPC).
   Eigen::Vector2d u_xy_applied = Eigen::Vector2d::Zero();
   /// Wall time of this sample's QP solves [ns] (z, x-y; -1 where no QP was solved). Timing
@@ -223,9 +232,12 @@ class MpcController {
 
   const Esspc<2, 1>& zSubsystem() const { return z_; }
   const Esspc<4, 2>& xySubsystem() const { return xy_; }
+  /// The learned model whose residual is fed forward (null: none; mpc.learned_feedforward).
+  void setLearned(std::shared_ptr<const LearnedModel> m) { learned_ = std::move(m); }
 
  private:
   MpcSettings s_;
+  std::shared_ptr<const LearnedModel> learned_;
   VehicleParams v_;
   Esspc<2, 1> z_;
   Esspc<4, 2> xy_;
