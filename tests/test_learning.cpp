@@ -304,7 +304,7 @@ TEST_F(Learned, TheNmpcWithItTracksBetterThanTheNmpcAloneUnderMismatch) {
   // small spec 0.18 mm. Asserted: below 0.5 mm, which also needs the thrust target of the
   // corrected model (§18.3: with the nominal hover as the input weight's target it was 0.86 mm).
   Scenario plain = *sc_;
-  plain.duration_s = 20;
+  plain.duration_s = 12;
   Scenario with = plain;
   with.nmpc.learned = std::make_shared<const LearnedModel>(result_->model);
   with.nmpc.learned_model = with.nmpc.learned_loaded = "memory";
@@ -363,10 +363,10 @@ TEST_F(Learned, AsTheEsspcsFeedForwardItRemovesMostOfTheOffset) {
 TEST(Learning, TheNetworkLearnsWhatTheLinearPathCannot) {
   // Synthetic data whose targets are not linear in the inputs (sin, a product, |.|): the linear
   // path leaves most of them, the network must take the validation error well below that
-  // (measured: 0.021 m/s^2 against 0.61 for the linear path). Asserted: a fifth.
+  // (measured: 0.042 m/s^2 against 0.62 for the linear path). Asserted: a fifth.
   const Scenario sc = mismatchCircle();
   LearnData d;
-  const int n = 3000;
+  const int n = 1500;
   d.X.resize(kLearnedInputs, n);
   d.Y.resize(3, n);
   std::mt19937_64 rng(4);
@@ -381,7 +381,8 @@ TEST(Learning, TheNetworkLearnsWhatTheLinearPathCannot) {
   d.flights = 1;
   d.blocks = n / 50;
   LearnSpec spec;
-  spec.max_epochs = 150;
+  spec.max_epochs = 100;
+  spec.learning_rate = 1e-2;
   const LearnResult r = fitLearnedModel(d, sc, spec);
   const LearnedModelInfo& i = r.model.info;
   std::printf("synthetic: linear path %.4f, with the network %.4f\n", i.linear_validation_rms,

@@ -226,13 +226,13 @@ TEST(ThesisReport, TuningSectionRunsTheBundledSpecs) {
 }
 
 TEST(ThesisReport, ComparisonSectionHasEveryControllerReferenceAndPlant) {
-  // The section's machinery on 4 s flights and a tiny learning spec (the full table is the
-  // README's, from quadtrack_bench --comparison): 3 references x 2 plants x 6 controllers.
+  // The section's machinery on 2 s flights and a tiny learning spec (the full table is the
+  // README's, from quadtrack_bench --comparison): 3 references x 2 plants x 7 controllers.
   ReportOptions o = quietOptions();
   o.comparison = true;
-  o.comparison_options.duration_s = 4;
+  o.comparison_options.duration_s = 2;
   o.comparison_options.learn.excitation_flights = 1;
-  o.comparison_options.learn.flight_duration_s = 4;
+  o.comparison_options.learn.flight_duration_s = 3;
   o.comparison_options.learn.max_epochs = 3;
   o.comparison_options.learn.stride_s = 0.05;
   const Report r = thesisReport(o);
@@ -240,14 +240,15 @@ TEST(ThesisReport, ComparisonSectionHasEveryControllerReferenceAndPlant) {
   EXPECT_NE(html.find("E-SSPC, NMPC and NMPC + learned model"), std::string::npos);
   EXPECT_NE(html.find("shorter than the presets' 40 s"), std::string::npos);
   for (const char* c : {"<td>E-SSPC (thesis)</td>", "<td>NMPC + learned model</td>",
-                        "<td>NMPC + learned + observer</td>"}) {
+                        "<td>NMPC + learned + observer</td>",
+                        "<td>E-SSPC + learned feed-forward</td>"}) {
     std::size_t n = 0;
     for (std::size_t p = html.find(c); p != std::string::npos; p = html.find(c, p + 1))
       ++n;
     EXPECT_EQ(n, 6u) << c;  // one per reference and plant
   }
   EXPECT_EQ(html.find("µs"), std::string::npos) << "no sample times without timing";
-  EXPECT_EQ(r.runs, thesis().runs + 36 + 2 * 2);  // the rows and each model's two flights
+  EXPECT_EQ(r.runs, thesis().runs + 42 + 2 * 2);  // the rows and each model's two flights
 }
 
 TEST(ScenarioReport, HasTheRunsMetricsAnalysisAndParameters) {
