@@ -325,8 +325,7 @@ TEST_F(Learned, TheNmpcWithItTracksBetterThanTheNmpcAloneUnderMismatch) {
   const double e_plain = rmse(plain), e_learned = rmse(with);
   std::printf("last-half RMSE: NMPC %.4g m, NMPC + learned model %.4g m\n", e_plain, e_learned);
   EXPECT_GT(e_plain, 0.1);
-  EXPECT_LT(e_learned, 0.5e-3)
-      << "plain " << e_plain << " m, learned " << e_learned << " m";
+  EXPECT_LT(e_learned, 0.5e-3) << "plain " << e_plain << " m, learned " << e_learned << " m";
 }
 
 TEST_F(Learned, AsTheEsspcsFeedForwardItRemovesMostOfTheOffset) {

@@ -239,9 +239,9 @@ TEST(ThesisReport, ComparisonSectionHasEveryControllerReferenceAndPlant) {
   const std::string html = doc::toHtml(r.document);
   EXPECT_NE(html.find("E-SSPC, NMPC and NMPC + learned model"), std::string::npos);
   EXPECT_NE(html.find("shorter than the presets' 40 s"), std::string::npos);
-  for (const char* c : {"<td>E-SSPC (thesis)</td>", "<td>NMPC + learned model</td>",
-                        "<td>NMPC + learned + observer</td>",
-                        "<td>E-SSPC + learned feed-forward</td>"}) {
+  for (const char* c :
+       {"<td>E-SSPC (thesis)</td>", "<td>NMPC + learned model</td>",
+        "<td>NMPC + learned + observer</td>", "<td>E-SSPC + learned feed-forward</td>"}) {
     std::size_t n = 0;
     for (std::size_t p = html.find(c); p != std::string::npos; p = html.find(c, p + 1))
       ++n;
