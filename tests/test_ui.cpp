@@ -1782,6 +1782,21 @@ TEST(DesktopLearn, TheDialogLearnsWritesTheModelAndTheNmpcUsesIt) {
   EXPECT_EQ(w.model()->scenario().controller, ControllerType::kNmpc);
   ASSERT_TRUE(w.model()->scenario().nmpc.learned);
   EXPECT_EQ(w.model()->scenario().nmpc.learned->digest, fnv1aHex(text));
+  // Cancel while flying: nothing is written, the dialog can start again.
+  const QString other = dir.filePath(QStringLiteral("cancelled.json"));
+  d->setOutput(other);
+  spec.excitation_flights = 6;
+  spec.flight_duration_s = 30;
+  d->setSpec(spec);
+  ASSERT_TRUE(d->start());
+  d->cancel();
+  clock.restart();
+  while (d->isRunning() && clock.elapsed() < 120000)
+    QTest::qWait(20);
+  ASSERT_FALSE(d->isRunning());
+  EXPECT_TRUE(d->statusText().startsWith(QStringLiteral("Cancelled")))
+      << d->statusText().toStdString();
+  EXPECT_FALSE(QFile::exists(other));
   // A folder that does not exist is refused before any flight.
   d->setOutput(dir.filePath(QStringLiteral("no/such/folder/m.json")));
   EXPECT_FALSE(d->start());
