@@ -69,9 +69,12 @@ Comparison nmpcComparison(const ComparisonOptions& o) {
   std::vector<Case> cases;
   const std::pair<const char*, const char*> refs[] = {
       {"circle", "mpc-circle"}, {"helix", "mpc-helix"}, {"figure8", "mpc-figure8"}};
-  for (const auto& [ref, name] : refs)
+  for (const auto& ref_preset : refs)
     for (int p = 0; p < 2; ++p) {
-      Scenario base = *preset(name);
+      // (A plain pair, not a structured binding: the lambda below captures the name, which
+      // clang before 16 refuses for a binding.)
+      const std::string ref = ref_preset.first;
+      Scenario base = *preset(ref_preset.second);
       base.duration_s = o.duration_s;
       if (p) base = applyOverrides(base, comparisonMismatch());
       const char* plant = p ? "mismatch" : "nominal";

@@ -1,5 +1,6 @@
 #include "quadtrack/learned_model.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -378,17 +379,22 @@ LearnedModel LearnedModel::fromJson(const std::string& text, const std::string& 
   }
   if (const json* t = get("training"); t && t->is_object()) {
     // Informative only: read what is there, never refuse a file for it.
+    // (Finite numbers only, and whole counts clamped before the cast: a file's 1e300 must
+    // neither overflow an int nor fail to write back as it was read.)
     auto num = [&](const char* k, double d) {
-      return t->contains(k) && (*t)[k].is_number() ? (*t)[k].get<double>() : d;
+      if (!t->contains(k) || !(*t)[k].is_number()) return d;
+      const double v = (*t)[k].get<double>();
+      return std::isfinite(v) ? v : d;
     };
+    auto count = [&](const char* k) { return std::clamp(std::floor(num(k, 0)), 0.0, 1e9); };
     if (t->contains("scenario") && (*t)["scenario"].is_string())
       m.info.scenario = (*t)["scenario"].get<std::string>();
-    m.info.seed = static_cast<std::uint64_t>(std::max(0.0, num("seed", 0)));
-    m.info.flights = static_cast<int>(num("flights", 0));
-    m.info.train_samples = static_cast<long>(num("train_samples", 0));
-    m.info.validation_samples = static_cast<long>(num("validation_samples", 0));
-    m.info.epochs = static_cast<int>(num("epochs", 0));
-    m.info.best_epoch = static_cast<int>(num("best_epoch", 0));
+    m.info.seed = static_cast<std::uint64_t>(std::clamp(std::floor(num("seed", 0)), 0.0, 0x1p53));
+    m.info.flights = static_cast<int>(count("flights"));
+    m.info.train_samples = static_cast<long>(count("train_samples"));
+    m.info.validation_samples = static_cast<long>(count("validation_samples"));
+    m.info.epochs = static_cast<int>(count("epochs"));
+    m.info.best_epoch = static_cast<int>(count("best_epoch"));
     m.info.window_s = num("window", 0);
     m.info.train_rms = num("train_rms", 0);
     m.info.validation_rms = num("validation_rms", 0);
@@ -398,7 +404,8 @@ LearnedModel LearnedModel::fromJson(const std::string& text, const std::string& 
       auto& curve = std::string(k) == "train_curve" ? m.info.train_curve : m.info.validation_curve;
       if (t->contains(k) && (*t)[k].is_array())
         for (const json& v : (*t)[k])
-          if (v.is_number() && curve.size() < 100000) curve.push_back(v.get<double>());
+          if (v.is_number() && std::isfinite(v.get<double>()) && curve.size() < 100000)
+            curve.push_back(v.get<double>());
     }
   }
   if (!issues.empty()) throw InputError(std::move(issues));

@@ -6,6 +6,7 @@
 #include <QPushButton>
 #include <QScrollBar>
 #include <QSignalBlocker>
+#include <QToolButton>
 #include <QVBoxLayout>
 #include <cmath>
 #include <nlohmann/json.hpp>
@@ -364,8 +365,8 @@ ControllerPanel::ControllerPanel(ScenarioModel* model, QWidget* parent)
             {{tr("rotor limits"), "rotor_limits"}, {tr("none"), "none"}});
   addNumbers(mpc_, "mpc.constraints.move_rate");
   addNumber(mpc_, "mpc.constraints.z_min");
-  addChoice(mpc_, "mpc.learned_feedforward", tr("Learned feed-forward"),
-            {{tr("off"), "false"}, {tr("on: the learned model's residual (§18.3)"), "true"}});
+  addChoice(mpc_, "mpc.learned_feedforward", tr("Learned FF"),
+            {{tr("off"), "false"}, {tr("on (§18.3)"), "true"}});
   addLearnedModelRow(mpc_);
 
   nmpc_ = addGroup(tr("Nonlinear MPC on the full model"));
@@ -423,12 +424,16 @@ void ControllerPanel::addLearnedModelRow(QGroupBox* group) {
   label->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
   learned_.push_back(label);
   auto* lrow = new QHBoxLayout;
-  auto* lchoose = new QPushButton(tr("Choose…"), group);
+  // Tool buttons: the dock's width is its widest row, and these must not set it.
+  auto* lchoose = new QToolButton(group);
+  lchoose->setText(tr("Choose…"));
   lchoose->setObjectName(QStringLiteral("chooseLearnedModel"));
   lchoose->setToolTip(tr("A model file of Tools → Learn model or quadtrack --learn"));
-  auto* lnone = new QPushButton(tr("None"), group);
+  auto* lnone = new QToolButton(group);
+  lnone->setText(tr("None"));
   lnone->setObjectName(QStringLiteral("clearLearnedModel"));
-  auto* llearn = new QPushButton(tr("Learn…"), group);
+  auto* llearn = new QToolButton(group);
+  llearn->setText(tr("Learn…"));
   llearn->setObjectName(QStringLiteral("learnModel"));
   lrow->addWidget(lchoose);
   lrow->addWidget(lnone);
@@ -436,7 +441,7 @@ void ControllerPanel::addLearnedModelRow(QGroupBox* group) {
   lrow->addStretch(1);
   static_cast<QFormLayout*>(group->layout())->addRow(tr("Learned model"), label);
   static_cast<QFormLayout*>(group->layout())->addRow(QString(), lrow);
-  connect(lchoose, &QPushButton::clicked, this, [this, label] {
+  connect(lchoose, &QToolButton::clicked, this, [this, label] {
     const QString f = QFileDialog::getOpenFileName(this, tr("Learned model"), QString(),
                                                    tr("Learned model (*.json)"));
     if (f.isEmpty()) return;
@@ -447,13 +452,13 @@ void ControllerPanel::addLearnedModelRow(QGroupBox* group) {
     if (!issues.empty())
       label->setText(tr("Not used: %1").arg(QString::fromStdString(issues.front().message())));
   });
-  connect(lnone, &QPushButton::clicked, this, [this] {
+  connect(lnone, &QToolButton::clicked, this, [this] {
     std::vector<Assignment> changes = {{"nmpc.learned_model", "\"\""}};
     if (model_->scenario().mpc.learned_feedforward)
       changes.insert(changes.begin(), {"mpc.learned_feedforward", "false"});
     model_->editMany(changes, tr("No learned model"));
   });
-  connect(llearn, &QPushButton::clicked, this, &ControllerPanel::learnRequested);
+  connect(llearn, &QToolButton::clicked, this, &ControllerPanel::learnRequested);
 }
 
 QString ControllerPanel::learnedModelText() const {
