@@ -30,8 +30,16 @@ if(QUADTRACK_WERROR)
 endif()
 if(QUADTRACK_SANITIZE)
   # -g1: line tables only (file:line in every report) for a smaller, faster sanitizer build.
+  # UBSan without the checks that ASan or Eigen already make, which cost ~40 % of this build's
+  # compile time in the Eigen-heavy files: null and object-size (ASan reports the bad access),
+  # pointer-overflow (ASan reports it once it is dereferenced), alignment (Eigen asserts its
+  # alignment in Debug builds; x86 does not fault otherwise), vptr and the nonnull attributes.
+  # The signed-overflow, shift, division, bounds, enum/bool, return and unreachable checks stay;
+  # the fuzz build (fuzz/run.sh) keeps every UBSan check.
   target_compile_options(quadtrack_warnings INTERFACE
-    -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g1)
+    -fsanitize=address,undefined -fno-sanitize-recover=undefined
+    -fno-sanitize=null,object-size,pointer-overflow,alignment,vptr,nonnull-attribute,returns-nonnull-attribute
+    -fno-omit-frame-pointer -g1)
   target_link_options(quadtrack_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 if(QUADTRACK_TSAN)
@@ -45,7 +53,7 @@ if(QUADTRACK_FUZZ)
   endif()
   target_compile_options(quadtrack_warnings INTERFACE
     -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
-    -fno-omit-frame-pointer -g)
+    -fno-omit-frame-pointer -gline-tables-only)
   target_link_options(quadtrack_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 

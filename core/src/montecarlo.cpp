@@ -313,18 +313,29 @@ std::string monteCarloCsvHeader(const MonteCarloSpec& spec) {
 }
 
 void appendMonteCarloRow(std::string& out, const MonteCarloRun& r) {
+  // Appended piece by piece (no "," + temporary: fewer copies, and GCC 12's bogus
+  // -Warray-bounds on const char* + std::string&& stays quiet).
   out += std::to_string(r.index);
-  for (double v : r.values)
-    out += "," + number(v);
-  out += "," + (r.noise_seed >= 0 ? std::to_string(r.noise_seed) : std::string());
-  out += "," + (r.turbulence_seed >= 0 ? std::to_string(r.turbulence_seed) : std::string());
+  for (double v : r.values) {
+    out += ',';
+    out += number(v);
+  }
+  out += ',';
+  if (r.noise_seed >= 0) out += std::to_string(r.noise_seed);
+  out += ',';
+  if (r.turbulence_seed >= 0) out += std::to_string(r.turbulence_seed);
   std::string reason = r.reason;
   std::replace(reason.begin(), reason.end(), ',', ';');
   std::replace(reason.begin(), reason.end(), '\n', ' ');
-  out += "," + r.status + "," + reason;
-  for (double m : r.metrics)
-    out += "," + number(m);
-  out += "\n";
+  out += ',';
+  out += r.status;
+  out += ',';
+  out += reason;
+  for (double m : r.metrics) {
+    out += ',';
+    out += number(m);
+  }
+  out += '\n';
 }
 
 MonteCarloEnvelope monteCarloEnvelope(const std::vector<MonteCarloRun>& runs, double lo_q,
