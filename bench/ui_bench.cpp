@@ -149,8 +149,8 @@ int main(int argc, char** argv) {
   emit ed->slider()->sliderReleased();
   std::printf("\ninstant what-if, 40 s circle, scripted drag of %zu values\n", whatif_ms.size());
   std::printf(
-      "  slider change -> redrawn plots: median %6.2f ms   p95 %6.2f ms   max %6.2f ms   (goal <= "
-      "50 ms)\n",
+      "  slider change -> redrawn plots: median %6.2f ms   p95 %6.2f ms   max %6.2f ms   (goal: "
+      "p95 <= 20 ms)\n",
       percentile(whatif_ms, 0.5), percentile(whatif_ms, 0.95),
       *std::max_element(whatif_ms.begin(), whatif_ms.end()));
   w.setInstant(false);
