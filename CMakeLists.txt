@@ -30,7 +30,7 @@ if(QUADTRACK_WERROR)
 endif()
 if(QUADTRACK_SANITIZE)
   # -g1: line tables only (file:line in every report) for a smaller, faster sanitizer build.
-  # UBSan without the checks that ASan or Eigen already make, which cost ~40 % of this build's
+  # UBSan without the checks that ASan or Eigen already make, which cost 30-40 % of this build's
   # compile time in the Eigen-heavy files: null and object-size (ASan reports the bad access),
   # pointer-overflow (ASan reports it once it is dereferenced), alignment (Eigen asserts its
   # alignment in Debug builds; x86 does not fault otherwise), vptr and the nonnull attributes.

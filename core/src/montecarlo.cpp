@@ -313,8 +313,7 @@ std::string monteCarloCsvHeader(const MonteCarloSpec& spec) {
 }
 
 void appendMonteCarloRow(std::string& out, const MonteCarloRun& r) {
-  // Appended piece by piece (no "," + temporary: fewer copies, and GCC 12's bogus
-  // -Warray-bounds on const char* + std::string&& stays quiet).
+  // Appended piece by piece: no "," + temporary string per field.
   out += std::to_string(r.index);
   for (double v : r.values) {
     out += ',';
