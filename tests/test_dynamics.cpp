@@ -3,6 +3,9 @@
 
 #include <Eigen/LU>
 #include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
 
 #include "quadtrack/dynamics.h"
 #include "quadtrack/integrator.h"
@@ -157,4 +160,110 @@ TEST(Dynamics, GyroscopicTermFollowsEquation220AndItsPrintedSignFlips) {
   EXPECT_NEAR(stateDerivative(p, s, makePlantInput(p, w))[ix::dphi], expected + mixer_roll, 1e-12);
   p.gyro_sign = GyroSign::kAsPrinted2_24;
   EXPECT_NEAR(stateDerivative(p, s, makePlantInput(p, w))[ix::dphi], -expected, 1e-12);
+}
+
+// The plant's trigonometry (dynamics.h sinCos, docs/model.md §5.1): a table of libm values
+// on a 1/128 rad grid plus short Taylor series. Checked against long double (x87, 64-bit
+// mantissa: ~11 bits beyond double) on seeded random angles over the whole table, tiny angles
+// and the grid's edges.
+namespace {
+double ulpOf(double v) {
+  return std::nextafter(std::abs(v), INFINITY) - std::abs(v);
+}
+}  // namespace
+
+TEST(Trig, TableSinCosIsWithinOneAndAHalfUlpAndMostlyCorrectlyRounded) {
+  std::mt19937_64 rng(20261215);
+  std::vector<double> angles;
+  std::uniform_real_distribution<double> whole(-12.56, 12.56), tiny_exp(-14, -2);
+  for (int i = 0; i < 200000; ++i)
+    angles.push_back(whole(rng));
+  for (int i = 0; i < 20000; ++i) {
+    const double a = std::pow(10.0, tiny_exp(rng));
+    angles.push_back(i % 2 ? a : -a);
+  }
+  for (int k = -1608; k <= 1608; ++k) {  // grid points and the cell edges either side
+    const double b = k / 128.0, e = (k + 0.5) / 128.0;
+    for (double a : {b, std::nextafter(b, 0.0), e, std::nextafter(e, 0.0), std::nextafter(e, 99.0)})
+      angles.push_back(a);
+  }
+  double worst_ulps = 0, worst_abs = 0;
+  long relative = 0, correctly_rounded = 0;
+  for (const double a : angles) {
+    double s, c;
+    sinCos(a, s, c);
+    const long double a_l = a;
+    const double s_true = static_cast<double>(std::sin(a_l)),
+                 c_true = static_cast<double>(std::cos(a_l));
+    const long double es = std::abs(static_cast<long double>(s) - std::sin(a_l));
+    const long double ec = std::abs(static_cast<long double>(c) - std::cos(a_l));
+    // Relative to the result where it is not a near-cancellation (|result| >= 1/256), and
+    // absolutely below: near a multiple of pi the result is a difference of table entries.
+    for (const auto& [e, v] : {std::pair{es, s_true}, std::pair{ec, c_true}}) {
+      if (std::abs(v) >= 1.0 / 256 || std::abs(a) < 1.0 / 256) {
+        const double ulps = static_cast<double>(e) / ulpOf(v);
+        worst_ulps = std::max(worst_ulps, ulps);
+        ++relative;
+        if (ulps <= 0.5) ++correctly_rounded;
+      } else
+        worst_abs = std::max(worst_abs, static_cast<double>(e));
+    }
+  }
+  // The last add rounds once (0.5 ulp); the correction before it is ~1/256 of the result
+  // except where sin b and the correction nearly cancel, which adds up to one more ulp there
+  // (measured: 1.51 ulp worst). Without the table's low parts it was 1.93 ulp and a quarter of
+  // the values were not correctly rounded.
+  EXPECT_LE(worst_ulps, 1.6);
+  const double fraction = static_cast<double>(correctly_rounded) / static_cast<double>(relative);
+  EXPECT_GE(fraction, 0.95);
+  // Near the zeros (|result| < 1/256 away from a = 0) the result is a difference of table
+  // terms: absolute, 2^-59 ~ 1.7e-18 (measured 9e-19).
+  EXPECT_LE(worst_abs, std::ldexp(1.0, -59));
+  std::printf(
+      "sinCos over %zu angles: worst %.3f ulp, %.2f %% correctly rounded, %.2e absolute near "
+      "zeros\n",
+      angles.size(), worst_ulps, 100 * fraction, worst_abs);
+}
+
+TEST(Trig, OffTheTableAndNonFiniteAnglesGoToLibm) {
+  for (const double a : {12.57, -12.57, 100.0, 1e6, -1e300}) {
+    double s, c;
+    sinCos(a, s, c);
+    EXPECT_EQ(s, std::sin(a)) << a;
+    EXPECT_EQ(c, std::cos(a)) << a;
+  }
+  for (const double a : {INFINITY, -INFINITY, NAN}) {
+    double s, c;
+    sinCos(a, s, c);
+    EXPECT_TRUE(std::isnan(s) && std::isnan(c)) << a;
+  }
+  // Exact at zero: hover gives exactly the identity rotation.
+  double s, c;
+  sinCos(0.0, s, c);
+  EXPECT_EQ(s, 0.0);
+  EXPECT_EQ(c, 1.0);
+}
+
+TEST(Trig, EulerTrigIsAPureFunctionOfTheState) {
+  // The per-angle cache never changes a value: any history gives the bits of sinCos itself.
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-3, 3);
+  EulerTrig tr;
+  for (int i = 0; i < 1000; ++i) {
+    State s = State::Zero();
+    s[ix::phi] = u(rng);
+    s[ix::theta] = i % 3 ? s[ix::theta] : u(rng);
+    s[ix::psi] = i % 5 ? 0.25 : u(rng);  // psi mostly unchanged: its cache hits
+    tr.update(s);
+    double sf, cf, st, ct, sp, cp;
+    sinCos(s[ix::phi], sf, cf);
+    sinCos(s[ix::theta], st, ct);
+    sinCos(s[ix::psi], sp, cp);
+    ASSERT_EQ(tr.sf, sf);
+    ASSERT_EQ(tr.cf, cf);
+    ASSERT_EQ(tr.st, st);
+    ASSERT_EQ(tr.ct, ct);
+    ASSERT_EQ(tr.sp, sp);
+    ASSERT_EQ(tr.cp, cp);
+  }
 }

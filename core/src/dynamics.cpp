@@ -42,44 +42,19 @@ RigidBodyCoefficients::RigidBodyCoefficients(const VehicleParams& p)
       inv_Iyy(1.0 / p.Iyy_kgm2),
       inv_Izz(1.0 / p.Izz_kgm2) {}
 
-void EulerTrig::update(const State& s) {
-  if (s[ix::phi] == phi_ && s[ix::theta] == theta_ && s[ix::psi] == psi_) return;
-  phi_ = s[ix::phi];
-  theta_ = s[ix::theta];
-  psi_ = s[ix::psi];
-  cf = std::cos(phi_);
-  sf = std::sin(phi_);
-  ct = std::cos(theta_);
-  st = std::sin(theta_);
-  cp = std::cos(psi_);
-  sp = std::sin(psi_);
+namespace detail {
+TrigTable::TrigTable() {
+  for (int k = -kTrigCells; k <= kTrigCells; ++k) {
+    TrigEntry& e = entry[k + kTrigCells];
+    const double b = k / kTrigCellsPerRad;  // exact
+    e.sin_b = std::sin(b);
+    e.cos_b = std::cos(b);
+    // x87 long double carries 11 more bits: enough for the rounding error of a double.
+    e.sin_lo = static_cast<double>(std::sin(static_cast<long double>(b)) - e.sin_b);
+    e.cos_lo = static_cast<double>(std::cos(static_cast<long double>(b)) - e.cos_b);
+  }
 }
-
-State stateDerivative(const RigidBodyCoefficients& c, const State& s, const PlantInput& in,
-                      EulerTrig& tr) {
-  tr.update(s);
-  const double thrust_per_mass = in.U[0] * c.inv_m;
-  const double p_rate = s[ix::dphi], q_rate = s[ix::dtheta], r_rate = s[ix::dpsi];
-
-  State ds;
-  ds[ix::x] = s[ix::vx];
-  ds[ix::y] = s[ix::vy];
-  ds[ix::z] = s[ix::vz];
-  // (2.22): a_W = -g e3 + R_WB e3 U1 / m, the third column of R_WB.
-  ds[ix::vx] = (tr.cf * tr.st * tr.cp + tr.sp * tr.sf) * thrust_per_mass;
-  ds[ix::vy] = (tr.cf * tr.st * tr.sp - tr.cp * tr.sf) * thrust_per_mass;
-  ds[ix::vz] = -c.g + tr.cf * tr.ct * thrust_per_mass;
-  ds[ix::phi] = p_rate;
-  ds[ix::theta] = q_rate;
-  ds[ix::psi] = r_rate;
-  // (2.20): Euler's equations with the rotor gyroscopic term, torques U2..U4.
-  ds[ix::dphi] =
-      q_rate * r_rate * c.a_phi - c.gyro_phi * q_rate * in.omega_gamma + in.U[1] * c.inv_Ixx;
-  ds[ix::dtheta] =
-      p_rate * r_rate * c.a_theta + c.gyro_theta * p_rate * in.omega_gamma + in.U[2] * c.inv_Iyy;
-  ds[ix::dpsi] = p_rate * q_rate * c.a_psi + in.U[3] * c.inv_Izz;
-  return ds;
-}
+}  // namespace detail
 
 State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& in) {
   EulerTrig trig;
@@ -88,9 +63,8 @@ State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& 
 }
 
 bool isFiniteState(const State& s) {
-  for (int i = 0; i < 12; ++i)
-    if (!std::isfinite(s[i]) || std::abs(s[i]) >= 1e6) return false;
-  return true;
+  // One vector comparison: NaN compares false, inf is not below 1e6.
+  return (s.array().abs() < 1e6).all();
 }
 
 }  // namespace quadtrack

@@ -225,9 +225,10 @@ double WaypointPath::heading(WaypointInterpolation mode, double t) const {
 }
 
 namespace {
-/// Horizontal circle of radius r and angular rate w about a centre, with derivatives.
-void circleXY(const Eigen::Vector2d& c, double r, double w, double t, ReferenceSample& s) {
-  const double cw = std::cos(w * t), sw = std::sin(w * t);
+/// Horizontal circle of radius r and angular rate w about a centre, with derivatives; cw, sw are
+/// cos(w t) and sin(w t), computed once by the caller (the circle's z uses them too).
+void circleXY(const Eigen::Vector2d& c, double r, double w, double cw, double sw,
+              ReferenceSample& s) {
   s.pos_m.head<2>() = c + r * Eigen::Vector2d(cw, sw);
   s.vel_mps.head<2>() = r * w * Eigen::Vector2d(-sw, cw);
   s.acc_mps2.head<2>() = -r * w * w * Eigen::Vector2d(cw, sw);
@@ -422,10 +423,10 @@ ReferenceSample evaluateReference(const ReferenceSettings& r, double t) {
     case ReferenceType::kCircle: {
       const CircleRef& c = r.circle;
       const double w = 2 * std::numbers::pi / c.period_s;
-      circleXY(c.center_m, c.radius_m, w, t, s);
-      const double cw = std::cos(w * t);
+      const double cw = std::cos(w * t), sw = std::sin(w * t);
+      circleXY(c.center_m, c.radius_m, w, cw, sw, s);
       s.pos_m.z() = c.z_mean_m - c.z_amplitude_m * cw;
-      s.vel_mps.z() = c.z_amplitude_m * w * std::sin(w * t);
+      s.vel_mps.z() = c.z_amplitude_m * w * sw;
       s.acc_mps2.z() = c.z_amplitude_m * w * w * cw;
       s.euler_rad = Eigen::Vector3d(0, 0, c.yaw_rad);
       break;
@@ -433,7 +434,7 @@ ReferenceSample evaluateReference(const ReferenceSettings& r, double t) {
     case ReferenceType::kHelix: {
       const HelixRef& h = r.helix;
       const double w = 2 * std::numbers::pi / h.period_s;
-      circleXY(h.center_m, h.radius_m, w, t, s);
+      circleXY(h.center_m, h.radius_m, w, std::cos(w * t), std::sin(w * t), s);
       s.pos_m.z() = h.z_start_m + h.climb_rate_mps * t;
       s.vel_mps.z() = h.climb_rate_mps;
       s.acc_mps2.z() = 0;

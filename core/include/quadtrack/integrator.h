@@ -101,14 +101,18 @@ class DormandPrince45 {
       k7 = f(t + h, ynew);  // FSAL: the first stage of the next step
       stats_.evaluations += 6;
 
-      // Mixed absolute/relative error, infinity norm (as ode45).
+      // Mixed absolute/relative error, infinity norm (as ode45). Most steps of a run sampled
+      // every millisecond are far inside the tolerance: when every component is below kCapped
+      // (the bound under which the step-size growth is capped, below), the norm's exact value
+      // changes nothing and its 12 divisions are skipped.
+      constexpr double kCapped = 1.88e-4;
+      const Vec err_i = h * (e1 * k1 + e3 * k3 + e4 * k4 + e5 * k5 + e6 * k6 + e7 * k7);
+      const Vec scale =
+          (s_.abs_tol + s_.rel_tol * y.cwiseAbs().cwiseMax(ynew.cwiseAbs()).array()).matrix();
       double err = 0;
-      for (int i = 0; i < y.size(); ++i) {
-        const double ei =
-            h * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] + e7 * k7[i]);
-        const double sc = s_.abs_tol + s_.rel_tol * std::max(std::abs(y[i]), std::abs(ynew[i]));
-        err = std::max(err, std::abs(ei) / sc);
-      }
+      if (!(err_i.cwiseAbs().array() < kCapped * scale.array()).all())
+        for (int i = 0; i < y.size(); ++i)
+          err = std::max(err, std::abs(err_i[i]) / scale[i]);
       if (!std::isfinite(err)) {
         // A stage blew up: shrink hard and retry (a genuinely singular state ends in underflow).
         ++stats_.rejected;
@@ -123,7 +127,7 @@ class DormandPrince45 {
         // Grow at most 5x, using the usual safety factor 0.9 and exponent 1/5. Below
         // (0.9 / 5)^5 = 1.8896e-4 the cap applies whatever pow rounds to, so pow is skipped
         // there (most steps of a run sampled every millisecond): the same value, bit for bit.
-        constexpr double kCapped = 1.88e-4;
+        // (err = 0 above stands for "every component below kCapped": the same branch.)
         const double grow = err < kCapped ? 5.0 : std::min(5.0, 0.9 * std::pow(err, -0.2));
         // A step shortened only to land on t1 says nothing about the proposal: keep the larger.
         h_ = last ? std::max(h_, h * std::max(1.0, grow)) : h * std::max(0.2, grow);
