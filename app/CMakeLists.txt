@@ -19,6 +19,21 @@ target_compile_definitions(quadtrack_cli PRIVATE QUADTRACK_VERSION="${PROJECT_VE
 # window mode runs `quadtrack-window` (built beside it) with the same arguments.
 add_executable(quadtrack main.cpp)
 target_link_libraries(quadtrack PRIVATE quadtrack_cli quadtrack_core quadtrack_warnings)
+# Statically linked (a static PIE: address randomisation stays): the dynamic loader's mapping and
+# relocation of libstdc++, libm and libc were half of `--help` (4.8 -> 2.7 ms) and ~3 ms of every
+# headless run (issue 10). It uses no NSS, dlopen or named locales, which static glibc restricts.
+# Not with the sanitizers, whose runtimes are shared libraries; off if the toolchain cannot.
+option(QUADTRACK_STATIC_CLI "Link the quadtrack command statically (static PIE)" ON)
+if(QUADTRACK_STATIC_CLI AND NOT QUADTRACK_SANITIZE AND NOT QUADTRACK_TSAN AND NOT QUADTRACK_FUZZ)
+  include(CheckCXXSourceCompiles)
+  set(CMAKE_REQUIRED_LINK_OPTIONS -static-pie)
+  check_cxx_source_compiles("#include <string>\nint main(int c, char**) { return std::to_string(c).size() > 9; }"
+                            QUADTRACK_CAN_LINK_STATIC_PIE)
+  unset(CMAKE_REQUIRED_LINK_OPTIONS)
+  if(QUADTRACK_CAN_LINK_STATIC_PIE)
+    target_link_options(quadtrack PRIVATE -static-pie)
+  endif()
+endif()
 if(TARGET quadtrack_ui)
   target_compile_definitions(quadtrack PRIVATE QUADTRACK_HAVE_UI=1)
   add_executable(quadtrack-window window_main.cpp)

@@ -1,14 +1,18 @@
 // quadtrack_ui_bench: responsiveness and memory of the desktop app, printed (not asserted).
 //   1. UI event-loop latency while the circle runs "as fast as possible" (a 5 ms timer probe);
 //   2. the cost of repainting all four plots holding the whole 40 s circle;
-//   3. memory over a 1-hour circle at maximum speed (bounded history).
+//   3. the instant what-if: slider change -> redrawn plots, and the re-simulation's share of it;
+//   4. memory over a 1-hour circle at maximum speed (bounded history).
+// `quadtrack_ui_bench --what-if` runs section 3 alone.
 // Runs on the offscreen platform unless QT_QPA_PLATFORM says otherwise.
 #include <QApplication>
 #include <QElapsedTimer>
 #include <QFile>
 #include <QTimer>
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 #include "main_window.h"
@@ -64,67 +68,72 @@ int main(int argc, char** argv) {
   std::printf("QuadTrack UI benchmark (platform %s)\n",
               qPrintable(QGuiApplication::platformName()));
 
-  // 1. Event-loop latency: a 5 ms probe timer while the circle runs flat out, restarted at its
-  // end, for 4 s of wall time.
-  w.openScenario(QStringLiteral("mpc-circle"));
-  std::vector<double> late_ms;
-  QElapsedTimer probe_clock;
-  double expected = 0;
-  QTimer probe;
-  probe.setTimerType(Qt::PreciseTimer);
-  QObject::connect(&probe, &QTimer::timeout, [&] {
-    const double now = probe_clock.nsecsElapsed() * 1e-6;
-    late_ms.push_back(std::max(0.0, now - expected));
-    expected = now + 5;
-  });
-  probe_clock.start();
-  expected = 5;
-  probe.start(5);
-  QElapsedTimer wall;
-  wall.start();
-  int runs = 0;
-  w.setPacing(SimulationWorker::kAsFastAsPossible);
-  w.run();
-  while (wall.elapsed() < 4000) {
-    QApplication::processEvents(QEventLoop::AllEvents, 5);
-    if (w.runEnded()) {
-      ++runs;
-      w.resetRun();
-      w.run();
+  // --what-if: only section 3 (e.g. under perf).
+  const bool only_whatif = argc > 1 && std::string(argv[1]) == "--what-if";
+  if (!only_whatif) {
+    // 1. Event-loop latency: a 5 ms probe timer while the circle runs flat out, restarted at its
+    // end, for 4 s of wall time.
+    w.openScenario(QStringLiteral("mpc-circle"));
+    std::vector<double> late_ms;
+    QElapsedTimer probe_clock;
+    double expected = 0;
+    QTimer probe;
+    probe.setTimerType(Qt::PreciseTimer);
+    QObject::connect(&probe, &QTimer::timeout, [&] {
+      const double now = probe_clock.nsecsElapsed() * 1e-6;
+      late_ms.push_back(std::max(0.0, now - expected));
+      expected = now + 5;
+    });
+    probe_clock.start();
+    expected = 5;
+    probe.start(5);
+    QElapsedTimer wall;
+    wall.start();
+    int runs = 0;
+    w.setPacing(SimulationWorker::kAsFastAsPossible);
+    w.run();
+    while (wall.elapsed() < 4000) {
+      QApplication::processEvents(QEventLoop::AllEvents, 5);
+      if (w.runEnded()) {
+        ++runs;
+        w.resetRun();
+        w.run();
+      }
     }
-  }
-  probe.stop();
-  std::printf("\nevent-loop latency, circle at maximum speed (%d runs in 4 s, %zu probes)\n", runs,
-              late_ms.size());
-  std::printf("  p50 %6.2f ms   p99 %6.2f ms   max %6.2f ms   (goal < 50 ms)\n",
-              percentile(late_ms, 0.5), percentile(late_ms, 0.99),
-              *std::max_element(late_ms.begin(), late_ms.end()));
+    probe.stop();
+    std::printf("\nevent-loop latency, circle at maximum speed (%d runs in 4 s, %zu probes)\n",
+                runs, late_ms.size());
+    std::printf("  p50 %6.2f ms   p99 %6.2f ms   max %6.2f ms   (goal < 50 ms)\n",
+                percentile(late_ms, 0.5), percentile(late_ms, 0.99),
+                *std::max_element(late_ms.begin(), late_ms.end()));
 
-  // 2. Repaint of all plots with the whole 40 s circle (4001 rows, 20 series).
-  w.resetRun();
-  runToEnd(w, 60000);
-  std::vector<double> repaint_ms, update_ms, paint_ms;
-  for (int k = 0; k < 30; ++k) {
-    QElapsedTimer t;
-    t.start();
-    w.plots()->redraw();
-    const double u = t.nsecsElapsed() * 1e-6;
+    // 2. Repaint of all plots with the whole 40 s circle (4001 rows, 20 series).
+    w.resetRun();
+    runToEnd(w, 60000);
+    std::vector<double> repaint_ms, update_ms, paint_ms;
+    for (int k = 0; k < 30; ++k) {
+      QElapsedTimer t;
+      t.start();
+      w.plots()->redraw();
+      const double u = t.nsecsElapsed() * 1e-6;
+      for (int c = 0; c < w.plots()->chartCount(); ++c)
+        w.plots()->view(c)->viewport()->repaint();
+      repaint_ms.push_back(t.nsecsElapsed() * 1e-6);
+      update_ms.push_back(u);
+      paint_ms.push_back(repaint_ms.back() - u);
+    }
+    int points = 0;
     for (int c = 0; c < w.plots()->chartCount(); ++c)
-      w.plots()->view(c)->viewport()->repaint();
-    repaint_ms.push_back(t.nsecsElapsed() * 1e-6);
-    update_ms.push_back(u);
-    paint_ms.push_back(repaint_ms.back() - u);
+      for (auto* s : w.plots()->series(c))
+        points += s->count();
+    std::printf("\nrepaint of all 4 plots, 40 s circle (%zu rows, %d points drawn)\n",
+                w.store().samples().size(), points);
+    std::printf("  median %6.2f ms   max %6.2f ms   (goal < 16 ms)\n", percentile(repaint_ms, 0.5),
+                *std::max_element(repaint_ms.begin(), repaint_ms.end()));
+    std::printf(
+        "  of which series update (decimate + replace + ranges) %.2f ms, painting %.2f ms\n",
+        percentile(update_ms, 0.5), percentile(paint_ms, 0.5));
   }
-  int points = 0;
-  for (int c = 0; c < w.plots()->chartCount(); ++c)
-    for (auto* s : w.plots()->series(c))
-      points += s->count();
-  std::printf("\nrepaint of all 4 plots, 40 s circle (%zu rows, %d points drawn)\n",
-              w.store().samples().size(), points);
-  std::printf("  median %6.2f ms   max %6.2f ms   (goal < 16 ms)\n", percentile(repaint_ms, 0.5),
-              *std::max_element(repaint_ms.begin(), repaint_ms.end()));
-  std::printf("  of which series update (decimate + replace + ranges) %.2f ms, painting %.2f ms\n",
-              percentile(update_ms, 0.5), percentile(paint_ms, 0.5));
 
   // 3. Instant what-if: a scripted drag of 100 values of an MPC weight slider on the 40 s circle;
   // from the value change to the repainted plots (the run, the hand-off, the series update and
@@ -134,18 +143,26 @@ int main(int argc, char** argv) {
   while (w.instantShown() != w.instantRequested())
     QApplication::processEvents();
   NumberEditor* ed = w.controllerPanel()->editor("mpc.Q_xy[0]");
-  std::vector<double> whatif_ms;
+  std::vector<double> whatif_ms, run_ms;
+  // When the worker hands the finished run over (on its thread): the run's share of the what-if.
+  QElapsedTimer t;
+  std::atomic<qint64> handed_ns{-1};
+  const auto handed = QObject::connect(
+      w.worker(), &SimulationWorker::samplesReady, w.worker(),
+      [&] { handed_ns.store(t.nsecsElapsed()); }, Qt::DirectConnection);
   emit ed->slider()->sliderPressed();
   for (int k = 0; k < 100; ++k) {
-    QElapsedTimer t;
+    handed_ns.store(-1);
     t.start();
     ed->slider()->setValue(300 + 4 * k);
     while (w.instantShown() != w.instantRequested())
-      QApplication::processEvents(QEventLoop::AllEvents, 1);
+      QApplication::processEvents(QEventLoop::WaitForMoreEvents);  // asleep, as a user's window
     for (int c = 0; c < w.plots()->chartCount(); ++c)
       w.plots()->view(c)->viewport()->repaint();
     whatif_ms.push_back(t.nsecsElapsed() * 1e-6);
+    if (handed_ns.load() >= 0) run_ms.push_back(handed_ns.load() * 1e-6);
   }
+  QObject::disconnect(handed);
   emit ed->slider()->sliderReleased();
   std::printf("\ninstant what-if, 40 s circle, scripted drag of %zu values\n", whatif_ms.size());
   std::printf(
@@ -153,7 +170,12 @@ int main(int argc, char** argv) {
       "p95 <= 20 ms)\n",
       percentile(whatif_ms, 0.5), percentile(whatif_ms, 0.95),
       *std::max_element(whatif_ms.begin(), whatif_ms.end()));
+  std::printf(
+      "  of which the re-simulation (until the worker hands the run over) median %6.2f ms, the "
+      "window's part %6.2f ms\n",
+      percentile(run_ms, 0.5), percentile(whatif_ms, 0.5) - percentile(run_ms, 0.5));
   w.setInstant(false);
+  if (only_whatif) return 0;
 
   // 4. One hour of flight at maximum speed: the history stays bounded.
   const double rss0 = rssMiB();

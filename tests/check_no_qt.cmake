@@ -1,5 +1,6 @@
-# The headless command loads no Qt library: ldd lists none for `quadtrack` (the window program
-# beside it links Qt). Usage: cmake -DQUADTRACK=... -DWINDOW=... -P check_no_qt.cmake
+# The headless command loads no Qt library: ldd lists none for `quadtrack`, or none at all when
+# it is linked statically (app/CMakeLists.txt); the window program beside it links Qt.
+# Usage: cmake -DQUADTRACK=... -DWINDOW=... -P check_no_qt.cmake
 execute_process(COMMAND ldd "${QUADTRACK}" RESULT_VARIABLE rc OUTPUT_VARIABLE libs)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "ldd ${QUADTRACK} failed (${rc})")
@@ -7,9 +8,13 @@ endif()
 if(libs MATCHES "libQt")
   message(FATAL_ERROR "quadtrack links Qt:\n${libs}")
 endif()
-string(REGEX MATCHALL "\n" lines "${libs}")
-list(LENGTH lines n)
-message(STATUS "quadtrack: ${n} shared libraries, none of Qt")
+if(libs MATCHES "statically linked")
+  message(STATUS "quadtrack: statically linked, no shared library at all")
+else()
+  string(REGEX MATCHALL "\n" lines "${libs}")
+  list(LENGTH lines n)
+  message(STATUS "quadtrack: ${n} shared libraries, none of Qt")
+endif()
 if(DEFINED WINDOW)
   execute_process(COMMAND ldd "${WINDOW}" OUTPUT_VARIABLE wlibs)
   if(NOT wlibs MATCHES "libQt6Widgets")
