@@ -703,9 +703,6 @@ void MainWindow::onScenarioReplaced() {
 }
 
 void MainWindow::onValueChanged(const QString& path) {
-  // A what-if run starts first: the worker flies it on the other core while this thread brings
-  // the editors in step below.
-  if (instant_) requestInstantRun();
   // Keep every editor in step (undo/redo change values behind their back).
   scenario_panel_->refreshAll();
   vehicle_panel_->refreshAll();
@@ -715,7 +712,10 @@ void MainWindow::onValueChanged(const QString& path) {
   updateBounds(sc);
   analysis_stale_ = true;
   if (analysis_dock_->isVisible()) analysis_timer_.start();
-  if (instant_) return;  // requested above
+  if (instant_) {
+    requestInstantRun();
+    return;
+  }
   if (!started_) {
     // Not started yet: the run simply starts from the new description.
     store_.clear();
