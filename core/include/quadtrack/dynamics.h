@@ -45,12 +45,12 @@ struct RigidBodyCoefficients {
   double inv_Ixx, inv_Iyy, inv_Izz;
 };
 
-/// sin and cos of an angle to within 1.5 ulp (98 % correctly rounded) for about half the cost
-/// of libm's sincos, the plant's trigonometry (docs/model.md §5.1): a = b + d with b = k/128 on
-/// a grid whose sin and cos are tabulated for |a| < 4 pi as double-doubles (libm's value plus
-/// its rounding error, from long double), |d| <= 1/256 exact, sin d and cos d - 1 by their
-/// Taylor series (the first omitted terms are below 7e-19 relative and 5e-18 absolute), then
-/// the addition theorem. Angles off the table, inf and NaN go to libm. A pure function of a:
+/// sin and cos of an angle to within 1.4 ulp (99 % correctly rounded; tests/test_dynamics.cpp) for
+/// about half the cost of libm's sincos, the plant's trigonometry (docs/model.md §5.1): a = b + d
+/// with b = k/128 on a grid whose sin and cos are tabulated for |a| < 4 pi as double-doubles
+/// (libm's value plus its rounding error, from long double), |d| <= 1/256 exact, sin d and cos d -
+/// 1 by their Taylor series (the first omitted terms are below 7e-19 relative and 5e-18 absolute),
+/// then the addition theorem. Angles off the table, inf and NaN go to libm. A pure function of a:
 /// the same angle gives the same bits whatever was evaluated before, on every thread.
 namespace detail {
 inline constexpr double kTrigCellsPerRad = 128;
