@@ -267,3 +267,87 @@ TEST(Trig, EulerTrigIsAPureFunctionOfTheState) {
     ASSERT_EQ(tr.cp, cp);
   }
 }
+
+TEST(Dynamics, StagedDormandPrinceGivesThePlainStageLoopsBits) {
+  // QuadrotorOde::dopriStages reorders the stages by the model's structure (rotation first,
+  // then the trigonometry, then translation) and promises the same bits as the integrator's
+  // plain loop, which a wrapper that hides dopriStages selects. Seeded random flights of
+  // several zero-order-hold intervals each, carrying the step proposal across them, at the
+  // default and at a loose tolerance (rejections), with angles on and off the sin/cos table
+  // (|a| >= 4 pi goes to libm) and a level yaw hold (psi's cache hits).
+  const VehicleParams p;
+  const RigidBodyCoefficients c(p);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  long rejected = 0, steps = 0;
+  for (int flight = 0; flight < 300; ++flight) {
+    IntegratorSettings is;
+    if (flight % 3 == 1) is.rel_tol = is.abs_tol = 1e-3;  // loose: long steps, rejections
+    DormandPrince45<12> staged(is), plain(is);
+    State s_staged;
+    for (int i = 0; i < 12; ++i)
+      s_staged[i] = 5 * u(rng);
+    for (int a : {ix::phi, ix::theta, ix::psi})
+      s_staged[a] = (flight % 7 == 0 ? 20 : 1.5) * u(rng);
+    if (flight % 4 == 0) s_staged[ix::dpsi] = 0;  // with U4 = 0 below: psi stays put
+    State s_plain = s_staged;
+    EulerTrig trig_staged, trig_plain;
+    double t = 0;
+    for (int interval = 0; interval < 8; ++interval) {
+      Vec4 w = Vec4::Constant(p.hoverSpeed());
+      for (int r = 0; r < 4; ++r)
+        w[r] *= 1 + 0.2 * u(rng);
+      if (flight % 4 == 0) w = Vec4::Constant(w[0]);  // U4 = 0 exactly, and Ixx = Iyy
+      const PlantInput in = makePlantInput(p, w);
+      const QuadrotorOde f_staged{&c, in, &trig_staged};
+      const QuadrotorOde f_ode{&c, in, &trig_plain};
+      const auto f_plain = [&](double tt, const State& s) { return f_ode(tt, s); };
+      const double t1 = t + (flight % 3 == 1 ? 0.2 : 1e-3 * (1 + interval % 3));
+      ASSERT_EQ(staged.integrate(f_staged, t, t1, s_staged),
+                plain.integrate(f_plain, t, t1, s_plain));
+      for (int i = 0; i < 12; ++i)
+        ASSERT_EQ(s_staged[i], s_plain[i])
+            << "flight " << flight << ", interval " << interval << ", component " << i;
+      ASSERT_EQ(staged.proposedStep(), plain.proposedStep());
+      ASSERT_EQ(staged.stats().steps, plain.stats().steps);
+      ASSERT_EQ(staged.stats().rejected, plain.stats().rejected);
+      ASSERT_EQ(staged.stats().evaluations, plain.stats().evaluations);
+      t = t1;
+    }
+    rejected += staged.stats().rejected;
+    steps += staged.stats().steps;
+  }
+  // The cases exercised what they claim: many steps, and rejections among them.
+  EXPECT_GT(steps, 2400);
+  EXPECT_GT(rejected, 20) << rejected;
+}
+
+TEST(Trig, TinyAnglesShortCutGivesTheTablePathsBits) {
+  // sinCos returns (0 + a, 1) below 2^-30 without the table's arithmetic; that arithmetic
+  // itself gives the same bits there. Log-uniform magnitudes from subnormal to the bound and
+  // just above it, both signs, and the edge values.
+  const detail::TrigTable& table = detail::trigTable();
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> e(-1075, -29.5);
+  std::vector<double> angles = {0.0,
+                                -0.0,
+                                0x1p-30,
+                                -0x1p-30,
+                                std::nextafter(0x1p-30, 0.0),
+                                -std::nextafter(0x1p-30, 0.0),
+                                4.9e-324,
+                                -4.9e-324,
+                                0x1p-1022,
+                                1e-16,
+                                -1e-16};
+  for (int i = 0; i < 200000; ++i)
+    angles.push_back((i % 2 ? -1 : 1) * std::exp2(e(rng)));
+  for (double a : angles) {
+    double s_fast, c_fast, s_table, c_table;
+    sinCos(a, s_fast, c_fast);
+    detail::sinCosTable(a, table, s_table, c_table);
+    ASSERT_EQ(std::signbit(s_fast), std::signbit(s_table)) << a;
+    ASSERT_EQ(s_fast, s_table) << a;
+    ASSERT_EQ(c_fast, c_table) << a;
+  }
+}

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "quadtrack/integrator.h"
+
 namespace quadtrack {
 
 State makeState(const Eigen::Vector3d& p, const Eigen::Vector3d& v, const Eigen::Vector3d& e,
@@ -60,6 +62,67 @@ State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& 
   EulerTrig trig;
   trig.update(s);
   return stateDerivative(RigidBodyCoefficients(p), s, in, trig);
+}
+
+void QuadrotorOde::dopriStages(double /*t*/, double h, const State& y, const State& k1, State& ynew,
+                               State& k7, State& err) const {
+  using namespace dopri;
+  const RigidBodyCoefficients& c = *coeffs;
+  // The stage states y2..y6 and the stages k2..k6; k1 is given, ynew and k7 are the seventh.
+  State y2, y3, y4, y5, y6, k2, k3, k4, k5, k6;
+  constexpr int kRot = ix::phi;  // the rotational half is s[6..11], the translational s[0..5]
+  // 1. The rotational half: six stages of (2.20), no trigonometry.
+  for (int i = kRot; i < 12; ++i)
+    y2[i] = stage2(h, y[i], k1[i]);
+  rotationalDerivative(c, y2, input, k2);
+  for (int i = kRot; i < 12; ++i)
+    y3[i] = stage3(h, y[i], k1[i], k2[i]);
+  rotationalDerivative(c, y3, input, k3);
+  for (int i = kRot; i < 12; ++i)
+    y4[i] = stage4(h, y[i], k1[i], k2[i], k3[i]);
+  rotationalDerivative(c, y4, input, k4);
+  for (int i = kRot; i < 12; ++i)
+    y5[i] = stage5(h, y[i], k1[i], k2[i], k3[i], k4[i]);
+  rotationalDerivative(c, y5, input, k5);
+  for (int i = kRot; i < 12; ++i)
+    y6[i] = stage6(h, y[i], k1[i], k2[i], k3[i], k4[i], k5[i]);
+  rotationalDerivative(c, y6, input, k6);
+  for (int i = kRot; i < 12; ++i)
+    ynew[i] = solution5(h, y[i], k1[i], k3[i], k4[i], k5[i], k6[i]);
+  rotationalDerivative(c, ynew, input, k7);
+  // 2. The trigonometry of the six stage attitudes, independent of each other. EulerTrig's
+  //    cache still serves an angle that did not move (a level yaw hold keeps psi).
+  const detail::TrigTable& table = detail::trigTable();
+  EulerTrig tr2 = *trig, tr3 = *trig, tr4 = *trig, tr5 = *trig, tr6 = *trig, tr7 = *trig;
+  tr2.updateMoved(y2, table);
+  tr3.updateMoved(y3, table);
+  tr4.updateMoved(y4, table);
+  tr5.updateMoved(y5, table);
+  tr6.updateMoved(y6, table);
+  tr7.updateMoved(ynew, table);
+  // 3. The translational half of (2.22) at each stage, linear in that trigonometry.
+  for (int i = 0; i < kRot; ++i)
+    y2[i] = stage2(h, y[i], k1[i]);
+  translationalDerivative(c, y2, input, tr2, k2);
+  for (int i = 0; i < kRot; ++i)
+    y3[i] = stage3(h, y[i], k1[i], k2[i]);
+  translationalDerivative(c, y3, input, tr3, k3);
+  for (int i = 0; i < kRot; ++i)
+    y4[i] = stage4(h, y[i], k1[i], k2[i], k3[i]);
+  translationalDerivative(c, y4, input, tr4, k4);
+  for (int i = 0; i < kRot; ++i)
+    y5[i] = stage5(h, y[i], k1[i], k2[i], k3[i], k4[i]);
+  translationalDerivative(c, y5, input, tr5, k5);
+  for (int i = 0; i < kRot; ++i)
+    y6[i] = stage6(h, y[i], k1[i], k2[i], k3[i], k4[i], k5[i]);
+  translationalDerivative(c, y6, input, tr6, k6);
+  for (int i = 0; i < kRot; ++i)
+    ynew[i] = solution5(h, y[i], k1[i], k3[i], k4[i], k5[i], k6[i]);
+  translationalDerivative(c, ynew, input, tr7, k7);
+  // 4. The error estimate of all twelve, and the cache left at the solution's attitude.
+  for (int i = 0; i < 12; ++i)
+    err[i] = errorEstimate(h, k1[i], k3[i], k4[i], k5[i], k6[i], k7[i]);
+  *trig = tr7;
 }
 
 bool isFiniteState(const State& s) {

@@ -70,7 +70,9 @@ inline const TrigTable& trigTable() {
 }
 }  // namespace detail
 
-inline void sinCos(double a, double& sin_a, double& cos_a) {
+namespace detail {
+/// The table path of sinCos alone (no short cut for tiny angles).
+inline void sinCosTable(double a, const TrigTable& table, double& sin_a, double& cos_a) {
   const double scaled = a * detail::kTrigCellsPerRad;  // exact: a power of two
   if (!(std::abs(scaled) < detail::kTrigCells)) {
     sin_a = std::sin(a);
@@ -84,11 +86,28 @@ inline void sinCos(double a, double& sin_a, double& cos_a) {
   const double d = (scaled - k) * (1 / detail::kTrigCellsPerRad), d2 = d * d;
   const double sin_d = d + (d * d2) * (-1.0 / 6 + d2 * (1.0 / 120));
   const double cos_d_minus_1 = d2 * (-1.0 / 2 + d2 * (1.0 / 24));
-  const detail::TrigEntry& b = detail::trigTable().entry[static_cast<int>(k) + detail::kTrigCells];
+  const detail::TrigEntry& b = table.entry[static_cast<int>(k) + detail::kTrigCells];
   // sin(b + d) = sin b + (sin b (cos d - 1) + cos b sin d), and the same for cos: the small
   // correction (with the table's own rounding error) is added last, one rounding at the end.
   sin_a = b.sin_b + (b.sin_lo + (b.sin_b * cos_d_minus_1 + b.cos_b * sin_d));
   cos_a = b.cos_b + (b.cos_lo + (b.cos_b * cos_d_minus_1 - b.sin_b * sin_d));
+}
+}  // namespace detail
+
+/// Below 2^-30 the table path's own arithmetic gives exactly sin a = a (and +0 for -0) and
+/// cos a = 1 (k = 0: d = a, and the corrections d^3/6 and d^2/2 are under half an ulp): that
+/// result without the arithmetic, bit for bit (tests/test_dynamics.cpp). An angle held near
+/// zero sits there: psi under a level yaw hold moves by rounding noise (~1e-16 rad).
+inline void sinCos(double a, const detail::TrigTable& table, double& sin_a, double& cos_a) {
+  if (std::abs(a) < 0x1p-30) {
+    sin_a = 0.0 + a;
+    cos_a = 1.0;
+    return;
+  }
+  detail::sinCosTable(a, table, sin_a, cos_a);
+}
+inline void sinCos(double a, double& sin_a, double& cos_a) {
+  sinCos(a, detail::trigTable(), sin_a, cos_a);
 }
 
 /// sin/cos of the three Euler angles (sinCos above), with a one-entry cache per angle: the
@@ -97,7 +116,7 @@ inline void sinCos(double a, double& sin_a, double& cos_a) {
 /// trigonometry is reused (bit-identical: sinCos is a pure function).
 class EulerTrig {
  public:
-  void update(const State& s) {
+  [[gnu::always_inline]] void update(const State& s) {
     if (s[ix::phi] != phi_ || s[ix::theta] != theta_) {
       phi_ = s[ix::phi];
       theta_ = s[ix::theta];
@@ -109,40 +128,64 @@ class EulerTrig {
       sinCos(psi_, sp, cp);
     }
   }
+  /// The same at a stage inside a step, where phi and theta have moved: their comparison is
+  /// skipped (were they equal, recomputing gives the same bits), psi's cache still serves.
+  [[gnu::always_inline]] void updateMoved(const State& s, const detail::TrigTable& table) {
+    phi_ = s[ix::phi];
+    theta_ = s[ix::theta];
+    sinCos(phi_, table, sf, cf);
+    sinCos(theta_, table, st, ct);
+    if (s[ix::psi] != psi_) {
+      psi_ = s[ix::psi];
+      sinCos(psi_, table, sp, cp);
+    }
+  }
   double cf = 1, sf = 0, ct = 1, st = 0, cp = 1, sp = 0;
 
  private:
   double phi_ = 0, theta_ = 0, psi_ = 0;
 };
 
-/// Right-hand side of (2.24), corrected: returns ds/dt. Inline: it is the innermost kernel of
-/// every integrator stage (7 per controller sample), and a call would cost a third of it.
-/// Steps: translational acceleration from the thrust along the third column of R_WB (2.22);
-/// rotational acceleration from Euler's equations with the gyroscopic rotor term (2.20),
-/// using U2..U4 as torques (no extra arm length, docs/model.md §4).
-inline State stateDerivative(const RigidBodyCoefficients& c, const State& s, const PlantInput& in,
-                             EulerTrig& tr) {
-  tr.update(s);
-  const double thrust_per_mass = in.U[0] * c.inv_m;
+/// The rotational half of (2.24) (2.20): Euler's equations with the gyroscopic rotor term,
+/// torques U2..U4 (no extra arm length, docs/model.md §4). It reads only the angles and their
+/// rates, and writes only their derivatives: it needs no trigonometry and nothing of the
+/// translation, which QuadrotorOde::dopriStages exploits.
+inline void rotationalDerivative(const RigidBodyCoefficients& c, const State& s,
+                                 const PlantInput& in, State& ds) {
   const double p_rate = s[ix::dphi], q_rate = s[ix::dtheta], r_rate = s[ix::dpsi];
-
-  State ds;
-  ds[ix::x] = s[ix::vx];
-  ds[ix::y] = s[ix::vy];
-  ds[ix::z] = s[ix::vz];
-  // (2.22): a_W = -g e3 + R_WB e3 U1 / m, the third column of R_WB.
-  ds[ix::vx] = (tr.cf * tr.st * tr.cp + tr.sp * tr.sf) * thrust_per_mass;
-  ds[ix::vy] = (tr.cf * tr.st * tr.sp - tr.cp * tr.sf) * thrust_per_mass;
-  ds[ix::vz] = -c.g + tr.cf * tr.ct * thrust_per_mass;
   ds[ix::phi] = p_rate;
   ds[ix::theta] = q_rate;
   ds[ix::psi] = r_rate;
-  // (2.20): Euler's equations with the rotor gyroscopic term, torques U2..U4.
   ds[ix::dphi] =
       q_rate * r_rate * c.a_phi - c.gyro_phi * q_rate * in.omega_gamma + in.U[1] * c.inv_Ixx;
   ds[ix::dtheta] =
       p_rate * r_rate * c.a_theta + c.gyro_theta * p_rate * in.omega_gamma + in.U[2] * c.inv_Iyy;
   ds[ix::dpsi] = p_rate * q_rate * c.a_psi + in.U[3] * c.inv_Izz;
+}
+
+/// The translational half of (2.24) (2.22): a_W = -g e3 + R_WB e3 U1 / m, the third column of
+/// R_WB, from the trigonometry `tr` of the angles of s. Writes only the positions' and the
+/// velocities' derivatives.
+inline void translationalDerivative(const RigidBodyCoefficients& c, const State& s,
+                                    const PlantInput& in, const EulerTrig& tr, State& ds) {
+  const double thrust_per_mass = in.U[0] * c.inv_m;
+  ds[ix::x] = s[ix::vx];
+  ds[ix::y] = s[ix::vy];
+  ds[ix::z] = s[ix::vz];
+  ds[ix::vx] = (tr.cf * tr.st * tr.cp + tr.sp * tr.sf) * thrust_per_mass;
+  ds[ix::vy] = (tr.cf * tr.st * tr.sp - tr.cp * tr.sf) * thrust_per_mass;
+  ds[ix::vz] = -c.g + tr.cf * tr.ct * thrust_per_mass;
+}
+
+/// Right-hand side of (2.24), corrected: returns ds/dt, its two halves above. Inline: it is
+/// the innermost kernel of every integrator stage (7 per controller sample), and a call would
+/// cost a third of it.
+inline State stateDerivative(const RigidBodyCoefficients& c, const State& s, const PlantInput& in,
+                             EulerTrig& tr) {
+  tr.update(s);
+  State ds;
+  translationalDerivative(c, s, in, tr, ds);
+  rotationalDerivative(c, s, in, ds);
   return ds;
 }
 /// Convenience overload (computes the coefficients each call; for tests and tools).
@@ -156,6 +199,16 @@ struct QuadrotorOde {
   State operator()(double /*t*/, const State& s) const {
     return stateDerivative(*coeffs, s, input, *trig);
   }
+  /// One Dormand-Prince 5(4) attempt from (t, y) with k1 = f(t, y) over h: the solution, the
+  /// seventh stage (FSAL) and the error estimate, bit for bit what the integrator's plain
+  /// stage loop gives (tests/test_integrator.cpp), in a cheaper order. The rotational half of
+  /// (2.24) does not depend on the translational one, so its six stages go first (a short
+  /// chain of multiplications); the sin/cos of the six stage attitudes, now all known and
+  /// independent of each other, overlap in the pipeline instead of each waiting for the last;
+  /// the translational half, linear in them, comes last. Leaves `trig` at the attitude of the
+  /// solution, as the plain loop does (the next interval's first stage is evaluated there).
+  void dopriStages(double t, double h, const State& y, const State& k1, State& ynew, State& k7,
+                   State& err) const;
 };
 
 /// True when every entry is finite and below 1e6 in magnitude (docs/model.md §11).

@@ -38,6 +38,51 @@ struct IntegratorStats {
 
 enum class StepStatus { kOk, kStepSizeUnderflow, kNonFinite };
 
+/// The tableau of Dormand & Prince (1980), as in ode45, and its stage formulas per component.
+/// Every integrator path evaluates these same expressions, so any staging of the right-hand
+/// side (QuadrotorOde::dopriStages) gives the same bits as the plain one.
+namespace dopri {
+inline constexpr double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
+inline constexpr double a21 = 1.0 / 5;
+inline constexpr double a31 = 3.0 / 40, a32 = 9.0 / 40;
+inline constexpr double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
+inline constexpr double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561,
+                        a54 = -212.0 / 729;
+inline constexpr double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247,
+                        a64 = 49.0 / 176, a65 = -5103.0 / 18656;
+inline constexpr double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192, b5 = -2187.0 / 6784,
+                        b6 = 11.0 / 84;
+// e = b(5th order) - b(4th order), the embedded error estimate.
+inline constexpr double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920,
+                        e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
+
+/// The states at stages 2..6: y + h sum_j a_ij k_j.
+inline double stage2(double h, double y, double k1) {
+  return y + h * a21 * k1;
+}
+inline double stage3(double h, double y, double k1, double k2) {
+  return y + h * (a31 * k1 + a32 * k2);
+}
+inline double stage4(double h, double y, double k1, double k2, double k3) {
+  return y + h * (a41 * k1 + a42 * k2 + a43 * k3);
+}
+inline double stage5(double h, double y, double k1, double k2, double k3, double k4) {
+  return y + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4);
+}
+inline double stage6(double h, double y, double k1, double k2, double k3, double k4, double k5) {
+  return y + h * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5);
+}
+/// The fifth-order solution (also the seventh stage, FSAL).
+inline double solution5(double h, double y, double k1, double k3, double k4, double k5, double k6) {
+  return y + h * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
+}
+/// Fifth minus fourth order: the local error estimate.
+inline double errorEstimate(double h, double k1, double k3, double k4, double k5, double k6,
+                            double k7) {
+  return h * (e1 * k1 + e3 * k3 + e4 * k4 + e5 * k5 + e6 * k6 + e7 * k7);
+}
+}  // namespace dopri
+
 /// Dormand-Prince 5(4) with FSAL, PI-free classic step control and Hairer's initial step guess.
 /// The step size proposal survives across integrate() calls (the solution is smooth across a
 /// zero-order-hold sample), the FSAL derivative does not (the held input changes there).
@@ -58,28 +103,14 @@ class DormandPrince45 {
   /// Advances y from t0 to t1 (> t0) with f(t, y) -> dy/dt.
   template <class F>
   StepStatus integrate(const F& f, double t0, double t1, Vec& y) {
-    // Butcher tableau of Dormand & Prince (1980), as in ode45.
-    constexpr double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
-    constexpr double a21 = 1.0 / 5;
-    constexpr double a31 = 3.0 / 40, a32 = 9.0 / 40;
-    constexpr double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
-    constexpr double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561,
-                     a54 = -212.0 / 729;
-    constexpr double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247, a64 = 49.0 / 176,
-                     a65 = -5103.0 / 18656;
-    constexpr double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192, b5 = -2187.0 / 6784,
-                     b6 = 11.0 / 84;
-    // e = b(5th order) - b(4th order), the embedded error estimate.
-    constexpr double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920,
-                     e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
-
+    using namespace dopri;
     double t = t0;
     Vec k1 = f(t, y);
     ++stats_.evaluations;
     if (!k1.allFinite()) return StepStatus::kNonFinite;
     if (h_ <= 0) h_ = initialStep(f, t, y, k1, t1 - t0);
 
-    Vec k2, k3, k4, k5, k6, k7, ynew, yt;
+    Vec k2, k3, k4, k5, k6, k7, ynew, yt, err_i;
     while (t < t1) {
       double h = std::min(h_, s_.max_step_s);
       const bool last = t + h >= t1 - 1e-12 * std::max(1.0, std::abs(t1));
@@ -87,18 +118,32 @@ class DormandPrince45 {
       const double hmin = 16 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::abs(t));
       if (h < hmin) return StepStatus::kStepSizeUnderflow;
 
-      yt = y + h * a21 * k1;
-      k2 = f(t + c2 * h, yt);
-      yt = y + h * (a31 * k1 + a32 * k2);
-      k3 = f(t + c3 * h, yt);
-      yt = y + h * (a41 * k1 + a42 * k2 + a43 * k3);
-      k4 = f(t + c4 * h, yt);
-      yt = y + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4);
-      k5 = f(t + c5 * h, yt);
-      yt = y + h * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5);
-      k6 = f(t + h, yt);
-      ynew = y + h * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
-      k7 = f(t + h, ynew);  // FSAL: the first stage of the next step
+      if constexpr (requires { f.dopriStages(t, h, y, k1, ynew, k7, err_i); }) {
+        // The right-hand side stages itself (e.g. by the structure of its model), with the
+        // same arithmetic per component as below.
+        f.dopriStages(t, h, y, k1, ynew, k7, err_i);
+      } else {
+        for (int i = 0; i < N; ++i)
+          yt[i] = stage2(h, y[i], k1[i]);
+        k2 = f(t + c2 * h, yt);
+        for (int i = 0; i < N; ++i)
+          yt[i] = stage3(h, y[i], k1[i], k2[i]);
+        k3 = f(t + c3 * h, yt);
+        for (int i = 0; i < N; ++i)
+          yt[i] = stage4(h, y[i], k1[i], k2[i], k3[i]);
+        k4 = f(t + c4 * h, yt);
+        for (int i = 0; i < N; ++i)
+          yt[i] = stage5(h, y[i], k1[i], k2[i], k3[i], k4[i]);
+        k5 = f(t + c5 * h, yt);
+        for (int i = 0; i < N; ++i)
+          yt[i] = stage6(h, y[i], k1[i], k2[i], k3[i], k4[i], k5[i]);
+        k6 = f(t + h, yt);
+        for (int i = 0; i < N; ++i)
+          ynew[i] = solution5(h, y[i], k1[i], k3[i], k4[i], k5[i], k6[i]);
+        k7 = f(t + h, ynew);  // FSAL: the first stage of the next step
+        for (int i = 0; i < N; ++i)
+          err_i[i] = errorEstimate(h, k1[i], k3[i], k4[i], k5[i], k6[i], k7[i]);
+      }
       stats_.evaluations += 6;
 
       // Mixed absolute/relative error, infinity norm (as ode45). Most steps of a run sampled
@@ -106,7 +151,6 @@ class DormandPrince45 {
       // (the bound under which the step-size growth is capped, below), the norm's exact value
       // changes nothing and its 12 divisions are skipped.
       constexpr double kCapped = 1.88e-4;
-      const Vec err_i = h * (e1 * k1 + e3 * k3 + e4 * k4 + e5 * k5 + e6 * k6 + e7 * k7);
       const Vec scale =
           (s_.abs_tol + s_.rel_tol * y.cwiseAbs().cwiseMax(ynew.cwiseAbs()).array()).matrix();
       double err = 0;
