@@ -4,7 +4,9 @@
 #include <Eigen/LU>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "quadtrack/dynamics.h"
@@ -349,5 +351,40 @@ TEST(Trig, TinyAnglesShortCutGivesTheTablePathsBits) {
     ASSERT_EQ(std::signbit(s_fast), std::signbit(s_table)) << a;
     ASSERT_EQ(s_fast, s_table) << a;
     ASSERT_EQ(c_fast, c_table) << a;
+  }
+}
+
+TEST(Trig, TwoAngleSinCosGivesTwoCallsBits) {
+  // sinCos2 runs the table path in two SIMD lanes; it must give the bits of two sinCos calls
+  // for any pair: both on the table, or either tiny, off the table, infinite or NaN.
+  const detail::TrigTable& table = detail::trigTable();
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(-13, 13);
+  const double specials[] = {0.0,
+                             -0.0,
+                             1e-12,
+                             -0x1p-30,
+                             0x1p-30,
+                             12.56,
+                             -12.57,
+                             40.0,
+                             std::numeric_limits<double>::infinity(),
+                             std::numeric_limits<double>::quiet_NaN()};
+  for (int i = 0; i < 200000; ++i) {
+    double a0 = u(rng), a1 = u(rng);
+    if (i % 17 == 0) a0 = specials[(i / 17) % 10];
+    if (i % 23 == 0) a1 = specials[(i / 23) % 10];
+    double s0, c0, s1, c1, e_s0, e_c0, e_s1, e_c1;
+    sinCos2(a0, a1, table, s0, c0, s1, c1);
+    sinCos(a0, e_s0, e_c0);
+    sinCos(a1, e_s1, e_c1);
+    for (auto [got, want] : {std::pair{s0, e_s0}, {c0, e_c0}, {s1, e_s1}, {c1, e_c1}}) {
+      if (std::isnan(want)) {
+        ASSERT_TRUE(std::isnan(got)) << a0 << ", " << a1;
+      } else {
+        ASSERT_EQ(got, want) << a0 << ", " << a1;
+        ASSERT_EQ(std::signbit(got), std::signbit(want)) << a0 << ", " << a1;
+      }
+    }
   }
 }

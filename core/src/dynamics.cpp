@@ -1,6 +1,7 @@
 #include "quadtrack/dynamics.h"
 
 #include <cmath>
+#include <cstring>
 
 #include "quadtrack/integrator.h"
 
@@ -45,6 +46,12 @@ RigidBodyCoefficients::RigidBodyCoefficients(const VehicleParams& p)
       inv_Izz(1.0 / p.Izz_kgm2) {}
 
 namespace detail {
+void sinCos2Apart(double a0, double a1, const TrigTable& table, double& sin0, double& cos0,
+                  double& sin1, double& cos1) {
+  sinCos(a0, table, sin0, cos0);
+  sinCos(a1, table, sin1, cos1);
+}
+
 TrigTable::TrigTable() {
   for (int k = -kTrigCells; k <= kTrigCells; ++k) {
     TrigEntry& e = entry[k + kTrigCells];
@@ -64,32 +71,68 @@ State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& 
   return stateDerivative(RigidBodyCoefficients(p), s, in, trig);
 }
 
+namespace {
+/// Two doubles in one SSE2 register (GCC's vector extension): +, - and * act lane by lane, and
+/// a double operand is broadcast, so the dopri:: formulas read the same for both.
+typedef double Lanes2 __attribute__((vector_size(16)));
+inline Lanes2 load2(const State& v, int i) {
+  Lanes2 r;
+  std::memcpy(&r, v.data() + i, sizeof r);
+  return r;
+}
+inline void store2(State& v, int i, Lanes2 x) {
+  std::memcpy(v.data() + i, &x, sizeof x);
+}
+}  // namespace
+
 void QuadrotorOde::dopriStages(double /*t*/, double h, const State& y, const State& k1, State& ynew,
                                State& k7, State& err) const {
   using namespace dopri;
   const RigidBodyCoefficients& c = *coeffs;
   // The stage states y2..y6 and the stages k2..k6; k1 is given, ynew and k7 are the seventh.
+  // Each stage formula runs on pairs of components (three pairs a half).
   State y2, y3, y4, y5, y6, k2, k3, k4, k5, k6;
   constexpr int kRot = ix::phi;  // the rotational half is s[6..11], the translational s[0..5]
+  const auto stages = [&](int from, int to, auto derivative2, auto derivative3, auto derivative4,
+                          auto derivative5, auto derivative6, auto derivative7) {
+    const auto pairs = [&](auto formula) {
+#pragma GCC unroll 3
+      for (int i = from; i < to; i += 2)
+        formula(i);
+    };
+    pairs([&](int i) { store2(y2, i, stage2(h, load2(y, i), load2(k1, i))); });
+    derivative2();
+    pairs([&](int i) { store2(y3, i, stage3(h, load2(y, i), load2(k1, i), load2(k2, i))); });
+    derivative3();
+    pairs([&](int i) {
+      store2(y4, i, stage4(h, load2(y, i), load2(k1, i), load2(k2, i), load2(k3, i)));
+    });
+    derivative4();
+    pairs([&](int i) {
+      store2(y5, i, stage5(h, load2(y, i), load2(k1, i), load2(k2, i), load2(k3, i), load2(k4, i)));
+    });
+    derivative5();
+    pairs([&](int i) {
+      store2(y6, i,
+             stage6(h, load2(y, i), load2(k1, i), load2(k2, i), load2(k3, i), load2(k4, i),
+                    load2(k5, i)));
+    });
+    derivative6();
+    pairs([&](int i) {
+      store2(ynew, i,
+             solution5(h, load2(y, i), load2(k1, i), load2(k3, i), load2(k4, i), load2(k5, i),
+                       load2(k6, i)));
+    });
+    derivative7();
+  };
   // 1. The rotational half: six stages of (2.20), no trigonometry.
-  for (int i = kRot; i < 12; ++i)
-    y2[i] = stage2(h, y[i], k1[i]);
-  rotationalDerivative(c, y2, input, k2);
-  for (int i = kRot; i < 12; ++i)
-    y3[i] = stage3(h, y[i], k1[i], k2[i]);
-  rotationalDerivative(c, y3, input, k3);
-  for (int i = kRot; i < 12; ++i)
-    y4[i] = stage4(h, y[i], k1[i], k2[i], k3[i]);
-  rotationalDerivative(c, y4, input, k4);
-  for (int i = kRot; i < 12; ++i)
-    y5[i] = stage5(h, y[i], k1[i], k2[i], k3[i], k4[i]);
-  rotationalDerivative(c, y5, input, k5);
-  for (int i = kRot; i < 12; ++i)
-    y6[i] = stage6(h, y[i], k1[i], k2[i], k3[i], k4[i], k5[i]);
-  rotationalDerivative(c, y6, input, k6);
-  for (int i = kRot; i < 12; ++i)
-    ynew[i] = solution5(h, y[i], k1[i], k3[i], k4[i], k5[i], k6[i]);
-  rotationalDerivative(c, ynew, input, k7);
+  stages(
+      kRot, 12, [&] { rotationalDerivative(c, y2, input, k2); },
+      [&] { rotationalDerivative(c, y3, input, k3); },
+      [&] { rotationalDerivative(c, y4, input, k4); },
+      [&] { rotationalDerivative(c, y5, input, k5); },
+      [&] { rotationalDerivative(c, y6, input, k6); },
+      [&] { rotationalDerivative(c, ynew, input, k7); });
   // 2. The trigonometry of the six stage attitudes, independent of each other. EulerTrig's
   //    cache still serves an angle that did not move (a level yaw hold keeps psi).
   const detail::TrigTable& table = detail::trigTable();
@@ -101,27 +144,18 @@ void QuadrotorOde::dopriStages(double /*t*/, double h, const State& y, const Sta
   tr6.updateMoved(y6, table);
   tr7.updateMoved(ynew, table);
   // 3. The translational half of (2.22) at each stage, linear in that trigonometry.
-  for (int i = 0; i < kRot; ++i)
-    y2[i] = stage2(h, y[i], k1[i]);
-  translationalDerivative(c, y2, input, tr2, k2);
-  for (int i = 0; i < kRot; ++i)
-    y3[i] = stage3(h, y[i], k1[i], k2[i]);
-  translationalDerivative(c, y3, input, tr3, k3);
-  for (int i = 0; i < kRot; ++i)
-    y4[i] = stage4(h, y[i], k1[i], k2[i], k3[i]);
-  translationalDerivative(c, y4, input, tr4, k4);
-  for (int i = 0; i < kRot; ++i)
-    y5[i] = stage5(h, y[i], k1[i], k2[i], k3[i], k4[i]);
-  translationalDerivative(c, y5, input, tr5, k5);
-  for (int i = 0; i < kRot; ++i)
-    y6[i] = stage6(h, y[i], k1[i], k2[i], k3[i], k4[i], k5[i]);
-  translationalDerivative(c, y6, input, tr6, k6);
-  for (int i = 0; i < kRot; ++i)
-    ynew[i] = solution5(h, y[i], k1[i], k3[i], k4[i], k5[i], k6[i]);
-  translationalDerivative(c, ynew, input, tr7, k7);
+  stages(
+      0, kRot, [&] { translationalDerivative(c, y2, input, tr2, k2); },
+      [&] { translationalDerivative(c, y3, input, tr3, k3); },
+      [&] { translationalDerivative(c, y4, input, tr4, k4); },
+      [&] { translationalDerivative(c, y5, input, tr5, k5); },
+      [&] { translationalDerivative(c, y6, input, tr6, k6); },
+      [&] { translationalDerivative(c, ynew, input, tr7, k7); });
   // 4. The error estimate of all twelve, and the cache left at the solution's attitude.
-  for (int i = 0; i < 12; ++i)
-    err[i] = errorEstimate(h, k1[i], k3[i], k4[i], k5[i], k6[i], k7[i]);
+  for (int i = 0; i < 12; i += 2)
+    store2(err, i,
+           errorEstimate(h, load2(k1, i), load2(k3, i), load2(k4, i), load2(k5, i), load2(k6, i),
+                         load2(k7, i)));
   *trig = tr7;
 }
 

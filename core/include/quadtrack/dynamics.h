@@ -4,6 +4,9 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "quadtrack/vehicle.h"
 
@@ -110,6 +113,62 @@ inline void sinCos(double a, double& sin_a, double& cos_a) {
   sinCos(a, detail::trigTable(), sin_a, cos_a);
 }
 
+namespace detail {
+/// sinCos2's way out (either angle tiny or off the table): out of line, so that the common
+/// path stays short.
+[[gnu::noinline, gnu::cold]] void sinCos2Apart(double a0, double a1, const TrigTable& table,
+                                               double& sin0, double& cos0, double& sin1,
+                                               double& cos1);
+}  // namespace detail
+
+/// sinCos of two angles at once, the same bits as two calls: on SSE2 (every x86-64) the
+/// table path's arithmetic runs in both lanes of one register, and each angle's addition
+/// theorem in its (sin, cos) lanes (cos b c - sin b s as cos b c + sin b (-s): exact). Either
+/// angle tiny or off the table: two plain calls.
+inline void sinCos2(double a0, double a1, const detail::TrigTable& table, double& sin0,
+                    double& cos0, double& sin1, double& cos1) {
+#if defined(__SSE2__)
+  const __m128d a = _mm_set_pd(a1, a0);
+  const __m128d scaled = _mm_mul_pd(a, _mm_set1_pd(detail::kTrigCellsPerRad));
+  const __m128d abs_scaled = _mm_andnot_pd(_mm_set1_pd(-0.0), scaled);
+  const __m128d on_table =
+      _mm_and_pd(_mm_cmplt_pd(abs_scaled, _mm_set1_pd(detail::kTrigCells)),
+                 _mm_cmpge_pd(abs_scaled, _mm_set1_pd(0x1p-30 * detail::kTrigCellsPerRad)));
+  if (_mm_movemask_pd(on_table) == 3) {
+    const __m128d round = _mm_set1_pd(0x1.8p52);
+    const __m128d k = _mm_sub_pd(_mm_add_pd(scaled, round), round);
+    const __m128d d = _mm_mul_pd(_mm_sub_pd(scaled, k), _mm_set1_pd(1 / detail::kTrigCellsPerRad));
+    const __m128d d2 = _mm_mul_pd(d, d);
+    const __m128d sin_d = _mm_add_pd(
+        d, _mm_mul_pd(_mm_mul_pd(d, d2),
+                      _mm_add_pd(_mm_set1_pd(-1.0 / 6), _mm_mul_pd(d2, _mm_set1_pd(1.0 / 120)))));
+    const __m128d cos_d_minus_1 =
+        _mm_mul_pd(d2, _mm_add_pd(_mm_set1_pd(-1.0 / 2), _mm_mul_pd(d2, _mm_set1_pd(1.0 / 24))));
+    const __m128i idx = _mm_cvttpd_epi32(k);
+    const auto one = [&](int i, __m128d c, __m128d s) {
+      const detail::TrigEntry& b = table.entry[i + detail::kTrigCells];
+      const __m128d sc_b = _mm_loadu_pd(&b.sin_b);    // (sin b, cos b)
+      const __m128d sc_lo = _mm_loadu_pd(&b.sin_lo);  // (sin lo, cos lo)
+      const __m128d cs_b = _mm_shuffle_pd(sc_b, sc_b, 1);
+      const __m128d s_neg_s = _mm_xor_pd(s, _mm_set_pd(-0.0, 0.0));
+      return _mm_add_pd(
+          sc_b, _mm_add_pd(sc_lo, _mm_add_pd(_mm_mul_pd(sc_b, c), _mm_mul_pd(cs_b, s_neg_s))));
+    };
+    const __m128d r0 = one(_mm_cvtsi128_si32(idx), _mm_unpacklo_pd(cos_d_minus_1, cos_d_minus_1),
+                           _mm_unpacklo_pd(sin_d, sin_d));
+    const __m128d r1 =
+        one(_mm_cvtsi128_si32(_mm_shuffle_epi32(idx, 1)),
+            _mm_unpackhi_pd(cos_d_minus_1, cos_d_minus_1), _mm_unpackhi_pd(sin_d, sin_d));
+    _mm_storel_pd(&sin0, r0);
+    _mm_storeh_pd(&cos0, r0);
+    _mm_storel_pd(&sin1, r1);
+    _mm_storeh_pd(&cos1, r1);
+    return;
+  }
+#endif
+  detail::sinCos2Apart(a0, a1, table, sin0, cos0, sin1, cos1);
+}
+
 /// sin/cos of the three Euler angles (sinCos above), with a one-entry cache per angle: the
 /// first stage of a new integration interval is evaluated at the state where the last stage of
 /// the previous one was, and psi often does not move at all (a level yaw hold), so their
@@ -133,8 +192,7 @@ class EulerTrig {
   [[gnu::always_inline]] void updateMoved(const State& s, const detail::TrigTable& table) {
     phi_ = s[ix::phi];
     theta_ = s[ix::theta];
-    sinCos(phi_, table, sf, cf);
-    sinCos(theta_, table, st, ct);
+    sinCos2(phi_, theta_, table, sf, cf, st, ct);
     if (s[ix::psi] != psi_) {
       psi_ = s[ix::psi];
       sinCos(psi_, table, sp, cp);

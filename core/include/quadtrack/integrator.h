@@ -56,29 +56,36 @@ inline constexpr double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192, b5
 inline constexpr double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920,
                         e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
 
-/// The states at stages 2..6: y + h sum_j a_ij k_j.
-inline double stage2(double h, double y, double k1) {
+/// The states at stages 2..6: y + h sum_j a_ij k_j. T is double, or a vector of doubles
+/// whose operators act lane by lane with the same IEEE operations (the same bits per lane).
+template <class T>
+inline T stage2(double h, T y, T k1) {
   return y + h * a21 * k1;
 }
-inline double stage3(double h, double y, double k1, double k2) {
+template <class T>
+inline T stage3(double h, T y, T k1, T k2) {
   return y + h * (a31 * k1 + a32 * k2);
 }
-inline double stage4(double h, double y, double k1, double k2, double k3) {
+template <class T>
+inline T stage4(double h, T y, T k1, T k2, T k3) {
   return y + h * (a41 * k1 + a42 * k2 + a43 * k3);
 }
-inline double stage5(double h, double y, double k1, double k2, double k3, double k4) {
+template <class T>
+inline T stage5(double h, T y, T k1, T k2, T k3, T k4) {
   return y + h * (a51 * k1 + a52 * k2 + a53 * k3 + a54 * k4);
 }
-inline double stage6(double h, double y, double k1, double k2, double k3, double k4, double k5) {
+template <class T>
+inline T stage6(double h, T y, T k1, T k2, T k3, T k4, T k5) {
   return y + h * (a61 * k1 + a62 * k2 + a63 * k3 + a64 * k4 + a65 * k5);
 }
 /// The fifth-order solution (also the seventh stage, FSAL).
-inline double solution5(double h, double y, double k1, double k3, double k4, double k5, double k6) {
+template <class T>
+inline T solution5(double h, T y, T k1, T k3, T k4, T k5, T k6) {
   return y + h * (b1 * k1 + b3 * k3 + b4 * k4 + b5 * k5 + b6 * k6);
 }
 /// Fifth minus fourth order: the local error estimate.
-inline double errorEstimate(double h, double k1, double k3, double k4, double k5, double k6,
-                            double k7) {
+template <class T>
+inline T errorEstimate(double h, T k1, T k3, T k4, T k5, T k6, T k7) {
   return h * (e1 * k1 + e3 * k3 + e4 * k4 + e5 * k5 + e6 * k6 + e7 * k7);
 }
 }  // namespace dopri
