@@ -62,6 +62,24 @@ double percentile(std::vector<double> v, double p) {
 }
 }  // namespace
 
+/// The reference loop's own right-hand side of (2.24): a pinned copy written the plain way
+/// (libm's sin and cos of the three angles, every evaluation), so that the yardstick stays
+/// where it is when the core's kernels get faster.
+State pinnedDerivative(const RigidBodyCoefficients& c, const State& s, const PlantInput& in) {
+  const double cf = std::cos(s[ix::phi]), sf = std::sin(s[ix::phi]);
+  const double ct = std::cos(s[ix::theta]), st = std::sin(s[ix::theta]);
+  const double cp = std::cos(s[ix::psi]), sp = std::sin(s[ix::psi]);
+  const double a = in.U[0] * c.inv_m;
+  const double p = s[ix::dphi], q = s[ix::dtheta], r = s[ix::dpsi];
+  State ds;
+  ds << s[ix::vx], (cf * st * cp + sp * sf) * a, s[ix::vy], (cf * st * sp - cp * sf) * a, s[ix::vz],
+      -c.g + cf * ct * a, p,
+      q * r * c.a_phi - c.gyro_phi * q * in.omega_gamma + in.U[1] * c.inv_Ixx, q,
+      p * r * c.a_theta + c.gyro_theta * p * in.omega_gamma + in.U[2] * c.inv_Iyy, r,
+      p * q * c.a_psi + in.U[3] * c.inv_Izz;
+  return ds;
+}
+
 /// Discards the samples of a run (the loop's cost without memory growth).
 struct NullSink final : SampleSink {
   long rows = 0;
@@ -243,10 +261,10 @@ int main(int argc, char** argv) {
     // The bench's own reference loop, so that the loop's cost reads as a ratio that does not
     // move with the machine's load: plain fixed-step RK4 at 1 ms over the same 40 s of the same
     // right-hand side (the held input changes every step, as the controllers' would), no
-    // controller, no logging. 4 evaluations per millisecond against the loop's 7.
+    // controller, no logging. 4 evaluations per millisecond against the loop's 7. Its
+    // right-hand side is a pinned plain copy (pinnedDerivative), not the core's kernel.
     const VehicleParams& vp = sc->vehicle;
     const RigidBodyCoefficients coeffs(vp);
-    EulerTrig trig;
     std::vector<double> ref_ms;
     double sink = 0;
     const long n = std::lround(sc->duration_s / 1e-3);
@@ -256,11 +274,10 @@ int main(int argc, char** argv) {
       for (long k = 0; k < n; ++k) {
         // A small varying command about hover (a new input at every step).
         const double w = vp.hoverSpeed() * (1 + 1e-3 * std::sin(1e-3 * static_cast<double>(k)));
-        const QuadrotorOde f{&coeffs, makePlantInput(vp, Vec4(w, w * 1.0001, w, w * 0.9999)),
-                             &trig};
-        const double h = 1e-3, t = k * h;
-        const State k1 = f(t, y), k2 = f(t + h / 2, y + h / 2 * k1),
-                    k3 = f(t + h / 2, y + h / 2 * k2), k4 = f(t + h, y + h * k3);
+        const PlantInput in = makePlantInput(vp, Vec4(w, w * 1.0001, w, w * 0.9999));
+        const auto f = [&](const State& s) { return pinnedDerivative(coeffs, s, in); };
+        const double h = 1e-3;
+        const State k1 = f(y), k2 = f(y + h / 2 * k1), k3 = f(y + h / 2 * k2), k4 = f(y + h * k3);
         y += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
       }
       ref_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
@@ -268,7 +285,8 @@ int main(int argc, char** argv) {
     }
     const double ref = percentile(ref_ms, 0.5);
     std::printf(
-        "  plain RK4 reference loop (1 ms, %ld steps, 4 evaluations each) median %.2f ms;\n"
+        "  plain RK4 reference loop (1 ms, %ld steps, 4 evaluations each, libm sin/cos) median "
+        "%.2f ms;\n"
         "  the loop costs %.2fx the reference (measured in the same run: the ratio holds on a busy "
         "machine)%s\n",
         n, ref, med / ref, sink == 12345.678 ? " " : "");
