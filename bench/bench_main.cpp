@@ -176,7 +176,71 @@ int comparison() {
   return 0;
 }
 
+/// The simulation loop's own wall time [ms] of one headless run of `binary` on `preset`: the
+/// "wall_time_s" of its summary (process start-up and output excluded). Negative on failure.
+double summaryLoopMs(const std::string& binary, const std::string& preset) {
+  const std::string cmd =
+      "'" + binary + "' --headless --scenario '" + preset + "' --summary - 2>/dev/null";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return -1;
+  std::string out;
+  char buf[4096];
+  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, p)) > 0;)
+    out.append(buf, n);
+  if (pclose(p) != 0) return -1;
+  const std::string key = "\"wall_time_s\":";
+  const std::size_t at = out.find(key);
+  return at == std::string::npos ? -1 : 1e3 * std::strtod(out.c_str() + at + key.size(), nullptr);
+}
+
+/// --ab OTHER [ROUNDS] [PRESET]: this build's quadtrack against another binary, in alternating
+/// headless runs (this VM's speed drifts by tens of percent over minutes, so only interleaved
+/// runs compare two builds), each timed by the loop's own wall_time_s.
+int abComparison(int argc, char** argv) {
+  if (argc < 3) {
+    std::fprintf(stderr, "quadtrack_bench --ab: usage: --ab OTHER_QUADTRACK [ROUNDS] [PRESET]\n");
+    return 2;
+  }
+  const std::string other = argv[2], mine = QUADTRACK_BINARY;
+  const int rounds = argc > 3 ? std::atoi(argv[3]) : 40;
+  const std::string name = argc > 4 ? argv[4] : "mpc-circle";
+  if (other.find('\'') != std::string::npos || name.find('\'') != std::string::npos ||
+      access(other.c_str(), X_OK) != 0) {
+    std::fprintf(stderr, "quadtrack_bench --ab: '%s' is not an executable file without quotes\n",
+                 other.c_str());
+    return 2;
+  }
+  if (rounds < 1 || rounds > 10000) {
+    std::fprintf(stderr, "quadtrack_bench --ab: ROUNDS = %s, allowed 1..10000\n", argv[3]);
+    return 2;
+  }
+  std::vector<double> a, b;
+  for (int r = 0; r < rounds; ++r) {
+    const double x = summaryLoopMs(mine, name), y = summaryLoopMs(other, name);
+    if (x < 0 || y < 0) {
+      std::fprintf(stderr, "quadtrack_bench --ab: round %d: %s gave no summary for preset '%s'\n",
+                   r + 1, (x < 0 ? mine : other).c_str(), name.c_str());
+      return 1;
+    }
+    a.push_back(x);
+    b.push_back(y);
+  }
+  std::vector<double> ratio;
+  for (int r = 0; r < rounds; ++r)
+    ratio.push_back(a[r] / b[r]);
+  std::printf("A/B on %s, %d alternating headless runs each, the loop's own wall_time_s\n",
+              name.c_str(), rounds);
+  std::printf("  A %-40s median %8.2f ms   p10 %8.2f   p90 %8.2f\n", mine.c_str(),
+              percentile(a, 0.5), percentile(a, 0.1), percentile(a, 0.9));
+  std::printf("  B %-40s median %8.2f ms   p10 %8.2f   p90 %8.2f\n", other.c_str(),
+              percentile(b, 0.5), percentile(b, 0.1), percentile(b, 0.9));
+  std::printf("  A / B per round: median %.3f   p10 %.3f   p90 %.3f\n", percentile(ratio, 0.5),
+              percentile(ratio, 0.1), percentile(ratio, 0.9));
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "--ab") return abComparison(argc, argv);
   if (argc > 1 && std::string(argv[1]) == "--scaling") return scaling();
   if (argc > 1 && std::string(argv[1]) == "--comparison") return comparison();
   const std::string name = argc > 1 ? argv[1] : "mpc-circle";
