@@ -58,6 +58,9 @@ struct RigidBodyCoefficients {
 namespace detail {
 inline constexpr double kTrigCellsPerRad = 128;
 inline constexpr int kTrigCells = 1608;  // ~ 4 pi * 128: the table covers |a| < 12.56 rad
+/// Below this, sinCos returns (0 + a, 1) without the table's arithmetic (see sinCos); sinCos2
+/// sends such an angle the same way.
+inline constexpr double kTrigTinyAngle = 0x1p-30;
 struct TrigEntry {
   double sin_b, cos_b;    ///< libm's sin(k/128), cos(k/128)
   double sin_lo, cos_lo;  ///< what they miss of the true values (|lo| <= 0.5 ulp)
@@ -102,7 +105,7 @@ inline void sinCosTable(double a, const TrigTable& table, double& sin_a, double&
 /// result without the arithmetic, bit for bit (tests/test_dynamics.cpp). An angle held near
 /// zero sits there: psi under a level yaw hold moves by rounding noise (~1e-16 rad).
 inline void sinCos(double a, const detail::TrigTable& table, double& sin_a, double& cos_a) {
-  if (std::abs(a) < 0x1p-30) {
+  if (std::abs(a) < detail::kTrigTinyAngle) {
     sin_a = 0.0 + a;
     cos_a = 1.0;
     return;
@@ -131,9 +134,9 @@ inline void sinCos2(double a0, double a1, const detail::TrigTable& table, double
   const __m128d a = _mm_set_pd(a1, a0);
   const __m128d scaled = _mm_mul_pd(a, _mm_set1_pd(detail::kTrigCellsPerRad));
   const __m128d abs_scaled = _mm_andnot_pd(_mm_set1_pd(-0.0), scaled);
-  const __m128d on_table =
-      _mm_and_pd(_mm_cmplt_pd(abs_scaled, _mm_set1_pd(detail::kTrigCells)),
-                 _mm_cmpge_pd(abs_scaled, _mm_set1_pd(0x1p-30 * detail::kTrigCellsPerRad)));
+  const __m128d on_table = _mm_and_pd(
+      _mm_cmplt_pd(abs_scaled, _mm_set1_pd(detail::kTrigCells)),
+      _mm_cmpge_pd(abs_scaled, _mm_set1_pd(detail::kTrigTinyAngle * detail::kTrigCellsPerRad)));
   if (_mm_movemask_pd(on_table) == 3) {
     const __m128d round = _mm_set1_pd(0x1.8p52);
     const __m128d k = _mm_sub_pd(_mm_add_pd(scaled, round), round);
@@ -175,16 +178,16 @@ inline void sinCos2(double a0, double a1, const detail::TrigTable& table, double
 /// trigonometry is reused (bit-identical: sinCos is a pure function).
 class EulerTrig {
  public:
-  [[gnu::always_inline]] void update(const State& s) {
+  void update(const State& s) {
+    const detail::TrigTable& table = detail::trigTable();
     if (s[ix::phi] != phi_ || s[ix::theta] != theta_) {
       phi_ = s[ix::phi];
       theta_ = s[ix::theta];
-      sinCos(phi_, sf, cf);
-      sinCos(theta_, st, ct);
+      sinCos2(phi_, theta_, table, sf, cf, st, ct);
     }
     if (s[ix::psi] != psi_) {
       psi_ = s[ix::psi];
-      sinCos(psi_, sp, cp);
+      sinCos(psi_, table, sp, cp);
     }
   }
   /// The same at a stage inside a step, where phi and theta have moved: their comparison is
