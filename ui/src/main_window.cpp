@@ -703,6 +703,10 @@ void MainWindow::onScenarioReplaced() {
 }
 
 void MainWindow::onValueChanged(const QString& path) {
+  // A what-if run is requested first: the worker flies it on the other core while this thread
+  // brings the editors in step below (measured: 1 ms off the what-if's critical path, the
+  // editors' refresh; on a machine where both threads share one core it gains nothing).
+  if (instant_) requestInstantRun();
   // Keep every editor in step (undo/redo change values behind their back).
   scenario_panel_->refreshAll();
   vehicle_panel_->refreshAll();
@@ -712,10 +716,7 @@ void MainWindow::onValueChanged(const QString& path) {
   updateBounds(sc);
   analysis_stale_ = true;
   if (analysis_dock_->isVisible()) analysis_timer_.start();
-  if (instant_) {
-    requestInstantRun();
-    return;
-  }
+  if (instant_) return;  // requested above
   if (!started_) {
     // Not started yet: the run simply starts from the new description.
     store_.clear();

@@ -875,7 +875,9 @@ void PlotPanel::redraw() {
       pts.reserve(static_cast<qsizetype>(dec.size()));
       for (const auto& p : dec)
         pts.append(QPointF(p.t, p.v));
-      s.series->replace(pts);
+      // A series whose points did not change (a reference under a what-if of a weight) keeps
+      // them: Qt Charts lays a replaced series out again (its path and a stroked outline).
+      if (s.series->points() != pts) s.series->replace(pts);
       // References share their signal's colour, thin and dashed, with a legend entry ("x ref")
       // while no run is pinned (then the legend names the pinned runs instead).
       const bool is_ref = s.info->reference_of != nullptr;
