@@ -112,6 +112,12 @@ int main(int argc, char** argv) {
     runToEnd(w, 60000);
     std::vector<double> repaint_ms, update_ms, paint_ms;
     for (int k = 0; k < 30; ++k) {
+      // Emptied first, so that every series is replaced as after a new run (redraw keeps a
+      // series whose points did not change).
+      for (int c = 0; c < w.plots()->chartCount(); ++c)
+        for (auto* s : w.plots()->series(c))
+          s->clear();
+      QApplication::processEvents();
       QElapsedTimer t;
       t.start();
       w.plots()->redraw();
