@@ -1,17 +1,21 @@
 // quadtrack_micro_bench: the kernels of the loop one at a time (Google Benchmark): the
 // right-hand side of (2.24), one 1 ms Dormand-Prince interval, the E-SSPC first move, one CSV
-// row, and a batch of the work pool. Figures are printed, nothing is asserted.
+// row and one cell (the shortest form against to_chars), and a batch of the work pool. Figures are
+// printed, nothing is asserted.
 #include <benchmark/benchmark.h>
 
 #include <atomic>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "quadtrack/dynamics.h"
 #include "quadtrack/integrator.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
+#include "quadtrack/shortest_double.h"
 #include "quadtrack/simulation.h"
 #include "quadtrack/work_pool.h"
 
@@ -89,6 +93,57 @@ static void CsvRow(benchmark::State& st) {
   st.SetBytesProcessed(static_cast<std::int64_t>(st.iterations()) * 510);
 }
 BENCHMARK(CsvRow);
+
+namespace {
+/// The doubles of a 2 s circle's rows, in file order (what the CSV writer formats).
+std::vector<double> rowValues() {
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 2;
+  Simulation sim(sc);
+  sim.run();
+  std::vector<double> v;
+  for (const Sample& s : sim.log()) {
+    v.push_back(s.t);
+    for (int i = 0; i < 12; ++i)
+      v.push_back(s.s[i]);
+    for (int i = 0; i < 3; ++i) {
+      v.push_back(s.pos_ref[i]);
+      v.push_back(s.euler_ref[i]);
+    }
+    for (int i = 0; i < 4; ++i) {
+      v.push_back(s.omega[i]);
+      v.push_back(s.U[i]);
+    }
+  }
+  return v;
+}
+}  // namespace
+
+/// One CSV cell: the writer's shortest form (writeShortest) against libstdc++'s to_chars, which
+/// it replaced with the same bytes (tests/test_shortest_double.cpp).
+static void CsvCellWriteShortest(benchmark::State& st) {
+  const std::vector<double> v = rowValues();
+  char buf[kShortestDoubleMaxChars];
+  std::size_t i = 0;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(writeShortest(buf, v[i]));
+    benchmark::ClobberMemory();
+    if (++i == v.size()) i = 0;
+  }
+}
+BENCHMARK(CsvCellWriteShortest);
+
+static void CsvCellToChars(benchmark::State& st) {
+  const std::vector<double> v = rowValues();
+  char buf[kShortestDoubleMaxChars];
+  std::size_t i = 0;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(std::to_chars(buf, buf + sizeof buf, v[i]).ptr);
+    benchmark::ClobberMemory();
+    if (++i == v.size()) i = 0;
+  }
+}
+BENCHMARK(CsvCellToChars);
 
 static void WorkPoolBatchOf30(benchmark::State& st) {
   // What a swarm iteration pays to hand out its 30 candidates (the jobs are empty).

@@ -83,6 +83,7 @@ add_library(quadtrack_core STATIC
   src/simulation.cpp
   src/metrics.cpp
   src/output.cpp
+  src/shortest_double.cpp
   src/run_history.cpp
   src/signals.cpp
   src/work_pool.cpp

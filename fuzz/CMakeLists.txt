@@ -11,7 +11,8 @@ add_executable(quadtrack_fuzz_dict make_dict.cpp)
 target_link_libraries(quadtrack_fuzz_dict PRIVATE quadtrack_core quadtrack_cli quadtrack_warnings)
 
 if(QUADTRACK_FUZZ)
-  foreach(pair scenario:scenarioFile overrides:overrides specs:specs command_line:commandLine)
+  foreach(pair scenario:scenarioFile overrides:overrides specs:specs command_line:commandLine
+               shortest_double:shortestDouble)
     string(REPLACE ":" ";" parts ${pair})
     list(GET parts 0 name)
     list(GET parts 1 function)

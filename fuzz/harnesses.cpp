@@ -1,7 +1,10 @@
 #include "harnesses.h"
 
+#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <string_view>
 
 #include "command_line.h"
@@ -9,6 +12,7 @@
 #include "quadtrack/learning.h"
 #include "quadtrack/montecarlo.h"
 #include "quadtrack/scenario.h"
+#include "quadtrack/shortest_double.h"
 #include "quadtrack/simulation.h"
 #include "quadtrack/tuning.h"
 #include "quadtrack/validation.h"
@@ -161,11 +165,31 @@ int commandLine(const std::uint8_t* data, std::size_t size) {
   return 0;
 }
 
+int shortestDouble(const std::uint8_t* data, std::size_t size) {
+  for (std::size_t at = 0; at + 8 <= size; at += 8) {
+    double v;
+    std::memcpy(&v, data + at, sizeof v);
+    char want[64], got[kShortestDoubleMaxChars];
+    const char* want_end = std::to_chars(want, want + sizeof want, v).ptr;
+    const char* got_end = writeShortest(got, v);
+    const std::string a(want, static_cast<std::size_t>(want_end - want));
+    const std::string b(got, static_cast<std::size_t>(got_end - got));
+    if (a != b) finding("writeShortest wrote '" + b + "' where to_chars writes '" + a + "'");
+    if (std::isnan(v)) continue;
+    double back = 0;
+    const auto r = std::from_chars(got, got_end, back);
+    if (r.ec != std::errc() || r.ptr != got_end || std::memcmp(&back, &v, sizeof v) != 0)
+      finding("'" + b + "' does not read back to the double it was written from");
+  }
+  return 0;
+}
+
 const std::vector<Target>& targets() {
   static const std::vector<Target> all = {{"scenario", scenarioFile},
                                           {"overrides", overrides},
                                           {"specs", specs},
-                                          {"command_line", commandLine}};
+                                          {"command_line", commandLine},
+                                          {"shortest_double", shortestDouble}};
   return all;
 }
 

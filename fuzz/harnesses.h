@@ -27,6 +27,9 @@ int overrides(const std::uint8_t* data, std::size_t size);
 int specs(const std::uint8_t* data, std::size_t size);
 /// The command line: arguments separated by newlines, parsed (never run).
 int commandLine(const std::uint8_t* data, std::size_t size);
+/// The CSV's number writer: the bytes, eight at a time, as doubles; writeShortest must write
+/// exactly std::to_chars's characters, and they must read back (from_chars) to the same bits.
+int shortestDouble(const std::uint8_t* data, std::size_t size);
 
 struct Target {
   const char* name;

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 seconds=${1:-60}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(scenario overrides specs command_line)
+[ ${#targets[@]} -gt 0 ] || targets=(scenario overrides specs command_line shortest_double)
 
 # -O1 with line tables, as OSS-Fuzz builds: ~12 % less compile time than -O2 -g, and every
 # report still names file:line.

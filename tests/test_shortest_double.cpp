@@ -1,0 +1,162 @@
+// writeShortest against the function it replaces: every case compares the bytes with
+// std::to_chars(first, last, v) (libstdc++'s Ryu-based shortest form), the CSV's format.
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <string>
+
+#include "quadtrack/shortest_double.h"
+
+namespace {
+
+using quadtrack::kShortestDoubleMaxChars;
+using quadtrack::writeShortest;
+
+std::string reference(double v) {
+  char buf[64];
+  return std::string(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
+}
+
+std::string ours(double v) {
+  // Guard bytes on both sides: writeShortest may write scratch only within its 24 bytes.
+  char buf[8 + kShortestDoubleMaxChars + 8];
+  std::memset(buf, '#', sizeof buf);
+  char* end = writeShortest(buf + 8, v);
+  for (int i = 0; i < 8; ++i) {
+    EXPECT_EQ(buf[i], '#') << "wrote before first for " << reference(v);
+    EXPECT_EQ(buf[8 + kShortestDoubleMaxChars + i], '#')
+        << "wrote past 24 bytes for " << reference(v);
+  }
+  return std::string(buf + 8, end);
+}
+
+/// Counts the mismatches and reports the first few with the double's bits.
+struct Comparison {
+  long checked = 0, mismatches = 0;
+  void check(double v) {
+    ++checked;
+    const std::string want = reference(v), got = ours(v);
+    if (want == got) return;
+    if (++mismatches <= 5)
+      ADD_FAILURE() << "bits 0x" << std::hex << std::bit_cast<std::uint64_t>(v) << ": to_chars '"
+                    << want << "', writeShortest '" << got << "'";
+  }
+};
+
+TEST(ShortestDouble, SpecialValuesAndTheLimitsAreToCharsBytes) {
+  Comparison c;
+  const double inf = std::numeric_limits<double>::infinity();
+  for (double v : {0.0,
+                   -0.0,
+                   inf,
+                   -inf,
+                   std::numeric_limits<double>::quiet_NaN(),
+                   -std::numeric_limits<double>::quiet_NaN(),
+                   std::numeric_limits<double>::max(),
+                   std::numeric_limits<double>::min(),
+                   std::numeric_limits<double>::denorm_min(),
+                   -std::numeric_limits<double>::max(),
+                   std::numeric_limits<double>::epsilon(),
+                   1.0,
+                   0.1,
+                   0.2,
+                   0.3,
+                   1.0 / 3,
+                   2.0 / 3,
+                   100.0,
+                   1e-5,
+                   1e-4,
+                   0.001,
+                   123456.789,
+                   1e15,
+                   1e16,
+                   1e17,
+                   1e22,
+                   1e23,
+                   9007199254740992.0,
+                   9007199254740993.0,
+                   5e-324})
+    c.check(v);
+  EXPECT_EQ(c.mismatches, 0);
+  // Hand-checked forms of the layout's branches (fixed with zeros, point inside, "0.000",
+  // scientific with two and three exponent digits, the sign).
+  EXPECT_EQ(ours(1200.0), "1200");
+  EXPECT_EQ(ours(-12.5), "-12.5");
+  EXPECT_EQ(ours(0.000125), "0.000125");
+  EXPECT_EQ(ours(0.0000125), "1.25e-05");
+  EXPECT_EQ(ours(1e-4), "1e-04");
+  EXPECT_EQ(ours(1.5e300), "1.5e+300");
+  EXPECT_EQ(ours(-0.0), "-0");
+  EXPECT_EQ(ours(5e-324), "5e-324");
+}
+
+TEST(ShortestDouble, EveryPowerOfTwoAndItsNeighboursAreToCharsBytes) {
+  // The powers of two are where the rounding interval is asymmetric (the irregular spacing of
+  // Schubfach's figure 7); every binary exponent, normal and subnormal.
+  Comparison c;
+  for (int e = -1074; e <= 1023; ++e) {
+    const double v = std::ldexp(1.0, e);
+    for (double w : {v, std::nextafter(v, 0.0), std::nextafter(v, 2 * v), 3 * v, 5 * v})
+      if (std::isfinite(w)) {
+        c.check(w);
+        c.check(-w);
+      }
+  }
+  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+}
+
+TEST(ShortestDouble, TheSubnormalsAtBothEndsAreToCharsBytes) {
+  // The smallest ones have one or two digits (5e-324, 1e-323, 8e-323: the one-digit-fewer
+  // candidate must be tried below s = 100 too); the largest border the normal range.
+  Comparison c;
+  for (std::uint64_t t = 1; t <= 200000; ++t) {
+    c.check(std::bit_cast<double>(t));
+    c.check(std::bit_cast<double>(0x000fffffffffffffull - t + 1));
+  }
+  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+}
+
+TEST(ShortestDouble, PowersOfTenIntegersAndDecimalFractionsAreToCharsBytes) {
+  // Values whose shortest form is short (trailing zeros dropped, fixed against scientific at
+  // their tie), the integers below and beyond 2^53 (the fixed form with zeros after the digits
+  // is left to to_chars there) and the CSV's times (k * 0.001).
+  Comparison c;
+  for (int k = -325; k <= 309; ++k) {
+    const double v = std::pow(10.0, k);
+    for (double w : {v, std::nextafter(v, 0.0), std::nextafter(v, 2 * v), 1.5 * v, 9.5 * v})
+      if (std::isfinite(w)) c.check(w);
+  }
+  for (long i = -100000; i <= 100000; ++i) {
+    c.check(static_cast<double>(i));
+    c.check(i * 0.001);
+    c.check(i / 7.0);
+    c.check(i * 1e15);
+    c.check(i * 1e17);
+  }
+  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+}
+
+TEST(ShortestDouble, SeededRandomDoublesAreToCharsBytes) {
+  // Uniform bit patterns (every exponent alike) and log-uniform magnitudes over the range of a
+  // run's columns (1e-25 .. 1e5); 10^6 each. Seeded: the same values on every run. Before
+  // it landed the comparison ran on 1.5 x 10^8 of each kind without a mismatch.
+  std::mt19937_64 rng(20261220);
+  std::uniform_real_distribution<double> decade(-25.0, 5.0);
+  Comparison c;
+  for (int i = 0; i < 1000000; ++i) {
+    const std::uint64_t bits = rng();
+    const double v = std::bit_cast<double>(bits);
+    if (std::isfinite(v)) c.check(v);
+    const double w = std::pow(10.0, decade(rng));
+    c.check((bits & 1) ? -w : w);
+  }
+  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+}
+
+}  // namespace
