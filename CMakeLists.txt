@@ -35,7 +35,7 @@ if(QUADTRACK_SANITIZE)
   # pointer-overflow (ASan reports it once it is dereferenced), alignment (Eigen asserts its
   # alignment in Debug builds; x86 does not fault otherwise), vptr and the nonnull attributes.
   # The signed-overflow, shift, division, bounds, enum/bool, return and unreachable checks stay;
-  # the fuzz build (fuzz/run.sh) keeps every UBSan check.
+  # The fuzz build (fuzz/run.sh) leaves out the same checks (ASan is on there too).
   target_compile_options(quadtrack_warnings INTERFACE
     -fsanitize=address,undefined -fno-sanitize-recover=undefined
     -fno-sanitize=null,object-size,pointer-overflow,alignment,vptr,nonnull-attribute,returns-nonnull-attribute
@@ -51,8 +51,13 @@ if(QUADTRACK_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "QUADTRACK_FUZZ needs clang (libFuzzer): CXX=clang++ cmake ...")
   endif()
+  # UBSan without the checks ASan already makes, as the ASan build above: with them clang took
+  # 80 s for analysis.cpp, without them 45 s (20 December 2026), and the fuzz build was the
+  # CI stage that pushed the run to the edge of its budget. float-cast-overflow, the
+  # signed-overflow, shift, division, bounds, enum/bool, return and unreachable checks stay.
   target_compile_options(quadtrack_warnings INTERFACE
     -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-sanitize=null,object-size,pointer-overflow,alignment,vptr,nonnull-attribute,returns-nonnull-attribute
     -fno-omit-frame-pointer -gline-tables-only)
   target_link_options(quadtrack_warnings INTERFACE -fsanitize=address,undefined)
 endif()
