@@ -60,7 +60,7 @@ namespace {
 constexpr int kCells = 27 + 19;
 /// Writes one cell at p (nothing for NaN: an empty cell) and returns the end: the shortest form
 /// that reads back to the same double, at most 24 characters, the bytes of std::to_chars
-/// (writeShortest, 1.1-1.5x faster than libstdc++'s to_chars on a run's values).
+/// (writeShortest, 1.2-1.4x faster than libstdc++'s to_chars on a run's values).
 char* put(char* p, double v) {
   if (std::isnan(v)) return p;
   return writeShortest(p, v);

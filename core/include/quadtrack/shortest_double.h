@@ -1,11 +1,12 @@
 #pragma once
 /// \file shortest_double.h
-/// The shortest decimal form of a double that reads back to the same double, written as fast as
-/// the CSV needs it: the digits come from the Schubfach algorithm (R. Giulietti, "The Schubfach
-/// way to render doubles", 2021) and the layout follows std::to_chars(first, last, v), so the
-/// bytes are that call's for every double (tests/test_shortest_double.cpp compares them on every
-/// power of two, the subnormals' edges and millions of seeded random values). It is about three
-/// times faster than libstdc++'s to_chars on the values of a run (quadtrack_micro_bench).
+/// The shortest decimal form of a double that reads back to the same double, for the CSV's cells:
+/// the digits come from the Schubfach algorithm (R. Giulietti, "The Schubfach way to render
+/// doubles", 2021) and the layout follows std::to_chars(first, last, v), so the bytes are that
+/// call's for every double (tests/test_shortest_double.cpp compares them on every power of two,
+/// the subnormals' edges and millions of seeded random values; fuzz target shortest_double). On
+/// a run's values it takes 51 ns a cell against 63 ns for libstdc++'s to_chars
+/// (quadtrack_micro_bench, 20 December 2026: 1.2-1.4x as the machine's speed drifts).
 
 namespace quadtrack {
 
