@@ -14,6 +14,7 @@
 
 #include "command_line.h"
 
+#ifdef QUADTRACK_HAVE_UI
 namespace {
 /// The folder of this executable (/proc/self/exe), or empty.
 std::string selfFolder() {
@@ -25,6 +26,7 @@ std::string selfFolder() {
   return slash == std::string::npos ? std::string() : path.substr(0, slash);
 }
 }  // namespace
+#endif
 
 int main(int argc, char** argv) {
   using quadtrack::app::CommandLine;
