@@ -435,7 +435,8 @@ int csvFormatters() {
 /// on. Batches of samples come in order through a short queue (at most kMaxBatches wait, so
 /// memory stays bounded when the disk is slower than the simulation); up to kFormatters
 /// threads format a batch each, and each formatted batch is handed to the file in batch order
-/// (a batch waits for its turn), gathered into writes of about 1 MB. The bytes are exactly
+/// (a batch waits for its turn) and written as it is, one write a batch (~130 kB: gathering
+/// them into larger writes cost a copy of the whole file for no fewer pages). The bytes are exactly
 /// those of the sequential loop. Formatting a row (27+ shortest round-trip numbers, ~1 us)
 /// costs more than simulating it at log_interval = 0.001, so one formatter would set the pace;
 /// with two the run's work spreads over both cores once the simulation is done. A write error
@@ -444,8 +445,7 @@ class CsvWriter {
  public:
   using Write = std::function<std::string(const std::string&)>;
   CsvWriter(Write write, const CsvColumns& columns, int formatters)
-      : write_(std::move(write)), columns_(columns), pending_(csvHeader(columns_) + "\n") {
-    pending_.reserve(2 * kWriteBytes);
+      : write_(std::move(write)), columns_(columns), header_(csvHeader(columns_) + "\n") {
     for (int i = 0; i < std::max(1, formatters); ++i)
       threads_.emplace_back([this] { loop(); });
   }
@@ -479,9 +479,8 @@ class CsvWriter {
     work_.notify_all();
     for (std::thread& t : threads_)
       if (t.joinable()) t.join();
-    if (error_.empty() && !pending_.empty()) {
-      std::string why = write_(pending_);
-      pending_.clear();
+    if (error_.empty() && next_out_ == 0) {  // no rows at all: the header alone
+      std::string why = write_(header_);
       if (!why.empty()) error_ = std::move(why);
     }
     return error_;
@@ -489,14 +488,13 @@ class CsvWriter {
 
  private:
   static constexpr std::size_t kMaxBatches = 4;
-  static constexpr std::size_t kWriteBytes = 1u << 20;
   struct Batch {
     long seq;
     std::vector<Sample> rows;
   };
   void loop() {
     std::string text;  // this thread's formatted batch, its capacity reused
-    text.reserve(kWriteBytes / 2);
+    text.reserve(1u << 18);
     for (;;) {
       Batch batch;
       {
@@ -508,23 +506,19 @@ class CsvWriter {
         room_.notify_one();
       }
       text.clear();
+      if (batch.seq == 0) text = header_;  // the file's first bytes
       for (const Sample& smp : batch.rows)
         appendCsvRow(text, smp, columns_);
       batch.rows.clear();
       std::unique_lock lock(m_);
       spare_.push_back(std::move(batch.rows));
-      // Its turn: the batches before it are in the file (or in pending_).
+      // Its turn: the batches before it are in the file.
       turn_.wait(lock, [&] { return next_out_ == batch.seq || !error_.empty(); });
       if (!error_.empty()) return;
-      // Only the thread whose turn it is touches pending_ and the file, so they are written
-      // outside the lock; the next batch's thread waits for next_out_.
+      // Only the thread whose turn it is touches the file, so it writes outside the lock; the
+      // next batch's thread waits for next_out_.
       lock.unlock();
-      pending_ += text;
-      std::string why;
-      if (pending_.size() >= kWriteBytes) {
-        why = write_(pending_);
-        pending_.clear();
-      }
+      std::string why = write_(text);
       lock.lock();
       if (!why.empty()) {
         error_ = std::move(why);
@@ -537,7 +531,7 @@ class CsvWriter {
   }
   Write write_;
   CsvColumns columns_;
-  std::string pending_;  // formatted rows not yet written (header first)
+  const std::string header_;
   std::mutex m_;
   std::condition_variable work_, room_, turn_;
   std::deque<Batch> queue_;

@@ -58,7 +58,7 @@ struct Decimal {
 
 /// The shortest decimal in the rounding interval of v = c 2^q, the closest to v among those
 /// (the even one on a tie): Giulietti's figure 7 with the computations of his figure 9.
-inline Decimal toDecimal(int q, u64 c) {
+[[gnu::always_inline]] inline Decimal toDecimal(int q, u64 c) {
   const u64 out = c & 1;  // the interval's bounds round to v when c is even
   const u64 cb = c << 2;
   const u64 cbr = cb + 2;
@@ -85,12 +85,13 @@ inline Decimal toDecimal(int q, u64 c) {
   // them from s >= 100 on because Java's Double.toString wants two digits; the shortest form
   // wants them from s >= 10 on (the smallest subnormals: 8e-323, not 7.9e-323). Normal values
   // have s >= 10^15. Below 10, s and t are one digit each.
-  const u64 sp10 = 10 * (s / 10);
+  const u64 s10 = s / 10;
+  const u64 sp10 = 10 * s10;
   const u64 tp10 = sp10 + 10;
   const bool upin = vbl + out <= sp10 << 2;
   const bool wpin = (tp10 << 2) + out <= vbr;
   const bool shorter = (s >= 10) & (upin != wpin);
-  const u64 fewer = upin ? sp10 : tp10;
+  const u64 fewer10 = s10 + (upin ? 0 : 1);  // u' / 10 or w' / 10
   // u = s 10^k and w = t 10^k: the one in the interval, or the closer of the two (the even one
   // on a tie).
   const u64 t = s + 1;
@@ -98,7 +99,9 @@ inline Decimal toDecimal(int q, u64 c) {
   const bool win = (t << 2) + out <= vbr;
   const std::int64_t cmp = static_cast<std::int64_t>(vb - ((s + t) << 1));
   const bool take_s = uin != win ? uin : (cmp < 0) | ((cmp == 0) & ((s & 1) == 0));
-  return {shorter ? fewer : (take_s ? s : t), k};
+  // The one-digit-fewer candidate comes back as f / 10 with e + 1: its zero is known, so the
+  // caller's trailing-zero loop does not pay a mispredicted branch for it (half the values).
+  return shorter ? Decimal{fewer10, k + 1} : Decimal{take_s ? s : t, k};
 }
 
 /// The eight digits of x < 10^8 as ASCII in one word, the first digit in the lowest byte (the
@@ -153,6 +156,24 @@ inline int digitCount(u64 f) {
   return guess + (f >= kPow10[guess] ? 1 : 0);
 }
 
+/// For a point after byte b (0..15) of a 16-byte word: the bytes before it, the point itself,
+/// and the bytes after it (once they are moved up one place).
+struct PointMasks {
+  u128 below[16], dot[16], above[16];
+};
+constexpr PointMasks makePointMasks() {
+  PointMasks m{};
+  for (int b = 0; b < 16; ++b)
+    for (int i = 0; i < 16; ++i) {
+      const u128 byte = static_cast<u128>(0xff) << (8 * i);
+      if (i < b) m.below[b] |= byte;
+      if (i == b) m.dot[b] = static_cast<u128>('.') << (8 * i);
+      if (i > b) m.above[b] |= byte;
+    }
+  return m;
+}
+inline constexpr PointMasks kPointMasks = makePointMasks();
+
 /// f 10^e (f > 0 with n <= 17 digits, no trailing zeros) in std::to_chars's plain format, fixed
 /// notation when it is not longer than scientific, written at p with wide stores: up to 23
 /// bytes at p may be written, the characters beyond the returned end are scratch.
@@ -174,12 +195,13 @@ char* layout(char* p, u64 f, int e, int n) {
       store16(p + 1, next16);
     } else if (n + e > 0) {          // a point inside the digits ("12.5"), after int_digits of them
       const int int_digits = n + e;  // 1..16
-      const int before = 8 * (int_digits - 1);  // bits of next16 before the point
-      const u128 low = before == 0 ? 0 : (next16 & ((static_cast<u128>(1) << before) - 1));
-      // The digits after the point move up one byte (the last one out of the word: p[17]).
-      const u128 after = before == 120 ? 0 : (next16 >> before) << (before + 8);
+      // Bytes 0..b-1 of next16 stay, the point goes to byte b and the bytes after it move up
+      // one (the last one out of the word: p[17]); masks from tables instead of 128-bit shifts
+      // by a variable count.
+      const int b = int_digits - 1;
       p[0] = first;
-      store16(p + 1, low | (static_cast<u128>('.') << before) | after);
+      store16(p + 1, (next16 & kPointMasks.below[b]) | kPointMasks.dot[b] |
+                         ((next16 << 8) & kPointMasks.above[b]));
       p[17] = static_cast<char>(next16 >> 120);  // the 17th digit, pushed out by the point
     } else {  // "0.000125": at most 3 zeros after the point (else scientific is shorter)
       const int zeros = -(n + e);

@@ -93,7 +93,9 @@ class OutputTransaction {
     bool unnamed = false;   // an O_TMPFILE not linked yet
     bool in_place = false;  // a non-regular target opened for streaming
     long long written = 0;  // bytes appended so far (streamed files)
+    long long synced = 0;   // bytes whose writeback was started
   };
+  static constexpr long long kSyncBytes = 1 << 20;  // writeback started in pieces this large
   static std::string finish(Staged& s);
   std::vector<Staged> staged_;
 };

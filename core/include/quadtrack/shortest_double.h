@@ -5,8 +5,8 @@
 /// doubles", 2021) and the layout follows std::to_chars(first, last, v), so the bytes are that
 /// call's for every double (tests/test_shortest_double.cpp compares them on every power of two,
 /// the subnormals' edges and millions of seeded random values; fuzz target shortest_double). On
-/// a run's values it takes 51 ns a cell against 63 ns for libstdc++'s to_chars
-/// (quadtrack_micro_bench, 20 December 2026: 1.2-1.4x as the machine's speed drifts).
+/// a run's values it takes 44-57 ns a cell against 83-91 ns for libstdc++'s to_chars
+/// (quadtrack_micro_bench, same runs, 20 December 2026: 1.5-1.9x on a slow, drifting host).
 
 namespace quadtrack {
 
