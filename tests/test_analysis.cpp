@@ -15,6 +15,7 @@
 #include "quadtrack/controllers.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
+#include "scratch_dir.h"
 
 using namespace quadtrack;
 using cd = std::complex<double>;
@@ -356,7 +357,8 @@ TEST(Predictions, ConstrainedMovesAndActiveRows) {
 
 TEST(PredictionsCommand, WritesOneRowPerStepAndIsRefusedWithoutTheEsspc) {
   using testing_support::cli;
-  const std::string path = ::testing::TempDir() + "qt-predictions.csv";
+  const std::string path =
+      (testing_support::scratchDir("qt-predictions") / "predictions.csv").string();
   auto r = cli({"--headless", "--scenario", "mpc-setpoint", "--duration", "2", "--predictions",
                 path, "--summary", "-"});
   ASSERT_EQ(r.code, 0) << r.err;

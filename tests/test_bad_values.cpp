@@ -17,6 +17,7 @@
 #include "cli_helpers.h"
 #include "quadtrack/parameters.h"
 #include "quadtrack/scenario.h"
+#include "scratch_dir.h"
 
 using namespace quadtrack;
 namespace fs = std::filesystem;
@@ -89,11 +90,8 @@ class BadValueMatrix : public ::testing::TestWithParam<Case> {};
 TEST_P(BadValueMatrix, EveryNumericFieldEndsHonestly) {
   const Case& c = GetParam();
   // One folder per case and process (two suites may run at once on one machine).
-  const fs::path d =
-      fs::temp_directory_path() / ("quadtrack_badvalues_" + c.preset +
-                                   (c.in_file ? "_file_" : "_set_") + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
+  const fs::path d = testing_support::scratchDir("quadtrack_badvalues_" + c.preset +
+                                                 (c.in_file ? "_file" : "_set"));
   const fs::path csv = d / "out.csv", file = d / "sc.json";
   const std::string old_csv = "an existing file\n";
   // Short runs: the matrix is about the answers, not the flights.

@@ -14,6 +14,7 @@
 #include "quadtrack/metrics.h"
 #include "quadtrack/nmpc.h"
 #include "quadtrack/simulation.h"
+#include "scratch_dir.h"
 
 namespace quadtrack {
 namespace {
@@ -227,8 +228,7 @@ TEST(LearnedModel, ABadFileIsRefusedNamingTheFieldAndTheValue) {
 }
 
 TEST(LearnedModel, AScenarioRefusesAMissingOrForeignModel) {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "qt-learned-test";
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = testing_support::scratchDir("qt-learned-test");
   Scenario sc = mismatchCircle();
   try {
     applyOverride(sc, "nmpc.learned_model=" + (dir / "missing.json").string());
@@ -404,8 +404,7 @@ TEST(Learning, TheSameSeedLearnsTheSameFile) {
 }
 
 TEST(Learning, TheCommandLineWritesAModelTheNmpcFliesWith) {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "qt-learn-cli";
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = testing_support::scratchDir("qt-learn-cli");
   const std::string spec = (dir / "spec.json").string(), model = (dir / "m.json").string();
   std::ofstream(spec) << R"({"seed": 3, "hidden": [16], "excitation_flights": 1,
                              "flight_duration": 6, "max_epochs": 3, "stride": 0.05})";

@@ -12,6 +12,7 @@
 #include "quadtrack/montecarlo.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/validation.h"
+#include "scratch_dir.h"
 
 using namespace quadtrack;
 
@@ -232,7 +233,7 @@ TEST(MonteCarloSpecJson, BadSpecsAreNamedFieldByField) {
 
 TEST(MonteCarloCommand, WritesRowsAndSummaryAndRefusesBadUse) {
   using testing_support::cli;
-  const std::string dir = ::testing::TempDir();
+  const std::string dir = testing_support::scratchDir("qt-mc").string() + "/";
   const std::string spec = dir + "qt-mc-spec.json", csv = dir + "qt-mc-runs.csv",
                     sum = dir + "qt-mc-summary.json";
   std::ofstream(spec) << R"({"runs": 6, "seed": 2, "parameters": [
@@ -288,7 +289,7 @@ TEST(MonteCarloCommand, WritesRowsAndSummaryAndRefusesBadUse) {
 // whole sweep's file (without that column) byte for byte.
 TEST(SweepShards, MergeToTheWholeSweep) {
   using testing_support::cli;
-  const std::string dir = ::testing::TempDir();
+  const std::string dir = testing_support::scratchDir("qt-sweep").string() + "/";
   const std::string spec = dir + "qt-sweep-spec.json";
   std::ofstream(spec) << R"({"parameters": [{"path": "mpc.R_xy[0]", "values": [1, 5, 20]},
                                              {"path": "mpc.hp", "values": [18, 20]}]})";

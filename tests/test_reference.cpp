@@ -16,6 +16,7 @@
 #include "quadtrack/reference.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
+#include "scratch_dir.h"
 
 using namespace quadtrack;
 
@@ -330,9 +331,7 @@ TEST(CsvReference, BadFilesAreRefusedNamingTheLineAndColumn) {
 TEST(CsvReference, RelativePathsResolveAgainstTheScenarioFile) {
   // A scenario in one folder names "path.csv" in the same folder: found from any working
   // directory; a missing file is refused naming the field and where it looked.
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("qt_csv_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
+  const std::filesystem::path dir = testing_support::scratchDir("qt_csv");
   {
     std::ofstream(dir / "path.csv") << "t,x,y,z\n0,0,0,1\n5,1,0,1\n10,1,1,1\n15,0,1,1\n";
     std::ofstream(dir / "s.json") << R"({"controller": "mpc", "duration": 15,

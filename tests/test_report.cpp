@@ -15,6 +15,7 @@
 #include "quadtrack/report.h"
 #include "quadtrack/simulation.h"
 #include "quadtrack/validation.h"
+#include "scratch_dir.h"
 
 using namespace quadtrack;
 using quadtrack::testing_support::cli;
@@ -53,9 +54,8 @@ const Claim* findClaim(const Report& r, const std::string& section, const std::s
 }
 
 fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::path(::testing::TempDir()) / ("qt-report-" + name);
-  fs::remove_all(d);
-  return d;
+  // A path that does not exist yet, in a folder removed at exit (scratch_dir.h).
+  return testing_support::scratchDir("qt-report-" + name) / "out";
 }
 
 }  // namespace

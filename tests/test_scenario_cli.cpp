@@ -23,6 +23,7 @@
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
+#include "scratch_dir.h"
 
 using namespace quadtrack;
 namespace fs = std::filesystem;
@@ -31,14 +32,10 @@ namespace {
 using testing_support::cli;
 using testing_support::CliResult;
 fs::path tempDir() {
-  // One folder per test name, emptied first (tests of one name never run concurrently).
-  const fs::path d =
-      fs::temp_directory_path() / (std::string("quadtrack_test_") +
-                                   ::testing::UnitTest::GetInstance()->current_test_info()->name() +
-                                   "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
+  // One folder per test name, emptied first and removed at exit (scratch_dir.h).
+  return testing_support::scratchDir(
+      std::string("quadtrack_test_") +
+      ::testing::UnitTest::GetInstance()->current_test_info()->name());
 }
 std::string readFile(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

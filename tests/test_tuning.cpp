@@ -15,6 +15,7 @@
 #include "command_line.h"
 #include "quadtrack/tuning.h"
 #include "quadtrack/work_pool.h"
+#include "scratch_dir.h"
 
 using namespace quadtrack;
 namespace fs = std::filesystem;
@@ -30,10 +31,7 @@ std::string slurp(const fs::path& p) {
   return ss.str();
 }
 fs::path tempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("quadtrack_tuning_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
+  return testing_support::scratchDir("quadtrack_tuning_" + name);
 }
 }  // namespace
 
