@@ -1,4 +1,5 @@
 // quadtrack_ui_bench: responsiveness and memory of the desktop app, printed (not asserted).
+//   0. the CPU time of the idle window (telling under xcb, where Qt 3D renders);
 //   1. UI event-loop latency while the circle runs "as fast as possible" (a 5 ms timer probe);
 //   2. the cost of repainting all four plots holding the whole 40 s circle;
 //   3. the instant what-if: slider change -> redrawn plots, and the re-simulation's share of it;
@@ -7,6 +8,7 @@
 // Runs on the offscreen platform unless QT_QPA_PLATFORM says otherwise.
 #include <QApplication>
 #include <QElapsedTimer>
+#include <QEventLoop>
 #include <QFile>
 #include <QTimer>
 #include <algorithm>
@@ -14,6 +16,8 @@
 #include <cstdio>
 #include <string>
 #include <vector>
+
+#include <time.h>
 
 #include "main_window.h"
 #include "number_editor.h"
@@ -71,6 +75,23 @@ int main(int argc, char** argv) {
   // --what-if: only section 3 (e.g. under perf).
   const bool only_whatif = argc > 1 && std::string(argv[1]) == "--what-if";
   if (!only_whatif) {
+    // 0. The idle window: the process's CPU time over 3 s of a blocking event loop with the
+    // circle loaded and not running (Qt 3D renders on demand; at every vertical blank it burnt
+    // ~0.8 of a core with software GL). Only a platform that renders (xcb) tells.
+    {
+      w.openScenario(QStringLiteral("mpc-circle"));
+      spin(300);
+      timespec a{}, b{};
+      clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &a);
+      QEventLoop idle;
+      QTimer::singleShot(3000, &idle, &QEventLoop::quit);
+      idle.exec();
+      clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &b);
+      const double cpu_ms = (b.tv_sec - a.tv_sec) * 1e3 + (b.tv_nsec - a.tv_nsec) * 1e-6;
+      std::printf("\nidle window, circle loaded: %.0f ms of CPU in 3 s (%.1f %% of one core)\n",
+                  cpu_ms, cpu_ms / 30.0);
+    }
+
     // 1. Event-loop latency: a 5 ms probe timer while the circle runs flat out, restarted at its
     // end, for 4 s of wall time.
     w.openScenario(QStringLiteral("mpc-circle"));
@@ -103,7 +124,7 @@ int main(int argc, char** argv) {
     probe.stop();
     std::printf("\nevent-loop latency, circle at maximum speed (%d runs in 4 s, %zu probes)\n",
                 runs, late_ms.size());
-    std::printf("  p50 %6.2f ms   p99 %6.2f ms   max %6.2f ms   (goal < 50 ms)\n",
+    std::printf("  p50 %6.2f ms   p99 %6.2f ms   max %6.2f ms   (goal: p99 < 16 ms)\n",
                 percentile(late_ms, 0.5), percentile(late_ms, 0.99),
                 *std::max_element(late_ms.begin(), late_ms.end()));
 

@@ -33,6 +33,7 @@
 #include <Qt3DRender/QNoDepthMask>
 #include <Qt3DRender/QRenderCapture>
 #include <Qt3DRender/QRenderPass>
+#include <Qt3DRender/QRenderSettings>
 #include <Qt3DRender/QTechnique>
 #include <QtMath>
 #include <cmath>
@@ -196,6 +197,11 @@ int LineGeometry::vertexCount() const {
 SceneView::SceneView(QWidget* parent) : QWidget(parent) {
   window_ = new Qt3DExtras::Qt3DWindow;
   window_->defaultFrameGraph()->setClearColor(QColor(0xf4, 0xf6, 0xf8));
+  // A frame only when something in the scene changed (a path upload, the vehicle's pose, the
+  // camera, a capture), not at every vertical blank as Qt 3D's default does: with software GL
+  // the idle window burnt ~0.8 of a core (3.3 s of CPU in 4 s under Xvfb + llvmpipe), which the
+  // simulation worker and the what-if then did not have.
+  window_->renderSettings()->setRenderPolicy(Qt3DRender::QRenderSettings::OnDemand);
   // Wrap the default frame graph in a render capture (for PNG export).
   capture_ = new Qt3DRender::QRenderCapture;
   window_->activeFrameGraph()->setParent(capture_);
