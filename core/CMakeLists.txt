@@ -61,7 +61,19 @@ const char* const kModelDocument = R\"QTMD(${_model_md})QTMD\";
 }  // namespace quadtrack::detail
 " @ONLY)
 
+# The table of the plant's sin/cos (dynamics.h, sinCos), computed at build time by a generator run
+# on the build machine with the libm the binaries link, instead of at every run's first use.
+# CELLS and CELLS_PER_RAD are dynamics.h's kTrigCells and kTrigCellsPerRad (checked there).
+add_executable(quadtrack_gen_trig_table "${PROJECT_SOURCE_DIR}/tools/gen_trig_table.cpp")
+add_custom_command(
+  OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/generated/trig_table.inc"
+  COMMAND quadtrack_gen_trig_table 1608 128 "${CMAKE_CURRENT_BINARY_DIR}/generated/trig_table.inc"
+  DEPENDS quadtrack_gen_trig_table
+  COMMENT "Tabulating sin and cos for the plant's trigonometry"
+  VERBATIM)
+
 add_library(quadtrack_core STATIC
+  "${CMAKE_CURRENT_BINARY_DIR}/generated/trig_table.inc"
   src/validation.cpp
   src/vehicle.cpp
   src/dynamics.cpp
@@ -96,7 +108,7 @@ add_library(quadtrack_core STATIC
   "${CMAKE_CURRENT_BINARY_DIR}/generated/references_data.cpp")
 target_include_directories(quadtrack_core
   PUBLIC include
-  PRIVATE src)
+  PRIVATE src "${CMAKE_CURRENT_BINARY_DIR}/generated")
 target_link_libraries(quadtrack_core
   PUBLIC Eigen3::Eigen
   PRIVATE nlohmann_json::nlohmann_json quadtrack_warnings)

@@ -4,6 +4,7 @@
 #include <Eigen/LU>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <utility>
@@ -225,6 +226,26 @@ TEST(Trig, TableSinCosIsWithinOneAndAHalfUlpAndMostlyCorrectlyRounded) {
       "sinCos over %zu angles: worst %.3f ulp, %.2f %% correctly rounded, %.2e absolute near "
       "zeros\n",
       angles.size(), worst_ulps, 100 * fraction, worst_abs);
+}
+
+TEST(Trig, TheBuildTimeTableHoldsWhatLibmGivesNow) {
+  // The table is generated on the build machine (tools/gen_trig_table.cpp); it must be, bit for
+  // bit, what the formulas give with this process's libm: the sin and cos of b = k / 128 and
+  // their rounding errors from long double. Every entry.
+  const detail::TrigTable& table = detail::trigTable();
+  int differ = 0;
+  for (int k = -detail::kTrigCells; k <= detail::kTrigCells; ++k) {
+    const double b = k / detail::kTrigCellsPerRad;
+    const double sin_b = std::sin(b), cos_b = std::cos(b);
+    const double sin_lo = static_cast<double>(std::sin(static_cast<long double>(b)) - sin_b);
+    const double cos_lo = static_cast<double>(std::cos(static_cast<long double>(b)) - cos_b);
+    const detail::TrigEntry& e = table.entry[k + detail::kTrigCells];
+    const double want[4] = {sin_b, cos_b, sin_lo, cos_lo};
+    const double got[4] = {e.sin_b, e.cos_b, e.sin_lo, e.cos_lo};
+    if (std::memcmp(want, got, sizeof want) != 0 && ++differ <= 5)
+      ADD_FAILURE() << "entry k = " << k << " differs from libm";
+  }
+  EXPECT_EQ(differ, 0);
 }
 
 TEST(Trig, OffTheTableAndNonFiniteAnglesGoToLibm) {

@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "quadtrack/integrator.h"
+#include "trig_table.inc"  // generated at build time (core/CMakeLists.txt)
 
 namespace quadtrack {
 
@@ -52,17 +53,10 @@ void sinCos2Apart(double a0, double a1, const TrigTable& table, double& sin0, do
   sinCos(a1, table, sin1, cos1);
 }
 
-TrigTable::TrigTable() {
-  for (int k = -kTrigCells; k <= kTrigCells; ++k) {
-    TrigEntry& e = entry[k + kTrigCells];
-    const double b = k / kTrigCellsPerRad;  // exact
-    e.sin_b = std::sin(b);
-    e.cos_b = std::cos(b);
-    // x87 long double carries 11 more bits: enough for the rounding error of a double.
-    e.sin_lo = static_cast<double>(std::sin(static_cast<long double>(b)) - e.sin_b);
-    e.cos_lo = static_cast<double>(std::cos(static_cast<long double>(b)) - e.cos_b);
-  }
-}
+static_assert(QUADTRACK_TRIG_TABLE_CELLS == kTrigCells &&
+                  QUADTRACK_TRIG_TABLE_CELLS_PER_RAD == kTrigCellsPerRad,
+              "core/CMakeLists.txt generates the table with other constants than dynamics.h's");
+constinit const TrigTable kTrigTable = {{QUADTRACK_TRIG_TABLE_ENTRIES}};
 }  // namespace detail
 
 State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& in) {

@@ -51,10 +51,11 @@ struct RigidBodyCoefficients {
 /// sin and cos of an angle to within 1.4 ulp (99 % correctly rounded; tests/test_dynamics.cpp) for
 /// about half the cost of libm's sincos, the plant's trigonometry (docs/model.md §5.1): a = b + d
 /// with b = k/128 on a grid whose sin and cos are tabulated for |a| < 4 pi as double-doubles
-/// (libm's value plus its rounding error, from long double), |d| <= 1/256 exact, sin d and cos d -
-/// 1 by their Taylor series (the first omitted terms are below 7e-19 relative and 5e-18 absolute),
-/// then the addition theorem. Angles off the table, inf and NaN go to libm. A pure function of a:
-/// the same angle gives the same bits whatever was evaluated before, on every thread.
+/// (libm's value plus its rounding error, from long double; generated at build time), |d| <= 1/256
+/// exact, sin d and cos d - 1 by their Taylor series (the first omitted terms are below 7e-19
+/// relative and 5e-18 absolute), then the addition theorem. Angles off the table, inf and NaN go to
+/// libm. A pure function of a: the same angle gives the same bits whatever was evaluated before, on
+/// every thread.
 namespace detail {
 inline constexpr double kTrigCellsPerRad = 128;
 inline constexpr int kTrigCells = 1608;  // ~ 4 pi * 128: the table covers |a| < 12.56 rad
@@ -66,13 +67,14 @@ struct TrigEntry {
   double sin_lo, cos_lo;  ///< what they miss of the true values (|lo| <= 0.5 ulp)
 };
 struct TrigTable {
-  TrigTable();
   TrigEntry entry[2 * kTrigCells + 1];
 };
-/// Built on first use (thread-safe), so no static initialiser can see it unfilled.
+/// Computed at build time (tools/gen_trig_table.cpp, with the libm the binaries link) and
+/// constant-initialised: no run spends its first millisecond on it, and no static initialiser
+/// can see it unfilled.
+extern const TrigTable kTrigTable;
 inline const TrigTable& trigTable() {
-  static const TrigTable table;
-  return table;
+  return kTrigTable;
 }
 }  // namespace detail
 
