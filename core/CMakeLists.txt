@@ -65,6 +65,7 @@ const char* const kModelDocument = R\"QTMD(${_model_md})QTMD\";
 # on the build machine with the libm the binaries link, instead of at every run's first use.
 # CELLS and CELLS_PER_RAD are dynamics.h's kTrigCells and kTrigCellsPerRad (checked there).
 add_executable(quadtrack_gen_trig_table "${PROJECT_SOURCE_DIR}/tools/gen_trig_table.cpp")
+target_link_libraries(quadtrack_gen_trig_table PRIVATE quadtrack_warnings)
 add_custom_command(
   OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/generated/trig_table.inc"
   COMMAND quadtrack_gen_trig_table 1608 128 "${CMAKE_CURRENT_BINARY_DIR}/generated/trig_table.inc"
