@@ -11,11 +11,13 @@
 #include <numeric>
 #include <random>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
 #include <fcntl.h>
 #include <spawn.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -426,6 +428,38 @@ int main(int argc, char** argv) {
     if (shm)
       std::printf(", %.2fx to tmpfs (goal <= 1.3x)", percentile(t[5], 0.5) / percentile(t[4], 0.5));
     std::printf("\n");
+    if (shm) {
+      // What the 1.3x goal leaves, against what the file alone costs: the 0.001 run's bytes
+      // written through the same atomic writer (unnamed temporary, ~130 kB pieces, fsync, rename
+      // over the previous file), no formatting, no simulation.
+      struct stat st {};
+      if (::stat(shm_csv.c_str(), &st) == 0 && st.st_size > 0) {
+        const std::string piece(130 * 1024, '1');
+        const long long total = st.st_size;
+        std::vector<double> write_ms;
+        for (int r = 0; r < 15; ++r) {
+          const auto t0 = std::chrono::steady_clock::now();
+          OutputTransaction out;
+          std::size_t h = 0;
+          bool ok = out.open(shm_csv, h).empty();
+          for (long long done = 0; ok && done < total; done += static_cast<long long>(piece.size()))
+            ok = out.append(h, std::string_view(piece).substr(
+                                   0, static_cast<std::size_t>(std::min<long long>(
+                                          total - done, static_cast<long long>(piece.size())))))
+                     .empty();
+          ok = ok && out.commit().empty();
+          if (ok)
+            write_ms.push_back(
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                    .count());
+        }
+        if (!write_ms.empty())
+          std::printf(
+              "  the goal leaves %.1f ms over the 0.01 run for the 10x rows; writing the 0.001 "
+              "run's %.1f MB alone (no formatting) takes %.1f ms to tmpfs, in the kernel\n",
+              0.3 * percentile(t[4], 0.5), total / 1e6, percentile(write_ms, 0.5));
+      }
+    }
     std::remove(csv.c_str());
     std::remove(shm_csv.c_str());
   }
