@@ -78,8 +78,8 @@ void captureErrors(MainWindow& w, Captured& c) {
 }  // namespace
 
 namespace {
-QLineSeries* seriesNamed(PlotPanel* p, int chart, const QString& name) {
-  for (QLineSeries* s : p->series(chart))
+PlotTrace* seriesNamed(PlotPanel* p, int chart, const QString& name) {
+  for (PlotTrace* s : p->series(chart))
     if (s->name() == name) return s;
   return nullptr;
 }
@@ -122,7 +122,7 @@ TEST(DesktopRun, EveryPresetRunsToItsEndInTheWindow) {
     // The charts: never more points than the chart has pixel columns (the code budgets the
     // plot-area width); the last plotted point is the final state.
     for (int c = 0; c < w.plots()->chartCount(); ++c)
-      for (QLineSeries* s : w.plots()->series(c))
+      for (PlotTrace* s : w.plots()->series(c))
         EXPECT_LE(s->count(), w.plots()->view(c)->width()) << s->name().toStdString();
     const State& fin = got.back().s;
     const auto pos = w.plots()->series(0);
@@ -640,7 +640,7 @@ TEST(InstantWhatIf, EverySeriesShowsTheNewRunWhetherItChangedOrNot) {
   auto pointsByName = [](MainWindow& w) {
     std::map<std::string, QList<QPointF>> out;
     for (int c = 0; c < w.plots()->chartCount(); ++c)
-      for (QLineSeries* s : w.plots()->series(c))
+      for (PlotTrace* s : w.plots()->series(c))
         out[std::to_string(c) + ":" + s->name().toStdString()] = s->points();
     return out;
   };
@@ -1385,10 +1385,8 @@ TEST(DesktopPlots, AnglesInDegreesReReadTheHistory) {
     phi_max = std::max(phi_max, s.s[quadtrack::ix::phi]);
   auto seriesMax = [&] {
     double m = -1e300;
-    for (QAbstractSeries* a : w.plots()->chart(1)->series())
-      if (a->name() == QStringLiteral("φ"))
-        for (const QPointF& p : qobject_cast<QLineSeries*>(a)->points())
-          m = std::max(m, p.y());
+    for (const QPointF& p : seriesNamed(w.plots(), 1, QStringLiteral("φ"))->points())
+      m = std::max(m, p.y());
     return m;
   };
   EXPECT_NEAR(seriesMax(), phi_max, 1e-12);
@@ -1422,8 +1420,8 @@ TEST(DesktopSignals, TheThesisPlotsAreTheDefaultWithALegendEntryPerSignal) {
   EXPECT_EQ(legendLabels(w.plots(), 2), utf8List({"Ω1", "Ω2", "Ω3", "Ω4"}));
   EXPECT_EQ(legendLabels(w.plots(), 3), utf8List({"e_x", "e_y", "e_z", "|e|"}));
   // x and its reference share a colour; the reference is thin and dashed.
-  QLineSeries* x = seriesNamed(w.plots(), 0, QStringLiteral("x"));
-  QLineSeries* xr = seriesNamed(w.plots(), 0, QStringLiteral("x ref"));
+  PlotTrace* x = seriesNamed(w.plots(), 0, QStringLiteral("x"));
+  PlotTrace* xr = seriesNamed(w.plots(), 0, QStringLiteral("x ref"));
   ASSERT_TRUE(x && xr);
   EXPECT_EQ(x->pen().color(), xr->pen().color());
   EXPECT_EQ(xr->pen().style(), Qt::DashLine);
@@ -1454,7 +1452,7 @@ TEST(DesktopSignals, TickedDraggedAndArrangedSignalsShowTheStoredHistory) {
   EXPECT_EQ(b->selectedPlot(), 4);
   b->item(QStringLiteral("vz"))->setCheckState(0, Qt::Checked);
   ASSERT_EQ(p->plots()[4].signal_keys, QStringList{QStringLiteral("vz")});
-  QLineSeries* vz = seriesNamed(p, 4, QStringLiteral("vz"));
+  PlotTrace* vz = seriesNamed(p, 4, QStringLiteral("vz"));
   ASSERT_NE(vz, nullptr);
   double lo = 1e300, hi = -1e300;
   for (const Sample& s : w.store().samples()) {
@@ -1948,4 +1946,127 @@ TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
   EXPECT_EQ(w.model()->scenario().sensors.seed, d->runs()[5].noise_seed);
   EXPECT_EQ(w.model()->undoStack()->count(), undo_before + 1);
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+namespace {
+/// One chart (axes [0, 30] x [-3, 3], 640 x 400) drawing `pts` with `pen` through a Qt Charts
+/// series or a PlotTrace, optionally zoomed and scrolled, rendered as an export renders it.
+QImage renderOneLine(const QList<QPointF>& pts, const QPen& pen, bool trace, bool zoomed,
+                     bool antialiased) {
+  auto* chart = new QChart;
+  auto* x = new QValueAxis;
+  auto* y = new QValueAxis;
+  x->setRange(0, 30);
+  y->setRange(-3, 3);
+  chart->addAxis(x, Qt::AlignBottom);
+  chart->addAxis(y, Qt::AlignLeft);
+  auto* s = new QLineSeries;
+  s->setName(QStringLiteral("v"));
+  s->setPen(pen);
+  chart->addSeries(s);
+  s->attachAxis(x);
+  s->attachAxis(y);
+  if (trace)
+    (new PlotTrace(chart, s, x, y))->replace(pts);
+  else
+    s->replace(pts);
+  QChartView view(chart);
+  view.resize(640, 400);
+  view.show();
+  EXPECT_TRUE(QTest::qWaitForWindowExposed(&view));
+  QApplication::processEvents();
+  if (zoomed) {
+    chart->zoom(3.0);
+    chart->scroll(-150, 40);
+    QApplication::processEvents();
+  }
+  QImage img(view.size(), QImage::Format_ARGB32);
+  img.fill(Qt::white);
+  QPainter p(&img);
+  p.setRenderHint(QPainter::Antialiasing, antialiased);
+  view.setRenderHint(QPainter::Antialiasing, antialiased);
+  view.render(&p);
+  return img;
+}
+}  // namespace
+
+TEST(PlotTraces, DrawWhatAQtChartsSeriesDrawsPixelForPixel) {
+  // The plots' traces replace Qt Charts line series for speed (ui/src/plot_trace.h); exports must
+  // not change: the same points, pen and axes render the same pixels, solid or dashed, zoomed
+  // and scrolled (then clipped at the plot area), with and without antialiasing. The points leave
+  // the y range (clipping) and start on the left edge (the area's sub-pixel growth).
+  QList<QPointF> pts;
+  for (int i = 0; i <= 600; ++i) {
+    const double t = 0.05 * i;
+    pts.append({t, 2.5 * std::sin(0.4 * t) + 0.8 * std::sin(7 * t)});
+  }
+  QPen dashed(QColor(0x1f, 0x77, 0xb4), 1.0);
+  dashed.setStyle(Qt::DashLine);
+  for (const QPen& pen : {QPen(QColor(0xd6, 0x27, 0x28), 2.0), dashed})
+    for (bool zoomed : {false, true})
+      for (bool aa : {false, true}) {
+        const QImage a = renderOneLine(pts, pen, false, zoomed, aa);
+        const QImage b = renderOneLine(pts, pen, true, zoomed, aa);
+        int differ = 0, inked = 0;
+        for (int r = 0; r < a.height(); ++r)
+          for (int c = 0; c < a.width(); ++c) {
+            differ += a.pixel(c, r) != b.pixel(c, r);
+            inked += QColor(a.pixel(c, r)).hsvSaturation() > 80;  // the grid and axes are grey
+          }
+        EXPECT_EQ(differ, 0) << "style " << pen.style() << " zoomed " << zoomed << " aa " << aa;
+        EXPECT_GT(inked, 100) << "the line is drawn at all";
+      }
+}
+
+TEST(PlotTraces, KeepUnchangedPointsBreakAtNonFiniteValuesAndStayInThePlotArea) {
+  auto* chart = new QChart;
+  auto* x = new QValueAxis;
+  auto* y = new QValueAxis;
+  x->setRange(0, 10);
+  y->setRange(0, 10);
+  chart->addAxis(x, Qt::AlignBottom);
+  chart->addAxis(y, Qt::AlignLeft);
+  auto* s = new QLineSeries;
+  chart->addSeries(s);
+  s->attachAxis(x);
+  s->attachAxis(y);
+  chart->legend()->hide();  // (its marker would show the ink above the plot area)
+  const QColor ink(0, 0, 255);
+  auto* trace = new PlotTrace(chart, s, x, y);
+  trace->setPen(QPen(ink, 2.0));
+  EXPECT_EQ(s->pen().color(), ink) << "the legend entry shows the trace's pen";
+  // A horizontal line at y = 5 with a NaN gap over t in (3, 7), and a segment far outside.
+  const double nan = std::nan("");
+  const QList<QPointF> pts = {{0, 5}, {3, 5}, {5, nan}, {7, 5}, {10, 5}, {10, 5e9}};
+  EXPECT_TRUE(trace->replace(pts));
+  EXPECT_FALSE(trace->replace(pts)) << "the same points: nothing to repaint";
+  EXPECT_EQ(trace->count(), 6);
+  QChartView view(chart);
+  view.resize(500, 400);
+  view.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&view));
+  QApplication::processEvents();
+  QImage img(view.size(), QImage::Format_ARGB32);
+  img.fill(Qt::white);
+  QPainter p(&img);
+  view.render(&p);
+  p.end();
+  const QRectF area = chart->plotArea();
+  const auto at = [&](double t, double v) {
+    return QPointF(area.left() + t / 10 * area.width(), area.bottom() - v / 10 * area.height())
+        .toPoint();
+  };
+  const auto inked = [&](QPoint q) {
+    for (int d = -1; d <= 1; ++d)
+      if (QColor(img.pixel(q.x(), q.y() + d)) == ink) return true;
+    return false;
+  };
+  EXPECT_TRUE(inked(at(1.5, 5)));
+  EXPECT_TRUE(inked(at(8.5, 5)));
+  EXPECT_FALSE(inked(at(5, 5))) << "no line through the NaN";
+  // The vertical segment up to 5e9 is drawn inside the area and nowhere above it.
+  EXPECT_TRUE(inked(QPoint(at(10, 7.5).x() - 1, at(10, 7.5).y())) || inked(at(10, 7.5)));
+  for (int r = 0; r < static_cast<int>(area.top()) - 1; ++r)
+    for (int c = 0; c < img.width(); ++c)
+      ASSERT_NE(QColor(img.pixel(c, r)), ink) << "above the plot area at " << c << ", " << r;
 }

@@ -13,6 +13,7 @@ add_library(quadtrack_ui STATIC
   src/scenario_model.h src/scenario_model.cpp
   src/number_editor.h src/number_editor.cpp
   src/panels.h src/panels.cpp
+  src/plot_trace.h src/plot_trace.cpp
   src/plot_panel.h src/plot_panel.cpp
   src/signal_browser.h src/signal_browser.cpp
   src/scene_view.h src/scene_view.cpp

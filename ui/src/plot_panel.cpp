@@ -572,7 +572,7 @@ void PlotPanel::buildChart(int i) {
         line->attachAxis(x);
         line->attachAxis(y);
         showInLegend(chart, line, false);
-        prediction_series_.push_back({i, coord, part, line});
+        prediction_series_.push_back({i, coord, part, new PlotTrace(chart, line, x, y)});
       }
     }
   }
@@ -654,7 +654,7 @@ void PlotPanel::updatePrediction() {
   const int n = on ? static_cast<int>(prediction_pos_.cols()) : 0;
   for (const PredictionSeries& ps : prediction_series_) {
     if (!on) {
-      if (ps.series->count()) ps.series->clear();
+      ps.trace->clear();
       continue;
     }
     // Steps [part * (n - 1) / parts, (part + 1) * (n - 1) / parts]: neighbours share a point.
@@ -663,14 +663,14 @@ void PlotPanel::updatePrediction() {
     QList<QPointF> pts;
     for (int j = a; j <= b; ++j)
       pts.append(QPointF(prediction_t_ + j * prediction_dt_, prediction_pos_(ps.coord, j)));
-    ps.series->replace(pts);
+    ps.trace->replace(std::move(pts));
   }
 }
 
-std::vector<QLineSeries*> PlotPanel::predictionSeries(int i) const {
-  std::vector<QLineSeries*> out;
+std::vector<PlotTrace*> PlotPanel::predictionSeries(int i) const {
+  std::vector<PlotTrace*> out;
   for (const PredictionSeries& ps : prediction_series_)
-    if (ps.chart == i && ps.series->count() > 0) out.push_back(ps.series);
+    if (ps.chart == i && ps.trace->count() > 0) out.push_back(ps.trace);
   return out;
 }
 
@@ -692,7 +692,8 @@ void PlotPanel::addSignal(int c, const SignalInfo& info, const QColor& color) {
   chart(c)->addSeries(s);
   s->attachAxis(xaxes_[c]);
   s->attachAxis(yaxes_[c]);
-  signals_.push_back({c, s, &info, {}});
+  // The series (empty) is the legend entry; the trace draws the points.
+  signals_.push_back({c, new PlotTrace(chart(c), s, xaxes_[c], yaxes_[c]), &info, {}});
 }
 
 QString PlotPanel::yTitle(int c) const {
@@ -721,7 +722,7 @@ QString PlotPanel::readoutAt(int i, double t) const {
     if (sig.chart != i) continue;
     const double v = valueOf(sig, s);
     if (!std::isnan(v))
-      text += QStringLiteral("\n%1 = %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
+      text += QStringLiteral("\n%1 = %2").arg(sig.trace->name()).arg(v, 0, 'g', 5);
   }
   // Every pinned run at the same time, by its name.
   for (const Overlay& ov : overlays_) {
@@ -732,7 +733,7 @@ QString PlotPanel::readoutAt(int i, double t) const {
       if (sig.chart != i || sig.info->reference_of) continue;
       const double v = valueOf(sig, o);
       if (!std::isnan(v))
-        values << QStringLiteral("%1 %2").arg(sig.series->name()).arg(v, 0, 'g', 5);
+        values << QStringLiteral("%1 %2").arg(sig.trace->name()).arg(v, 0, 'g', 5);
     }
     if (!values.isEmpty())
       text += QStringLiteral("\n%1: %2").arg(ov.name, values.join(QStringLiteral(", ")));
@@ -753,10 +754,10 @@ QString PlotPanel::chartTitle(int i) const {
   return chart(i)->title();
 }
 
-std::vector<QLineSeries*> PlotPanel::series(int i) const {
-  std::vector<QLineSeries*> out;
+std::vector<PlotTrace*> PlotPanel::series(int i) const {
+  std::vector<PlotTrace*> out;
   for (const Signal& s : signals_)
-    if (s.chart == i) out.push_back(s.series);
+    if (s.chart == i) out.push_back(s.trace);
   return out;
 }
 
@@ -772,7 +773,7 @@ void PlotPanel::clear(const Scenario& sc) {
   zoomed_ = false;
   for (Signal& s : signals_) {
     s.dec.clear();
-    s.series->clear();
+    s.trace->clear();
   }
   for (int i = 0; i < chartCount(); ++i) {
     markers_[i]->clear();
@@ -786,8 +787,9 @@ void PlotPanel::clear(const Scenario& sc) {
 void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
   overlays_ = overlays;
   for (OverlaySeries& o : overlay_series_) {
-    chart(o.chart)->removeSeries(o.series);
-    delete o.series;
+    delete o.trace;
+    chart(o.chart)->removeSeries(o.legend);
+    delete o.legend;
   }
   overlay_series_.clear();
   const QFontMetrics fm(chart(0)->legend()->font());
@@ -816,10 +818,10 @@ void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
       return w;
     };
     for (const Signal& sig : signals_)
-      if (sig.chart == c && !sig.info->reference_of) width += entry(sig.series->name());
+      if (sig.chart == c && !sig.info->reference_of) width += entry(sig.trace->name());
     for (const Overlay& ov : overlays)
       for (const Signal* sig : drawn)
-        width += entry(ov.name + QLatin1Char(' ') + sig->series->name());
+        width += entry(ov.name + QLatin1Char(' ') + sig->trace->name());
     const bool fits_row = width <= 0.9 * chart(c)->plotArea().width();
     const bool fits_column = !fits_row && !overlays.empty() &&
                              entries * (fm.height() + 6.0) <= 0.85 * views_[c]->height() &&
@@ -837,19 +839,21 @@ void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
         // One colour family per pinned run (a shade per signal), solid, so that it is never
         // taken for a reference.
         s->setName(k == 0 && !per_signal ? ov.name
-                                         : ov.name + QLatin1Char(' ') + sig->series->name());
+                                         : ov.name + QLatin1Char(' ') + sig->trace->name());
         const int shade[4] = {100, 145, 70, 120};
         QPen pen(k % 2 ? ov.color.lighter(shade[k % 4]) : ov.color.darker(shade[k % 4]), 1.3);
         s->setPen(pen);
         QList<QPointF> pts;
         for (const auto& p : dec.points(static_cast<std::size_t>(pointBudget(c))))
           pts.append(QPointF(p.t, p.v));
-        s->replace(pts);
         chart(c)->addSeries(s);
         s->attachAxis(xaxes_[c]);
         s->attachAxis(yaxes_[c]);
         showInLegend(chart(c), s, per_signal || k == 0);
-        overlay_series_.push_back({c, s, dec.min(), dec.max()});
+        auto* trace = new PlotTrace(chart(c), s, xaxes_[c], yaxes_[c]);
+        trace->replace(std::move(pts));
+        trace->setZValue(trace->zValue() - 0.5);  // behind the live run's traces
+        overlay_series_.push_back({c, s, trace, dec.min(), dec.max()});
         ++k;
       }
     }
@@ -875,14 +879,14 @@ void PlotPanel::redraw() {
       pts.reserve(static_cast<qsizetype>(dec.size()));
       for (const auto& p : dec)
         pts.append(QPointF(p.t, p.v));
-      // A series whose points did not change (a reference under a what-if of a weight) keeps
-      // them: Qt Charts lays a replaced series out again (its path and a stroked outline).
-      if (s.series->points() != pts) s.series->replace(pts);
+      // A trace whose points did not change (a reference under a what-if of a weight) keeps
+      // them and is not repainted.
+      s.trace->replace(std::move(pts));
       // References share their signal's colour, thin and dashed, with a legend entry ("x ref")
       // while no run is pinned (then the legend names the pinned runs instead).
       const bool is_ref = s.info->reference_of != nullptr;
       const bool in_legend = !s.dec.empty() && (!is_ref || overlay_series_.empty());
-      showInLegend(chart(c), s.series, in_legend);
+      showInLegend(chart(c), s.trace->legendSeries(), in_legend);
       if (s.dec.empty()) continue;
       lo = any ? std::min(lo, s.dec.min()) : s.dec.min();
       hi = any ? std::max(hi, s.dec.max()) : s.dec.max();
@@ -965,10 +969,10 @@ void PlotPanel::setDark(bool dark) {
   }
   // The near-black norms turn light (and back).
   for (Signal& sig : signals_) {
-    if (!sig.series->property("neutral").toBool()) continue;
-    QPen pen = sig.series->pen();
+    if (!sig.trace->legendSeries()->property("neutral").toBool()) continue;
+    QPen pen = sig.trace->pen();
     pen.setColor(neutral());
-    sig.series->setPen(pen);
+    sig.trace->setPen(pen);
   }
 }
 

@@ -2,8 +2,9 @@
 // Time plots (Qt Charts), arranged by the user: any signal of the catalog (quadtrack/signals.h)
 // in any plot, plots added, removed and moved; the four thesis plots (position, attitude, rotor
 // speeds, position error) are the default. Each plot has its references, legends and axis
-// titles with units. Series are fed through min/max decimators and updated with replace() at
-// most once per repaint, never with more points than the plot area has pixel columns. Mouse:
+// titles with units. A signal is a PlotTrace (plot_trace.h: drawn in the chart's scene, its
+// legend entry an empty series) fed through a min/max decimator and updated at most once per
+// repaint, never with more points than the plot area has pixel columns. Mouse:
 // rubber-band zoom, wheel zoom, middle-drag pan, double-click to reset; a crosshair reads out
 // time and values; signals dragged from the signal browser drop into a plot.
 
@@ -20,6 +21,7 @@
 #include <optional>
 #include <vector>
 
+#include "plot_trace.h"
 #include "quadtrack/montecarlo.h"
 #include "quadtrack/run_history.h"
 #include "quadtrack/signals.h"
@@ -163,7 +165,7 @@ class PlotPanel : public QWidget {
   void setPredictionShown(bool on);
   bool predictionShown() const { return prediction_shown_; }
   /// The prediction segments of chart i (for tests; empty when hidden or none).
-  std::vector<QLineSeries*> predictionSeries(int i) const;
+  std::vector<PlotTrace*> predictionSeries(int i) const;
 
   /// A Monte Carlo study's p5-p95 band of x, y, z and the Euler angles, drawn behind every plot
   /// that shows one of them, in the signal's colour (nullptr: none). Kept across rebuilds.
@@ -192,8 +194,8 @@ class PlotPanel : public QWidget {
   PlotView* view(int i) const { return views_[i]; }
   QChart* chart(int i) const { return views_[i]->chart(); }
   QString chartTitle(int i) const;
-  /// Series of chart i in legend order (signals first, then references, then the marker).
-  std::vector<QLineSeries*> series(int i) const;
+  /// The signals' traces of chart i in legend order (as arranged: references where listed).
+  std::vector<PlotTrace*> series(int i) const;
   /// Largest number of points a series of chart i may receive (its plot-area width).
   int pointBudget(int i) const;
 
@@ -212,7 +214,7 @@ class PlotPanel : public QWidget {
  private:
   struct Signal {
     int chart;
-    QLineSeries* series;
+    PlotTrace* trace;  // owned by its chart, as is its legend series
     const SignalInfo* info;
     MinMaxDecimator dec;
   };
@@ -237,7 +239,8 @@ class PlotPanel : public QWidget {
   bool cursor_pinned_ = false;
   struct OverlaySeries {
     int chart;
-    QLineSeries* series;
+    QLineSeries* legend;  // its legend entry (empty)
+    PlotTrace* trace;
     double lo, hi;
   };
   std::vector<OverlaySeries> overlay_series_;
@@ -247,7 +250,7 @@ class PlotPanel : public QWidget {
     int chart;
     int coord;  // 0 x, 1 y, 2 z
     int part;   // 0..kPredictionParts-1, fading
-    QLineSeries* series;
+    PlotTrace* trace;
   };
   static constexpr int kPredictionParts = 3;
   std::vector<PredictionSeries> prediction_series_;
