@@ -1990,11 +1990,13 @@ QImage renderOneLine(const QList<QPointF>& pts, const QPen& pen, bool trace, boo
 }
 }  // namespace
 
-TEST(PlotTraces, DrawWhatAQtChartsSeriesDrawsPixelForPixel) {
+TEST(PlotTraces, DrawWhatAQtChartsSeriesDraws) {
   // The plots' traces replace Qt Charts line series for speed (ui/src/plot_trace.h); exports must
-  // not change: the same points, pen and axes render the same pixels, solid or dashed, zoomed
-  // and scrolled (then clipped at the plot area), with and without antialiasing. The points leave
-  // the y range (clipping) and start on the left edge (the area's sub-pixel growth).
+  // not change: the same points, pen and axes render the same pixels antialiased (as exports
+  // render), solid or dashed, zoomed and scrolled (then clipped at the plot area). On screen
+  // (no antialiasing) a solid trace merges straight runs (no point moves by more than 0.2 px):
+  // a pixel may then differ only beside the series' own line, and few do. The points leave the
+  // y range (clipping) and start on the left edge (the area's sub-pixel growth).
   QList<QPointF> pts;
   for (int i = 0; i <= 600; ++i) {
     const double t = 0.05 * i;
@@ -2007,14 +2009,30 @@ TEST(PlotTraces, DrawWhatAQtChartsSeriesDrawsPixelForPixel) {
       for (bool aa : {false, true}) {
         const QImage a = renderOneLine(pts, pen, false, zoomed, aa);
         const QImage b = renderOneLine(pts, pen, true, zoomed, aa);
-        int differ = 0, inked = 0;
-        for (int r = 0; r < a.height(); ++r)
-          for (int c = 0; c < a.width(); ++c) {
-            differ += a.pixel(c, r) != b.pixel(c, r);
-            inked += QColor(a.pixel(c, r)).hsvSaturation() > 80;  // the grid and axes are grey
+        const auto ink = [](const QImage& img, int c, int r) {
+          return QColor(img.pixel(c, r)).hsvSaturation() > 80;  // the grid and axes are grey
+        };
+        int differ = 0, inked = 0, astray = 0;
+        for (int r = 1; r + 1 < a.height(); ++r)
+          for (int c = 1; c + 1 < a.width(); ++c) {
+            inked += ink(a, c, r);
+            if (a.pixel(c, r) == b.pixel(c, r)) continue;
+            ++differ;
+            bool beside = false;  // the series inked a neighbour of this pixel
+            for (int dr = -1; dr <= 1; ++dr)
+              for (int dc = -1; dc <= 1; ++dc)
+                beside = beside || ink(a, c + dc, r + dr);
+            astray += !beside;
           }
-        EXPECT_EQ(differ, 0) << "style " << pen.style() << " zoomed " << zoomed << " aa " << aa;
-        EXPECT_GT(inked, 100) << "the line is drawn at all";
+        const std::string what = "style " + std::to_string(pen.style()) + " zoomed " +
+                                 std::to_string(zoomed) + " aa " + std::to_string(aa);
+        EXPECT_GT(inked, 100) << "the line is drawn at all; " << what;
+        if (aa || pen.style() != Qt::SolidLine) {
+          EXPECT_EQ(differ, 0) << what;
+        } else {
+          EXPECT_EQ(astray, 0) << what;
+          EXPECT_LE(differ, inked / 10) << what;
+        }
       }
 }
 
