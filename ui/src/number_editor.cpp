@@ -110,8 +110,13 @@ void NumberEditor::refresh() {
     return;
   }
   const double v = model_->number(spec_.path);
-  edit_->setText(QString::fromStdString(model_->displayText(spec_.path)));
-  edit_->setCursorPosition(0);
+  // Every editor is refreshed after every edit (undo and redo change values behind their
+  // backs): one whose value did not change keeps its text, cursor and style untouched.
+  const QString text = QString::fromStdString(model_->displayText(spec_.path));
+  if (edit_->text() != text) {
+    edit_->setText(text);
+    edit_->setCursorPosition(0);
+  }
   // "none" (inf) puts the handle at the top, "auto" (NaN) at the bottom.
   slider_->setValue(std::isinf(v) ? kSliderSteps : std::isnan(v) ? 0 : sliderPosition(v));
   setInvalid({});
@@ -186,6 +191,7 @@ void NumberEditor::onSlider(int pos) {
 }
 
 void NumberEditor::setInvalid(const Issues& issues) {
+  const bool was_styled = invalid_;
   invalid_ = !issues.empty();
   setProperty("invalid", invalid_);
   if (invalid_) {
@@ -202,8 +208,9 @@ void NumberEditor::setInvalid(const Issues& issues) {
     const std::string exact = model_->valueText(spec_.path);
     if (exact != model_->displayText(spec_.path))
       tip += QStringLiteral("\nExact value: %1").arg(QString::fromStdString(exact));
-    edit_->setToolTip(tip.trimmed());
-    edit_->setStyleSheet(QString());
+    if (edit_->toolTip() != tip.trimmed()) edit_->setToolTip(tip.trimmed());
+    // Setting even an empty style sheet re-polishes the widget: only when leaving the red.
+    if (was_styled) edit_->setStyleSheet(QString());
   }
 }
 
