@@ -5,9 +5,10 @@
 // of every point and, for its hover shape, a stroked outline of that path), and paints it one
 // segment at a time. The four plots' 20 series of the 40 s circle took 6.9 ms of a 15 ms
 // repaint on the 2-core host (the event loop's p99 goal is 16 ms; bench/ui_bench.cpp prints
-// both); as traces, 0.6 ms of 8.6 ms. A trace keeps its points in value coordinates, maps them
-// at paint time (a multiply-add per point) and draws them in one call; what it draws is what
-// the series drew, pixel for pixel (tests/test_ui.cpp, PlotTraces).
+// both); as traces, 0.6 ms of 8.6 ms, and ~5 ms with straight runs merged on screen. A trace
+// keeps its points in value coordinates, maps them at paint time (a multiply-add per point) and
+// draws them in one call. Antialiased (exports) it draws what the series drew, pixel for pixel;
+// on screen no point moves by more than 0.2 px (tests/test_ui.cpp, PlotTraces).
 //
 // What stays with Qt Charts: the chart, its axes, grid, zoom and legend. Each trace keeps an
 // empty QLineSeries of the same pen and name attached to the chart's axes: its legend entry.
