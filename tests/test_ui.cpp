@@ -632,6 +632,59 @@ TEST(InstantWhatIf, StaleRunsAreAbandonedAndOnlyTheNewestValueIsDrawn) {
   EXPECT_EQ(w.model()->undoStack()->count(), 1) << "the drag is one undo step";
 }
 
+TEST(InstantWhatIf, TheSolverTabAndTheTableShowTheRunOnceAfterItsPlots) {
+  // A what-if run arrives whole: its plots are drawn at once, the Solver tab (the MPC samples'
+  // histogram) follows from a timer a moment later, once per run, and the comparison table is
+  // filled once with the finished run (not first as a partial one).
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(w.model()->edit("duration", "10").empty());
+  w.analysisDock()->show();
+  w.analysisDock()->raise();
+  w.setInstant(true);
+  ASSERT_TRUE(waitInstant(w));
+  AnalysisPanel* a = w.analysisPanel();
+  ASSERT_TRUE(waitUntil([&] { return a->histogramSamples() == 100; }, 5000));  // 10 s / 0.1 s
+  QTest::qWait(200);  // nothing else pending
+  const long updates = a->runUpdates();
+  ASSERT_TRUE(w.model()->edit("duration", "5").empty());
+  ASSERT_TRUE(waitInstant(w));
+  EXPECT_EQ(w.predictions().size(), 50u);
+  EXPECT_EQ(w.store().samples().size(), 501u);
+  QTableWidget* table = w.comparePanel()->table();
+  ASSERT_GT(table->rowCount(), 0);
+  EXPECT_EQ(table->item(0, ComparePanel::kRun)->text(), QStringLiteral("current"));
+  EXPECT_TRUE(waitUntil([&] { return a->histogramSamples() == 50; }, 5000));
+  QTest::qWait(200);
+  EXPECT_EQ(a->runUpdates(), updates + 1) << "the Solver tab was given the run more than once";
+  // A drag of 10 values with the event loop running: every run is shown, the tab is updated at
+  // most once per shown run and ends with the last one.
+  NumberEditor* ed = w.controllerPanel()->editor("mpc.Q_xy[0]");
+  emit ed->slider()->sliderPressed();
+  for (int k = 0; k < 10; ++k) {
+    ed->slider()->setValue(300 + 8 * k);
+    ASSERT_TRUE(waitInstant(w));
+  }
+  emit ed->slider()->sliderReleased();
+  QTest::qWait(200);
+  EXPECT_LE(a->runUpdates(), updates + 1 + 10);
+  EXPECT_EQ(a->histogramSamples(), 50);
+  Scenario expected = *preset("mpc-circle");
+  expected.duration_s = 5;
+  expected.mpc.Q_xy[0] = w.model()->scenario().mpc.Q_xy[0];
+  Simulation fresh(expected);
+  fresh.keepPredictions(true);
+  fresh.run();
+  std::vector<MpcPrediction> fresh_predictions;
+  fresh.takePredictions(fresh_predictions);
+  ASSERT_EQ(w.predictions().size(), fresh_predictions.size());
+  EXPECT_EQ(w.predictions().back().pos_m, fresh_predictions.back().pos_m);
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
 TEST(InstantWhatIf, EverySeriesShowsTheNewRunWhetherItChangedOrNot) {
   // The plots keep a series whose points did not change (the references under a weight
   // what-if) instead of replacing it. Every series must still show what a window that flew the

@@ -424,6 +424,7 @@ void AnalysisPanel::showLoop() {
 
 void AnalysisPanel::setRun(const std::vector<MpcPrediction>& samples, bool constrained) {
   hist_samples_ = static_cast<long>(samples.size());
+  ++run_updates_;
   auto* hx = qobject_cast<QLogValueAxis*>(histogramChart()->axes(Qt::Horizontal).front());
   auto* hy = qobject_cast<QValueAxis*>(histogramChart()->axes(Qt::Vertical).front());
   if (samples.empty()) {

@@ -50,6 +50,8 @@ class AnalysisPanel : public QWidget {
   int polesShown() const { return poles_ ? static_cast<int>(poles_->count()) : 0; }
   /// Samples in the histogram (for tests).
   long histogramSamples() const { return hist_samples_; }
+  /// How many times the Solver tab was given a run (for tests).
+  long runUpdates() const { return run_updates_; }
 
  private:
   void showLoop();
@@ -70,6 +72,7 @@ class AnalysisPanel : public QWidget {
   QLineSeries *active_z_ = nullptr, *active_xy_ = nullptr;
   QLabel* solver_note_;
   long hist_samples_ = 0;
+  long run_updates_ = 0;
   QString preferred_loop_;  // the loop the user chose last (kept when the list is rebuilt)
   bool dark_ = false;
 };

@@ -179,6 +179,11 @@ void MainWindow::buildDocks() {
   analysis_timer_.setSingleShot(true);
   analysis_timer_.setInterval(120);  // coalesces a slider drag into a few recomputations
   connect(&analysis_timer_, &QTimer::timeout, this, &MainWindow::refreshAnalysis);
+  // A what-if run's MPC samples reach the Solver tab a moment after its plots are drawn, at most
+  // every 50 ms during a drag (measured: 1.7-2 ms of the what-if's critical path otherwise).
+  analysis_run_timer_.setSingleShot(true);
+  analysis_run_timer_.setInterval(50);
+  connect(&analysis_run_timer_, &QTimer::timeout, this, [this] { updateAnalysisRun(true); });
   connect(analysis_dock_, &QDockWidget::visibilityChanged, this, [this](bool visible) {
     if (!visible) return;
     if (analysis_stale_) refreshAnalysis();
@@ -921,8 +926,13 @@ void MainWindow::repaintNow() {
     divergence_marked_ = false;
     comparison_fresh_ = false;
     shown_rejection_.clear();
-    refreshComparison();  // the table shows this run (partial) from its start
+    // The table shows this run (partial) from its start; a what-if run arrives whole, and
+    // its table is filled once, below.
+    if (status_.instant_generation < 0 || !runEnded()) refreshComparison();
   }
+  // A what-if run (it arrives whole) leaves the Solver tab to analysis_run_timer_, after its
+  // plots: the tab shows the newest run at most 50 ms later, and a drag is not slowed by it.
+  const bool whole_what_if = status_.instant_generation >= 0 && runEnded();
   if (status_.instant_generation >= 0) shown_instant_gen_ = status_.instant_generation;
   for (const Sample& s : batch)
     store_.append(s);
@@ -935,7 +945,7 @@ void MainWindow::repaintNow() {
     // The newest while the run goes on (or a what-if arrived whole): the replay cursor moves it.
     shown_prediction_ = nullptr;
     showPredictionAt(std::nan(""));
-    updateAnalysisRun(new_run || runEnded());
+    if (!whole_what_if) updateAnalysisRun(new_run || runEnded());
   }
   if (status_.status == RunStatus::kDiverged && !divergence_marked_) {
     divergence_marked_ = true;
@@ -946,7 +956,12 @@ void MainWindow::repaintNow() {
   if (runEnded() && !comparison_fresh_) {
     comparison_fresh_ = true;
     refreshComparison();
-    updateAnalysisRun(true);  // the whole run, whatever the throttle held back
+    if (whole_what_if) {
+      if (analysis_dock_->isVisible() && !analysis_run_timer_.isActive())
+        analysis_run_timer_.start();
+    } else {
+      updateAnalysisRun(true);  // the whole run, whatever the throttle held back
+    }
   } else if (!runEnded() && !batch.empty() &&
              (!comparison_has_current_ || comparison_clock_.elapsed() > 1000)) {
     refreshComparison();  // the running run's metrics so far, marked partial, once a second

@@ -256,6 +256,7 @@ class MainWindow : public QMainWindow {
   QTimer analysis_timer_;
   bool analysis_stale_ = true;
   QElapsedTimer analysis_run_clock_;  // the Solver tab refreshes at most twice a second
+  QTimer analysis_run_timer_;         // ... and after a what-if run, once its plots are drawn
   std::vector<MpcPrediction> predictions_;
   const MpcPrediction* shown_prediction_ = nullptr;
   QAction* prediction_act_ = nullptr;
