@@ -3,6 +3,7 @@
 //   1. UI event-loop latency while the circle runs "as fast as possible" (a 5 ms timer probe);
 //   2. the cost of repainting all four plots holding the whole 40 s circle;
 //   3. the instant what-if: slider change -> redrawn plots, and the re-simulation's share of it;
+//      and a continuous drag (a value every 16 ms): how often the plots follow it;
 //   4. memory over a 1-hour circle at maximum speed (bounded history).
 // `quadtrack_ui_bench --what-if` runs section 3 alone.
 // Runs on the offscreen platform unless QT_QPA_PLATFORM says otherwise.
@@ -201,6 +202,47 @@ int main(int argc, char** argv) {
       "  of which the re-simulation (until the worker hands the run over) median %6.2f ms, the "
       "window's part %6.2f ms\n",
       percentile(run_ms, 0.5), percentile(whatif_ms, 0.5) - percentile(run_ms, 0.5));
+
+  // 3b. A continuous drag, as a hand gives it: a new value every 16 ms (a 60 Hz mouse) for 2 s,
+  // whether or not the last one was drawn yet. How often the plots show a new run during the
+  // drag, and how long after the last value its own run is drawn.
+  {
+    emit ed->slider()->sliderPressed();
+    long drawn = 0, seen = w.instantShown();
+    int k = 0;
+    QElapsedTimer clock;
+    clock.start();
+    QTimer feed, watch;
+    feed.setTimerType(Qt::PreciseTimer);
+    watch.setTimerType(Qt::PreciseTimer);
+    QObject::connect(&feed, &QTimer::timeout, [&] { ed->slider()->setValue(700 - 2 * k++); });
+    QObject::connect(&watch, &QTimer::timeout, [&] {
+      if (w.instantShown() != seen) {
+        seen = w.instantShown();
+        ++drawn;
+      }
+    });
+    QEventLoop loop;
+    QTimer::singleShot(2000, &loop, &QEventLoop::quit);
+    feed.start(16);
+    watch.start(1);
+    loop.exec();
+    feed.stop();
+    const long drawn_during = drawn;
+    QElapsedTimer after;
+    after.start();
+    while (w.instantShown() != w.instantRequested())
+      QApplication::processEvents(QEventLoop::WaitForMoreEvents);
+    for (int c = 0; c < w.plots()->chartCount(); ++c)
+      w.plots()->view(c)->viewport()->repaint();
+    const double settle_ms = after.nsecsElapsed() * 1e-6;
+    watch.stop();
+    emit ed->slider()->sliderReleased();
+    std::printf(
+        "continuous drag, a value every 16 ms for 2 s (%d values)\n  runs drawn during the drag "
+        "%ld (%.0f per second), the last value's run drawn %.2f ms after the drag stopped\n",
+        k, drawn_during, drawn_during / 2.0, settle_ms);
+  }
   w.setInstant(false);
   if (only_whatif) return 0;
 

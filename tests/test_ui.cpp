@@ -22,6 +22,7 @@
 #include <QTreeWidgetItem>
 #include <QUrl>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <sstream>
@@ -682,6 +683,53 @@ TEST(InstantWhatIf, TheSolverTabAndTheTableShowTheRunOnceAfterItsPlots) {
   fresh.takePredictions(fresh_predictions);
   ASSERT_EQ(w.predictions().size(), fresh_predictions.size());
   EXPECT_EQ(w.predictions().back().pos_m, fresh_predictions.back().pos_m);
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+TEST(InstantWhatIf, ARunSupersededInFlightIsFinishedAndDrawnWhenLittleOfItIsLeft) {
+  // The slider moves on while a what-if run is being flown. With the worker told to finish
+  // every superseded run, that run is drawn and then the newest; told to finish none, it is
+  // abandoned and only the newest is drawn (the behaviour for runs with more than
+  // SimulationWorker::kFinishSupersededMs left). Either way the last run drawn is the one of
+  // the last value, equal to a fresh headless run.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(w.model()->edit("duration", "120").empty());  // >= 30 ms a run: still in flight
+  w.setInstant(true);
+  ASSERT_TRUE(waitInstant(w));
+  NumberEditor* ed = w.controllerPanel()->editor("mpc.Q_xy[0]");
+  SimulationWorker* worker = w.worker();
+  const auto drag = [&](int from) {
+    emit ed->slider()->sliderPressed();
+    ed->slider()->setValue(from);
+    const long first = w.instantRequested();
+    EXPECT_TRUE(waitUntil([&] { return worker->instantRunning() == first; }, 30000));
+    ed->slider()->setValue(from + 40);  // supersedes the run in flight
+    emit ed->slider()->sliderReleased();
+    EXPECT_TRUE(waitInstant(w));
+  };
+  worker->setFinishSupersededWithin(std::numeric_limits<double>::infinity());
+  long drawn = w.instantRunsDrawn(), abandoned = worker->instantRunsAbandoned();
+  drag(400);
+  EXPECT_EQ(w.instantRunsDrawn() - drawn, 2) << "the superseded run was not drawn";
+  EXPECT_EQ(worker->instantRunsAbandoned(), abandoned);
+
+  worker->setFinishSupersededWithin(0);
+  drawn = w.instantRunsDrawn();
+  drag(600);
+  EXPECT_EQ(w.instantRunsDrawn() - drawn, 1) << "the superseded run was drawn";
+  EXPECT_EQ(worker->instantRunsAbandoned(), abandoned + 1);
+
+  Scenario expected = *preset("mpc-circle");
+  expected.duration_s = 120;
+  expected.mpc.Q_xy[0] = w.model()->scenario().mpc.Q_xy[0];
+  Simulation fresh(expected);
+  fresh.run();
+  ASSERT_EQ(w.store().samples().size(), fresh.log().size());
+  EXPECT_EQ(w.store().samples().back().s, fresh.log().back().s);
+  EXPECT_EQ(w.model()->undoStack()->count(), 3) << "the duration, then one step per drag";
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
 

@@ -933,7 +933,10 @@ void MainWindow::repaintNow() {
   // A what-if run (it arrives whole) leaves the Solver tab to analysis_run_timer_, after its
   // plots: the tab shows the newest run at most 50 ms later, and a drag is not slowed by it.
   const bool whole_what_if = status_.instant_generation >= 0 && runEnded();
-  if (status_.instant_generation >= 0) shown_instant_gen_ = status_.instant_generation;
+  if (status_.instant_generation >= 0) {
+    shown_instant_gen_ = status_.instant_generation;
+    if (new_run) ++instant_runs_drawn_;
+  }
   for (const Sample& s : batch)
     store_.append(s);
   plots_->append(batch);

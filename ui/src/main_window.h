@@ -65,6 +65,8 @@ class MainWindow : public QMainWindow {
   /// The newest what-if request, and the one whose run is on screen.
   long instantRequested() const { return instant_gen_; }
   long instantShown() const { return shown_instant_gen_; }
+  /// What-if runs drawn since the window opened, superseded ones included (for tests).
+  long instantRunsDrawn() const { return instant_runs_drawn_; }
   SimulationWorker* worker() { return worker_; }
   // Compare runs.
   /// Pins the current run (its samples, scenario and metrics) with a name and a colour.
@@ -225,6 +227,7 @@ class MainWindow : public QMainWindow {
   bool instant_ = false;
   long instant_gen_ = 0;
   long shown_instant_gen_ = -1;
+  long instant_runs_drawn_ = 0;
   long shown_run_id_ = -1;
   void requestInstantRun();
   /// Shows the run of the current values at once (after a sweep point or a tuning result is

@@ -69,20 +69,31 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
   }
   timer_->stop();
   running_ = false;
+  running_generation_.store(generation);
+  QElapsedTimer clock;
+  clock.start();
   auto sim = std::make_unique<Simulation>(scenario);
   sim->keepPredictions(true);
   std::vector<Sample> rows;
   rows.reserve(sim->log().capacity());
   std::vector<MpcPrediction> predictions;
+  const double duration = sim->scenario().duration_s;
   while (sim->status() == RunStatus::kRunning) {
     sim->advance(2000);  // ~1 ms of work between checks for a newer request
     sim->takeLog(rows);
     sim->takePredictions(predictions);
-    if (generation != latest_generation_.load()) {
-      ++abandoned_;
-      return;
+    if (generation != latest_generation_.load() && sim->status() == RunStatus::kRunning) {
+      // Superseded: finish it if little is left (the time so far, scaled by what remains).
+      const double done = std::clamp(sim->time() / duration, 1e-9, 1.0);
+      const double left_ms = clock.nsecsElapsed() * 1e-6 * (1 - done) / done;
+      if (!(left_ms <= finish_superseded_ms_.load())) {
+        ++abandoned_;
+        running_generation_.store(-1);
+        return;
+      }
     }
   }
+  running_generation_.store(-1);
   beginRun(std::move(sim), generation);
   {
     // The rows and the run they belong to are published together (publish() below).

@@ -74,13 +74,26 @@ class SimulationWorker : public QObject {
   /// A parameter change: applied at the next controller sample when compatible.
   void update(const quadtrack::Scenario& scenario);
   /// Instant what-if: simulates `scenario` from t = 0 to its end in one go and publishes the
-  /// whole run. Skipped, or abandoned mid-run, as soon as a newer generation is requested.
+  /// whole run. A request that is already stale when the worker gets to it is skipped. A run
+  /// superseded while it is being flown (the slider moved on) is finished and published when
+  /// it will be done within finishSupersededWithin() (estimated from its progress so far), else
+  /// abandoned: during a continuous drag the plots then follow the slider at the rate of the
+  /// re-simulation (measured on the 40 s circle with a value every 16 ms: 0 runs drawn during
+  /// a 2 s drag when every superseded run was abandoned), and a long run does not hold up the
+  /// newest value.
   void runInstant(const quadtrack::Scenario& scenario, long generation);
 
  public:
   /// Called from the UI thread before posting runInstant(): marks older requests stale.
   void requestGeneration(long generation) { latest_generation_.store(generation); }
   long instantRunsAbandoned() const { return abandoned_.load(); }
+  /// The generation of the what-if run being flown, -1 when none (for tests).
+  long instantRunning() const { return running_generation_.load(); }
+  /// A superseded what-if run is finished when at most this much of it is left [ms]; 0
+  /// abandons every superseded run, infinity finishes every one. Thread-safe.
+  void setFinishSupersededWithin(double ms) { finish_superseded_ms_.store(ms); }
+  double finishSupersededWithin() const { return finish_superseded_ms_.load(); }
+  static constexpr double kFinishSupersededMs = 60;
 
  signals:
   /// Emitted once per batch when the buffer goes from empty to non-empty.
@@ -109,6 +122,8 @@ class SimulationWorker : public QObject {
 
   std::atomic<long> latest_generation_{-1};
   std::atomic<long> abandoned_{0};
+  std::atomic<long> running_generation_{-1};
+  std::atomic<double> finish_superseded_ms_{kFinishSupersededMs};
   long run_id_ = 0;
   long instant_generation_ = -1;
 
