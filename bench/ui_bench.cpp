@@ -171,6 +171,24 @@ int main(int argc, char** argv) {
   while (w.instantShown() != w.instantRequested())
     QApplication::processEvents();
   NumberEditor* ed = w.controllerPanel()->editor("mpc.Q_xy[0]");
+  {
+    // The window's own work for one slider step, what-if off: the edit, its undo step (a drag
+    // merges into one) and every editor brought in step.
+    w.setInstant(false);
+    emit ed->slider()->sliderPressed();
+    QElapsedTimer step;
+    step.start();
+    for (int k = 0; k < 300; ++k)
+      ed->slider()->setValue(300 + (k % 100) * 4);
+    const double step_ms = step.nsecsElapsed() * 1e-6 / 300;
+    emit ed->slider()->sliderReleased();
+    w.model()->undoStack()->undo();
+    std::printf("\nslider step, what-if off (the edit and every editor in step): %.3f ms\n",
+                step_ms);
+    w.setInstant(true);
+    while (w.instantShown() != w.instantRequested())
+      QApplication::processEvents();
+  }
   std::vector<double> whatif_ms, run_ms;
   // When the worker hands the finished run over (on its thread): the run's share of the what-if.
   QElapsedTimer t;

@@ -335,6 +335,41 @@ TEST(DesktopEdit, UndoRedoAndOneUndoStepPerSliderDrag) {
   EXPECT_EQ(w.model()->scenario().mpc.R_xy[0], 5.0);
 }
 
+TEST(DesktopEdit, AnEditorWhoseValueDidNotChangeIsLeftAloneByTheRefreshOfAnEdit) {
+  // Every edit refreshes every editor (an undo changes values behind their backs). One whose
+  // value did not move keeps what it shows, even text being typed and its cursor; one whose
+  // value moved shows the new value, its tooltip with it.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  NumberEditor* q = w.controllerPanel()->editor("mpc.Q_xy[0]");
+  NumberEditor* r = w.controllerPanel()->editor("mpc.R_xy[0]");
+  ASSERT_NE(q, nullptr);
+  ASSERT_NE(r, nullptr);
+  const QString r_tip = r->field()->toolTip();
+  r->field()->setText(QStringLiteral("0.0"));  // being typed, not committed
+  r->field()->setCursorPosition(2);
+  q->commitText(QStringLiteral("60"));
+  EXPECT_EQ(w.model()->scenario().mpc.Q_xy[0], 60);
+  EXPECT_EQ(r->field()->text(), QStringLiteral("0.0")) << "the text being typed was replaced";
+  EXPECT_EQ(r->field()->cursorPosition(), 2);
+  EXPECT_EQ(r->field()->toolTip(), r_tip);
+  w.model()->undoStack()->undo();
+  EXPECT_EQ(q->field()->text(), QStringLiteral("40"));  // the editor follows the undo
+  EXPECT_EQ(r->field()->text(), QStringLiteral("0.0"));
+  // An edit from outside the editor (the model, as a dialog makes it) moves r's value: r shows
+  // it, and its tooltip the exact value.
+  ASSERT_TRUE(w.model()->edit("mpc.R_xy[0]", "0.123456789").empty());
+  EXPECT_EQ(r->field()->text(), QStringLiteral("0.123457"));
+  EXPECT_TRUE(r->field()->toolTip().contains(QStringLiteral("Exact value: 0.123456789")))
+      << r->field()->toolTip().toStdString();
+  w.model()->undoStack()->undo();
+  EXPECT_EQ(r->field()->text(), QString::fromStdString(w.model()->displayText("mpc.R_xy[0]")));
+  EXPECT_EQ(r->field()->toolTip(), r_tip);
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
 TEST(DesktopEdit, InvalidInputIsMarkedExplainedAndNotApplied) {
   MainWindow w;
   Captured errors;

@@ -67,6 +67,8 @@ class NumberEditor : public QWidget {
   QSlider* slider_;
   QLabel* unit_;
   bool invalid_ = false;
+  bool shown_ = false;       // refresh() has shown a value in force ...
+  std::string shown_exact_;  // ... whose exact text is this
   int drag_id_ = 0;
   static int next_drag_id_;
 };
