@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,15 @@ double percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
   return v[std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5))];
 }
+/// Counts the paint events of a widget (a plot's viewport).
+class PaintCounter : public QObject {
+ public:
+  int count = 0;
+  bool eventFilter(QObject*, QEvent* e) override {
+    if (e->type() == QEvent::Paint) ++count;
+    return false;
+  }
+};
 double rssMiB() {
   QFile f(QStringLiteral("/proc/self/statm"));
   if (!f.open(QIODevice::ReadOnly)) return 0;
@@ -190,6 +200,30 @@ int main(int argc, char** argv) {
       QApplication::processEvents();
   }
   std::vector<double> whatif_ms, run_ms;
+  // "Redrawn" is the window's own repaint of what the run changed (the plot areas, and the axes
+  // when their ranges move), as on screen: every plot's viewport painted once after the
+  // hand-over. (A forced repaint of every whole viewport, what this bench did before 21 December
+  // 2026, costs ~1.3 ms more.)
+  std::vector<std::unique_ptr<PaintCounter>> painted;
+  for (int c = 0; c < w.plots()->chartCount(); ++c) {
+    painted.push_back(std::make_unique<PaintCounter>());
+    w.plots()->view(c)->viewport()->installEventFilter(painted.back().get());
+  }
+  const auto allPainted = [&] {
+    for (const auto& p : painted)
+      if (p->count == 0) return false;
+    return true;
+  };
+  const auto paintAsTheWindowDoes = [&] {
+    for (const auto& p : painted)
+      p->count = 0;
+    QElapsedTimer limit;
+    limit.start();
+    while (!allPainted() && limit.elapsed() < 500)
+      QApplication::processEvents();
+    return allPainted();
+  };
+  int unpainted = 0;
   // When the worker hands the finished run over (on its thread): the run's share of the what-if.
   QElapsedTimer t;
   std::atomic<qint64> handed_ns{-1};
@@ -203,8 +237,7 @@ int main(int argc, char** argv) {
     ed->slider()->setValue(300 + 4 * k);
     while (w.instantShown() != w.instantRequested())
       QApplication::processEvents(QEventLoop::WaitForMoreEvents);  // asleep, as a user's window
-    for (int c = 0; c < w.plots()->chartCount(); ++c)
-      w.plots()->view(c)->viewport()->repaint();
+    if (!paintAsTheWindowDoes()) ++unpainted;
     whatif_ms.push_back(t.nsecsElapsed() * 1e-6);
     if (handed_ns.load() >= 0) run_ms.push_back(handed_ns.load() * 1e-6);
   }
@@ -251,8 +284,7 @@ int main(int argc, char** argv) {
     after.start();
     while (w.instantShown() != w.instantRequested())
       QApplication::processEvents(QEventLoop::WaitForMoreEvents);
-    for (int c = 0; c < w.plots()->chartCount(); ++c)
-      w.plots()->view(c)->viewport()->repaint();
+    if (!paintAsTheWindowDoes()) ++unpainted;
     const double settle_ms = after.nsecsElapsed() * 1e-6;
     watch.stop();
     emit ed->slider()->sliderReleased();
@@ -261,6 +293,10 @@ int main(int argc, char** argv) {
         "%ld (%.0f per second), the last value's run drawn %.2f ms after the drag stopped\n",
         k, drawn_during, drawn_during / 2.0, settle_ms);
   }
+  for (int c = 0; c < w.plots()->chartCount(); ++c)
+    w.plots()->view(c)->viewport()->removeEventFilter(painted[c].get());
+  if (unpainted > 0)
+    std::printf("  (%d times a plot was not repainted within 500 ms)\n", unpainted);
   w.setInstant(false);
   if (only_whatif) return 0;
 
