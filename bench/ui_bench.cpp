@@ -241,6 +241,24 @@ int main(int argc, char** argv) {
     whatif_ms.push_back(t.nsecsElapsed() * 1e-6);
     if (handed_ns.load() >= 0) run_ms.push_back(handed_ns.load() * 1e-6);
   }
+  // The same drag, alternating the early hand-over of the rows (staging) off and on, value by
+  // value: the window's part with and without it, measured in the same minutes.
+  std::vector<double> part_ms[2], resim_ms[2], total_ms[2];
+  for (int k = 0; k < 120; ++k) {
+    const int on = k % 2;
+    w.worker()->setStaging(on == 1);
+    handed_ns.store(-1);
+    t.start();
+    ed->slider()->setValue(780 - 4 * k);
+    while (w.instantShown() != w.instantRequested())
+      QApplication::processEvents(QEventLoop::WaitForMoreEvents);
+    if (!paintAsTheWindowDoes()) ++unpainted;
+    if (handed_ns.load() < 0) continue;
+    part_ms[on].push_back(t.nsecsElapsed() * 1e-6 - handed_ns.load() * 1e-6);
+    resim_ms[on].push_back(handed_ns.load() * 1e-6);
+    total_ms[on].push_back(t.nsecsElapsed() * 1e-6);
+  }
+  w.worker()->setStaging(true);
   QObject::disconnect(handed);
   emit ed->slider()->sliderReleased();
   std::printf("\ninstant what-if, 40 s circle, scripted drag of %zu values\n", whatif_ms.size());
@@ -253,6 +271,13 @@ int main(int argc, char** argv) {
       "  of which the re-simulation (until the worker hands the run over) median %6.2f ms, the "
       "window's part %6.2f ms\n",
       percentile(run_ms, 0.5), percentile(whatif_ms, 0.5) - percentile(run_ms, 0.5));
+  std::printf(
+      "  60 alternating values each, the rows stored and decimated while the run is flown / all at "
+      "the hand-over:\n    the window's part %.2f / %.2f ms median, the re-simulation %.2f / "
+      "%.2f ms, the what-if %.2f / %.2f ms (p95 %.2f / %.2f ms)\n",
+      percentile(part_ms[1], 0.5), percentile(part_ms[0], 0.5), percentile(resim_ms[1], 0.5),
+      percentile(resim_ms[0], 0.5), percentile(total_ms[1], 0.5), percentile(total_ms[0], 0.5),
+      percentile(total_ms[1], 0.95), percentile(total_ms[0], 0.95));
 
   // 3b. A continuous drag, as a hand gives it: a new value every 16 ms (a 60 Hz mouse) for 2 s,
   // whether or not the last one was drawn yet. How often the plots show a new run during the

@@ -818,6 +818,106 @@ TEST(InstantWhatIf, EverySeriesShowsTheNewRunWhetherItChangedOrNot) {
 }
 
 namespace {
+/// Every trace's points, by chart and legend name.
+std::map<std::string, QList<QPointF>> tracePoints(MainWindow& w) {
+  std::map<std::string, QList<QPointF>> out;
+  for (int c = 0; c < w.plots()->chartCount(); ++c)
+    for (PlotTrace* s : w.plots()->series(c))
+      out[std::to_string(c) + ":" + s->name().toStdString()] = s->points();
+  return out;
+}
+/// The comparison table's cells, row by row.
+std::vector<QStringList> tableText(MainWindow& w) {
+  QTableWidget* t = w.comparePanel()->table();
+  std::vector<QStringList> out;
+  for (int r = 0; r < t->rowCount(); ++r) {
+    QStringList row;
+    for (int c = 0; c < t->columnCount(); ++c)
+      row << (t->item(r, c) ? t->item(r, c)->text() : QString());
+    out.push_back(row);
+  }
+  return out;
+}
+}  // namespace
+
+TEST(InstantWhatIf, RowsStoredWhileTheRunIsFlownDrawWhatTheWholeRunDraws) {
+  // The window stores and decimates a what-if run's rows while the worker flies it (staging)
+  // and adds only the rest at the hand-over. The history, every trace and the comparison table
+  // must be what a window that received the whole run at the hand-over shows (staging off).
+  auto fly = [](MainWindow& w, bool staging) {
+    w.worker()->setStaging(staging);
+    EXPECT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+    EXPECT_TRUE(w.model()->edit("duration", "120").empty());  // ~60 batches of rows in flight
+    w.setInstant(true);
+    EXPECT_TRUE(waitInstant(w));
+    w.controllerPanel()->editor("mpc.Q_xy[0]")->commitText(QStringLiteral("60"));
+    EXPECT_TRUE(waitInstant(w));
+  };
+  MainWindow staged, whole;
+  Captured errors;
+  captureErrors(staged, errors);
+  captureErrors(whole, errors);
+  fly(staged, true);
+  fly(whole, false);
+  EXPECT_GT(staged.stagedRowsAdopted(), 0) << "no row was staged while the run was flown";
+  EXPECT_EQ(whole.stagedRowsAdopted(), 0);
+  ASSERT_EQ(staged.store().samples().size(), 12001u);
+  ASSERT_EQ(whole.store().samples().size(), 12001u);
+  for (std::size_t i = 0; i < 12001; ++i)
+    ASSERT_EQ(staged.store().samples()[i].s, whole.store().samples()[i].s) << i;
+  const auto a = tracePoints(staged), b = tracePoints(whole);
+  ASSERT_EQ(a.size(), b.size());
+  for (const auto& [name, pts] : b) {
+    ASSERT_TRUE(a.count(name)) << name;
+    EXPECT_GT(pts.size(), 10) << name;
+    EXPECT_EQ(a.at(name), pts) << name;
+  }
+  const auto ta = tableText(staged), tb = tableText(whole);
+  ASSERT_FALSE(tb.empty());
+  EXPECT_EQ(ta, tb) << "the comparison table differs";
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+TEST(InstantWhatIf, AnArrangementChangedWhileARunIsStagedIsDrawnFromTheWholeRun) {
+  // The angle unit changes while a what-if run is being flown and part of it is staged: the
+  // staged decimators were of the old arrangement, so the plots are filled from the history
+  // at the hand-over; they show what a window in degrees from the start shows.
+  MainWindow w, fresh;
+  Captured errors;
+  captureErrors(w, errors);
+  captureErrors(fresh, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(w.model()->edit("duration", "120").empty());
+  w.setInstant(true);
+  ASSERT_TRUE(waitInstant(w));
+  w.controllerPanel()->editor("mpc.Q_xy[0]")->commitText(QStringLiteral("60"));
+  // No hand-over is processed outside the event loop: the change below is before it.
+  ASSERT_TRUE(waitUntil([&] { return w.stagedRows() > 0; }, 30000));
+  const long adopted = w.stagedRowsAdopted();
+  w.plots()->setAnglesInDegrees(true);
+  ASSERT_TRUE(waitInstant(w));
+  EXPECT_GT(w.stagedRowsAdopted(), adopted) << "the staged history was not used";
+  ASSERT_EQ(w.store().samples().size(), 12001u);
+
+  fresh.plots()->setAnglesInDegrees(true);
+  ASSERT_TRUE(fresh.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(fresh.model()
+                  ->editMany({{"duration", "120"}, {"mpc.Q_xy[0]", "60"}}, QStringLiteral("t"))
+                  .empty());
+  fresh.worker()->setStaging(false);
+  fresh.setInstant(true);
+  ASSERT_TRUE(waitInstant(fresh));
+  const auto got = tracePoints(w), expected = tracePoints(fresh);
+  ASSERT_EQ(got.size(), expected.size());
+  for (const auto& [name, pts] : expected) {
+    ASSERT_TRUE(got.count(name)) << name;
+    EXPECT_GT(pts.size(), 10) << name;
+    EXPECT_EQ(got.at(name), pts) << name;
+  }
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+namespace {
 bool waitTuning(TuningDialog* d, int timeout_ms = 60000) {
   return waitUntil([d] { return !d->isRunning(); }, timeout_ms);
 }

@@ -21,6 +21,7 @@
 #include <QToolBar>
 #include <QUrl>
 #include <nlohmann/json.hpp>
+#include <span>
 
 #include "handoff.h"
 #include "quadtrack/output.h"
@@ -59,6 +60,8 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   worker_->moveToThread(&thread_);
   connect(&thread_, &QThread::finished, worker_, &QObject::deleteLater);
   connect(worker_, &SimulationWorker::samplesReady, this, &MainWindow::onSamplesReady,
+          Qt::QueuedConnection);
+  connect(worker_, &SimulationWorker::stagedReady, this, &MainWindow::onStagedReady,
           Qt::QueuedConnection);
   thread_.setObjectName(QStringLiteral("simulation"));
   thread_.start();
@@ -689,6 +692,7 @@ void MainWindow::onScenarioReplaced() {
   const Scenario sc = model_.scenario();
   updateBounds(sc);
   store_.clear();
+  run_metrics_.reset();
   plots_->clear(sc);
   scene_->clear(sc);
   divergence_marked_ = false;
@@ -725,6 +729,7 @@ void MainWindow::onValueChanged(const QString& path) {
   if (!started_) {
     // Not started yet: the run simply starts from the new description.
     store_.clear();
+    run_metrics_.reset();
     plots_->clear(sc);
     scene_->clear(sc);
     toWorker([w = worker_, sc] { w->load(sc); });
@@ -804,7 +809,11 @@ void MainWindow::refreshComparison() {
   current.color = palette().color(QPalette::WindowText);
   if (have) {
     current.scenario = *status_.current;
-    current.summary = summarizeSamples(*status_.scenario, store_.samples());
+    // Accumulated as the store grew (a staged what-if run) or summarised now: the same sums.
+    const bool accumulated =
+        run_metrics_ && run_metrics_->count() == static_cast<long>(store_.samples().size());
+    current.summary = accumulated ? run_metrics_->summary()
+                                  : summarizeSamples(*status_.scenario, store_.samples());
   }
   current.rotor_hits = status_.rotor_clamp_count;
   compare_->show(have ? &current : nullptr, pinned_);
@@ -908,11 +917,29 @@ void MainWindow::onSamplesReady() {
   if (!repaint_.isActive()) repaint_.start();
 }
 
+void MainWindow::onStagedReady() {
+  worker_->takeStaged(staged_take_);
+  if (staged_take_.generation < 0 || staged_take_.rows.empty()) return;  // none being flown
+  if (staged_take_.generation != staged_gen_) {
+    // The first rows of another what-if run: what was staged of an earlier one goes.
+    staged_gen_ = staged_take_.generation;
+    staged_store_.clear();
+    staged_metrics_.emplace(*staged_take_.scenario);
+    plots_->stageBegin();
+  }
+  for (const Sample& s : staged_take_.rows) {
+    staged_store_.append(s);
+    staged_metrics_->add(s);
+  }
+  plots_->stageAppend(staged_take_.rows);
+}
+
 void MainWindow::repaintNow() {
   std::vector<Sample> batch;
   std::vector<MpcPrediction> preds;
   worker_->take(batch, status_, preds);
   bool new_run = false;
+  std::size_t first_row = 0;  // rows of the batch already stored and decimated (staged)
   if (status_.run_id != shown_run_id_ && status_.scenario) {
     new_run = true;
     predictions_.clear();
@@ -920,8 +947,26 @@ void MainWindow::repaintNow() {
     // run's own description (the editor may already hold a newer one).
     shown_run_id_ = status_.run_id;
     const Scenario& sc = *status_.scenario;
-    store_.clear();
+    // A what-if run arrives whole; what was staged of it while it was flown is a prefix of
+    // its batch (checked by the last staged row's time), and only the rest is fed below.
+    const std::vector<Sample>& staged = staged_store_.samples();
+    const bool use_staged = status_.instant_generation >= 0 &&
+                            status_.instant_generation == staged_gen_ && !staged.empty() &&
+                            staged_store_.fullResolution() && staged.size() <= batch.size() &&
+                            staged.back().t == batch[staged.size() - 1].t;
     plots_->clear(sc);
+    run_metrics_.reset();
+    if (use_staged) {
+      std::swap(store_, staged_store_);
+      run_metrics_ = std::move(staged_metrics_);
+      first_row = store_.samples().size();
+      staged_rows_adopted_ += static_cast<long>(first_row);
+      if (!plots_->adoptStaged()) plots_->append(store_.samples());  // the arrangement changed
+    }
+    staged_store_.clear();
+    staged_metrics_.reset();
+    staged_gen_ = -1;
+    if (!use_staged) store_.clear();
     scene_->clear(sc);
     divergence_marked_ = false;
     comparison_fresh_ = false;
@@ -937,9 +982,12 @@ void MainWindow::repaintNow() {
     shown_instant_gen_ = status_.instant_generation;
     if (new_run) ++instant_runs_drawn_;
   }
-  for (const Sample& s : batch)
+  const std::span<const Sample> rest = std::span<const Sample>(batch).subspan(first_row);
+  for (const Sample& s : rest) {
     store_.append(s);
-  plots_->append(batch);
+    if (run_metrics_) run_metrics_->add(s);
+  }
+  plots_->append(rest);
   scene_->append(batch);
   const bool new_predictions = !preds.empty();
   predictions_.insert(predictions_.end(), std::make_move_iterator(preds.begin()),

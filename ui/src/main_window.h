@@ -14,6 +14,7 @@
 #include <QThread>
 #include <QTimer>
 #include <functional>
+#include <optional>
 
 #include "analysis_panel.h"
 #include "compare_panel.h"
@@ -21,6 +22,7 @@
 #include "montecarlo_dialog.h"
 #include "panels.h"
 #include "plot_panel.h"
+#include "quadtrack/metrics.h"
 #include "quadtrack/run_history.h"
 #include "scenario_model.h"
 #include "scene_view.h"
@@ -67,6 +69,11 @@ class MainWindow : public QMainWindow {
   long instantShown() const { return shown_instant_gen_; }
   /// What-if runs drawn since the window opened, superseded ones included (for tests).
   long instantRunsDrawn() const { return instant_runs_drawn_; }
+  /// Rows of what-if runs that were stored and decimated while their run was flown (staged)
+  /// rather than at the hand-over, since the window opened (for tests and the bench).
+  long stagedRowsAdopted() const { return staged_rows_adopted_; }
+  /// Rows of the what-if run being flown that are stored and decimated so far (for tests).
+  std::size_t stagedRows() const { return staged_store_.samples().size(); }
   SimulationWorker* worker() { return worker_; }
   // Compare runs.
   /// Pins the current run (its samples, scenario and metrics) with a name and a colour.
@@ -207,6 +214,9 @@ class MainWindow : public QMainWindow {
   void updateBounds(const Scenario& sc);
   void onValueChanged(const QString& path);
   void onSamplesReady();
+  /// Stores and decimates the rows of the what-if run being flown (SimulationWorker::
+  /// takeStaged()) in staged_store_ and the plots' staging, on this otherwise idle thread.
+  void onStagedReady();
   void updateTitle();
   void updateStatusBar();
   void addRecent(const QString& path);
@@ -228,6 +238,15 @@ class MainWindow : public QMainWindow {
   long instant_gen_ = 0;
   long shown_instant_gen_ = -1;
   long instant_runs_drawn_ = 0;
+  // The what-if run being flown, as far as its rows have come (onStagedReady()).
+  StagedRows staged_take_;
+  SampleStore staged_store_;
+  std::optional<MetricsAccumulator> staged_metrics_;
+  long staged_gen_ = -1;
+  // The metrics of every row of store_ when they were accumulated as it grew (a what-if run
+  // that was staged): the comparison table reads them instead of summarising the store anew.
+  std::optional<MetricsAccumulator> run_metrics_;
+  long staged_rows_adopted_ = 0;
   long shown_run_id_ = -1;
   void requestInstantRun();
   /// Shows the run of the current values at once (after a sweep point or a tuning result is

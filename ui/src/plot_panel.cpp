@@ -405,6 +405,7 @@ void PlotPanel::rebuild() {
   xaxes_.clear();
   yaxes_.clear();
   signals_.clear();
+  staged_valid_ = false;  // its decimators were of the signals that go here
   markers_.clear();
   overlay_series_.clear();
   bound_series_.clear();
@@ -861,10 +862,35 @@ void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
   redraw();
 }
 
-void PlotPanel::append(const std::vector<Sample>& batch) {
+void PlotPanel::append(std::span<const Sample> batch) {
   for (Signal& s : signals_)
     for (const Sample& smp : batch)
       s.dec.append(smp.t, valueOf(s, smp));
+}
+
+void PlotPanel::stageBegin() {
+  // Emptied, not replaced: their buckets keep their memory from run to run (adoptStaged()
+  // swaps them with the shown ones), as the shown decimators do in clear().
+  staged_.resize(signals_.size());
+  for (MinMaxDecimator& d : staged_)
+    d.clear();
+  staged_valid_ = true;
+}
+
+void PlotPanel::stageAppend(std::span<const Sample> rows) {
+  if (!staged_valid_) return;
+  for (std::size_t i = 0; i < signals_.size(); ++i)
+    for (const Sample& smp : rows)
+      staged_[i].append(smp.t, valueOf(signals_[i], smp));
+}
+
+bool PlotPanel::adoptStaged() {
+  const bool ok = staged_valid_ && staged_.size() == signals_.size();
+  if (ok)
+    for (std::size_t i = 0; i < signals_.size(); ++i)
+      std::swap(signals_[i].dec, staged_[i]);
+  staged_valid_ = false;
+  return ok;
 }
 
 void PlotPanel::redraw() {

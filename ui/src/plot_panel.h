@@ -19,6 +19,7 @@
 #include <cmath>
 #include <functional>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "plot_trace.h"
@@ -124,9 +125,19 @@ class PlotPanel : public QWidget {
   /// Starts a new run: clears the series, sets the time axis to [0, duration].
   void clear(const Scenario& scenario);
   /// Feeds new samples to the decimators (cheap; no chart work).
-  void append(const std::vector<Sample>& batch);
+  void append(std::span<const Sample> batch);
   /// Pushes decimated copies into the series and updates the ranges.
   void redraw();
+
+  /// Staging: the rows of a run that is not shown yet (a what-if run being flown) are fed to
+  /// a second set of decimators, so that showing the run later costs only its last rows.
+  /// stageBegin() empties them; stageAppend() feeds them (nothing is drawn).
+  void stageBegin();
+  void stageAppend(std::span<const Sample> rows);
+  /// After clear(): the staged decimators become the shown ones, as if every staged row had
+  /// been append()ed. False (and nothing adopted) when the arrangement or the angle unit
+  /// changed since stageBegin(): the caller then append()s the rows itself.
+  bool adoptStaged();
   /// Vertical marker and legend entry at the divergence time.
   void markDivergence(double t, const QString& reason);
   /// Freeze the axes (no auto-range).
@@ -233,6 +244,8 @@ class PlotPanel : public QWidget {
   std::vector<PlotView*> views_;
   std::vector<QValueAxis*> xaxes_, yaxes_;
   std::vector<Signal> signals_;
+  std::vector<MinMaxDecimator> staged_;  // per signal, in signals_' order (stageBegin())
+  bool staged_valid_ = false;
   std::vector<QLineSeries*> markers_;
   QString diverged_name_, diverged_reason_;
   double cursor_t_ = std::nan("");

@@ -39,9 +39,20 @@ void SimulationWorker::take(std::vector<Sample>& out, WorkerStatus& status,
   signal_pending_ = false;
 }
 
-void SimulationWorker::beginRun(std::unique_ptr<Simulation> sim, long instant_generation) {
+void SimulationWorker::takeStaged(StagedRows& out) {
+  out.rows.clear();
+  std::lock_guard<std::mutex> lock(mutex_);
+  out.generation = staged_.generation;
+  out.rows.swap(staged_.rows);
+  out.scenario = staged_.scenario;
+  staged_signal_pending_ = false;
+}
+
+void SimulationWorker::beginRun(std::unique_ptr<Simulation> sim, long instant_generation,
+                                std::shared_ptr<const Scenario> description) {
   sim_ = std::move(sim);
-  run_scenario_ = std::make_shared<const Scenario>(sim_->initialScenario());
+  run_scenario_ = description ? std::move(description)
+                              : std::make_shared<const Scenario>(sim_->initialScenario());
   run_current_ = run_scenario_;
   run_changes_ = 0;
   ++run_id_;
@@ -78,10 +89,38 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
   rows.reserve(sim->log().capacity());
   std::vector<MpcPrediction> predictions;
   const double duration = sim->scenario().duration_s;
+  // Copies of the rows go to the window while the run is flown (StagedRows); a run too long
+  // for the window's full-resolution history is not staged (the history would thin it).
+  const bool stage = staging_.load() && sim->log().capacity() <= SampleStore::kDefaultCap;
+  auto description = std::make_shared<const Scenario>(sim->initialScenario());
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    staged_.generation = stage ? generation : -1;
+    staged_.rows.clear();
+    staged_.scenario = stage ? description : nullptr;
+  }
+  auto endStaging = [&] {
+    std::lock_guard<std::mutex> lock(mutex_);
+    staged_.generation = -1;
+    staged_.rows.clear();
+    staged_.scenario = nullptr;
+  };
   while (sim->status() == RunStatus::kRunning) {
     sim->advance(2000);  // ~1 ms of work between checks for a newer request
+    const std::size_t before = rows.size();
     sim->takeLog(rows);
     sim->takePredictions(predictions);
+    if (stage && rows.size() > before) {
+      bool notify = false;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        staged_.rows.insert(staged_.rows.end(), rows.begin() + static_cast<long>(before),
+                            rows.end());
+        notify = !staged_signal_pending_;
+        staged_signal_pending_ = true;
+      }
+      if (notify) emit stagedReady();
+    }
     if (generation != latest_generation_.load() && sim->status() == RunStatus::kRunning) {
       // Superseded: finish it if little is left (the time so far, scaled by what remains).
       const double done = std::clamp(sim->time() / duration, 1e-9, 1.0);
@@ -89,14 +128,17 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
       if (!(left_ms <= finish_superseded_ms_.load())) {
         ++abandoned_;
         running_generation_.store(-1);
+        endStaging();
         return;
       }
     }
   }
   running_generation_.store(-1);
-  beginRun(std::move(sim), generation);
+  endStaging();
+  beginRun(std::move(sim), generation, std::move(description));
   {
-    // The rows and the run they belong to are published together (publish() below).
+    // The rows and the run they belong to are published together (publish() below): every
+    // row, whatever the window took of them early.
     std::lock_guard<std::mutex> lock(mutex_);
     buffer_.swap(rows);
     pred_buffer_.swap(predictions);

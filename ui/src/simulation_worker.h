@@ -42,6 +42,17 @@ struct WorkerStatus {
   long changes_applied = 0;  ///< live edits and events applied so far
 };
 
+/// The rows of a what-if run while it is being flown (SimulationWorker::takeStaged()): the
+/// window's thread is idle then, so it decimates and stores them before the run is handed
+/// over, and only the rest is left for the hand-over. The hand-over's batch still carries
+/// every row of the run: the staged rows are a prefix of it that the window may skip.
+struct StagedRows {
+  long generation = -1;  ///< the what-if request the rows belong to (-1: none being flown)
+  std::vector<Sample> rows;
+  /// The description of the run they belong to (its WorkerStatus::scenario at the hand-over).
+  std::shared_ptr<const Scenario> scenario;
+};
+
 class SimulationWorker : public QObject {
   Q_OBJECT
  public:
@@ -55,6 +66,13 @@ class SimulationWorker : public QObject {
   /// (every run of the window keeps them: the Analysis dock and the prediction lines read them).
   void take(std::vector<Sample>& out, WorkerStatus& status,
             std::vector<MpcPrediction>& predictions);
+
+  /// Called from the UI thread: copies of the rows of the what-if run being flown that were
+  /// produced since the last call, in order (their generation -1 and no rows when no what-if
+  /// run is being flown). Cheap: swaps a vector under the lock.
+  void takeStaged(StagedRows& out);
+  /// Turns the early copies off or on (for tests and the bench; on by default). Thread-safe.
+  void setStaging(bool on) { staging_.store(on); }
 
   /// Pacing value for "as fast as possible".
   static constexpr double kAsFastAsPossible = 0;
@@ -98,6 +116,8 @@ class SimulationWorker : public QObject {
  signals:
   /// Emitted once per batch when the buffer goes from empty to non-empty.
   void samplesReady();
+  /// Rows of the what-if run being flown are waiting in takeStaged() (once until taken).
+  void stagedReady();
   /// Finished, diverged, paused or started.
   void stateChanged();
 
@@ -105,7 +125,8 @@ class SimulationWorker : public QObject {
   void chunk();
   void publish(bool state_changed);
   /// A new run: its id and its description, published with its first batch.
-  void beginRun(std::unique_ptr<Simulation> sim, long instant_generation);
+  void beginRun(std::unique_ptr<Simulation> sim, long instant_generation,
+                std::shared_ptr<const Scenario> description = nullptr);
 
   std::unique_ptr<Simulation> sim_;
   std::shared_ptr<const Scenario> run_scenario_, run_current_;
@@ -132,6 +153,10 @@ class SimulationWorker : public QObject {
   std::vector<MpcPrediction> pred_buffer_;
   WorkerStatus status_;
   bool signal_pending_ = false;
+  // The what-if run being flown: copies of its rows for takeStaged().
+  std::atomic<bool> staging_{true};
+  StagedRows staged_;
+  bool staged_signal_pending_ = false;
 };
 
 }  // namespace quadtrack::ui
