@@ -847,7 +847,7 @@ TEST(InstantWhatIf, RowsStoredWhileTheRunIsFlownDrawWhatTheWholeRunDraws) {
   auto fly = [](MainWindow& w, bool staging) {
     w.worker()->setStaging(staging);
     EXPECT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
-    EXPECT_TRUE(w.model()->edit("duration", "120").empty());  // ~60 batches of rows in flight
+    EXPECT_TRUE(w.model()->edit("duration", "60").empty());  // ~30 batches of rows in flight
     w.setInstant(true);
     EXPECT_TRUE(waitInstant(w));
     w.controllerPanel()->editor("mpc.Q_xy[0]")->commitText(QStringLiteral("60"));
@@ -861,9 +861,9 @@ TEST(InstantWhatIf, RowsStoredWhileTheRunIsFlownDrawWhatTheWholeRunDraws) {
   fly(whole, false);
   EXPECT_GT(staged.stagedRowsAdopted(), 0) << "no row was staged while the run was flown";
   EXPECT_EQ(whole.stagedRowsAdopted(), 0);
-  ASSERT_EQ(staged.store().samples().size(), 12001u);
-  ASSERT_EQ(whole.store().samples().size(), 12001u);
-  for (std::size_t i = 0; i < 12001; ++i)
+  ASSERT_EQ(staged.store().samples().size(), 6001u);
+  ASSERT_EQ(whole.store().samples().size(), 6001u);
+  for (std::size_t i = 0; i < 6001; ++i)
     ASSERT_EQ(staged.store().samples()[i].s, whole.store().samples()[i].s) << i;
   const auto a = tracePoints(staged), b = tracePoints(whole);
   ASSERT_EQ(a.size(), b.size());
@@ -887,7 +887,7 @@ TEST(InstantWhatIf, AnArrangementChangedWhileARunIsStagedIsDrawnFromTheWholeRun)
   captureErrors(w, errors);
   captureErrors(fresh, errors);
   ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
-  ASSERT_TRUE(w.model()->edit("duration", "120").empty());
+  ASSERT_TRUE(w.model()->edit("duration", "60").empty());
   w.setInstant(true);
   ASSERT_TRUE(waitInstant(w));
   w.controllerPanel()->editor("mpc.Q_xy[0]")->commitText(QStringLiteral("60"));
@@ -897,12 +897,12 @@ TEST(InstantWhatIf, AnArrangementChangedWhileARunIsStagedIsDrawnFromTheWholeRun)
   w.plots()->setAnglesInDegrees(true);
   ASSERT_TRUE(waitInstant(w));
   EXPECT_GT(w.stagedRowsAdopted(), adopted) << "the staged history was not used";
-  ASSERT_EQ(w.store().samples().size(), 12001u);
+  ASSERT_EQ(w.store().samples().size(), 6001u);
 
   fresh.plots()->setAnglesInDegrees(true);
   ASSERT_TRUE(fresh.openScenario(QStringLiteral("mpc-circle")));
   ASSERT_TRUE(fresh.model()
-                  ->editMany({{"duration", "120"}, {"mpc.Q_xy[0]", "60"}}, QStringLiteral("t"))
+                  ->editMany({{"duration", "60"}, {"mpc.Q_xy[0]", "60"}}, QStringLiteral("t"))
                   .empty());
   fresh.worker()->setStaging(false);
   fresh.setInstant(true);

@@ -123,6 +123,10 @@ LineGeometry::LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool 
 }
 
 void LineGeometry::setPoints(const std::vector<QVector3D>& pts) {
+  // The same line again (the reference after a what-if of a gain): nothing to upload.
+  if (uniform_ && pts == pts_ && !pts.empty()) return;
+  pts_ = pts;
+  uniform_ = true;
   QByteArray data(static_cast<qsizetype>(pts.size() * 3 * sizeof(float)), Qt::Uninitialized);
   auto* f = reinterpret_cast<float*>(data.data());
   for (const QVector3D& p : pts) {
@@ -151,6 +155,7 @@ void LineGeometry::setPoints(const std::vector<QVector3D>& pts, const std::vecto
   setPoints(pts);
   if (rgb.size() != pts.size()) return;
   rgb_ = rgb;
+  uniform_ = false;
   QByteArray colors(static_cast<qsizetype>(rgb.size() * 3 * sizeof(float)), Qt::Uninitialized);
   auto* c = reinterpret_cast<float*>(colors.data());
   for (const QVector3D& v : rgb) {
@@ -175,6 +180,7 @@ void LineGeometry::drawOnTop() {
 
 void LineGeometry::setColor(const QColor& color) {
   color_ = color;
+  uniform_ = true;
   const int n = vertexCount();
   QByteArray colors(static_cast<qsizetype>(n) * 3 * static_cast<qsizetype>(sizeof(float)),
                     Qt::Uninitialized);

@@ -58,6 +58,8 @@ class LineGeometry {
   Qt3DCore::QAttribute* color_attribute_;
   QColor color_;
   std::vector<QVector3D> rgb_;
+  std::vector<QVector3D> pts_;  // as uploaded
+  bool uniform_ = true;         // every vertex in color_
   Qt3DRender::QGeometryRenderer* renderer_;
   Qt3DRender::QMaterial* material_;
   bool on_top_ = false;
