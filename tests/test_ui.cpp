@@ -1960,6 +1960,38 @@ TEST(DesktopWorld, ConstraintBoundsAreDrawnOnThePlotsTheyBound) {
 // The Analysis dock (docs/model.md §15): the description's loops, recomputed as a gain changes;
 // the run's MPC samples in the Solver tab; the E-SSPC's predicted horizon in the plots and the
 // 3D view, following the replay cursor.
+TEST(DesktopAnalysis, AShortDockShowsTheLoopTableAsATabAndKeepsThePageChosen) {
+  // At 1280 x 720 the dock has ~220 px: the table above the charts left no room for them, so
+  // a short dock shows the table as a first tab, "Loops"; a tall one shows it above the tabs.
+  AnalysisPanel a;
+  a.setScenario(*preset("mpc-circle"));
+  auto titles = [&] {
+    QStringList t;
+    for (int i = 0; i < a.tabs()->count(); ++i)
+      t << a.tabs()->tabText(i);
+    return t;
+  };
+  a.resize(400, 900);
+  a.show();
+  QTest::qWait(50);
+  EXPECT_FALSE(a.compactLayout());
+  EXPECT_EQ(titles(), (utf8List({"Poles", "Bode", "Solver"})));
+  a.tabs()->setCurrentIndex(1);  // Bode
+  a.resize(400, 220);
+  QTest::qWait(50);
+  EXPECT_TRUE(a.compactLayout());
+  EXPECT_EQ(titles(), (utf8List({"Loops", "Poles", "Bode", "Solver"})));
+  EXPECT_EQ(a.tabs()->tabText(a.tabs()->currentIndex()), QStringLiteral("Bode"));
+  EXPECT_TRUE(a.tableText().contains(QStringLiteral("attitude.roll")));
+  a.tabs()->setCurrentIndex(0);  // the table
+  EXPECT_TRUE(a.findChild<QLabel*>(QStringLiteral("analysisTable"))->isVisible());
+  a.resize(400, 900);
+  QTest::qWait(50);
+  EXPECT_FALSE(a.compactLayout());
+  EXPECT_EQ(titles(), (utf8List({"Poles", "Bode", "Solver"})));
+  EXPECT_TRUE(a.findChild<QLabel*>(QStringLiteral("analysisTable"))->isVisible());
+}
+
 TEST(DesktopAnalysis, TheDockFollowsTheGainsAndTheRun) {
   MainWindow w;
   Captured errors;
@@ -2002,6 +2034,7 @@ TEST(DesktopAnalysis, TheDockFollowsTheGainsAndTheRun) {
   ASSERT_EQ(preds.size(), 100u);  // 10 s at mpc.dt = 0.1 s
   ASSERT_EQ(w.shownPrediction(), &preds.back());
   EXPECT_EQ(a->histogramSamples(), 100);
+  EXPECT_FALSE(a->timelineShown()) << "an unconstrained run has no binding rows to show";
   EXPECT_GT(w.plots()->predictionSeries(0).size(), 0u);  // the position plot
   EXPECT_EQ(w.scene()->predictionPoints(), 19);          // hp + 1
   ASSERT_TRUE(w.setReplayTime(5.0));
@@ -2015,6 +2048,12 @@ TEST(DesktopAnalysis, TheDockFollowsTheGainsAndTheRun) {
   EXPECT_EQ(w.scene()->predictionPoints(), 0);
   w.setPredictionShown(true);
   EXPECT_EQ(w.scene()->predictionPoints(), 19);
+  // With constraints the Solver tab adds the timeline of the binding rows.
+  ASSERT_TRUE(w.model()->edit("mpc.constraints.enabled", "true").empty());
+  w.resetRun();
+  ASSERT_TRUE(runToEnd(w));
+  EXPECT_EQ(a->histogramSamples(), 100);
+  EXPECT_TRUE(a->timelineShown());
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
 

@@ -7,6 +7,7 @@
 #include <QPen>
 #include <QScrollArea>
 #include <QSettings>
+#include <QSignalBlocker>
 #include <QVBoxLayout>
 #include <algorithm>
 #include <cmath>
@@ -73,13 +74,16 @@ AnalysisPanel::AnalysisPanel(QWidget* parent) : QWidget(parent) {
   auto* outer = new QVBoxLayout(this);
   outer->setContentsMargins(0, 0, 0, 0);
   auto* scroll = new QScrollArea(this);
+  scroll_ = scroll;
   scroll->setWidgetResizable(true);
   scroll->setFrameShape(QFrame::NoFrame);
   outer->addWidget(scroll);
   auto* content = new QWidget(scroll);
-  content->setMinimumSize(300, 460);
+  content_ = content;
+  content->setMinimumSize(300, kRoomyHeight);
   scroll->setWidget(content);
   auto* layout = new QVBoxLayout(content);
+  layout_ = layout;
   layout->setContentsMargins(4, 4, 4, 4);
   message_ = new QLabel(this);
   message_->setWordWrap(true);
@@ -222,8 +226,12 @@ AnalysisPanel::AnalysisPanel(QWidget* parent) : QWidget(parent) {
   // The tab and the loop are remembered across sessions (View settings, like the plots).
   tabs_->setCurrentIndex(QSettings().value(QStringLiteral("analysis/tab"), 0).toInt());
   preferred_loop_ = QSettings().value(QStringLiteral("analysis/loop")).toString();
-  connect(tabs_, &QTabWidget::currentChanged, this,
-          [](int i) { QSettings().setValue(QStringLiteral("analysis/tab"), i); });
+  connect(tabs_, &QTabWidget::currentChanged, this, [this](int i) {
+    // Saved as the page among Poles, Bode, Solver (the compact layout's Loops tab is not one).
+    if (tabs_->widget(i) != table_)
+      QSettings().setValue(QStringLiteral("analysis/tab"), compact_ ? i - 1 : i);
+  });
+  scroll->viewport()->installEventFilter(this);
   connect(loop_, &QComboBox::currentIndexChanged, this, [this] {
     if (loop_->count() > 0) {
       preferred_loop_ = loop_->currentData().toString();
@@ -433,6 +441,7 @@ void AnalysisPanel::setRun(const std::vector<MpcPrediction>& samples, bool const
     active_xy_->clear();
     histogramChart()->setTitle(tr("MPC sample wall time (no MPC samples yet)"));
     solver_note_->setText(tr("Run an MPC scenario to see its solver here."));
+    timeline_view_->setVisible(false);
     return;
   }
   // Log bins, 10 per decade, over the range of the samples.
@@ -492,11 +501,42 @@ void AnalysisPanel::setRun(const std::vector<MpcPrediction>& samples, bool const
   long binding = 0;
   for (const MpcPrediction& s : samples)
     binding += s.active_rows[0] + s.active_rows[1] > 0;
+  // Without constraints nothing can bind: the histogram gets the whole page (a small dock at
+  // 1280 x 720 had both charts squeezed to unreadable strips, one of them always empty).
+  timeline_view_->setVisible(constrained);
   solver_note_->setText(
       constrained
           ? tr("%1 of %2 MPC samples had a binding constraint.").arg(binding).arg(samples.size())
           : tr("Constraints are off (Controller → mpc.constraints.enabled): the "
                "closed-form law, nothing binds."));
+}
+
+bool AnalysisPanel::eventFilter(QObject* watched, QEvent* e) {
+  if (e->type() == QEvent::Resize && watched == scroll_->viewport()) fitLayout();
+  return QWidget::eventFilter(watched, e);
+}
+
+void AnalysisPanel::fitLayout() {
+  // A short dock (1280 x 720, the dock under the editors: ~220 px) had room for the loop table
+  // only, the charts below it out of sight. There the table becomes the first tab, "Loops",
+  // and the charts get the dock's height; a tall dock shows the table above the charts.
+  const bool compact = scroll_->viewport()->height() < kRoomyHeight;
+  if (compact == compact_) return;
+  compact_ = compact;
+  QWidget* page = tabs_->currentWidget();
+  const QSignalBlocker block(tabs_);  // the page shown stays the one the user chose
+  if (compact) {
+    layout_->removeWidget(table_);
+    tabs_->insertTab(0, table_, tr("Loops"));
+    content_->setMinimumSize(300, kCompactHeight);
+  } else {
+    tabs_->removeTab(tabs_->indexOf(table_));
+    layout_->insertWidget(layout_->indexOf(message_) + 1, table_);
+    table_->show();
+    content_->setMinimumSize(300, kRoomyHeight);
+    if (page == table_) page = nullptr;
+  }
+  if (page) tabs_->setCurrentWidget(page);
 }
 
 void AnalysisPanel::setDark(bool dark) {

@@ -12,7 +12,9 @@
 #include <QLineSeries>
 #include <QLogValueAxis>
 #include <QScatterSeries>
+#include <QScrollArea>
 #include <QTabWidget>
+#include <QVBoxLayout>
 #include <QValueAxis>
 #include <QWidget>
 #include <optional>
@@ -46,16 +48,27 @@ class AnalysisPanel : public QWidget {
   QChart* phaseChart() { return phase_view_->chart(); }
   QChart* histogramChart() { return hist_view_->chart(); }
   QChart* timelineChart() { return timeline_view_->chart(); }
+  /// The binding-constraint timeline is shown (only for runs with constraints).
+  bool timelineShown() const { return !timeline_view_->isHidden(); }
   /// Points of the poles shown (for tests).
   int polesShown() const { return poles_ ? static_cast<int>(poles_->count()) : 0; }
   /// Samples in the histogram (for tests).
   long histogramSamples() const { return hist_samples_; }
   /// How many times the Solver tab was given a run (for tests).
   long runUpdates() const { return run_updates_; }
+  /// The loop table is a tab of its own ("Loops") because the dock is short.
+  bool compactLayout() const { return compact_; }
+  /// Below this height of the dock's content the layout is compact [px].
+  static constexpr int kRoomyHeight = 460;
+  static constexpr int kCompactHeight = 200;
+
+ protected:
+  bool eventFilter(QObject* watched, QEvent* e) override;
 
  private:
   void showLoop();
   void fillTable();
+  void fitLayout();
   QChartView* makeView(QChart* chart);
 
   std::optional<Analysis> analysis_;
@@ -71,6 +84,10 @@ class AnalysisPanel : public QWidget {
   QLineSeries* hist_ = nullptr;
   QLineSeries *active_z_ = nullptr, *active_xy_ = nullptr;
   QLabel* solver_note_;
+  QScrollArea* scroll_;
+  QWidget* content_;
+  QVBoxLayout* layout_;
+  bool compact_ = false;
   long hist_samples_ = 0;
   long run_updates_ = 0;
   QString preferred_loop_;  // the loop the user chose last (kept when the list is rebuilt)
