@@ -963,9 +963,15 @@ void MainWindow::repaintNow() {
       staged_rows_adopted_ += static_cast<long>(first_row);
       if (!plots_->adoptStaged()) plots_->append(store_.samples());  // the arrangement changed
     }
-    staged_store_.clear();
-    staged_metrics_.reset();
-    staged_gen_ = -1;
+    if (use_staged || staged_gen_ <= status_.instant_generation) {
+      // Done with (or older than this run: never to be shown). A newer what-if run's staging,
+      // begun before this repaint, stays. The store of the run shown before keeps its memory
+      // for the next staging, unless a much longer run sized it (a 1-hour history is ~80 MB).
+      if (staged_store_.capacity() > 2 * batch.size() + 16384) staged_store_ = SampleStore();
+      staged_store_.clear();
+      staged_metrics_.reset();
+      staged_gen_ = -1;
+    }
     if (!use_staged) store_.clear();
     scene_->clear(sc);
     divergence_marked_ = false;

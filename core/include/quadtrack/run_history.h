@@ -70,6 +70,8 @@ class SampleStore {
   std::size_t stride() const { return stride_; }
   bool fullResolution() const { return stride_ == 1; }
   std::size_t cap() const { return cap_; }
+  /// Samples the store has memory for (it keeps its memory across clear()).
+  std::size_t capacity() const { return samples_.capacity(); }
   /// Index of the sample nearest to time t (samples must be non-empty).
   std::size_t nearest(double t) const;
 
