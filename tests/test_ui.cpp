@@ -768,55 +768,6 @@ TEST(InstantWhatIf, ARunSupersededInFlightIsFinishedAndDrawnWhenLittleOfItIsLeft
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
 
-TEST(InstantWhatIf, EverySeriesShowsTheNewRunWhetherItChangedOrNot) {
-  // The plots keep a series whose points did not change (the references under a weight
-  // what-if) instead of replacing it. Every series must still show what a window that flew the
-  // final values from the start shows, point for point: after a weight change (the references
-  // stay, the flown signals move) and after a radius change (the references move too).
-  auto pointsByName = [](MainWindow& w) {
-    std::map<std::string, QList<QPointF>> out;
-    for (int c = 0; c < w.plots()->chartCount(); ++c)
-      for (PlotTrace* s : w.plots()->series(c))
-        out[std::to_string(c) + ":" + s->name().toStdString()] = s->points();
-    return out;
-  };
-  MainWindow w;
-  Captured errors;
-  captureErrors(w, errors);
-  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
-  w.setInstant(true);
-  ASSERT_TRUE(waitInstant(w));
-  const auto first = pointsByName(w);
-  w.controllerPanel()->editor("mpc.Q_xy[0]")->commitText(QStringLiteral("60"));
-  ASSERT_TRUE(waitInstant(w));
-  const auto weighted = pointsByName(w);
-  ASSERT_EQ(weighted.size(), first.size());
-  EXPECT_EQ(weighted.at("0:x ref"), first.at("0:x ref")) << "a weight does not move the reference";
-  EXPECT_NE(weighted.at("0:x"), first.at("0:x")) << "the flown x did not change";
-  w.scenarioPanel()->editor("reference.circle.radius")->commitText(QStringLiteral("5"));
-  ASSERT_TRUE(waitInstant(w));
-  const auto moved = pointsByName(w);
-  EXPECT_NE(moved.at("0:x ref"), weighted.at("0:x ref")) << "the new radius was not drawn";
-
-  MainWindow fresh;
-  captureErrors(fresh, errors);
-  ASSERT_TRUE(fresh.openScenario(QStringLiteral("mpc-circle")));
-  ASSERT_TRUE(
-      fresh.model()
-          ->editMany({{"mpc.Q_xy[0]", "60"}, {"reference.circle.radius", "5"}}, QStringLiteral("t"))
-          .empty());
-  fresh.setInstant(true);
-  ASSERT_TRUE(waitInstant(fresh));
-  const auto expected = pointsByName(fresh);
-  ASSERT_EQ(moved.size(), expected.size());
-  for (const auto& [name, pts] : expected) {
-    ASSERT_TRUE(moved.count(name)) << name;
-    EXPECT_GT(pts.size(), 10) << name;
-    EXPECT_EQ(moved.at(name), pts) << name;
-  }
-  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
-}
-
 namespace {
 /// Every trace's points, by chart and legend name.
 std::map<std::string, QList<QPointF>> tracePoints(MainWindow& w) {
@@ -839,6 +790,48 @@ std::vector<QStringList> tableText(MainWindow& w) {
   return out;
 }
 }  // namespace
+
+TEST(InstantWhatIf, EverySeriesShowsTheNewRunWhetherItChangedOrNot) {
+  // The plots keep a series whose points did not change (the references under a weight
+  // what-if) instead of replacing it. Every series must still show what a window that flew the
+  // final values from the start shows, point for point: after a weight change (the references
+  // stay, the flown signals move) and after a radius change (the references move too).
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setInstant(true);
+  ASSERT_TRUE(waitInstant(w));
+  const auto first = tracePoints(w);
+  w.controllerPanel()->editor("mpc.Q_xy[0]")->commitText(QStringLiteral("60"));
+  ASSERT_TRUE(waitInstant(w));
+  const auto weighted = tracePoints(w);
+  ASSERT_EQ(weighted.size(), first.size());
+  EXPECT_EQ(weighted.at("0:x ref"), first.at("0:x ref")) << "a weight does not move the reference";
+  EXPECT_NE(weighted.at("0:x"), first.at("0:x")) << "the flown x did not change";
+  w.scenarioPanel()->editor("reference.circle.radius")->commitText(QStringLiteral("5"));
+  ASSERT_TRUE(waitInstant(w));
+  const auto moved = tracePoints(w);
+  EXPECT_NE(moved.at("0:x ref"), weighted.at("0:x ref")) << "the new radius was not drawn";
+
+  MainWindow fresh;
+  captureErrors(fresh, errors);
+  ASSERT_TRUE(fresh.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(
+      fresh.model()
+          ->editMany({{"mpc.Q_xy[0]", "60"}, {"reference.circle.radius", "5"}}, QStringLiteral("t"))
+          .empty());
+  fresh.setInstant(true);
+  ASSERT_TRUE(waitInstant(fresh));
+  const auto expected = tracePoints(fresh);
+  ASSERT_EQ(moved.size(), expected.size());
+  for (const auto& [name, pts] : expected) {
+    ASSERT_TRUE(moved.count(name)) << name;
+    EXPECT_GT(pts.size(), 10) << name;
+    EXPECT_EQ(moved.at(name), pts) << name;
+  }
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
 
 TEST(InstantWhatIf, RowsStoredWhileTheRunIsFlownDrawWhatTheWholeRunDraws) {
   // The window stores and decimates a what-if run's rows while the worker flies it (staging)
