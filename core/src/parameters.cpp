@@ -17,23 +17,28 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kPi = std::numbers::pi;
 using S = Scenario;
 
+// Compile time: the registry is built once, at the first lookup, so its code is kept out of line
+// ([[gnu::noinline]] on Decl's members, the entry makers and the sections below) and its strings
+// are passed as views. Inlined into one function of ~120 entries it took clang 134 s to compile
+// with the fuzzer's instrumentation (CI's fuzz stage) and GCC 37 s at -O3; now 68 s and 32 s.
+
 /// Fluent declaration of one entry; the accessor is a generic lambda returning a reference to
 /// the member, so that one lambda serves both the const reader and the writer.
 class Decl {
  public:
-  explicit Decl(ParamSpec p) : p_(std::move(p)) {}
-  Decl& unit(std::string u) {
-    p_.unit = std::move(u);
+  [[gnu::noinline]] explicit Decl(ParamSpec p) : p_(std::move(p)) {}
+  [[gnu::noinline]] Decl& unit(std::string_view u) {
+    p_.unit = u;
     return *this;
   }
   /// Closed range [lo, hi].
-  Decl& range(double lo, double hi) {
+  [[gnu::noinline]] Decl& range(double lo, double hi) {
     p_.min = lo;
     p_.max = hi;
     return *this;
   }
   /// Finite and > 0.
-  Decl& positive() {
+  [[gnu::noinline]] Decl& positive() {
     p_.min = 0;
     p_.min_open = true;
     p_.max = kInf;
@@ -41,76 +46,77 @@ class Decl {
     return *this;
   }
   /// Finite and >= 0.
-  Decl& nonNegative() {
+  [[gnu::noinline]] Decl& nonNegative() {
     p_.min = 0;
     p_.max = kInf;
     p_.max_open = true;
     return *this;
   }
   /// Any finite number.
-  Decl& finite() {
+  [[gnu::noinline]] Decl& finite() {
     p_.min = -kInf;
     p_.max = kInf;
     p_.min_open = p_.max_open = true;
     return *this;
   }
-  Decl& openBelow() {
+  [[gnu::noinline]] Decl& openBelow() {
     p_.min_open = true;
     return *this;
   }
-  Decl& openAbove() {
+  [[gnu::noinline]] Decl& openAbove() {
     p_.max_open = true;
     return *this;
   }
-  Decl& noneAllowed() {
+  [[gnu::noinline]] Decl& noneAllowed() {
     p_.none_allowed = true;
     return *this;
   }
-  Decl& autoAllowed() {
+  [[gnu::noinline]] Decl& autoAllowed() {
     p_.auto_allowed = true;
     return *this;
   }
-  Decl& slider(double lo, double hi, bool log = false) {
+  [[gnu::noinline]] Decl& slider(double lo, double hi, bool log = false) {
     p_.slider_min = lo;
     p_.slider_max = hi;
     p_.log_scale = log;
     return *this;
   }
-  Decl& tunable() {
+  [[gnu::noinline]] Decl& tunable() {
     p_.tunable = true;
     return *this;
   }
-  Decl& update(UpdateClass u) {
+  [[gnu::noinline]] Decl& update(UpdateClass u) {
     p_.update = u;
     return *this;
   }
-  Decl& label(std::string l, std::vector<std::string> elements = {}) {
-    p_.label = std::move(l);
-    p_.elements = std::move(elements);
+  [[gnu::noinline]] Decl& label(std::string_view l, const std::vector<std::string>& elements = {}) {
+    p_.label = l;
+    p_.elements = elements;
     return *this;
   }
-  Decl& help(std::string h) {
-    p_.help = std::move(h);
+  [[gnu::noinline]] Decl& help(std::string_view h) {
+    p_.help = h;
     return *this;
   }
-  Decl& required() {
+  [[gnu::noinline]] Decl& required() {
     p_.required = true;
     return *this;
   }
-  Decl& inputOnly() {
+  [[gnu::noinline]] Decl& inputOnly() {
     p_.written = false;
     return *this;
   }
-  ParamSpec take() { return std::move(p_); }
+  [[gnu::noinline]] ~Decl() {}
+  [[gnu::noinline]] ParamSpec take() { return std::move(p_); }
 
  private:
   ParamSpec p_;
 };
 
 template <class Acc>
-Decl real(std::string path, Acc acc) {
+[[gnu::noinline]] Decl real(std::string_view path, Acc acc) {
   ParamSpec p;
-  p.path = std::move(path);
+  p.path = path;
   p.kind = ParamKind::kReal;
   using T = std::remove_cvref_t<decltype(acc(std::declval<S&>()))>;
   if constexpr (std::is_same_v<T, double>) {
@@ -126,9 +132,9 @@ Decl real(std::string path, Acc acc) {
 }
 
 template <class Acc>
-Decl integer(std::string path, Acc acc) {
+[[gnu::noinline]] Decl integer(std::string_view path, Acc acc) {
   ParamSpec p;
-  p.path = std::move(path);
+  p.path = path;
   p.kind = ParamKind::kInteger;
   p.get_number = [acc](const S& s, int) { return static_cast<double>(acc(s)); };
   p.set_number = [acc](S& s, int, double v) { acc(s) = static_cast<int>(std::lround(v)); };
@@ -136,9 +142,10 @@ Decl integer(std::string path, Acc acc) {
 }
 
 template <class E, class Acc>
-Decl choice(std::string path, Acc acc, std::vector<std::pair<std::string, E>> options) {
+[[gnu::noinline]] Decl choice(std::string_view path, Acc acc,
+                              std::vector<std::pair<std::string, E>> options) {
   ParamSpec p;
-  p.path = std::move(path);
+  p.path = path;
   p.kind = ParamKind::kChoice;
   for (const auto& o : options)
     p.choices.push_back(o.first);
@@ -155,9 +162,9 @@ Decl choice(std::string path, Acc acc, std::vector<std::pair<std::string, E>> op
 }
 
 template <class Acc>
-Decl text(std::string path, Acc acc) {
+[[gnu::noinline]] Decl text(std::string_view path, Acc acc) {
   ParamSpec p;
-  p.path = std::move(path);
+  p.path = path;
   p.kind = ParamKind::kText;
   p.get_text = [acc](const S& s) { return acc(s); };
   p.set_text = [acc](S& s, const std::string& v) { acc(s) = v; };
@@ -229,13 +236,24 @@ void pidLoop(std::vector<ParamSpec>& out, const std::string& prefix, const std::
           .take());
 }
 
-std::vector<ParamSpec> buildRegistry() {
-  using U = UpdateClass;
-  std::vector<ParamSpec> r;
-  auto add = [&r](Decl d) { r.push_back(d.take()); };
+/// The registry under construction, declared in sections of one function each (code generation
+/// grows faster than linearly with a function's size).
+struct Builder {
+  std::vector<ParamSpec> r;      ///< the entries, in the order they are listed
+  std::vector<ParamSpec> plant;  ///< the model-mismatch twins, listed after the sensors
   const std::vector<std::string> xyz = {"x", "y", "z"}, euler = {"φ", "θ", "ψ"},
                                  rotors = {"Ω1", "Ω2", "Ω3", "Ω4"};
+};
 
+[[gnu::noinline]] void push(std::vector<ParamSpec>& r, Decl& d) {
+  r.push_back(d.take());
+}
+
+/// The run: name, controller, duration and the log's spacing.
+[[gnu::noinline]] void declareRun(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
   add(text(
           "name", [](auto& s) -> auto& { return s.name; })
           .label("Name"));
@@ -279,11 +297,18 @@ std::vector<ParamSpec> buildRegistry() {
           .update(U::kNeedsReset)
           .label("Metric interval")
           .help("Sampling of the metrics and of SSE (5.1); a multiple of the controller period."));
+}
 
+/// The vehicle (Table 5.1), its rotors and their model-mismatch twins.
+[[gnu::noinline]] void declareVehicle(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
+  const auto& xyz = b.xyz;
+  auto& plant = b.plant;
   // Vehicle (Table 5.1): the plant and every controller read it. Each numeric field also
   // gets its model-mismatch twin "plant.<key>" (declared here, listed after the sensors):
   // the simulated vehicle's value, "auto" = the same as vehicle.<key>.
-  std::vector<ParamSpec> plant;
   auto addVehicle = [&](const std::string& key, auto vacc, Decl d) {
     ParamSpec v = d.take();
     ParamSpec pl = v;
@@ -441,7 +466,13 @@ std::vector<ParamSpec> buildRegistry() {
                    .label("Drag D", xyz)
                    .help("Diagonal translational drag along x_B, y_B, z_B: F = −D (v − v_wind)."));
   }
+}
 
+/// The integrator (ode45-like by default).
+[[gnu::noinline]] void declareIntegrator(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
   // Integrator.
   add(choice(
           "integrator.method", [](auto& s) -> auto& { return s.integrator.method; },
@@ -479,7 +510,14 @@ std::vector<ParamSpec> buildRegistry() {
           .update(U::kRebuildIntegrator)
           .label("RK4 step")
           .help("Largest RK4 step; each controller interval is split evenly."));
+}
 
+/// The references (§5.3 and beyond).
+[[gnu::noinline]] void declareReference(Builder& b) {
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
+  const auto& xyz = b.xyz;
+  const auto& euler = b.euler;
   // Reference (§5.3): evaluated at every tick.
   add(choice(
           "reference.type", [](auto& s) -> auto& { return s.reference.type; },
@@ -648,7 +686,14 @@ std::vector<ParamSpec> buildRegistry() {
           .slider(-3.14, 3.14)
           .label("Yaw ψ_r")
           .help("The heading for reference.heading = fixed."));
+}
 
+/// Open loop (§5.1) and the PID set-point controller (§3).
+[[gnu::noinline]] void declareOpenLoopAndPid(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
+  const auto& rotors = b.rotors;
   // Open loop (§5.1).
   add(real(
           "open_loop.omega", [](auto& s) -> auto& { return s.open_loop.omega_radps; })
@@ -698,7 +743,13 @@ std::vector<ParamSpec> buildRegistry() {
       r, "pid.pitch", "pitch", [](auto& s) -> auto& { return s.pid.pitch; }, true);
   pidLoop(
       r, "pid.yaw", "yaw", [](auto& s) -> auto& { return s.pid.yaw; }, true);
+}
 
+/// The E-SSPC (§4.2), its constraints and the PD attitude loops it feeds.
+[[gnu::noinline]] void declareEsspc(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
   // E-SSPC (§4.2.1, §5.3).
   add(real(
           "mpc.dt", [](auto& s) -> auto& { return s.mpc.dt_s; })
@@ -857,7 +908,15 @@ std::vector<ParamSpec> buildRegistry() {
       r, "attitude.pitch", "pitch", [](auto& s) -> auto& { return s.attitude.pitch; }, false);
   pidLoop(
       r, "attitude.yaw", "yaw", [](auto& s) -> auto& { return s.attitude.yaw; }, false);
+}
 
+/// The nonlinear MPC.
+[[gnu::noinline]] void declareNmpc(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
+  const auto& xyz = b.xyz;
+  const auto& euler = b.euler;
   // Nonlinear MPC on the full model (docs/model.md §17).
   add(real(
           "nmpc.dt", [](auto& s) -> auto& { return s.nmpc.dt_s; })
@@ -992,7 +1051,16 @@ std::vector<ParamSpec> buildRegistry() {
           .help("A model file of quadtrack --learn: its residual acceleration is added to the "
                 "prediction model (docs/model.md §18); \"\" for none. A path relative to the "
                 "scenario file."));
+}
 
+/// Where the run starts and when it has diverged.
+[[gnu::noinline]] void declareInitialStateAndDivergence(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
+  const auto& xyz = b.xyz;
+  const auto& euler = b.euler;
+  const auto& rotors = b.rotors;
   // Initial state: where the run starts (only t = 0 reads it).
   add(real(
           "initial_state.position", [](auto& s) -> auto& { return s.initial_state.position_m; })
@@ -1050,7 +1118,14 @@ std::vector<ParamSpec> buildRegistry() {
           .slider(1, 1000, true)
           .label("Maximum distance")
           .help("MPC: from the reference; PID: |z − z_ref|; \"none\" for no limit."));
+}
 
+/// The environment (wind and gusts).
+[[gnu::noinline]] void declareEnvironment(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
+  const auto& xyz = b.xyz;
   // Environment (docs/model.md §13.2-13.3): the wind, off by default. environment.gusts is a
   // list (read and written by the scenario file, like events).
   add(real(
@@ -1114,7 +1189,13 @@ std::vector<ParamSpec> buildRegistry() {
           .slider(0, 1000)
           .update(U::kNeedsReset)
           .label("Seed"));
+}
 
+/// The sensors.
+[[gnu::noinline]] void declareSensors(Builder& b) {
+  using U = UpdateClass;
+  std::vector<ParamSpec>& r = b.r;
+  auto add = [&r](Decl& d) { push(r, d); };
   // Sensors (docs/model.md §13.4): what the controllers see.
   auto noise = [&](const char* key, auto acc, const char* unit, const char* label, double hi) {
     add(real(std::string("sensors.noise.") + key, acc)
@@ -1150,11 +1231,24 @@ std::vector<ParamSpec> buildRegistry() {
           .slider(0, 1000)
           .update(U::kNeedsReset)
           .label("Seed"));
+}
 
+std::vector<ParamSpec> buildRegistry() {
+  Builder b;
+  declareRun(b);
+  declareVehicle(b);
+  declareIntegrator(b);
+  declareReference(b);
+  declareOpenLoopAndPid(b);
+  declareEsspc(b);
+  declareNmpc(b);
+  declareInitialStateAndDivergence(b);
+  declareEnvironment(b);
+  declareSensors(b);
   // Model mismatch: the simulated vehicle (declared with the vehicle above).
-  for (ParamSpec& p : plant)
-    r.push_back(std::move(p));
-  return r;
+  for (ParamSpec& p : b.plant)
+    b.r.push_back(std::move(p));
+  return std::move(b.r);
 }
 
 /// Bounds print as the user would write them: pi and pi/2 by name.
