@@ -17,6 +17,7 @@ option(QUADTRACK_BUILD_UI "Build the Qt desktop front end (needs Qt 6)" ON)
 option(QUADTRACK_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(QUADTRACK_BUILD_BENCH "Build quadtrack_bench" ON)
 option(QUADTRACK_FUZZ "Build the libFuzzer targets (clang; ASan + UBSan everywhere)" OFF)
+option(QUADTRACK_GCC_COLLECT "Let GCC collect its garbage while compiling (less memory, slower)" OFF)
 
 # One warnings target applied to every target of ours.
 add_library(quadtrack_warnings INTERFACE)
@@ -27,6 +28,15 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
 endif()
 if(QUADTRACK_WERROR)
   target_compile_options(quadtrack_warnings INTERFACE -Werror)
+endif()
+# Compile time: GCC collects its garbage from ~128 MB of heap on (its default on a machine of
+# >= 1 GB), and this project's Eigen-heavy files grow to 0.9-1.8 GB. Without collecting, the
+# objects are the same bytes (compared) and a compile needs up to ~35 % more memory (analysis.cpp
+# 1.3 -> 1.8 GB): test_pid.cpp 28-31 s -> 24 s, the whole Release build on 2 cores 630 -> 599 s
+# (21 December 2026). QUADTRACK_GCC_COLLECT=ON for a machine short of memory.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND NOT QUADTRACK_GCC_COLLECT)
+  target_compile_options(quadtrack_warnings INTERFACE
+    --param=ggc-min-expand=1000 --param=ggc-min-heapsize=8388608)
 endif()
 if(QUADTRACK_SANITIZE)
   # -g1: line tables only (file:line in every report) for a smaller, faster sanitizer build.
