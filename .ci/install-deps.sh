@@ -10,7 +10,7 @@ PACKAGES=(
   qt6-base-dev libqt6opengl6-dev qt6-charts-dev qt6-3d-dev qt6-svg-dev
   xvfb xauth libgl1-mesa-dri
 )
-# With --fuzz: clang and its libFuzzer runtime too (fuzz/run.sh, CI's last stage).
+# With --fuzz: clang and its libFuzzer runtime too (fuzz/run.sh; CI's ASan + UBSan build).
 if [ "${1:-}" = "--fuzz" ]; then
   PACKAGES+=(clang libclang-rt-14-dev)
 fi

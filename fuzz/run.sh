@@ -1,34 +1,48 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang (-fsanitize=fuzzer,address,undefined) and runs each for
 # SECONDS (default 60) on its seed corpus with the registry's dictionary. Fails on any finding:
-# the input is kept in build-fuzz/findings/<target>/; once fixed, copy it to
+# the input is kept in BUILD/findings/<target>/; once fixed, copy it to
 # fuzz/regressions/<target>/ so that the suite replays it for ever (tests/test_fuzz_replay.cpp).
-#   fuzz/run.sh [SECONDS] [TARGET...]      e.g. fuzz/run.sh 600 overrides
+#   fuzz/run.sh [--build DIR] [SECONDS] [TARGET...]      e.g. fuzz/run.sh 600 overrides
+# --build DIR (a path from the repository's root): a clang build configured with
+# QUADTRACK_FUZZ=ON, such as CI's ASan + UBSan build (.ci/run); only the fuzz targets are built
+# there. Without it: build-fuzz, configured here.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+build=build-fuzz
+if [ "${1:-}" = --build ]; then
+  build=${2:?"fuzz/run.sh: --build needs a directory"}
+  shift 2
+  grep -q '^QUADTRACK_FUZZ:BOOL=ON' "$build/CMakeCache.txt" 2>/dev/null || {
+    echo "fuzz/run.sh: --build $build: not a build configured with QUADTRACK_FUZZ=ON" >&2
+    exit 2
+  }
+fi
 seconds=${1:-60}
 shift || true
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=(scenario overrides specs command_line shortest_double)
 
-# -O1 with line tables, as OSS-Fuzz builds: ~12 % less compile time than -O2 -g, and every
-# report still names file:line.
-CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -DNDEBUG" \
-  -DQUADTRACK_FUZZ=ON -DQUADTRACK_WERROR=ON -DQUADTRACK_BUILD_UI=OFF -DQUADTRACK_BUILD_TESTS=OFF \
-  -DQUADTRACK_BUILD_BENCH=OFF >/dev/null
-cmake --build build-fuzz -j2 --target quadtrack_fuzz_dict "${targets[@]/#/fuzz_}"
+if [ "$build" = build-fuzz ]; then
+  # -O1 with line tables, as OSS-Fuzz builds: ~12 % less compile time than -O2 -g, and every
+  # report still names file:line.
+  CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -DNDEBUG" \
+    -DQUADTRACK_FUZZ=ON -DQUADTRACK_WERROR=ON -DQUADTRACK_BUILD_UI=OFF -DQUADTRACK_BUILD_TESTS=OFF \
+    -DQUADTRACK_BUILD_BENCH=OFF >/dev/null
+fi
+cmake --build "$build" -j2 --target quadtrack_fuzz_dict "${targets[@]/#/fuzz_}"
 
-work=build-fuzz/work
+work=$build/work
 mkdir -p "$work"
-./build-fuzz/fuzz/quadtrack_fuzz_dict >"$work/fields.dict"
+"$build/fuzz/quadtrack_fuzz_dict" >"$work/fields.dict"
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 status=0
 for t in "${targets[@]}"; do
   # Seeds as the replay test builds them: the target's folders and the bundled files.
   seeds="$work/seeds-$t"
   rm -rf "$seeds"
-  mkdir -p "$seeds" "$work/corpus-$t" "build-fuzz/findings/$t"
+  mkdir -p "$seeds" "$work/corpus-$t" "$build/findings/$t"
   cp fuzz/corpus/"$t"/* "$seeds"/ 2>/dev/null || true
   cp fuzz/regressions/"$t"/* "$seeds"/ 2>/dev/null || true
   if [ "$t" = scenario ]; then cp resources/scenarios/*.json "$seeds"/; fi
@@ -38,12 +52,12 @@ for t in "${targets[@]}"; do
     done
   fi
   echo "== fuzz_$t for ${seconds} s"
-  if ! "./build-fuzz/fuzz/fuzz_$t" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
+  if ! "$build/fuzz/fuzz_$t" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
       -max_len=4096 -dict="$work/fields.dict" -print_final_stats=1 \
-      -artifact_prefix="build-fuzz/findings/$t/" "$work/corpus-$t" "$seeds" \
+      -artifact_prefix="$build/findings/$t/" "$work/corpus-$t" "$seeds" \
       2>"$work/fuzz_$t.log"; then
     status=1
-    echo "fuzz_$t: FINDING (build-fuzz/findings/$t/):"
+    echo "fuzz_$t: FINDING ($build/findings/$t/):"
     grep -E "fuzz finding|ERROR: |SUMMARY: |runtime error|Test unit written" "$work/fuzz_$t.log" |
       head -20
   else
