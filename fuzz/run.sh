@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang (-fsanitize=fuzzer,address,undefined) and runs each for
 # SECONDS (default 60) on its seed corpus with the registry's dictionary. Fails on any finding:
-# the input is kept in BUILD/findings/<target>/; once fixed, copy it to
+# the input is kept in the build's findings/<target>/; once fixed, copy it to
 # fuzz/regressions/<target>/ so that the suite replays it for ever (tests/test_fuzz_replay.cpp).
 #   fuzz/run.sh [--build DIR] [SECONDS] [TARGET...]      e.g. fuzz/run.sh 600 overrides
-# --build DIR (a path from the repository's root): a clang build configured with
-# QUADTRACK_FUZZ=ON, such as CI's ASan + UBSan build (.ci/run); only the fuzz targets are built
-# there. Without it: build-fuzz, configured here.
+# The build is the asan-fuzz preset's (CMakePresets.json: clang, Debug at -O1, QUADTRACK_FUZZ=ON),
+# the one CI's ASan + UBSan stage builds; configured here when build-asan-fuzz does not exist yet.
+# --build DIR (a path from the repository's root): another clang build configured with
+# QUADTRACK_FUZZ=ON.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-build=build-fuzz
+build=build-asan-fuzz
 if [ "${1:-}" = --build ]; then
   build=${2:?"fuzz/run.sh: --build needs a directory"}
   shift 2
@@ -23,13 +24,8 @@ shift || true
 targets=("$@")
 [ ${#targets[@]} -gt 0 ] || targets=(scenario overrides specs command_line shortest_double)
 
-if [ "$build" = build-fuzz ]; then
-  # -O1 with line tables, as OSS-Fuzz builds: ~12 % less compile time than -O2 -g, and every
-  # report still names file:line.
-  CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -DNDEBUG" \
-    -DQUADTRACK_FUZZ=ON -DQUADTRACK_WERROR=ON -DQUADTRACK_BUILD_UI=OFF -DQUADTRACK_BUILD_TESTS=OFF \
-    -DQUADTRACK_BUILD_BENCH=OFF >/dev/null
+if [ ! -f "$build/CMakeCache.txt" ]; then
+  cmake --preset asan-fuzz >/dev/null
 fi
 cmake --build "$build" -j2 --target quadtrack_fuzz_dict "${targets[@]/#/fuzz_}"
 
