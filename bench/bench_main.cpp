@@ -149,9 +149,10 @@ int scaling() {
     sim.run();
     std::string out;
     out.reserve(1u << 20);  // the writer's chunk: 1 MB, reused
+    CsvRowWriter rows;
     const auto t0 = Clock::now();
     for (const Sample& smp : sim.log()) {
-      appendCsvRow(out, smp);
+      rows.append(out, smp);
       if (out.size() >= (1u << 20)) out.clear();
     }
     const double fmt = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
@@ -377,21 +378,31 @@ int main(int argc, char** argv) {
     Simulation sim(*sc);
     sim.run();
     const std::vector<Sample>& log = sim.log();
-    std::vector<double> csv_ms;
+    // Alternating: the writer (a repeated value's text copied) and every cell formatted.
+    std::vector<double> csv_ms, cells_ms;
     std::size_t bytes = 0;
-    for (int r = 0; r < 10; ++r) {
+    for (int r = 0; r < 20; ++r) {
       std::string out;
       out.reserve(600 * log.size());
       const auto t0 = Clock::now();
-      for (const Sample& smp : log)
-        appendCsvRow(out, smp);
-      csv_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      if (r % 2 == 0) {
+        CsvRowWriter rows;
+        for (const Sample& smp : log)
+          rows.append(out, smp);
+      } else {
+        for (const Sample& smp : log)
+          appendCsvRow(out, smp);
+      }
+      const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      (r % 2 == 0 ? csv_ms : cells_ms).push_back(ms);
       bytes = out.size();
     }
-    const double cm = percentile(csv_ms, 0.5);
+    const double cm = percentile(csv_ms, 0.5), cells = percentile(cells_ms, 0.5);
     std::printf("\nCSV formatting, %zu rows (%.2f MB)\n", log.size(), bytes / 1e6);
     std::printf("  median %.2f ms = %.0f ns/row, %.0f MB/s (%.0f %% of the simulation loop)\n", cm,
                 cm * 1e6 / log.size(), bytes / 1e3 / cm, 100 * cm / med);
+    std::printf("  every cell formatted (no repeated text copied) %.2f ms = %.0f ns/row: %.2fx\n",
+                cells, cells * 1e6 / log.size(), cells / cm);
   }
 
 #ifdef QUADTRACK_BINARY

@@ -94,6 +94,25 @@ static void CsvRow(benchmark::State& st) {
 }
 BENCHMARK(CsvRow);
 
+/// The rows in order through the writer the headless run uses (a repeated value's text copied).
+static void CsvRowWriterInOrder(benchmark::State& st) {
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 2;
+  Simulation sim(sc);
+  sim.run();
+  const std::vector<Sample>& log = sim.log();
+  std::string out;
+  out.reserve(1u << 20);
+  CsvRowWriter rows;
+  std::size_t i = 0;
+  for (auto _ : st) {
+    rows.append(out, log[i++ % log.size()]);
+    if (out.size() >= (1u << 20)) out.clear();
+  }
+  st.SetBytesProcessed(static_cast<std::int64_t>(st.iterations()) * 510);
+}
+BENCHMARK(CsvRowWriterInOrder);
+
 namespace {
 /// The doubles of a 2 s circle's rows, in file order (what the CSV writer formats).
 std::vector<double> rowValues() {

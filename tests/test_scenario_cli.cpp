@@ -12,9 +12,11 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -613,6 +615,76 @@ TEST(Outputs, TheStreamedCsvFormattedInParallelEqualsTheSequentialOne) {
   const std::string streamed = readFile(d / "roll.csv");
   EXPECT_EQ(streamed.size(), sequential.size());
   EXPECT_TRUE(streamed == sequential) << "the streamed CSV differs from the sequential format";
+}
+
+TEST(Outputs, TheRowWriterWritesTheBytesOfFormattingEveryCell) {
+  // CsvRowWriter copies a cell's text when its value has the bits of the last value formatted
+  // in that column; appendCsvRow formats every cell. The same bytes for rows in order (a run
+  // at log_interval = 0.001, where 19 % of the circle's cells repeat), with every extra column
+  // on (zeros: all repeats), for rows out of order through one writer (its texts carried over
+  // from other rows), and for the values a bit comparison must tell apart: +0 and -0, a NaN
+  // (an empty cell) before and after numbers, NaNs of other bits, neighbouring doubles.
+  const CsvColumns all{true, true, true};
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 4;
+  sc.log_interval_s = 0.001;
+  Simulation sim(sc);
+  sim.run();
+  std::vector<Sample> rows = sim.log();
+  ASSERT_EQ(rows.size(), 4001u);
+  // The copies are exercised: the attitude references change at the E-SSPC's samples only.
+  std::size_t held = 0;
+  for (std::size_t i = 1; i < rows.size(); ++i)
+    held += rows[i].euler_ref == rows[i - 1].euler_ref;
+  EXPECT_GT(held, 3900u);
+  Sample odd = rows[7];
+  const double nan_a = std::nan("1"), nan_b = std::nan("2");
+  const double values[] = {0.0,
+                           -0.0,
+                           nan_a,
+                           1.0,
+                           nan_b,
+                           nan_b,
+                           std::nextafter(1.0, 2.0),
+                           1.0,
+                           -0.0,
+                           -0.0,
+                           0.0,
+                           std::numeric_limits<double>::infinity(),
+                           nan_a,
+                           5e-324};
+  for (double v : values) {
+    odd.U[3] = v;
+    odd.euler_ref[2] = -v;
+    odd.wind[1] = v;
+    odd.meas[4] = v;
+    rows.push_back(odd);
+  }
+  // Then the run again, backwards and shuffled by a fixed stride.
+  for (std::size_t i = 4001; i-- > 0;)
+    rows.push_back(rows[i]);
+  for (std::size_t i = 0; i < 4001; ++i)
+    rows.push_back(rows[(i * 2654435761u) % 4001]);
+  for (const CsvColumns& columns : {CsvColumns{}, all}) {
+    std::string every_cell, writer;
+    CsvRowWriter w(columns);
+    std::size_t differing = 0;
+    for (const Sample& smp : rows) {
+      std::string a, b;
+      appendCsvRow(a, smp, columns);
+      w.append(b, smp);
+      differing += a != b;
+      every_cell += a;
+      writer += b;
+    }
+    EXPECT_EQ(differing, 0u) << "rows that differ, extra columns " << columns.count() - 27;
+    EXPECT_TRUE(writer == every_cell);
+    // samplesToCsv goes through the writer too.
+    std::string file = csvHeader(columns) + "\n";
+    for (const Sample& smp : sim.log())
+      appendCsvRow(file, smp, columns);
+    EXPECT_TRUE(samplesToCsv(sim.log(), columns) == file);
+  }
 }
 
 TEST(Formatting, NumbersForPeopleHaveAtMostSixSignificantDigits) {

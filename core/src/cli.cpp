@@ -495,6 +495,7 @@ class CsvWriter {
   void loop() {
     std::string text;  // this thread's formatted batch, its capacity reused
     text.reserve(1u << 18);
+    CsvRowWriter rows(columns_);  // its cells' texts carry over from batch to batch
     for (;;) {
       Batch batch;
       {
@@ -508,7 +509,7 @@ class CsvWriter {
       text.clear();
       if (batch.seq == 0) text = header_;  // the file's first bytes
       for (const Sample& smp : batch.rows)
-        appendCsvRow(text, smp, columns_);
+        rows.append(text, smp);
       batch.rows.clear();
       std::unique_lock lock(m_);
       spare_.push_back(std::move(batch.rows));

@@ -2,12 +2,14 @@
 
 #include "quadtrack/shortest_double.h"
 
+#include <bit>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <system_error>
 
 #include <atomic>
@@ -54,10 +56,6 @@ std::string csvHeader(const CsvColumns& c) {
 }
 
 namespace {
-/// The cells of one row, in file order: t, positions, velocities, angles, rates, the position
-/// and angle references, the rotor speeds, U1..U4 (27 values), then the extra columns (at most
-/// 19 more).
-constexpr int kCells = 27 + 19;
 /// Writes one cell at p (nothing for NaN: an empty cell) and returns the end: the shortest form
 /// that reads back to the same double, at most 24 characters, the bytes of std::to_chars
 /// (writeShortest, 1.5-1.9x faster than libstdc++'s to_chars on a run's values).
@@ -86,51 +84,88 @@ void appendPredictionRows(std::string& out, const MpcPrediction& pr) {
   }
 }
 
-void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& c) {
+namespace {
+/// Writes the cells of one row at p with `cell(p, column, value)` (which returns the cell's
+/// end) and returns the row's end, after its newline. In file order: t, positions, velocities,
+/// angles, rates, the position and angle references, the rotor speeds, U1..U4 (27 values), then
+/// the extra columns (at most 19 more).
+template <class Cell>
+char* formatRow(char* p, const Sample& s, const CsvColumns& c, Cell&& cell) {
   // State order in the file: positions, velocities, angles, rates.
   constexpr int order[12] = {ix::x,   ix::y,     ix::z,   ix::vx,   ix::vy,     ix::vz,
                              ix::phi, ix::theta, ix::psi, ix::dphi, ix::dtheta, ix::dpsi};
+  int k = 0;
+  const auto next = [&](double v) {
+    *p++ = ',';
+    p = cell(p, ++k, v);
+  };
+  p = cell(p, 0, s.t);
+  for (int i : order)
+    next(s.s[i]);
+  for (int i = 0; i < 3; ++i)
+    next(s.pos_ref[i]);
+  for (int i = 0; i < 3; ++i)
+    next(s.euler_ref[i]);
+  for (int i = 0; i < 4; ++i)
+    next(s.omega[i]);
+  for (int i = 0; i < 4; ++i)
+    next(s.U[i]);
+  if (c.wind)
+    for (int i = 0; i < 3; ++i)
+      next(s.wind[i]);
+  if (c.rotor_commands)
+    for (int i = 0; i < 4; ++i)
+      next(s.omega_cmd[i]);
+  if (c.measured)
+    for (int i : order)
+      next(s.meas[i]);
+  *p++ = '\n';
+  return p;
+}
+}  // namespace
+
+void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& c) {
   // The row is formatted on the stack and appended once: one copy per row instead of 27 small
   // appends (which cost more than the number formatting itself).
-  char row[kCells * 33 + 1];
-  char* p = put(row, s.t);
-  for (int i : order) {
-    *p++ = ',';
-    p = put(p, s.s[i]);
-  }
-  for (int i = 0; i < 3; ++i) {
-    *p++ = ',';
-    p = put(p, s.pos_ref[i]);
-  }
-  for (int i = 0; i < 3; ++i) {
-    *p++ = ',';
-    p = put(p, s.euler_ref[i]);
-  }
-  for (int i = 0; i < 4; ++i) {
-    *p++ = ',';
-    p = put(p, s.omega[i]);
-  }
-  for (int i = 0; i < 4; ++i) {
-    *p++ = ',';
-    p = put(p, s.U[i]);
-  }
-  if (c.wind)
-    for (int i = 0; i < 3; ++i) {
-      *p++ = ',';
-      p = put(p, s.wind[i]);
+  char row[kCsvMaxCells * 33 + 1];
+  char* const end = formatRow(row, s, c, [](char* p, int, double v) { return put(p, v); });
+  out.append(row, end);
+}
+
+CsvRowWriter::CsvRowWriter(const CsvColumns& columns) : columns_(columns) {
+  const std::uint64_t nan = std::bit_cast<std::uint64_t>(std::numeric_limits<double>::quiet_NaN());
+  for (std::uint64_t& b : bits_)
+    b = nan;
+}
+
+void CsvRowWriter::append(std::string& out, const Sample& s) {
+  const int prev = current_;
+  current_ ^= 1;
+  // Everything the cells need, by value: the stores of the digits (chars) may alias any memory
+  // to the compiler, and members read through `this` would be loaded again after each cell.
+  char* const row = row_[current_];
+  const char* const before = row_[prev];
+  std::uint64_t* const bits_before = bits_;
+  std::uint16_t* const offset = offset_[current_];
+  const std::uint16_t* const offset_before = offset_[prev];
+  std::uint8_t* const length = length_[current_];
+  const std::uint8_t* const length_before = length_[prev];
+  const auto cell = [=](char* p, int column, double v) {
+    const std::uint64_t bits = std::bit_cast<std::uint64_t>(v);
+    offset[column] = static_cast<std::uint16_t>(p - row);
+    if (bits == bits_before[column]) {
+      // A fixed size (two vector moves; the cell is at most 24 characters, and a row has room
+      // for 32 after any cell's start), then the length.
+      std::memcpy(p, before + offset_before[column], 32);
+      return p + (length[column] = length_before[column]);
     }
-  if (c.rotor_commands)
-    for (int i = 0; i < 4; ++i) {
-      *p++ = ',';
-      p = put(p, s.omega_cmd[i]);
-    }
-  if (c.measured)
-    for (int i : order) {
-      *p++ = ',';
-      p = put(p, s.meas[i]);
-    }
-  *p++ = '\n';
-  out.append(row, p);
+    bits_before[column] = bits;
+    char* const end = put(p, v);
+    length[column] = static_cast<std::uint8_t>(end - p);
+    return end;
+  };
+  char* const end = formatRow(row, s, columns_, cell);
+  out.append(row, end);
 }
 
 std::string samplesToCsv(const std::vector<Sample>& samples, const CsvColumns& c) {
@@ -138,8 +173,9 @@ std::string samplesToCsv(const std::vector<Sample>& samples, const CsvColumns& c
   out.reserve(64 + samples.size() * static_cast<std::size_t>(c.count()) * 12);
   out += csvHeader(c);
   out += '\n';
+  CsvRowWriter rows(c);
   for (const Sample& s : samples)
-    appendCsvRow(out, s, c);
+    rows.append(out, s);
   return out;
 }
 

@@ -3,6 +3,7 @@
 /// CSV of a run and atomic file writing (temporary file + rename: a failed write never leaves a
 /// truncated file under the requested name).
 
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -44,6 +45,35 @@ std::string samplesToCsv(const std::vector<Sample>& samples, const CsvColumns& c
 /// Appends one CSV row (with its newline) to `out`: what samplesToCsv writes per sample, for a
 /// streamed run.
 void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& columns = {});
+
+/// The most cells a row has: the thesis's 27 and the 19 extra columns.
+inline constexpr int kCsvMaxCells = 27 + 19;
+
+/// Appends rows one after the other, the bytes of appendCsvRow: a cell whose value has the same
+/// bits as in the row before copies that row's text instead of formatting it again. A cell's
+/// text is a pure function of its value's bits, so the bytes do not depend on what came before
+/// (one writer serves a thread's batches one after the other). What repeats: the attitude
+/// references between E-SSPC samples, a constant yaw reference, a U4 of exactly zero, the thrust
+/// while a clamp holds it: 19 % of the 40 s circle's cells at log_interval = 0.001, 16 % at 0.01.
+class CsvRowWriter {
+ public:
+  explicit CsvRowWriter(const CsvColumns& columns = {});
+  void append(std::string& out, const Sample& s);
+
+ private:
+  CsvColumns columns_;
+  // The last two rows, assembled in turn (members, so that every byte a copy reads is
+  // initialised): a repeated cell is copied from the row before, written long enough ago that
+  // its loads do not wait on the stores that wrote it (copying each new text aside right after
+  // formatting it did, and gained nothing).
+  char row_[2][kCsvMaxCells * 33 + 32] = {};
+  int current_ = 0;
+  // Per column: the bits of its value in the row before, and where its text is in each row
+  // (24 characters at most). They start as a NaN's: an empty cell, what a NaN of any bits writes.
+  std::uint64_t bits_[kCsvMaxCells];
+  std::uint16_t offset_[2][kCsvMaxCells] = {};
+  std::uint8_t length_[2][kCsvMaxCells] = {};
+};
 
 /// The header of `--predictions`: t,j,x,y,z.
 const char* predictionCsvHeader();
