@@ -82,6 +82,31 @@ State pinnedDerivative(const RigidBodyCoefficients& c, const State& s, const Pla
   return ds;
 }
 
+/// The bench's own reference loop [ms], so that the loop's cost reads as a ratio that does not
+/// move with the machine's load: plain fixed-step RK4 at 1 ms over `duration_s` of the same
+/// right-hand side (the held input changes every step, as the controllers' would), no
+/// controller, no logging. 4 evaluations per millisecond against the loop's 7. Its right-hand
+/// side is a pinned plain copy (pinnedDerivative), not the core's kernel. `sink` keeps the
+/// result alive.
+double referenceLoopMs(const VehicleParams& vp, double duration_s, double& sink) {
+  const RigidBodyCoefficients coeffs(vp);
+  const long n = std::lround(duration_s / 1e-3);
+  State y = State::Zero();
+  const auto t0 = Clock::now();
+  for (long k = 0; k < n; ++k) {
+    // A small varying command about hover (a new input at every step).
+    const double w = vp.hoverSpeed() * (1 + 1e-3 * std::sin(1e-3 * static_cast<double>(k)));
+    const PlantInput in = makePlantInput(vp, Vec4(w, w * 1.0001, w, w * 0.9999));
+    const auto f = [&](const State& s) { return pinnedDerivative(coeffs, s, in); };
+    const double h = 1e-3;
+    const State k1 = f(y), k2 = f(y + h / 2 * k1), k3 = f(y + h / 2 * k2), k4 = f(y + h * k3);
+    y += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+  }
+  const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  sink += y[ix::z];
+  return ms;
+}
+
 /// Discards the samples of a run (the loop's cost without memory growth).
 struct NullSink final : SampleSink {
   long rows = 0;
@@ -256,8 +281,12 @@ int main(int argc, char** argv) {
   std::printf("QuadTrack core benchmark: preset %s, %.0f s simulated, %d runs\n", name.c_str(),
               sc->duration_s, repeats);
 
-  std::vector<double> wall_ms, mpc_ns;
+  // Each run is followed by the reference loop over the same simulated time: their ratio per
+  // round is what this machine's drifting speed (+-50 % within minutes) leaves alone, where
+  // medians taken a minute apart did not (1.14x to 2.18x in one morning).
+  std::vector<double> wall_ms, mpc_ns, ref_ms, ratio;
   long steps = 0, evals = 0;
+  double ref_sink = 0;
   for (int r = 0; r < repeats; ++r) {
     Simulation sim(*sc);
     const auto t0 = Clock::now();
@@ -267,6 +296,8 @@ int main(int argc, char** argv) {
     mpc_ns.insert(mpc_ns.end(), sim.mpcSolveNs().begin(), sim.mpcSolveNs().end());
     steps = sim.integratorStats().steps;
     evals = sim.integratorStats().evaluations;
+    ref_ms.push_back(referenceLoopMs(sc->vehicle, sc->duration_s, ref_sink));
+    ratio.push_back(ms / ref_ms.back());
   }
   const double med = percentile(wall_ms, 0.5),
                best = *std::min_element(wall_ms.begin(), wall_ms.end());
@@ -277,6 +308,13 @@ int main(int argc, char** argv) {
               sc->duration_s / (best * 1e-3));
   std::printf("  integrator       %ld accepted steps, %ld evaluations per run\n", steps, evals);
   std::printf("  RK45 steps/s     median %8.3g\n", steps / (med * 1e-3));
+  std::printf(
+      "  plain RK4 reference loop (1 ms, %ld steps, 4 evaluations each, libm sin/cos), run after "
+      "each run: median %.2f ms;\n  the loop costs %.2fx the reference (median of the %d "
+      "rounds' ratios, %.2f-%.2fx)%s\n",
+      std::lround(sc->duration_s / 1e-3), percentile(ref_ms, 0.5), percentile(ratio, 0.5), repeats,
+      *std::min_element(ratio.begin(), ratio.end()), *std::max_element(ratio.begin(), ratio.end()),
+      ref_sink == 12345.678 ? " " : "");
 
   {
     // The same run in the real world of docs/model.md §13, every option on: lagged rotors with
@@ -322,41 +360,6 @@ int main(int argc, char** argv) {
                 real, ideal, real / ideal);
     std::printf("  integrator       %ld evaluations per run, %s\n", world_evals,
                 toString(world_status));
-  }
-
-  {
-    // The bench's own reference loop, so that the loop's cost reads as a ratio that does not
-    // move with the machine's load: plain fixed-step RK4 at 1 ms over the same 40 s of the same
-    // right-hand side (the held input changes every step, as the controllers' would), no
-    // controller, no logging. 4 evaluations per millisecond against the loop's 7. Its
-    // right-hand side is a pinned plain copy (pinnedDerivative), not the core's kernel.
-    const VehicleParams& vp = sc->vehicle;
-    const RigidBodyCoefficients coeffs(vp);
-    std::vector<double> ref_ms;
-    double sink = 0;
-    const long n = std::lround(sc->duration_s / 1e-3);
-    for (int r = 0; r < repeats; ++r) {
-      State y = State::Zero();
-      const auto t0 = Clock::now();
-      for (long k = 0; k < n; ++k) {
-        // A small varying command about hover (a new input at every step).
-        const double w = vp.hoverSpeed() * (1 + 1e-3 * std::sin(1e-3 * static_cast<double>(k)));
-        const PlantInput in = makePlantInput(vp, Vec4(w, w * 1.0001, w, w * 0.9999));
-        const auto f = [&](const State& s) { return pinnedDerivative(coeffs, s, in); };
-        const double h = 1e-3;
-        const State k1 = f(y), k2 = f(y + h / 2 * k1), k3 = f(y + h / 2 * k2), k4 = f(y + h * k3);
-        y += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
-      }
-      ref_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-      sink += y[ix::z];
-    }
-    const double ref = percentile(ref_ms, 0.5);
-    std::printf(
-        "  plain RK4 reference loop (1 ms, %ld steps, 4 evaluations each, libm sin/cos) median "
-        "%.2f ms;\n"
-        "  the loop costs %.2fx the reference (measured in the same run: the ratio holds on a busy "
-        "machine)%s\n",
-        n, ref, med / ref, sink == 12345.678 ? " " : "");
   }
 
   {
