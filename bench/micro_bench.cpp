@@ -77,51 +77,48 @@ static void EsspcFirstMove(benchmark::State& st) {
 }
 BENCHMARK(EsspcFirstMove);
 
-static void CsvRow(benchmark::State& st) {
+namespace {
+/// The rows of a 2 s circle (log interval 0.01 s), in order.
+std::vector<Sample> circleRows() {
   Scenario sc = *preset("mpc-circle");
   sc.duration_s = 2;
   Simulation sim(sc);
   sim.run();
-  const std::vector<Sample>& log = sim.log();
+  return sim.log();
+}
+/// Appends the rows one after the other with `append(out, row)`, the output cleared at 1 MB.
+template <class Append>
+void csvRows(benchmark::State& st, Append&& append) {
+  const std::vector<Sample> log = circleRows();
   std::string out;
   out.reserve(1u << 20);
   std::size_t i = 0;
   for (auto _ : st) {
-    appendCsvRow(out, log[i++ % log.size()]);
+    append(out, log[i++ % log.size()]);
     if (out.size() >= (1u << 20)) out.clear();
   }
   st.SetBytesProcessed(static_cast<std::int64_t>(st.iterations()) * 510);
+}
+}  // namespace
+
+/// One row, every cell formatted.
+static void CsvRow(benchmark::State& st) {
+  csvRows(st, [](std::string& out, const Sample& s) { appendCsvRow(out, s); });
 }
 BENCHMARK(CsvRow);
 
 /// The rows in order through the writer the headless run uses (a repeated value's text copied).
 static void CsvRowWriterInOrder(benchmark::State& st) {
-  Scenario sc = *preset("mpc-circle");
-  sc.duration_s = 2;
-  Simulation sim(sc);
-  sim.run();
-  const std::vector<Sample>& log = sim.log();
-  std::string out;
-  out.reserve(1u << 20);
   CsvRowWriter rows;
-  std::size_t i = 0;
-  for (auto _ : st) {
-    rows.append(out, log[i++ % log.size()]);
-    if (out.size() >= (1u << 20)) out.clear();
-  }
-  st.SetBytesProcessed(static_cast<std::int64_t>(st.iterations()) * 510);
+  csvRows(st, [&](std::string& out, const Sample& s) { rows.append(out, s); });
 }
 BENCHMARK(CsvRowWriterInOrder);
 
 namespace {
 /// The doubles of a 2 s circle's rows, in file order (what the CSV writer formats).
 std::vector<double> rowValues() {
-  Scenario sc = *preset("mpc-circle");
-  sc.duration_s = 2;
-  Simulation sim(sc);
-  sim.run();
   std::vector<double> v;
-  for (const Sample& s : sim.log()) {
+  for (const Sample& s : circleRows()) {
     v.push_back(s.t);
     for (int i = 0; i < 12; ++i)
       v.push_back(s.s[i]);
