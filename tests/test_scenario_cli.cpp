@@ -618,8 +618,8 @@ TEST(Outputs, TheStreamedCsvFormattedInParallelEqualsTheSequentialOne) {
 }
 
 TEST(Outputs, TheRowWriterWritesTheBytesOfFormattingEveryCell) {
-  // CsvRowWriter copies a cell's text when its value has the bits of the last value formatted
-  // in that column; appendCsvRow formats every cell. The same bytes for rows in order (a run
+  // CsvRowWriter copies a cell's text from the row before when its value has the same bits;
+  // appendCsvRow formats every cell. The same bytes for rows in order (a run
   // at log_interval = 0.001, where 19 % of the circle's cells repeat), with every extra column
   // on (zeros: all repeats), for rows out of order through one writer (its texts carried over
   // from other rows), and for the values a bit comparison must tell apart: +0 and -0, a NaN
