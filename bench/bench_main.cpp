@@ -317,6 +317,36 @@ int main(int argc, char** argv) {
       ref_sink == 12345.678 ? " " : "");
 
   {
+    // The Dormand-Prince kernel per instruction set (KernelIsa, the same bits from each):
+    // alternating runs, the ratio per round.
+    const KernelIsa in_use = kernelIsa();
+    if (kernelIsaAvailable(KernelIsa::kAvx2)) {
+      std::vector<double> base_ms, avx_ms, kernel_ratio;
+      for (int r = 0; r < repeats; ++r) {
+        for (const KernelIsa isa : {KernelIsa::kBaseline, KernelIsa::kAvx2}) {
+          setKernelIsa(isa);
+          Simulation sim(*sc);
+          const auto t0 = Clock::now();
+          sim.run();
+          (isa == KernelIsa::kAvx2 ? avx_ms : base_ms)
+              .push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+        }
+        kernel_ratio.push_back(avx_ms.back() / base_ms.back());
+      }
+      std::printf(
+          "  kernel (in use: %s): avx2 median %.2f ms, baseline (SSE2) %.2f ms; avx2 / baseline "
+          "per round median %.3f (%.3f-%.3f)\n",
+          toString(in_use), percentile(avx_ms, 0.5), percentile(base_ms, 0.5),
+          percentile(kernel_ratio, 0.5),
+          *std::min_element(kernel_ratio.begin(), kernel_ratio.end()),
+          *std::max_element(kernel_ratio.begin(), kernel_ratio.end()));
+      setKernelIsa(in_use);
+    } else {
+      std::printf("  kernel (in use: %s): this CPU has no AVX2\n", toString(in_use));
+    }
+  }
+
+  {
     // The same run in the real world of docs/model.md §13, every option on: lagged rotors with
     // a rate bound, drag, a constant wind, a gust, Dryden turbulence, noise on every group, a
     // delay and a heavier plant; against the ideal run, interleaved.

@@ -13,6 +13,7 @@
 #include "quadtrack/dynamics.h"
 #include "quadtrack/integrator.h"
 #include "quadtrack/scenario.h"
+#include "quadtrack/simulation.h"
 #include "quadtrack/vehicle.h"
 
 using namespace quadtrack;
@@ -291,13 +292,74 @@ TEST(Trig, EulerTrigIsAPureFunctionOfTheState) {
   }
 }
 
+namespace {
+void stagedFlightsMatchThePlainLoop();
+
+/// Puts back the kernel in use when a test that selects kernels ends, also on a failed ASSERT.
+struct KernelIsaRestorer {
+  KernelIsa isa = kernelIsa();
+  ~KernelIsaRestorer() { setKernelIsa(isa); }
+};
+}  // namespace
+
 TEST(Dynamics, StagedDormandPrinceGivesThePlainStageLoopsBits) {
   // QuadrotorOde::dopriStages reorders the stages by the model's structure (rotation first,
   // then the trigonometry, then translation) and promises the same bits as the integrator's
   // plain loop, which a wrapper that hides dopriStages selects. Seeded random flights of
   // several zero-order-hold intervals each, carrying the step proposal across them, at the
   // default and at a loose tolerance (rejections), with angles on and off the sin/cos table
-  // (|a| >= 4 pi goes to libm) and a level yaw hold (psi's cache hits).
+  // (|a| >= 4 pi goes to libm) and a level yaw hold (psi's cache hits). Each kernel this CPU
+  // can run (KernelIsa) is compared on the same flights.
+  const KernelIsaRestorer restore;
+  for (const KernelIsa isa : {KernelIsa::kBaseline, KernelIsa::kAvx2}) {
+    if (!setKernelIsa(isa)) {
+      std::printf("  kernel %s: not available on this machine or build\n", toString(isa));
+      continue;
+    }
+    SCOPED_TRACE(std::string("kernel ") + toString(isa));
+    stagedFlightsMatchThePlainLoop();
+  }
+}
+
+TEST(Dynamics, EachDormandPrinceKernelFliesTheSameBits) {
+  // The kernels give a whole closed-loop run's bits, not only an integrator's: the E-SSPC
+  // circle and the PID roll step, each flown with every available kernel.
+  const KernelIsaRestorer restore;
+  if (!kernelIsaAvailable(KernelIsa::kAvx2)) GTEST_SKIP() << "only the baseline kernel here";
+  for (const char* name : {"mpc-circle", "pid-roll"}) {
+    Scenario sc = *preset(name);
+    sc.duration_s = 10;
+    std::vector<std::vector<Sample>> logs;
+    for (const KernelIsa isa : {KernelIsa::kBaseline, KernelIsa::kAvx2}) {
+      ASSERT_TRUE(setKernelIsa(isa));
+      Simulation sim(sc);
+      sim.run();
+      ASSERT_EQ(sim.status(), RunStatus::kFinished) << name;
+      logs.push_back(sim.log());
+    }
+    ASSERT_EQ(logs[0].size(), logs[1].size());
+    ASSERT_GT(logs[0].size(), 900u);
+    for (std::size_t k = 0; k < logs[0].size(); ++k)
+      for (int i = 0; i < 12; ++i)
+        ASSERT_EQ(logs[0][k].s[i], logs[1][k].s[i])
+            << name << ", sample " << k << ", component " << i;
+  }
+}
+
+TEST(Dynamics, AKernelThisMachineLacksIsNotSelected) {
+  const KernelIsaRestorer restore;
+  EXPECT_TRUE(kernelIsaAvailable(KernelIsa::kBaseline));
+  ASSERT_TRUE(setKernelIsa(KernelIsa::kBaseline));
+  EXPECT_EQ(kernelIsa(), KernelIsa::kBaseline);
+  EXPECT_STREQ(toString(KernelIsa::kBaseline), "baseline");
+  EXPECT_STREQ(toString(KernelIsa::kAvx2), "avx2");
+  EXPECT_EQ(setKernelIsa(KernelIsa::kAvx2), kernelIsaAvailable(KernelIsa::kAvx2));
+  EXPECT_EQ(kernelIsa(),
+            kernelIsaAvailable(KernelIsa::kAvx2) ? KernelIsa::kAvx2 : KernelIsa::kBaseline);
+}
+
+namespace {
+void stagedFlightsMatchThePlainLoop() {
   const VehicleParams p;
   const RigidBodyCoefficients c(p);
   std::mt19937_64 rng(11);
@@ -344,6 +406,7 @@ TEST(Dynamics, StagedDormandPrinceGivesThePlainStageLoopsBits) {
   EXPECT_GT(steps, 2400);
   EXPECT_GT(rejected, 20) << rejected;
 }
+}  // namespace
 
 TEST(Trig, TinyAnglesShortCutGivesTheTablePathsBits) {
   // sinCos returns (0 + a, 1) below 2^-30 without the table's arithmetic; that arithmetic

@@ -1,5 +1,13 @@
 #include "quadtrack/dynamics.h"
 
+// GCC and clang note that passing a Lanes4 (below) by value to a baseline function would have
+// another ABI with AVX; every such function is inlined into the kernels, so no call passes one.
+#if defined(__clang__)
+#pragma clang diagnostic ignored "-Wunknown-warning-option"
+#endif
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+#include <atomic>
 #include <cmath>
 #include <cstring>
 
@@ -66,62 +74,70 @@ State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& 
 }
 
 namespace {
-/// Two doubles in one SSE2 register (GCC's vector extension): +, - and * act lane by lane, and
-/// a double operand is broadcast, so the dopri:: formulas read the same for both.
+/// Four or two doubles in vector registers (GCC's vector extension): +, - and * act lane by
+/// lane, and a double operand is broadcast, so the dopri:: formulas read the same for them. The
+/// baseline kernel holds four lanes in two SSE2 registers, the AVX2 kernel in one.
 typedef double Lanes2 __attribute__((vector_size(16)));
-inline Lanes2 load2(const State& v, int i) {
-  Lanes2 r;
+typedef double Lanes4 __attribute__((vector_size(32)));
+template <class L>
+inline L load(const State& v, int i) {
+  L r;
   std::memcpy(&r, v.data() + i, sizeof r);
   return r;
 }
-inline void store2(State& v, int i, Lanes2 x) {
+template <class L>
+inline void store(State& v, int i, L x) {
   std::memcpy(v.data() + i, &x, sizeof x);
 }
-}  // namespace
 
-void QuadrotorOde::dopriStages(double /*t*/, double h, const State& y, const State& k1, State& ynew,
-                               State& k7, State& err) const {
+/// The body of QuadrotorOde::dopriStages, inlined into one function per instruction set below.
+[[gnu::always_inline]] inline void dopriStagesKernel(const QuadrotorOde& ode, double h,
+                                                     const State& y, const State& k1, State& ynew,
+                                                     State& k7, State& err) {
   using namespace dopri;
-  const RigidBodyCoefficients& c = *coeffs;
+  const RigidBodyCoefficients& c = *ode.coeffs;
+  const PlantInput& input = ode.input;
+  EulerTrig* const trig = ode.trig;
   // The stage states y2..y6 and the stages k2..k6; k1 is given, ynew and k7 are the seventh.
-  // Each stage formula runs on pairs of components (three pairs a half).
   State y2, y3, y4, y5, y6, k2, k3, k4, k5, k6;
   constexpr int kRot = ix::phi;  // the rotational half is s[6..11], the translational s[0..5]
-  const auto stages = [&](int from, int to, auto derivative2, auto derivative3, auto derivative4,
-                          auto derivative5, auto derivative6, auto derivative7) {
-    const auto pairs = [&](auto formula) {
-#pragma GCC unroll 3
-      for (int i = from; i < to; i += 2)
-        formula(i);
+  // A lambda is a function of its own, compiled for the baseline: always_inline puts these into
+  // each kernel (without it GCC called the baseline's `stages` from the AVX2 kernel).
+  const auto stages = [&](int from, auto derivative2, auto derivative3, auto derivative4,
+                          auto derivative5, auto derivative6, auto derivative7)
+      __attribute__((always_inline)) {
+    // A stage formula on the six components of a half from `from`: four lanes, then two.
+    // `at(v)` reads v's components of the group, `put(v, x)` writes them.
+    const auto groups = [&](auto formula) __attribute__((always_inline)) {
+      const auto group = [&](int i, auto lanes) __attribute__((always_inline)) {
+        using L = decltype(lanes);
+        formula(
+            [&](const State& v) __attribute__((always_inline)) { return load<L>(v, i); },
+            [&](State & v, L x) __attribute__((always_inline)) { store(v, i, x); });
+      };
+      group(from, Lanes4{});
+      group(from + 4, Lanes2{});
     };
-    pairs([&](int i) { store2(y2, i, stage2(h, load2(y, i), load2(k1, i))); });
+    groups([&](auto at, auto put) { put(y2, stage2(h, at(y), at(k1))); });
     derivative2();
-    pairs([&](int i) { store2(y3, i, stage3(h, load2(y, i), load2(k1, i), load2(k2, i))); });
+    groups([&](auto at, auto put) { put(y3, stage3(h, at(y), at(k1), at(k2))); });
     derivative3();
-    pairs([&](int i) {
-      store2(y4, i, stage4(h, load2(y, i), load2(k1, i), load2(k2, i), load2(k3, i)));
-    });
+    groups([&](auto at, auto put) { put(y4, stage4(h, at(y), at(k1), at(k2), at(k3))); });
     derivative4();
-    pairs([&](int i) {
-      store2(y5, i, stage5(h, load2(y, i), load2(k1, i), load2(k2, i), load2(k3, i), load2(k4, i)));
-    });
+    groups([&](auto at, auto put) { put(y5, stage5(h, at(y), at(k1), at(k2), at(k3), at(k4))); });
     derivative5();
-    pairs([&](int i) {
-      store2(y6, i,
-             stage6(h, load2(y, i), load2(k1, i), load2(k2, i), load2(k3, i), load2(k4, i),
-                    load2(k5, i)));
+    groups([&](auto at, auto put) {
+      put(y6, stage6(h, at(y), at(k1), at(k2), at(k3), at(k4), at(k5)));
     });
     derivative6();
-    pairs([&](int i) {
-      store2(ynew, i,
-             solution5(h, load2(y, i), load2(k1, i), load2(k3, i), load2(k4, i), load2(k5, i),
-                       load2(k6, i)));
+    groups([&](auto at, auto put) {
+      put(ynew, solution5(h, at(y), at(k1), at(k3), at(k4), at(k5), at(k6)));
     });
     derivative7();
   };
   // 1. The rotational half: six stages of (2.20), no trigonometry.
   stages(
-      kRot, 12, [&] { rotationalDerivative(c, y2, input, k2); },
+      kRot, [&] { rotationalDerivative(c, y2, input, k2); },
       [&] { rotationalDerivative(c, y3, input, k3); },
       [&] { rotationalDerivative(c, y4, input, k4); },
       [&] { rotationalDerivative(c, y5, input, k5); },
@@ -139,18 +155,92 @@ void QuadrotorOde::dopriStages(double /*t*/, double h, const State& y, const Sta
   tr7.updateMoved(ynew, table);
   // 3. The translational half of (2.22) at each stage, linear in that trigonometry.
   stages(
-      0, kRot, [&] { translationalDerivative(c, y2, input, tr2, k2); },
+      0, [&] { translationalDerivative(c, y2, input, tr2, k2); },
       [&] { translationalDerivative(c, y3, input, tr3, k3); },
       [&] { translationalDerivative(c, y4, input, tr4, k4); },
       [&] { translationalDerivative(c, y5, input, tr5, k5); },
       [&] { translationalDerivative(c, y6, input, tr6, k6); },
       [&] { translationalDerivative(c, ynew, input, tr7, k7); });
   // 4. The error estimate of all twelve, and the cache left at the solution's attitude.
-  for (int i = 0; i < 12; i += 2)
-    store2(err, i,
-           errorEstimate(h, load2(k1, i), load2(k3, i), load2(k4, i), load2(k5, i), load2(k6, i),
-                         load2(k7, i)));
+  for (int i = 0; i < 12; i += 4)
+    store(err, i,
+          errorEstimate(h, load<Lanes4>(k1, i), load<Lanes4>(k3, i), load<Lanes4>(k4, i),
+                        load<Lanes4>(k5, i), load<Lanes4>(k6, i), load<Lanes4>(k7, i)));
   *trig = tr7;
+}
+
+// Every call inside the kernel is inlined (flatten), so that the whole kernel is compiled for
+// the function's instruction set.
+[[gnu::flatten]] void dopriStagesBaseline(const QuadrotorOde& ode, double h, const State& y,
+                                          const State& k1, State& ynew, State& k7, State& err) {
+  dopriStagesKernel(ode, h, y, k1, ynew, k7, err);
+}
+
+#if (defined(__x86_64__) || defined(__i386__)) && defined(__GNUC__)
+#define QUADTRACK_KERNEL_AVX2 1
+#else
+#define QUADTRACK_KERNEL_AVX2 0
+#endif
+
+#if QUADTRACK_KERNEL_AVX2
+// AVX2 without FMA: the same operations in the same order as the baseline, four lanes to a
+// register and in VEX's three-operand form (fewer register copies): ~1 700 instructions
+// instead of ~2 250 (GCC 12), 0.85-0.93 of the baseline's loop time (README, "Speed"). A fused
+// multiply-add rounds once where a multiplication and an addition round twice, so "fma" must
+// never join this target list: the bits would then depend on the machine.
+[[gnu::flatten, gnu::target("avx2")]] void dopriStagesAvx2(const QuadrotorOde& ode, double h,
+                                                           const State& y, const State& k1,
+                                                           State& ynew, State& k7, State& err) {
+  dopriStagesKernel(ode, h, y, k1, ynew, k7, err);
+}
+#endif
+
+bool cpuHas(KernelIsa isa) {
+  switch (isa) {
+    case KernelIsa::kBaseline:
+      return true;
+    case KernelIsa::kAvx2:
+#if QUADTRACK_KERNEL_AVX2
+      __builtin_cpu_init();
+      return __builtin_cpu_supports("avx2");
+#else
+      return false;
+#endif
+  }
+  return false;
+}
+
+std::atomic<KernelIsa>& selectedIsa() {
+  static std::atomic<KernelIsa> isa{cpuHas(KernelIsa::kAvx2) ? KernelIsa::kAvx2
+                                                             : KernelIsa::kBaseline};
+  return isa;
+}
+}  // namespace
+
+const char* toString(KernelIsa isa) {
+  return isa == KernelIsa::kAvx2 ? "avx2" : "baseline";
+}
+
+bool kernelIsaAvailable(KernelIsa isa) {
+  return cpuHas(isa);
+}
+
+KernelIsa kernelIsa() {
+  return selectedIsa().load(std::memory_order_relaxed);
+}
+
+bool setKernelIsa(KernelIsa isa) {
+  if (!cpuHas(isa)) return false;
+  selectedIsa().store(isa, std::memory_order_relaxed);
+  return true;
+}
+
+void QuadrotorOde::dopriStages(double /*t*/, double h, const State& y, const State& k1, State& ynew,
+                               State& k7, State& err) const {
+#if QUADTRACK_KERNEL_AVX2
+  if (kernelIsa() == KernelIsa::kAvx2) return dopriStagesAvx2(*this, h, y, k1, ynew, k7, err);
+#endif
+  dopriStagesBaseline(*this, h, y, k1, ynew, k7, err);
 }
 
 bool isFiniteState(const State& s) {

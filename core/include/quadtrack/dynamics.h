@@ -254,6 +254,25 @@ inline State stateDerivative(const RigidBodyCoefficients& c, const State& s, con
 /// Convenience overload (computes the coefficients each call; for tests and tools).
 State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& in);
 
+/// The instruction sets QuadrotorOde::dopriStages is compiled for; the fastest one this CPU
+/// has is used. Each gives the same bits: the same IEEE additions, subtractions,
+/// multiplications and divisions in the same order, and no fused multiply-add (which rounds
+/// once where the others round twice), so a run's result does not depend on the machine
+/// (tests/test_dynamics.cpp compares them). AVX2's gain: four lanes in one register and the
+/// three-operand form, which needs fewer register copies (README, "Speed").
+enum class KernelIsa {
+  kBaseline,  ///< the build's own target (x86-64: SSE2)
+  kAvx2,      ///< x86 with AVX2 (GCC or clang builds), chosen at run time
+};
+const char* toString(KernelIsa isa);
+/// True when this build has the kernel and this CPU can run it.
+bool kernelIsaAvailable(KernelIsa isa);
+/// The kernel in use (process-wide).
+KernelIsa kernelIsa();
+/// Selects the kernel for tests and benchmarks; false, and nothing changes, when it is not
+/// available.
+bool setKernelIsa(KernelIsa isa);
+
 /// Functor for the integrators: f(t, s) with the input held over the interval.
 struct QuadrotorOde {
   const RigidBodyCoefficients* coeffs;
