@@ -7,8 +7,10 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <numbers>
 #include <string>
 
@@ -70,6 +72,49 @@ TEST(References, EveryTypeHasTheDerivativesOfItsOwnPosition) {
   expectDerivativesMatchDifferences(r, 30, "helix");
   expectDerivativesMatchDifferences(waypointRef(WaypointInterpolation::kMinJerk), 30, "min_jerk");
   expectDerivativesMatchDifferences(waypointRef(WaypointInterpolation::kSmooth), 30, "smooth");
+}
+
+TEST(References, TheSampleWrittenInPlaceIsTheReturnedOne) {
+  // evaluateReference(r, t, out), which the simulation uses for the sample it keeps, writes
+  // every field: into a sample left over from another reference (NaNs, a varying heading) it
+  // gives the returned sample's bits, for each type and heading mode.
+  std::vector<ReferenceSettings> refs;
+  for (const ReferenceType type : {ReferenceType::kSetpoint, ReferenceType::kCircle,
+                                   ReferenceType::kHelix, ReferenceType::kFigure8})
+    for (const HeadingMode heading : {HeadingMode::kFixed, HeadingMode::kVelocity}) {
+      ReferenceSettings r;
+      r.type = type;
+      r.heading = heading;
+      refs.push_back(r);
+    }
+  for (const bool with_psi : {false, true}) {
+    ReferenceSettings r = waypointRef(WaypointInterpolation::kMinJerk, with_psi);
+    r.heading = HeadingMode::kFromReference;
+    refs.push_back(r);
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  int varying = 0;
+  for (const ReferenceSettings& r : refs)
+    for (double t = 0; t < 30; t += 0.77) {
+      ReferenceSample out;
+      out.pos_m = out.vel_mps = out.acc_mps2 = out.euler_rad = Eigen::Vector3d::Constant(nan);
+      out.heading_varies = true;
+      evaluateReference(r, t, out);
+      const ReferenceSample s = evaluateReference(r, t);
+      for (int i = 0; i < 3; ++i) {
+        EXPECT_EQ(std::memcmp(&out.pos_m[i], &s.pos_m[i], 8), 0) << static_cast<int>(r.type);
+        EXPECT_EQ(std::memcmp(&out.vel_mps[i], &s.vel_mps[i], 8), 0) << static_cast<int>(r.type);
+        EXPECT_EQ(std::memcmp(&out.acc_mps2[i], &s.acc_mps2[i], 8), 0) << static_cast<int>(r.type);
+        EXPECT_EQ(std::memcmp(&out.euler_rad[i], &s.euler_rad[i], 8), 0)
+            << static_cast<int>(r.type);
+      }
+      EXPECT_EQ(out.heading_varies, s.heading_varies) << static_cast<int>(r.type) << " t " << t;
+      EXPECT_FALSE(std::isnan(out.pos_m.sum()));
+      varying += s.heading_varies;
+    }
+  // Both values of heading_varies were written over the left-over `true`.
+  EXPECT_GT(varying, 0);
+  EXPECT_LT(varying, static_cast<int>(refs.size()) * 39);
 }
 
 TEST(References, TheFigureEightIsTheLissajousCurveOfItsFields) {

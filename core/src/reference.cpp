@@ -413,6 +413,12 @@ double SplinePath::heading(double t) const {
 
 ReferenceSample evaluateReference(const ReferenceSettings& r, double t) {
   ReferenceSample s;
+  evaluateReference(r, t, s);
+  return s;
+}
+
+void evaluateReference(const ReferenceSettings& r, double t, ReferenceSample& s) {
+  s.heading_varies = false;
   switch (r.type) {
     case ReferenceType::kSetpoint:
       s.pos_m = r.setpoint.position_m;
@@ -501,7 +507,6 @@ ReferenceSample evaluateReference(const ReferenceSettings& r, double t) {
       s.heading_varies = true;
     }
   }
-  return s;
 }
 
 }  // namespace quadtrack

@@ -491,7 +491,7 @@ void Simulation::diverge(std::string why) {
 
 const ReferenceSample& Simulation::referenceNow() {
   if (ref_now_t_ != ctx_.t) {
-    ref_now_ = evaluateReference(scenario().reference, ctx_.t);
+    evaluateReference(scenario().reference, ctx_.t, ref_now_);
     ref_now_t_ = ctx_.t;
   }
   return ref_now_;

@@ -172,6 +172,9 @@ struct ReferenceSample {
 
 /// Evaluates the reference analytically at time t.
 ReferenceSample evaluateReference(const ReferenceSettings& r, double t);
+/// The same, written into `out` (every field): for a sample kept in place, which then needs no
+/// copy from a just-written temporary (loads of it would wait on its stores).
+void evaluateReference(const ReferenceSettings& r, double t, ReferenceSample& out);
 
 const char* toString(ReferenceType t);
 
