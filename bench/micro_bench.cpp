@@ -48,7 +48,14 @@ static void RightHandSide(benchmark::State& st) {
 }
 BENCHMARK(RightHandSide);
 
+/// Argument: the kernel (0 = baseline, 1 = AVX2, KernelIsa); skipped where it is not available.
 static void DormandPrinceOneMillisecond(benchmark::State& st) {
+  const KernelIsa in_use = kernelIsa(), isa = st.range(0) ? KernelIsa::kAvx2 : KernelIsa::kBaseline;
+  if (!setKernelIsa(isa)) {
+    st.SkipWithError("this CPU or build has no AVX2 kernel");
+    return;
+  }
+  st.SetLabel(toString(isa));
   const VehicleParams vp;
   const RigidBodyCoefficients c(vp);
   EulerTrig trig;
@@ -62,8 +69,9 @@ static void DormandPrinceOneMillisecond(benchmark::State& st) {
   }
   st.counters["evaluations/interval"] =
       static_cast<double>(dp.stats().evaluations) / static_cast<double>(st.iterations());
+  setKernelIsa(in_use);
 }
-BENCHMARK(DormandPrinceOneMillisecond);
+BENCHMARK(DormandPrinceOneMillisecond)->Arg(0)->Arg(1);
 
 static void EsspcFirstMove(benchmark::State& st) {
   const Scenario sc = *preset("mpc-circle");
