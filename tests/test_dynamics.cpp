@@ -293,7 +293,54 @@ TEST(Trig, EulerTrigIsAPureFunctionOfTheState) {
 }
 
 namespace {
-void stagedFlightsMatchThePlainLoop();
+/// The flights of StagedDormandPrinceGivesThePlainStageLoopsBits, with the kernel in use.
+void stagedFlightsMatchThePlainLoop() {
+  const VehicleParams p;
+  const RigidBodyCoefficients c(p);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  long rejected = 0, steps = 0;
+  for (int flight = 0; flight < 300; ++flight) {
+    IntegratorSettings is;
+    if (flight % 3 == 1) is.rel_tol = is.abs_tol = 1e-3;  // loose: long steps, rejections
+    DormandPrince45<12> staged(is), plain(is);
+    State s_staged;
+    for (int i = 0; i < 12; ++i)
+      s_staged[i] = 5 * u(rng);
+    for (int a : {ix::phi, ix::theta, ix::psi})
+      s_staged[a] = (flight % 7 == 0 ? 20 : 1.5) * u(rng);
+    if (flight % 4 == 0) s_staged[ix::dpsi] = 0;  // with U4 = 0 below: psi stays put
+    State s_plain = s_staged;
+    EulerTrig trig_staged, trig_plain;
+    double t = 0;
+    for (int interval = 0; interval < 8; ++interval) {
+      Vec4 w = Vec4::Constant(p.hoverSpeed());
+      for (int r = 0; r < 4; ++r)
+        w[r] *= 1 + 0.2 * u(rng);
+      if (flight % 4 == 0) w = Vec4::Constant(w[0]);  // U4 = 0 exactly, and Ixx = Iyy
+      const PlantInput in = makePlantInput(p, w);
+      const QuadrotorOde f_staged{&c, in, &trig_staged};
+      const QuadrotorOde f_ode{&c, in, &trig_plain};
+      const auto f_plain = [&](double tt, const State& s) { return f_ode(tt, s); };
+      const double t1 = t + (flight % 3 == 1 ? 0.2 : 1e-3 * (1 + interval % 3));
+      ASSERT_EQ(staged.integrate(f_staged, t, t1, s_staged),
+                plain.integrate(f_plain, t, t1, s_plain));
+      for (int i = 0; i < 12; ++i)
+        ASSERT_EQ(s_staged[i], s_plain[i])
+            << "flight " << flight << ", interval " << interval << ", component " << i;
+      ASSERT_EQ(staged.proposedStep(), plain.proposedStep());
+      ASSERT_EQ(staged.stats().steps, plain.stats().steps);
+      ASSERT_EQ(staged.stats().rejected, plain.stats().rejected);
+      ASSERT_EQ(staged.stats().evaluations, plain.stats().evaluations);
+      t = t1;
+    }
+    rejected += staged.stats().rejected;
+    steps += staged.stats().steps;
+  }
+  // The cases exercised what they claim: many steps, and rejections among them.
+  EXPECT_GT(steps, 2400);
+  EXPECT_GT(rejected, 20) << rejected;
+}
 
 /// Puts back the kernel in use when a test that selects kernels ends, also on a failed ASSERT.
 struct KernelIsaRestorer {
@@ -357,56 +404,6 @@ TEST(Dynamics, AKernelThisMachineLacksIsNotSelected) {
   EXPECT_EQ(kernelIsa(),
             kernelIsaAvailable(KernelIsa::kAvx2) ? KernelIsa::kAvx2 : KernelIsa::kBaseline);
 }
-
-namespace {
-void stagedFlightsMatchThePlainLoop() {
-  const VehicleParams p;
-  const RigidBodyCoefficients c(p);
-  std::mt19937_64 rng(11);
-  std::uniform_real_distribution<double> u(-1, 1);
-  long rejected = 0, steps = 0;
-  for (int flight = 0; flight < 300; ++flight) {
-    IntegratorSettings is;
-    if (flight % 3 == 1) is.rel_tol = is.abs_tol = 1e-3;  // loose: long steps, rejections
-    DormandPrince45<12> staged(is), plain(is);
-    State s_staged;
-    for (int i = 0; i < 12; ++i)
-      s_staged[i] = 5 * u(rng);
-    for (int a : {ix::phi, ix::theta, ix::psi})
-      s_staged[a] = (flight % 7 == 0 ? 20 : 1.5) * u(rng);
-    if (flight % 4 == 0) s_staged[ix::dpsi] = 0;  // with U4 = 0 below: psi stays put
-    State s_plain = s_staged;
-    EulerTrig trig_staged, trig_plain;
-    double t = 0;
-    for (int interval = 0; interval < 8; ++interval) {
-      Vec4 w = Vec4::Constant(p.hoverSpeed());
-      for (int r = 0; r < 4; ++r)
-        w[r] *= 1 + 0.2 * u(rng);
-      if (flight % 4 == 0) w = Vec4::Constant(w[0]);  // U4 = 0 exactly, and Ixx = Iyy
-      const PlantInput in = makePlantInput(p, w);
-      const QuadrotorOde f_staged{&c, in, &trig_staged};
-      const QuadrotorOde f_ode{&c, in, &trig_plain};
-      const auto f_plain = [&](double tt, const State& s) { return f_ode(tt, s); };
-      const double t1 = t + (flight % 3 == 1 ? 0.2 : 1e-3 * (1 + interval % 3));
-      ASSERT_EQ(staged.integrate(f_staged, t, t1, s_staged),
-                plain.integrate(f_plain, t, t1, s_plain));
-      for (int i = 0; i < 12; ++i)
-        ASSERT_EQ(s_staged[i], s_plain[i])
-            << "flight " << flight << ", interval " << interval << ", component " << i;
-      ASSERT_EQ(staged.proposedStep(), plain.proposedStep());
-      ASSERT_EQ(staged.stats().steps, plain.stats().steps);
-      ASSERT_EQ(staged.stats().rejected, plain.stats().rejected);
-      ASSERT_EQ(staged.stats().evaluations, plain.stats().evaluations);
-      t = t1;
-    }
-    rejected += staged.stats().rejected;
-    steps += staged.stats().steps;
-  }
-  // The cases exercised what they claim: many steps, and rejections among them.
-  EXPECT_GT(steps, 2400);
-  EXPECT_GT(rejected, 20) << rejected;
-}
-}  // namespace
 
 TEST(Trig, TinyAnglesShortCutGivesTheTablePathsBits) {
   // sinCos returns (0 + a, 1) below 2^-30 without the table's arithmetic; that arithmetic
