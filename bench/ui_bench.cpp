@@ -16,6 +16,7 @@
 #include <atomic>
 #include <cstdio>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -230,17 +231,59 @@ int main(int argc, char** argv) {
   const auto handed = QObject::connect(
       w.worker(), &SimulationWorker::samplesReady, w.worker(),
       [&] { handed_ns.store(t.nsecsElapsed()); }, Qt::DirectConnection);
-  emit ed->slider()->sliderPressed();
-  for (int k = 0; k < 100; ++k) {
+  // One value: from the change to the window's repaint; the re-simulation's share when the
+  // worker handed a run over.
+  const auto oneValue = [&](int pos, std::vector<double>& total, std::vector<double>* resim) {
+    if (ed->slider()->value() == pos) return;  // no edit, nothing to redraw (e.g. after undo)
     handed_ns.store(-1);
     t.start();
-    ed->slider()->setValue(300 + 4 * k);
+    ed->slider()->setValue(pos);
     while (w.instantShown() != w.instantRequested())
       QApplication::processEvents(QEventLoop::WaitForMoreEvents);  // asleep, as a user's window
     if (!paintAsTheWindowDoes()) ++unpainted;
-    whatif_ms.push_back(t.nsecsElapsed() * 1e-6);
-    if (handed_ns.load() >= 0) run_ms.push_back(handed_ns.load() * 1e-6);
+    total.push_back(t.nsecsElapsed() * 1e-6);
+    if (resim && handed_ns.load() >= 0) resim->push_back(handed_ns.load() * 1e-6);
+  };
+  // The drag of the goal, a steady step (as a hand at an even pace, the arrow keys or the wheel
+  // give): in blocks of 50 values with the run of the next step flown ahead (flight_ahead.h) and
+  // without, alternating, 100 values each; up, then down. A gesture's first steps have no
+  // flight waiting (a step must repeat before one is flown), so ~5 of the 100 are misses.
+  std::vector<double> stepped_ms[2], stepped_run_ms[2];
+  long taken_finished = 0, taken_partial = 0;
+  std::vector<double> taken_at;
+  emit ed->slider()->sliderPressed();
+  for (int k = 0; k < 200; ++k) {
+    const int on = 1 - (k / 50) % 2;
+    w.worker()->setFlyAhead(on == 1);
+    const int pos = k < 100 ? 300 + 4 * k : 692 - 4 * (k - 100);
+    const long f0 = w.worker()->ahead().flightsTakenFinished();
+    const long p0 = w.worker()->ahead().flightsTakenPartial();
+    oneValue(pos, stepped_ms[on], &stepped_run_ms[on]);
+    taken_finished += w.worker()->ahead().flightsTakenFinished() - f0;
+    taken_partial += w.worker()->ahead().flightsTakenPartial() - p0;
+    if (w.worker()->ahead().flightsTakenPartial() > p0)
+      taken_at.push_back(w.worker()->ahead().lastTakenFraction());
   }
+  emit ed->slider()->sliderReleased();
+  whatif_ms = stepped_ms[1];
+  run_ms = stepped_run_ms[1];
+  // Jumps no guess follows (seeded; every step differs from the one before): what a wrong guess
+  // costs, with flying ahead on and off value by value.
+  std::vector<double> jump_ms[2];
+  {
+    std::mt19937 rng(20261221);
+    std::uniform_int_distribution<int> pos(200, 900);
+    emit ed->slider()->sliderPressed();
+    for (int k = 0; k < 100; ++k) {
+      const int on = k % 2;  // no flight carries over from one value to the next
+      w.worker()->setFlyAhead(on == 1);
+      oneValue(pos(rng), jump_ms[on], nullptr);
+    }
+    emit ed->slider()->sliderReleased();
+  }
+  // The staging comparison below is of the re-simulation's overlap with the window: without
+  // flights ahead, which would answer most of its steady steps at once.
+  w.worker()->setFlyAhead(false);
   // The same drag, alternating the early hand-over of the rows (staging) off and on, value by
   // value: the window's part with and without it, measured in the same minutes.
   std::vector<double> part_ms[2], resim_ms[2], total_ms[2];
@@ -259,9 +302,13 @@ int main(int argc, char** argv) {
     total_ms[on].push_back(t.nsecsElapsed() * 1e-6);
   }
   w.worker()->setStaging(true);
+  w.worker()->setFlyAhead(true);
   QObject::disconnect(handed);
   emit ed->slider()->sliderReleased();
-  std::printf("\ninstant what-if, 40 s circle, scripted drag of %zu values\n", whatif_ms.size());
+  std::printf(
+      "\ninstant what-if, 40 s circle, scripted drag of %zu values by a steady step (the next "
+      "step flown ahead)\n",
+      whatif_ms.size());
   std::printf(
       "  slider change -> redrawn plots: median %6.2f ms   p95 %6.2f ms   max %6.2f ms   (goal: "
       "p95 <= 20 ms)\n",
@@ -271,6 +318,20 @@ int main(int argc, char** argv) {
       "  of which the re-simulation (until the worker hands the run over) median %6.2f ms, the "
       "window's part %6.2f ms\n",
       percentile(run_ms, 0.5), percentile(whatif_ms, 0.5) - percentile(run_ms, 0.5));
+  std::printf(
+      "  the next step flown ahead on / off (100 values each, blocks of 50): median %6.2f / %6.2f "
+      "ms, p95 %6.2f / %6.2f ms;\n    taken over from the flight ahead: %ld finished, %ld "
+      "partial (at %.0f %% of the run, median) of 100; the re-simulation (until the hand-over) "
+      "%6.2f / %6.2f ms\n",
+      percentile(stepped_ms[1], 0.5), percentile(stepped_ms[0], 0.5),
+      percentile(stepped_ms[1], 0.95), percentile(stepped_ms[0], 0.95), taken_finished,
+      taken_partial, taken_at.empty() ? 0.0 : 100 * percentile(taken_at, 0.5),
+      percentile(stepped_run_ms[1], 0.5), percentile(stepped_run_ms[0], 0.5));
+  std::printf(
+      "  seeded jumps no guess follows, flying ahead on / off (50 values each): median %6.2f / "
+      "%6.2f ms, p95 %6.2f / %6.2f ms\n",
+      percentile(jump_ms[1], 0.5), percentile(jump_ms[0], 0.5), percentile(jump_ms[1], 0.95),
+      percentile(jump_ms[0], 0.95));
   std::printf(
       "  60 alternating values each, the rows stored and decimated while the run is flown / all at "
       "the hand-over:\n    the window's part %.2f / %.2f ms median, the re-simulation %.2f / "

@@ -21,7 +21,9 @@
 #include <QToolBar>
 #include <QTreeWidgetItem>
 #include <QUrl>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <map>
 #include <numbers>
@@ -907,6 +909,223 @@ TEST(InstantWhatIf, AnArrangementChangedWhileARunIsStagedIsDrawnFromTheWholeRun)
     EXPECT_GT(pts.size(), 10) << name;
     EXPECT_EQ(got.at(name), pts) << name;
   }
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+namespace {
+/// The rows of a fresh run of `sc`, flown as the worker flies a what-if run.
+std::vector<Sample> freshRows(const Scenario& sc, std::vector<MpcPrediction>* predictions) {
+  Simulation sim(sc);
+  sim.keepPredictions(true);
+  std::vector<Sample> rows;
+  while (sim.status() == RunStatus::kRunning) {
+    sim.advance(2000);
+    sim.takeLog(rows);
+    if (predictions) sim.takePredictions(*predictions);
+  }
+  return rows;
+}
+/// Every logged value of two runs, bit for bit (the state, the references, the inputs).
+void expectSameRows(const std::vector<Sample>& got, const std::vector<Sample>& expected) {
+  ASSERT_EQ(got.size(), expected.size());
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    ASSERT_EQ(got[i].t, expected[i].t) << i;
+    ASSERT_EQ(got[i].s, expected[i].s) << i;
+    ASSERT_EQ(got[i].omega, expected[i].omega) << i;
+    ASSERT_EQ(got[i].U, expected[i].U) << i;
+    // NaN where nothing is tracked: compared by their bits.
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(std::bit_cast<std::uint64_t>(got[i].pos_ref[k]),
+                std::bit_cast<std::uint64_t>(expected[i].pos_ref[k]))
+          << i;
+      ASSERT_EQ(std::bit_cast<std::uint64_t>(got[i].euler_ref[k]),
+                std::bit_cast<std::uint64_t>(expected[i].euler_ref[k]))
+          << i;
+    }
+  }
+}
+Scenario circleWith(double q_x, double duration_s = 40) {
+  Scenario sc = *preset("mpc-circle");
+  sc.mpc.Q_xy[0] = q_x;
+  sc.duration_s = duration_s;
+  return sc;
+}
+}  // namespace
+
+// The flights of these tests run at normal priority: under SCHED_IDLE (the window's default,
+// tested last) a parallel ctest that keeps both cores busy could starve them for the whole test.
+constexpr auto kNormal = FlightAhead::Priority::kNormal;
+
+TEST(FlightAhead, AFinishedFlightIsTheRunTheWorkerWouldFlyBitForBit) {
+  FlightAhead ahead(SampleStore::kDefaultCap, kNormal);
+  const Scenario guess = circleWith(61);
+  const std::string key = FlightAhead::key(guess);
+  ahead.plan(std::string(), guess);
+  ASSERT_TRUE(waitUntil([&] { return ahead.ended(key); }, 60000));
+  std::optional<Flight> f = ahead.claim(key);
+  ASSERT_TRUE(f.has_value());
+  EXPECT_EQ(f->sim->status(), RunStatus::kFinished);
+  EXPECT_EQ(ahead.flightsStarted(), 1);
+  EXPECT_EQ(ahead.flightsTakenFinished(), 1);
+  EXPECT_EQ(ahead.lastTakenFraction(), 1.0);
+  std::vector<MpcPrediction> predictions;
+  const std::vector<Sample> expected = freshRows(guess, &predictions);
+  expectSameRows(f->rows, expected);
+  // The E-SSPC's horizons too (the Solver tab and the prediction lines read them): every MPC
+  // sample of the 40 s (mpc.dt = 0.1 s in the preset: 400), with the same predicted positions.
+  ASSERT_EQ(f->predictions.size(), predictions.size());
+  ASSERT_EQ(predictions.size(), 400u);
+  for (std::size_t i = 0; i < predictions.size(); ++i)
+    ASSERT_EQ(f->predictions[i].pos_m, predictions[i].pos_m) << i;
+  EXPECT_FALSE(ahead.claim(key).has_value()) << "a flight is handed over once";
+}
+
+TEST(FlightAhead, AFlightTakenOverHalfwayAndFinishedElsewhereIsTheSameRun) {
+  // The worker takes a flight over in the middle of its run and flies the rest on its own
+  // thread, in its own chunks: the run must not depend on where it changed hands.
+  FlightAhead ahead(SampleStore::kDefaultCap, kNormal);
+  const Scenario guess = circleWith(61, 400);  // ~0.1-0.3 s of flight: claimed well before its end
+  const std::string key = FlightAhead::key(guess);
+  ahead.plan(std::string(), guess);
+  ASSERT_TRUE(waitUntil([&] { return ahead.flightsStarted() == 1; }, 60000));
+  QTest::qWait(20);
+  std::optional<Flight> f = ahead.claim(key);
+  ASSERT_TRUE(f.has_value());
+  ASSERT_EQ(f->sim->status(), RunStatus::kRunning) << "finished before it was claimed";
+  EXPECT_EQ(ahead.flightsTakenPartial(), 1);
+  EXPECT_GT(ahead.lastTakenFraction(), 0.0);
+  EXPECT_LT(ahead.lastTakenFraction(), 1.0);
+  while (f->sim->status() == RunStatus::kRunning) {
+    f->sim->advance(1777);  // another chunk size than the flight's, on purpose
+    f->sim->takeLog(f->rows);
+  }
+  expectSameRows(f->rows, freshRows(guess, nullptr));
+}
+
+TEST(FlightAhead, OnlyTheRequestAndTheNewestGuessAreKept) {
+  FlightAhead ahead(SampleStore::kDefaultCap, kNormal);
+  const Scenario a = circleWith(61), b = circleWith(62), c = circleWith(63);
+  const std::string ka = FlightAhead::key(a), kb = FlightAhead::key(b), kc = FlightAhead::key(c);
+  ahead.plan(std::string(), a);
+  ASSERT_TRUE(waitUntil([&] { return ahead.ended(ka); }, 60000));
+  ahead.plan(ka, b);  // a is the request now: kept; b is the guess
+  ASSERT_TRUE(waitUntil([&] { return ahead.flightsStarted() == 2; }, 60000));
+  ahead.plan(kb, c);  // b requested: a is dropped, b kept, c flown
+  EXPECT_FALSE(ahead.claim(ka).has_value()) << "a guess nobody asked for any more is dropped";
+  std::optional<Flight> fb = ahead.claim(kb);
+  ASSERT_TRUE(fb.has_value());
+  while (fb->sim->status() == RunStatus::kRunning) {
+    fb->sim->advance(2000);
+    fb->sim->takeLog(fb->rows);
+  }
+  expectSameRows(fb->rows, freshRows(b, nullptr));
+  ahead.clear();
+  EXPECT_FALSE(ahead.claim(kc).has_value()) << "clear() drops every flight";
+  // A description is not flown twice: planning the request itself as the guess keeps one.
+  ahead.plan(ka, a);
+  EXPECT_FALSE(ahead.ended(ka));
+}
+
+TEST(FlightAhead, ARunTooLongToHoldOrRefusedIsNotFlown) {
+  FlightAhead ahead(1000, kNormal);  // rows: the 40 s circle logs 4001
+  const Scenario long_run = circleWith(61);
+  const std::string key = FlightAhead::key(long_run);
+  ahead.plan(std::string(), long_run);
+  ASSERT_TRUE(waitUntil([&] { return ahead.ended(key); }, 60000));
+  EXPECT_FALSE(ahead.claim(key).has_value());
+  EXPECT_EQ(ahead.flightsStarted(), 0);
+  // A description the Simulation refuses (the guess is only validated by the window) ends
+  // without a flight instead of taking the thread down.
+  Scenario bad = circleWith(61, 10);
+  bad.duration_s = -1;
+  const std::string kbad = FlightAhead::key(bad);
+  FlightAhead ahead2(SampleStore::kDefaultCap, kNormal);
+  ahead2.plan(std::string(), bad);
+  ASSERT_TRUE(waitUntil([&] { return ahead2.ended(kbad); }, 60000));
+  EXPECT_FALSE(ahead2.claim(kbad).has_value());
+}
+
+TEST(FlightAhead, ByDefaultItFliesOnlyOnWhatNothingElseWantsOfTheCores) {
+  FlightAhead ahead(SampleStore::kDefaultCap);
+  EXPECT_FALSE(ahead.runsIdle()) << "no thread before the first flight";
+  ahead.plan(std::string(), circleWith(61, 2));
+#if defined(__linux__)
+  ASSERT_TRUE(waitUntil([&] { return ahead.runsIdle(); }, 10000)) << "not SCHED_IDLE";
+#endif
+}
+
+TEST(InstantWhatIf, SteadySliderStepsAreAnsweredFromTheFlightAheadWithTheSameRun) {
+  MainWindow w;
+  w.worker()->setFlyAheadPriority(kNormal);
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setInstant(true);
+  ASSERT_TRUE(waitInstant(w));
+  NumberEditor* ed = w.controllerPanel()->editor("mpc.Q_xy[0]");
+  const FlightAhead& ahead = w.worker()->ahead();
+  emit ed->slider()->sliderPressed();
+  // A hand that jumps names no next value: nothing is flown ahead.
+  for (const int pos : {400, 460, 430, 520}) {
+    ed->slider()->setValue(pos);
+    ASSERT_TRUE(waitInstant(w));
+  }
+  EXPECT_EQ(ahead.flightsStarted(), 0) << "a guess was flown for steps that never repeated";
+  // A steady step: from the third value on, each one's run is flown ahead of it.
+  for (int k = 1; k <= 6; ++k) {
+    ed->slider()->setValue(520 + 5 * k);
+    ASSERT_TRUE(waitInstant(w));
+    if (k >= 2) QTest::qWait(50);  // time for the flight (a user's pace between steps)
+  }
+  emit ed->slider()->sliderReleased();
+  const long taken = ahead.flightsTakenFinished() + ahead.flightsTakenPartial();
+  EXPECT_GE(taken, 3) << "steady steps were not answered from flights ahead";
+  EXPECT_GE(ahead.flightsStarted(), taken);
+  // What is drawn is the run of the value shown, as a fresh worker flies it.
+  std::vector<MpcPrediction> predictions;
+  const std::vector<Sample> expected = freshRows(w.model()->scenario(), &predictions);
+  ASSERT_EQ(w.store().samples().size(), expected.size());
+  expectSameRows(w.store().samples(), expected);
+  EXPECT_EQ(w.status().status, RunStatus::kFinished);
+  EXPECT_EQ(FlightAhead::key(*w.status().scenario), FlightAhead::key(w.model()->scenario()));
+  EXPECT_EQ(w.model()->undoStack()->count(), 1) << "the drag is one undo step";
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+TEST(InstantWhatIf, ArrowKeysInTheFieldFlyTheNextStepAheadAndTheMenuTurnsItOff) {
+  MainWindow w;
+  w.worker()->setFlyAheadPriority(kNormal);
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setInstant(true);
+  ASSERT_TRUE(waitInstant(w));
+  NumberEditor* ed = w.controllerPanel()->editor("mpc.R_xy[0]");
+  const FlightAhead& ahead = w.worker()->ahead();
+  const double r0 = w.model()->scenario().mpc.R_xy[0];
+  for (int k = 0; k < 4; ++k) {
+    QTest::keyClick(ed->field(), Qt::Key_Up);
+    ASSERT_TRUE(waitInstant(w));
+    QTest::qWait(50);
+  }
+  EXPECT_GT(w.model()->scenario().mpc.R_xy[0], r0);
+  EXPECT_GE(ahead.flightsTakenFinished() + ahead.flightsTakenPartial(), 2);
+  const std::vector<Sample> expected = freshRows(w.model()->scenario(), nullptr);
+  expectSameRows(w.store().samples(), expected);
+  // Run > Fly the next step ahead, unchecked: no more flights.
+  QAction* act = nullptr;
+  for (QAction* a : w.menuBar()->findChildren<QAction*>())
+    if (a->text().remove(QLatin1Char('&')) == QStringLiteral("Fly the next step ahead")) act = a;
+  ASSERT_NE(act, nullptr);
+  EXPECT_TRUE(act->isChecked());
+  act->trigger();
+  EXPECT_FALSE(w.worker()->flyAheadOn());
+  const long started = ahead.flightsStarted();
+  for (int k = 0; k < 3; ++k) {
+    QTest::keyClick(ed->field(), Qt::Key_Up);
+    ASSERT_TRUE(waitInstant(w));
+  }
+  EXPECT_EQ(ahead.flightsStarted(), started);
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
 

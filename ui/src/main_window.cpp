@@ -408,6 +408,13 @@ void MainWindow::buildActions() {
   connect(instant_act_, &QAction::toggled, this, [this](bool on) {
     if (on != instant_) setInstant(on);
   });
+  QAction* ahead_act = runm->addAction(tr("Fly the next step &ahead"));
+  ahead_act->setCheckable(true);
+  ahead_act->setChecked(worker_->flyAheadOn());
+  ahead_act->setToolTip(
+      tr("While a value is stepped (a slider dragged at an even pace, arrow keys, mouse wheel), "
+         "simulate the next step's run on an idle core before it is asked for"));
+  connect(ahead_act, &QAction::toggled, this, [this](bool on) { worker_->setFlyAhead(on); });
   follow_act_ = view->addAction(tr("F&ollow vehicle"));
   follow_act_->setCheckable(true);
   connect(follow_act_, &QAction::toggled, scene_, &SceneView::setFollow);
@@ -881,7 +888,20 @@ void MainWindow::requestInstantRun() {
   const long gen = ++instant_gen_;
   worker_->requestGeneration(gen);  // marks queued and running older requests stale at once
   const Scenario sc = model_.scenario();
-  toWorker([w = worker_, sc, gen] { w->runInstant(sc, gen); });
+  // The key of a flight ahead (~0.1 ms of JSON), so that the worker does not build it again.
+  std::string key = worker_->flyAheadOn() ? FlightAhead::key(sc) : std::string();
+  toWorker([w = worker_, sc, gen, key] { w->runInstant(sc, gen, key); });
+  // The value the gesture in progress gives next, if its editor named one: flown ahead while
+  // the worker flies this one (flight_ahead.h). Built after the request is on its way.
+  std::optional<Scenario> next;
+  if (const auto& hint = model_.nextEditHint(); hint && worker_->flyAheadOn()) {
+    try {
+      next = applyChanges(sc, {*hint}, "what-if ahead");
+    } catch (const InputError&) {
+      // The next step would be refused (out of range): nothing to fly.
+    }
+  }
+  worker_->flyAhead(key, next);
 }
 
 void MainWindow::run() {

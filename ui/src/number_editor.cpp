@@ -5,6 +5,7 @@
 #include <QSignalBlocker>
 #include <QWheelEvent>
 #include <cmath>
+#include <cstdlib>
 
 namespace quadtrack::ui {
 
@@ -125,6 +126,12 @@ void NumberEditor::refresh() {
   }
   // "none" (inf) puts the handle at the top, "auto" (NaN) at the bottom.
   slider_->setValue(std::isinf(v) ? kSliderSteps : std::isnan(v) ? 0 : sliderPosition(v));
+  // A value the slider did not set (typed, undone, stepped): the next slider move's step counts
+  // from where the handle now is.
+  if (!(v == last_slider_value_)) {
+    last_pos_ = slider_->value();
+    last_step_ = 0;
+  }
   setInvalid({});
 }
 
@@ -170,20 +177,31 @@ bool NumberEditor::eventFilter(QObject* watched, QEvent* event) {
   return QWidget::eventFilter(watched, event);
 }
 
+double NumberEditor::stepped(double v, int steps, bool coarse) const {
+  const int n = coarse ? 10 * steps : steps;
+  if (spec_.integer) return v + n;
+  if (spec_.log_scale && v > 0) return v * std::pow(1.05, n);
+  return v + n * (spec_.slider_max - spec_.slider_min) / 100.0;
+}
+
+Issues NumberEditor::editWithHint(const std::string& value, const std::string& next, int merge_id) {
+  if (!next.empty() && next != value) model_->setNextEditHint(Assignment{spec_.path, next});
+  const Issues issues = model_->edit(spec_.path, value, merge_id);
+  model_->setNextEditHint(std::nullopt);  // valid only for this edit's what-if request
+  return issues;
+}
+
 void NumberEditor::stepBy(int steps, bool coarse) {
   const double v = model_->number(spec_.path);
   if (!std::isfinite(v)) return;
-  const int n = coarse ? 10 * steps : steps;
-  double next;
-  if (spec_.integer) {
-    next = v + n;
-  } else if (spec_.log_scale && v > 0) {
-    next = v * std::pow(1.05, n);
-  } else {
-    next = v + n * (spec_.slider_max - spec_.slider_min) / 100.0;
-  }
   // The stepped value as shown (0.5 + 0.1 is 0.6, not 0.6000000000000001).
-  commitText(QString::fromStdString(formatDisplay(next)));
+  const std::string text = formatDisplay(stepped(v, steps, coarse));
+  // The same key once more steps from the value this step leaves (the text read back).
+  const std::string next =
+      formatDisplay(stepped(std::strtod(text.c_str(), nullptr), steps, coarse));
+  model_->setNextEditHint(Assignment{spec_.path, next});
+  commitText(QString::fromStdString(text));
+  model_->setNextEditHint(std::nullopt);
 }
 
 void NumberEditor::onSlider(int pos) {
@@ -193,7 +211,19 @@ void NumberEditor::onSlider(int pos) {
     const QSignalBlocker b(edit_);
     edit_->setText(QString::fromStdString(value));
   }
-  setInvalid(model_->edit(spec_.path, value, drag_id_ > 0 ? drag_id_ : 0));
+  // A steady gesture moves the handle by the same step again (a drag at an even pace, the
+  // arrow keys, page steps): once a step has repeated, the position one more step on is the
+  // hint for the next what-if run. A hand that jumps names none, so no core is spent on
+  // guesses that would not be asked for.
+  std::string next;
+  const int step = last_pos_ >= 0 ? pos - last_pos_ : 0;
+  const bool steady = step != 0 && step == last_step_;
+  last_step_ = step;
+  last_pos_ = pos;
+  last_slider_value_ = std::strtod(value.c_str(), nullptr);
+  if (steady && pos + step >= 0 && pos + step <= kSliderSteps)
+    next = formatDisplay(sliderValue(pos + step));
+  setInvalid(editWithHint(value, next, drag_id_ > 0 ? drag_id_ : 0));
 }
 
 void NumberEditor::setInvalid(const Issues& issues) {

@@ -9,6 +9,7 @@
 #include <QLineEdit>
 #include <QSlider>
 #include <QWidget>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -56,6 +57,10 @@ class NumberEditor : public QWidget {
 
  private:
   void stepBy(int steps, bool coarse);
+  /// The value `steps` arrow steps from v (what stepBy commits, before its display rounding).
+  double stepped(double v, int steps, bool coarse) const;
+  /// Edits the model with `value`, naming `next` (if not empty) as the gesture's next edit.
+  Issues editWithHint(const std::string& value, const std::string& next, int merge_id);
   void setInvalid(const Issues& issues);
   int sliderPosition(double v) const;
   double sliderValue(int pos) const;
@@ -70,6 +75,9 @@ class NumberEditor : public QWidget {
   bool shown_ = false;       // refresh() has shown a value in force ...
   std::string shown_exact_;  // ... whose exact text is this
   int drag_id_ = 0;
+  int last_pos_ = -1;               // the slider's position after its last move ...
+  double last_slider_value_ = NAN;  // ... the value it set there ...
+  int last_step_ = 0;               // ... and the step of that move
   static int next_drag_id_;
 };
 

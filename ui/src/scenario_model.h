@@ -69,6 +69,12 @@ class ScenarioModel : public QObject {
   /// Marks the current state as saved to `file_path`.
   void markSaved(const QString& file_path);
 
+  /// The edit the gesture in progress would make next (the slider moved on by the same step,
+  /// the same arrow key again): set by an editor around its own edit, so that the window can
+  /// fly the next what-if run ahead (flight_ahead.h). Only a hint: nothing is applied.
+  void setNextEditHint(std::optional<Assignment> hint) { next_hint_ = std::move(hint); }
+  const std::optional<Assignment>& nextEditHint() const { return next_hint_; }
+
   /// Sets the description without the undo stack (used by the undo commands); `paths` names
   /// what changed.
   void applyScenario(const Scenario& s, const QString& paths);
@@ -88,6 +94,7 @@ class ScenarioModel : public QObject {
   QString file_;
   bool dirty_replaced_ = false;
   std::map<std::string, Pending> pending_;
+  std::optional<Assignment> next_hint_;
   QUndoStack undo_;
 };
 

@@ -73,7 +73,8 @@ void SimulationWorker::load(const quadtrack::Scenario& scenario) {
   publish(true);
 }
 
-void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long generation) {
+void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long generation,
+                                  const std::string& key) {
   if (generation != latest_generation_.load()) {
     ++abandoned_;  // a newer value is already queued behind this one
     return;
@@ -83,21 +84,45 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
   running_generation_.store(generation);
   QElapsedTimer clock;
   clock.start();
-  auto sim = std::make_unique<Simulation>(scenario);
-  sim->keepPredictions(true);
+  // The run flown ahead for this very description, if the guess was right (flight_ahead.h):
+  // taken over as far as it got; else a fresh one.
+  std::optional<Flight> ahead;
+  if (fly_ahead_.load()) ahead = ahead_.claim(key.empty() ? FlightAhead::key(scenario) : key);
+  std::unique_ptr<Simulation> sim;
   std::vector<Sample> rows;
-  rows.reserve(sim->log().capacity());
   std::vector<MpcPrediction> predictions;
+  if (ahead) {
+    sim = std::move(ahead->sim);
+    rows = std::move(ahead->rows);
+    predictions = std::move(ahead->predictions);
+  } else {
+    sim = std::make_unique<Simulation>(scenario);
+    sim->keepPredictions(true);
+    rows.reserve(sim->log().capacity());
+  }
   const double duration = sim->scenario().duration_s;
+  const double t_begin = sim->time();  // > 0 for a flight taken over in the middle
   // Copies of the rows go to the window while the run is flown (StagedRows); a run too long
-  // for the window's full-resolution history is not staged (the history would thin it).
-  const bool stage = staging_.load() && sim->log().capacity() <= SampleStore::kDefaultCap;
+  // for the window's full-resolution history is not staged (the history would thin it), nor is
+  // one that a flight ahead has already finished (it is handed over at once).
+  const bool stage = staging_.load() && sim->log().capacity() <= SampleStore::kDefaultCap &&
+                     sim->status() == RunStatus::kRunning;
   auto description = std::make_shared<const Scenario>(sim->initialScenario());
   {
     std::lock_guard<std::mutex> lock(mutex_);
     staged_.generation = stage ? generation : -1;
     staged_.rows.clear();
+    if (stage) staged_.rows = rows;  // what the flight ahead logged so far
     staged_.scenario = stage ? description : nullptr;
+  }
+  if (stage && !rows.empty()) {
+    bool notify = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      notify = !staged_signal_pending_;
+      staged_signal_pending_ = true;
+    }
+    if (notify) emit stagedReady();
   }
   auto endStaging = [&] {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -123,7 +148,8 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
     }
     if (generation != latest_generation_.load() && sim->status() == RunStatus::kRunning) {
       // Superseded: finish it if little is left (the time so far, scaled by what remains).
-      const double done = std::clamp(sim->time() / duration, 1e-9, 1.0);
+      const double done =
+          std::clamp((sim->time() - t_begin) / std::max(duration - t_begin, 1e-12), 1e-9, 1.0);
       const double left_ms = clock.nsecsElapsed() * 1e-6 * (1 - done) / done;
       if (!(left_ms <= finish_superseded_ms_.load())) {
         ++abandoned_;

@@ -10,8 +10,11 @@
 #include <atomic>
 #include <memory>
 #include <mutex>
+#include <optional>
+#include <string>
 #include <vector>
 
+#include "flight_ahead.h"
 #include "quadtrack/run_history.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
@@ -98,8 +101,11 @@ class SimulationWorker : public QObject {
   /// abandoned: during a continuous drag the plots then follow the slider at the rate of the
   /// re-simulation (measured on the 40 s circle with a value every 16 ms: 0 runs drawn during
   /// a 2 s drag when every superseded run was abandoned), and a long run does not hold up the
-  /// newest value.
-  void runInstant(const quadtrack::Scenario& scenario, long generation);
+  /// newest value. A run flown ahead for this description (flyAhead()) is taken over instead of
+  /// flown from t = 0. `key` is FlightAhead::key(scenario) when the caller has it (else it is
+  /// computed here).
+  void runInstant(const quadtrack::Scenario& scenario, long generation,
+                  const std::string& key = {});
 
  public:
   /// Called from the UI thread before posting runInstant(): marks older requests stale.
@@ -112,6 +118,23 @@ class SimulationWorker : public QObject {
   void setFinishSupersededWithin(double ms) { finish_superseded_ms_.store(ms); }
   double finishSupersededWithin() const { return finish_superseded_ms_.load(); }
   static constexpr double kFinishSupersededMs = 60;
+
+  /// Called from the UI thread with every what-if request, after posting it: keeps the flight
+  /// of the request (key `request_key`) for runInstant() to take and flies `next`, the value
+  /// the gesture in progress is expected to give next, ahead on a thread of its own
+  /// (flight_ahead.h). No `next`: the flights of other guesses are dropped. Thread-safe.
+  void flyAhead(const std::string& request_key, const std::optional<Scenario>& next) {
+    if (fly_ahead_.load()) ahead_.plan(request_key, next);
+  }
+  /// Flying ahead on (the default) or off (every flight dropped). Thread-safe.
+  void setFlyAhead(bool on) {
+    fly_ahead_.store(on);
+    if (!on) ahead_.clear();
+  }
+  bool flyAheadOn() const { return fly_ahead_.load(); }
+  /// The flights' scheduling (FlightAhead::Priority), before the first flight.
+  void setFlyAheadPriority(FlightAhead::Priority p) { ahead_.setPriority(p); }
+  const FlightAhead& ahead() const { return ahead_; }
 
  signals:
   /// Emitted once per batch when the buffer goes from empty to non-empty.
@@ -157,6 +180,9 @@ class SimulationWorker : public QObject {
   std::atomic<bool> staging_{true};
   StagedRows staged_;
   bool staged_signal_pending_ = false;
+  // Flights of the next what-if value, on their own thread.
+  std::atomic<bool> fly_ahead_{true};
+  FlightAhead ahead_{SampleStore::kDefaultCap};
 };
 
 }  // namespace quadtrack::ui

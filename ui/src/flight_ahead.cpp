@@ -1,0 +1,158 @@
+#include "flight_ahead.h"
+
+#include <algorithm>
+#include <exception>
+
+#if defined(__linux__)
+#include <pthread.h>
+#include <sched.h>
+#endif
+
+namespace quadtrack::ui {
+
+namespace {
+// Ticks between looks at the stop flag: ~0.25-0.5 ms of the circle's work, the longest a
+// claim or a dropped guess waits.
+constexpr long kTicksPerChunk = 500;
+}  // namespace
+
+FlightAhead::FlightAhead(std::size_t max_rows, Priority priority)
+    : max_rows_(max_rows), priority_(priority) {}
+
+FlightAhead::~FlightAhead() {
+  {
+    const std::lock_guard lock(m_);
+    quit_ = true;
+    for (const auto& j : jobs_)
+      j->stop.store(true);
+  }
+  work_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void FlightAhead::setPriority(Priority p) {
+  const std::lock_guard lock(m_);
+  priority_ = p;
+}
+
+void FlightAhead::plan(const std::string& keep_key, const std::optional<Scenario>& next) {
+  // The guess's key is built outside the lock (a few hundred microseconds of JSON).
+  std::string next_key = next ? key(*next) : std::string();
+  {
+    const std::lock_guard lock(m_);
+    std::vector<std::shared_ptr<Job>> kept;
+    std::shared_ptr<Job> keep, guess;
+    for (auto& j : jobs_) {
+      if (!keep_key.empty() && j->key == keep_key && !keep) {
+        keep = j;
+      } else if (next && j->key == next_key && !guess) {
+        guess = j;
+      } else {
+        j->stop.store(true);  // the thread drops it at its next chunk
+      }
+    }
+    if (next && next_key != keep_key && !guess) {
+      guess = std::make_shared<Job>();
+      guess->key = std::move(next_key);
+      guess->scenario = *next;
+    }
+    if (keep) kept.push_back(std::move(keep));
+    if (guess) kept.push_back(std::move(guess));
+    jobs_ = std::move(kept);
+    if (!jobs_.empty() && !thread_.joinable())
+      thread_ = std::thread([this, p = priority_] { loop(p); });
+  }
+  work_.notify_one();
+}
+
+std::optional<Flight> FlightAhead::claim(const std::string& key) {
+  std::unique_lock lock(m_);
+  const auto it = std::find_if(jobs_.begin(), jobs_.end(),
+                               [&](const std::shared_ptr<Job>& j) { return j->key == key; });
+  if (it == jobs_.end()) return std::nullopt;
+  const std::shared_ptr<Job> job = *it;
+  jobs_.erase(it);
+  job->stop.store(true);
+  yielded_.wait(lock, [&] { return !job->busy; });
+  if (!job->flight.sim) return std::nullopt;  // never started, or refused
+  const bool finished = job->flight.sim->status() != RunStatus::kRunning;
+  ++(finished ? taken_finished_ : taken_partial_);
+  const Simulation& sim = *job->flight.sim;
+  last_taken_fraction_.store(finished ? 1.0 : sim.time() / sim.scenario().duration_s);
+  return std::move(job->flight);
+}
+
+bool FlightAhead::ended(const std::string& key) {
+  const std::lock_guard lock(m_);
+  for (const auto& j : jobs_)
+    if (j->key == key) return j->done;
+  return false;
+}
+
+void FlightAhead::loop(Priority priority) {
+#if defined(__linux__)
+  pthread_setname_np(pthread_self(), "flight-ahead");  // as top -H and perf show it
+  if (priority == Priority::kIdle) {
+    // Only what nothing else wants of the cores (sched(7)); failure leaves it at normal
+    // priority.
+    sched_param param{};
+    param.sched_priority = 0;
+    runs_idle_.store(pthread_setschedparam(pthread_self(), SCHED_IDLE, &param) == 0);
+  }
+#else
+  (void)priority;
+#endif
+  std::unique_lock lock(m_);
+  for (;;) {
+    std::shared_ptr<Job> job;
+    work_.wait(lock, [&] {
+      if (quit_) return true;
+      for (const auto& j : jobs_)
+        if (!j->done && !j->stop.load()) {
+          job = j;
+          return true;
+        }
+      return false;
+    });
+    if (quit_) return;
+    job->busy = true;
+    lock.unlock();
+    fly(*job);
+    lock.lock();
+    job->busy = false;
+    yielded_.notify_all();
+  }
+}
+
+void FlightAhead::fly(Job& job) {
+  Flight& f = job.flight;
+  bool ended = false;
+  if (!f.sim) {
+    try {
+      // The worker's construction (SimulationWorker::runInstant), to the letter.
+      auto sim = std::make_unique<Simulation>(job.scenario);
+      sim->keepPredictions(true);
+      if (sim->log().capacity() > max_rows_) {
+        ended = true;  // too long to hold: not flown ahead
+      } else {
+        f.rows.reserve(sim->log().capacity());
+        f.sim = std::move(sim);
+        ++started_;
+      }
+    } catch (const std::exception&) {
+      ended = true;  // a description the worker would refuse too: it is not flown
+    }
+  }
+  while (!ended && !job.stop.load()) {
+    f.sim->advance(kTicksPerChunk);
+    f.sim->takeLog(f.rows);
+    f.sim->takePredictions(f.predictions);
+    ended = f.sim->status() != RunStatus::kRunning;
+  }
+  if (ended) {
+    const std::lock_guard lock(m_);
+    job.done = true;
+  }
+}
+
+}  // namespace quadtrack::ui
