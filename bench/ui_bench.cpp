@@ -342,8 +342,10 @@ int main(int argc, char** argv) {
 
   // 3b. A continuous drag, as a hand gives it: a new value every 16 ms (a 60 Hz mouse) for 2 s,
   // whether or not the last one was drawn yet. How often the plots show a new run during the
-  // drag, and how long after the last value its own run is drawn.
-  {
+  // drag, and how long after the last value its own run is drawn; with the next step flown
+  // ahead (the drag's step is steady), then without.
+  for (const bool ahead : {true, false}) {
+    w.worker()->setFlyAhead(ahead);
     emit ed->slider()->sliderPressed();
     long drawn = 0, seen = w.instantShown();
     int k = 0;
@@ -375,10 +377,12 @@ int main(int argc, char** argv) {
     watch.stop();
     emit ed->slider()->sliderReleased();
     std::printf(
-        "continuous drag, a value every 16 ms for 2 s (%d values)\n  runs drawn during the drag "
-        "%ld (%.0f per second), the last value's run drawn %.2f ms after the drag stopped\n",
-        k, drawn_during, drawn_during / 2.0, settle_ms);
+        "continuous drag, a value every 16 ms for 2 s (%d values), the next step flown ahead "
+        "%s\n  runs drawn during the drag %ld (%.0f per second), the last value's run drawn %.2f "
+        "ms after the drag stopped\n",
+        k, ahead ? "on" : "off", drawn_during, drawn_during / 2.0, settle_ms);
   }
+  w.worker()->setFlyAhead(true);
   for (int c = 0; c < w.plots()->chartCount(); ++c)
     w.plots()->view(c)->viewport()->removeEventFilter(painted[c].get());
   if (unpainted > 0)
