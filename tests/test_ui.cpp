@@ -1110,6 +1110,7 @@ TEST(InstantWhatIf, ArrowKeysInTheFieldFlyTheNextStepAheadAndTheMenuTurnsItOff) 
   }
   EXPECT_GT(w.model()->scenario().mpc.R_xy[0], r0);
   EXPECT_GE(ahead.flightsTakenFinished() + ahead.flightsTakenPartial(), 2);
+  EXPECT_EQ(w.worker()->ahead().flightsKept(), 1u) << "the guess of a fifth press";
   const std::vector<Sample> expected = freshRows(w.model()->scenario(), nullptr);
   expectSameRows(w.store().samples(), expected);
   // Run > Fly the next step ahead, unchecked: no more flights.
@@ -1126,6 +1127,13 @@ TEST(InstantWhatIf, ArrowKeysInTheFieldFlyTheNextStepAheadAndTheMenuTurnsItOff) 
     ASSERT_TRUE(waitInstant(w));
   }
   EXPECT_EQ(ahead.flightsStarted(), started);
+  // Back on, a guess flown, then another scenario opened: the guess about the old one goes.
+  act->trigger();
+  QTest::keyClick(ed->field(), Qt::Key_Up);
+  ASSERT_TRUE(waitInstant(w));
+  EXPECT_EQ(w.worker()->ahead().flightsKept(), 1u);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-helix")));
+  EXPECT_TRUE(waitUntil([&] { return w.worker()->ahead().flightsKept() == 0; }, 10000));
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
 

@@ -82,7 +82,12 @@ std::optional<Flight> FlightAhead::claim(const std::string& key) {
   return std::move(job->flight);
 }
 
-bool FlightAhead::ended(const std::string& key) {
+std::size_t FlightAhead::flightsKept() const {
+  const std::lock_guard lock(m_);
+  return jobs_.size();
+}
+
+bool FlightAhead::ended(const std::string& key) const {
   const std::lock_guard lock(m_);
   for (const auto& j : jobs_)
     if (j->key == key) return j->done;

@@ -62,7 +62,9 @@ class FlightAhead {
   std::optional<Flight> claim(const std::string& key);
   /// True when the flight of `key` is there and has ended (finished, diverged, or not flown
   /// because it was refused): what claim() would hand over without waiting for more.
-  bool ended(const std::string& key);
+  bool ended(const std::string& key) const;
+  /// The flights kept now (the request's and the guess's, finished or not).
+  std::size_t flightsKept() const;
   /// Drops every flight and flies none until the next plan() (any thread).
   void clear() { plan(std::string(), std::nullopt); }
 
@@ -93,7 +95,7 @@ class FlightAhead {
 
   const std::size_t max_rows_;
   Priority priority_;  // guarded by m_ until the thread starts
-  std::mutex m_;
+  mutable std::mutex m_;
   std::condition_variable work_, yielded_;
   std::vector<std::shared_ptr<Job>> jobs_;  // the kept flight first, then the guess
   bool quit_ = false;

@@ -65,6 +65,7 @@ void SimulationWorker::beginRun(std::unique_ptr<Simulation> sim, long instant_ge
 }
 
 void SimulationWorker::load(const quadtrack::Scenario& scenario) {
+  ahead_.clear();  // guesses about the description this one replaces
   timer_->stop();
   running_ = false;
   auto sim = std::make_unique<Simulation>(scenario);

@@ -132,6 +132,9 @@ class SimulationWorker : public QObject {
     if (!on) ahead_.clear();
   }
   bool flyAheadOn() const { return fly_ahead_.load(); }
+  /// The longest run flown ahead [rows]: 1 000 s of the circle's 0.01 s rows, ~37 MB a flight
+  /// (a longer what-if is not instant, and its flights would double the history's memory).
+  static constexpr std::size_t kFlyAheadMaxRows = 100001;
   /// The flights' scheduling (FlightAhead::Priority), before the first flight.
   void setFlyAheadPriority(FlightAhead::Priority p) { ahead_.setPriority(p); }
   const FlightAhead& ahead() const { return ahead_; }
@@ -182,7 +185,7 @@ class SimulationWorker : public QObject {
   bool staged_signal_pending_ = false;
   // Flights of the next what-if value, on their own thread.
   std::atomic<bool> fly_ahead_{true};
-  FlightAhead ahead_{SampleStore::kDefaultCap};
+  FlightAhead ahead_{kFlyAheadMaxRows};
 };
 
 }  // namespace quadtrack::ui
