@@ -984,11 +984,12 @@ TEST(FlightAhead, AFlightTakenOverHalfwayAndFinishedElsewhereIsTheSameRun) {
   // The worker takes a flight over in the middle of its run and flies the rest on its own
   // thread, in its own chunks: the run must not depend on where it changed hands.
   FlightAhead ahead(SampleStore::kDefaultCap, kNormal);
-  const Scenario guess = circleWith(61, 400);  // ~0.1-0.3 s of flight: claimed well before its end
+  // 100 000 ticks (25-60 ms of flight here): claimed just after it started, so at the end of
+  // one of its first chunks (a claim waits for the chunk in progress).
+  const Scenario guess = circleWith(61, 100);
   const std::string key = FlightAhead::key(guess);
   ahead.plan(std::string(), guess);
   ASSERT_TRUE(waitUntil([&] { return ahead.flightsStarted() == 1; }, 60000));
-  QTest::qWait(20);
   std::optional<Flight> f = ahead.claim(key);
   ASSERT_TRUE(f.has_value());
   ASSERT_EQ(f->sim->status(), RunStatus::kRunning) << "finished before it was claimed";

@@ -148,11 +148,18 @@ void FlightAhead::fly(Job& job) {
       ended = true;  // a description the worker would refuse too: it is not flown
     }
   }
-  while (!ended && !job.stop.load()) {
-    f.sim->advance(kTicksPerChunk);
-    f.sim->takeLog(f.rows);
-    f.sim->takePredictions(f.predictions);
-    ended = f.sim->status() != RunStatus::kRunning;
+  try {
+    while (!ended && !job.stop.load()) {
+      f.sim->advance(kTicksPerChunk);
+      f.sim->takeLog(f.rows);
+      f.sim->takePredictions(f.predictions);
+      ended = f.sim->status() != RunStatus::kRunning;
+    }
+  } catch (const std::exception&) {
+    // Out of memory, say: no flight, and the worker flies the run itself when it is asked for
+    // (where the same failure is reported as it always was).
+    f = Flight{};
+    ended = true;
   }
   if (ended) {
     const std::lock_guard lock(m_);
