@@ -2,11 +2,13 @@
 // tolerances stated per check, plus determinism and live parameter updates.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
 #include "quadtrack/metrics.h"
 #include "quadtrack/output.h"
+#include "quadtrack/reference.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
 
@@ -257,6 +259,42 @@ TEST(Divergence, ClosedLoopFlipIsReportedWithItsReason) {
   EXPECT_EQ(sim.run(), RunStatus::kDiverged);
   EXPECT_NE(sim.reason().find("|phi|"), std::string::npos) << sim.reason();
   EXPECT_FALSE(sim.log().empty());
+}
+
+TEST(Divergence, TheDistanceBoundIsStrictAndCheckedAtEveryTick) {
+  // The E-SSPC circle started on its reference: the distance from it grows from zero, and the
+  // loop then closes it again. The rows are logged at every tick, so the distance of a row is the
+  // one the check sees after the integration to it. A bound equal to the distance of a row does
+  // not end the run there ("exceeds" is strict); the next row, farther away, does; a bound one
+  // ulp below it ends the run at that row. (The check skips the square root well inside the
+  // bound; this pins down that it still decides exactly as the root does.)
+  Scenario sc = load("mpc-circle");
+  sc.duration_s = 3;
+  sc.log_interval_s = sc.sse_interval_s = sc.controllerPeriod();
+  sc.initial_state.position_m = evaluateReference(sc.reference, 0.0).pos_m;
+  Simulation free_run(sc);
+  ASSERT_EQ(free_run.run(), RunStatus::kFinished);
+  const std::vector<Sample>& rows = free_run.log();
+  ASSERT_EQ(rows.size(), 3001u);
+  std::vector<double> d;
+  for (const Sample& r : rows)
+    d.push_back((Eigen::Vector3d(r.s[ix::x], r.s[ix::y], r.s[ix::z]) - r.pos_ref).norm());
+  const double peak = *std::max_element(d.begin(), d.end());
+  ASSERT_GT(peak, 1e-3) << "the loop lags its reference";
+  std::size_t j = 1;
+  while (!(d[j] > 0.5 * peak && d[j + 1] > d[j]))
+    ++j;  // the first row past half the peak on the way up
+  ASSERT_LT(j + 1, rows.size());
+  const auto endsAt = [&](double bound) {
+    Scenario b = sc;
+    b.divergence.max_distance_m = bound;
+    Simulation sim(b);
+    EXPECT_EQ(sim.run(), RunStatus::kDiverged) << bound;
+    EXPECT_NE(sim.reason().find("distance from the reference"), std::string::npos) << sim.reason();
+    return sim.time();
+  };
+  EXPECT_EQ(endsAt(d[j]), rows[j + 1].t);
+  EXPECT_EQ(endsAt(std::nextafter(d[j], 0.0)), rows[j].t);
 }
 
 TEST(Presets, OpenLoopHoverSpeedsAreTheExactHoverSpeed) {

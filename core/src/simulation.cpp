@@ -516,9 +516,19 @@ void Simulation::checkDivergence() {
   }
   const ReferenceSample& r = referenceNow();
   const Eigen::Vector3d p(x[ix::x], x[ix::y], x[ix::z]);
-  const double dist =
-      sc.controller == ControllerType::kPid ? std::abs(p.z() - r.pos_m.z()) : (p - r.pos_m).norm();
-  if (dist > sc.divergence.max_distance_m)
+  const double max_d = sc.divergence.max_distance_m;
+  double dist;
+  if (sc.controller == ControllerType::kPid) {
+    dist = std::abs(p.z() - r.pos_m.z());
+  } else {
+    // Well inside the bound, the square root (on the tick's chain, ~1.5 % of the loop) is not
+    // needed to know the answer: sqrt is monotonic and correctly rounded, so
+    // |e|^2 <= (1 - 1e-14) max^2 gives |e| < max, exactly the decision of the root itself.
+    const double sq = (p - r.pos_m).squaredNorm();
+    if (sq <= max_d * max_d * (1 - 1e-14)) return;
+    dist = std::sqrt(sq);
+  }
+  if (dist > max_d)
     diverge("distance from the reference " + formatDisplay(dist) +
             " m exceeds divergence.max_distance = " + formatDisplay(sc.divergence.max_distance_m) +
             " m at t = " + formatDisplay(ctx_.t) + " s");
