@@ -469,3 +469,30 @@ TEST(Trig, TwoAngleSinCosGivesTwoCallsBits) {
     }
   }
 }
+
+TEST(Dynamics, TheFiniteStateCheckLooksAtEveryComponent) {
+  // The divergence check's |x| < 1e6 for all twelve components, two lanes at a time: each
+  // component alone must be able to fail it, whichever lane and pair it sits in.
+  State s;
+  for (int i = 0; i < 12; ++i)
+    s[i] = 0.5 * (i - 6);
+  EXPECT_TRUE(isFiniteState(s));
+  const double bad[] = {std::numeric_limits<double>::quiet_NaN(),
+                        std::numeric_limits<double>::infinity(),
+                        -std::numeric_limits<double>::infinity(),
+                        1e6,
+                        -1e6,
+                        1e300};
+  for (int i = 0; i < 12; ++i) {
+    for (const double v : bad) {
+      State t = s;
+      t[i] = v;
+      EXPECT_FALSE(isFiniteState(t)) << "component " << i << " = " << v;
+    }
+    State t = s;
+    t[i] = std::nextafter(1e6, 0.0);  // just below the bound, either sign
+    EXPECT_TRUE(isFiniteState(t)) << i;
+    t[i] = -t[i];
+    EXPECT_TRUE(isFiniteState(t)) << i;
+  }
+}

@@ -244,8 +244,19 @@ void QuadrotorOde::dopriStages(double /*t*/, double h, const State& y, const Sta
 }
 
 bool isFiniteState(const State& s) {
-  // One vector comparison: NaN compares false, inf is not below 1e6.
+  // |x| < 1e6 for all twelve: NaN compares false, inf is not below 1e6.
+#if defined(__SSE2__)
+  // Six two-lane comparisons and one branch (Eigen's all() tests and branches per element:
+  // twelve branches on every tick's divergence check).
+  const __m128d abs_mask = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffff));
+  const __m128d limit = _mm_set1_pd(1e6);
+  __m128d ok = _mm_cmplt_pd(_mm_and_pd(_mm_loadu_pd(s.data()), abs_mask), limit);
+  for (int i = 2; i < 12; i += 2)
+    ok = _mm_and_pd(ok, _mm_cmplt_pd(_mm_and_pd(_mm_loadu_pd(s.data() + i), abs_mask), limit));
+  return _mm_movemask_pd(ok) == 3;
+#else
   return (s.array().abs() < 1e6).all();
+#endif
 }
 
 }  // namespace quadtrack
