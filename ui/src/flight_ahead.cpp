@@ -1,6 +1,7 @@
 #include "flight_ahead.h"
 
 #include <algorithm>
+#include <cmath>
 #include <exception>
 
 #if defined(__linux__)
@@ -28,6 +29,14 @@ FlightAhead::~FlightAhead() {
   }
   work_.notify_all();
   if (thread_.joinable()) thread_.join();
+}
+
+Flight FlightAhead::begin(const Scenario& s) {
+  Flight f;
+  f.sim = std::make_unique<Simulation>(s);
+  f.sim->keepPredictions(true);
+  f.rows.reserve(f.sim->log().capacity());
+  return f;
 }
 
 void FlightAhead::setPriority(Priority p) {
@@ -134,14 +143,13 @@ void FlightAhead::fly(Job& job) {
   bool ended = false;
   if (!f.sim) {
     try {
-      // The worker's construction (SimulationWorker::runInstant), to the letter.
-      auto sim = std::make_unique<Simulation>(job.scenario);
-      sim->keepPredictions(true);
-      if (sim->log().capacity() > max_rows_) {
-        ended = true;  // too long to hold: not flown ahead
+      // Sized before anything is built: a run too long to hold is not flown ahead.
+      const Scenario& sc = job.scenario;
+      const double rows = std::floor(sc.duration_s / sc.log_interval_s + 1e-9) + 1;
+      if (!(rows <= static_cast<double>(max_rows_))) {
+        ended = true;
       } else {
-        f.rows.reserve(sim->log().capacity());
-        f.sim = std::move(sim);
+        f = begin(job.scenario);
         ++started_;
       }
     } catch (const std::exception&) {

@@ -48,6 +48,11 @@ class FlightAhead {
   FlightAhead(const FlightAhead&) = delete;
   FlightAhead& operator=(const FlightAhead&) = delete;
 
+  /// A run of `s` at t = 0 as the window flies it (the E-SSPC's horizons kept, the rows'
+  /// room reserved): the one construction of both the worker's runs and the flights, so that a
+  /// flight taken over is the run the worker would have built. Throws what Simulation throws.
+  static Flight begin(const Scenario& s);
+
   /// The identity of a description: its scenario JSON (every field a run reads) and the folder
   /// its relative file names resolve against (not part of the JSON).
   static std::string key(const Scenario& s) { return s.base_dir + '\n' + scenarioToJson(s); }

@@ -89,18 +89,10 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
   // taken over as far as it got; else a fresh one.
   std::optional<Flight> ahead;
   if (fly_ahead_.load()) ahead = ahead_.claim(key.empty() ? FlightAhead::key(scenario) : key);
-  std::unique_ptr<Simulation> sim;
-  std::vector<Sample> rows;
-  std::vector<MpcPrediction> predictions;
-  if (ahead) {
-    sim = std::move(ahead->sim);
-    rows = std::move(ahead->rows);
-    predictions = std::move(ahead->predictions);
-  } else {
-    sim = std::make_unique<Simulation>(scenario);
-    sim->keepPredictions(true);
-    rows.reserve(sim->log().capacity());
-  }
+  Flight flight = ahead ? std::move(*ahead) : FlightAhead::begin(scenario);
+  std::unique_ptr<Simulation> sim = std::move(flight.sim);
+  std::vector<Sample>& rows = flight.rows;
+  std::vector<MpcPrediction>& predictions = flight.predictions;
   const double duration = sim->scenario().duration_s;
   const double t_begin = sim->time();  // > 0 for a flight taken over in the middle
   // Copies of the rows go to the window while the run is flown (StagedRows); a run too long
@@ -109,22 +101,19 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
   const bool stage = staging_.load() && sim->log().capacity() <= SampleStore::kDefaultCap &&
                      sim->status() == RunStatus::kRunning;
   auto description = std::make_shared<const Scenario>(sim->initialScenario());
+  bool notify_prefix = false;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     staged_.generation = stage ? generation : -1;
     staged_.rows.clear();
-    if (stage) staged_.rows = rows;  // what the flight ahead logged so far
     staged_.scenario = stage ? description : nullptr;
-  }
-  if (stage && !rows.empty()) {
-    bool notify = false;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      notify = !staged_signal_pending_;
+    if (stage && !rows.empty()) {
+      staged_.rows = rows;  // what the flight ahead logged so far
+      notify_prefix = !staged_signal_pending_;
       staged_signal_pending_ = true;
     }
-    if (notify) emit stagedReady();
   }
+  if (notify_prefix) emit stagedReady();
   auto endStaging = [&] {
     std::lock_guard<std::mutex> lock(mutex_);
     staged_.generation = -1;
