@@ -34,14 +34,6 @@ Eigen::Matrix3d rotationWB(double phi, double theta, double psi) {
   return R;
 }
 
-PlantInput makePlantInput(const VehicleParams& p, const Vec4& w) {
-  PlantInput in;
-  in.U = mixSquared(p, w.cwiseProduct(w));
-  const double omega_gamma = w[0] - w[1] + w[2] - w[3];  // (2.19) w_G
-  in.omega_gamma = p.gyro_sign == GyroSign::kEquation2_20 ? omega_gamma : -omega_gamma;
-  return in;
-}
-
 RigidBodyCoefficients::RigidBodyCoefficients(const VehicleParams& p)
     : g(p.gravity_mps2),
       inv_m(1.0 / p.mass_kg),

@@ -4,20 +4,6 @@
 
 namespace quadtrack {
 
-Vec4 rotorSpeedDerivative(const VehicleParams& p, const Vec4& omega_cmd, const Vec4& omega) {
-  if (!(p.motor_time_constant_s > 0)) return Vec4::Zero();
-  Vec4 d = (omega_cmd - omega) / p.motor_time_constant_s;
-  const double a = p.rotor_accel_limit_radps2;  // inf = no bound
-  return d.cwiseMax(-a).cwiseMin(a);
-}
-
-Eigen::Vector3d dragAcceleration(const VehicleParams& p, const Eigen::Matrix3d& R_WB,
-                                 const Eigen::Vector3d& v_W, const Eigen::Vector3d& wind_W) {
-  const Eigen::Vector3d v_rel_B = R_WB.transpose() * (v_W - wind_W);  // air-relative, body frame
-  const Eigen::Vector3d f_B = -p.drag_Nspm.cwiseProduct(v_rel_B);
-  return R_WB * f_B / p.mass_kg;
-}
-
 PlantState ExtendedQuadrotorOde::operator()(double t, const PlantState& z) const {
   const State s = z.head<12>();
   const Vec4 omega = z.tail<4>();

@@ -9,14 +9,6 @@ double VehicleParams::hoverSpeed() const {
   return std::sqrt(mass_kg * gravity_mps2 / (4.0 * thrust_coeff));
 }
 
-Commands mixSquared(const VehicleParams& p, const Vec4& w2) {
-  const double b = p.thrust_coeff, l = p.arm_length_m, d = p.drag_coeff;
-  return Commands(b * (w2[0] + w2[1] + w2[2] + w2[3]),   // (2.12) total thrust
-                  l * b * (w2[3] - w2[1]),               // (2.14) roll torque, rotors 2/4
-                  l * b * (w2[2] - w2[0]),               // (2.14) pitch torque, rotors 1/3
-                  d * (w2[1] + w2[3] - w2[0] - w2[2]));  // (2.14) yaw (drag) torque
-}
-
 Vec4 inverseMixSquared(const VehicleParams& p, const Commands& U) {
   const double b = p.thrust_coeff, l = p.arm_length_m, d = p.drag_coeff;
   const double t = U[0] / (4 * b), r = U[1] / (2 * b * l), q = U[2] / (2 * b * l),

@@ -36,8 +36,15 @@ struct PlantInput {
   double omega_gamma;  ///< w_G = W1 - W2 + W3 - W4 [rad/s], signed per VehicleParams::gyro_sign
 };
 
-/// Builds the held input from applied rotor speeds.
-PlantInput makePlantInput(const VehicleParams& p, const Vec4& omega_radps);
+/// Builds the held input from applied rotor speeds (inline: the extended plant builds one at
+/// every integrator stage).
+inline PlantInput makePlantInput(const VehicleParams& p, const Vec4& w) {
+  PlantInput in;
+  in.U = mixSquared(p, w.cwiseProduct(w));
+  const double omega_gamma = w[0] - w[1] + w[2] - w[3];  // (2.19) w_G
+  in.omega_gamma = p.gyro_sign == GyroSign::kEquation2_20 ? omega_gamma : -omega_gamma;
+  return in;
+}
 
 /// The constant ratios of (2.24), computed once per parameter set instead of per evaluation.
 struct RigidBodyCoefficients {

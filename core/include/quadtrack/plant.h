@@ -18,11 +18,21 @@ using PlantState = Eigen::Matrix<double, 16, 1>;
 /// Rotor-speed derivative of the first-order lag with an optional rate bound:
 /// W' = clamp((W_c - W) / tau, -a_max, a_max); zero when tau = 0 (the rotors are then held at
 /// the commanded speeds by the simulator).
-Vec4 rotorSpeedDerivative(const VehicleParams& plant, const Vec4& omega_cmd, const Vec4& omega);
+/// (Inline, as the two below: each is evaluated at every integrator stage.)
+inline Vec4 rotorSpeedDerivative(const VehicleParams& p, const Vec4& omega_cmd, const Vec4& omega) {
+  if (!(p.motor_time_constant_s > 0)) return Vec4::Zero();
+  Vec4 d = (omega_cmd - omega) / p.motor_time_constant_s;
+  const double a = p.rotor_accel_limit_radps2;  // inf = no bound
+  return d.cwiseMax(-a).cwiseMin(a);
+}
 
 /// Acceleration [m/s^2] of the body-frame diagonal drag: a = -R_WB D R_WB^T (v_W - v_wind_W) / m.
-Eigen::Vector3d dragAcceleration(const VehicleParams& plant, const Eigen::Matrix3d& R_WB,
-                                 const Eigen::Vector3d& v_W, const Eigen::Vector3d& wind_W);
+inline Eigen::Vector3d dragAcceleration(const VehicleParams& p, const Eigen::Matrix3d& R_WB,
+                                        const Eigen::Vector3d& v_W, const Eigen::Vector3d& wind_W) {
+  const Eigen::Vector3d v_rel_B = R_WB.transpose() * (v_W - wind_W);  // air-relative, body frame
+  const Eigen::Vector3d f_B = -p.drag_Nspm.cwiseProduct(v_rel_B);
+  return R_WB * f_B / p.mass_kg;
+}
 
 /// f(t, z) of the extended plant with the command and the held wind over one interval.
 struct ExtendedQuadrotorOde {

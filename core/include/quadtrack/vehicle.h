@@ -56,7 +56,14 @@ using Commands = Vec4;
 /// Forward mixer (2.12)/(2.14): squared rotor speeds -> U1..U4.
 ///   U1 = b (W1^2 + W2^2 + W3^2 + W4^2)
 ///   U2 = l b (W4^2 - W2^2),  U3 = l b (W3^2 - W1^2),  U4 = d (W2^2 + W4^2 - W1^2 - W3^2)
-Commands mixSquared(const VehicleParams& p, const Vec4& omega_sq);
+/// Inline: the extended plant evaluates it at every integrator stage.
+inline Commands mixSquared(const VehicleParams& p, const Vec4& w2) {
+  const double b = p.thrust_coeff, l = p.arm_length_m, d = p.drag_coeff;
+  return Commands(b * (w2[0] + w2[1] + w2[2] + w2[3]),   // (2.12) total thrust
+                  l * b * (w2[3] - w2[1]),               // (2.14) roll torque, rotors 2/4
+                  l * b * (w2[2] - w2[0]),               // (2.14) pitch torque, rotors 1/3
+                  d * (w2[1] + w2[3] - w2[0] - w2[2]));  // (2.14) yaw (drag) torque
+}
 
 /// Inverse mixer (3.6): U1..U4 -> squared rotor speeds (unclamped; may be negative).
 Vec4 inverseMixSquared(const VehicleParams& p, const Commands& U);
