@@ -251,6 +251,26 @@ TEST(Sensors, NoiseHasItsStandardDeviationPerGroupAndGroupsAreIndependent) {
   EXPECT_EQ(a[0].meas[ix::y] - a[0].s[ix::y], b[0].meas[ix::y] - b[0].s[ix::y]);
 }
 
+TEST(Sensors, NoiseDrawnABlockAheadIsTheStreamsOwnSequence) {
+  // The sensors take their normal draws a block at a time (NormalBlock): the values must be
+  // those of the stream's normal() called one by one, across many blocks, and a copy taken in
+  // the middle of a block (a run's state copied) must go on with the same values.
+  for (const std::uint64_t stream : {0ULL, 3ULL, 0x73656e73ULL}) {
+    NormalBlock block(Rng(7, stream));
+    Rng one_by_one(7, stream);
+    for (int i = 0; i < 1000; ++i)
+      ASSERT_EQ(block.next(), one_by_one.normal()) << "stream " << stream << ", draw " << i;
+    NormalBlock copy = block;
+    for (int i = 0; i < 20; ++i)
+      ASSERT_EQ(block.next(), one_by_one.normal());
+    Rng again(7, stream);
+    for (int i = 0; i < 1000; ++i)
+      again.normal();
+    for (int i = 0; i < 20; ++i)
+      ASSERT_EQ(copy.next(), again.normal()) << "the copy, draw " << 1000 + i;
+  }
+}
+
 TEST(Sensors, ADelayShowsTheControllersTheStateOfDelayAgo) {
   Scenario s = *preset("mpc-setpoint");
   s.duration_s = 3;

@@ -164,6 +164,12 @@ double Rng::normal() {
   return u * m;
 }
 
+void NormalBlock::refill() {
+  for (double& v : block_)
+    v = rng_.normal();
+  pos_ = 0;
+}
+
 // ---------------------------------------------------------------------------------------------
 
 double ShapingFilter::stationaryVariance() const {
@@ -258,8 +264,8 @@ void SensorModel::reset(const SensorSettings& s, double Ts, const State& x0) {
   line_.assign(static_cast<std::size_t>(d + 1), x0);
   head_ = 0;
   filled_ = 0;
-  for (std::uint64_t g = 0; g < rng_.size(); ++g)
-    rng_[g] = Rng(static_cast<std::uint64_t>(s.seed), 0x73656e73ULL + g);  // "sens" + group
+  for (std::uint64_t g = 0; g < noise_.size(); ++g)  // "sens" + group
+    noise_[g] = NormalBlock(Rng(static_cast<std::uint64_t>(s.seed), 0x73656e73ULL + g));
   measured_ = x0;
 }
 
@@ -279,7 +285,7 @@ const State& SensorModel::measure(const SensorSettings& s, const State& x_true) 
   for (int g = 0; g < 4; ++g) {
     if (!(sigma[g] > 0)) continue;
     for (int i : members[g])
-      measured_[i] += sigma[g] * rng_[static_cast<std::size_t>(g)].normal();
+      measured_[i] += sigma[g] * noise_[static_cast<std::size_t>(g)].next();
   }
   return measured_;
 }

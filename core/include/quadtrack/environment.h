@@ -34,6 +34,28 @@ class Rng {
   bool has_spare_ = false;
 };
 
+/// The normal draws of one Rng, taken a block at a time: next() returns exactly the sequence
+/// of rng.normal() called one by one (the draws are only made earlier), but a block's draws,
+/// independent of each other but for the generator's cheap state, overlap their logarithm,
+/// division and square root in the pipeline instead of each waiting for the last (the sensors
+/// draw twelve a controller tick).
+class NormalBlock {
+ public:
+  NormalBlock() = default;
+  explicit NormalBlock(const Rng& rng) : rng_(rng) {}
+  double next() {
+    if (pos_ == kBlock) refill();
+    return block_[pos_++];
+  }
+
+ private:
+  static constexpr int kBlock = 48;
+  void refill();
+  Rng rng_;
+  std::array<double, kBlock> block_{};
+  int pos_ = kBlock;  // none drawn yet
+};
+
 /// One channel of the Dryden turbulence as a continuous linear shaping filter driven by white
 /// noise of one-sided unit spectral density (the MIL-HDBK-1797 normalisation), discretised
 /// exactly (Van Loan) at the sample time: x_{k+1} = Phi x_k + L_Q n_k, y_k = C x_k, n_k ~ N(0, I).
@@ -115,7 +137,7 @@ class SensorModel {
   std::vector<State> line_;
   std::size_t head_ = 0;
   long filled_ = 0;
-  std::array<Rng, 4> rng_;
+  std::array<NormalBlock, 4> noise_;  // one stream per group
   State measured_ = State::Zero();
 };
 
