@@ -100,6 +100,20 @@ void checkRandomInstances(int hp, int hc, unsigned seed) {
         mpc.solvePlain(beta, x0, Eigen::VectorXd::Zero(NX * hp), Eigen::VectorXd::Zero(n),
                        Eigen::Matrix<double, NX, 1>::Zero());
     EXPECT_LT((u_fast0 - U0.head<NU>()).norm() / std::max(1.0, U0.norm()), 1e-10);
+
+    // The constrained problem's terms (qpTerms, docs/model.md §13.6): J J' is the inverse of
+    // the Hessian H = beta^2 S0 + R (qpHessian), and the unconstrained minimiser of
+    // 1/2 U' H U + f' U, -J J' f, is the closed form. Tolerances: rounding of a well-scaled
+    // n x n product and inverse (n <= 36), far above the ~1e-14 reached here.
+    Eigen::MatrixXd Jq, H;
+    Eigen::VectorXd f;
+    mpc.qpTerms(beta, x0, Xr, Ur, xr_hp, Jq, f);
+    mpc.qpHessian(beta, H);
+    EXPECT_LT((Jq * Jq.transpose() * H - Eigen::MatrixXd::Identity(n, n)).norm(), 1e-9)
+        << "trial " << trial;
+    EXPECT_LT((-(Jq * (Jq.transpose() * f)) - U_plain).norm() / scale, 1e-9) << "trial " << trial;
+    mpc.qpTerms(beta, x0, Jq, f);  // the zero reference vectors
+    EXPECT_LT((-(Jq * (Jq.transpose() * f)) - U0).norm() / std::max(1.0, U0.norm()), 1e-9);
   }
 }
 }  // namespace

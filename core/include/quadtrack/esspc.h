@@ -88,6 +88,7 @@ class Esspc {
     DinvV_ = dinv.asDiagonal() * V;
     c_.resize(n);
     tmp_.resize(n);
+    qp_scale_.resize(n);
   }
 
   int hp() const { return hp_; }
@@ -131,13 +132,13 @@ class Esspc {
   /// eigendecomposition kept by configure(): O(n^2), no factorisation) and f for the zero
   /// reference vectors.
   void qpTerms(double beta, const StateVec& x, Mat& J, Vec& f) const {
-    J = DinvV_ * (beta * beta * lambda_.array() + 1.0).rsqrt().matrix().asDiagonal();
+    qpFactor(beta, J);
     qpGradient(beta, x, f);
   }
   /// ... with the reference vectors of (4.13)/(4.14).
   void qpTerms(double beta, const StateVec& x, const Vec& Xr, const Vec& Ur, const StateVec& xr_hp,
                Mat& J, Vec& f) const {
-    J = DinvV_ * (beta * beta * lambda_.array() + 1.0).rsqrt().matrix().asDiagonal();
+    qpFactor(beta, J);
     qpGradient(beta, x, Xr, Ur, xr_hp, f);
   }
   /// The Hessian H = beta^2 S0 + R itself (for the box solver, which factors parts of it).
@@ -162,6 +163,12 @@ class Esspc {
   const InputMat& B0() const { return B0_; }
 
  private:
+  /// J = D^-1 V diag(1 / sqrt(beta^2 lambda + 1)): the diagonal evaluated once (n square roots,
+  /// where the product's expression would take one per coefficient of J), then the product.
+  void qpFactor(double beta, Mat& J) const {
+    qp_scale_ = (beta * beta * lambda_.array() + 1.0).rsqrt();
+    J.noalias() = DinvV_ * qp_scale_.asDiagonal();
+  }
   InputVec scaleAndMap(double beta) const {
     const double b2 = beta * beta;
     tmp_ = c_.array() / (b2 * lambda_.array() + 1.0);
@@ -177,8 +184,8 @@ class Esspc {
   Vec lambda_;
   Eigen::Matrix<double, NU, Eigen::Dynamic> W_;
   Mat L_, TX_, TG_, TR_;
-  Mat QH0_, GF0_, DinvV_;  // for the QP terms
-  mutable Vec c_, tmp_;    // work vectors, sized once in configure()
+  Mat QH0_, GF0_, DinvV_;           // for the QP terms
+  mutable Vec c_, tmp_, qp_scale_;  // work vectors, sized once in configure()
 };
 
 }  // namespace quadtrack
