@@ -68,6 +68,13 @@ add_test(NAME presets_golden_csv
                  -DGOLDEN=${CMAKE_CURRENT_SOURCE_DIR}/golden/presets.sha256
                  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/golden -P ${CMAKE_CURRENT_SOURCE_DIR}/check_golden.cmake)
 set_tests_properties(presets_golden_csv PROPERTIES LABELS core)
+# The real world's runs too (tests/golden/world.sha256: every option of docs/model.md §13 on,
+# through the extended plant, the noise streams and the constrained QP; no preset flies them).
+add_test(NAME world_golden_csv
+         COMMAND ${CMAKE_COMMAND} -DQUADTRACK=$<TARGET_FILE:quadtrack>
+                 -DGOLDEN=${CMAKE_CURRENT_SOURCE_DIR}/golden/world.sha256
+                 -DWORK=${CMAKE_CURRENT_BINARY_DIR}/golden-world -P ${CMAKE_CURRENT_SOURCE_DIR}/check_golden.cmake)
+set_tests_properties(world_golden_csv PROPERTIES LABELS core)
 # Bad input exits 2 exactly, naming the field (a crash would exit otherwise and fail).
 add_test(NAME app_smoke_bad_input
          COMMAND ${CMAKE_COMMAND} -DEXPECT=2 "-DSTDERR_MATCHES=mpc\\.hc: got 0"
