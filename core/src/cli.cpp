@@ -565,7 +565,7 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
   const bool summary_to_stdout = o.summary == "-" || (o.summary.empty() && o.csv.empty());
 
   // The size of the request, stated before the work; refused when the CSV cannot fit the disk.
-  const long rows = static_cast<long>(std::floor(sc.duration_s / sc.log_interval_s + 1e-9)) + 1;
+  const long rows = static_cast<long>(loggedRows(sc.duration_s, sc.log_interval_s));
   if (csv_file) {
     const double bytes = rows * kCsvBytesPerRow;
     const double free_bytes = freeSpace(o.csv);

@@ -15,9 +15,9 @@ long ratio(double a, double b) {
   return std::max(1L, std::lround(a / b));
 }
 
-/// Number of grid instants j*L in [0, T].
+/// Number of grid instants j*L in [0, T] (of a validated scenario: it fits a long).
 long gridRows(double T, double L) {
-  return static_cast<long>(std::floor(T / L + 1e-9)) + 1;
+  return static_cast<long>(loggedRows(T, L));
 }
 
 const Scenario& checked(const Scenario& s) {

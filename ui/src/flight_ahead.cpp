@@ -145,8 +145,7 @@ void FlightAhead::fly(Job& job) {
     try {
       // Sized before anything is built: a run too long to hold is not flown ahead.
       const Scenario& sc = job.scenario;
-      const double rows = std::floor(sc.duration_s / sc.log_interval_s + 1e-9) + 1;
-      if (!(rows <= static_cast<double>(max_rows_))) {
+      if (!(loggedRows(sc.duration_s, sc.log_interval_s) <= static_cast<double>(max_rows_))) {
         ended = true;
       } else {
         f = begin(job.scenario);

@@ -36,6 +36,7 @@
 /// at divergence (the log then ends at the last grid instant before it).
 
 #include <chrono>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -80,6 +81,14 @@ class SampleSink {
 
 enum class RunStatus { kRunning, kFinished, kDiverged };
 const char* toString(RunStatus s);
+
+/// How many rows a run of duration_s logs every interval_s: the grid instants j * interval in
+/// [0, duration] (the 1e-9 keeps a duration that is a multiple of the interval but for rounding
+/// on the grid). A double, so that even a description validation would refuse gives a number
+/// (the size checks of the CLI and of the window's flights ahead call it before validating).
+inline double loggedRows(double duration_s, double interval_s) {
+  return std::floor(duration_s / interval_s + 1e-9) + 1;
+}
 
 /// A description built for stepping. Rebuilt in parts when a change's update class says so.
 class System {
