@@ -269,6 +269,21 @@ TEST(Sensors, NoiseDrawnABlockAheadIsTheStreamsOwnSequence) {
     for (int i = 0; i < 20; ++i)
       ASSERT_EQ(copy.next(), again.normal()) << "the copy, draw " << 1000 + i;
   }
+  // Rng::normalPairs itself: with a spare pending (it comes first), in the largest batch and
+  // beyond it (one by one), then on from where it stopped.
+  Rng a(9, 1), b(9, 1);
+  for (const int pairs : {1, 5, Rng::kMaxPairs, Rng::kMaxPairs + 3}) {
+    EXPECT_EQ(a.normal(), b.normal());  // an odd draw: a spare is pending in both
+    std::vector<double> out(static_cast<std::size_t>(2 * pairs));
+    a.normalPairs(out.data(), pairs);
+    for (int i = 0; i < 2 * pairs; ++i)
+      ASSERT_EQ(out[static_cast<std::size_t>(i)], b.normal()) << pairs << " pairs, value " << i;
+    b.normal();  // the spare again: now none is pending in either
+    a.normal();
+    a.normalPairs(out.data(), pairs);
+    for (int i = 0; i < 2 * pairs; ++i)
+      ASSERT_EQ(out[static_cast<std::size_t>(i)], b.normal()) << pairs << " pairs, value " << i;
+  }
 }
 
 TEST(Sensors, ADelayShowsTheControllersTheStateOfDelayAgo) {

@@ -164,9 +164,34 @@ double Rng::normal() {
   return u * m;
 }
 
+void Rng::normalPairs(double* out, int pairs) {
+  if (has_spare_ || pairs > kMaxPairs) {  // the spare comes first: one by one, as normal()
+    for (int i = 0; i < 2 * pairs; ++i)
+      out[i] = normal();
+    return;
+  }
+  // 1. The candidates (u, v) in the unit square, as normal() draws them; a rejected one
+  // (s >= 1 or s = 0) is overwritten by the next.
+  double U[kMaxPairs], V[kMaxPairs], S[kMaxPairs];
+  for (int n = 0; n < pairs;) {
+    const double u = 2 * uniform() - 1;
+    const double v = 2 * uniform() - 1;
+    const double s = u * u + v * v;
+    U[n] = u;
+    V[n] = v;
+    S[n] = s;
+    n += static_cast<int>(s < 1) & static_cast<int>(s != 0);
+  }
+  // 2. The accepted points to normal pairs, normal()'s expressions.
+  for (int i = 0; i < pairs; ++i) {
+    const double m = std::sqrt(-2 * std::log(S[i]) / S[i]);
+    out[2 * i] = U[i] * m;
+    out[2 * i + 1] = V[i] * m;
+  }
+}
+
 void NormalBlock::refill() {
-  for (double& v : block_)
-    v = rng_.normal();
+  rng_.normalPairs(block_.data(), kBlock / 2);
   pos_ = 0;
 }
 

@@ -27,6 +27,13 @@ class Rng {
   double uniform();
   /// Standard normal N(0, 1).
   double normal();
+  /// The next 2 * pairs values of normal() into out, in its order: the polar method's
+  /// candidate points drawn first, with a rejection taken without a branch, then the accepted
+  /// points' logarithms, divisions and roots, independent of each other (they overlap in the
+  /// pipeline; normal()'s own rejection branch, mispredicted on one candidate in five, would
+  /// throw away the work in flight). pairs <= kMaxPairs.
+  static constexpr int kMaxPairs = 32;
+  void normalPairs(double* out, int pairs);
 
  private:
   std::array<std::uint64_t, 4> s_{};
@@ -49,7 +56,8 @@ class NormalBlock {
   }
 
  private:
-  static constexpr int kBlock = 48;
+  static constexpr int kBlock = 48;  // 24 pairs
+  static_assert(kBlock % 2 == 0 && kBlock / 2 <= Rng::kMaxPairs);
   void refill();
   Rng rng_;
   std::array<double, kBlock> block_{};
