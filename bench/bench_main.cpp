@@ -383,11 +383,19 @@ int main(int argc, char** argv) {
       }
     }
     const double ideal = percentile(ideal_ms, 0.5), real = percentile(world_ms, 0.5);
+    // The ratio per round (each world run against the ideal run next to it): this host's speed
+    // drifts within seconds, which the ratio of two medians taken apart would carry.
+    std::vector<double> per_round;
+    for (std::size_t r = 0; r < world_ms.size(); ++r)
+      per_round.push_back(world_ms[r] / ideal_ms[r]);
     std::printf(
         "\nreal world on (rotor lag, drag, wind, gust, Dryden, noise, delay, +10 %% mass; "
         "offset-free constrained E-SSPC)\n");
-    std::printf("  wall time        median %8.2f ms   ideal %8.2f ms   ratio %.2fx (goal <= 3x)\n",
-                real, ideal, real / ideal);
+    std::printf(
+        "  wall time        median %8.2f ms   ideal %8.2f ms   ratio per round median %.2fx "
+        "(%.2f-%.2fx; goal <= 3x)\n",
+        real, ideal, percentile(per_round, 0.5), percentile(per_round, 0.0),
+        percentile(per_round, 1.0));
     std::printf("  integrator       %ld evaluations per run, %s\n", world_evals,
                 toString(world_status));
   }
