@@ -22,10 +22,13 @@
 #include <QTreeWidgetItem>
 #include <QUrl>
 #include <bit>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <mutex>
 #include <numbers>
 #include <sstream>
 
@@ -1044,6 +1047,65 @@ TEST(FlightAhead, ARunTooLongToHoldOrRefusedIsNotFlown) {
   ahead2.plan(std::string(), bad);
   ASSERT_TRUE(waitUntil([&] { return ahead2.ended(kbad); }, 60000));
   EXPECT_FALSE(ahead2.claim(kbad).has_value());
+}
+
+TEST(FlightAhead, AClaimDoesNotWaitForAStarvedThread) {
+  // Under SCHED_IDLE the thread gets next to nothing of cores that other processes keep busy:
+  // its chunk of ~0.5 ms of work could take a second (seen: a steady drag's p95 at 1.5 s with
+  // both cores loaded). A claim that finds its flight on such a thread gives it up after 2 ms,
+  // and the worker flies the run itself. The test's hook holds the thread as the scheduler
+  // would, after it has taken the flight up.
+  std::mutex m;
+  std::condition_variable cv;
+  bool holding = false, release = false;
+  FlightAhead ahead(SampleStore::kDefaultCap, kNormal);
+  ahead.setChunkHookForTest([&] {
+    std::unique_lock lock(m);
+    holding = true;
+    cv.notify_all();
+    cv.wait(lock, [&] { return release; });
+  });
+  struct Release {  // lets the thread go on however the test ends (before ahead is joined)
+    std::mutex& m;
+    std::condition_variable& cv;
+    bool& release;
+    ~Release() {
+      {
+        const std::lock_guard lock(m);
+        release = true;
+      }
+      cv.notify_all();
+    }
+  } let_go{m, cv, release};
+  const Scenario a = circleWith(61), b = circleWith(62);
+  const std::string ka = FlightAhead::key(a), kb = FlightAhead::key(b);
+  ahead.plan(std::string(), a);
+  {
+    std::unique_lock lock(m);
+    ASSERT_TRUE(cv.wait_for(lock, std::chrono::seconds(60), [&] { return holding; }));
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_FALSE(ahead.claim(ka).has_value()) << "a flight held on the thread is not handed over";
+  const double waited_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  // 2 ms by design; the bound leaves room for a loaded test machine, and is far below the
+  // hold, which lasts until released.
+  EXPECT_LT(waited_ms, 500) << "the claim waited for the held thread";
+  EXPECT_EQ(ahead.claimsGivenUp(), 1);
+  {
+    const std::lock_guard lock(m);
+    release = true;
+  }
+  cv.notify_all();
+  // Let go, the thread drops the given-up flight and flies the next one as before.
+  ahead.plan(std::string(), b);
+  ASSERT_TRUE(waitUntil([&] { return ahead.ended(kb); }, 60000));
+  std::optional<Flight> fb = ahead.claim(kb);
+  ASSERT_TRUE(fb.has_value());
+  EXPECT_EQ(fb->sim->status(), RunStatus::kFinished);
+  expectSameRows(fb->rows, freshRows(b, nullptr));
+  EXPECT_EQ(ahead.claimsGivenUp(), 1);
+  EXPECT_FALSE(ahead.claim(ka).has_value()) << "the flight given up is gone";
 }
 
 TEST(FlightAhead, ByDefaultItFliesOnlyOnWhatNothingElseWantsOfTheCores) {

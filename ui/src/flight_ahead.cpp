@@ -1,6 +1,7 @@
 #include "flight_ahead.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <exception>
 
@@ -15,6 +16,11 @@ namespace {
 // Ticks between looks at the stop flag: ~0.25-0.5 ms of the circle's work, the longest a
 // claim or a dropped guess waits.
 constexpr long kTicksPerChunk = 500;
+// The longest a claim waits for the chunk on the thread (several chunks' work). Past it the
+// thread is starved: under SCHED_IDLE it gets next to nothing of a core that other processes
+// keep busy, and its chunk could take a second of wall time. The worker then flies the run
+// itself, as with no flight (the chunk, when it ends, finds the flight dropped).
+constexpr auto kClaimWait = std::chrono::milliseconds(2);
 }  // namespace
 
 FlightAhead::FlightAhead(std::size_t max_rows, Priority priority)
@@ -82,7 +88,15 @@ std::optional<Flight> FlightAhead::claim(const std::string& key) {
   const std::shared_ptr<Job> job = *it;
   jobs_.erase(it);
   job->stop.store(true);
-  yielded_.wait(lock, [&] { return !job->busy; });
+  // A thread that has not ended a chunk for longer than the wait is starved already: no wait.
+  const bool starved =
+      job->busy && std::chrono::steady_clock::now().time_since_epoch() -
+                           std::chrono::steady_clock::duration(last_progress_.load()) >
+                       kClaimWait;
+  if (starved || !yielded_.wait_for(lock, kClaimWait, [&] { return !job->busy; })) {
+    ++claims_given_up_;  // starved: the thread drops it at the end of its chunk
+    return std::nullopt;
+  }
   if (!job->flight.sim) return std::nullopt;  // never started, or refused
   const bool finished = job->flight.sim->status() != RunStatus::kRunning;
   ++(finished ? taken_finished_ : taken_partial_);
@@ -130,7 +144,9 @@ void FlightAhead::loop(Priority priority) {
     });
     if (quit_) return;
     job->busy = true;
+    last_progress_.store(std::chrono::steady_clock::now().time_since_epoch().count());
     lock.unlock();
+    if (chunk_hook_) chunk_hook_();
     fly(*job);
     lock.lock();
     job->busy = false;
@@ -140,6 +156,7 @@ void FlightAhead::loop(Priority priority) {
 
 void FlightAhead::fly(Job& job) {
   Flight& f = job.flight;
+  if (job.stop.load()) return;  // given up or dropped while the thread was away
   bool ended = false;
   if (!f.sim) {
     try {
@@ -161,6 +178,7 @@ void FlightAhead::fly(Job& job) {
       f.sim->takeLog(f.rows);
       f.sim->takePredictions(f.predictions);
       ended = f.sim->status() != RunStatus::kRunning;
+      last_progress_.store(std::chrono::steady_clock::now().time_since_epoch().count());
     }
   } catch (const std::exception&) {
     // Out of memory, say: no flight, and the worker flies the run itself when it is asked for

@@ -14,7 +14,9 @@
 // were measured on this thread.
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -63,7 +65,10 @@ class FlightAhead {
   /// new is flown.
   void plan(const std::string& keep_key, const std::optional<Scenario>& next);
   /// The flight of the description with this key, taken out (finished or partial), or none.
-  /// A flight on the thread is handed over at its next chunk boundary (~0.5 ms of work).
+  /// A flight on the thread is handed over at its next chunk boundary (~0.5 ms of work); a
+  /// thread that does not get there within 2 ms (starved: other processes keep every core
+  /// busy) keeps it, and it is dropped: none is returned, and the caller flies the run itself.
+  /// One that has ended no chunk for 2 ms already is not waited for at all.
   std::optional<Flight> claim(const std::string& key);
   /// True when the flight of `key` is there and has ended (finished, diverged, or not flown
   /// because it was refused): what claim() would hand over without waiting for more.
@@ -84,6 +89,12 @@ class FlightAhead {
   long flightsTakenPartial() const { return taken_partial_.load(); }
   /// How far the last flight taken over had got: its simulated time over its duration.
   double lastTakenFraction() const { return last_taken_fraction_.load(); }
+  /// Claims that found their flight on a starved thread and did not wait for it.
+  long claimsGivenUp() const { return claims_given_up_.load(); }
+
+  /// For tests: called on the thread before it takes a flight up (outside the lock), e.g. to
+  /// hold it there as a starved thread would be held. Set before the first plan().
+  void setChunkHookForTest(std::function<void()> hook) { chunk_hook_ = std::move(hook); }
 
  private:
   struct Job {
@@ -104,7 +115,10 @@ class FlightAhead {
   std::condition_variable work_, yielded_;
   std::vector<std::shared_ptr<Job>> jobs_;  // the kept flight first, then the guess
   bool quit_ = false;
-  std::atomic<long> started_{0}, taken_finished_{0}, taken_partial_{0};
+  std::atomic<long> started_{0}, taken_finished_{0}, taken_partial_{0}, claims_given_up_{0};
+  std::function<void()> chunk_hook_;
+  // When the thread last took a flight up or ended a chunk (steady_clock ticks).
+  std::atomic<std::chrono::steady_clock::rep> last_progress_{0};
   std::atomic<double> last_taken_fraction_{0};
   std::atomic<bool> runs_idle_{false};
   std::thread thread_;  // started by the first plan() that has a flight for it
