@@ -35,13 +35,18 @@ double percentile(std::vector<double> v, double p) {
   return v[std::min(v.size() - 1, static_cast<std::size_t>(p * (v.size() - 1) + 0.5))];
 }
 /// Counts the paint events of a widget (a plot's viewport).
+/// Notes which what-if run was on show when a widget was last painted.
 class PaintCounter : public QObject {
  public:
-  int count = 0;
+  explicit PaintCounter(const quadtrack::ui::MainWindow& w) : w_(w) {}
+  long shown_at_last_paint = -1;  ///< MainWindow::instantShown() then
   bool eventFilter(QObject*, QEvent* e) override {
-    if (e->type() == QEvent::Paint) ++count;
+    if (e->type() == QEvent::Paint) shown_at_last_paint = w_.instantShown();
     return false;
   }
+
+ private:
+  const quadtrack::ui::MainWindow& w_;
 };
 double rssMiB() {
   QFile f(QStringLiteral("/proc/self/statm"));
@@ -207,22 +212,27 @@ int main(int argc, char** argv) {
   // 2026, costs ~1.3 ms more.)
   std::vector<std::unique_ptr<PaintCounter>> painted;
   for (int c = 0; c < w.plots()->chartCount(); ++c) {
-    painted.push_back(std::make_unique<PaintCounter>());
+    painted.push_back(std::make_unique<PaintCounter>(w));
     w.plots()->view(c)->viewport()->installEventFilter(painted.back().get());
   }
-  const auto allPainted = [&] {
-    for (const auto& p : painted)
-      if (p->count == 0) return false;
-    return true;
-  };
-  const auto paintAsTheWindowDoes = [&] {
-    for (const auto& p : painted)
-      p->count = 0;
+  // Until the window shows the last requested run, asleep as a user's window, then until every
+  // plot has been painted with it on show (at most 500 ms; false if not). A paint is known by
+  // the run on show when it came, not counted from when the wait begins: the repaint can come
+  // in the same event batch as the run, or during a drag before it stops (both once seen as a
+  // 500 ms "redraw" of a run already on screen).
+  const auto shownAndPainted = [&] {
+    while (w.instantShown() != w.instantRequested())
+      QApplication::processEvents(QEventLoop::WaitForMoreEvents);
+    const auto paintedWithIt = [&] {
+      for (const auto& p : painted)
+        if (p->shown_at_last_paint != w.instantShown()) return false;
+      return true;
+    };
     QElapsedTimer limit;
     limit.start();
-    while (!allPainted() && limit.elapsed() < 500)
+    while (!paintedWithIt() && limit.elapsed() < 500)
       QApplication::processEvents();
-    return allPainted();
+    return paintedWithIt();
   };
   int unpainted = 0;
   // When the worker hands the finished run over (on its thread): the run's share of the what-if.
@@ -238,9 +248,7 @@ int main(int argc, char** argv) {
     handed_ns.store(-1);
     t.start();
     ed->slider()->setValue(pos);
-    while (w.instantShown() != w.instantRequested())
-      QApplication::processEvents(QEventLoop::WaitForMoreEvents);  // asleep, as a user's window
-    if (!paintAsTheWindowDoes()) ++unpainted;
+    if (!shownAndPainted()) ++unpainted;
     total.push_back(t.nsecsElapsed() * 1e-6);
     if (resim && handed_ns.load() >= 0) resim->push_back(handed_ns.load() * 1e-6);
   };
@@ -250,6 +258,7 @@ int main(int argc, char** argv) {
   // flight waiting (a step must repeat before one is flown), so ~5 of the 100 are misses.
   std::vector<double> stepped_ms[2], stepped_run_ms[2];
   long taken_finished = 0, taken_partial = 0;
+  const long given_up0 = w.worker()->ahead().claimsGivenUp();
   std::vector<double> taken_at;
   emit ed->slider()->sliderPressed();
   for (int k = 0; k < 200; ++k) {
@@ -293,9 +302,7 @@ int main(int argc, char** argv) {
     handed_ns.store(-1);
     t.start();
     ed->slider()->setValue(780 - 4 * k);
-    while (w.instantShown() != w.instantRequested())
-      QApplication::processEvents(QEventLoop::WaitForMoreEvents);
-    if (!paintAsTheWindowDoes()) ++unpainted;
+    if (!shownAndPainted()) ++unpainted;
     if (handed_ns.load() < 0) continue;
     part_ms[on].push_back(t.nsecsElapsed() * 1e-6 - handed_ns.load() * 1e-6);
     resim_ms[on].push_back(handed_ns.load() * 1e-6);
@@ -321,12 +328,13 @@ int main(int argc, char** argv) {
   std::printf(
       "  the next step flown ahead on / off (100 values each, blocks of 50): median %6.2f / %6.2f "
       "ms, p95 %6.2f / %6.2f ms;\n    taken over from the flight ahead: %ld finished, %ld "
-      "partial (at %.0f %% of the run, median) of 100; the re-simulation (until the hand-over) "
-      "%6.2f / %6.2f ms\n",
+      "partial (at %.0f %% of the run, median) of 100, %ld given up (the thread starved); the "
+      "re-simulation (until the hand-over) %6.2f / %6.2f ms\n",
       percentile(stepped_ms[1], 0.5), percentile(stepped_ms[0], 0.5),
       percentile(stepped_ms[1], 0.95), percentile(stepped_ms[0], 0.95), taken_finished,
       taken_partial, taken_at.empty() ? 0.0 : 100 * percentile(taken_at, 0.5),
-      percentile(stepped_run_ms[1], 0.5), percentile(stepped_run_ms[0], 0.5));
+      w.worker()->ahead().claimsGivenUp() - given_up0, percentile(stepped_run_ms[1], 0.5),
+      percentile(stepped_run_ms[0], 0.5));
   std::printf(
       "  seeded jumps no guess follows, flying ahead on / off (50 values each): median %6.2f / "
       "%6.2f ms, p95 %6.2f / %6.2f ms\n",
@@ -370,9 +378,7 @@ int main(int argc, char** argv) {
     const long drawn_during = drawn;
     QElapsedTimer after;
     after.start();
-    while (w.instantShown() != w.instantRequested())
-      QApplication::processEvents(QEventLoop::WaitForMoreEvents);
-    if (!paintAsTheWindowDoes()) ++unpainted;
+    if (!shownAndPainted()) ++unpainted;
     const double settle_ms = after.nsecsElapsed() * 1e-6;
     watch.stop();
     emit ed->slider()->sliderReleased();
