@@ -1058,7 +1058,9 @@ TEST(FlightAhead, AClaimDoesNotWaitForAStarvedThread) {
   std::mutex m;
   std::condition_variable cv;
   bool holding = false, release = false;
+  // At normal priority (the hook does the starving), with the SCHED_IDLE thread's claim wait.
   FlightAhead ahead(SampleStore::kDefaultCap, kNormal);
+  ahead.setClaimWaitForTest(std::chrono::milliseconds(2));
   ahead.setChunkHookForTest([&] {
     std::unique_lock lock(m);
     holding = true;

@@ -16,15 +16,20 @@ namespace {
 // Ticks between looks at the stop flag: ~0.25-0.5 ms of the circle's work, the longest a
 // claim or a dropped guess waits.
 constexpr long kTicksPerChunk = 500;
-// The longest a claim waits for the chunk on the thread (several chunks' work). Past it the
-// thread is starved: under SCHED_IDLE it gets next to nothing of a core that other processes
-// keep busy, and its chunk could take a second of wall time. The worker then flies the run
-// itself, as with no flight (the chunk, when it ends, finds the flight dropped).
-constexpr auto kClaimWait = std::chrono::milliseconds(2);
+// The longest a claim waits for the chunk on a SCHED_IDLE thread (several chunks' work). Past
+// it the thread is starved: it gets next to nothing of a core that other processes keep busy,
+// and its chunk could take a second of wall time. The worker then flies the run itself, as with
+// no flight (the chunk, when it ends, finds the flight dropped). A thread at normal priority
+// shares the cores fairly, so a claim waits for it as long as a loaded machine may need.
+constexpr auto kClaimWaitIdle = std::chrono::milliseconds(2);
+constexpr auto kClaimWaitNormal = std::chrono::seconds(10);
+std::chrono::steady_clock::duration claimWait(FlightAhead::Priority p) {
+  return p == FlightAhead::Priority::kIdle ? kClaimWaitIdle : kClaimWaitNormal;
+}
 }  // namespace
 
 FlightAhead::FlightAhead(std::size_t max_rows, Priority priority)
-    : max_rows_(max_rows), priority_(priority) {}
+    : max_rows_(max_rows), priority_(priority), claim_wait_(claimWait(priority)) {}
 
 FlightAhead::~FlightAhead() {
   {
@@ -48,6 +53,7 @@ Flight FlightAhead::begin(const Scenario& s) {
 void FlightAhead::setPriority(Priority p) {
   const std::lock_guard lock(m_);
   priority_ = p;
+  claim_wait_ = claimWait(p);
 }
 
 void FlightAhead::plan(const std::string& keep_key, const std::optional<Scenario>& next) {
@@ -92,8 +98,8 @@ std::optional<Flight> FlightAhead::claim(const std::string& key) {
   const bool starved =
       job->busy && std::chrono::steady_clock::now().time_since_epoch() -
                            std::chrono::steady_clock::duration(last_progress_.load()) >
-                       kClaimWait;
-  if (starved || !yielded_.wait_for(lock, kClaimWait, [&] { return !job->busy; })) {
+                       claim_wait_;
+  if (starved || !yielded_.wait_for(lock, claim_wait_, [&] { return !job->busy; })) {
     ++claims_given_up_;  // starved: the thread drops it at the end of its chunk
     return std::nullopt;
   }

@@ -66,9 +66,10 @@ class FlightAhead {
   void plan(const std::string& keep_key, const std::optional<Scenario>& next);
   /// The flight of the description with this key, taken out (finished or partial), or none.
   /// A flight on the thread is handed over at its next chunk boundary (~0.5 ms of work); a
-  /// thread that does not get there within 2 ms (starved: other processes keep every core
-  /// busy) keeps it, and it is dropped: none is returned, and the caller flies the run itself.
-  /// One that has ended no chunk for 2 ms already is not waited for at all.
+  /// SCHED_IDLE thread that does not get there within 2 ms (starved: other processes keep
+  /// every core busy) keeps it, and it is dropped: none is returned, and the caller flies the
+  /// run itself. One that has ended no chunk for 2 ms already is not waited for at all. (At
+  /// kNormal the wait is up to 10 s: such a thread shares the cores fairly.)
   std::optional<Flight> claim(const std::string& key);
   /// True when the flight of `key` is there and has ended (finished, diverged, or not flown
   /// because it was refused): what claim() would hand over without waiting for more.
@@ -78,7 +79,13 @@ class FlightAhead {
   /// Drops every flight and flies none until the next plan() (any thread).
   void clear() { plan(std::string(), std::nullopt); }
 
-  /// Sets the priority of a thread not started yet (no effect once it runs).
+  /// For tests: the longest a claim waits for the chunk on the thread (set by the priority).
+  void setClaimWaitForTest(std::chrono::steady_clock::duration d) {
+    const std::lock_guard lock(m_);
+    claim_wait_ = d;
+  }
+  /// Sets the priority of a thread not started yet (no effect once it runs; with it the
+  /// longest a claim waits).
   void setPriority(Priority p);
   /// True once the thread runs under SCHED_IDLE.
   bool runsIdle() const { return runs_idle_.load(); }
@@ -110,7 +117,8 @@ class FlightAhead {
   void fly(Job& job);
 
   const std::size_t max_rows_;
-  Priority priority_;  // guarded by m_ until the thread starts
+  Priority priority_;                               // guarded by m_ until the thread starts
+  std::chrono::steady_clock::duration claim_wait_;  // guarded by m_
   mutable std::mutex m_;
   std::condition_variable work_, yielded_;
   std::vector<std::shared_ptr<Job>> jobs_;  // the kept flight first, then the guess
