@@ -99,12 +99,22 @@ double output(const ShapingFilter& f, const Eigen::Vector2d& x) {
   return f.n == 1 ? f.C(0) * x(0) : f.C.dot(x);
 }
 
+/// Two draws as (second, first): in sequence, where `Vector2d(rng.normal(), rng.normal())`
+/// left the order to the compiler (C++ does not specify the order of a call's arguments; GCC
+/// took the second first, clang the first, so their turbulence differed). The order GCC took
+/// is kept: the recorded runs (tests/golden/world.sha256) stay what they were.
+Eigen::Vector2d twoNormals(Rng& rng) {
+  const double second = rng.normal();
+  const double first = rng.normal();
+  return {first, second};
+}
+
 void step(const ShapingFilter& f, Eigen::Vector2d& x, Rng& rng) {
   if (f.n == 1) {
     x(0) = f.Phi(0, 0) * x(0) + f.L_Q(0, 0) * rng.normal();
     return;
   }
-  const Eigen::Vector2d n(rng.normal(), rng.normal());
+  const Eigen::Vector2d n = twoNormals(rng);
   x = f.Phi * x + f.L_Q * n;
 }
 
@@ -118,7 +128,7 @@ void draw(const ShapingFilter& f, Eigen::Vector2d& x, Rng& rng) {
     x(0) = f.L_P(0, 0) * rng.normal();
     return;
   }
-  const Eigen::Vector2d n(rng.normal(), rng.normal());
+  const Eigen::Vector2d n = twoNormals(rng);
   x = f.L_P * n;
 }
 }  // namespace
