@@ -18,7 +18,7 @@ using PlantState = Eigen::Matrix<double, 16, 1>;
 /// Rotor-speed derivative of the first-order lag with an optional rate bound:
 /// W' = clamp((W_c - W) / tau, -a_max, a_max); zero when tau = 0 (the rotors are then held at
 /// the commanded speeds by the simulator).
-/// (Inline, as the two below: each is evaluated at every integrator stage.)
+/// (Inline, as dragAcceleration below: each is evaluated at every integrator stage.)
 inline Vec4 rotorSpeedDerivative(const VehicleParams& p, const Vec4& omega_cmd, const Vec4& omega) {
   if (!(p.motor_time_constant_s > 0)) return Vec4::Zero();
   Vec4 d = (omega_cmd - omega) / p.motor_time_constant_s;
