@@ -1,7 +1,10 @@
 add_executable(quadtrack_bench bench_main.cpp)
 target_link_libraries(quadtrack_bench PRIVATE quadtrack_core quadtrack_warnings)
 # The process figures start the real command.
-target_compile_definitions(quadtrack_bench PRIVATE QUADTRACK_BINARY="$<TARGET_FILE:quadtrack>")
+# The real world's run is the recorded one of tests/golden (world.sha256).
+target_compile_definitions(
+  quadtrack_bench PRIVATE QUADTRACK_BINARY="$<TARGET_FILE:quadtrack>"
+                          QUADTRACK_WORLD_SCENARIO="${PROJECT_SOURCE_DIR}/tests/golden/world-circle.json")
 add_dependencies(quadtrack_bench quadtrack)
 
 if(TARGET quadtrack_ui)

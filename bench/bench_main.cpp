@@ -349,29 +349,17 @@ int main(int argc, char** argv) {
   {
     // The same run in the real world of docs/model.md §13, every option on: lagged rotors with
     // a rate bound, drag, a constant wind, a gust, Dryden turbulence, noise on every group, a
-    // delay and a heavier plant; against the ideal run, interleaved.
-    Scenario world = *sc;
-    world.vehicle.motor_time_constant_s = 0.03;
-    world.vehicle.rotor_accel_limit_radps2 = 5000;
-    world.vehicle.drag_Nspm = {0.2, 0.2, 0.3};
-    world.environment.wind_constant_mps = {1, 0.5, 0};
-    world.environment.gusts.push_back({10, 2, {0, 1.5, 0}});
-    world.environment.turbulence.model = TurbulenceModel::kDryden;
-    world.sensors.noise_position_m = 0.002;
-    world.sensors.noise_velocity_mps = 0.01;
-    world.sensors.noise_angles_rad = 0.001;
-    world.sensors.noise_rates_radps = 0.005;
-    world.sensors.delay_s = 0.005;
-    world.plant.mass_kg = world.vehicle.mass_kg * 1.1;
-    // ... flown by the offset-free, constrained E-SSPC (tilt and thrust bounds in the QP).
-    world.mpc.disturbance_model = DisturbanceModel::kInputStep;
-    world.mpc.constraints.enabled = true;
+    // delay and a heavier plant, flown by the offset-free, constrained E-SSPC; against the ideal
+    // mpc-circle, interleaved. The world is the scenario file whose CSV is a recorded contract
+    // (tests/golden/world.sha256), so the bench and the golden test fly the same run.
+    const Scenario world = loadScenario(QUADTRACK_WORLD_SCENARIO);
+    const Scenario ideal_circle = *preset("mpc-circle");
     std::vector<double> ideal_ms, world_ms;
     long world_evals = 0;
     RunStatus world_status = RunStatus::kRunning;
     for (int r = 0; r < repeats; ++r) {
       for (int which = 0; which < 2; ++which) {
-        Simulation sim(which ? world : *sc);
+        Simulation sim(which ? world : ideal_circle);
         const auto t0 = Clock::now();
         sim.run();
         (which ? world_ms : ideal_ms)
@@ -389,8 +377,9 @@ int main(int argc, char** argv) {
     for (std::size_t r = 0; r < world_ms.size(); ++r)
       per_round.push_back(world_ms[r] / ideal_ms[r]);
     std::printf(
-        "\nreal world on (rotor lag, drag, wind, gust, Dryden, noise, delay, +10 %% mass; "
-        "offset-free constrained E-SSPC)\n");
+        "\nreal world on (%s: rotor lag, drag, wind, gust, Dryden, noise, delay, +10 %% mass; "
+        "offset-free constrained E-SSPC) against mpc-circle\n",
+        world.name.c_str());
     std::printf(
         "  wall time        median %8.2f ms   ideal %8.2f ms   ratio per round median %.2fx "
         "(%.2f-%.2fx; goal <= 3x)\n",
