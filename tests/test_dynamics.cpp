@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -77,6 +78,57 @@ TEST(Mixer, ClampingRecomputesTheAppliedForces) {
   const RotorCommand capped = commandRotors(p, Commands(20, 0, 0, 0));
   EXPECT_TRUE(capped.clamped);
   EXPECT_DOUBLE_EQ(capped.omega_radps.maxCoeff(), 200);
+}
+
+TEST(Mixer, CommandRotorsIsTheScalarDefinitionBitForBit) {
+  // commandRotors computes two lanes at a time (SSE2); it must give exactly the bits of its
+  // definition written one rotor at a time: (3.6), std::clamp to [W_min^2, W_max^2] with a NaN
+  // sent to W_min^2, the square root, (3.4) of the clamped squares.
+  auto definition = [](const VehicleParams& p, const Commands& U) {
+    const Vec4 w2 = inverseMixSquared(p, U);
+    const double lo = p.omega_min_radps * p.omega_min_radps;
+    const double hi = p.omega_max_radps * p.omega_max_radps;
+    RotorCommand out;
+    Vec4 w2c;
+    for (int i = 0; i < 4; ++i) {
+      w2c[i] = std::isnan(w2[i]) ? lo : std::clamp(w2[i], lo, hi);
+      out.clamped = out.clamped || w2c[i] != w2[i];
+      out.omega_radps[i] = std::sqrt(w2c[i]);
+    }
+    out.applied = mixSquared(p, w2c);
+    return out;
+  };
+  auto same = [](const Vec4& a, const Vec4& b) { return std::memcmp(a.data(), b.data(), 32) == 0; };
+  std::mt19937_64 gen(7);
+  std::uniform_real_distribution<double> thrust(-5, 30), torque(-1, 1), yaw(-0.05, 0.05);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::vector<Commands> cases = {Commands::Zero(),
+                                 Commands(-0.0, -0.0, -0.0, -0.0),
+                                 Commands(-0.0, 0.0, -0.0, 0.0),
+                                 Commands(nan, 0, 0, 0),
+                                 Commands(9.81, nan, 0, 0),
+                                 Commands(9.81, 0, 0, std::numeric_limits<double>::infinity()),
+                                 Commands(2.0, 0.5, 0, 0)};
+  for (int i = 0; i < 2000; ++i)
+    cases.emplace_back(thrust(gen), torque(gen), torque(gen), yaw(gen));
+  int clamped = 0;
+  for (const double w_min : {0.0, 150.0})
+    for (const double w_max : {std::numeric_limits<double>::infinity(), 230.0}) {
+      VehicleParams p;
+      p.omega_min_radps = w_min;
+      p.omega_max_radps = w_max;
+      for (const Commands& U : cases) {
+        const RotorCommand got = commandRotors(p, U), want = definition(p, U);
+        ASSERT_TRUE(same(got.omega_radps, want.omega_radps))
+            << "U = " << U.transpose() << ", W = [" << w_min << ", " << w_max << "]";
+        ASSERT_TRUE(same(got.applied, want.applied)) << "U = " << U.transpose();
+        ASSERT_EQ(got.clamped, want.clamped) << "U = " << U.transpose();
+        clamped += got.clamped;
+      }
+    }
+  // Both sides of every limit were met (the random commands span them).
+  EXPECT_GT(clamped, 500);
+  EXPECT_LT(clamped, 4 * 2007 - 500);
 }
 
 TEST(Dynamics, RotationIsOrthonormalAndMatchesThrustColumn) {

@@ -443,6 +443,12 @@ void Simulation::tick() {
 
   // 6. Integrate to the next sample under the held input.
   const double t_next = std::min(static_cast<double>(ctx_.k + 1) * sys_.Ts(), sc.duration_s);
+  // The reference at t_next (the divergence check's and the next tick's) is evaluated here, ahead
+  // of the integration that does not need it: its libm sin/cos then run beside the start of the
+  // integrator's dependent chain instead of after its end (the same values; 0.97 of the circle's
+  // loop per round).
+  evaluateReference(sc.reference, t_next, ref_now_);
+  ref_now_t_ = t_next;
   StepStatus st;
   if (sys_.idealPlant()) {
     const QuadrotorOde ode{&sys_.coefficients(),
