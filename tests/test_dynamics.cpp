@@ -12,7 +12,9 @@
 #include <vector>
 
 #include "quadtrack/dynamics.h"
+#include "quadtrack/environment.h"
 #include "quadtrack/integrator.h"
+#include "quadtrack/plant.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
 #include "quadtrack/vehicle.h"
@@ -422,12 +424,21 @@ TEST(Dynamics, StagedDormandPrinceGivesThePlainStageLoopsBits) {
 
 TEST(Dynamics, EachDormandPrinceKernelFliesTheSameBits) {
   // The kernels give a whole closed-loop run's bits, not only an integrator's: the E-SSPC
-  // circle and the PID roll step, each flown with every available kernel.
+  // circle, the PID roll step and the circle in a real world (the extended plant), each flown
+  // with every available kernel.
   const KernelIsaRestorer restore;
   if (!kernelIsaAvailable(KernelIsa::kAvx2)) GTEST_SKIP() << "only the baseline kernel here";
-  for (const char* name : {"mpc-circle", "pid-roll"}) {
-    Scenario sc = *preset(name);
+  for (const char* name : {"mpc-circle", "pid-roll", "mpc-circle in wind"}) {
+    const bool world = std::string(name) == "mpc-circle in wind";
+    Scenario sc = *preset(world ? "mpc-circle" : name);
     sc.duration_s = 10;
+    if (world) {  // the extended plant's kernel: rotor lag, drag, wind and a gust
+      sc.vehicle.motor_time_constant_s = 0.03;
+      sc.vehicle.rotor_accel_limit_radps2 = 5000;
+      sc.vehicle.drag_Nspm = {0.2, 0.2, 0.3};
+      sc.environment.wind_constant_mps = {1, 0.5, 0};
+      sc.environment.gusts.push_back({3, 2, {0, 1.5, 0}});
+    }
     std::vector<std::vector<Sample>> logs;
     for (const KernelIsa isa : {KernelIsa::kBaseline, KernelIsa::kAvx2}) {
       ASSERT_TRUE(setKernelIsa(isa));
@@ -442,6 +453,80 @@ TEST(Dynamics, EachDormandPrinceKernelFliesTheSameBits) {
       for (int i = 0; i < 12; ++i)
         ASSERT_EQ(logs[0][k].s[i], logs[1][k].s[i])
             << name << ", sample " << k << ", component " << i;
+  }
+}
+
+namespace {
+/// The flights of TheExtendedPlantsKernelGivesThePlainStageLoopsBits, with the kernel in use.
+void extendedFlightsMatchThePlainLoop() {
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> u(-1, 1);
+  EnvironmentSettings env;
+  env.gusts.push_back({0.004, 0.01, {0.5, 2, -0.3}});  // over the first 10 intervals
+  const WindField gusty(env);
+  long rejected = 0, steps = 0, bounded = 0;
+  for (int flight = 0; flight < 120; ++flight) {
+    VehicleParams pv;
+    pv.mass_kg = 1.1;
+    pv.motor_time_constant_s = flight % 5 == 0 ? 0.005 : 0.03;
+    if (flight % 2 == 0) pv.rotor_accel_limit_radps2 = 5000;
+    if (flight % 3 != 2) pv.drag_Nspm = {0.2, 0.2, 0.3};
+    const RigidBodyCoefficients c(pv);
+    IntegratorSettings is;
+    if (flight % 3 == 1) is.rel_tol = is.abs_tol = 1e-3;  // loose: long steps, rejections
+    DormandPrince45<16> staged(is), plain(is);
+    PlantState z_staged;
+    for (int i = 0; i < 12; ++i)
+      z_staged[i] = 3 * u(rng);
+    for (int a : {ix::phi, ix::theta, ix::psi})
+      z_staged[a] = (flight % 7 == 0 ? 20 : 1) * u(rng);  // |a| >= 4 pi: libm's sin/cos
+    for (int r = 12; r < 16; ++r)
+      z_staged[r] = pv.hoverSpeed() * (1 + 0.1 * u(rng));
+    PlantState z_plain = z_staged;
+    EulerTrig trig_staged, trig_plain;
+    double t = 0;
+    for (int interval = 0; interval < 12; ++interval) {
+      Vec4 w_cmd = Vec4::Constant(pv.hoverSpeed());
+      for (int r = 0; r < 4; ++r)
+        w_cmd[r] *= 1 + 0.3 * u(rng);  // far enough from the speeds for the bound to act
+      const Eigen::Vector3d wind_held(u(rng), u(rng), 0.2 * u(rng));
+      const WindField* wind = flight % 4 == 3 ? nullptr : &gusty;
+      const ExtendedQuadrotorOde f_staged{&c, &pv, w_cmd, wind_held, wind, &trig_staged};
+      const ExtendedQuadrotorOde f_ode{&c, &pv, w_cmd, wind_held, wind, &trig_plain};
+      const auto f_plain = [&](double tt, const PlantState& z) { return f_ode(tt, z); };
+      const double t1 = t + (flight % 3 == 1 ? 0.05 : 1e-3 * (1 + interval % 3));
+      ASSERT_EQ(staged.integrate(f_staged, t, t1, z_staged),
+                plain.integrate(f_plain, t, t1, z_plain));
+      for (int i = 0; i < 16; ++i)
+        ASSERT_EQ(z_staged[i], z_plain[i])
+            << "flight " << flight << ", interval " << interval << ", component " << i;
+      ASSERT_EQ(staged.proposedStep(), plain.proposedStep());
+      ASSERT_EQ(staged.stats().evaluations, plain.stats().evaluations);
+      ASSERT_EQ(staged.stats().rejected, plain.stats().rejected);
+      const Vec4 lag = rotorSpeedDerivative(pv, w_cmd, z_staged.tail<4>());
+      bounded += (lag.cwiseAbs().array() == pv.rotor_accel_limit_radps2).count();
+      t = t1;
+    }
+    rejected += staged.stats().rejected;
+    steps += staged.stats().steps;
+  }
+  // The cases exercised what they claim: many steps, rejections, the rate bound in force.
+  EXPECT_GT(steps, 1500);
+  EXPECT_GT(rejected, 10) << rejected;
+  EXPECT_GT(bounded, 50) << bounded;
+}
+}  // namespace
+
+TEST(Dynamics, TheExtendedPlantsKernelGivesThePlainStageLoopsBits) {
+  // ExtendedQuadrotorOde::dopriStages (rotor lag with and without a rate bound, drag, a held
+  // wind and gusts at the stage times) against the integrator's plain loop, which a wrapper
+  // that hides dopriStages selects: seeded random flights, bit for bit, with each kernel this
+  // CPU can run.
+  const KernelIsaRestorer restore;
+  for (const KernelIsa isa : {KernelIsa::kBaseline, KernelIsa::kAvx2}) {
+    if (!setKernelIsa(isa)) continue;
+    SCOPED_TRACE(std::string("kernel ") + toString(isa));
+    extendedFlightsMatchThePlainLoop();
   }
 }
 

@@ -1,11 +1,6 @@
 #include "quadtrack/dynamics.h"
-
-// GCC and clang note that passing a Lanes4 (below) by value to a baseline function would have
-// another ABI with AVX; every such function is inlined into the kernels, so no call passes one.
-#if defined(__clang__)
-#pragma clang diagnostic ignored "-Wunknown-warning-option"
-#endif
-#pragma GCC diagnostic ignored "-Wpsabi"
+// First: its pragma must precede every template that a kernel instantiates with Lanes4.
+#include "lanes.h"
 
 #include <atomic>
 #include <cmath>
@@ -66,21 +61,10 @@ State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& 
 }
 
 namespace {
-/// Four or two doubles in vector registers (GCC's vector extension): +, - and * act lane by
-/// lane, and a double operand is broadcast, so the dopri:: formulas read the same for them. The
-/// baseline kernel holds four lanes in two SSE2 registers, the AVX2 kernel in one.
-typedef double Lanes2 __attribute__((vector_size(16)));
-typedef double Lanes4 __attribute__((vector_size(32)));
-template <class L>
-inline L load(const State& v, int i) {
-  L r;
-  std::memcpy(&r, v.data() + i, sizeof r);
-  return r;
-}
-template <class L>
-inline void store(State& v, int i, L x) {
-  std::memcpy(v.data() + i, &x, sizeof x);
-}
+using lanes::Lanes2;
+using lanes::Lanes4;
+using lanes::load;
+using lanes::store;
 
 /// The body of QuadrotorOde::dopriStages, inlined into one function per instruction set below.
 [[gnu::always_inline]] inline void dopriStagesKernel(const QuadrotorOde& ode, double h,
@@ -167,12 +151,6 @@ inline void store(State& v, int i, L x) {
                                           const State& k1, State& ynew, State& k7, State& err) {
   dopriStagesKernel(ode, h, y, k1, ynew, k7, err);
 }
-
-#if (defined(__x86_64__) || defined(__i386__)) && defined(__GNUC__)
-#define QUADTRACK_KERNEL_AVX2 1
-#else
-#define QUADTRACK_KERNEL_AVX2 0
-#endif
 
 #if QUADTRACK_KERNEL_AVX2
 // AVX2 without FMA: the same operations in the same order as the baseline, four lanes to a

@@ -43,6 +43,28 @@ struct ExtendedQuadrotorOde {
   const WindField* wind;                ///< adds the gusts at t (nullptr: none)
   EulerTrig* trig;
   PlantState operator()(double t, const PlantState& z) const;
+  /// One Dormand-Prince 5(4) attempt from (t, z) with k1 = f(t, z) over h, bit for bit what
+  /// the integrator's plain stage loop gives (tests/test_dynamics.cpp): the same loop compiled
+  /// as one function per instruction set (KernelIsa, as QuadrotorOde::dopriStages), with the
+  /// right-hand side inlined and the stage formulas four lanes at a time. Leaves `trig` at the
+  /// attitude of the solution, as the plain loop does.
+  void dopriStages(double t, double h, const PlantState& z, const PlantState& k1, PlantState& znew,
+                   PlantState& k7, PlantState& err) const;
+  /// Adds the drag (docs/model.md §13.2) at (t, s) to the velocities' derivatives in ds, with
+  /// `r` the trigonometry of s's angles: the wind is the held part plus the gusts at t.
+  void addDrag(double t, const State& s, const EulerTrig& r, State& ds) const {
+    Eigen::Matrix3d R_WB;
+    R_WB << r.cp * r.ct, r.cp * r.st * r.sf - r.sp * r.cf, r.cp * r.st * r.cf + r.sp * r.sf,  //
+        r.sp * r.ct, r.sp * r.st * r.sf + r.cp * r.cf, r.sp * r.st * r.cf - r.cp * r.sf,      //
+        -r.st, r.ct * r.sf, r.ct * r.cf;
+    Eigen::Vector3d wind_W = wind_held_W;
+    if (wind && wind->hasGusts()) wind_W += wind->gustsAt(t);
+    const Eigen::Vector3d a =
+        dragAcceleration(*plant, R_WB, Eigen::Vector3d(s[ix::vx], s[ix::vy], s[ix::vz]), wind_W);
+    ds[ix::vx] += a.x();
+    ds[ix::vy] += a.y();
+    ds[ix::vz] += a.z();
+  }
 };
 
 }  // namespace quadtrack
