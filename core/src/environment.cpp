@@ -4,6 +4,9 @@
 #include <Eigen/LU>
 #include <cmath>
 #include <numbers>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <unsupported/Eigen/MatrixFunctions>
 
 namespace quadtrack {
@@ -192,9 +195,25 @@ void Rng::normalPairs(double* out, int pairs) {
     S[n] = s;
     n += static_cast<int>(s < 1) & static_cast<int>(s != 0);
   }
-  // 2. The accepted points to normal pairs, normal()'s expressions.
-  for (int i = 0; i < pairs; ++i) {
-    const double m = std::sqrt(-2 * std::log(S[i]) / S[i]);
+  // 2. The logarithms, one libm call each, back to back.
+  double L[kMaxPairs];
+  for (int i = 0; i < pairs; ++i)
+    L[i] = std::log(S[i]);
+  // 3. The accepted points to normal pairs, normal()'s expressions m = sqrt(-2 log s / s),
+  // (u m, v m): two pairs at a time on SSE2, each lane's division and square root IEEE-exact
+  // like the scalar ones (the same bits), instead of each waiting behind a call to log.
+  int i = 0;
+#if defined(__SSE2__)
+  for (; i + 2 <= pairs; i += 2) {
+    const __m128d m = _mm_sqrt_pd(
+        _mm_div_pd(_mm_mul_pd(_mm_set1_pd(-2.0), _mm_loadu_pd(L + i)), _mm_loadu_pd(S + i)));
+    const __m128d u = _mm_loadu_pd(U + i), v = _mm_loadu_pd(V + i);
+    _mm_storeu_pd(out + 2 * i, _mm_mul_pd(_mm_unpacklo_pd(u, v), _mm_unpacklo_pd(m, m)));
+    _mm_storeu_pd(out + 2 * i + 2, _mm_mul_pd(_mm_unpackhi_pd(u, v), _mm_unpackhi_pd(m, m)));
+  }
+#endif
+  for (; i < pairs; ++i) {
+    const double m = std::sqrt(-2 * L[i] / S[i]);
     out[2 * i] = U[i] * m;
     out[2 * i + 1] = V[i] * m;
   }
@@ -307,7 +326,7 @@ void SensorModel::reset(const SensorSettings& s, double Ts, const State& x0) {
 const State& SensorModel::measure(const SensorSettings& s, const State& x_true) {
   // 1. The delay line: the state written delay/Ts ticks ago (the first one until then).
   line_[head_] = x_true;
-  head_ = (head_ + 1) % line_.size();
+  if (++head_ == line_.size()) head_ = 0;  // (no integer division on every tick)
   ++filled_;
   measured_ = filled_ >= static_cast<long>(line_.size()) ? line_[head_] : line_[0];
   // 2. Noise, per group, from the group's own stream (nothing is drawn for a group at 0).
