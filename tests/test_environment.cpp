@@ -6,7 +6,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <numeric>
+#include <random>
+#include <vector>
 
 #include "quadtrack/controllers.h"
 #include "quadtrack/environment.h"
@@ -151,6 +154,43 @@ TEST(Drag, AOneMinusCosineGustMatchesAnIndependentIntegration) {
   }
   EXPECT_LT(worst, 1e-5) << "m/s (the gust peaks at 3 m/s)";
   EXPECT_GT(std::abs(log[300].s[ix::vy]), 0.5) << "the gust moved the vehicle";
+}
+
+TEST(Drag, GustsOutsideTheirWindowAreZeroWithTheSumsBits) {
+  // gustsAt answers zero without its loop before the first gust and after the last: at every
+  // edge (and next to it, and at 1e5 seeded times) the bits of the sum over every gust, each
+  // "1 - cos" taken on tau = t - start in [0, duration] as docs/model.md §13.2 defines it.
+  EnvironmentSettings env;
+  env.gusts = {{10, 2, {0, 1.5, 0}}, {0.1, 0.3, {1, 0, -0.5}}, {1e5, 1e-3, {2, 2, 2}}};
+  const WindField wind(env);
+  auto definition = [&](double t) {
+    Eigen::Vector3d v = Eigen::Vector3d::Zero();
+    for (const WindGust& g : env.gusts) {
+      const double tau = t - g.start_s;
+      if (tau < 0 || tau > g.duration_s) continue;
+      v += 0.5 * (1 - std::cos(2 * M_PI * tau / g.duration_s)) * g.amplitude_mps;
+    }
+    return v;
+  };
+  std::vector<double> times = {-1, 0, 0.1, 0.4, 5, 12, 1e5, 1e5 + 1e-3, 2e5};
+  for (const WindGust& g : env.gusts)
+    for (const double edge : {g.start_s, g.start_s + g.duration_s})
+      for (const double t : {std::nextafter(edge, -1e300), edge, std::nextafter(edge, 1e300)})
+        times.push_back(t);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1, 13);
+  for (int i = 0; i < 100000; ++i)
+    times.push_back(u(rng));
+  int inside = 0;
+  for (const double t : times) {
+    const Eigen::Vector3d got = wind.gustsAt(t), want = definition(t);
+    ASSERT_EQ(std::memcmp(got.data(), want.data(), sizeof(double) * 3), 0) << "t = " << t;
+    inside += want != Eigen::Vector3d::Zero();
+  }
+  EXPECT_GT(inside, 15000);  // 2.3 s of the 14 s drawn, and the edges
+  // A NaN time is no time before or after the gusts: it reaches the sum (and poisons it).
+  EXPECT_TRUE(std::isnan(wind.gustsAt(std::nan("")).x()));
+  EXPECT_EQ(WindField(EnvironmentSettings{}).gustsAt(3), Eigen::Vector3d::Zero());
 }
 
 TEST(Dryden, TheFiltersHaveTheSpecifiedStationaryVariance) {

@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #if defined(__SSE2__)
@@ -280,6 +281,11 @@ WindField::WindField(const EnvironmentSettings& env)
       gusts_(env.gusts),
       seed_(static_cast<std::uint64_t>(env.turbulence.seed)) {
   if (turbulent_) dryden_ = DrydenModel(env.turbulence, env.wind_constant_mps);
+  for (const WindGust& g : gusts_) {
+    gusts_from_s_ = std::min(gusts_from_s_, g.start_s);
+    const double end = g.start_s + g.duration_s;
+    gusts_to_s_ = std::max(gusts_to_s_, end + 1e-9 * (1 + std::abs(end)));
+  }
 }
 
 void WindField::start(TurbulenceState& st) const {
@@ -300,7 +306,7 @@ void WindField::advance(TurbulenceState& st) const {
   st.wind_W = windOf(dryden_, st);
 }
 
-Eigen::Vector3d WindField::gustsAt(double t) const {
+Eigen::Vector3d WindField::gustsWithin(double t) const {
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
   for (const WindGust& g : gusts_) {
     const double tau = t - g.start_s;

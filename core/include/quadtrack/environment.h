@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "quadtrack/dynamics.h"
@@ -117,8 +118,12 @@ class WindField {
   void advance(TurbulenceState& st) const;
   /// The deterministic part at time t: constant + the sum of the gusts.
   Eigen::Vector3d steadyAt(double t) const { return constant_ + gustsAt(t); }
-  /// The sum of the gusts at time t.
-  Eigen::Vector3d gustsAt(double t) const;
+  /// The sum of the gusts at time t. Inline, and without a call before the first gust and
+  /// after the last (the extended plant asks at every integrator stage).
+  Eigen::Vector3d gustsAt(double t) const {
+    if (t < gusts_from_s_ || t > gusts_to_s_) return Eigen::Vector3d::Zero();
+    return gustsWithin(t);
+  }
   const Eigen::Vector3d& constant() const { return constant_; }
   bool hasGusts() const { return !gusts_.empty(); }
 
@@ -126,6 +131,12 @@ class WindField {
   bool active_ = false, turbulent_ = false;
   Eigen::Vector3d constant_ = Eigen::Vector3d::Zero();
   std::vector<WindGust> gusts_;
+  /// Where a gust can be non-zero: t < the first start is before every gust exactly (t - start
+  /// < 0), and the end is the latest start + duration with a margin, so that past it every
+  /// gust's t - start > duration however it rounds. No gusts: never.
+  double gusts_from_s_ = std::numeric_limits<double>::infinity();
+  double gusts_to_s_ = -std::numeric_limits<double>::infinity();
+  Eigen::Vector3d gustsWithin(double t) const;
   DrydenModel dryden_{TurbulenceSettings{}, Eigen::Vector3d::Zero()};
   std::uint64_t seed_ = 1;
 };
