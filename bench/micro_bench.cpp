@@ -1,7 +1,7 @@
 // quadtrack_micro_bench: the kernels of the loop one at a time (Google Benchmark): the
-// right-hand side of (2.24), one 1 ms Dormand-Prince interval, the E-SSPC first move, one CSV
-// row and one cell (the shortest form against to_chars), and a batch of the work pool. Figures are
-// printed, nothing is asserted.
+// right-hand side of (2.24), one 1 ms Dormand-Prince interval (of the ideal plant and of the
+// extended one, per kernel), the E-SSPC first move, one CSV row and one cell (the shortest form
+// against to_chars), and a batch of the work pool. Figures are printed, nothing is asserted.
 #include <benchmark/benchmark.h>
 
 #include <atomic>
@@ -14,6 +14,7 @@
 #include "quadtrack/dynamics.h"
 #include "quadtrack/integrator.h"
 #include "quadtrack/output.h"
+#include "quadtrack/plant.h"
 #include "quadtrack/scenario.h"
 #include "quadtrack/shortest_double.h"
 #include "quadtrack/simulation.h"
@@ -72,6 +73,38 @@ static void DormandPrinceOneMillisecond(benchmark::State& st) {
   setKernelIsa(in_use);
 }
 BENCHMARK(DormandPrinceOneMillisecond)->Arg(0)->Arg(1);
+
+/// The same interval of the extended plant (docs/model.md §13: rotor lag with a rate bound,
+/// drag, a held wind; 16 states), per kernel.
+static void ExtendedPlantOneMillisecond(benchmark::State& st) {
+  const KernelIsa in_use = kernelIsa(), isa = st.range(0) ? KernelIsa::kAvx2 : KernelIsa::kBaseline;
+  if (!setKernelIsa(isa)) {
+    st.SkipWithError("this CPU or build has no AVX2 kernel");
+    return;
+  }
+  st.SetLabel(toString(isa));
+  VehicleParams vp;
+  vp.motor_time_constant_s = 0.03;
+  vp.rotor_accel_limit_radps2 = 5000;
+  vp.drag_Nspm = {0.2, 0.2, 0.3};
+  const RigidBodyCoefficients c(vp);
+  EulerTrig trig;
+  DormandPrince45<16> dp;
+  PlantState z;
+  z << nearHover(0), Vec4::Constant(vp.hoverSpeed());
+  double t = 0;
+  for (auto _ : st) {
+    // The command alternates about hover, so that the rotors always lag behind it.
+    const Vec4 w_cmd = Vec4::Constant(vp.hoverSpeed() * (1 + 0.01 * std::sin(1e3 * t)));
+    const ExtendedQuadrotorOde f{&c, &vp, w_cmd, Eigen::Vector3d(1, 0.5, 0), nullptr, &trig};
+    benchmark::DoNotOptimize(dp.integrate(f, t, t + 1e-3, z));
+    t += 1e-3;
+  }
+  st.counters["evaluations/interval"] =
+      static_cast<double>(dp.stats().evaluations) / static_cast<double>(st.iterations());
+  setKernelIsa(in_use);
+}
+BENCHMARK(ExtendedPlantOneMillisecond)->Arg(0)->Arg(1);
 
 static void EsspcFirstMove(benchmark::State& st) {
   const Scenario sc = *preset("mpc-circle");
