@@ -113,3 +113,8 @@ target_include_directories(quadtrack_core
 target_link_libraries(quadtrack_core
   PUBLIC Eigen3::Eigen
   PRIVATE nlohmann_json::nlohmann_json quadtrack_warnings)
+# The Dormand-Prince kernels pass AVX vectors only between functions inlined into one kernel
+# (core/src/lanes.h), so GCC's note that their ABI changed in GCC 4.6 says nothing here.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(src/dynamics.cpp src/plant.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
+endif()
