@@ -34,6 +34,24 @@ State nearHover(double k) {
   s[ix::dphi] = 0.1;
   return s;
 }
+
+/// The kernel named by the benchmark's argument (0 = baseline, 1 = AVX2, KernelIsa), selected
+/// for the benchmark's lifetime and labelled; skipped where it is not available. The kernel in
+/// use before is put back at the end.
+struct KernelFromArgument {
+  explicit KernelFromArgument(benchmark::State& st) {
+    const KernelIsa isa = st.range(0) ? KernelIsa::kAvx2 : KernelIsa::kBaseline;
+    available = setKernelIsa(isa);
+    if (!available) {
+      st.SkipWithError("this CPU or build has no AVX2 kernel");
+      return;
+    }
+    st.SetLabel(toString(isa));
+  }
+  ~KernelFromArgument() { setKernelIsa(in_use); }
+  KernelIsa in_use = kernelIsa();
+  bool available = false;
+};
 }  // namespace
 
 static void RightHandSide(benchmark::State& st) {
@@ -49,14 +67,10 @@ static void RightHandSide(benchmark::State& st) {
 }
 BENCHMARK(RightHandSide);
 
-/// Argument: the kernel (0 = baseline, 1 = AVX2, KernelIsa); skipped where it is not available.
+/// Argument: the kernel (KernelFromArgument).
 static void DormandPrinceOneMillisecond(benchmark::State& st) {
-  const KernelIsa in_use = kernelIsa(), isa = st.range(0) ? KernelIsa::kAvx2 : KernelIsa::kBaseline;
-  if (!setKernelIsa(isa)) {
-    st.SkipWithError("this CPU or build has no AVX2 kernel");
-    return;
-  }
-  st.SetLabel(toString(isa));
+  const KernelFromArgument kernel(st);
+  if (!kernel.available) return;
   const VehicleParams vp;
   const RigidBodyCoefficients c(vp);
   EulerTrig trig;
@@ -70,19 +84,14 @@ static void DormandPrinceOneMillisecond(benchmark::State& st) {
   }
   st.counters["evaluations/interval"] =
       static_cast<double>(dp.stats().evaluations) / static_cast<double>(st.iterations());
-  setKernelIsa(in_use);
 }
 BENCHMARK(DormandPrinceOneMillisecond)->Arg(0)->Arg(1);
 
 /// The same interval of the extended plant (docs/model.md §13: rotor lag with a rate bound,
 /// drag, a held wind; 16 states), per kernel.
 static void ExtendedPlantOneMillisecond(benchmark::State& st) {
-  const KernelIsa in_use = kernelIsa(), isa = st.range(0) ? KernelIsa::kAvx2 : KernelIsa::kBaseline;
-  if (!setKernelIsa(isa)) {
-    st.SkipWithError("this CPU or build has no AVX2 kernel");
-    return;
-  }
-  st.SetLabel(toString(isa));
+  const KernelFromArgument kernel(st);
+  if (!kernel.available) return;
   VehicleParams vp;
   vp.motor_time_constant_s = 0.03;
   vp.rotor_accel_limit_radps2 = 5000;
@@ -102,7 +111,6 @@ static void ExtendedPlantOneMillisecond(benchmark::State& st) {
   }
   st.counters["evaluations/interval"] =
       static_cast<double>(dp.stats().evaluations) / static_cast<double>(st.iterations());
-  setKernelIsa(in_use);
 }
 BENCHMARK(ExtendedPlantOneMillisecond)->Arg(0)->Arg(1);
 
