@@ -83,6 +83,37 @@ TEST(SampleStore, ThinsPastItsCapAndStillSpansTheRun) {
   EXPECT_EQ(store.nearest(1e9), store.samples().size() - 1);
 }
 
+TEST(SampleStore, PrepareSizesTheHistoryOnceForTheRunsRows) {
+  SampleStore store(1000);
+  store.prepare(401);
+  EXPECT_EQ(store.capacity(), 401u);
+  const Sample* const data = store.samples().data();
+  for (int i = 0; i < 401; ++i)
+    store.append(sampleAt(i * 0.1));
+  EXPECT_EQ(store.samples().data(), data);  // no reallocation: nothing copied, no second block
+  EXPECT_EQ(store.samples().size(), 401u);
+  // The same run again keeps its memory; a run longer than the cap is sized to the cap and
+  // thins in place (keepEveryOther never grows the vector).
+  store.prepare(401);
+  EXPECT_TRUE(store.samples().empty());
+  EXPECT_EQ(store.samples().data(), data);
+  store.prepare(5000);
+  EXPECT_EQ(store.capacity(), 1000u);
+  const Sample* const capped = store.samples().data();
+  for (int i = 0; i < 5000; ++i)
+    store.append(sampleAt(i * 0.01));
+  EXPECT_EQ(store.samples().data(), capped);
+  EXPECT_EQ(store.stride(), 8u);
+  // A much shorter run after a long one gets the long one's memory back (kept only within
+  // 2 x + 16 384 rows of what the run needs).
+  SampleStore big(100000);
+  big.prepare(100000);
+  EXPECT_EQ(big.capacity(), 100000u);
+  big.prepare(10);
+  EXPECT_EQ(big.capacity(), 10u);
+  EXPECT_TRUE(big.fullResolution());
+}
+
 TEST(Comparison, DifferingParametersComeFromTheRegistry) {
   const Scenario a = *preset("mpc-circle");
   Scenario b = a;

@@ -88,6 +88,15 @@ void SampleStore::clear() {
   seen_ = 0;
 }
 
+void SampleStore::prepare(std::size_t expected_rows) {
+  clear();
+  const std::size_t want = std::min(expected_rows, cap_);
+  // Kept when it is within twice what this run needs (the usual case: the same run again),
+  // given back when a much longer run sized it (a 1-hour history is ~140 MB).
+  if (samples_.capacity() > 2 * want + 16384) std::vector<Sample>().swap(samples_);
+  samples_.reserve(want);
+}
+
 void SampleStore::append(const Sample& s) {
   if (seen_++ % stride_ != 0) return;
   if (samples_.size() >= cap_) {

@@ -937,13 +937,23 @@ void MainWindow::onSamplesReady() {
   if (!repaint_.isActive()) repaint_.start();
 }
 
+namespace {
+/// The rows a run of `sc` logs on its grid, and one for a last row off it: what a history is
+/// sized for when the run begins (SampleStore::prepare).
+std::size_t expectedRows(const Scenario& sc) {
+  return static_cast<std::size_t>(std::min(loggedRows(sc.duration_s, sc.log_interval_s),
+                                           static_cast<double>(SampleStore::kDefaultCap))) +
+         1;
+}
+}  // namespace
+
 void MainWindow::onStagedReady() {
   worker_->takeStaged(staged_take_);
   if (staged_take_.generation < 0 || staged_take_.rows.empty()) return;  // none being flown
   if (staged_take_.generation != staged_gen_) {
     // The first rows of another what-if run: what was staged of an earlier one goes.
     staged_gen_ = staged_take_.generation;
-    staged_store_.clear();
+    staged_store_.prepare(expectedRows(*staged_take_.scenario));
     staged_metrics_.emplace(*staged_take_.scenario);
     plots_->stageBegin();
   }
@@ -986,13 +996,13 @@ void MainWindow::repaintNow() {
     if (use_staged || staged_gen_ <= status_.instant_generation) {
       // Done with (or older than this run: never to be shown). A newer what-if run's staging,
       // begun before this repaint, stays. The store of the run shown before keeps its memory
-      // for the next staging, unless a much longer run sized it (a 1-hour history is ~80 MB).
+      // for the next staging, unless a much longer run sized it (a 1-hour history is ~140 MB).
       if (staged_store_.capacity() > 2 * batch.size() + 16384) staged_store_ = SampleStore();
       staged_store_.clear();
       staged_metrics_.reset();
       staged_gen_ = -1;
     }
-    if (!use_staged) store_.clear();
+    if (!use_staged) store_.prepare(expectedRows(sc));
     scene_->clear(sc);
     divergence_marked_ = false;
     comparison_fresh_ = false;

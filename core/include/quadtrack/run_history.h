@@ -64,6 +64,12 @@ class SampleStore {
  public:
   explicit SampleStore(std::size_t cap = kDefaultCap) : cap_(cap) {}
   void clear();
+  /// Clears the store for a run that will log `expected_rows` rows and sizes it once for them
+  /// (at most the cap): appending them then never reallocates. Growing by doubling instead
+  /// copied the whole history at every power of two, on the window's thread (at 262 144 rows
+  /// of a 1-hour run, 100 MB in one repaint), and held the old and the new block at once.
+  /// Memory sized by a much longer run before is given back first.
+  void prepare(std::size_t expected_rows);
   void append(const Sample& s);
   const std::vector<Sample>& samples() const { return samples_; }
   /// 1 while every logged row is kept; 2, 4, ... once the cap forced thinning.
@@ -75,7 +81,8 @@ class SampleStore {
   /// Index of the sample nearest to time t (samples must be non-empty).
   std::size_t nearest(double t) const;
 
-  /// 400 000 rows: 66 minutes at the default 0.01 s log interval, about 90 MB.
+  /// 400 000 rows: 66 minutes at the default 0.01 s log interval, about 150 MB (a Sample is
+  /// 384 bytes since it carries the real world's wind, rotor commands and measured state).
   static constexpr std::size_t kDefaultCap = 400000;
 
  private:
