@@ -60,6 +60,32 @@ void spin(int ms) {
   while (t.elapsed() < ms)
     QApplication::processEvents(QEventLoop::AllEvents, 5);
 }
+/// A 5 ms precise timer that records how late each of its timeouts comes: the event loop's
+/// latency while it runs (started by the constructor, stopped by stop()).
+class LatencyProbe {
+ public:
+  LatencyProbe() {
+    timer_.setTimerType(Qt::PreciseTimer);
+    QObject::connect(&timer_, &QTimer::timeout, [this] {
+      const double now = clock_.nsecsElapsed() * 1e-6;
+      late_ms_.push_back(std::max(0.0, now - expected_));
+      expected_ = now + 5;
+    });
+    clock_.start();
+    timer_.start(5);
+  }
+  const std::vector<double>& stop() {
+    timer_.stop();
+    return late_ms_;
+  }
+
+ private:
+  std::vector<double> late_ms_;
+  QElapsedTimer clock_;
+  double expected_ = 5;
+  QTimer timer_;
+};
+
 bool runToEnd(MainWindow& w, int timeout_ms) {
   w.setPacing(SimulationWorker::kAsFastAsPossible);
   w.run();
@@ -69,6 +95,29 @@ bool runToEnd(MainWindow& w, int timeout_ms) {
     QApplication::processEvents(QEventLoop::AllEvents, 5);
   w.repaintNow();
   return w.runEnded();
+}
+/// Section 4: one hour of flight at maximum speed: the history stays bounded, and so does the
+/// event loop's latency (the history is sized once, SampleStore::prepare).
+int hourAtMaximumSpeed(MainWindow& w) {
+  const double rss0 = rssMiB();
+  w.controllerPanel();  // (the scenario panel edits the duration like a user would)
+  w.model()->edit("duration", "3600");
+  w.resetRun();
+  QElapsedTimer hour;
+  hour.start();
+  LatencyProbe probe;
+  runToEnd(w, 600000);
+  const std::vector<double>& late_ms = probe.stop();
+  std::printf("\n1-hour circle at maximum speed: %.1f s wall, status %s\n", hour.elapsed() * 1e-3,
+              qPrintable(w.statusText()));
+  std::printf("  event-loop latency p99 %.2f ms, max %.2f ms (%zu probes)\n",
+              percentile(late_ms, 0.99), *std::max_element(late_ms.begin(), late_ms.end()),
+              late_ms.size());
+  std::printf("  rows kept %zu (cap %zu, stride %zu), flown-path points %d\n",
+              w.store().samples().size(), w.store().cap(), w.store().stride(),
+              w.scene()->flownPathPoints());
+  std::printf("  resident memory %.0f MiB before, %.0f MiB after\n", rss0, rssMiB());
+  return 0;
 }
 }  // namespace
 
@@ -89,8 +138,13 @@ int main(int argc, char** argv) {
   std::printf("QuadTrack UI benchmark (platform %s)\n",
               qPrintable(QGuiApplication::platformName()));
 
-  // --what-if: only section 3 (e.g. under perf).
+  // --what-if: only section 3 (e.g. under perf); --hour: only section 4.
   const bool only_whatif = argc > 1 && std::string(argv[1]) == "--what-if";
+  if (argc > 1 && std::string(argv[1]) == "--hour") {
+    w.openScenario(QStringLiteral("mpc-circle"));
+    spin(300);
+    return hourAtMaximumSpeed(w);
+  }
   if (!only_whatif) {
     // 0. The idle window: the process's CPU time over 3 s of a blocking event loop with the
     // circle loaded and not running (Qt 3D renders on demand; at every vertical blank it burnt
@@ -112,19 +166,7 @@ int main(int argc, char** argv) {
     // 1. Event-loop latency: a 5 ms probe timer while the circle runs flat out, restarted at its
     // end, for 4 s of wall time.
     w.openScenario(QStringLiteral("mpc-circle"));
-    std::vector<double> late_ms;
-    QElapsedTimer probe_clock;
-    double expected = 0;
-    QTimer probe;
-    probe.setTimerType(Qt::PreciseTimer);
-    QObject::connect(&probe, &QTimer::timeout, [&] {
-      const double now = probe_clock.nsecsElapsed() * 1e-6;
-      late_ms.push_back(std::max(0.0, now - expected));
-      expected = now + 5;
-    });
-    probe_clock.start();
-    expected = 5;
-    probe.start(5);
+    LatencyProbe probe;
     QElapsedTimer wall;
     wall.start();
     int runs = 0;
@@ -138,7 +180,7 @@ int main(int argc, char** argv) {
         w.run();
       }
     }
-    probe.stop();
+    const std::vector<double>& late_ms = probe.stop();
     std::printf("\nevent-loop latency, circle at maximum speed (%d runs in 4 s, %zu probes)\n",
                 runs, late_ms.size());
     std::printf("  p50 %6.2f ms   p99 %6.2f ms   max %6.2f ms   (goal: p99 < 16 ms)\n",
@@ -396,19 +438,5 @@ int main(int argc, char** argv) {
   w.setInstant(false);
   if (only_whatif) return 0;
 
-  // 4. One hour of flight at maximum speed: the history stays bounded.
-  const double rss0 = rssMiB();
-  w.controllerPanel();  // (the scenario panel edits the duration like a user would)
-  w.model()->edit("duration", "3600");
-  w.resetRun();
-  QElapsedTimer hour;
-  hour.start();
-  runToEnd(w, 600000);
-  std::printf("\n1-hour circle at maximum speed: %.1f s wall, status %s\n", hour.elapsed() * 1e-3,
-              qPrintable(w.statusText()));
-  std::printf("  rows kept %zu (cap %zu, stride %zu), flown-path points %d\n",
-              w.store().samples().size(), w.store().cap(), w.store().stride(),
-              w.scene()->flownPathPoints());
-  std::printf("  resident memory %.0f MiB before, %.0f MiB after\n", rss0, rssMiB());
-  return 0;
+  return hourAtMaximumSpeed(w);
 }
