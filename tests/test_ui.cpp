@@ -2245,6 +2245,43 @@ TEST(DesktopWorld, ConstraintBoundsAreDrawnOnThePlotsTheyBound) {
 // The Analysis dock (docs/model.md §15): the description's loops, recomputed as a gain changes;
 // the run's MPC samples in the Solver tab; the E-SSPC's predicted horizon in the plots and the
 // 3D view, following the replay cursor.
+TEST(DesktopAnalysis, TheSolverTabsStepsHaveACornerWhereTheCountChangesAndSelectedQuantiles) {
+  // Six MPC samples 0.1 s apart: z binds 2 rows from 0.2 s to 0.4 s, x-y 1 row throughout.
+  // The steps drawn before (two points per sample) and now (corners only) trace one shape:
+  // the corners are those of that shape, and the line ends at the last sample.
+  std::vector<MpcPrediction> samples(6);
+  const int z_rows[6] = {0, 0, 2, 2, 0, 0};
+  const double solve_us[6] = {5, 1, 3, 2, 4, 6};
+  for (int i = 0; i < 6; ++i) {
+    samples[static_cast<std::size_t>(i)].t = 0.1 * i;
+    samples[static_cast<std::size_t>(i)].active_rows[0] = z_rows[i];
+    samples[static_cast<std::size_t>(i)].active_rows[1] = 1;
+    samples[static_cast<std::size_t>(i)].solve_ns = 1e3 * solve_us[i];
+  }
+  AnalysisPanel a;
+  a.setRun(samples, true);
+  ASSERT_TRUE(a.timelineShown());
+  const auto series = a.timelineChart()->series();
+  ASSERT_EQ(series.size(), 2);
+  const auto points = [&](int k) {
+    std::vector<std::pair<double, double>> p;
+    for (const QPointF& q : qobject_cast<QLineSeries*>(series[k])->points())
+      p.emplace_back(std::round(q.x() * 10) / 10, q.y());
+    return p;
+  };
+  using P = std::vector<std::pair<double, double>>;
+  EXPECT_EQ(points(0), (P{{0, 0}, {0.2, 0}, {0.2, 2}, {0.4, 2}, {0.4, 0}, {0.5, 0}}));
+  EXPECT_EQ(points(1), (P{{0, 1}, {0.5, 1}}));
+  // p50 and p99 are the sorted samples' elements 2 and 4 (floor(q (n - 1))): 3 and 5 us.
+  const QString title = a.histogramChart()->title();
+  EXPECT_TRUE(title.contains(QStringLiteral("6 samples, p50 3 µs, p99 5 µs")))
+      << title.toStdString();
+  // Unconstrained: nothing binds, the timeline is hidden and holds nothing.
+  a.setRun(samples, false);
+  EXPECT_FALSE(a.timelineShown());
+  EXPECT_EQ(qobject_cast<QLineSeries*>(series[0])->count(), 0);
+}
+
 TEST(DesktopAnalysis, AShortDockShowsTheLoopTableAsATabAndKeepsThePageChosen) {
   // At 1280 x 720 the dock has ~220 px: the table above the charts left no room for them, so
   // a short dock shows the table as a first tab, "Loops"; a tall one shows it above the tabs.

@@ -444,15 +444,18 @@ void AnalysisPanel::setRun(const std::vector<MpcPrediction>& samples, bool const
     timeline_view_->setVisible(false);
     return;
   }
+  // The window's thread calls this twice a second while a run goes on, with every sample so
+  // far (36 000 in a 1-hour circle): the work is kept linear and the series short, so that it
+  // never holds the event loop long (it sorted every sample and gave the timeline four points
+  // per sample, ~25 ms at the end of that hour; quadtrack_ui_bench --hour).
   // Log bins, 10 per decade, over the range of the samples.
   std::vector<double> us;
   us.reserve(samples.size());
   for (const MpcPrediction& s : samples)
     us.push_back(std::max(s.solve_ns * 1e-3, 1e-3));
-  std::vector<double> sorted = us;
-  std::sort(sorted.begin(), sorted.end());
-  const double lo = std::pow(10, std::floor(std::log10(sorted.front()) * 10) / 10);
-  const double hi = std::pow(10, std::ceil(std::log10(sorted.back()) * 10 + 1e-9) / 10);
+  const auto [min_it, max_it] = std::minmax_element(us.begin(), us.end());
+  const double lo = std::pow(10, std::floor(std::log10(*min_it) * 10) / 10);
+  const double hi = std::pow(10, std::ceil(std::log10(*max_it) * 10 + 1e-9) / 10);
   const int bins = std::max(1, static_cast<int>(std::lround(std::log10(hi / lo) * 10)));
   std::vector<long> count(static_cast<std::size_t>(bins), 0);
   for (double u : us) {
@@ -473,24 +476,35 @@ void AnalysisPanel::setRun(const std::vector<MpcPrediction>& samples, bool const
   hist_->replace(pts);
   hx->setRange(lo, hi);
   setAxisRange(hy, 0, top * 1.1);
+  // The q-quantile as the sorted samples' element at floor(q (n - 1)): selected, not sorted.
   auto pct = [&](double q) {
-    return sorted[std::min(sorted.size() - 1, static_cast<std::size_t>(q * (sorted.size() - 1)))];
+    const auto at = us.begin() + static_cast<long>(std::min(
+                                     us.size() - 1, static_cast<std::size_t>(q * (us.size() - 1))));
+    std::nth_element(us.begin(), at, us.end());
+    return *at;
   };
   histogramChart()->setTitle(tr("MPC sample wall time: %1 samples, p50 %2 µs, p99 %3 µs")
                                  .arg(samples.size())
                                  .arg(num(pct(0.5)), num(pct(0.99))));
-  // The binding rows as steps over time.
+  // The binding rows as steps over time: a corner where the count changes, and the last
+  // sample's time (the same steps as a point pair per sample). Without constraints nothing
+  // binds and the timeline is hidden (below): nothing to draw.
   QList<QPointF> z, xy;
   int most = 1;
-  for (std::size_t i = 0; i < samples.size(); ++i) {
-    const MpcPrediction& s = samples[i];
-    if (i > 0) {
-      z.append({s.t, z.back().y()});
-      xy.append({s.t, xy.back().y()});
-    }
-    z.append({s.t, static_cast<double>(s.active_rows[0])});
-    xy.append({s.t, static_cast<double>(s.active_rows[1])});
-    most = std::max({most, s.active_rows[0], s.active_rows[1]});
+  if (constrained) {
+    const auto steps = [&](QList<QPointF>& line, int row) {
+      for (std::size_t i = 0; i < samples.size(); ++i) {
+        const double rows = samples[i].active_rows[row];
+        if (i > 0 && rows == line.back().y()) continue;
+        if (i > 0) line.append({samples[i].t, line.back().y()});
+        line.append({samples[i].t, rows});
+      }
+      if (line.back().x() != samples.back().t) line.append({samples.back().t, line.back().y()});
+    };
+    steps(z, 0);
+    steps(xy, 1);
+    for (const MpcPrediction& s : samples)
+      most = std::max({most, s.active_rows[0], s.active_rows[1]});
   }
   active_z_->replace(z);
   active_xy_->replace(xy);

@@ -1002,7 +1002,12 @@ void MainWindow::repaintNow() {
       staged_metrics_.reset();
       staged_gen_ = -1;
     }
-    if (!use_staged) store_.prepare(expectedRows(sc));
+    if (!use_staged) {
+      store_.prepare(expectedRows(sc));
+      // The metrics accumulate as the rows are stored, so that the comparison's refresh once
+      // a second does not sum the whole history again (20 ms near the end of a 1-hour run).
+      run_metrics_.emplace(sc);
+    }
     scene_->clear(sc);
     divergence_marked_ = false;
     comparison_fresh_ = false;
