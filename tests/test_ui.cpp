@@ -2099,6 +2099,79 @@ TEST(DesktopSignals, TheArrangementIsSavedWithTheWindowStateAndBadSavedValuesAre
   EXPECT_EQ(panel.chartTitle(0), QStringLiteral("Empty plot: drop signals here"));
 }
 
+TEST(Desktop3D, TheFlownPathSentInPiecesHoldsWhatOneWholeUploadHolds) {
+  // At a redraw only the path's new points are sent (LineGeometry::extend: QBuffer::updateData
+  // into room kept beyond the line's end). Fed in batches of growing size, redrawn after each,
+  // the buffers must hold what one whole upload of the same path holds: every point and its
+  // colour, across the room's doublings, a colour map whose top moves (|e| grows in steps),
+  // points without an error (grey), the thinning at kMaxPathPoints, and a change of colouring.
+  Scenario sc = *preset("mpc-helix");
+  sc.duration_s = 3000;
+  const auto sample = [](long k) {
+    Sample s{};
+    s.t = 0.01 * static_cast<double>(k);
+    s.s.setZero();
+    s.s[ix::x] = 0.5 * std::cos(s.t / 2);
+    s.s[ix::y] = 0.5 * std::sin(s.t / 2);
+    s.s[ix::z] = 1 + s.t / 10;
+    s.pos_ref = Eigen::Vector3d(s.s[ix::x], s.s[ix::y], s.s[ix::z]) +
+                Eigen::Vector3d(1e-3 * static_cast<double>(1 + k / 5000), 0, 0);
+    if (k >= 1000 && k < 1100) s.pos_ref.setConstant(std::nan(""));
+    s.euler_ref.setConstant(std::nan(""));
+    return s;
+  };
+  using PC = SceneView::PathColour;
+  for (const PC colouring : {PC::kSolid, PC::kTime, PC::kError}) {
+    SCOPED_TRACE(static_cast<int>(colouring));
+    SceneView pieces, whole;
+    for (SceneView* v : {&pieces, &whole}) {
+      v->setPathColour(colouring);
+      v->clear(sc);
+    }
+    // Solid: past kMaxPathPoints, so that the path is thinned once on the way.
+    const long total = colouring == PC::kSolid ? 200500 : 30000;
+    long k = 0;
+    std::size_t size = 1;
+    int redraws = 0;
+    while (k < total) {
+      std::vector<Sample> batch;
+      for (std::size_t i = 0; i < size && k < total; ++i)
+        batch.push_back(sample(k++));
+      pieces.append(batch);
+      whole.append(batch);  // drawn once, at the end: one whole upload
+      pieces.redraw();
+      ++redraws;
+      size = std::min<std::size_t>(3 * size + 1, 25000);
+      const LineGeometry& line = pieces.flownLine();
+      if (pieces.flownPath().size() < 2) continue;  // drawn as a point (two equal vertices)
+      ASSERT_EQ(line.vertexCount(), static_cast<int>(pieces.flownPath().size())) << "at " << k;
+      ASSERT_EQ(line.bufferPoints(), pieces.flownPath()) << "at " << k;
+      ASSERT_EQ(line.bufferColours(), line.colors()) << "at " << k;
+    }
+    EXPECT_GE(redraws, 9);
+    whole.redraw();
+    ASSERT_EQ(pieces.flownPath(), whole.flownPath());
+    EXPECT_EQ(pieces.flownLine().bufferPoints(), whole.flownLine().bufferPoints());
+    EXPECT_EQ(pieces.flownLine().bufferColours(), whole.flownLine().bufferColours());
+    EXPECT_EQ(pieces.legendText(), whole.legendText());
+    if (colouring == PC::kSolid) {
+      EXPECT_LT(pieces.flownPath().size(), 200000u);  // thinned
+    }
+    // Recoloured after the pieces: every point, as the whole upload recolours them.
+    const PC next = colouring == PC::kError ? PC::kTime : PC::kError;
+    pieces.setPathColour(next);
+    whole.setPathColour(next);
+    EXPECT_EQ(pieces.flownLine().bufferColours(), whole.flownLine().bufferColours());
+    const std::vector<Sample> more = {sample(k), sample(k + 1), sample(k + 2)};
+    pieces.append(more);
+    whole.append(more);
+    pieces.redraw();
+    whole.redraw();
+    EXPECT_EQ(pieces.flownLine().bufferPoints(), whole.flownLine().bufferPoints());
+    EXPECT_EQ(pieces.flownLine().bufferColours(), whole.flownLine().bufferColours());
+  }
+}
+
 TEST(Desktop3D, TheReferenceIsDrawnOnTopAndThePathCanBeColouredByTimeOrError) {
   MainWindow w;
   Captured errors;

@@ -36,7 +36,9 @@
 #include <Qt3DRender/QRenderSettings>
 #include <Qt3DRender/QTechnique>
 #include <QtMath>
+#include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "quadtrack/dynamics.h"
 #include "quadtrack/run_history.h"
@@ -122,48 +124,77 @@ LineGeometry::LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool 
   setPoints({QVector3D(), QVector3D()});  // never empty (avoids a warning of the renderer)
 }
 
+namespace {
+/// The vertices' floats, three per vertex, into `room` vertices' bytes (zeros beyond them).
+QByteArray floatsOf(const QVector3D* v, std::size_t n, std::size_t room) {
+  QByteArray data(static_cast<qsizetype>(room * 3 * sizeof(float)), '\0');
+  auto* f = reinterpret_cast<float*>(data.data());
+  for (std::size_t i = 0; i < n; ++i) {
+    *f++ = v[i].x();
+    *f++ = v[i].y();
+    *f++ = v[i].z();
+  }
+  return data;
+}
+QVector3D rgbOf(const QColor& c) {
+  return QVector3D(static_cast<float>(c.redF()), static_cast<float>(c.greenF()),
+                   static_cast<float>(c.blueF()));
+}
+}  // namespace
+
+void LineGeometry::upload(std::size_t room) {
+  room_ = std::max(room, pts_.size());
+  buffer_->setData(floatsOf(pts_.data(), pts_.size(), room_));
+  color_buffer_->setData(floatsOf(rgb_.data(), rgb_.size(), room_));
+  attribute_->setCount(static_cast<uint>(pts_.size()));
+  color_attribute_->setCount(static_cast<uint>(pts_.size()));
+  renderer_->setVertexCount(static_cast<int>(pts_.size()));
+}
+
 void LineGeometry::setPoints(const std::vector<QVector3D>& pts) {
   // The same line again (the reference after a what-if of a gain): nothing to upload.
   if (uniform_ && pts == pts_ && !pts.empty()) return;
   pts_ = pts;
   uniform_ = true;
-  QByteArray data(static_cast<qsizetype>(pts.size() * 3 * sizeof(float)), Qt::Uninitialized);
-  auto* f = reinterpret_cast<float*>(data.data());
-  for (const QVector3D& p : pts) {
-    *f++ = p.x();
-    *f++ = p.y();
-    *f++ = p.z();
-  }
-  buffer_->setData(data);
-  attribute_->setCount(static_cast<uint>(pts.size()));
-  QByteArray colors(data.size(), Qt::Uninitialized);
-  auto* c = reinterpret_cast<float*>(colors.data());
-  for (std::size_t i = 0; i < pts.size(); ++i) {
-    *c++ = static_cast<float>(color_.redF());
-    *c++ = static_cast<float>(color_.greenF());
-    *c++ = static_cast<float>(color_.blueF());
-  }
-  color_buffer_->setData(colors);
-  color_attribute_->setCount(static_cast<uint>(pts.size()));
-  renderer_->setVertexCount(static_cast<int>(pts.size()));
-  const QVector3D rgb(static_cast<float>(color_.redF()), static_cast<float>(color_.greenF()),
-                      static_cast<float>(color_.blueF()));
-  rgb_.assign(pts.size(), rgb);
+  rgb_.assign(pts.size(), rgbOf(color_));
+  upload(pts.size());
 }
 
 void LineGeometry::setPoints(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& rgb) {
-  setPoints(pts);
-  if (rgb.size() != pts.size()) return;
+  if (rgb.size() != pts.size()) {
+    setPoints(pts);
+    return;
+  }
+  pts_ = pts;
   rgb_ = rgb;
   uniform_ = false;
-  QByteArray colors(static_cast<qsizetype>(rgb.size() * 3 * sizeof(float)), Qt::Uninitialized);
-  auto* c = reinterpret_cast<float*>(colors.data());
-  for (const QVector3D& v : rgb) {
-    *c++ = v.x();
-    *c++ = v.y();
-    *c++ = v.z();
+  upload(pts.size());
+}
+
+bool LineGeometry::extend(const std::vector<QVector3D>& pts,
+                          const std::vector<QVector3D>& new_rgb) {
+  const std::size_t old = pts_.size(), n = pts.size();
+  const bool per_point = !new_rgb.empty();
+  const bool grew = old > 0 && n >= old && pts[old - 1] == pts_.back() &&
+                    (per_point ? !uniform_ && new_rgb.size() == n - old : uniform_ || n == old);
+  if (!grew) return false;
+  if (n == old) return true;
+  pts_.insert(pts_.end(), pts.begin() + static_cast<long>(old), pts.end());
+  if (per_point)
+    rgb_.insert(rgb_.end(), new_rgb.begin(), new_rgb.end());
+  else
+    rgb_.resize(n, rgbOf(color_));
+  if (n > room_) {
+    upload(2 * n);  // room for as many again: a whole upload per doubling
+    return true;
   }
-  color_buffer_->setData(colors);
+  const qsizetype at = static_cast<qsizetype>(old * 3 * sizeof(float));
+  buffer_->updateData(at, floatsOf(pts_.data() + old, n - old, n - old));
+  color_buffer_->updateData(at, floatsOf(rgb_.data() + old, n - old, n - old));
+  attribute_->setCount(static_cast<uint>(n));
+  color_attribute_->setCount(static_cast<uint>(n));
+  renderer_->setVertexCount(static_cast<int>(n));
+  return true;
 }
 
 void LineGeometry::drawOnTop() {
@@ -181,19 +212,27 @@ void LineGeometry::drawOnTop() {
 void LineGeometry::setColor(const QColor& color) {
   color_ = color;
   uniform_ = true;
-  const int n = vertexCount();
-  QByteArray colors(static_cast<qsizetype>(n) * 3 * static_cast<qsizetype>(sizeof(float)),
-                    Qt::Uninitialized);
-  auto* c = reinterpret_cast<float*>(colors.data());
-  for (int i = 0; i < n; ++i) {
-    *c++ = static_cast<float>(color_.redF());
-    *c++ = static_cast<float>(color_.greenF());
-    *c++ = static_cast<float>(color_.blueF());
+  rgb_.assign(pts_.size(), rgbOf(color_));
+  color_buffer_->setData(floatsOf(rgb_.data(), rgb_.size(), room_));
+}
+
+namespace {
+std::vector<QVector3D> verticesOf(const QByteArray& data, int n) {
+  std::vector<QVector3D> v(static_cast<std::size_t>(n));
+  const auto* f = reinterpret_cast<const float*>(data.constData());
+  for (QVector3D& p : v) {
+    p = QVector3D(f[0], f[1], f[2]);
+    f += 3;
   }
-  color_buffer_->setData(colors);
-  rgb_.assign(static_cast<std::size_t>(n),
-              QVector3D(static_cast<float>(color_.redF()), static_cast<float>(color_.greenF()),
-                        static_cast<float>(color_.blueF())));
+  return v;
+}
+}  // namespace
+
+std::vector<QVector3D> LineGeometry::bufferPoints() const {
+  return verticesOf(buffer_->data(), vertexCount());
+}
+std::vector<QVector3D> LineGeometry::bufferColours() const {
+  return verticesOf(color_buffer_->data(), vertexCount());
 }
 
 int LineGeometry::vertexCount() const {
@@ -384,6 +423,7 @@ void SceneView::uploadPrediction() {
 void SceneView::clear(const Scenario& sc) {
   setPrediction(nullptr);
   flown_.clear();
+  flown_uploaded_ = 0;
   flown_t_.clear();
   flown_e_.clear();
   duration_ = std::max(sc.duration_s, 1e-9);
@@ -495,8 +535,11 @@ void SceneView::setDark(bool dark) {
   grid_->setColor(dark ? QColor(0x4a, 0x50, 0x58) : QColor(0xc8, 0xcc, 0xd2));
   reference_->setColor(dark ? QColor(0xb0, 0xb0, 0xb0) : QColor(0x90, 0x90, 0x90));
   flown_line_->setColor(dark ? QColor(0x5a, 0xa9, 0xff) : QColor(0x10, 0x6e, 0xd8));
-  if (colouring_ != PathColour::kSolid) uploadFlown();  // keeps its colour map
-  if (prediction_line_) uploadPrediction();             // fades into the new background
+  if (colouring_ != PathColour::kSolid) {
+    flown_uploaded_ = 0;  // keeps its colour map: recoloured whole
+    uploadFlown();
+  }
+  if (prediction_line_) uploadPrediction();  // fades into the new background
 }
 
 QString SceneView::legendText() const {
@@ -548,6 +591,7 @@ void SceneView::append(const std::vector<Sample>& batch) {
     if (seen_++ % stride_ != 0) continue;
     if (flown_.size() >= kMaxPathPoints) {
       keepEveryOther(flown_);
+      flown_uploaded_ = 0;  // every other point gone: uploaded whole next time
       keepEveryOther(flown_t_);
       keepEveryOther(flown_e_);
       stride_ *= 2;
@@ -687,13 +731,19 @@ QColor SceneView::colourMap(double u) {
 }
 
 void SceneView::uploadFlown() {
+  // The points up to flown_uploaded_ are on the line already (nothing thinned, cleared or
+  // recoloured since): only the new ones go (LineGeometry::extend), unless the colour map's
+  // top moved.
+  const std::size_t from = std::exchange(flown_uploaded_, 0);
   if (flown_.size() < 2) {
     const QVector3D p = flown_.empty() ? last_vehicle_ : flown_.front();
     flown_line_->setPoints({p, p});
     return;
   }
+  const bool continues = from >= 2 && from <= flown_.size();
+  flown_uploaded_ = flown_.size();
   if (colouring_ == PathColour::kSolid) {
-    flown_line_->setPoints(flown_);
+    if (!continues || !flown_line_->extend(flown_)) flown_line_->setPoints(flown_);
     return;
   }
   // By time over the run's duration; by |e| over 0 .. its largest value so far (grey where the
@@ -703,14 +753,20 @@ void SceneView::uploadFlown() {
   if (colouring_ == PathColour::kError)
     for (float e : v)
       if (e > top) top = e;
-  std::vector<QVector3D> rgb(flown_.size());
-  for (std::size_t i = 0; i < flown_.size(); ++i) {
-    const QColor c =
-        std::isnan(v[i]) ? QColor(0x90, 0x90, 0x90) : colourMap(top > 0 ? v[i] / top : 0.0);
-    rgb[i] = QVector3D(static_cast<float>(c.redF()), static_cast<float>(c.greenF()),
-                       static_cast<float>(c.blueF()));
-  }
-  flown_line_->setPoints(flown_, rgb);
+  const auto colours = [&](std::size_t first) {
+    std::vector<QVector3D> rgb(flown_.size() - first);
+    for (std::size_t i = first; i < flown_.size(); ++i) {
+      const QColor c =
+          std::isnan(v[i]) ? QColor(0x90, 0x90, 0x90) : colourMap(top > 0 ? v[i] / top : 0.0);
+      rgb[i - first] = QVector3D(static_cast<float>(c.redF()), static_cast<float>(c.greenF()),
+                                 static_cast<float>(c.blueF()));
+    }
+    return rgb;
+  };
+  const bool same_map = top == colour_top_;
+  if (!(continues && same_map &&
+        (from == flown_.size() || flown_line_->extend(flown_, colours(from)))))
+    flown_line_->setPoints(flown_, colours(0));
   if (top != colour_top_) {
     colour_top_ = top;
     updateLegend();  // the range it states
@@ -720,6 +776,7 @@ void SceneView::uploadFlown() {
 void SceneView::setPathColour(PathColour c) {
   if (c == colouring_) return;
   colouring_ = c;
+  flown_uploaded_ = 0;                          // every point recoloured
   if (c == PathColour::kSolid) setDark(dark_);  // back to the theme's colour
   uploadFlown();
   updateLegend();

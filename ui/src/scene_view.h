@@ -39,6 +39,15 @@ class LineGeometry {
   void setPoints(const std::vector<QVector3D>& pts);
   /// Points with a colour each (RGB in [0, 1], as many as points).
   void setPoints(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& rgb);
+  /// The line `pts` when it only grew since it was last uploaded: its first vertexCount()
+  /// points are the ones uploaded (the caller knows; the last of them is checked), and
+  /// `new_rgb` colours the new points when the line has a colour per point (empty when it is
+  /// in one colour). Only the new points are converted and sent (QBuffer::updateData into
+  /// room the buffers keep beyond the line's end; past that room, a whole upload with room
+  /// for twice the points). False, and nothing changed, when `pts` does not continue the line
+  /// as uploaded (then setPoints). A flown path of a 1-hour run took a whole upload of
+  /// ~180 000 points at every repaint (~3 ms).
+  bool extend(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& new_rgb = {});
   /// A new colour for every vertex (the points are kept).
   void setColor(const QColor& color);
   /// Drawn over everything before it, whatever its depth (no depth test, no depth write): the
@@ -48,6 +57,9 @@ class LineGeometry {
   int vertexCount() const;
   /// The colours uploaded, RGB in [0, 1] (for tests).
   const std::vector<QVector3D>& colors() const { return rgb_; }
+  /// The vertices' positions and colours as the buffers hold them, the drawn ones (for tests).
+  std::vector<QVector3D> bufferPoints() const;
+  std::vector<QVector3D> bufferColours() const;
   Qt3DCore::QEntity* entity() const { return entity_; }
 
  private:
@@ -59,10 +71,13 @@ class LineGeometry {
   QColor color_;
   std::vector<QVector3D> rgb_;
   std::vector<QVector3D> pts_;  // as uploaded
+  std::size_t room_ = 0;        // vertices the buffers hold (>= pts_.size())
   bool uniform_ = true;         // every vertex in color_
   Qt3DRender::QGeometryRenderer* renderer_;
   Qt3DRender::QMaterial* material_;
   bool on_top_ = false;
+  /// Uploads pts_ and rgb_ whole, into buffers with room for `room` vertices.
+  void upload(std::size_t room);
 };
 
 class SceneView : public QWidget {
@@ -136,6 +151,8 @@ class SceneView : public QWidget {
   QMatrix4x4 vehicleTransform() const;
   /// Flown path points held in the scene (decimated beyond kMaxPathPoints).
   const std::vector<QVector3D>& flownPath() const { return flown_; }
+  /// The flown path's line (for tests).
+  const LineGeometry& flownLine() const { return *flown_line_; }
 
   /// Renders the view to a PNG file (needs a real display; under the offscreen platform
   /// nothing is drawn). Returns an empty string on success, else the reason.
@@ -185,6 +202,7 @@ class SceneView : public QWidget {
   std::vector<std::unique_ptr<LineGeometry>> overlays_;
   std::size_t stride_ = 1, seen_ = 0;
   bool path_dirty_ = false;
+  std::size_t flown_uploaded_ = 0;  // flown_'s points on flown_line_ as they are (0: upload all)
   bool follow_ = false;
   QVector3D last_vehicle_;
   // Framing: the box of the reference, the start and the target; the flown path's box; the box
