@@ -758,8 +758,7 @@ void SceneView::uploadFlown() {
     for (std::size_t i = first; i < flown_.size(); ++i) {
       const QColor c =
           std::isnan(v[i]) ? QColor(0x90, 0x90, 0x90) : colourMap(top > 0 ? v[i] / top : 0.0);
-      rgb[i - first] = QVector3D(static_cast<float>(c.redF()), static_cast<float>(c.greenF()),
-                                 static_cast<float>(c.blueF()));
+      rgb[i - first] = rgbOf(c);
     }
     return rgb;
   };
