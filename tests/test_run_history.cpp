@@ -3,7 +3,9 @@
 // still spans the run, runs compare by the registry, and the pacing clock follows real time.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <thread>
 
 #include "quadtrack/dynamics.h"
 #include "quadtrack/output.h"
@@ -112,6 +114,51 @@ TEST(SampleStore, PrepareSizesTheHistoryOnceForTheRunsRows) {
   big.prepare(10);
   EXPECT_EQ(big.capacity(), 10u);
   EXPECT_TRUE(big.fullResolution());
+}
+
+TEST(SampleStore, ALargeStoreMappedAheadHoldsEveryRowAndSurvivesMovesWhileWarming) {
+  // A store of at least kWarmBytes is advised into huge pages and mapped ahead of its rows on a
+  // thread of its own (Linux; elsewhere nothing runs). That thread maps pages without writing
+  // them: every row appended must read back exactly, the block must not move (no realloc), and
+  // moving, swapping or dropping the store while the thread runs must be safe (the sanitizer
+  // builds of CI run this test too).
+  const std::size_t rows = SampleStore::kWarmBytes / sizeof(Sample) * 3;  // ~65 000 rows
+  SampleStore store(rows);
+  store.prepare(rows);
+  ASSERT_EQ(store.capacity(), rows);
+  const Sample* const block = store.samples().data();
+  for (std::size_t i = 0; i < rows; ++i) {
+    Sample s = sampleAt(0.01 * static_cast<double>(i));
+    s.s[ix::y] = -static_cast<double>(i);
+    store.append(s);
+  }
+  EXPECT_EQ(store.samples().data(), block);
+  ASSERT_EQ(store.samples().size(), rows);
+  for (std::size_t i = 0; i < rows; i += 997) {
+    EXPECT_EQ(store.samples()[i].t, 0.01 * static_cast<double>(i)) << i;
+    EXPECT_EQ(store.samples()[i].s[ix::y], -static_cast<double>(i)) << i;
+  }
+  // Every row written: the thread maps to the end and stops (or was never needed).
+  for (int wait_ms = 0; store.warming() && wait_ms < 20000; ++wait_ms)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  EXPECT_FALSE(store.warming());
+
+  // Moved and swapped while a fresh one warms, then dropped with its thread still running.
+  SampleStore a(rows), b(10);
+  a.prepare(rows);
+  a.append(sampleAt(1.5));
+  std::swap(a, b);
+  EXPECT_EQ(b.samples().size(), 1u);
+  EXPECT_EQ(b.samples()[0].t, 1.5);
+  EXPECT_TRUE(a.samples().empty());
+  SampleStore c(std::move(b));
+  EXPECT_EQ(c.samples()[0].t, 1.5);
+  c = SampleStore();  // the warming block is freed after its thread stopped
+  EXPECT_FALSE(c.warming());
+  // A small store never starts a thread.
+  SampleStore small(1000);
+  small.prepare(1000);
+  EXPECT_FALSE(small.warming());
 }
 
 TEST(Comparison, DifferingParametersComeFromTheRegistry) {

@@ -1,12 +1,137 @@
 #include "quadtrack/run_history.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <condition_variable>
+#include <cstdint>
+#include <mutex>
+#include <system_error>
+#include <thread>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#include <unistd.h>
+#endif
 
 #include "quadtrack/output.h"
 #include "quadtrack/parameters.h"
 
 namespace quadtrack {
+namespace {
+
+/// Asks the kernel to back the whole 2 MiB pages inside [p, p + bytes) with transparent huge
+/// pages (Linux, where THP is "always" or "madvise"; elsewhere nothing). Advice only: it changes
+/// when memory is mapped, never what it holds, and a refusal changes nothing but speed. A store
+/// sized for a 1-hour run is ~150 MB written row by row on the window's thread; in 4 KiB pages
+/// that is 37 000 page faults, which on a virtual machine with shadow page tables cost ~8 us
+/// each (770 ns a row, measured) against ~40 ns a row in huge pages.
+void adviseHugePages(const void* p, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+  const std::uintptr_t first = reinterpret_cast<std::uintptr_t>(p);
+  const std::uintptr_t begin = (first + kHuge - 1) & ~(kHuge - 1);
+  const std::uintptr_t end = (first + bytes) & ~(kHuge - 1);
+  if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+  (void)p;
+  (void)bytes;
+#endif
+}
+
+}  // namespace
+
+namespace detail {
+
+/// Maps the pages of a block writable a little ahead of a writer that fills it from its start,
+/// on a thread of its own (Linux >= 5.14, MADV_POPULATE_WRITE: "as if writing to each page"
+/// without writing; the contents stay as they are, so the writer racing it changes nothing).
+/// It keeps kAhead bytes mapped beyond what the writer has reported (wrote()), so that its cost
+/// is spread over the run beside the writer instead of in one burst at the start that would
+/// compete with it. Stops when destroyed, after the chunk it is mapping; where the call is
+/// refused or unknown it ends and the writer maps its own pages.
+class PageWarmer {
+ public:
+  static constexpr std::size_t kChunk = std::size_t{2} << 20;
+  static constexpr std::size_t kAhead = std::size_t{4} << 20;
+
+  PageWarmer(const void* p, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_POPULATE_WRITE)
+    const long page = sysconf(_SC_PAGESIZE);
+    if (page <= 0) return;
+    const auto mask = static_cast<std::uintptr_t>(page) - 1;
+    const std::uintptr_t first = reinterpret_cast<std::uintptr_t>(p);
+    const std::uintptr_t begin = (first + mask) & ~mask;
+    const std::uintptr_t end = (first + bytes) & ~mask;
+    if (end <= begin) return;
+    try {
+      thread_ = std::thread([this, first, begin, end] { run(first, begin, end); });
+    } catch (const std::system_error&) {
+      // No thread to spare: the writer maps its own pages, as without the warmer.
+    }
+#else
+    (void)p;
+    (void)bytes;
+#endif
+  }
+  ~PageWarmer() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_one();
+    if (thread_.joinable()) thread_.join();
+  }
+  PageWarmer(const PageWarmer&) = delete;
+  PageWarmer& operator=(const PageWarmer&) = delete;
+
+  /// The writer has filled `bytes` from the block's start.
+  void wrote(std::size_t bytes) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      written_ = bytes;
+    }
+    wake_.notify_one();
+  }
+  bool running() const {
+    return thread_.joinable() && !done_.load(std::memory_order_acquire);
+  }
+
+ private:
+  void run(std::uintptr_t first, std::uintptr_t begin, std::uintptr_t end) {
+#if defined(__linux__) && defined(MADV_POPULATE_WRITE)
+    std::uintptr_t mapped = begin;
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!stop_ && mapped < end) {
+      const std::uintptr_t target = std::min(end, first + written_ + kAhead);
+      if (mapped >= target) {
+        wake_.wait(lock);
+        continue;
+      }
+      lock.unlock();
+      const std::uintptr_t n = std::min<std::uintptr_t>(kChunk, end - mapped);
+      const bool ok = madvise(reinterpret_cast<void*>(mapped), n, MADV_POPULATE_WRITE) == 0;
+      mapped += n;
+      lock.lock();
+      if (!ok) break;
+    }
+#else
+    (void)first;
+    (void)begin;
+    (void)end;
+#endif
+    done_.store(true, std::memory_order_release);
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool stop_ = false;
+  std::size_t written_ = 0;
+  std::atomic<bool> done_{false};
+  std::thread thread_;  // last: it starts once the rest exists
+};
+
+}  // namespace detail
 
 void MinMaxDecimator::clear() {
   buckets_.clear();
@@ -82,6 +207,33 @@ std::vector<MinMaxDecimator::Point> MinMaxDecimator::points(std::size_t budget) 
   return out;
 }
 
+SampleStore::SampleStore(std::size_t cap) : cap_(cap) {}
+SampleStore::~SampleStore() {
+  stopWarming();
+}
+SampleStore::SampleStore(SampleStore&& other) noexcept
+    : samples_(std::move(other.samples_)),
+      cap_(other.cap_),
+      stride_(other.stride_),
+      seen_(other.seen_),
+      warmer_(std::move(other.warmer_)) {}
+SampleStore& SampleStore::operator=(SampleStore&& other) noexcept {
+  if (this == &other) return *this;
+  stopWarming();  // before the block it maps goes
+  samples_ = std::move(other.samples_);
+  cap_ = other.cap_;
+  stride_ = other.stride_;
+  seen_ = other.seen_;
+  warmer_ = std::move(other.warmer_);
+  return *this;
+}
+void SampleStore::stopWarming() {
+  warmer_.reset();
+}
+bool SampleStore::warming() const {
+  return warmer_ && warmer_->running();
+}
+
 void SampleStore::clear() {
   samples_.clear();
   stride_ = 1;
@@ -93,8 +245,19 @@ void SampleStore::prepare(std::size_t expected_rows) {
   const std::size_t want = std::min(expected_rows, cap_);
   // Kept when it is within twice what this run needs (the usual case: the same run again),
   // given back when a much longer run sized it (a 1-hour history is ~140 MB).
-  if (samples_.capacity() > 2 * want + 16384) std::vector<Sample>().swap(samples_);
-  samples_.reserve(want);
+  if (samples_.capacity() > 2 * want + 16384 || samples_.capacity() < want) {
+    stopWarming();  // it maps the block about to be freed
+    std::vector<Sample>().swap(samples_);
+  }
+  if (samples_.capacity() < want) {
+    samples_.reserve(want);
+    const std::size_t bytes = samples_.capacity() * sizeof(Sample);
+    if (bytes >= kWarmBytes) {
+      // Before a row touches it: a page already mapped stays 4 KiB.
+      adviseHugePages(samples_.data(), bytes);
+      warmer_ = std::make_unique<detail::PageWarmer>(samples_.data(), bytes);
+    }
+  }
 }
 
 void SampleStore::append(const Sample& s) {
@@ -104,7 +267,10 @@ void SampleStore::append(const Sample& s) {
     stride_ *= 2;
     if ((seen_ - 1) % stride_ != 0) return;
   }
+  if (samples_.size() == samples_.capacity()) stopWarming();  // the block is about to move
   samples_.push_back(s);
+  if (warmer_ && samples_.size() % kRowsPerWarmStep == 0)
+    warmer_->wrote(samples_.size() * sizeof(Sample));
 }
 
 std::size_t SampleStore::nearest(double t) const {

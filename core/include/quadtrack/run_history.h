@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cstddef>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -58,17 +59,30 @@ class MinMaxDecimator {
   Point last_{0, 0};
 };
 
+namespace detail {
+class PageWarmer;
+}
+
 /// Full-resolution samples up to a cap; beyond it every other sample is dropped and the stride
 /// doubles, so a 1-hour run at maximum speed stays bounded.
 class SampleStore {
  public:
-  explicit SampleStore(std::size_t cap = kDefaultCap) : cap_(cap) {}
+  explicit SampleStore(std::size_t cap = kDefaultCap);
+  ~SampleStore();
+  SampleStore(SampleStore&& other) noexcept;
+  SampleStore& operator=(SampleStore&& other) noexcept;
   void clear();
   /// Clears the store for a run that will log `expected_rows` rows and sizes it once for them
   /// (at most the cap): appending them then never reallocates. Growing by doubling instead
   /// copied the whole history at every power of two, on the window's thread (at 262 144 rows
   /// of a 1-hour run, 100 MB in one repaint), and held the old and the new block at once.
   /// Memory sized by a much longer run before is given back first.
+  ///
+  /// Fresh memory of at least kWarmBytes is advised into transparent huge pages and mapped
+  /// ahead of the rows on a thread of its own (Linux; elsewhere nothing of this happens): the
+  /// first touch of a page is otherwise what a row costs on the window's thread, ~8 us a 4 KiB
+  /// page on a virtual machine with shadow page tables (docs/architecture.md). The rows' values
+  /// are not affected: the thread maps pages, it never writes into them.
   void prepare(std::size_t expected_rows);
   void append(const Sample& s);
   const std::vector<Sample>& samples() const { return samples_; }
@@ -84,12 +98,23 @@ class SampleStore {
   /// 400 000 rows: 66 minutes at the default 0.01 s log interval, about 150 MB (a Sample is
   /// 384 bytes since it carries the real world's wind, rotor commands and measured state).
   static constexpr std::size_t kDefaultCap = 400000;
+  /// prepare() maps a fresh block ahead of its rows from this size on (~22 000 rows, 220 s at
+  /// the default log interval); below it a thread costs more than it saves.
+  static constexpr std::size_t kWarmBytes = std::size_t{8} << 20;
+  /// The warming thread hears of the rows written every this many rows (~1 MiB).
+  static constexpr std::size_t kRowsPerWarmStep = 2048;
+  /// True while the thread that maps the store's pages ahead still runs (tests, benchmarks).
+  bool warming() const;
 
  private:
+  void stopWarming();
+
   std::vector<Sample> samples_;
   std::size_t cap_;
   std::size_t stride_ = 1;
   std::size_t seen_ = 0;
+  // Maps samples_' block ahead of the rows; stopped and joined before that block is freed.
+  std::unique_ptr<detail::PageWarmer> warmer_;
 };
 
 /// "path: before -> after" for every value that differs between two descriptions (name and
