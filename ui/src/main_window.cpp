@@ -965,7 +965,12 @@ void MainWindow::onStagedReady() {
 }
 
 void MainWindow::repaintNow() {
-  std::vector<Sample> batch;
+  // The batch's vector goes back to the worker at the next take (the two swap): the worker
+  // writes its next rows into memory already mapped, not into a fresh block (every new 4 KiB
+  // page is a page fault, ~8 us on a virtual machine: ~0.8 us a row). Not kept when a run
+  // that arrived whole made it large (a 1-hour what-if is ~140 MB): see the end.
+  std::vector<Sample>& batch = batch_;
+  batch.clear();
   std::vector<MpcPrediction> preds;
   worker_->take(batch, status_, preds);
   bool new_run = false;
@@ -1065,6 +1070,7 @@ void MainWindow::repaintNow() {
   }
   updateStatusBar();
   updateReplayControls();
+  if (batch_.capacity() > kKeptBatchRows) std::vector<Sample>().swap(batch_);
 }
 
 void MainWindow::buildReplay() {

@@ -231,6 +231,9 @@ class MainWindow : public QMainWindow {
   QThread thread_;
   SimulationWorker* worker_;
   SampleStore store_;
+  // The rows taken from the worker at the last repaint; its memory is handed back to it.
+  std::vector<Sample> batch_;
+  static constexpr std::size_t kKeptBatchRows = std::size_t{1} << 16;  // ~25 MB
   WorkerStatus status_;
   bool divergence_marked_ = false;
   std::string shown_rejection_;
