@@ -2099,6 +2099,62 @@ TEST(DesktopSignals, TheArrangementIsSavedWithTheWindowStateAndBadSavedValuesAre
   EXPECT_EQ(panel.chartTitle(0), QStringLiteral("Empty plot: drop signals here"));
 }
 
+TEST(Desktop3D, ALongFlownPathIsDrawnInSegmentsJoinedAtTheirEnds) {
+  // The flown path is a SegmentedLine: segments of at most kSegmentPoints vertices, each
+  // starting at the last vertex of the one before. Fed in batches that end just before, on and
+  // just after the segments' boundaries, the segments in use must hold the path end to end
+  // (each joint once), each with the room of one segment (never a larger whole upload), and a
+  // new run must draw one segment again.
+  constexpr std::size_t k = SegmentedLine::kSegmentPoints;
+  EXPECT_EQ(SegmentedLine::segmentsFor(2), 1u);
+  EXPECT_EQ(SegmentedLine::segmentsFor(k), 1u);
+  EXPECT_EQ(SegmentedLine::segmentsFor(k + 1), 2u);
+  EXPECT_EQ(SegmentedLine::segmentsFor(2 * k - 1), 2u);
+  EXPECT_EQ(SegmentedLine::segmentsFor(2 * k), 3u);
+  EXPECT_EQ(SegmentedLine::segmentsFor(SceneView::kMaxPathPoints), 13u);
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 1000;
+  const auto sample = [](long i) {
+    Sample s{};
+    s.t = 0.01 * static_cast<double>(i);
+    s.s.setZero();
+    s.s[ix::x] = std::cos(s.t);
+    s.s[ix::y] = std::sin(s.t);
+    s.pos_ref.setZero();
+    s.euler_ref.setConstant(std::nan(""));
+    return s;
+  };
+  SceneView v;
+  v.clear(sc);
+  long fed = 0;
+  for (const long until :
+       {100L, static_cast<long>(k) - 1, static_cast<long>(k), static_cast<long>(k) + 1,
+        static_cast<long>(2 * k) - 2, static_cast<long>(2 * k) + 500, 70000L}) {
+    std::vector<Sample> batch;
+    while (fed < until)
+      batch.push_back(sample(fed++));
+    v.append(batch);
+    v.redraw();
+    const SegmentedLine& line = v.flownLine();
+    const std::size_t n = v.flownPath().size();
+    ASSERT_EQ(line.segmentsInUse(), SegmentedLine::segmentsFor(n)) << n;
+    ASSERT_EQ(line.vertexCount(), static_cast<int>(n)) << n;
+    ASSERT_EQ(line.bufferPoints(), v.flownPath()) << n;
+    for (std::size_t i = 0; i < line.segmentsInUse(); ++i) {
+      ASSERT_EQ(line.segment(i).room(), k) << "segment " << i << " at " << n;
+      if (i == 0) continue;
+      ASSERT_EQ(line.segment(i).bufferPoints().front(), line.segment(i - 1).bufferPoints().back())
+          << "joint " << i << " at " << n;
+    }
+  }
+  EXPECT_EQ(v.flownLine().segmentsInUse(), 5u);  // 70 000 points
+  v.clear(sc);
+  v.append({sample(0), sample(1), sample(2)});
+  v.redraw();
+  EXPECT_EQ(v.flownLine().segmentsInUse(), 1u);
+  EXPECT_EQ(v.flownLine().bufferPoints(), v.flownPath());
+}
+
 TEST(Desktop3D, TheFlownPathSentInPiecesHoldsWhatOneWholeUploadHolds) {
   // At a redraw only the path's new points are sent (LineGeometry::extend: QBuffer::updateData
   // into room kept beyond the line's end). Fed in batches of growing size, redrawn after each,
@@ -2142,11 +2198,14 @@ TEST(Desktop3D, TheFlownPathSentInPiecesHoldsWhatOneWholeUploadHolds) {
       pieces.redraw();
       ++redraws;
       size = std::min<std::size_t>(3 * size + 1, 25000);
-      const LineGeometry& line = pieces.flownLine();
+      const SegmentedLine& line = pieces.flownLine();
       if (pieces.flownPath().size() < 2) continue;  // drawn as a point (two equal vertices)
       ASSERT_EQ(line.vertexCount(), static_cast<int>(pieces.flownPath().size())) << "at " << k;
       ASSERT_EQ(line.bufferPoints(), pieces.flownPath()) << "at " << k;
       ASSERT_EQ(line.bufferColours(), line.colors()) << "at " << k;
+      // Drawn in segments: never a whole upload larger than one (SegmentedLine).
+      for (std::size_t i = 0; i < line.segmentsInUse(); ++i)
+        ASSERT_EQ(line.segment(i).room(), SegmentedLine::kSegmentPoints) << "at " << k;
     }
     EXPECT_GE(redraws, 9);
     whole.redraw();

@@ -125,6 +125,14 @@ LineGeometry::LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool 
 }
 
 namespace {
+/// Sizes `v`, about to be overwritten, for `want` elements; memory sized by a much longer line
+/// before is given back first (as SampleStore::prepare does).
+template <class T>
+void sizeFor(std::vector<T>& v, std::size_t want) {
+  if (v.capacity() > 2 * want + 16384) std::vector<T>().swap(v);
+  v.reserve(want);
+}
+
 /// The vertices' floats, three per vertex, into `room` vertices' bytes (zeros beyond them).
 QByteArray floatsOf(const QVector3D* v, std::size_t n, std::size_t room) {
   QByteArray data(static_cast<qsizetype>(room * 3 * sizeof(float)), '\0');
@@ -143,7 +151,7 @@ QVector3D rgbOf(const QColor& c) {
 }  // namespace
 
 void LineGeometry::upload(std::size_t room) {
-  room_ = std::max(room, pts_.size());
+  room_ = std::max({room, reserved_, pts_.size()});
   buffer_->setData(floatsOf(pts_.data(), pts_.size(), room_));
   color_buffer_->setData(floatsOf(rgb_.data(), rgb_.size(), room_));
   attribute_->setCount(static_cast<uint>(pts_.size()));
@@ -154,8 +162,10 @@ void LineGeometry::upload(std::size_t room) {
 void LineGeometry::setPoints(const std::vector<QVector3D>& pts) {
   // The same line again (the reference after a what-if of a gain): nothing to upload.
   if (uniform_ && pts == pts_ && !pts.empty()) return;
-  pts_ = pts;
+  sizeFor(pts_, std::max(pts.size(), reserved_));
+  pts_.assign(pts.begin(), pts.end());
   uniform_ = true;
+  sizeFor(rgb_, std::max(pts.size(), reserved_));
   rgb_.assign(pts.size(), rgbOf(color_));
   upload(pts.size());
 }
@@ -165,8 +175,10 @@ void LineGeometry::setPoints(const std::vector<QVector3D>& pts, const std::vecto
     setPoints(pts);
     return;
   }
-  pts_ = pts;
-  rgb_ = rgb;
+  sizeFor(pts_, std::max(pts.size(), reserved_));
+  pts_.assign(pts.begin(), pts.end());
+  sizeFor(rgb_, std::max(pts.size(), reserved_));
+  rgb_.assign(rgb.begin(), rgb.end());
   uniform_ = false;
   upload(pts.size());
 }
@@ -178,23 +190,154 @@ bool LineGeometry::extend(const std::vector<QVector3D>& pts,
   const bool grew = old > 0 && n >= old && pts[old - 1] == pts_.back() &&
                     (per_point ? !uniform_ && new_rgb.size() == n - old : uniform_ || n == old);
   if (!grew) return false;
+  appendPoints(pts.data() + old, n - old, per_point ? new_rgb.data() : nullptr);
+  return true;
+}
+
+void LineGeometry::appendPoints(const QVector3D* pts, std::size_t count, const QVector3D* rgb) {
+  if (count == 0) return;
+  const std::size_t old = pts_.size(), n = old + count;
+  pts_.insert(pts_.end(), pts, pts + count);
+  if (rgb)
+    rgb_.insert(rgb_.end(), rgb, rgb + count);
+  else
+    rgb_.resize(n, rgbOf(color_));
+  if (n > room_) {
+    upload(2 * n);  // room for as many again: a whole upload per doubling (beyond reserve())
+    return;
+  }
+  const qsizetype at = static_cast<qsizetype>(old * 3 * sizeof(float));
+  buffer_->updateData(at, floatsOf(pts_.data() + old, count, count));
+  color_buffer_->updateData(at, floatsOf(rgb_.data() + old, count, count));
+  attribute_->setCount(static_cast<uint>(n));
+  color_attribute_->setCount(static_cast<uint>(n));
+  renderer_->setVertexCount(static_cast<int>(n));
+}
+
+SegmentedLine::SegmentedLine(Qt3DCore::QEntity* parent, const QColor& color, std::size_t max_points)
+    : parent_(parent), color_(color) {
+  for (std::size_t i = 0; i < segmentsFor(max_points); ++i)
+    segmentAt(i).entity()->setEnabled(false);
+  setPoints({QVector3D(), QVector3D()});
+}
+
+std::size_t SegmentedLine::segmentsFor(std::size_t points) {
+  constexpr std::size_t k = kSegmentPoints;
+  return points <= k ? 1 : 1 + (points - k + (k - 2)) / (k - 1);
+}
+
+LineGeometry& SegmentedLine::segmentAt(std::size_t i) {
+  while (segments_.size() <= i) {
+    // Beyond those created up front, a segment is drawn after the lines created since.
+    segments_.push_back(std::make_unique<LineGeometry>(parent_, color_, true));
+    segments_.back()->reserve(kSegmentPoints);
+  }
+  return *segments_[i];
+}
+
+void SegmentedLine::use(std::size_t segments) {
+  for (std::size_t i = 0; i < std::max(segments, used_); ++i)
+    segmentAt(i).entity()->setEnabled(i < segments);
+  used_ = segments;
+}
+
+void SegmentedLine::uploadFrom(std::size_t first) {
+  // Each segment from `first` on, whole, from the line's own copies.
+  const std::size_t n = pts_.size(), segments = segmentsFor(n);
+  for (std::size_t i = first; i < segments; ++i) {
+    const auto begin = static_cast<long>(i * (kSegmentPoints - 1));
+    const auto end = static_cast<long>(std::min(n, i * (kSegmentPoints - 1) + kSegmentPoints));
+    const std::vector<QVector3D> pts(pts_.begin() + begin, pts_.begin() + end);
+    if (uniform_)
+      segmentAt(i).setPoints(pts);
+    else
+      segmentAt(i).setPoints(pts, std::vector<QVector3D>(rgb_.begin() + begin, rgb_.begin() + end));
+  }
+  use(segments);
+}
+
+void SegmentedLine::setPoints(const std::vector<QVector3D>& pts) {
+  pts_.assign(pts.begin(), pts.end());
+  rgb_.assign(pts.size(), rgbOf(color_));
+  uniform_ = true;
+  uploadFrom(0);
+}
+
+void SegmentedLine::setPoints(const std::vector<QVector3D>& pts,
+                              const std::vector<QVector3D>& rgb) {
+  if (rgb.size() != pts.size()) {
+    setPoints(pts);
+    return;
+  }
+  pts_.assign(pts.begin(), pts.end());
+  rgb_.assign(rgb.begin(), rgb.end());
+  uniform_ = false;
+  uploadFrom(0);
+}
+
+bool SegmentedLine::extend(const std::vector<QVector3D>& pts,
+                           const std::vector<QVector3D>& new_rgb) {
+  const std::size_t old = pts_.size(), n = pts.size();
+  const bool per_point = !new_rgb.empty();
+  const bool grew = old > 0 && n >= old && pts[old - 1] == pts_.back() &&
+                    (per_point ? !uniform_ && new_rgb.size() == n - old : uniform_ || n == old);
+  if (!grew) return false;
   if (n == old) return true;
   pts_.insert(pts_.end(), pts.begin() + static_cast<long>(old), pts.end());
   if (per_point)
     rgb_.insert(rgb_.end(), new_rgb.begin(), new_rgb.end());
   else
     rgb_.resize(n, rgbOf(color_));
-  if (n > room_) {
-    upload(2 * n);  // room for as many again: a whole upload per doubling
-    return true;
-  }
-  const qsizetype at = static_cast<qsizetype>(old * 3 * sizeof(float));
-  buffer_->updateData(at, floatsOf(pts_.data() + old, n - old, n - old));
-  color_buffer_->updateData(at, floatsOf(rgb_.data() + old, n - old, n - old));
-  attribute_->setCount(static_cast<uint>(n));
-  color_attribute_->setCount(static_cast<uint>(n));
-  renderer_->setVertexCount(static_cast<int>(n));
+  // The last segment in use takes what it has room for; the ones after it are new, whole.
+  const std::size_t last = used_ - 1;
+  const std::size_t last_end = std::min(n, last * (kSegmentPoints - 1) + kSegmentPoints);
+  if (last_end > old)
+    segmentAt(last).appendPoints(pts_.data() + old, last_end - old,
+                                 per_point ? rgb_.data() + old : nullptr);
+  if (segmentsFor(n) > used_) uploadFrom(used_);
   return true;
+}
+
+void SegmentedLine::reserve(std::size_t points) {
+  pts_.reserve(points);
+  rgb_.reserve(points);
+}
+
+void SegmentedLine::setColor(const QColor& color) {
+  color_ = color;
+  uniform_ = true;
+  rgb_.assign(pts_.size(), rgbOf(color_));
+  for (auto& s : segments_)
+    s->setColor(color);
+}
+
+int SegmentedLine::vertexCount() const {
+  int n = 0;
+  for (std::size_t i = 0; i < used_; ++i)
+    n += segments_[i]->vertexCount() - (i > 0 ? 1 : 0);
+  return n;
+}
+
+namespace {
+/// The segments' vertices or colours end to end, each joint once.
+template <class F>
+std::vector<QVector3D> joined(const std::vector<std::unique_ptr<LineGeometry>>& segments,
+                              std::size_t used, F of) {
+  std::vector<QVector3D> all;
+  for (std::size_t i = 0; i < used; ++i) {
+    const std::vector<QVector3D> v = of(*segments[i]);
+    all.insert(all.end(), v.begin() + (i > 0 ? 1 : 0), v.end());
+  }
+  return all;
+}
+}  // namespace
+
+std::vector<QVector3D> SegmentedLine::bufferPoints() const {
+  return joined(segments_, used_, [](const LineGeometry& g) { return g.bufferPoints(); });
+}
+
+std::vector<QVector3D> SegmentedLine::bufferColours() const {
+  return joined(segments_, used_, [](const LineGeometry& g) { return g.bufferColours(); });
 }
 
 void LineGeometry::drawOnTop() {
@@ -207,6 +350,12 @@ void LineGeometry::drawOnTop() {
       pass->addRenderState(new Qt3DRender::QNoDepthMask(pass));
     }
   on_top_ = true;
+}
+
+void LineGeometry::reserve(std::size_t points) {
+  reserved_ = points;
+  pts_.reserve(points);
+  rgb_.reserve(points);
 }
 
 void LineGeometry::setColor(const QColor& color) {
@@ -330,7 +479,7 @@ void SceneView::buildStatic() {
   };
   marker(QColor(0x2c, 0xa0, 0x2c), start_tf_);
   target_entity_ = marker(QColor(0xff, 0x8c, 0x1a), target_tf_);
-  flown_line_ = std::make_unique<LineGeometry>(root_, QColor(0x10, 0x6e, 0xd8), true);
+  flown_line_ = std::make_unique<SegmentedLine>(root_, QColor(0x10, 0x6e, 0xd8), kMaxPathPoints);
   wind_line_ = std::make_unique<LineGeometry>(root_, QColor(0x94, 0x67, 0xbd), false);
   wind_line_->entity()->setEnabled(false);
 
@@ -422,10 +571,18 @@ void SceneView::uploadPrediction() {
 
 void SceneView::clear(const Scenario& sc) {
   setPrediction(nullptr);
+  // Sized once for the run's path (at most kMaxPathPoints; thinning keeps it there), as the
+  // window's history is: no doubling of these vectors or of the line's buffers on the way.
+  const std::size_t points = static_cast<std::size_t>(
+      std::min(loggedRows(sc.duration_s, sc.log_interval_s) + 1, double{kMaxPathPoints}));
   flown_.clear();
+  sizeFor(flown_, points);
   flown_uploaded_ = 0;
   flown_t_.clear();
+  sizeFor(flown_t_, points);
   flown_e_.clear();
+  sizeFor(flown_e_, points);
+  flown_line_->reserve(points);
   duration_ = std::max(sc.duration_s, 1e-9);
   stride_ = 1;
   seen_ = 0;

@@ -48,6 +48,15 @@ class LineGeometry {
   /// as uploaded (then setPoints). A flown path of a 1-hour run took a whole upload of
   /// ~180 000 points at every repaint (~3 ms).
   bool extend(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& new_rgb = {});
+  /// Appends `n` points to the line as uploaded (extend() without its check), with a colour
+  /// each from `rgb` when the line has a colour per point (then `rgb` is not null).
+  void appendPoints(const QVector3D* pts, std::size_t n, const QVector3D* rgb);
+  /// Sizes the line once for `points` vertices (e.g. a run's whole flown path): its vectors and,
+  /// from its next whole upload on, its buffers' room hold them, so that extend() neither
+  /// reallocates nor uploads it whole again on the way there (a doubling's copy of fresh memory
+  /// cost 4-20 ms of a repaint near 100 000 points). Memory sized by a much longer line before
+  /// is given back at that upload.
+  void reserve(std::size_t points);
   /// A new colour for every vertex (the points are kept).
   void setColor(const QColor& color);
   /// Drawn over everything before it, whatever its depth (no depth test, no depth write): the
@@ -55,6 +64,8 @@ class LineGeometry {
   void drawOnTop();
   bool drawnOnTop() const { return on_top_; }
   int vertexCount() const;
+  /// Vertices the buffers have room for (for tests).
+  std::size_t room() const { return room_; }
   /// The colours uploaded, RGB in [0, 1] (for tests).
   const std::vector<QVector3D>& colors() const { return rgb_; }
   /// The vertices' positions and colours as the buffers hold them, the drawn ones (for tests).
@@ -72,12 +83,61 @@ class LineGeometry {
   std::vector<QVector3D> rgb_;
   std::vector<QVector3D> pts_;  // as uploaded
   std::size_t room_ = 0;        // vertices the buffers hold (>= pts_.size())
+  std::size_t reserved_ = 0;    // room a whole upload keeps at least (reserve())
   bool uniform_ = true;         // every vertex in color_
   Qt3DRender::QGeometryRenderer* renderer_;
   Qt3DRender::QMaterial* material_;
   bool on_top_ = false;
   /// Uploads pts_ and rgb_ whole, into buffers with room for `room` vertices.
   void upload(std::size_t room);
+};
+
+/// A long polyline as consecutive LineGeometry segments of at most kSegmentPoints vertices, each
+/// beginning at the last vertex of the one before (a line strip drawn in pieces covers the same
+/// pixels: the joint is drawn once, by the segment it starts). Growing the line touches its last
+/// segment only: a partial update copies at most one segment's buffers (Qt 3D shares a buffer's
+/// data with its backend after a whole upload, so its first partial update copies the buffer),
+/// and no whole upload is larger than a segment. One buffer for a 1-hour flown path cost a
+/// 4-21 ms copy of fresh memory at each doubling of its room, or 12 ms twice at the run's start
+/// when sized once for the whole run (docs/architecture.md). The segments for `max_points` are
+/// created up front (the draw order: before any line drawn on top) and disabled while unused.
+class SegmentedLine {
+ public:
+  static constexpr std::size_t kSegmentPoints = 16384;
+  SegmentedLine(Qt3DCore::QEntity* parent, const QColor& color, std::size_t max_points);
+  void setPoints(const std::vector<QVector3D>& pts);
+  void setPoints(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& rgb);
+  /// As LineGeometry::extend: `pts` continues the line as uploaded, `new_rgb` colours the new
+  /// points when the line has a colour per point. False, and nothing changed, otherwise.
+  bool extend(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& new_rgb = {});
+  /// The whole line's own copies are sized once for `points` (see LineGeometry::reserve).
+  void reserve(std::size_t points);
+  void setColor(const QColor& color);
+  /// Vertices of the whole line (each joint once).
+  int vertexCount() const;
+  /// The colours uploaded, RGB in [0, 1] (for tests).
+  const std::vector<QVector3D>& colors() const { return rgb_; }
+  /// The whole line as its segments' buffers hold it, each joint once (for tests).
+  std::vector<QVector3D> bufferPoints() const;
+  std::vector<QVector3D> bufferColours() const;
+  /// Segments drawn now, and each one (for tests).
+  std::size_t segmentsInUse() const { return used_; }
+  const LineGeometry& segment(std::size_t i) const { return *segments_[i]; }
+  /// Segments a line of `points` vertices takes: segment i holds the vertices
+  /// [i (K - 1), i (K - 1) + K) of the line (K = kSegmentPoints).
+  static std::size_t segmentsFor(std::size_t points);
+
+ private:
+  LineGeometry& segmentAt(std::size_t i);
+  void use(std::size_t segments);
+  void uploadFrom(std::size_t first_segment);
+
+  Qt3DCore::QEntity* parent_;
+  QColor color_;
+  std::vector<std::unique_ptr<LineGeometry>> segments_;
+  std::size_t used_ = 0;
+  std::vector<QVector3D> pts_, rgb_;  // the whole line as uploaded
+  bool uniform_ = true;
 };
 
 class SceneView : public QWidget {
@@ -152,7 +212,7 @@ class SceneView : public QWidget {
   /// Flown path points held in the scene (decimated beyond kMaxPathPoints).
   const std::vector<QVector3D>& flownPath() const { return flown_; }
   /// The flown path's line (for tests).
-  const LineGeometry& flownLine() const { return *flown_line_; }
+  const SegmentedLine& flownLine() const { return *flown_line_; }
 
   /// Renders the view to a PNG file (needs a real display; under the offscreen platform
   /// nothing is drawn). Returns an empty string on success, else the reason.
@@ -183,7 +243,7 @@ class SceneView : public QWidget {
   std::unique_ptr<LineGeometry> grid_;
   std::unique_ptr<LineGeometry> axes_[3];
   std::unique_ptr<LineGeometry> reference_;
-  std::unique_ptr<LineGeometry> flown_line_;
+  std::unique_ptr<SegmentedLine> flown_line_;
   std::unique_ptr<LineGeometry> wind_line_;  // the wind arrow at the vehicle
   std::unique_ptr<LineGeometry> prediction_line_;
   Eigen::Matrix3Xd prediction_;
