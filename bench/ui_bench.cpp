@@ -86,18 +86,24 @@ class LatencyProbe {
   QTimer timer_;
 };
 
+/// Runs the loaded scenario to its end at maximum speed. The event loop blocks while nothing is
+/// due, as the window's own does (QApplication::exec): a loop that polled instead kept a core
+/// busy beside the simulation's thread and Qt 3D's on a 2-core machine (section 4's p99 was 0-10
+/// ms higher that way in five interleaved pairs; it polled until 24 December 2026). The window's
+/// repaint timer, the worker's signals and the run's end all wake it.
 bool runToEnd(MainWindow& w, int timeout_ms) {
   w.setPacing(SimulationWorker::kAsFastAsPossible);
   w.run();
   QElapsedTimer t;
   t.start();
   while (!w.runEnded() && t.elapsed() < timeout_ms)
-    QApplication::processEvents(QEventLoop::AllEvents, 5);
+    QApplication::processEvents(QEventLoop::WaitForMoreEvents);
   w.repaintNow();
   return w.runEnded();
 }
 /// Section 4: one hour of flight at maximum speed: the history stays bounded, and so does the
-/// event loop's latency (the history is sized once, SampleStore::prepare).
+/// event loop's latency (the history is sized once, SampleStore::prepare, and mapped ahead; the
+/// flown path grows in segments). The latency probe keeps the blocking loop awake every 5 ms.
 int hourAtMaximumSpeed(MainWindow& w) {
   const double rss0 = rssMiB();
   w.controllerPanel();  // (the scenario panel edits the duration like a user would)
