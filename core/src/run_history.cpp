@@ -152,6 +152,8 @@ void MinMaxDecimator::append(double t, double v) {
   ++samples_;
   last_ = p;
   if (buckets_.empty() || buckets_.back().n >= width_) {
+    // Sized once for its most buckets (160 KB), not grown by doubling into fresh blocks.
+    if (buckets_.capacity() == 0) buckets_.reserve(kMaxBuckets);
     if (buckets_.size() >= kMaxBuckets) mergePairs();
     if (buckets_.empty() || buckets_.back().n >= width_) {
       buckets_.push_back({p, p, 1});
@@ -165,19 +167,21 @@ void MinMaxDecimator::append(double t, double v) {
 }
 
 void MinMaxDecimator::mergePairs() {
-  std::vector<Bucket> merged;
-  merged.reserve(buckets_.size() / 2 + 1);
-  for (std::size_t i = 0; i < buckets_.size(); i += 2) {
+  // In place (pair i/2 is written after both of its buckets were read), so the buckets keep
+  // their memory: a new vector per merge, regrown to kMaxBuckets after it, was two fresh
+  // blocks per signal at every doubling of the width.
+  const std::size_t n = buckets_.size();
+  for (std::size_t i = 0; i < n; i += 2) {
     Bucket b = buckets_[i];
-    if (i + 1 < buckets_.size()) {
+    if (i + 1 < n) {
       const Bucket& c = buckets_[i + 1];
       if (c.lo.v < b.lo.v) b.lo = c.lo;
       if (c.hi.v > b.hi.v) b.hi = c.hi;
       b.n += c.n;
     }
-    merged.push_back(b);
+    buckets_[i / 2] = b;
   }
-  buckets_.swap(merged);
+  buckets_.resize((n + 1) / 2);
   width_ *= 2;
 }
 
