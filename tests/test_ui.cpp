@@ -2111,7 +2111,7 @@ TEST(Desktop3D, ALongFlownPathIsDrawnInSegmentsJoinedAtTheirEnds) {
   EXPECT_EQ(SegmentedLine::segmentsFor(k + 1), 2u);
   EXPECT_EQ(SegmentedLine::segmentsFor(2 * k - 1), 2u);
   EXPECT_EQ(SegmentedLine::segmentsFor(2 * k), 3u);
-  EXPECT_EQ(SegmentedLine::segmentsFor(SceneView::kMaxPathPoints), 13u);
+  EXPECT_EQ(SegmentedLine::segmentsFor(SceneView::kMaxPathPoints), 49u);
   Scenario sc = *preset("mpc-circle");
   sc.duration_s = 1000;
   const auto sample = [](long i) {
@@ -2147,7 +2147,7 @@ TEST(Desktop3D, ALongFlownPathIsDrawnInSegmentsJoinedAtTheirEnds) {
           << "joint " << i << " at " << n;
     }
   }
-  EXPECT_EQ(v.flownLine().segmentsInUse(), 5u);  // 70 000 points
+  EXPECT_EQ(v.flownLine().segmentsInUse(), 18u);  // 70 000 points
   v.clear(sc);
   v.append({sample(0), sample(1), sample(2)});
   v.redraw();

@@ -97,13 +97,16 @@ class LineGeometry {
 /// pixels: the joint is drawn once, by the segment it starts). Growing the line touches its last
 /// segment only: a partial update copies at most one segment's buffers (Qt 3D shares a buffer's
 /// data with its backend after a whole upload, so its first partial update copies the buffer),
-/// and no whole upload is larger than a segment. One buffer for a 1-hour flown path cost a
-/// 4-21 ms copy of fresh memory at each doubling of its room, or 12 ms twice at the run's start
-/// when sized once for the whole run (docs/architecture.md). The segments for `max_points` are
+/// and no whole upload is larger than a segment. 4 096 vertices (48 KiB a buffer) measured faster
+/// than 16 384 (1-hour circle, six interleaved pairs: p99 9.0-15.0 against 13.3-23.8 ms): each
+/// buffer and its copies stay below glibc's mapping threshold (128 KiB), so they can reuse the
+/// heap's pages instead of mapping fresh ones. One buffer for a 1-hour flown path cost a 4-21 ms
+/// copy of fresh memory at each doubling of its room, or 12 ms twice at the run's start when
+/// sized once for the whole run (docs/architecture.md). The segments for `max_points` are
 /// created up front (the draw order: before any line drawn on top) and disabled while unused.
 class SegmentedLine {
  public:
-  static constexpr std::size_t kSegmentPoints = 16384;
+  static constexpr std::size_t kSegmentPoints = 4096;
   SegmentedLine(Qt3DCore::QEntity* parent, const QColor& color, std::size_t max_points);
   void setPoints(const std::vector<QVector3D>& pts);
   void setPoints(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& rgb);
