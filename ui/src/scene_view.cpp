@@ -125,6 +125,17 @@ LineGeometry::LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool 
 }
 
 namespace {
+/// True when `pts` continues the line `uploaded` (drawn in one colour when `uniform`): its first
+/// uploaded.size() points are that line (the caller knows; the last of them is checked), and
+/// `new_rgb` colours its new points when the line has a colour per point (empty when it is in
+/// one colour). The test of LineGeometry::extend and SegmentedLine::extend.
+bool continuesLine(const std::vector<QVector3D>& uploaded, bool uniform,
+                   const std::vector<QVector3D>& pts, const std::vector<QVector3D>& new_rgb) {
+  const std::size_t old = uploaded.size(), n = pts.size();
+  if (old == 0 || n < old || pts[old - 1] != uploaded.back()) return false;
+  return new_rgb.empty() ? uniform || n == old : !uniform && new_rgb.size() == n - old;
+}
+
 /// Sizes `v`, about to be overwritten, for `want` elements; memory sized by a much longer line
 /// before is given back first (as SampleStore::prepare does).
 template <class T>
@@ -187,9 +198,7 @@ bool LineGeometry::extend(const std::vector<QVector3D>& pts,
                           const std::vector<QVector3D>& new_rgb) {
   const std::size_t old = pts_.size(), n = pts.size();
   const bool per_point = !new_rgb.empty();
-  const bool grew = old > 0 && n >= old && pts[old - 1] == pts_.back() &&
-                    (per_point ? !uniform_ && new_rgb.size() == n - old : uniform_ || n == old);
-  if (!grew) return false;
+  if (!continuesLine(pts_, uniform_, pts, new_rgb)) return false;
   appendPoints(pts.data() + old, n - old, per_point ? new_rgb.data() : nullptr);
   return true;
 }
@@ -279,9 +288,7 @@ bool SegmentedLine::extend(const std::vector<QVector3D>& pts,
                            const std::vector<QVector3D>& new_rgb) {
   const std::size_t old = pts_.size(), n = pts.size();
   const bool per_point = !new_rgb.empty();
-  const bool grew = old > 0 && n >= old && pts[old - 1] == pts_.back() &&
-                    (per_point ? !uniform_ && new_rgb.size() == n - old : uniform_ || n == old);
-  if (!grew) return false;
+  if (!continuesLine(pts_, uniform_, pts, new_rgb)) return false;
   if (n == old) return true;
   pts_.insert(pts_.end(), pts.begin() + static_cast<long>(old), pts.end());
   if (per_point)
