@@ -101,7 +101,7 @@ class SampleStore {
   /// prepare() maps a fresh block ahead of its rows from this size on (~22 000 rows, 220 s at
   /// the default log interval); below it a thread costs more than it saves.
   static constexpr std::size_t kWarmBytes = std::size_t{8} << 20;
-  /// The warming thread hears of the rows written every this many rows (~1 MiB).
+  /// The warming thread hears of the rows written every this many rows (768 KiB of rows).
   static constexpr std::size_t kRowsPerWarmStep = 2048;
   /// True while the thread that maps the store's pages ahead still runs (tests, benchmarks).
   bool warming() const;
