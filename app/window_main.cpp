@@ -10,6 +10,7 @@
 #include <QLoggingCategory>
 #include <QTimer>
 
+#include "allocator.h"
 #include "capture.h"
 #include "command_line.h"
 #include "main_window.h"
@@ -27,6 +28,7 @@ int main(int argc, char** argv) {
   }
   // The Qt 3D RHI renderer crashes without a GPU surface (offscreen); OpenGL works everywhere.
   if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
+  quadtrack::ui::keepFreedHeapMapped();  // before Qt allocates (allocator.h says why)
   QApplication app(argc, argv);
   if (QGuiApplication::platformName() == QLatin1String("offscreen") &&
       qEnvironmentVariableIsEmpty("QT_LOGGING_RULES")) {

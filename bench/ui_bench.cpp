@@ -22,6 +22,7 @@
 
 #include <time.h>
 
+#include "allocator.h"
 #include "main_window.h"
 #include "number_editor.h"
 
@@ -131,6 +132,9 @@ int main(int argc, char** argv) {
   if (qEnvironmentVariableIsEmpty("QT_QPA_PLATFORM")) qputenv("QT_QPA_PLATFORM", "offscreen");
   if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
   qputenv("QT_LOGGING_RULES", "Qt3D.*=false;qt.qpa.*=false");
+  // As the window's own main does; QUADTRACK_BENCH_DEFAULT_HEAP=1 leaves glibc's defaults (A/B).
+  const bool kept_heap =
+      qEnvironmentVariableIsEmpty("QUADTRACK_BENCH_DEFAULT_HEAP") && keepFreedHeapMapped();
   QApplication app(argc, argv);
   QApplication::setOrganizationName(QStringLiteral("QuadTrackBench"));
   MainWindow w;
@@ -141,8 +145,9 @@ int main(int argc, char** argv) {
   w.resize(1560, 960);
   w.show();
   spin(200);
-  std::printf("QuadTrack UI benchmark (platform %s)\n",
-              qPrintable(QGuiApplication::platformName()));
+  std::printf("QuadTrack UI benchmark (platform %s, freed heap %s)\n",
+              qPrintable(QGuiApplication::platformName()),
+              kept_heap ? "kept mapped, as the window does" : "returned (glibc's defaults)");
 
   // --what-if: only section 3 (e.g. under perf); --hour: only section 4.
   const bool only_whatif = argc > 1 && std::string(argv[1]) == "--what-if";
