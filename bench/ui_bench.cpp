@@ -120,9 +120,9 @@ int hourAtMaximumSpeed(MainWindow& w) {
   std::printf("  event-loop latency p99 %.2f ms, max %.2f ms (%zu probes)\n",
               percentile(late_ms, 0.99), *std::max_element(late_ms.begin(), late_ms.end()),
               late_ms.size());
-  std::printf("  rows kept %zu (cap %zu, stride %zu), flown-path points %d\n",
+  std::printf("  rows kept %zu (cap %zu, stride %zu), flown-path points %d (budget %zu)\n",
               w.store().samples().size(), w.store().cap(), w.store().stride(),
-              w.scene()->flownPathPoints());
+              w.scene()->flownPathPoints(), w.scene()->pathBudget());
   std::printf("  resident memory %.0f MiB before, %.0f MiB after\n", rss0, rssMiB());
   return 0;
 }

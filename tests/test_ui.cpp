@@ -2155,6 +2155,72 @@ TEST(Desktop3D, ALongFlownPathIsDrawnInSegmentsJoinedAtTheirEnds) {
   EXPECT_EQ(v.flownLine().bufferPoints(), v.flownPath());
 }
 
+TEST(Desktop3D, ASoftwareRasterizerIsRecognisedByItsRendererString) {
+  // GL_RENDERER strings as Mesa, NVIDIA, AMD and Windows report them. AMD's names LLVM too
+  // (its shader compiler), so "LLVM" alone must not count as software.
+  for (const char* sw :
+       {"llvmpipe (LLVM 15.0.6, 256 bits)", "softpipe", "Mesa X11 swrast", "Gallium 0.4 on SWR",
+        "Software Rasterizer", "Microsoft Basic Render Driver"})
+    EXPECT_TRUE(SceneView::isSoftwareRenderer(QString::fromLatin1(sw))) << sw;
+  for (const char* hw :
+       {"Mesa Intel(R) UHD Graphics 620 (KBL GT2)", "NVIDIA GeForce RTX 3080/PCIe/SSE2",
+        "AMD Radeon RX 6800 (navi21, LLVM 15.0.6, DRM 3.49, 6.1.0-13-amd64)", "Apple M2", ""})
+    EXPECT_FALSE(SceneView::isSoftwareRenderer(QString::fromLatin1(hw))) << hw;
+  // Offscreen, Qt 3D has no GL context: the view keeps the GPU's budget.
+  SceneView v;
+  EXPECT_EQ(v.pathBudget(), SceneView::kMaxPathPoints);
+  EXPECT_LT(SceneView::kSoftwarePathPoints, SceneView::kMaxPathPoints);
+}
+
+TEST(Desktop3D, ALongPathIsThinnedToTheViewsBudgetFromTheNextRunOnAndTheLegendSaysSo) {
+  // A budget of 1 000 points (as kSoftwarePathPoints is for a software rasterizer): 5 000 rows
+  // keep every 8th (1 000 -> 500 at stride 2, 1 000 -> 500 at 4, 1 000 -> 500 at 8: 5 000 / 8
+  // = 625 points), always the rows k * stride, and the legend names the stride. The budget set
+  // while a run is on show applies from the next clear(); setPathBudget caps at kMaxPathPoints.
+  Scenario sc = *preset("mpc-circle");
+  sc.duration_s = 50;
+  const auto sample = [](long i) {
+    Sample s{};
+    s.t = 0.01 * static_cast<double>(i);
+    s.s.setZero();
+    s.s[ix::x] = static_cast<double>(i);
+    s.pos_ref.setZero();
+    s.euler_ref.setConstant(std::nan(""));
+    return s;
+  };
+  const auto feed = [&](SceneView& v, long rows) {
+    std::vector<Sample> batch;
+    for (long i = 0; i < rows; ++i)
+      batch.push_back(sample(i));
+    v.append(batch);
+    v.redraw();
+  };
+  SceneView v;
+  v.clear(sc);
+  feed(v, 5000);
+  EXPECT_EQ(v.flownPathStride(), 1u);
+  EXPECT_EQ(v.flownPath().size(), 5000u);
+  EXPECT_EQ(v.legendText().contains(QStringLiteral("logged rows")), false);
+  v.setPathBudget(1000);
+  EXPECT_EQ(v.pathBudget(), 1000u);
+  feed(v, 10);  // the run on show keeps its budget
+  EXPECT_EQ(v.flownPath().size(), 5010u);
+  v.clear(sc);
+  feed(v, 5000);
+  EXPECT_EQ(v.flownPathStride(), 8u);
+  ASSERT_EQ(v.flownPath().size(), 625u);
+  for (std::size_t i = 0; i < v.flownPath().size(); ++i)
+    ASSERT_EQ(v.flownPath()[i].x(), static_cast<float>(8 * i)) << i;
+  EXPECT_EQ(v.flownLine().bufferPoints(), v.flownPath());
+  EXPECT_TRUE(v.legendText().contains(QStringLiteral("a point every 8 logged rows")))
+      << v.legendText().toStdString();
+  v.clear(sc);  // a new run starts whole again
+  EXPECT_EQ(v.flownPathStride(), 1u);
+  EXPECT_FALSE(v.legendText().contains(QStringLiteral("logged rows")));
+  v.setPathBudget(10 * SceneView::kMaxPathPoints);
+  EXPECT_EQ(v.pathBudget(), SceneView::kMaxPathPoints);
+}
+
 TEST(Desktop3D, TheFlownPathSentInPiecesHoldsWhatOneWholeUploadHolds) {
   // At a redraw only the path's new points are sent (LineGeometry::extend: QBuffer::updateData
   // into room kept beyond the line's end). Fed in batches of growing size, redrawn after each,

@@ -797,7 +797,7 @@ void MainWindow::applyOverlays() {
     plots.push_back({p.name, p.color, &p.samples});
     std::vector<QVector3D> pts;
     const std::size_t stride =
-        std::max<std::size_t>(1, p.samples.size() / SceneView::kMaxPathPoints + 1);
+        std::max<std::size_t>(1, p.samples.size() / scene_->pathBudget() + 1);
     for (std::size_t i = 0; i < p.samples.size(); i += stride)
       pts.emplace_back(static_cast<float>(p.samples[i].s[ix::x]),
                        static_cast<float>(p.samples[i].s[ix::y]),

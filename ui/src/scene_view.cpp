@@ -31,6 +31,7 @@
 #include <Qt3DRender/QGeometryRenderer>
 #include <Qt3DRender/QMaterial>
 #include <Qt3DRender/QNoDepthMask>
+#include <Qt3DRender/QRenderCapabilities>
 #include <Qt3DRender/QRenderCapture>
 #include <Qt3DRender/QRenderPass>
 #include <Qt3DRender/QRenderSettings>
@@ -403,6 +404,11 @@ SceneView::SceneView(QWidget* parent) : QWidget(parent) {
   // the idle window burnt ~0.8 of a core (3.3 s of CPU in 4 s under Xvfb + llvmpipe), which the
   // simulation worker and the what-if then did not have.
   window_->renderSettings()->setRenderPolicy(Qt3DRender::QRenderSettings::OnDemand);
+  // Qt 3D probes its GL context when it is made (invalid offscreen, where nothing is drawn).
+  if (const Qt3DRender::QRenderCapabilities* caps = window_->renderSettings()->renderCapabilities();
+      caps && caps->isValid() && isSoftwareRenderer(caps->renderer()))
+    path_budget_ = kSoftwarePathPoints;
+  budget_ = path_budget_;
   // Wrap the default frame graph in a render capture (for PNG export).
   capture_ = new Qt3DRender::QRenderCapture;
   window_->activeFrameGraph()->setParent(capture_);
@@ -576,12 +582,23 @@ void SceneView::uploadPrediction() {
   prediction_line_->setPoints(pts, rgb);
 }
 
+bool SceneView::isSoftwareRenderer(const QString& gl_renderer) {
+  for (const char* name :
+       {"llvmpipe", "softpipe", "swrast", "SWR", "Software Rasterizer", "Microsoft Basic Render"})
+    if (gl_renderer.contains(QLatin1String(name), Qt::CaseInsensitive)) return true;
+  return false;
+}
+
+void SceneView::setPathBudget(std::size_t points) {
+  path_budget_ = std::clamp<std::size_t>(points, 2, kMaxPathPoints);
+}
+
 void SceneView::clear(const Scenario& sc) {
   setPrediction(nullptr);
-  // Sized once for the run's path (at most kMaxPathPoints; thinning keeps it there), as the
+  // Sized once for the run's path (at most its budget; thinning keeps it there), as the
   // window's history is: no doubling of these vectors or of the line's buffers on the way.
-  const std::size_t points = static_cast<std::size_t>(
-      std::min(loggedRows(sc.duration_s, sc.log_interval_s) + 1, double{kMaxPathPoints}));
+  const std::size_t points = static_cast<std::size_t>(std::min(
+      loggedRows(sc.duration_s, sc.log_interval_s) + 1, static_cast<double>(path_budget_)));
   flown_.clear();
   sizeFor(flown_, points);
   flown_uploaded_ = 0;
@@ -592,6 +609,7 @@ void SceneView::clear(const Scenario& sc) {
   flown_line_->reserve(points);
   duration_ = std::max(sc.duration_s, 1e-9);
   stride_ = 1;
+  budget_ = path_budget_;
   seen_ = 0;
   path_dirty_ = true;
   path_box_ = false;
@@ -722,6 +740,8 @@ void SceneView::updateLegend() {
                 ? tr("flown %1 time 0 → %2 s").arg(ramp).arg(duration_, 0, 'g', 4)
                 : tr("flown %1 |e| 0 → %2 m").arg(ramp).arg(colour_top_, 0, 'g', 3);
   }
+  // A long run's path is thinned to its budget (pathBudget()); the plots keep every row.
+  if (stride_ > 1) flown += tr(" (a point every %1 logged rows)").arg(stride_);
   QString text = tr("grid %1 m; axes %1 m: <span style=\"color:#dc2828\">x</span> "
                     "<span style=\"color:#28aa28\">y</span> <span style=\"color:#2850dc\">z</span> "
                     "&nbsp; %2 &nbsp; "
@@ -753,12 +773,13 @@ void SceneView::setPose(const State& s) {
 void SceneView::append(const std::vector<Sample>& batch) {
   for (const Sample& smp : batch) {
     if (seen_++ % stride_ != 0) continue;
-    if (flown_.size() >= kMaxPathPoints) {
+    if (flown_.size() >= budget_) {
       keepEveryOther(flown_);
       flown_uploaded_ = 0;  // every other point gone: uploaded whole next time
       keepEveryOther(flown_t_);
       keepEveryOther(flown_e_);
       stride_ *= 2;
+      legend_stale_ = true;  // it says which rows the path keeps
     }
     const QVector3D p = toQ(smp.s[ix::x], smp.s[ix::y], smp.s[ix::z]);
     flown_.push_back(p);
@@ -811,6 +832,10 @@ void SceneView::redraw() {
   if (path_dirty_) {
     uploadFlown();
     path_dirty_ = false;
+  }
+  if (legend_stale_) {
+    updateLegend();
+    legend_stale_ = false;
   }
   if (follow_) {
     Qt3DRender::QCamera* cam = window_->camera();

@@ -212,8 +212,10 @@ class SceneView : public QWidget {
   int referencePathPoints() const;
   /// The vehicle entity's transform (body to world, positioned).
   QMatrix4x4 vehicleTransform() const;
-  /// Flown path points held in the scene (decimated beyond kMaxPathPoints).
+  /// Flown path points held in the scene (thinned beyond pathBudget()).
   const std::vector<QVector3D>& flownPath() const { return flown_; }
+  /// The flown path keeps every stride-th logged row (1 until the path outgrows its budget).
+  std::size_t flownPathStride() const { return stride_; }
   /// The flown path's line (for tests).
   const SegmentedLine& flownLine() const { return *flown_line_; }
 
@@ -223,7 +225,25 @@ class SceneView : public QWidget {
   Qt3DExtras::Qt3DWindow* window3d() const { return window_; }
   QWidget* container() const { return container_; }
 
+  /// The flown path's points at most, drawn by a GPU: past them the path keeps every other point
+  /// (and then every other again), as the plots decimate what they cannot show.
   static constexpr std::size_t kMaxPathPoints = 200000;
+  /// The same under a software rasterizer (Mesa's llvmpipe: no GPU, a virtual machine, Xvfb).
+  /// Qt 3D draws on the window's thread, and there a frame of a 1-hour run's 180 000-point path
+  /// took 29-37 ms, of a 22 500-point one 13-19 ms (Xvfb, 2 cores). The event loop's p99 over the
+  /// 1-hour circle at maximum speed went from 58-106 ms to 22-47 ms (median ~28 ms, 13 runs).
+  /// At 0.01 s rows this thins runs longer than 250 s. The 1-hour circle (§5.3: 0.5 m radius,
+  /// 2 m in z, 40 s a lap) then keeps a point every 0.16 s, at most 5 cm apart, and a chord
+  /// leaves the path by at most ~3 mm (at its tightest bend, 0.125 m in radius).
+  static constexpr std::size_t kSoftwarePathPoints = 25000;
+  /// True when a GL_RENDERER string names a software rasterizer (llvmpipe, softpipe, swrast,
+  /// SWR, Microsoft's basic renderer).
+  static bool isSoftwareRenderer(const QString& gl_renderer);
+  /// The flown path's budget: kSoftwarePathPoints when Qt 3D's renderer is a software one (read
+  /// from its render capabilities when the view is made), else kMaxPathPoints.
+  std::size_t pathBudget() const { return path_budget_; }
+  /// Sets the budget (at most kMaxPathPoints) from the next run on (clear()); for tests.
+  void setPathBudget(std::size_t points);
 
  protected:
   bool eventFilter(QObject* watched, QEvent* event) override;
@@ -264,6 +284,9 @@ class SceneView : public QWidget {
   void uploadFlown();
   std::vector<std::unique_ptr<LineGeometry>> overlays_;
   std::size_t stride_ = 1, seen_ = 0;
+  std::size_t path_budget_ = kMaxPathPoints;
+  std::size_t budget_ = kMaxPathPoints;  // the budget of the run on show (path_budget_ at clear)
+  bool legend_stale_ = false;
   bool path_dirty_ = false;
   std::size_t flown_uploaded_ = 0;  // flown_'s points on flown_line_ as they are (0: upload all)
   bool follow_ = false;
