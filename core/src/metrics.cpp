@@ -115,7 +115,9 @@ void MetricsAccumulator::add(const Sample& s) {
       has_pos_[i] = !std::isnan(s.pos_ref[i]);
   }
   ++n_;
-  last_ = s;
+  last_t_ = s.t;
+  last_s_ = s.s;
+  last_pos_ref_ = s.pos_ref;
   effort_ += (s.omega.array() - hover_speed_).square().sum();
   for (int k = 0; k < 6; ++k) {
     Axis& m = axes_[k];
@@ -154,7 +156,7 @@ Summary MetricsAccumulator::summary() const {
   Summary out;
   out.sse_interval_s = sse_interval_s_;
   if (n_ == 0) return out;
-  out.t_end = last_.t;
+  out.t_end = last_t_;
   const double n = static_cast<double>(n_);
   out.control_effort = std::sqrt(effort_ / (4.0 * n)) / hover_speed_;
   for (int k = 0; k < 6; ++k) {
@@ -169,7 +171,7 @@ Summary MetricsAccumulator::summary() const {
     if (m.late_n > 0) r.steady_state_error = m.late_sum / static_cast<double>(m.late_n);
     if (m.step) {
       r.overshoot_pct = 100.0 * m.peak / std::abs(m.step_size);
-      const bool settled = std::abs(last_.s[a.state_index] - m.target) <= m.band;
+      const bool settled = std::abs(last_s_[a.state_index] - m.target) <= m.band;
       if (settled) r.settling_time_s = m.last_out < 0 ? 0.0 : m.last_out + sse_interval_s_;
     }
     out.axes.push_back(r);
@@ -181,7 +183,7 @@ Summary MetricsAccumulator::summary() const {
     double e2 = 0;
     for (int i = 0; i < 3; ++i)
       if (has_pos_[i]) {
-        const double e = last_.s[2 * i] - last_.pos_ref[i];
+        const double e = last_s_[2 * i] - last_pos_ref_[i];
         e2 += e * e;
       }
     if (std::sqrt(e2) < 0.05)

@@ -94,7 +94,11 @@ class MetricsAccumulator {
   bool has_pos_[3] = {false, false, false};
   double pos_all_ = 0, pos_late_ = 0, pos_last_bad_ = -1;
   long pos_n_late_ = 0;
-  Sample last_{};
+  // What the summary reads of the last sample (its time, state and position reference): 128 of
+  // its 384 bytes, copied at every add.
+  double last_t_ = 0;
+  State last_s_ = State::Zero();
+  Eigen::Vector3d last_pos_ref_ = Eigen::Vector3d::Zero();
 };
 
 /// Metrics of a finished (or diverged) simulation, from its metric samples.
