@@ -267,7 +267,20 @@ int abComparison(int argc, char** argv) {
   return 0;
 }
 
+constexpr const char* kUsage =
+    "usage: quadtrack_bench [PRESET [REPEATS]]   the core's speed figures (default mpc-circle, "
+    "20)\n"
+    "       quadtrack_bench --scaling             cost against duration, horizon, MPC dt, log\n"
+    "       quadtrack_bench --comparison          the comparison's cost\n"
+    "       quadtrack_bench --ab OTHER_QUADTRACK [ROUNDS] [PRESET]\n"
+    "                                             interleaved A/B of two quadtrack builds\n"
+    "Figures are printed, not asserted; README.md, \"Speed\", shows them.\n";
+
 int main(int argc, char** argv) {
+  if (argc > 1 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h")) {
+    std::fputs(kUsage, stdout);
+    return 0;
+  }
   if (argc > 1 && std::string(argv[1]) == "--ab") return abComparison(argc, argv);
   if (argc > 1 && std::string(argv[1]) == "--scaling") return scaling();
   if (argc > 1 && std::string(argv[1]) == "--comparison") return comparison();
@@ -275,7 +288,8 @@ int main(int argc, char** argv) {
   const int repeats = argc > 2 ? std::max(1, std::atoi(argv[2])) : 20;
   const auto sc = preset(name);
   if (!sc) {
-    std::fprintf(stderr, "quadtrack_bench: unknown preset '%s'\n", name.c_str());
+    std::fprintf(stderr, "quadtrack_bench: unknown preset '%s' (quadtrack --list-scenarios)\n%s",
+                 name.c_str(), kUsage);
     return 2;
   }
   std::printf("QuadTrack core benchmark: preset %s, %.0f s simulated, %d runs\n", name.c_str(),

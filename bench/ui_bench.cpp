@@ -129,6 +129,18 @@ int hourAtMaximumSpeed(MainWindow& w) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc > 1 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h")) {
+    std::puts(
+        "usage: quadtrack_ui_bench [--what-if | --hour]   the desktop app's responsiveness and\n"
+        "       memory (all four sections, or section 3 or 4 alone), printed, not asserted.\n"
+        "Offscreen unless QT_QPA_PLATFORM says otherwise (xcb under Xvfb: Qt 3D then draws);\n"
+        "QUADTRACK_BENCH_DEFAULT_HEAP=1 leaves glibc's allocator as it is (ui/src/allocator.h).");
+    return 0;
+  }
+  if (argc > 1 && std::string(argv[1]) != "--what-if" && std::string(argv[1]) != "--hour") {
+    std::fprintf(stderr, "quadtrack_ui_bench: unknown option '%s' (--help)\n", argv[1]);
+    return 2;
+  }
   if (qEnvironmentVariableIsEmpty("QT_QPA_PLATFORM")) qputenv("QT_QPA_PLATFORM", "offscreen");
   if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
   qputenv("QT_LOGGING_RULES", "Qt3D.*=false;qt.qpa.*=false");
