@@ -154,6 +154,62 @@ TEST(DesktopRun, EveryPresetRunsToItsEndInTheWindow) {
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
 
+TEST(DesktopRun, ARepaintInSlicesStoresEveryRowOnceInOrderAndAnExportSettlesIt) {
+  // The repaint timer takes a batch in slices (kRowsPerSlice rows), the event loop running
+  // between them. With 1-row slices every batch of a 1 200 s circle at maximum speed is sliced
+  // and a repaint outlasts the 33 ms repaint timer, which fires while the worker's next rows
+  // wait: they must be taken when the repaint is done (without that restart this test stalled
+  // with the worker's rows never taken). Driven by the event loop alone (no repaintNow), an
+  // export while a repaint is in slices must write every row taken so far (none left pending),
+  // byte for byte the headless CSV's first rows; and the run must end with its 120 001 rows
+  // stored once each, in order, equal to the headless run's, the 3D path holding them all.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.controllerPanel();  // (the scenario panel edits the duration like a user would)
+  ASSERT_TRUE(w.model()->edit("duration", "1200").empty());
+  const Scenario sc = w.model()->scenario();
+  w.setRowsPerSlice(1);
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  QElapsedTimer clock;
+  clock.start();
+  // One pass of the event loop at a time: a pass feeds one slice, so a sliced repaint is seen.
+  while (w.rowsPending() == 0 && clock.elapsed() < 60000)
+    QCoreApplication::processEvents();
+  ASSERT_GT(w.rowsPending(), 0u);
+  QTemporaryDir dir;
+  const QString csv = dir.filePath(QStringLiteral("midway.csv"));
+  ASSERT_TRUE(w.exportCsv(csv).isEmpty());
+  EXPECT_EQ(w.rowsPending(), 0u);
+  const std::size_t exported = w.store().samples().size();
+  Simulation headless(sc);
+  headless.run();
+  const std::vector<Sample>& want = headless.log();
+  ASSERT_EQ(want.size(), 120001u);
+  ASSERT_GT(exported, 1u);
+  ASSERT_LE(exported, want.size());
+  EXPECT_EQ(readAll(csv).toStdString(),
+            samplesToCsv(std::vector<Sample>(want.begin(), want.begin() + exported),
+                         CsvColumns::forRun(sc)));
+  while ((!w.runEnded() || w.rowsPending() > 0 || w.store().samples().size() < want.size()) &&
+         clock.elapsed() < 120000)
+    QTest::qWait(2);
+  EXPECT_TRUE(w.runEnded());
+  EXPECT_EQ(w.rowsPending(), 0u);
+  EXPECT_GT(w.slicedRepaints(), 0);
+  const std::vector<Sample>& got = w.store().samples();
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    ASSERT_EQ(got[i].t, want[i].t) << i;
+    ASSERT_EQ(got[i].s, want[i].s) << "t = " << got[i].t;
+  }
+  EXPECT_EQ(w.scene()->flownPathPoints(), static_cast<int>(want.size()));
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
 TEST(DesktopRun, AMidRunSliderChangeTakesEffectAtTheNextControllerSample) {
   MainWindow w;
   Captured errors;

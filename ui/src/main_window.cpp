@@ -68,7 +68,10 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
 
   repaint_.setSingleShot(true);
   repaint_.setInterval(kRepaintMs);
-  connect(&repaint_, &QTimer::timeout, this, &MainWindow::repaintNow);
+  connect(&repaint_, &QTimer::timeout, this, &MainWindow::repaintSlice);
+  slice_.setSingleShot(true);
+  slice_.setInterval(0);
+  connect(&slice_, &QTimer::timeout, this, &MainWindow::repaintSlice);
 
   plots_ = new PlotPanel(this);
   plots_->setStore(&store_);
@@ -698,6 +701,7 @@ void MainWindow::updateBounds(const Scenario& sc) {
 void MainWindow::onScenarioReplaced() {
   const Scenario sc = model_.scenario();
   updateBounds(sc);
+  dropRepaint();  // rows of the run replaced
   store_.clear();
   run_metrics_.reset();
   plots_->clear(sc);
@@ -735,6 +739,7 @@ void MainWindow::onValueChanged(const QString& path) {
   if (instant_) return;  // requested above
   if (!started_) {
     // Not started yet: the run simply starts from the new description.
+    dropRepaint();
     store_.clear();
     run_metrics_.reset();
     plots_->clear(sc);
@@ -753,6 +758,7 @@ void MainWindow::onValueChanged(const QString& path) {
 }
 
 bool MainWindow::pinCurrentRun(const QString& name) {
+  settleRepaint();  // every row taken so far, with the status they came with
   if (store_.samples().empty()) {
     statusBar()->showMessage(tr("Nothing to pin yet: run the scenario first"), 4000);
     return false;
@@ -934,6 +940,9 @@ void MainWindow::onSamplesReady() {
     repaintNow();  // a what-if run arrives whole: draw it at once
     return;
   }
+  // The worker signals once until its rows are taken: a repaint still in slices takes them
+  // when it is done (finishRepaint), should the timer fire before that.
+  rows_waiting_ = true;
   if (!repaint_.isActive()) repaint_.start();
 }
 
@@ -965,14 +974,52 @@ void MainWindow::onStagedReady() {
 }
 
 void MainWindow::repaintNow() {
+  settleRepaint();
+  takeBatch();
+  feed(batch_.size());
+  finishRepaint();
+}
+
+void MainWindow::repaintSlice() {
+  // The timer's repaint: the rows in slices of kRowsPerSlice, the event loop running between
+  // them (input, timers, paints), then one draw. A repaint still in slices when the timer fires
+  // again goes on with its next slice; the next take waits for its draw.
+  const bool continued = taking_;
+  if (!taking_) takeBatch();
+  feed(rows_per_slice_);
+  if (fed_ < batch_.size()) {
+    if (!continued) ++sliced_repaints_;
+    slice_.start();
+    return;
+  }
+  finishRepaint();
+}
+
+void MainWindow::settleRepaint() {
+  if (!taking_) return;
+  feed(batch_.size());
+  finishRepaint();
+}
+
+void MainWindow::dropRepaint() {
+  taking_ = false;
+  slice_.stop();
+  batch_.clear();
+  taken_preds_.clear();
+}
+
+void MainWindow::takeBatch() {
   // The batch's vector goes back to the worker at the next take (the two swap): the worker
   // writes its next rows into memory already mapped, not into a fresh block (every new 4 KiB
   // page is a page fault, ~8 us on a virtual machine: ~0.8 us a row). Not kept when a run
-  // that arrived whole made it large (a 1-hour what-if is ~140 MB): see the end.
+  // that arrived whole made it large (a 1-hour what-if is ~140 MB): see finishRepaint.
   std::vector<Sample>& batch = batch_;
   batch.clear();
-  std::vector<MpcPrediction> preds;
-  worker_->take(batch, status_, preds);
+  taken_preds_.clear();
+  worker_->take(batch, status_, taken_preds_);
+  rows_waiting_ = false;
+  taking_ = true;
+  fed_ = 0;
   bool new_run = false;
   std::size_t first_row = 0;  // rows of the batch already stored and decimated (staged)
   if (status_.run_id != shown_run_id_ && status_.scenario) {
@@ -1021,20 +1068,41 @@ void MainWindow::repaintNow() {
     // its table is filled once, below.
     if (status_.instant_generation < 0 || !runEnded()) refreshComparison();
   }
-  // A what-if run (it arrives whole) leaves the Solver tab to analysis_run_timer_, after its
-  // plots: the tab shows the newest run at most 50 ms later, and a drag is not slowed by it.
-  const bool whole_what_if = status_.instant_generation >= 0 && runEnded();
   if (status_.instant_generation >= 0) {
     shown_instant_gen_ = status_.instant_generation;
     if (new_run) ++instant_runs_drawn_;
   }
-  const std::span<const Sample> rest = std::span<const Sample>(batch).subspan(first_row);
-  for (const Sample& s : rest) {
-    store_.append(s);
-    if (run_metrics_) run_metrics_->add(s);
+  first_row_ = first_row;
+  taken_new_run_ = new_run;
+}
+
+void MainWindow::feed(std::size_t max_rows) {
+  // The next rows of the batch: into the history and the run's metrics (those after the staged
+  // prefix), the plots' decimators, and the 3D path (every row: the scene was cleared).
+  const std::size_t end = std::min(batch_.size(), fed_ + max_rows);
+  const std::span<const Sample> all(batch_);
+  const std::size_t from = std::max(fed_, first_row_);
+  if (end > from) {
+    const std::span<const Sample> rows = all.subspan(from, end - from);
+    for (const Sample& s : rows) {
+      store_.append(s);
+      if (run_metrics_) run_metrics_->add(s);
+    }
+    plots_->append(rows);
   }
-  plots_->append(rest);
-  scene_->append(batch);
+  if (end > fed_) scene_->append(all.subspan(fed_, end - fed_));
+  fed_ = end;
+}
+
+void MainWindow::finishRepaint() {
+  taking_ = false;
+  slice_.stop();
+  const bool new_run = taken_new_run_;
+  // A what-if run (it arrives whole) leaves the Solver tab to analysis_run_timer_, after its
+  // plots: the tab shows the newest run at most 50 ms later, and a drag is not slowed by it.
+  const bool whole_what_if = status_.instant_generation >= 0 && runEnded();
+  std::vector<MpcPrediction>& preds = taken_preds_;
+  const std::vector<Sample>& batch = batch_;
   const bool new_predictions = !preds.empty();
   predictions_.insert(predictions_.end(), std::make_move_iterator(preds.begin()),
                       std::make_move_iterator(preds.end()));
@@ -1071,6 +1139,7 @@ void MainWindow::repaintNow() {
   updateStatusBar();
   updateReplayControls();
   if (batch_.capacity() > kKeptBatchRows) std::vector<Sample>().swap(batch_);
+  if (rows_waiting_ && !repaint_.isActive()) repaint_.start();
 }
 
 void MainWindow::buildReplay() {
@@ -1255,6 +1324,7 @@ void MainWindow::updateTitle() {
 }
 
 QString MainWindow::exportCsv(const QString& path) {
+  settleRepaint();  // every row taken so far
   QString error;
   if (!store_.fullResolution()) {
     error = tr("this run is longer than the %1 rows kept at full resolution, so the GUI holds only "

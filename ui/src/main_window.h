@@ -57,8 +57,19 @@ class MainWindow : public QMainWindow {
   /// Pauses the run when the simulation time reaches t.
   void stopAt(double t);
 
-  /// Pulls pending samples and repaints now (the timer does this ~30 times a second).
+  /// Pulls pending samples and repaints now, all of them before it returns (the repaint timer
+  /// does the same ~30 times a second, in slices: repaintSlice()).
   void repaintNow();
+  /// The rows a repaint of the timer takes in at a time before it lets the event loop run
+  /// (a 0 ms timer continues): ~2-4 ms of storing, decimating and the path on this thread. A
+  /// run at maximum speed hands over ~20 000 rows a repaint on the 1-hour circle, ~20 ms of
+  /// work in one piece otherwise.
+  static constexpr std::size_t kRowsPerSlice = 4096;
+  /// Rows taken from the worker and not yet stored, decimated and drawn (0 between repaints).
+  std::size_t rowsPending() const { return taking_ ? batch_.size() - fed_ : 0; }
+  /// Sets the slice (for tests; at least 1 row). Repaints that needed more than one slice so far.
+  void setRowsPerSlice(std::size_t rows) { rows_per_slice_ = std::max<std::size_t>(1, rows); }
+  long slicedRepaints() const { return sliced_repaints_; }
 
   /// Instant what-if: every edit re-simulates the whole scenario from t = 0 in the background
   /// and the plots and the 3D path redraw with the new run; stale runs are abandoned.
@@ -233,6 +244,25 @@ class MainWindow : public QMainWindow {
   SampleStore store_;
   // The rows taken from the worker at the last repaint; its memory is handed back to it.
   std::vector<Sample> batch_;
+  // A repaint in slices: the rows taken are fed from fed_ on (those before first_row_ were
+  // stored and decimated while a what-if run was flown; the 3D path takes them all), then the
+  // plots, the path and the status bar are drawn once (finishRepaint).
+  bool taking_ = false;
+  std::size_t fed_ = 0, first_row_ = 0;
+  bool taken_new_run_ = false;
+  bool rows_waiting_ = false;  // the worker signalled rows since the last take
+  std::size_t rows_per_slice_ = kRowsPerSlice;
+  long sliced_repaints_ = 0;
+  std::vector<MpcPrediction> taken_preds_;
+  QTimer slice_;
+  void repaintSlice();
+  void takeBatch();
+  void feed(std::size_t max_rows);
+  void finishRepaint();
+  /// Feeds and draws a repaint still in slices (before an action reads the history).
+  void settleRepaint();
+  /// Drops a repaint still in slices (its run is replaced).
+  void dropRepaint();
   static constexpr std::size_t kKeptBatchRows = std::size_t{1} << 16;  // ~25 MB
   WorkerStatus status_;
   bool divergence_marked_ = false;

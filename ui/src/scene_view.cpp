@@ -770,7 +770,7 @@ void SceneView::setPose(const State& s) {
   last_vehicle_ = toQ(s[ix::x], s[ix::y], s[ix::z]);
 }
 
-void SceneView::append(const std::vector<Sample>& batch) {
+void SceneView::append(std::span<const Sample> batch) {
   for (const Sample& smp : batch) {
     if (seen_++ % stride_ != 0) continue;
     if (flown_.size() >= budget_) {

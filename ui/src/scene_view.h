@@ -9,6 +9,7 @@
 #include <QVector3D>
 #include <QWidget>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "quadtrack/scenario.h"
@@ -154,7 +155,8 @@ class SceneView : public QWidget {
   /// Redraws the reference path only (a reference edit during a run).
   void setReference(const Scenario& scenario);
   /// New samples (the flown path grows; the vehicle takes the last pose). Cheap.
-  void append(const std::vector<Sample>& batch);
+  void append(std::span<const Sample> batch);
+  void append(const std::vector<Sample>& batch) { append(std::span<const Sample>(batch)); }
   /// Uploads the flown path and moves the camera when following.
   void redraw();
 
