@@ -155,7 +155,7 @@ TEST(DesktopRun, EveryPresetRunsToItsEndInTheWindow) {
 }
 
 TEST(DesktopRun, ARepaintInSlicesStoresEveryRowOnceInOrderAndAnExportSettlesIt) {
-  // The repaint timer takes a batch in slices (kRowsPerSlice rows), the event loop running
+  // The repaint timer takes a batch in slices (kSliceMs each), the event loop running
   // between them. With 1-row slices every batch of a 1 200 s circle at maximum speed is sliced
   // and a repaint outlasts the 33 ms repaint timer, which fires while the worker's next rows
   // wait: they must be taken when the repaint is done (without that restart this test stalled

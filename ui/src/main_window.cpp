@@ -981,12 +981,20 @@ void MainWindow::repaintNow() {
 }
 
 void MainWindow::repaintSlice() {
-  // The timer's repaint: the rows in slices of kRowsPerSlice, the event loop running between
-  // them (input, timers, paints), then one draw. A repaint still in slices when the timer fires
+  // The timer's repaint: the rows in slices of ~kSliceMs, the event loop running between them
+  // (input, timers, paints), then one draw. A repaint still in slices when the timer fires
   // again goes on with its next slice; the next take waits for its draw.
   const bool continued = taking_;
+  QElapsedTimer slice;
+  slice.start();
   if (!taking_) takeBatch();
-  feed(rows_per_slice_);
+  if (rows_per_slice_ > 0) {
+    feed(rows_per_slice_);
+  } else {
+    do
+      feed(kRowsPerCheck);
+    while (fed_ < batch_.size() && slice.nsecsElapsed() < kSliceMs * 1e6);
+  }
   if (fed_ < batch_.size()) {
     if (!continued) ++sliced_repaints_;
     slice_.start();
@@ -1015,8 +1023,16 @@ void MainWindow::takeBatch() {
   // that arrived whole made it large (a 1-hour what-if is ~140 MB): see finishRepaint.
   std::vector<Sample>& batch = batch_;
   batch.clear();
+  // Room for twice the last take (at least 8 192 rows, 3 MiB): the worker fills this vector
+  // under its lock after the swap, and a regrowth there copied its rows into fresh memory under
+  // the lock (the window's take waited ~11 ms for it early in a 1-hour run at maximum speed).
+  // Reserving touches no page; the worker's writes fault them in a publish at a time.
+  const std::size_t want =
+      std::min(kKeptBatchRows, std::max<std::size_t>(8192, 2 * last_take_rows_));
+  if (batch.capacity() < want) batch.reserve(want);
   taken_preds_.clear();
   worker_->take(batch, status_, taken_preds_);
+  last_take_rows_ = batch.size();
   rows_waiting_ = false;
   taking_ = true;
   fed_ = 0;

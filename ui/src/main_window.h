@@ -60,15 +60,18 @@ class MainWindow : public QMainWindow {
   /// Pulls pending samples and repaints now, all of them before it returns (the repaint timer
   /// does the same ~30 times a second, in slices: repaintSlice()).
   void repaintNow();
-  /// The rows a repaint of the timer takes in at a time before it lets the event loop run
-  /// (a 0 ms timer continues): ~2-4 ms of storing, decimating and the path on this thread. A
-  /// run at maximum speed hands over ~20 000 rows a repaint on the 1-hour circle, ~20 ms of
-  /// work in one piece otherwise.
-  static constexpr std::size_t kRowsPerSlice = 4096;
+  /// A repaint of the timer takes rows in for this long at a time before it lets the event loop
+  /// run (a 0 ms timer continues), checking the clock every kRowsPerCheck rows. A run at maximum
+  /// speed hands over ~15 000-20 000 rows a repaint on the 1-hour circle: 4-20 ms of storing,
+  /// decimating and the 3D path on this thread in one piece otherwise (more at a run's start,
+  /// where the history's pages are new, and when the host is slow).
+  static constexpr double kSliceMs = 4.0;
+  static constexpr std::size_t kRowsPerCheck = 512;
   /// Rows taken from the worker and not yet stored, decimated and drawn (0 between repaints).
   std::size_t rowsPending() const { return taking_ ? batch_.size() - fed_ : 0; }
-  /// Sets the slice (for tests; at least 1 row). Repaints that needed more than one slice so far.
-  void setRowsPerSlice(std::size_t rows) { rows_per_slice_ = std::max<std::size_t>(1, rows); }
+  /// Slices of exactly `rows` rows whatever they take (for tests; 0: by the clock again), and
+  /// the repaints that needed more than one slice so far.
+  void setRowsPerSlice(std::size_t rows) { rows_per_slice_ = rows; }
   long slicedRepaints() const { return sliced_repaints_; }
 
   /// Instant what-if: every edit re-simulates the whole scenario from t = 0 in the background
@@ -251,7 +254,8 @@ class MainWindow : public QMainWindow {
   std::size_t fed_ = 0, first_row_ = 0;
   bool taken_new_run_ = false;
   bool rows_waiting_ = false;  // the worker signalled rows since the last take
-  std::size_t rows_per_slice_ = kRowsPerSlice;
+  std::size_t last_take_rows_ = 0;
+  std::size_t rows_per_slice_ = 0;  // 0: by the clock (kSliceMs)
   long sliced_repaints_ = 0;
   std::vector<MpcPrediction> taken_preds_;
   QTimer slice_;
