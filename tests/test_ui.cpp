@@ -32,6 +32,7 @@
 #include <numbers>
 #include <sstream>
 
+#include "allocator.h"
 #include "command_line.h"
 #include "main_window.h"
 #include "quadtrack/dynamics.h"
@@ -2209,6 +2210,21 @@ TEST(Desktop3D, ALongFlownPathIsDrawnInSegmentsJoinedAtTheirEnds) {
   v.redraw();
   EXPECT_EQ(v.flownLine().segmentsInUse(), 1u);
   EXPECT_EQ(v.flownLine().bufferPoints(), v.flownPath());
+}
+
+TEST(WindowProcess, KeepsTheHeapsFreedMemoryUnlessTheUserTunedTheAllocator) {
+  // allocator.h: the window's main sets glibc's trim and mapping thresholds, unless
+  // GLIBC_TUNABLES already sets the allocator (the user's tuning wins). Other tunables do not
+  // count. (Setting the thresholds in this test process is harmless: it only keeps memory.)
+  const QByteArray saved = qgetenv("GLIBC_TUNABLES");
+  const bool had = qEnvironmentVariableIsSet("GLIBC_TUNABLES");
+  qputenv("GLIBC_TUNABLES", "glibc.malloc.trim_threshold=1048576");
+  EXPECT_FALSE(keepFreedHeapMapped());
+  qputenv("GLIBC_TUNABLES", "glibc.cpu.hwcaps=-AVX512F");
+  EXPECT_TRUE(keepFreedHeapMapped());
+  qunsetenv("GLIBC_TUNABLES");
+  EXPECT_TRUE(keepFreedHeapMapped());
+  if (had) qputenv("GLIBC_TUNABLES", saved);
 }
 
 TEST(Desktop3D, ASoftwareRasterizerIsRecognisedByItsRendererString) {

@@ -615,6 +615,7 @@ void SceneView::clear(const Scenario& sc) {
   path_box_ = false;
   setReference(sc);
   const InitialState& is = sc.initial_state;
+  pose_pending_ = false;
   setPose(makeState(is.position_m, is.velocity_mps, is.euler_rad, is.euler_rates_radps));
   // The wind arrow, when a wind model is on: the constant part until the first sample.
   wind_on_ = sc.environment.windActive();
@@ -797,11 +798,16 @@ void SceneView::append(std::span<const Sample> batch) {
     path_dirty_ = true;
   }
   if (!batch.empty()) {
-    setPose(batch.back().s);
+    // The vehicle and the wind arrow move at the next redraw: a change of the scene asks Qt 3D
+    // for a frame, and a repaint in slices (MainWindow::repaintSlice) appends several times
+    // before it draws once (with a software rasterizer a frame takes 13-19 ms of this thread).
+    pending_pose_ = batch.back().s;
+    pose_pending_ = true;
+    const State& s = pending_pose_;
+    last_vehicle_ = toQ(s[ix::x], s[ix::y], s[ix::z]);
     if (wind_on_) {
       const Eigen::Vector3d& w = batch.back().wind;
       wind_ = toQ(w.x(), w.y(), w.z());
-      updateWindArrow();
     }
   }
 }
@@ -836,6 +842,11 @@ void SceneView::redraw() {
   if (legend_stale_) {
     updateLegend();
     legend_stale_ = false;
+  }
+  if (pose_pending_) {
+    setPose(pending_pose_);
+    if (wind_on_) updateWindArrow();
+    pose_pending_ = false;
   }
   if (follow_) {
     Qt3DRender::QCamera* cam = window_->camera();

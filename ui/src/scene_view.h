@@ -198,8 +198,11 @@ class SceneView : public QWidget {
   bool hasTarget() const { return has_target_; }
   QVector3D targetMarker() const { return target_; }
   /// Poses the vehicle at a stored state (replay); the next live sample poses it again.
-  void showPose(const State& s) { setPose(s); }
-  /// The last vehicle position shown.
+  void showPose(const State& s) {
+    pose_pending_ = false;  // the replay poses it now
+    setPose(s);
+  }
+  /// The vehicle's last position: of the last row appended (posed at the next redraw()).
   QVector3D vehiclePosition() const { return last_vehicle_; }
   /// A dark or light background.
   void setDark(bool dark);
@@ -289,6 +292,8 @@ class SceneView : public QWidget {
   std::size_t path_budget_ = kMaxPathPoints;
   std::size_t budget_ = kMaxPathPoints;  // the budget of the run on show (path_budget_ at clear)
   bool legend_stale_ = false;
+  State pending_pose_ = State::Zero();  // the last appended row's state, posed at redraw()
+  bool pose_pending_ = false;
   bool path_dirty_ = false;
   std::size_t flown_uploaded_ = 0;  // flown_'s points on flown_line_ as they are (0: upload all)
   bool follow_ = false;
