@@ -175,6 +175,15 @@ int shortestDouble(const std::uint8_t* data, std::size_t size) {
     const std::string a(want, static_cast<std::size_t>(want_end - want));
     const std::string b(got, static_cast<std::size_t>(got_end - got));
     if (a != b) finding("writeShortest wrote '" + b + "' where to_chars writes '" + a + "'");
+    // Its exact path alone and its portable layout: the same bytes.
+    char other[kShortestDoubleMaxChars];
+    for (auto* write : {detail::writeShortestExact, detail::writeShortestPortable}) {
+      const char* other_end = write(other, v);
+      if (std::string(other, static_cast<std::size_t>(other_end - other)) != a)
+        finding("a path of writeShortest wrote '" +
+                std::string(other, static_cast<std::size_t>(other_end - other)) +
+                "' where to_chars writes '" + a + "'");
+    }
     if (std::isnan(v)) continue;
     double back = 0;
     const auto r = std::from_chars(got, got_end, back);

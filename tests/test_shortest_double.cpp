@@ -1,15 +1,19 @@
 // writeShortest against the function it replaces: every case compares the bytes with
-// std::to_chars(first, last, v) (libstdc++'s Ryu-based shortest form), the CSV's format.
+// std::to_chars(first, last, v) (libstdc++'s Ryu-based shortest form), the CSV's format, for
+// the three ways shortest_double.cpp has of writing them (the fast path with its exact
+// fallback, the exact path alone, and both with the portable digit layout).
 #include <gtest/gtest.h>
 
 #include <bit>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <random>
 #include <string>
+#include <utility>
 
 #include "quadtrack/shortest_double.h"
 
@@ -23,11 +27,13 @@ std::string reference(double v) {
   return std::string(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
 }
 
-std::string ours(double v) {
+using Writer = char* (*)(char*, double);
+
+std::string ours(double v, Writer write = writeShortest) {
   // Guard bytes on both sides: writeShortest may write scratch only within its 24 bytes.
   char buf[8 + kShortestDoubleMaxChars + 8];
   std::memset(buf, '#', sizeof buf);
-  char* end = writeShortest(buf + 8, v);
+  char* end = write(buf + 8, v);
   for (int i = 0; i < 8; ++i) {
     EXPECT_EQ(buf[i], '#') << "wrote before first for " << reference(v);
     EXPECT_EQ(buf[8 + kShortestDoubleMaxChars + i], '#')
@@ -41,11 +47,18 @@ struct Comparison {
   long checked = 0, mismatches = 0;
   void check(double v) {
     ++checked;
-    const std::string want = reference(v), got = ours(v);
-    if (want == got) return;
-    if (++mismatches <= 5)
-      ADD_FAILURE() << "bits 0x" << std::hex << std::bit_cast<std::uint64_t>(v) << ": to_chars '"
-                    << want << "', writeShortest '" << got << "'";
+    const std::string want = reference(v);
+    const std::pair<const char*, Writer> writers[] = {
+        {"writeShortest", writeShortest},
+        {"the exact path", quadtrack::detail::writeShortestExact},
+        {"the portable layout", quadtrack::detail::writeShortestPortable}};
+    for (const auto& [name, write] : writers) {
+      const std::string got = ours(v, write);
+      if (want == got) continue;
+      if (++mismatches <= 5)
+        ADD_FAILURE() << "bits 0x" << std::hex << std::bit_cast<std::uint64_t>(v) << ": to_chars '"
+                      << want << "', " << name << " '" << got << "'";
+    }
   }
 };
 
@@ -140,6 +153,52 @@ TEST(ShortestDouble, PowersOfTenIntegersAndDecimalFractionsAreToCharsBytes) {
     c.check(i * 1e17);
   }
   EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+}
+
+TEST(ShortestDouble, ShortBinaryFractionsAreToCharsBytes) {
+  // m 2^e with a short m: the rounding interval's ends are short binary fractions too, and
+  // often exact decimals one digit shorter than the value (an end that belongs to the interval
+  // when m is even), or the value sits exactly halfway on the 10^k grid. There the fast path
+  // declines (its comparisons do not clear their error) and Schubfach decides: for 213 596 of
+  // these 1 932 000 values (counted when the test was written; of the random bit patterns
+  // below, the 8 836 between 2^42 and 2^56 whose last bits make such a tie or end).
+  Comparison c;
+  for (long m = 1; m <= 4000; ++m)
+    for (int e = -80; e <= 80; ++e) {
+      const double v = std::ldexp(static_cast<double>(m), e);
+      c.check(v);
+      c.check(std::nextafter(v, 0.0));
+      c.check(std::nextafter(v, 2 * v));
+    }
+  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+}
+
+TEST(ShortestDouble, EveryEightDigitHalfIsLaidOutRight) {
+  // The digit layouts split 16 digits into two 8-digit halves and each into digits by
+  // multiply-and-shift steps that hold for x < 10^8 only: every value of each half, in both
+  // layouts: x = a 10^8 + (10^8 - 1 - a) for every a, whose expected digits count up in the
+  // first half and down in the second (an odometer, checked against snprintf every 2^20 steps).
+  long bad = 0;
+  char want[17] = "0000000099999999";
+  for (std::uint64_t a = 0; a < 100000000; ++a) {
+    const std::uint64_t x = a * 100000000 + (99999999 - a);
+    if ((a & 0xfffff) == 0) {
+      char printed[17];
+      std::snprintf(printed, sizeof printed, "%016llu", static_cast<unsigned long long>(x));
+      ASSERT_EQ(std::string(printed), std::string(want));
+    }
+    char sse[16], swar[16];
+    quadtrack::detail::writeSixteenDigits(sse, x, false);
+    quadtrack::detail::writeSixteenDigits(swar, x, true);
+    if ((std::memcmp(sse, want, 16) != 0 || std::memcmp(swar, want, 16) != 0) && ++bad <= 5)
+      ADD_FAILURE() << "x = " << want << ": '" << std::string(sse, 16) << "', '"
+                    << std::string(swar, 16) << "'";
+    for (int i = 7; i >= 0 && ++want[i] > '9'; --i)  // a + 1
+      want[i] = '0';
+    for (int i = 15; i >= 8 && --want[i] < '0'; --i)  // 10^8 - 1 - (a + 1)
+      want[i] = '9';
+  }
+  EXPECT_EQ(bad, 0);
 }
 
 TEST(ShortestDouble, SeededRandomDoublesAreToCharsBytes) {
