@@ -467,6 +467,32 @@ TEST(Outputs, AFullDiskSaysSoAndKeepsTheOldFile) {
   }
 }
 
+TEST(Outputs, ADiskThatFillsWhileTheRowsStreamStopsTheRunAndKeepsTheOldFiles) {
+  // At log_interval = 0.001 the circle's ~20 MB of CSV stream through the formatters in ~160
+  // batches, some formatted by the simulation's thread and waiting for their turn at the file
+  // (cli.cpp, CsvWriter) when a 12 MB tmpfs fills: the run stops with the write's error, neither
+  // the CSV nor the summary changes, nothing is left behind, and no thread waits forever.
+  const fs::path d = tempDir() / "twelve";
+  fs::create_directories(d);
+  if (::mount("tmpfs", d.c_str(), "tmpfs", 0, "size=12m") != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs here: " << std::strerror(errno);
+  std::ofstream(d / "out.csv") << "old\n";
+  std::ofstream(d / "out.json") << "{}\n";
+  const CliResult r =
+      cli({"--headless", "--scenario", "mpc-circle", "--set", "log_interval=0.001", "--csv",
+           (d / "out.csv").string(), "--summary", (d / "out.json").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("--csv: got " + (d / "out.csv").string() + ", cannot be written: "),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(no output was changed)"), std::string::npos) << r.err;
+  EXPECT_EQ(readFile(d / "out.csv"), "old\n");
+  EXPECT_EQ(readFile(d / "out.json"), "{}\n");
+  EXPECT_EQ(litter(d), 0);
+  ::umount(d.c_str());
+}
+
 TEST(Outputs, AKillDuringTheWriteLeavesTheOldFileAndNoLitter) {
   // The real binary writes a 60 MB CSV; it is killed (SIGKILL) at several instants of its life,
   // some of them inside the final write. The old file must survive whole, with no temporary.

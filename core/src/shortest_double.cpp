@@ -262,7 +262,7 @@ using Digits = SwarDigits;
 /// fixed notation when it is not longer than scientific. Up to 23 bytes at p may be written,
 /// the characters beyond the returned end are scratch.
 template <class D>
-char* place(char* p, char first, D next, int e, int n) {
+[[gnu::always_inline]] inline char* place(char* p, char first, D next, int e, int n) {
   const int sci_exp = e + n - 1;
   const int fixed_len = e >= 0 ? n + e : (n + e > 0 ? n + 1 : 2 - e);
   const int abs_exp = sci_exp < 0 ? -sci_exp : sci_exp;
