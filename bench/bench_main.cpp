@@ -5,6 +5,7 @@
 //   - the fast path against a fresh build-and-solve of (4.13) for the same instance.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
@@ -22,6 +23,7 @@
 #include <unistd.h>
 
 #include "quadtrack/comparison.h"
+#include "quadtrack/csv_stream.h"
 #include "quadtrack/dynamics.h"
 #include "quadtrack/learning.h"
 #include "quadtrack/metrics.h"
@@ -447,6 +449,60 @@ int main(int argc, char** argv) {
                 cm * 1e6 / log.size(), bytes / 1e3 / cm, 100 * cm / med);
     std::printf("  every cell formatted (no repeated text copied) %.2f ms = %.0f ns/row: %.2fx\n",
                 cells, cells * 1e6 / log.size(), cells / cm);
+  }
+
+  {
+    // The headless --csv's pipeline in process (csv_stream.h): the run at log_interval = 0.001
+    // streamed in batches as cli.cpp does, the file's write a no-op (the kernel's copy is the
+    // process figures' below), so what is printed is how the simulation's thread and the
+    // helpers shared the formatting.
+    Scenario c = *sc;
+    c.log_interval_s = 0.001;
+    struct Rows final : SampleSink {
+      std::vector<Sample> rows;
+      void logged(const Sample& smp) override { rows.push_back(smp); }
+      void metric(const Sample&) override {}
+    };
+    std::vector<double> loop_ms;
+    CsvStreamWriter::Stats st;
+    long rows_total = 0;
+    for (int r = 0; r < 9; ++r) {
+      Rows sink;
+      Simulation sim(c, &sink);
+      std::size_t bytes = 0;
+      CsvStreamWriter w(
+          [&](const std::string& chunk) {
+            bytes += chunk.size();
+            return std::string();
+          },
+          CsvColumns::forRun(c), CsvStreamWriter::helpersForThisMachine());
+      const double tps = 1.0 / c.controllerPeriod();
+      const long chunk = std::max(1L, std::lround(std::min(tps, 256 * c.log_interval_s * tps)));
+      sink.rows.reserve(static_cast<std::size_t>(chunk) + 2);
+      rows_total = 0;
+      const auto t0 = Clock::now();
+      while (sim.status() == RunStatus::kRunning) {
+        sim.advance(chunk);
+        rows_total += static_cast<long>(sink.rows.size());
+        if (!sink.rows.empty()) (void)w.push(sink.rows);
+      }
+      (void)w.finish();
+      loop_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      if (r == 4 || loop_ms.size() == 1) st = w.stats();
+      if (bytes == 0) std::printf(" ");
+    }
+    std::printf(
+        "\nstreamed CSV in process (log 0.001 s, %ld rows, %d helper(s), file write discarded)\n",
+        rows_total, CsvStreamWriter::helpersForThisMachine());
+    std::printf("  loop + formatting median %.1f ms (the simulation alone %.1f ms above)\n",
+                percentile(loop_ms, 0.5), med);
+    const double per_row =
+        (st.caller_format_ms + st.helper_format_ms) * 1e6 / static_cast<double>(rows_total);
+    std::printf(
+        "  one run: %ld batches, %ld formatted by the simulation's thread (%.1f ms), the rest by "
+        "the helpers (%.1f ms); %.0f ns a row; helpers idle %.1f ms\n",
+        st.batches, st.batches_by_caller, st.caller_format_ms, st.helper_format_ms, per_row,
+        st.helper_wait_ms);
   }
 
 #ifdef QUADTRACK_BINARY

@@ -97,6 +97,7 @@ add_library(quadtrack_core STATIC
   src/metrics.cpp
   src/output.cpp
   src/shortest_double.cpp
+  src/csv_stream.cpp
   src/run_history.cpp
   src/signals.cpp
   src/work_pool.cpp

@@ -3,21 +3,16 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
-#include <deque>
 #include <filesystem>
-#include <functional>
-#include <map>
-#include <mutex>
 #include <optional>
 #include <ostream>
-#include <thread>
 
 #include "quadtrack/analysis.h"
+#include "quadtrack/csv_stream.h"
 #include "quadtrack/learning.h"
 #include "quadtrack/metrics.h"
 #include "quadtrack/montecarlo.h"
@@ -426,161 +421,6 @@ double freeSpace(const std::string& path) {
   return ec ? INFINITY : static_cast<double>(info.available);
 }
 
-/// How many threads help the simulation's own thread format a streamed CSV: one per other core,
-/// at least one, at most 3 (beyond that the file write sets the pace).
-int csvHelpers() {
-  return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 2u, 4u)) - 1;
-}
-
-/// Formats and writes the rows of a streamed run on other threads while the simulation goes
-/// on. Batches of samples come in order through a short queue; helper threads (one per other
-/// core) take the oldest, format it, and hand the text to the file in batch order: whichever
-/// thread completes the batch whose turn it is writes it and every later one already done
-/// (one write a batch, ~130 kB: gathering them into larger writes cost a copy of the whole file
-/// for no fewer pages). The bytes are exactly those of the sequential loop.
-///
-/// Formatting a row (27+ shortest round-trip numbers, ~0.6 us in a run) costs more than
-/// simulating it at log_interval = 0.001, so a helper alone would set the pace. When the queue is
-/// full the simulation's thread formats the oldest batch itself instead of waiting (its core
-/// would otherwise idle), so the two cores share the work; it leaves the file to the helpers
-/// (a write is a copy in the kernel) except at finish(). On 2 cores this took the 0.001 s
-/// circle's loop from ~31 ms (two formatters, one per core: three threads contended for two
-/// cores) to ~25 ms. Memory stays bounded: when the file is slower than the formatting (a slow
-/// disk), at most kMaxReady formatted batches wait and the simulation waits for the file. A
-/// write error stops the writers; the producer sees it at its next batch and at finish().
-class CsvWriter {
- public:
-  using Write = std::function<std::string(const std::string&)>;
-  CsvWriter(Write write, const CsvColumns& columns, int helpers)
-      : write_(std::move(write)),
-        columns_(columns),
-        header_(csvHeader(columns_) + "\n"),
-        own_rows_(columns_) {
-    for (int i = 0; i < std::max(1, helpers); ++i)
-      threads_.emplace_back([this] { loop(); });
-  }
-  ~CsvWriter() { finish(); }
-  CsvWriter(const CsvWriter&) = delete;
-  CsvWriter& operator=(const CsvWriter&) = delete;
-  /// Hands a batch over (swapped out: `rows` comes back empty, with a drained batch's
-  /// capacity when one is spare). Returns the write error so far (empty while all is well).
-  std::string push(std::vector<Sample>& rows) {
-    std::unique_lock lock(m_);
-    while (error_.empty() && queue_.size() >= kMaxQueued) {
-      if (ready_.size() < kMaxReady)
-        formatOldest(lock, own_rows_, false);  // the helpers are behind: lend them this core
-      else
-        room_.wait(lock);  // the file is behind
-    }
-    if (!error_.empty()) return error_;
-    queue_.push_back({next_in_++, {}});
-    const std::size_t capacity = rows.capacity();
-    queue_.back().rows.swap(rows);
-    if (!spare_rows_.empty()) {
-      rows.swap(spare_rows_.back());
-      spare_rows_.pop_back();
-    }
-    rows.reserve(capacity);  // no regrowth (and no fresh pages) while the batch fills
-    work_.notify_one();
-    return {};
-  }
-  /// Formats (with the helpers) and writes what is queued and the last chunk; returns the
-  /// first write error.
-  std::string finish() {
-    std::unique_lock lock(m_);
-    if (done_) return error_;
-    done_ = true;
-    work_.notify_all();
-    while (error_.empty() && !queue_.empty())
-      formatOldest(lock, own_rows_, true);
-    if (!writing_ && error_.empty()) writeReady(lock);
-    room_.wait(lock, [&] { return !error_.empty() || next_out_ == next_in_; });
-    lock.unlock();
-    for (std::thread& t : threads_)
-      if (t.joinable()) t.join();
-    if (error_.empty() && next_in_ == 0) {  // no rows at all: the header alone
-      std::string why = write_(header_);
-      if (!why.empty()) error_ = std::move(why);
-    }
-    return error_;
-  }
-
- private:
-  static constexpr std::size_t kMaxQueued = 4;  ///< batches waiting to be formatted
-  static constexpr std::size_t kMaxReady = 8;   ///< formatted batches waiting for the file
-  struct Batch {
-    long seq;
-    std::vector<Sample> rows;
-  };
-  void loop() {
-    CsvRowWriter rows(columns_);  // its cells' texts carry over from batch to batch
-    std::unique_lock lock(m_);
-    for (;;) {
-      work_.wait(lock, [&] { return !queue_.empty() || done_ || !error_.empty(); });
-      if (!error_.empty() || queue_.empty()) return;  // failed, or done and drained
-      formatOldest(lock, rows, true);
-    }
-  }
-  /// Takes the oldest queued batch, formats it outside the lock and delivers it. Called and
-  /// returns with the lock held; the queue is not empty.
-  void formatOldest(std::unique_lock<std::mutex>& lock, CsvRowWriter& rows, bool write) {
-    Batch batch = std::move(queue_.front());
-    queue_.pop_front();
-    std::string text;
-    if (!spare_texts_.empty()) {
-      text = std::move(spare_texts_.back());
-      spare_texts_.pop_back();
-    }
-    lock.unlock();
-    text.clear();
-    text.reserve(1u << 18);
-    if (batch.seq == 0) text = header_;  // the file's first bytes
-    for (const Sample& smp : batch.rows)
-      rows.append(text, smp);
-    batch.rows.clear();
-    lock.lock();
-    spare_rows_.push_back(std::move(batch.rows));
-    ready_.emplace(batch.seq, std::move(text));
-    if (!write || writing_)
-      return;  // the thread at the file writes this one too when its turn comes
-    writeReady(lock);
-  }
-  void writeReady(std::unique_lock<std::mutex>& lock) {
-    // Write every batch whose turn has come, in order; only this thread touches the file, so
-    // it writes outside the lock.
-    writing_ = true;
-    while (error_.empty() && !ready_.empty() && ready_.begin()->first == next_out_) {
-      std::string chunk = std::move(ready_.begin()->second);
-      ready_.erase(ready_.begin());
-      lock.unlock();
-      std::string why = write_(chunk);
-      lock.lock();
-      if (!why.empty()) {
-        error_ = std::move(why);
-        work_.notify_all();
-      }
-      ++next_out_;
-      spare_texts_.push_back(std::move(chunk));
-    }
-    writing_ = false;
-    room_.notify_all();
-  }
-  Write write_;
-  CsvColumns columns_;
-  const std::string header_;
-  CsvRowWriter own_rows_;  ///< the producer's, for the batches it formats itself
-  std::mutex m_;
-  std::condition_variable work_, room_;
-  std::deque<Batch> queue_;
-  std::map<long, std::string> ready_;  ///< formatted, by batch number, until their turn
-  std::vector<std::vector<Sample>> spare_rows_;
-  std::vector<std::string> spare_texts_;
-  std::string error_;
-  long next_in_ = 0, next_out_ = 0;
-  bool done_ = false, writing_ = false;
-  std::vector<std::thread> threads_;  // last: started once the members above exist
-};
-
 /// One scenario, streamed: the CSV goes to its staged file in chunks (to stdout for "-") and the
 /// metrics are computed on the fly, so memory does not grow with the duration. The summary is
 /// staged at the end and both are committed together.
@@ -644,7 +484,7 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
     stream.predictions.clear();
   };
   // The rows are formatted and written on a second thread while the run goes on.
-  std::optional<CsvWriter> writer;
+  std::optional<CsvStreamWriter> writer;
   if (csv_file || csv_stdout)
     writer.emplace(
         [&](const std::string& chunk) -> std::string {
@@ -654,7 +494,7 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
           }
           return files.append(csv_handle, chunk);
         },
-        CsvColumns::forRun(sc), csvHelpers());
+        CsvColumns::forRun(sc), CsvStreamWriter::helpersForThisMachine());
   auto failed = [&](const std::string& why) {
     throw InputError({{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
   };
