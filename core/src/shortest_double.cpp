@@ -15,6 +15,7 @@
 namespace quadtrack {
 namespace {
 
+static_assert(alignof(unsigned __int128) >= 16, "the point masks are loaded as SSE2 words");
 static_assert(std::endian::native == std::endian::little,
               "the digit words are laid out for little-endian memory");
 
@@ -167,9 +168,11 @@ struct SwarDigits {
   u128 w;
 
   /// The sixteen digits of x < 10^16, leading zeros included.
-  static SwarDigits of(u64 x) {
-    return {eight(static_cast<std::uint32_t>(x / 100000000)) |
-            (static_cast<u128>(eight(static_cast<std::uint32_t>(x % 100000000))) << 64)};
+  static SwarDigits of(u64 x) { return of(x / 100000000, x % 100000000); }
+  /// The digits of hi 10^8 + lo (both < 10^8).
+  static SwarDigits of(u64 hi, u64 lo) {
+    return {eight(static_cast<std::uint32_t>(hi)) |
+            (static_cast<u128>(eight(static_cast<std::uint32_t>(lo))) << 64)};
   }
   /// x < 10^8 splits into two 4-digit halves (32-bit lanes), each into two 2-digit quarters
   /// (16-bit lanes), each into two digits (bytes); no lane overflows into the next
@@ -207,14 +210,14 @@ struct SwarDigits {
 struct SseDigits {
   __m128i w;
 
-  static SseDigits of(u64 x) {
+  static SseDigits of(u64 x) { return of(x / 100000000, x % 100000000); }
+  static SseDigits of(u64 hi, u64 lo) {
     // Two 8-digit halves in the 64-bit lanes; each splits into 4-digit halves in 32-bit lanes
     // (x * 109951163 >> 40 = x / 10^4 for x < 10^8), those into 2-digit quarters in 16-bit
     // lanes (q * 41944 >> 22 = q / 100 for q < 10^4), those into digits in bytes
     // (q * 6554 >> 16 = q / 10 for q < 100); tests/test_shortest_double.cpp checks every
     // 8-digit half.
-    const __m128i v = _mm_set_epi64x(static_cast<long long>(x % 100000000),
-                                     static_cast<long long>(x / 100000000));
+    const __m128i v = _mm_set_epi64x(static_cast<long long>(lo), static_cast<long long>(hi));
     const __m128i q4 = _mm_srli_epi64(_mm_mul_epu32(v, _mm_set1_epi64x(109951163)), 40);
     const __m128i r4 = _mm_sub_epi64(v, _mm_mul_epu32(q4, _mm_set1_epi64x(10000)));
     const __m128i y = _mm_or_si128(q4, _mm_slli_epi64(r4, 32));
@@ -229,25 +232,15 @@ struct SseDigits {
     return ~static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(w, _mm_set1_epi8('0')))) &
            0xffffu;
   }
-  struct Masks {
-    __m128i below[16], dot[16], above[16];
-  };
-  static const Masks& masks() {
-    static const Masks m = [] {
-      Masks t;
-      for (int b = 0; b < 16; ++b) {
-        std::memcpy(&t.below[b], &kPointMasks.below[b], 16);
-        std::memcpy(&t.dot[b], &kPointMasks.dot[b], 16);
-        std::memcpy(&t.above[b], &kPointMasks.above[b], 16);
-      }
-      return t;
-    }();
-    return m;
-  }
+  /// The digits with a point after digit b, by the same masks as SwarDigits (16-byte aligned
+  /// u128s, loaded as they are).
   SseDigits withPoint(int b) const {
-    const Masks& m = masks();
-    return {_mm_or_si128(_mm_or_si128(_mm_and_si128(w, m.below[b]), m.dot[b]),
-                         _mm_and_si128(_mm_slli_si128(w, 1), m.above[b]))};
+    const auto load = [](const u128& m) {
+      return _mm_load_si128(reinterpret_cast<const __m128i*>(&m));
+    };
+    return {_mm_or_si128(
+        _mm_or_si128(_mm_and_si128(w, load(kPointMasks.below[b])), load(kPointMasks.dot[b])),
+        _mm_and_si128(_mm_slli_si128(w, 1), load(kPointMasks.above[b])))};
   }
   char last() const { return static_cast<char>(_mm_extract_epi16(w, 7) >> 8); }
   void store(char* p) const { _mm_storeu_si128(reinterpret_cast<__m128i*>(p), w); }
@@ -441,8 +434,10 @@ template <class D>
   const bool sixteen = m < 10000000000000000ull;
   const u64 m17 = sixteen ? m * 10 : m;
   const int e17 = k - static_cast<int>(sixteen);  // the exponent of m17's last digit
-  const u64 lead = m17 / 10000000000000000ull;
-  const D next = D::of(m17 - lead * 10000000000000000ull);
+  // 17 digits = the lead, then two halves of 8 (the lead's division is on the upper 9 only).
+  const u64 upper = m17 / 100000000;
+  const u64 lead = upper / 100000000;
+  const D next = D::of(upper - lead * 100000000, m17 - upper * 100000000);
   // The significant digits end at the last digit that is not zero.
   const unsigned nz = next.nonzero();
   const int n = nz != 0 ? 33 - __builtin_clz(nz) : 1;
