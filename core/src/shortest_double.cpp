@@ -382,9 +382,10 @@ namespace {
 /// With v = c 2^q (2^52 <= c < 2^53) and k = floor(log10 2^q), so that 10^k <= 2^q < 10^(k+1),
 /// the value on the scale of one digit fewer, v' = v 10^-(k+1), lies in [2^52 / 10, 2^53) and
 /// the rounding interval is v' +- h with h = 2^(q-1) 10^-(k+1) in [0.05, 0.5) (its ends belong
-/// to it when c is even). Shorter than 10^(k+1) steps is impossible, and of its multiples at
-/// most one lies in an interval narrower than 1: floor(v') when frac(v') < h, or floor(v') + 1
-/// when 1 - frac(v') < h. Then that one is the shortest (Schubfach picks it too). Otherwise on
+/// to it when c is even). Any decimal shorter than those on the 10^k grid is a multiple of
+/// 10^(k+1), and of these at most one lies in an interval narrower than 1: floor(v') when
+/// frac(v') < h, or floor(v') + 1 when 1 - frac(v') < h. Then that one, its trailing zeros
+/// dropped, is the shortest (Schubfach picks it too). Otherwise on
 /// the 10^k grid the interval (at least 1 wide) holds the nearest multiple, round(10 v'), which
 /// is Schubfach's choice among the two candidates around v.
 ///
@@ -424,7 +425,9 @@ template <class D>
   // The 10^k digit after floor(v'): floor(10 frac), rounded by what is left.
   const u128 tenths = static_cast<u128>(frac) * 10;
   const u64 digit = static_cast<u64>(tenths >> 64), beyond = static_cast<u64>(tenths);
-  if (within(frac, h) | within(rest, h) | (!shorter & within(beyond, u64{1} << 63))) [[unlikely]]
+  const bool near_lower = within(frac, h), near_upper = within(rest, h);
+  const bool near_half = within(beyond, u64{1} << 63);
+  if (near_lower | near_upper | (!shorter & near_half)) [[unlikely]]
     return nullptr;
   // The answer on the 10^k grid (16 or 17 digits; no branch on which case, they are as good as
   // random from one cell to the next).
@@ -438,7 +441,8 @@ template <class D>
   const u64 upper = m17 / 100000000;
   const u64 lead = upper / 100000000;
   const D next = D::of(upper - lead * 100000000, m17 - upper * 100000000);
-  // The significant digits end at the last digit that is not zero.
+  // The significant digits end at the last digit that is not zero (bit i of nz is digit i + 2;
+  // the lead is never zero).
   const unsigned nz = next.nonzero();
   const int n = nz != 0 ? 33 - __builtin_clz(nz) : 1;
   const int e = e17 + 17 - n;
