@@ -470,8 +470,8 @@ TEST(Outputs, AFullDiskSaysSoAndKeepsTheOldFile) {
 TEST(Outputs, ADiskThatFillsWhileTheRowsStreamStopsTheRunAndKeepsTheOldFiles) {
   // At log_interval = 0.001 the circle's ~20 MB of CSV stream through the formatters in ~160
   // batches, some formatted by the simulation's thread and waiting for their turn at the file
-  // (cli.cpp, CsvWriter) when a 12 MB tmpfs fills: the run stops with the write's error, neither
-  // the CSV nor the summary changes, nothing is left behind, and no thread waits forever.
+  // (csv_stream.h, CsvStreamWriter) when a 12 MB tmpfs fills: the run stops with the write's error,
+  // neither the CSV nor the summary changes, nothing is left behind, and no thread waits forever.
   const fs::path d = tempDir() / "twelve";
   fs::create_directories(d);
   if (::mount("tmpfs", d.c_str(), "tmpfs", 0, "size=12m") != 0)
@@ -624,9 +624,10 @@ TEST(Outputs, TheCsvStreamsToStdoutWithADashAndEqualsTheFile) {
 
 TEST(Outputs, TheStreamedCsvFormattedInParallelEqualsTheSequentialOne) {
   // The headless CSV is formatted by several threads, a batch each, and written in batch
-  // order (cli.cpp, CsvWriter). At log_interval = 0.001 the 20 s roll step makes 20001 rows:
-  // ~80 batches over the formatters and ~10 writes of 1 MB, so any batch out of order, lost
-  // or doubled shows as a byte difference against the one-thread format of the stored run.
+  // order (csv_stream.h, CsvStreamWriter). At log_interval = 0.001 the 20 s roll step makes
+  // 20001 rows: ~80 batches over the helpers and the simulation's thread, one write each, so any
+  // batch out of order, lost or doubled shows as a byte difference against the one-thread
+  // format of the stored run.
   const fs::path d = tempDir();
   const CliResult r =
       cli({"--headless", "--scenario", "pid-roll", "--set", "log_interval=0.001", "--csv",
