@@ -171,18 +171,26 @@ int scaling() {
   for (const char* li : {"0.1", "0.01", "0.001"}) {
     const Scenario sc = applyOverride(base, std::string("log_interval=") + li);
     const RunCost c = runCost(sc, 3);
-    // The rows' formatting as the headless run does it (on its second thread).
+    // The rows' formatting as the headless run does it: into a reused buffer, after a pass
+    // that warms it (a single cold pass also timed the buffer's fresh pages and the first
+    // touches: 1.6 us a row at 0.01 s), median of 5.
     Simulation sim(sc);
     sim.run();
     std::string out;
-    out.reserve(1u << 20);  // the writer's chunk: 1 MB, reused
-    CsvRowWriter rows;
-    const auto t0 = Clock::now();
-    for (const Sample& smp : sim.log()) {
-      rows.append(out, smp);
-      if (out.size() >= (1u << 20)) out.clear();
+    out.reserve(1u << 20);  // a batch's text: reused
+    std::vector<double> passes;
+    for (int pass = 0; pass < 6; ++pass) {
+      CsvRowWriter rows;
+      const auto t0 = Clock::now();
+      for (const Sample& smp : sim.log()) {
+        rows.append(out, smp);
+        if (out.size() >= (1u << 20) - 4096) out.clear();
+      }
+      out.clear();
+      if (pass > 0)
+        passes.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     }
-    const double fmt = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    const double fmt = percentile(passes, 0.5);
     std::printf("%16s %6ld %18.1f   (+ %.1f)\n", li, c.rows, c.run_ms, fmt);
   }
   return 0;
