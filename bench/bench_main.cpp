@@ -484,8 +484,7 @@ int main(int argc, char** argv) {
             return std::string();
           },
           CsvColumns::forRun(c), CsvStreamWriter::helpersForThisMachine());
-      const double tps = 1.0 / c.controllerPeriod();
-      const long chunk = std::max(1L, std::lround(std::min(tps, 256 * c.log_interval_s * tps)));
+      const long chunk = CsvStreamWriter::ticksPerBatch(c);
       sink.rows.reserve(static_cast<std::size_t>(chunk) + 2);
       rows_total = 0;
       const auto t0 = Clock::now();

@@ -498,12 +498,8 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
   auto failed = [&](const std::string& why) {
     throw InputError({{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
   };
-  // Batches of about 256 rows, at most one second of controller ticks: small enough to stay in
-  // the cache on their way to the formatters (fresh pages cost more than the copy), large
-  // enough that handing them over is rare. The timed part is the simulation loop alone.
-  const double ticks_per_second = 1.0 / sc.controllerPeriod();
-  const long chunk_ticks = std::max(
-      1L, std::lround(std::min(ticks_per_second, 256 * sc.log_interval_s * ticks_per_second)));
+  // The timed part is the simulation loop alone.
+  const long chunk_ticks = CsvStreamWriter::ticksPerBatch(sc);
   stream.rows.reserve(static_cast<std::size_t>(chunk_ticks) + 2);
   double wall = 0;
   while (sim.status() == RunStatus::kRunning) {

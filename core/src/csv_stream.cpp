@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 namespace quadtrack {
 namespace {
@@ -13,6 +14,12 @@ double msSince(Clock::time_point t0) {
 
 int CsvStreamWriter::helpersForThisMachine() {
   return static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 2u, 4u)) - 1;
+}
+
+long CsvStreamWriter::ticksPerBatch(const Scenario& sc) {
+  const double ticks_per_second = 1.0 / sc.controllerPeriod();
+  return std::max(
+      1L, std::lround(std::min(ticks_per_second, 256 * sc.log_interval_s * ticks_per_second)));
 }
 
 CsvStreamWriter::CsvStreamWriter(Write write, const CsvColumns& columns, int helpers)

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "quadtrack/output.h"
+#include "quadtrack/scenario.h"
 #include "quadtrack/simulation.h"
 
 namespace quadtrack {
@@ -67,6 +68,10 @@ class CsvStreamWriter {
 
   /// One helper per other core, at most 3 (beyond that the file's write sets the pace).
   static int helpersForThisMachine();
+  /// How many controller ticks a batch spans: about 256 rows, at most one second of ticks
+  /// (at least one tick). Small enough to stay in the cache on their way to the formatters
+  /// (fresh pages cost more than the copy), large enough that handing them over is rare.
+  static long ticksPerBatch(const Scenario& sc);
 
  private:
   struct Batch {
