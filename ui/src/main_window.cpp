@@ -709,6 +709,7 @@ void MainWindow::onScenarioReplaced() {
   divergence_marked_ = false;
   started_ = false;
   status_ = WorkerStatus{};
+  replaced_run_id_ = shown_run_id_;
   predictions_.clear();
   showPredictionAt(std::nan(""));
   toWorker([w = worker_, sc] { w->load(sc); });
@@ -1032,6 +1033,18 @@ void MainWindow::takeBatch() {
   if (batch.capacity() < want) batch.reserve(want);
   taken_preds_.clear();
   worker_->take(batch, status_, taken_preds_);
+  if (replaced_run_id_ >= 0) {
+    if (status_.run_id == replaced_run_id_) {
+      // Taken before the worker loaded the new description: the replaced run's last status
+      // and rows (a status reverting to the previous run's "finished at 2 s" showed its metrics
+      // as the new run's). Dropped; the new run's first take starts it.
+      batch.clear();
+      taken_preds_.clear();
+      status_ = WorkerStatus{};
+    } else {
+      replaced_run_id_ = -1;
+    }
+  }
   last_take_rows_ = batch.size();
   rows_waiting_ = false;
   taking_ = true;
