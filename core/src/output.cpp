@@ -85,50 +85,56 @@ void appendPredictionRows(std::string& out, const MpcPrediction& pr) {
 }
 
 namespace {
-/// Writes the cells of one row at p with `cell(p, column, value)` (which returns the cell's
-/// end) and returns the row's end, after its newline. In file order: t, positions, velocities,
-/// angles, rates, the position and angle references, the rotor speeds, U1..U4 (27 values), then
-/// the extra columns (at most 19 more).
+/// Writes one row of `n` cells at p with `cell(p, column, value)` (which returns the cell's
+/// end) and returns the row's end, after its newline.
 template <class Cell>
-char* formatRow(char* p, const Sample& s, const CsvColumns& c, Cell&& cell) {
-  // State order in the file: positions, velocities, angles, rates.
-  constexpr int order[12] = {ix::x,   ix::y,     ix::z,   ix::vx,   ix::vy,     ix::vz,
-                             ix::phi, ix::theta, ix::psi, ix::dphi, ix::dtheta, ix::dpsi};
-  int k = 0;
-  const auto next = [&](double v) {
+char* formatCells(char* p, const double* cells, int n, Cell&& cell) {
+  p = cell(p, 0, cells[0]);
+  for (int k = 1; k < n; ++k) {
     *p++ = ',';
-    p = cell(p, ++k, v);
-  };
-  p = cell(p, 0, s.t);
-  for (int i : order)
-    next(s.s[i]);
-  for (int i = 0; i < 3; ++i)
-    next(s.pos_ref[i]);
-  for (int i = 0; i < 3; ++i)
-    next(s.euler_ref[i]);
-  for (int i = 0; i < 4; ++i)
-    next(s.omega[i]);
-  for (int i = 0; i < 4; ++i)
-    next(s.U[i]);
-  if (c.wind)
-    for (int i = 0; i < 3; ++i)
-      next(s.wind[i]);
-  if (c.rotor_commands)
-    for (int i = 0; i < 4; ++i)
-      next(s.omega_cmd[i]);
-  if (c.measured)
-    for (int i : order)
-      next(s.meas[i]);
+    p = cell(p, k, cells[k]);
+  }
   *p++ = '\n';
   return p;
 }
 }  // namespace
 
+void csvCells(const Sample& s, const CsvColumns& c, double* cells) {
+  // In file order: t, positions, velocities, angles, rates, the position and angle references,
+  // the rotor speeds, U1..U4 (27 values), then the extra columns (at most 19 more).
+  constexpr int order[12] = {ix::x,   ix::y,     ix::z,   ix::vx,   ix::vy,     ix::vz,
+                             ix::phi, ix::theta, ix::psi, ix::dphi, ix::dtheta, ix::dpsi};
+  double* p = cells;
+  *p++ = s.t;
+  for (int i : order)
+    *p++ = s.s[i];
+  for (int i = 0; i < 3; ++i)
+    *p++ = s.pos_ref[i];
+  for (int i = 0; i < 3; ++i)
+    *p++ = s.euler_ref[i];
+  for (int i = 0; i < 4; ++i)
+    *p++ = s.omega[i];
+  for (int i = 0; i < 4; ++i)
+    *p++ = s.U[i];
+  if (c.wind)
+    for (int i = 0; i < 3; ++i)
+      *p++ = s.wind[i];
+  if (c.rotor_commands)
+    for (int i = 0; i < 4; ++i)
+      *p++ = s.omega_cmd[i];
+  if (c.measured)
+    for (int i : order)
+      *p++ = s.meas[i];
+}
+
 void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& c) {
   // The row is formatted on the stack and appended once: one copy per row instead of 27 small
   // appends (which cost more than the number formatting itself).
+  double cells[kCsvMaxCells];
+  csvCells(s, c, cells);
   char row[kCsvMaxCells * 33 + 1];
-  char* const end = formatRow(row, s, c, [](char* p, int, double v) { return put(p, v); });
+  char* const end =
+      formatCells(row, cells, c.count(), [](char* p, int, double v) { return put(p, v); });
   out.append(row, end);
 }
 
@@ -139,6 +145,12 @@ CsvRowWriter::CsvRowWriter(const CsvColumns& columns) : columns_(columns) {
 }
 
 void CsvRowWriter::append(std::string& out, const Sample& s) {
+  double cells[kCsvMaxCells];
+  csvCells(s, columns_, cells);
+  appendCells(out, cells);
+}
+
+void CsvRowWriter::appendCells(std::string& out, const double* cells) {
   const int prev = current_;
   current_ ^= 1;
   // Everything the cells need, by value: the stores of the digits (chars) may alias any memory
@@ -164,7 +176,7 @@ void CsvRowWriter::append(std::string& out, const Sample& s) {
     length[column] = static_cast<std::uint8_t>(end - p);
     return end;
   };
-  char* const end = formatRow(row, s, columns_, cell);
+  char* const end = formatCells(row, cells, columns_.count(), cell);
   out.append(row, end);
 }
 

@@ -48,6 +48,9 @@ void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& columns =
 
 /// The most cells a row has: the thesis's 27 and the 19 extra columns.
 inline constexpr int kCsvMaxCells = 27 + 19;
+/// A row's values in file order, columns.count() of them, into `cells`: what a streamed run
+/// hands to the thread that formats it (216 bytes a row at 27 columns, against a Sample's 384).
+void csvCells(const Sample& s, const CsvColumns& columns, double* cells);
 
 /// Appends rows one after the other, the bytes of appendCsvRow: a cell whose value has the same
 /// bits as in the row before copies that row's text instead of formatting it again. A cell's
@@ -59,6 +62,8 @@ class CsvRowWriter {
  public:
   explicit CsvRowWriter(const CsvColumns& columns = {});
   void append(std::string& out, const Sample& s);
+  /// The same row from its cells (csvCells's, columns.count() of them).
+  void appendCells(std::string& out, const double* cells);
 
  private:
   CsvColumns columns_;
