@@ -467,8 +467,13 @@ int main(int argc, char** argv) {
     Scenario c = *sc;
     c.log_interval_s = 0.001;
     struct Rows final : SampleSink {
-      std::vector<Sample> rows;
-      void logged(const Sample& smp) override { rows.push_back(smp); }
+      CsvColumns columns;
+      std::vector<double> rows;  // csvCells, as cli.cpp hands them over
+      void logged(const Sample& smp) override {
+        const std::size_t at = rows.size();
+        rows.resize(at + static_cast<std::size_t>(columns.count()));
+        csvCells(smp, columns, rows.data() + at);
+      }
       void metric(const Sample&) override {}
     };
     std::vector<double> loop_ms;
@@ -476,6 +481,7 @@ int main(int argc, char** argv) {
     long rows_total = 0;
     for (int r = 0; r < 9; ++r) {
       Rows sink;
+      sink.columns = CsvColumns::forRun(c);
       Simulation sim(c, &sink);
       std::size_t bytes = 0;
       CsvStreamWriter w(
@@ -485,12 +491,13 @@ int main(int argc, char** argv) {
           },
           CsvColumns::forRun(c), CsvStreamWriter::helpersForThisMachine());
       const long chunk = CsvStreamWriter::ticksPerBatch(c);
-      sink.rows.reserve(static_cast<std::size_t>(chunk) + 2);
+      sink.rows.reserve(CsvStreamWriter::rowsPerBatch(c) *
+                        static_cast<std::size_t>(sink.columns.count()));
       rows_total = 0;
       const auto t0 = Clock::now();
       while (sim.status() == RunStatus::kRunning) {
         sim.advance(chunk);
-        rows_total += static_cast<long>(sink.rows.size());
+        rows_total += static_cast<long>(sink.rows.size()) / sink.columns.count();
         if (!sink.rows.empty()) (void)w.push(sink.rows);
       }
       (void)w.finish();

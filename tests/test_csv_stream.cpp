@@ -3,6 +3,7 @@
 // write stops it with its error and nothing waits forever. Also run under ThreadSanitizer (CI).
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <random>
 #include <string>
@@ -73,6 +74,47 @@ TEST(CsvStream, TheBytesAreSamplesToCsvsForAnyBatchesHelpersAndFileSpeed) {
   EXPECT_TRUE(stream(2, 64, std::chrono::microseconds(300), &slow) == want);
   EXPECT_GT(slow.batches_by_caller, 0) << "the producer never formatted a batch";
   EXPECT_GT(slow.write_ms, 0.3 * 0.5 * static_cast<double>(slow.batches));
+}
+
+TEST(CsvStream, WritesNeverOverlapAndComeInOrderWhoeverFormatted) {
+  // Each thread writes what it formatted (csv_stream.h), so the file passes from thread to
+  // thread: a write must still start only after the one before it has returned. A slow write
+  // (50 us) widens any overlap; the rows come as csvCells, as the headless run hands them.
+  const std::vector<Sample>& rows = circleRows();
+  const CsvColumns columns{true, true, false};  // 34 cells a row: the stride is not 27
+  std::string want = csvHeader(columns) + "\n";
+  for (const Sample& smp : rows)
+    appendCsvRow(want, smp, columns);
+  for (int helpers : {1, 2, 3}) {
+    SCOPED_TRACE(helpers);
+    std::string file;
+    std::atomic<int> inside{0};
+    std::atomic<int> overlaps{0};
+    CsvStreamWriter w(
+        [&](const std::string& chunk) {
+          if (inside.fetch_add(1) != 0) overlaps.fetch_add(1);
+          std::this_thread::sleep_for(std::chrono::microseconds(50));
+          file += chunk;
+          inside.fetch_sub(1);
+          return std::string();
+        },
+        columns, helpers);
+    ASSERT_EQ(w.cellsPerRow(), 34);
+    std::vector<double> cells;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      cells.resize(cells.size() + 34);
+      csvCells(rows[i], columns, cells.data() + cells.size() - 34);
+      if (cells.size() == 34 * 40 || i + 1 == rows.size()) {
+        ASSERT_EQ(w.push(cells), "");
+        ASSERT_TRUE(cells.empty());
+      }
+    }
+    ASSERT_EQ(w.finish(), "");
+    EXPECT_EQ(overlaps.load(), 0);
+    EXPECT_TRUE(file == want) << "the bytes differ from appendCsvRow's";
+    EXPECT_EQ(w.stats().batches, static_cast<long>((rows.size() + 39) / 40));
+    EXPECT_GT(w.stats().write_ms, 0.05 * 0.5 * static_cast<double>(w.stats().batches));
+  }
 }
 
 TEST(CsvStream, AFailingWriteStopsTheWritersAndEveryCallSaysWhy) {

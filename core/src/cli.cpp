@@ -381,17 +381,23 @@ int runMerge(const Options& o, std::ostream& out, std::ostream& err, const std::
 /// computed as they come. Memory is one chunk, whatever the duration.
 class StreamedRun final : public SampleSink {
  public:
-  StreamedRun(const Scenario& sc, bool keep_rows) : metrics(sc), keep_rows_(keep_rows) {}
+  StreamedRun(const Scenario& sc, bool keep_rows)
+      : metrics(sc), columns_(CsvColumns::forRun(sc)), keep_rows_(keep_rows) {}
   void logged(const Sample& s) override {
-    if (keep_rows_) rows.push_back(s);
+    if (!keep_rows_) return;
+    // The row's values alone (csv_stream.h: what crosses to the formatting thread).
+    const std::size_t at = rows.size();
+    rows.resize(at + static_cast<std::size_t>(columns_.count()));
+    csvCells(s, columns_, rows.data() + at);
   }
   void metric(const Sample& s) override { metrics.add(s); }
   void predicted(const MpcPrediction& p) override { appendPredictionRows(predictions, p); }
-  std::vector<Sample> rows;
-  std::string predictions;  ///< --predictions rows not yet written
+  std::vector<double> rows;  ///< csvCells of the rows not yet handed over
+  std::string predictions;   ///< --predictions rows not yet written
   MetricsAccumulator metrics;
 
  private:
+  CsvColumns columns_;
   bool keep_rows_;
 };
 
@@ -500,7 +506,8 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
   };
   // The timed part is the simulation loop alone.
   const long chunk_ticks = CsvStreamWriter::ticksPerBatch(sc);
-  stream.rows.reserve(static_cast<std::size_t>(chunk_ticks) + 2);
+  stream.rows.reserve(CsvStreamWriter::rowsPerBatch(sc) *
+                      static_cast<std::size_t>(CsvColumns::forRun(sc).count()));
   double wall = 0;
   while (sim.status() == RunStatus::kRunning) {
     const auto t0 = std::chrono::steady_clock::now();

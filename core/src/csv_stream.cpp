@@ -1,14 +1,63 @@
 #include "quadtrack/csv_stream.h"
 
+#include "quadtrack/shortest_double.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <cpuid.h>
+#include <immintrin.h>
+#define QUADTRACK_CACHE_EVICT 1
+#endif
 
 namespace quadtrack {
 namespace {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+#ifdef QUADTRACK_CACHE_EVICT
+/// CPUID.(EAX=7, ECX=0):EBX bit 23.
+bool hasClflushopt() {
+  unsigned a = 0, b = 0, c = 0, d = 0;
+  return __get_cpuid_count(7, 0, &a, &b, &c, &d) != 0 && (b & (1u << 23)) != 0;
+}
+[[gnu::target("clflushopt")]] void flushLinesOpt(const char* p, const char* end) {
+  for (; p < end; p += 64)
+    _mm_clflushopt(const_cast<char*>(p));
+  _mm_sfence();
+}
+void flushLines(const char* p, const char* end) {
+  for (; p < end; p += 64)
+    _mm_clflush(p);
+}
+#endif
+
+/// Sends the cache lines of [data, data + bytes) back to memory from every cache, so that the
+/// thread that fills them again next finds them in no other core's cache. Values the producer
+/// wrote and a helper read are in both cores' caches; when the producer reuses the buffer, each
+/// store must first take its line back from the helper's, and the stores wait in order (the
+/// time shows in the integrator). Measured on the 2-core VM, the 0.001 s circle as a process
+/// (interleaved medians of 50): 27.3 ms with the flush, 29.1 ms without. A no-op where x86's
+/// cache-line flush is not available.
+void evictFromCaches(const void* data, std::size_t bytes) {
+#ifdef QUADTRACK_CACHE_EVICT
+  static const bool opt = hasClflushopt();
+  const auto* p =
+      reinterpret_cast<const char*>(reinterpret_cast<std::uintptr_t>(data) & ~std::uintptr_t{63});
+  const char* end = static_cast<const char*>(data) + bytes;
+  if (opt)
+    flushLinesOpt(p, end);
+  else
+    flushLines(p, end);
+#else
+  (void)data;
+  (void)bytes;
+#endif
 }
 }  // namespace
 
@@ -19,16 +68,23 @@ int CsvStreamWriter::helpersForThisMachine() {
 long CsvStreamWriter::ticksPerBatch(const Scenario& sc) {
   const double ticks_per_second = 1.0 / sc.controllerPeriod();
   return std::max(
-      1L, std::lround(std::min(ticks_per_second, 256 * sc.log_interval_s * ticks_per_second)));
+      1L, std::lround(std::min(ticks_per_second, 128 * sc.log_interval_s * ticks_per_second)));
+}
+
+std::size_t CsvStreamWriter::rowsPerBatch(const Scenario& sc) {
+  const double span_s = static_cast<double>(ticksPerBatch(sc)) * sc.controllerPeriod();
+  return static_cast<std::size_t>(loggedRows(span_s, sc.log_interval_s)) + 1;
 }
 
 CsvStreamWriter::CsvStreamWriter(Write write, const CsvColumns& columns, int helpers)
     : write_(std::move(write)),
       columns_(columns),
+      cells_per_row_(columns.count()),
       header_(csvHeader(columns_) + "\n"),
-      own_rows_(columns_) {
-  for (int i = 0; i < std::max(1, helpers); ++i)
-    threads_.emplace_back([this] { loop(); });
+      own_rows_(columns_),
+      spare_texts_(static_cast<std::size_t>(std::max(1, helpers)) + 1) {
+  for (int i = 1; i <= std::max(1, helpers); ++i)
+    threads_.emplace_back([this, i] { loop(i); });
 }
 
 CsvStreamWriter::~CsvStreamWriter() {
@@ -36,23 +92,32 @@ CsvStreamWriter::~CsvStreamWriter() {
 }
 
 std::string CsvStreamWriter::push(std::vector<Sample>& rows) {
+  std::vector<double> cells(rows.size() * static_cast<std::size_t>(cells_per_row_));
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    csvCells(rows[i], columns_, cells.data() + i * static_cast<std::size_t>(cells_per_row_));
+  rows.clear();
+  return push(cells);
+}
+
+std::string CsvStreamWriter::push(std::vector<double>& cells) {
   std::unique_lock lock(m_);
+  writeTurns(lock, 0);  // what this thread formatted before, if its turn has come
   while (error_.empty() && queue_.size() >= kMaxQueued) {
     if (ready_.size() < kMaxReady)
-      formatOldest(lock, own_rows_, true);  // the helpers are behind: lend them this core
-    else
+      formatOldest(lock, own_rows_, 0);  // the helpers are behind: lend them this core
+    else if (!writeTurns(lock, 0))
       room_.wait(lock);  // the file is behind
   }
   if (!error_.empty()) return error_;
   queue_.push_back({next_in_++, {}});
   ++stats_.batches;
-  const std::size_t capacity = rows.capacity();
-  queue_.back().rows.swap(rows);
-  if (!spare_rows_.empty()) {
-    rows.swap(spare_rows_.back());
-    spare_rows_.pop_back();
+  const std::size_t capacity = cells.capacity();
+  queue_.back().cells.swap(cells);
+  if (!spare_cells_.empty()) {
+    cells.swap(spare_cells_.back());
+    spare_cells_.pop_back();
   }
-  rows.reserve(capacity);  // no regrowth (and no fresh pages) while the batch fills
+  cells.reserve(capacity);  // no regrowth (and no fresh pages) while the batch fills
   work_.notify_one();
   return {};
 }
@@ -63,10 +128,10 @@ std::string CsvStreamWriter::finish() {
   done_ = true;
   work_.notify_all();
   while (error_.empty() && !queue_.empty())
-    formatOldest(lock, own_rows_, true);
-  // What this thread formatted in push() may wait for its turn with no helper left to write it.
-  if (!writing_ && error_.empty()) writeReady(lock);
-  room_.wait(lock, [&] { return !error_.empty() || next_out_ == next_in_; });
+    formatOldest(lock, own_rows_, 0);
+  // This thread's batches in their turn, between the helpers' (they write theirs and leave).
+  while (error_.empty() && next_out_ != next_in_)
+    if (!writeTurns(lock, 0)) room_.wait(lock);
   lock.unlock();
   for (std::thread& t : threads_)
     if (t.joinable()) t.join();
@@ -77,54 +142,68 @@ std::string CsvStreamWriter::finish() {
   return error_;
 }
 
-void CsvStreamWriter::loop() {
+void CsvStreamWriter::loop(int owner) {
   CsvRowWriter rows(columns_);  // its cells' texts carry over from batch to batch
   std::unique_lock lock(m_);
   for (;;) {
+    if (writeTurns(lock, owner)) continue;
+    if (!error_.empty()) return;
+    const bool mine_wait = std::any_of(ready_.begin(), ready_.end(),
+                                       [&](const auto& r) { return r.second.owner == owner; });
+    if (!queue_.empty() && ready_.size() < kMaxReady) {
+      formatOldest(lock, rows, owner);
+      continue;
+    }
+    // Nothing to format: rather than idle until the producer's next push, write its batch whose
+    // turn has come (its text crosses to this core, which costs less than waiting).
+    if (writeTurns(lock, owner, true)) continue;
+    if (done_ && queue_.empty() && !mine_wait) return;  // drained, and nothing of its own left
     const auto t0 = Clock::now();
-    work_.wait(lock, [&] { return !queue_.empty() || done_ || !error_.empty(); });
+    work_.wait(lock);  // a batch, a turn, room among the ready ones, or the end
     stats_.helper_wait_ms += msSince(t0);
-    if (!error_.empty() || queue_.empty()) return;  // failed, or done and drained
-    formatOldest(lock, rows, false);
   }
 }
 
 void CsvStreamWriter::formatOldest(std::unique_lock<std::mutex>& lock, CsvRowWriter& rows,
-                                   bool caller) {
+                                   int owner) {
   // Called and returns with the lock held; the queue is not empty.
   Batch batch = std::move(queue_.front());
   queue_.pop_front();
   std::string text;
-  if (!spare_texts_.empty()) {
-    text = std::move(spare_texts_.back());
-    spare_texts_.pop_back();
+  std::vector<std::string>& spares = spare_texts_[static_cast<std::size_t>(owner)];
+  if (!spares.empty()) {
+    text = std::move(spares.back());
+    spares.pop_back();
   }
   lock.unlock();
   const auto t0 = Clock::now();
+  const std::size_t n = batch.cells.size(), step = static_cast<std::size_t>(cells_per_row_);
+  // At most a cell's longest form and its separator each: never regrown.
   text.clear();
-  text.reserve(1u << 18);
+  text.reserve(header_.size() + n * (kShortestDoubleMaxChars + 1));
   if (batch.seq == 0) text = header_;  // the file's first bytes
-  for (const Sample& smp : batch.rows)
-    rows.append(text, smp);
-  batch.rows.clear();
+  for (std::size_t i = 0; i + step <= n; i += step)
+    rows.appendCells(text, batch.cells.data() + i);
+  if (owner != 0) evictFromCaches(batch.cells.data(), n * sizeof(double));
+  batch.cells.clear();
   const double ms = msSince(t0);
   lock.lock();
-  (caller ? stats_.caller_format_ms : stats_.helper_format_ms) += ms;
-  stats_.batches_by_caller += caller ? 1 : 0;
-  spare_rows_.push_back(std::move(batch.rows));
-  ready_.emplace(batch.seq, std::move(text));
-  // The thread at the file writes this one too when its turn comes; the producer leaves the
-  // file to the helpers until finish().
-  if (writing_ || (caller && !done_)) return;
-  writeReady(lock);
+  (owner == 0 ? stats_.caller_format_ms : stats_.helper_format_ms) += ms;
+  stats_.batches_by_caller += owner == 0 ? 1 : 0;
+  spare_cells_.push_back(std::move(batch.cells));
+  ready_.emplace(batch.seq, Ready{std::move(text), owner});
+  writeTurns(lock, owner);
 }
 
-void CsvStreamWriter::writeReady(std::unique_lock<std::mutex>& lock) {
-  // Every batch whose turn has come, in order; only this thread touches the file, so it writes
-  // outside the lock.
-  writing_ = true;
-  while (error_.empty() && !ready_.empty() && ready_.begin()->first == next_out_) {
-    std::string chunk = std::move(ready_.begin()->second);
+bool CsvStreamWriter::writeTurns(std::unique_lock<std::mutex>& lock, int owner, bool any) {
+  // The next batch is written by the thread that takes it from ready_, and the turn moves on
+  // after its write: one write at a time, in order, outside the lock. Its buffer goes back to
+  // the thread that formatted it.
+  bool wrote = false;
+  while (error_.empty() && !ready_.empty() && ready_.begin()->first == next_out_ &&
+         (any || ready_.begin()->second.owner == owner)) {
+    const int text_owner = ready_.begin()->second.owner;
+    std::string chunk = std::move(ready_.begin()->second.text);
     ready_.erase(ready_.begin());
     lock.unlock();
     const auto t0 = Clock::now();
@@ -132,15 +211,18 @@ void CsvStreamWriter::writeReady(std::unique_lock<std::mutex>& lock) {
     const double ms = msSince(t0);
     lock.lock();
     stats_.write_ms += ms;
-    if (!why.empty()) {
-      error_ = std::move(why);
-      work_.notify_all();
-    }
+    if (owner == 0) stats_.caller_write_ms += ms;
+    if (!why.empty()) error_ = std::move(why);
     ++next_out_;
-    spare_texts_.push_back(std::move(chunk));
+    spare_texts_[static_cast<std::size_t>(text_owner)].push_back(std::move(chunk));
+    wrote = true;
   }
-  writing_ = false;
-  room_.notify_all();
+  if (wrote) {
+    // The next turn may be another thread's, and there is room among the ready ones.
+    work_.notify_all();
+    room_.notify_all();
+  }
+  return wrote;
 }
 
 }  // namespace quadtrack
