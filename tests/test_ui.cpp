@@ -1621,6 +1621,68 @@ TEST(RunsOwnTheirData, TheMetricsTableShowsTheRunOnScreenAndMarksItPartialWhileR
   EXPECT_EQ(w.status().scenario->name, "openloop-roll");
 }
 
+TEST(RunsOwnTheirData, ARunReplacedBeforeItWasShownNeverComesBackAsTheCurrentOne) {
+  // Two descriptions opened back to back: the worker loads the first while the window already
+  // holds the second. A take made between the two loads returns the first one's run, which the
+  // window never showed; it must not be shown as the current run. (The guard before the load
+  // generation, 51ad066, knew only the runs the window had shown, and let this one through.)
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(waitUntil([&] {
+    w.repaintNow();
+    return w.status().scenario && w.status().scenario->name == "mpc-circle";
+  }));
+  // The worker's thread is held before each of the two loads (events run in order there).
+  struct Gate {
+    std::mutex m;
+    std::condition_variable cv;
+    int open = 0;     // how many of the holds may pass
+    int reached = 0;  // how many holds the worker has reached
+    void hold(int n) {
+      std::unique_lock lock(m);
+      reached = n;
+      cv.notify_all();
+      cv.wait(lock, [&] { return open >= n; });
+    }
+    void let(int n) {
+      std::lock_guard lock(m);
+      open = n;
+      cv.notify_all();
+    }
+    bool atHold(int n) {
+      std::unique_lock lock(m);
+      return cv.wait_for(lock, std::chrono::seconds(30), [&] { return reached >= n; });
+    }
+  };
+  auto gate = std::make_shared<Gate>();
+  struct Release {  // never leaves the worker held, whatever fails (before w joins its thread)
+    std::shared_ptr<Gate> gate;
+    ~Release() { gate->let(2); }
+  } release{gate};
+  QMetaObject::invokeMethod(
+      w.worker(), [gate] { gate->hold(1); }, Qt::QueuedConnection);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-roll")));
+  QMetaObject::invokeMethod(
+      w.worker(), [gate] { gate->hold(2); }, Qt::QueuedConnection);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("openloop-roll")));
+  gate->let(1);
+  ASSERT_TRUE(gate->atHold(2));  // pid-roll is loaded and published; openloop-roll is not yet
+  for (int i = 0; i < 5; ++i) {
+    w.repaintNow();
+    ASSERT_TRUE(!w.status().scenario || w.status().scenario->name != "pid-roll")
+        << "the replaced run came back as the current one";
+    EXPECT_TRUE(w.store().samples().empty());
+  }
+  gate->let(2);
+  ASSERT_TRUE(waitUntil([&] {
+    w.repaintNow();
+    return w.status().scenario && w.status().scenario->name == "openloop-roll";
+  }));
+  EXPECT_EQ(w.model()->scenario().name, "openloop-roll");
+}
+
 TEST(RunsOwnTheirData, ARejectedLiveEditDoesNotOutliveItsRun) {
   MainWindow w;
   Captured errors;

@@ -698,6 +698,11 @@ void MainWindow::updateBounds(const Scenario& sc) {
   if (!sameBounds(b, plots_->bounds())) plots_->setBounds(std::move(b));
 }
 
+void MainWindow::loadIntoWorker(const Scenario& sc) {
+  const long generation = ++load_generation_;
+  toWorker([w = worker_, sc, generation] { w->load(sc, generation); });
+}
+
 void MainWindow::onScenarioReplaced() {
   const Scenario sc = model_.scenario();
   updateBounds(sc);
@@ -709,10 +714,9 @@ void MainWindow::onScenarioReplaced() {
   divergence_marked_ = false;
   started_ = false;
   status_ = WorkerStatus{};
-  replaced_run_id_ = shown_run_id_;
   predictions_.clear();
   showPredictionAt(std::nan(""));
-  toWorker([w = worker_, sc] { w->load(sc); });
+  loadIntoWorker(sc);
   analysis_stale_ = true;
   if (analysis_dock_->isVisible()) analysis_timer_.start();
   scenario_panel_->refreshAll();
@@ -745,7 +749,7 @@ void MainWindow::onValueChanged(const QString& path) {
     run_metrics_.reset();
     plots_->clear(sc);
     scene_->clear(sc);
-    toWorker([w = worker_, sc] { w->load(sc); });
+    loadIntoWorker(sc);
   } else if (runEnded()) {
     statusBar()->showMessage(
         tr("%1 changed; the run has ended: press Reset (Ctrl+R) to fly again with it").arg(path),
@@ -960,6 +964,7 @@ std::size_t expectedRows(const Scenario& sc) {
 void MainWindow::onStagedReady() {
   worker_->takeStaged(staged_take_);
   if (staged_take_.generation < 0 || staged_take_.rows.empty()) return;  // none being flown
+  if (staged_take_.load_generation < load_generation_) return;  // of a replaced description
   if (staged_take_.generation != staged_gen_) {
     // The first rows of another what-if run: what was staged of an earlier one goes.
     staged_gen_ = staged_take_.generation;
@@ -1033,17 +1038,13 @@ void MainWindow::takeBatch() {
   if (batch.capacity() < want) batch.reserve(want);
   taken_preds_.clear();
   worker_->take(batch, status_, taken_preds_);
-  if (replaced_run_id_ >= 0) {
-    if (status_.run_id == replaced_run_id_) {
-      // Taken before the worker loaded the new description: the replaced run's last status
-      // and rows (a status reverting to the previous run's "finished at 2 s" showed its metrics
-      // as the new run's). Dropped; the new run's first take starts it.
-      batch.clear();
-      taken_preds_.clear();
-      status_ = WorkerStatus{};
-    } else {
-      replaced_run_id_ = -1;
-    }
+  if (status_.load_generation < load_generation_) {
+    // Taken before the worker loaded the new description: a replaced run's last status and
+    // rows (a status reverting to the previous run's "finished at 2 s" showed its metrics as
+    // the new run's). Dropped; the new run's first take starts it.
+    batch.clear();
+    taken_preds_.clear();
+    status_ = WorkerStatus{};
   }
   last_take_rows_ = batch.size();
   rows_waiting_ = false;

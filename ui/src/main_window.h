@@ -285,9 +285,12 @@ class MainWindow : public QMainWindow {
   std::optional<MetricsAccumulator> run_metrics_;
   long staged_rows_adopted_ = 0;
   long shown_run_id_ = -1;
-  /// The run a replaced scenario ended (-1: none): until the worker reports a newer one, a take
-  /// still returns that run's status and rows, which must not come back as the current run's.
-  long replaced_run_id_ = -1;
+  /// How many times the window has replaced the worker's description (load()); the worker
+  /// echoes the count in its status. A take whose status carries an older count holds the rows
+  /// of a replaced run (taken before the worker got to the load), which must not come back as
+  /// the current run's.
+  long load_generation_ = 0;
+  void loadIntoWorker(const Scenario& sc);
   void requestInstantRun();
   /// Shows the run of the current values at once (after a sweep point or a tuning result is
   /// loaded): a one-off what-if run, whatever the instant mode.

@@ -43,6 +43,7 @@ void SimulationWorker::takeStaged(StagedRows& out) {
   out.rows.clear();
   std::lock_guard<std::mutex> lock(mutex_);
   out.generation = staged_.generation;
+  out.load_generation = staged_.load_generation;
   out.rows.swap(staged_.rows);
   out.scenario = staged_.scenario;
   staged_signal_pending_ = false;
@@ -64,7 +65,8 @@ void SimulationWorker::beginRun(std::unique_ptr<Simulation> sim, long instant_ge
   status_ = WorkerStatus{};  // nothing of the previous run (e.g. a rejected edit) carries over
 }
 
-void SimulationWorker::load(const quadtrack::Scenario& scenario) {
+void SimulationWorker::load(const quadtrack::Scenario& scenario, long load_generation) {
+  load_generation_ = load_generation;
   ahead_.clear();  // guesses about the description this one replaces
   timer_->stop();
   running_ = false;
@@ -105,6 +107,7 @@ void SimulationWorker::runInstant(const quadtrack::Scenario& scenario, long gene
   {
     std::lock_guard<std::mutex> lock(mutex_);
     staged_.generation = stage ? generation : -1;
+    staged_.load_generation = load_generation_;
     staged_.rows.clear();
     staged_.scenario = stage ? description : nullptr;
     if (stage && !rows.empty()) {
@@ -274,6 +277,7 @@ void SimulationWorker::publish(bool state_changed) {
     status_.running = running_;
     status_.run_id = run_id_;
     status_.instant_generation = instant_generation_;
+    status_.load_generation = load_generation_;
     status_.realtime_factor = rtf_;
     if (!signal_pending_ && (!buffer_.empty() || state_changed)) {
       signal_pending_ = true;

@@ -38,6 +38,9 @@ struct WorkerStatus {
   std::string rejected;          ///< last live change that could not be applied, and why
   long run_id = 0;               ///< increments with every new run (load, reset, instant run)
   long instant_generation = -1;  ///< the what-if request this run answers (-1: a normal run)
+  /// The window's load() this run follows (its load_generation argument): runs of a replaced
+  /// description carry an older one, whichever the window has seen.
+  long load_generation = 0;
   /// The description the run started from, and the one in force now (after live edits and
   /// events); both immutable, shared with every batch of the run.
   std::shared_ptr<const Scenario> scenario;
@@ -50,7 +53,8 @@ struct WorkerStatus {
 /// over, and only the rest is left for the hand-over. The hand-over's batch still carries
 /// every row of the run: the staged rows are a prefix of it that the window may skip.
 struct StagedRows {
-  long generation = -1;  ///< the what-if request the rows belong to (-1: none being flown)
+  long generation = -1;      ///< the what-if request the rows belong to (-1: none being flown)
+  long load_generation = 0;  ///< as WorkerStatus::load_generation
   std::vector<Sample> rows;
   /// The description of the run they belong to (its WorkerStatus::scenario at the hand-over).
   std::shared_ptr<const Scenario> scenario;
@@ -81,8 +85,10 @@ class SimulationWorker : public QObject {
   static constexpr double kAsFastAsPossible = 0;
 
  public slots:
-  /// Replaces the run with a new scenario at t = 0 (paused).
-  void load(const quadtrack::Scenario& scenario);
+  /// Replaces the run with a new scenario at t = 0 (paused). `load_generation` (the caller's
+  /// count of its loads) is echoed in every status from then on, reset and what-if runs
+  /// included, so that the caller can tell the rows of a replaced description from the new.
+  void load(const quadtrack::Scenario& scenario, long load_generation = 0);
   void start();
   void pause();
   /// Advances one log interval and pauses.
@@ -173,6 +179,7 @@ class SimulationWorker : public QObject {
   std::atomic<double> finish_superseded_ms_{kFinishSupersededMs};
   long run_id_ = 0;
   long instant_generation_ = -1;
+  long load_generation_ = 0;
 
   std::mutex mutex_;
   std::vector<Sample> buffer_;
