@@ -172,27 +172,27 @@ void LineGeometry::upload(std::size_t room) {
 }
 
 void LineGeometry::setPoints(const std::vector<QVector3D>& pts) {
-  // The same line again (the reference after a what-if of a gain): nothing to upload.
-  if (uniform_ && pts == pts_ && !pts.empty()) return;
-  sizeFor(pts_, std::max(pts.size(), reserved_));
-  pts_.assign(pts.begin(), pts.end());
-  uniform_ = true;
-  sizeFor(rgb_, std::max(pts.size(), reserved_));
-  rgb_.assign(pts.size(), rgbOf(color_));
-  upload(pts.size());
+  setPoints(pts.data(), pts.size(), nullptr);
 }
 
 void LineGeometry::setPoints(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& rgb) {
-  if (rgb.size() != pts.size()) {
-    setPoints(pts);
+  setPoints(pts.data(), pts.size(), rgb.size() == pts.size() ? rgb.data() : nullptr);
+}
+
+void LineGeometry::setPoints(const QVector3D* pts, std::size_t n, const QVector3D* rgb) {
+  // The same line again in one colour (the reference after a what-if of a gain): nothing to
+  // upload.
+  if (!rgb && uniform_ && n > 0 && n == pts_.size() && std::equal(pts, pts + n, pts_.begin()))
     return;
-  }
-  sizeFor(pts_, std::max(pts.size(), reserved_));
-  pts_.assign(pts.begin(), pts.end());
-  sizeFor(rgb_, std::max(pts.size(), reserved_));
-  rgb_.assign(rgb.begin(), rgb.end());
-  uniform_ = false;
-  upload(pts.size());
+  sizeFor(pts_, std::max(n, reserved_));
+  pts_.assign(pts, pts + n);
+  sizeFor(rgb_, std::max(n, reserved_));
+  if (rgb)
+    rgb_.assign(rgb, rgb + n);
+  else
+    rgb_.assign(n, rgbOf(color_));
+  uniform_ = rgb == nullptr;
+  upload(n);
 }
 
 bool LineGeometry::extend(const std::vector<QVector3D>& pts,
@@ -257,11 +257,9 @@ void SegmentedLine::uploadFrom(std::size_t first) {
   for (std::size_t i = first; i < segments; ++i) {
     const auto begin = static_cast<long>(i * (kSegmentPoints - 1));
     const auto end = static_cast<long>(std::min(n, i * (kSegmentPoints - 1) + kSegmentPoints));
-    const std::vector<QVector3D> pts(pts_.begin() + begin, pts_.begin() + end);
-    if (uniform_)
-      segmentAt(i).setPoints(pts);
-    else
-      segmentAt(i).setPoints(pts, std::vector<QVector3D>(rgb_.begin() + begin, rgb_.begin() + end));
+    // Straight from the line's copies (no vector of the segment's points in between).
+    segmentAt(i).setPoints(pts_.data() + begin, static_cast<std::size_t>(end - begin),
+                           uniform_ ? nullptr : rgb_.data() + begin);
   }
   use(segments);
 }

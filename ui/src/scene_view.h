@@ -40,6 +40,8 @@ class LineGeometry {
   void setPoints(const std::vector<QVector3D>& pts);
   /// Points with a colour each (RGB in [0, 1], as many as points).
   void setPoints(const std::vector<QVector3D>& pts, const std::vector<QVector3D>& rgb);
+  /// `n` points from `pts`, with a colour each from `rgb` (or in the line's colour when null).
+  void setPoints(const QVector3D* pts, std::size_t n, const QVector3D* rgb);
   /// The line `pts` when it only grew since it was last uploaded: its first vertexCount()
   /// points are the ones uploaded (the caller knows; the last of them is checked), and
   /// `new_rgb` colours the new points when the line has a colour per point (empty when it is
