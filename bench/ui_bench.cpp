@@ -5,7 +5,8 @@
 //   3. the instant what-if: slider change -> redrawn plots, and the re-simulation's share of it;
 //      and a continuous drag (a value every 16 ms): how often the plots follow it;
 //   4. memory over a 1-hour circle at maximum speed (bounded history).
-// `quadtrack_ui_bench --what-if` runs section 3 alone.
+// `quadtrack_ui_bench --what-if` runs section 3 alone. Every section waits with the event loop
+// asleep while nothing is due, as a user's window (waitEvents, runToEnd).
 // Runs on the offscreen platform unless QT_QPA_PLATFORM says otherwise.
 #include <QApplication>
 #include <QElapsedTimer>
@@ -86,6 +87,21 @@ class LatencyProbe {
   double expected_ = 5;
   QTimer timer_;
 };
+
+/// Runs the event loop until done() or timeout_ms, asleep while nothing is due, as a user's
+/// window is (a loop that polled kept a core busy beside the simulation's thread and Qt 3D's);
+/// a 10 ms timer bounds each sleep so that the timeout is seen. The window's timers, the
+/// worker's signals and paints all wake it.
+template <class F>
+bool waitEvents(F done, int timeout_ms) {
+  QTimer tick;
+  tick.start(10);
+  QElapsedTimer t;
+  t.start();
+  while (!done() && t.elapsed() < timeout_ms)
+    QApplication::processEvents(QEventLoop::WaitForMoreEvents);
+  return done();
+}
 
 /// Runs the loaded scenario to its end at maximum speed. The event loop blocks while nothing is
 /// due, as the window's own does (QApplication::exec): a loop that polled instead kept a core
@@ -195,8 +211,10 @@ int main(int argc, char** argv) {
     int runs = 0;
     w.setPacing(SimulationWorker::kAsFastAsPossible);
     w.run();
+    // Asleep between events, as a user's window (it polled until 25 December 2026); the probe
+    // wakes the loop every 5 ms, the run's end by its signal.
     while (wall.elapsed() < 4000) {
-      QApplication::processEvents(QEventLoop::AllEvents, 5);
+      QApplication::processEvents(QEventLoop::WaitForMoreEvents);
       if (w.runEnded()) {
         ++runs;
         w.resetRun();
@@ -249,8 +267,7 @@ int main(int argc, char** argv) {
   // the painting of all four charts).
   w.openScenario(QStringLiteral("mpc-circle"));
   w.setInstant(true);
-  while (w.instantShown() != w.instantRequested())
-    QApplication::processEvents();
+  waitEvents([&] { return w.instantShown() == w.instantRequested(); }, 60000);
   NumberEditor* ed = w.controllerPanel()->editor("mpc.Q_xy[0]");
   {
     // The window's own work for one slider step, what-if off: the edit, its undo step (a drag
@@ -267,8 +284,7 @@ int main(int argc, char** argv) {
     std::printf("\nslider step, what-if off (the edit and every editor in step): %.3f ms\n",
                 step_ms);
     w.setInstant(true);
-    while (w.instantShown() != w.instantRequested())
-      QApplication::processEvents();
+    waitEvents([&] { return w.instantShown() == w.instantRequested(); }, 60000);
   }
   std::vector<double> whatif_ms, run_ms;
   // "Redrawn" is the window's own repaint of what the run changed (the plot areas, and the axes
@@ -293,11 +309,7 @@ int main(int argc, char** argv) {
         if (p->shown_at_last_paint != w.instantShown()) return false;
       return true;
     };
-    QElapsedTimer limit;
-    limit.start();
-    while (!paintedWithIt() && limit.elapsed() < 500)
-      QApplication::processEvents();
-    return paintedWithIt();
+    return waitEvents(paintedWithIt, 500);
   };
   int unpainted = 0;
   // When the worker hands the finished run over (on its thread): the run's share of the what-if.
