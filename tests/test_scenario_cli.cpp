@@ -17,8 +17,10 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <thread>
 
 #include "cli_helpers.h"
 #include "command_line.h"
@@ -279,6 +281,40 @@ TEST(AtomicWrite, ReplacesWholeFilesAndLeavesNoTemporaries) {
   EXPECT_EQ(writeFileAtomic((d / "a.txt").string(), "two"), "");
   EXPECT_EQ(readFile(d / "a.txt"), "two");
   EXPECT_NE(writeFileAtomic(d.string(), "x"), "");  // a directory is refused
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(d))
+    files += e.is_regular_file();
+  EXPECT_EQ(files, 1);
+}
+
+TEST(AtomicWrite, AStreamFlushedWhileItIsWrittenHasEveryByteAndReplacesTheTargetAtCommit) {
+  // A streamed file is flushed to the device every 2 MB by a thread of its own (DataSyncer,
+  // output.cpp) while the appends go on from two threads in turn, as the CSV's writers do; the
+  // bytes, the old file until the commit and the absence of temporaries are what count.
+  const fs::path d = tempDir();
+  writeFile(d / "big.csv", "old\n");
+  std::string want;
+  {
+    OutputTransaction t;
+    std::size_t h = 0;
+    ASSERT_EQ(t.open((d / "big.csv").string(), h), "");
+    std::mutex turn;  // the appends are never concurrent, but come from either thread
+    auto appendPieces = [&](int first) {
+      for (int i = first; i < 160; i += 2) {
+        std::lock_guard lock(turn);
+        std::string piece(40000 + 37 * i, static_cast<char>('a' + i % 26));
+        want += piece;
+        ASSERT_EQ(t.append(h, piece), "");
+      }
+    };
+    std::thread other(appendPieces, 1);
+    appendPieces(0);
+    other.join();
+    EXPECT_EQ(readFile(d / "big.csv"), "old\n");  // untouched until the commit
+    ASSERT_GT(want.size(), 6u << 20);             // several flushes' worth
+    ASSERT_EQ(t.commit(), "");
+  }
+  EXPECT_TRUE(readFile(d / "big.csv") == want);
   int files = 0;
   for (const auto& e : fs::directory_iterator(d))
     files += e.is_regular_file();

@@ -13,6 +13,9 @@
 #include <system_error>
 
 #include <atomic>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
 
 #include <fcntl.h>
 #include <signal.h>
@@ -289,6 +292,66 @@ int finishTemp(int fd, bool unnamed, const std::string& temp) {
 }
 }  // namespace
 
+/// Flushes a streamed temporary to the device while it is still being written, on a thread of
+/// its own, every kEvery bytes (fdatasync), so that the commit's fsync waits for the last piece
+/// only. `sync_file_range` alone starts the writeback but not the device's own flush: on this
+/// VM's disk (a file of the host), the commit's fsync of a 20 MB CSV written over 22 ms still
+/// took ~11 ms with it, ~1 ms with this (the writes were not slowed). The writers do not wait
+/// for it. Its first error is kept and reported by stop(): the kernel reports a writeback error
+/// once per open file, so the commit's fsync on the same descriptor may not see it again.
+class DataSyncer {
+ public:
+  static constexpr long long kEvery = 2ll << 20;
+  explicit DataSyncer(int fd) : fd_(fd), thread_([this] { loop(); }) {}
+  ~DataSyncer() { stop(); }
+  DataSyncer(const DataSyncer&) = delete;
+  DataSyncer& operator=(const DataSyncer&) = delete;
+  /// `total` bytes have been appended so far (called by the writers, one at a time).
+  void wrote(long long total) {
+    std::lock_guard lock(m_);
+    written_ = total;
+    if (written_ - requested_ >= kEvery) {
+      requested_ = written_;
+      cv_.notify_one();
+    }
+  }
+  /// Waits for a flush in progress and ends the thread; returns the first flush's errno (0).
+  int stop() {
+    {
+      std::lock_guard lock(m_);
+      stop_ = true;
+    }
+    cv_.notify_one();
+    if (thread_.joinable()) thread_.join();
+    return error_;
+  }
+
+ private:
+  void loop() {
+    std::unique_lock lock(m_);
+    for (;;) {
+      cv_.wait(lock, [&] { return stop_ || requested_ > synced_; });
+      if (stop_) return;
+      const long long target = requested_;
+      lock.unlock();
+      const int e = ::fdatasync(fd_) == 0 ? 0 : errno;
+      lock.lock();
+      synced_ = target;
+      if (e != 0) {
+        error_ = e;
+        return;  // reported at the commit
+      }
+    }
+  }
+  const int fd_;
+  std::mutex m_;
+  std::condition_variable cv_;
+  long long written_ = 0, requested_ = 0, synced_ = 0;
+  bool stop_ = false;
+  int error_ = 0;
+  std::thread thread_;  // last: started once the members above exist
+};
+
 std::string OutputTransaction::checkWritable(const std::string& path) {
   if (path.empty()) return "empty file name";
   std::error_code ec;
@@ -334,6 +397,8 @@ std::string OutputTransaction::open(const std::string& path, std::size_t& handle
     s.in_place = true;
   } else if (std::string why = openTemp(path, s.fd, s.unnamed, s.temp); !why.empty()) {
     return why;
+  } else {
+    s.syncer = std::make_shared<DataSyncer>(s.fd);
   }
   handle = staged_.size();
   staged_.push_back(std::move(s));
@@ -359,12 +424,23 @@ std::string OutputTransaction::append(std::size_t handle, std::string_view data)
 #else
   s.written += static_cast<long long>(data.size());
 #endif
+  if (s.syncer) s.syncer->wrote(s.written);
   return {};
 }
 
 std::string OutputTransaction::finish(Staged& s) {
   if (s.fd < 0) return {};
   const int fd = s.fd;
+  // The flushes so far first (their thread uses the descriptor): an error they saw is the file's.
+  const int flush_error = s.syncer ? s.syncer->stop() : 0;
+  s.syncer.reset();
+  if (flush_error != 0) {
+    ::close(fd);
+    s.fd = -1;
+    if (!s.unnamed) ::unlink(s.temp.c_str());
+    s.temp.clear();
+    return "writing '" + s.path + "' failed: " + errnoText(flush_error);
+  }
   s.fd = -1;
   if (s.in_place) {
     if (::close(fd) != 0) return "writing '" + s.path + "' failed: " + errnoText(errno);
@@ -402,6 +478,7 @@ std::string OutputTransaction::commit() {
 
 OutputTransaction::~OutputTransaction() {
   for (Staged& s : staged_) {
+    s.syncer.reset();              // its thread ends before the descriptor closes
     if (s.fd >= 0) ::close(s.fd);  // an unnamed temporary vanishes with its descriptor
     if (!s.temp.empty() && !(s.fd >= 0 && s.unnamed)) ::unlink(s.temp.c_str());
   }

@@ -4,6 +4,7 @@
 /// truncated file under the requested name).
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -129,6 +130,7 @@ class OutputTransaction {
     bool in_place = false;  // a non-regular target opened for streaming
     long long written = 0;  // bytes appended so far (streamed files)
     long long synced = 0;   // bytes whose writeback was started
+    std::shared_ptr<class DataSyncer> syncer;  // a streamed temporary's flushes (output.cpp)
   };
   static constexpr long long kSyncBytes = 1 << 20;  // writeback started in pieces this large
   static std::string finish(Staged& s);
