@@ -68,6 +68,11 @@ TEST(CsvStream, TheBytesAreSamplesToCsvsForAnyBatchesHelpersAndFileSpeed) {
   EXPECT_GT(fast.batches, 20);
   // Three helpers completing batches out of order, tiny batches.
   EXPECT_TRUE(stream(3, 7, std::chrono::microseconds(0)) == want);
+  // No helper (what a system that gives no thread leaves): the producer does everything.
+  CsvStreamWriter::Stats alone;
+  EXPECT_TRUE(stream(0, 300, std::chrono::microseconds(0), &alone) == want);
+  EXPECT_EQ(alone.batches_by_caller, alone.batches);
+  EXPECT_EQ(alone.helper_format_ms, 0);
   // A slow file (0.3 ms a write): formatted batches pile up for their turn, up to kMaxReady,
   // then the producer waits for the file; the bytes do not change.
   CsvStreamWriter::Stats slow;

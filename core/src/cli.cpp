@@ -661,6 +661,15 @@ int runHeadless(const HeadlessOptions& o, std::ostream& out, std::ostream& err,
     for (const auto& i : e.issues())
       err << program << ": error: " << i.message() << "\n";
     return kExitBadInput;
+  } catch (const std::bad_alloc&) {
+    // The outputs are staged until the commit: an exception on the way leaves every target as
+    // it was (the transaction removes what it staged).
+    err << program << ": error: out of memory (no output was changed)\n";
+    return kExitNoResources;
+  } catch (const std::system_error& e) {
+    err << program << ": error: the system refused a resource: " << e.what()
+        << " (no output was changed)\n";
+    return kExitNoResources;
   }
 }
 

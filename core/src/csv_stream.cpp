@@ -6,6 +6,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <new>
+#include <system_error>
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <cpuid.h>
@@ -82,9 +84,15 @@ CsvStreamWriter::CsvStreamWriter(Write write, const CsvColumns& columns, int hel
       cells_per_row_(columns.count()),
       header_(csvHeader(columns_) + "\n"),
       own_rows_(columns_),
-      spare_texts_(static_cast<std::size_t>(std::max(1, helpers)) + 1) {
-  for (int i = 1; i <= std::max(1, helpers); ++i)
-    threads_.emplace_back([this, i] { loop(i); });
+      spare_texts_(static_cast<std::size_t>(std::max(0, helpers)) + 1) {
+  // As many helpers as the system gives (none: the producer formats and writes every batch).
+  for (int i = 1; i <= helpers; ++i) {
+    try {
+      threads_.emplace_back([this, i] { loop(i); });
+    } catch (const std::system_error&) {
+      break;
+    }
+  }
 }
 
 CsvStreamWriter::~CsvStreamWriter() {
@@ -178,9 +186,19 @@ void CsvStreamWriter::formatOldest(std::unique_lock<std::mutex>& lock, CsvRowWri
   lock.unlock();
   const auto t0 = Clock::now();
   const std::size_t n = batch.cells.size(), step = static_cast<std::size_t>(cells_per_row_);
-  // At most a cell's longest form and its separator each: never regrown.
-  text.clear();
-  text.reserve(header_.size() + n * (kShortestDoubleMaxChars + 1));
+  try {
+    // At most a cell's longest form and its separator each: never regrown.
+    text.clear();
+    text.reserve(header_.size() + n * (kShortestDoubleMaxChars + 1));
+  } catch (const std::bad_alloc&) {
+    // Out of memory: the writers stop with a reason (a helper's exception would end the
+    // process, and a batch lost without one would leave finish() waiting for its turn).
+    lock.lock();
+    if (error_.empty()) error_ = "out of memory while formatting the rows";
+    work_.notify_all();
+    room_.notify_all();
+    return;
+  }
   if (batch.seq == 0) text = header_;  // the file's first bytes
   for (std::size_t i = 0; i + step <= n; i += step)
     rows.appendCells(text, batch.cells.data() + i);

@@ -398,7 +398,11 @@ std::string OutputTransaction::open(const std::string& path, std::size_t& handle
   } else if (std::string why = openTemp(path, s.fd, s.unnamed, s.temp); !why.empty()) {
     return why;
   } else {
-    s.syncer = std::make_shared<DataSyncer>(s.fd);
+    try {
+      s.syncer = std::make_shared<DataSyncer>(s.fd);
+    } catch (const std::system_error&) {
+      // No thread to spare: the commit's fsync flushes everything, as it did before the syncer.
+    }
   }
   handle = staged_.size();
   staged_.push_back(std::move(s));

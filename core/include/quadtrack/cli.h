@@ -15,8 +15,9 @@ namespace quadtrack {
 /// Exit codes of the headless run.
 enum ExitCode : int {
   kExitFinished = 0,
-  kExitBadInput = 2,  ///< message on stderr names the field, the value and what is allowed
-  kExitDiverged = 3,  ///< the CSV up to that time is still written
+  kExitBadInput = 2,     ///< message on stderr names the field, the value and what is allowed
+  kExitDiverged = 3,     ///< the CSV up to that time is still written
+  kExitNoResources = 4,  ///< out of memory or threads: no output was changed
 };
 
 /// What a headless command asks for (the command line's options, parsed).

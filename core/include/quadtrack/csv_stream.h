@@ -64,7 +64,9 @@ class CsvStreamWriter {
     double helper_wait_ms = 0;                 ///< helpers idle, waiting for a batch or a turn
   };
 
-  /// The helpers (at least one) start at once.
+  /// The helpers start at once, as many as the system gives of `helpers`; with none the
+  /// producer formats and writes every batch itself (in push() once kMaxQueued wait, and in
+  /// finish()).
   CsvStreamWriter(Write write, const CsvColumns& columns, int helpers);
   ~CsvStreamWriter();
   CsvStreamWriter(const CsvStreamWriter&) = delete;
