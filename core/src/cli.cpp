@@ -381,8 +381,8 @@ int runMerge(const Options& o, std::ostream& out, std::ostream& err, const std::
 /// computed as they come. Memory is one chunk, whatever the duration.
 class StreamedRun final : public SampleSink {
  public:
-  StreamedRun(const Scenario& sc, bool keep_rows)
-      : metrics(sc), columns_(CsvColumns::forRun(sc)), keep_rows_(keep_rows) {}
+  StreamedRun(const Scenario& sc, const CsvColumns& columns, bool keep_rows)
+      : metrics(sc), columns_(columns), keep_rows_(keep_rows) {}
   void logged(const Sample& s) override {
     if (!keep_rows_) return;
     // The row's values alone (csv_stream.h: what crosses to the formatting thread).
@@ -476,7 +476,8 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
   if (!o.predictions.empty())
     if (const std::string why = files.open(o.predictions, pred_handle); !why.empty())
       throw InputError({{"--predictions", o.predictions, "cannot be written: " + why}});
-  StreamedRun stream(sc, csv_file || csv_stdout);
+  const CsvColumns columns = CsvColumns::forRun(sc);
+  StreamedRun stream(sc, columns, csv_file || csv_stdout);
   Simulation sim(sc, &stream);
   if (!o.predictions.empty()) {
     sim.keepPredictions(true);
@@ -500,14 +501,14 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
           }
           return files.append(csv_handle, chunk);
         },
-        CsvColumns::forRun(sc), CsvStreamWriter::helpersForThisMachine());
+        columns, CsvStreamWriter::helpersForThisMachine());
   auto failed = [&](const std::string& why) {
     throw InputError({{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});
   };
   // The timed part is the simulation loop alone.
   const long chunk_ticks = CsvStreamWriter::ticksPerBatch(sc);
   stream.rows.reserve(CsvStreamWriter::rowsPerBatch(sc) *
-                      static_cast<std::size_t>(CsvColumns::forRun(sc).count()));
+                      static_cast<std::size_t>(columns.count()));
   double wall = 0;
   while (sim.status() == RunStatus::kRunning) {
     const auto t0 = std::chrono::steady_clock::now();

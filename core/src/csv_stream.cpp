@@ -156,8 +156,6 @@ void CsvStreamWriter::loop(int owner) {
   for (;;) {
     if (writeTurns(lock, owner)) continue;
     if (!error_.empty()) return;
-    const bool mine_wait = std::any_of(ready_.begin(), ready_.end(),
-                                       [&](const auto& r) { return r.second.owner == owner; });
     if (!queue_.empty() && ready_.size() < kMaxReady) {
       formatOldest(lock, rows, owner);
       continue;
@@ -165,7 +163,9 @@ void CsvStreamWriter::loop(int owner) {
     // Nothing to format: rather than idle until the producer's next push, write its batch whose
     // turn has come (its text crosses to this core, which costs less than waiting).
     if (writeTurns(lock, owner, true)) continue;
-    if (done_ && queue_.empty() && !mine_wait) return;  // drained, and nothing of its own left
+    const bool own_waiting = std::any_of(ready_.begin(), ready_.end(),
+                                         [&](const auto& r) { return r.second.owner == owner; });
+    if (done_ && queue_.empty() && !own_waiting) return;  // drained, nothing of its own left
     const auto t0 = Clock::now();
     work_.wait(lock);  // a batch, a turn, room among the ready ones, or the end
     stats_.helper_wait_ms += msSince(t0);
