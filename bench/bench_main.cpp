@@ -469,11 +469,7 @@ int main(int argc, char** argv) {
     struct Rows final : SampleSink {
       CsvColumns columns;
       std::vector<double> rows;  // csvCells, as cli.cpp hands them over
-      void logged(const Sample& smp) override {
-        const std::size_t at = rows.size();
-        rows.resize(at + static_cast<std::size_t>(columns.count()));
-        csvCells(smp, columns, rows.data() + at);
-      }
+      void logged(const Sample& smp) override { appendCsvCells(rows, smp, columns); }
       void metric(const Sample&) override {}
     };
     std::vector<double> loop_ms;
@@ -489,7 +485,7 @@ int main(int argc, char** argv) {
             bytes += chunk.size();
             return std::string();
           },
-          CsvColumns::forRun(c), CsvStreamWriter::helpersForThisMachine());
+          sink.columns, CsvStreamWriter::helpersForThisMachine());
       const long chunk = CsvStreamWriter::ticksPerBatch(c);
       sink.rows.reserve(CsvStreamWriter::rowsPerBatch(c) *
                         static_cast<std::size_t>(sink.columns.count()));

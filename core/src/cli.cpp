@@ -384,11 +384,8 @@ class StreamedRun final : public SampleSink {
   StreamedRun(const Scenario& sc, const CsvColumns& columns, bool keep_rows)
       : metrics(sc), columns_(columns), keep_rows_(keep_rows) {}
   void logged(const Sample& s) override {
-    if (!keep_rows_) return;
     // The row's values alone (csv_stream.h: what crosses to the formatting thread).
-    const std::size_t at = rows.size();
-    rows.resize(at + static_cast<std::size_t>(columns_.count()));
-    csvCells(s, columns_, rows.data() + at);
+    if (keep_rows_) appendCsvCells(rows, s, columns_);
   }
   void metric(const Sample& s) override { metrics.add(s); }
   void predicted(const MpcPrediction& p) override { appendPredictionRows(predictions, p); }

@@ -100,9 +100,10 @@ CsvStreamWriter::~CsvStreamWriter() {
 }
 
 std::string CsvStreamWriter::push(std::vector<Sample>& rows) {
-  std::vector<double> cells(rows.size() * static_cast<std::size_t>(cells_per_row_));
-  for (std::size_t i = 0; i < rows.size(); ++i)
-    csvCells(rows[i], columns_, cells.data() + i * static_cast<std::size_t>(cells_per_row_));
+  std::vector<double> cells;
+  cells.reserve(rows.size() * static_cast<std::size_t>(cells_per_row_));
+  for (const Sample& smp : rows)
+    appendCsvCells(cells, smp, columns_);
   rows.clear();
   return push(cells);
 }

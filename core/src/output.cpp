@@ -130,6 +130,12 @@ void csvCells(const Sample& s, const CsvColumns& c, double* cells) {
       *p++ = s.meas[i];
 }
 
+void appendCsvCells(std::vector<double>& cells, const Sample& s, const CsvColumns& c) {
+  const std::size_t at = cells.size();
+  cells.resize(at + static_cast<std::size_t>(c.count()));
+  csvCells(s, c, cells.data() + at);
+}
+
 void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& c) {
   // The row is formatted on the stack and appended once: one copy per row instead of 27 small
   // appends (which cost more than the number formatting itself).
@@ -309,9 +315,8 @@ class DataSyncer {
   /// `total` bytes have been appended so far (called by the writers, one at a time).
   void wrote(long long total) {
     std::lock_guard lock(m_);
-    written_ = total;
-    if (written_ - requested_ >= kEvery) {
-      requested_ = written_;
+    if (total - requested_ >= kEvery) {
+      requested_ = total;
       cv_.notify_one();
     }
   }
@@ -346,7 +351,7 @@ class DataSyncer {
   const int fd_;
   std::mutex m_;
   std::condition_variable cv_;
-  long long written_ = 0, requested_ = 0, synced_ = 0;
+  long long requested_ = 0, synced_ = 0;
   bool stop_ = false;
   int error_ = 0;
   std::thread thread_;  // last: started once the members above exist

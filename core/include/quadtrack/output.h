@@ -52,6 +52,8 @@ inline constexpr int kCsvMaxCells = 27 + 19;
 /// A row's values in file order, columns.count() of them, into `cells`: what a streamed run
 /// hands to the thread that formats it (216 bytes a row at 27 columns, against a Sample's 384).
 void csvCells(const Sample& s, const CsvColumns& columns, double* cells);
+/// Appends s's csvCells to `cells` (a streamed run's batch of rows, as CsvStreamWriter takes it).
+void appendCsvCells(std::vector<double>& cells, const Sample& s, const CsvColumns& columns);
 
 /// Appends rows one after the other, the bytes of appendCsvRow: a cell whose value has the same
 /// bits as in the row before copies that row's text instead of formatting it again. A cell's
