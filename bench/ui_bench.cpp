@@ -12,6 +12,7 @@
 #include <QElapsedTimer>
 #include <QEventLoop>
 #include <QFile>
+#include <QSettings>
 #include <QTimer>
 #include <algorithm>
 #include <atomic>
@@ -150,7 +151,9 @@ int main(int argc, char** argv) {
         "usage: quadtrack_ui_bench [--what-if | --hour]   the desktop app's responsiveness and\n"
         "       memory (all four sections, or section 3 or 4 alone), printed, not asserted.\n"
         "Offscreen unless QT_QPA_PLATFORM says otherwise (xcb under Xvfb: Qt 3D then draws);\n"
-        "QUADTRACK_BENCH_DEFAULT_HEAP=1 leaves glibc's allocator as it is (ui/src/allocator.h).");
+        "QUADTRACK_BENCH_DEFAULT_HEAP=1 leaves glibc's allocator as it is (ui/src/allocator.h);\n"
+        "QUADTRACK_BENCH_ANTIALIASING=on|off chooses the 3D view's multisampling as View > 3D\n"
+        "antialiasing does (automatic without it: off with a software renderer).");
     return 0;
   }
   if (argc > 1 && std::string(argv[1]) != "--what-if" && std::string(argv[1]) != "--hour") {
@@ -165,6 +168,17 @@ int main(int argc, char** argv) {
       qEnvironmentVariableIsEmpty("QUADTRACK_BENCH_DEFAULT_HEAP") && keepFreedHeapMapped();
   QApplication app(argc, argv);
   QApplication::setOrganizationName(QStringLiteral("QuadTrackBench"));
+  // View > 3D antialiasing, read when the window is made (A/B: QUADTRACK_BENCH_ANTIALIASING).
+  const QString aa = qEnvironmentVariable("QUADTRACK_BENCH_ANTIALIASING");
+  if (!aa.isEmpty() && aa != QLatin1String("on") && aa != QLatin1String("off")) {
+    std::fprintf(stderr, "quadtrack_ui_bench: QUADTRACK_BENCH_ANTIALIASING is '%s': on or off\n",
+                 qPrintable(aa));
+    return 2;
+  }
+  if (aa.isEmpty())
+    QSettings().remove(QStringLiteral("view/antialiasing"));
+  else
+    QSettings().setValue(QStringLiteral("view/antialiasing"), aa == QLatin1String("on") ? 1 : 2);
   MainWindow w;
   w.errorSink = [](const QString&, const QString& m) {
     std::fprintf(stderr, "%s\n", qPrintable(m));
@@ -176,6 +190,10 @@ int main(int argc, char** argv) {
   std::printf("QuadTrack UI benchmark (platform %s, freed heap %s)\n",
               qPrintable(QGuiApplication::platformName()),
               kept_heap ? "kept mapped, as the window does" : "returned (glibc's defaults)");
+  std::printf("  3D view: renderer %s, multisampling %s\n",
+              w.scene()->renderer().isEmpty() ? "none (nothing is drawn)"
+                                              : qPrintable(w.scene()->renderer()),
+              w.scene()->multisamples() > 0 ? "4 samples a pixel" : "off");
 
   // --what-if: only section 3 (e.g. under perf); --hour: only section 4.
   const bool only_whatif = argc > 1 && std::string(argv[1]) == "--what-if";

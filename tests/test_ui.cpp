@@ -13,14 +13,17 @@
 #include <QMenu>
 #include <QMenuBar>
 #include <QMimeData>
+#include <QSettings>
 #include <QSignalSpy>
 #include <QSlider>
 #include <QStatusBar>
+#include <QSurfaceFormat>
 #include <QTemporaryDir>
 #include <QTest>
 #include <QToolBar>
 #include <QTreeWidgetItem>
 #include <QUrl>
+#include <Qt3DExtras/Qt3DWindow>
 #include <bit>
 #include <chrono>
 #include <cmath>
@@ -2304,6 +2307,61 @@ TEST(Desktop3D, ASoftwareRasterizerIsRecognisedByItsRendererString) {
   SceneView v;
   EXPECT_EQ(v.pathBudget(), SceneView::kMaxPathPoints);
   EXPECT_LT(SceneView::kSoftwarePathPoints, SceneView::kMaxPathPoints);
+}
+
+TEST(Desktop3D, AntialiasingIsChosenWhenTheViewIsMadeAndTheViewMenuKeepsTheChoice) {
+  // Offscreen Qt 3D has no GL context, so no renderer: "automatic" keeps the 4 samples a GPU
+  // draws. The choice is the surface's requested format (Qt 3D's context follows the default).
+  {
+    SceneView automatic;
+    EXPECT_TRUE(automatic.renderer().isEmpty()) << automatic.renderer().toStdString();
+    EXPECT_EQ(automatic.multisamples(), SceneView::kMultisamples);
+    EXPECT_EQ(automatic.window3d()->requestedFormat().samples(), SceneView::kMultisamples);
+    SceneView off(nullptr, SceneView::Antialiasing::kOff);
+    EXPECT_EQ(off.multisamples(), 0);
+    EXPECT_EQ(off.window3d()->requestedFormat().samples(), 0);
+    EXPECT_EQ(QSurfaceFormat::defaultFormat().samples(), 0);
+    SceneView on(nullptr, SceneView::Antialiasing::kOn);
+    EXPECT_EQ(on.multisamples(), SceneView::kMultisamples);
+    EXPECT_EQ(on.window3d()->requestedFormat().samples(), SceneView::kMultisamples);
+  }
+  // View > 3D antialiasing > Off is kept for the next window, and the status bar says when it
+  // applies; an out-of-range setting falls back to automatic.
+  const auto menuChoice = [](MainWindow& w, const QString& text) -> QAction* {
+    for (QMenu* m : w.menuBar()->findChildren<QMenu*>())
+      if (m->title().remove(QLatin1Char('&')) == QStringLiteral("3D antialiasing"))
+        for (QAction* a : m->actions())
+          if (a->text().remove(QLatin1Char('&')) == text) return a;
+    return nullptr;
+  };
+  {
+    MainWindow w;
+    QAction* automatic = menuChoice(w, QStringLiteral("Automatic"));
+    QAction* off = menuChoice(w, QStringLiteral("Off"));
+    ASSERT_NE(automatic, nullptr);
+    ASSERT_NE(off, nullptr);
+    EXPECT_TRUE(automatic->isChecked());
+    EXPECT_NE(automatic->toolTip().indexOf(QStringLiteral("Renderer here: none; multisampling 4")), -1)
+        << automatic->toolTip().toStdString();
+    off->trigger();
+    EXPECT_TRUE(off->isChecked());
+    EXPECT_FALSE(automatic->isChecked());
+    EXPECT_EQ(QSettings().value(QStringLiteral("view/antialiasing")).toInt(), 2);
+    EXPECT_NE(w.statusBar()->currentMessage().indexOf(QStringLiteral("starts next")), -1);
+    EXPECT_EQ(w.scene()->multisamples(), SceneView::kMultisamples) << "until the next start";
+  }
+  {
+    MainWindow w;
+    EXPECT_EQ(w.scene()->multisamples(), 0);
+    EXPECT_TRUE(menuChoice(w, QStringLiteral("Off"))->isChecked());
+  }
+  QSettings().setValue(QStringLiteral("view/antialiasing"), 7);
+  {
+    MainWindow w;
+    EXPECT_EQ(w.scene()->multisamples(), SceneView::kMultisamples);
+    EXPECT_TRUE(menuChoice(w, QStringLiteral("Automatic"))->isChecked());
+  }
+  QSettings().remove(QStringLiteral("view/antialiasing"));
 }
 
 TEST(Desktop3D, ALongPathIsThinnedToTheViewsBudgetFromTheNextRunOnAndTheLegendSaysSo) {

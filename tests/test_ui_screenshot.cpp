@@ -11,9 +11,12 @@
 #include <QMessageBox>
 #include <QProcess>
 #include <QScreen>
+#include <QSettings>
 #include <QStatusBar>
 #include <QTest>
 #include <QWindow>
+#include <Qt3DExtras/Qt3DWindow>
+#include <Qt3DRender/QCamera>
 
 #include "main_window.h"
 
@@ -111,8 +114,9 @@ TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
   const int red = pixelsNear(shot, area3d, QColor(0xe0, 0x30, 0x30), 120);
   const int grey_vehicle = pixelsNear(shot, area3d, QColor(0x50, 0x55, 0x5c), 60);
   // The dashed grey reference is drawn over the path (it coincides with it after the first
-  // seconds), so part of the path is covered: 294 path and 16 pure-grey reference pixels here
-  // (its 1-px dashes are mostly blended with the path under them).
+  // seconds), so part of the path is covered: 360 path and 269 reference pixels here with one
+  // sample a pixel, in their own colours (lines are unlit: Qt 3D's per-vertex colour material
+  // drew #909090 as #515151, counted as the vehicle's grey, and found 16 reference pixels).
   const int reference = pixelsNear(shot, area3d, QColor(0x90, 0x90, 0x90), 20);
   EXPECT_GT(blue, 200) << "flown path pixels";
   EXPECT_GT(reference, 8) << "reference pixels";
@@ -139,6 +143,77 @@ TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
   const QImage exported(dir + QStringLiteral("/quadtrack-3d-export.png"));
   EXPECT_GT(bluePixels(exported, exported.rect()), 150);
   std::printf("screenshots in %s\n", dir.toLocal8Bit().constData());
+}
+
+namespace {
+/// A point of the scene in the 3D view's pixels (its container's coordinates).
+QPointF viewPixel(SceneView* s, const QVector3D& p) {
+  Qt3DRender::QCamera* cam = s->window3d()->camera();
+  const QVector3D ndc =
+      (cam->projectionMatrix() * cam->viewMatrix() * QVector4D(p, 1.0f)).toVector3DAffine();
+  const QSize size = s->container()->size();
+  return {(ndc.x() + 1) / 2 * size.width(), (1 - ndc.y()) / 2 * size.height()};
+}
+}  // namespace
+
+TEST(Screenshot, ASoftwareRendererDrawsOneSampleAPixelAndTheAxesOverTheGrid) {
+  MainWindow w;
+  prepare(w);
+  w.resize(1560, 960);
+  w.move(0, 0);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  SceneView* s = w.scene();
+  // Xvfb has no GPU: Mesa's llvmpipe draws, and "automatic" antialiasing is off there.
+  ASSERT_TRUE(SceneView::isSoftwareRenderer(s->renderer())) << s->renderer().toStdString();
+  EXPECT_EQ(s->multisamples(), 0);
+  EXPECT_LE(s->window3d()->format().samples(), 1) << "the surface the driver gave";
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();  // the vehicle leaves the origin, where it would cover the axes
+  waitUntil([&] { return w.runEnded(); });
+  w.repaintNow();
+  ASSERT_TRUE(w.runEnded());
+  QTest::qWait(1000);
+  const QImage shot =
+      w.screen()->grabWindow(w.winId()).toImage().convertToFormat(QImage::Format_RGB32);
+  const QPoint at = s->container()->mapTo(&w, QPoint(0, 0));
+  // The x (red) and y (green) axes lie on the grid's lines through the origin; before the grid
+  // was drawn without depth the grid hid most of their pixels with one sample a pixel. Along
+  // 20 points of each axis, one of its colour within 2 px.
+  const auto red = [](const QColor& c) {
+    return c.red() > c.green() + 60 && c.red() > c.blue() + 60;
+  };
+  const auto green = [](const QColor& c) {
+    return c.green() > c.red() + 40 && c.green() > c.blue() + 40;
+  };
+  for (int a = 0; a < 2; ++a) {
+    QVector3D end;
+    end[a] = s->gridStep();
+    int seen = 0;
+    for (int k = 0; k < 20; ++k) {
+      const float f = 0.15f + 0.7f * static_cast<float>(k) / 19.0f;
+      const QPoint p = viewPixel(s, end * f).toPoint() + at;
+      seen += countPixels(shot, QRect(p - QPoint(2, 2), QSize(5, 5)),
+                          [&](const QColor& c) { return a == 0 ? red(c) : green(c); }) > 0;
+    }
+    EXPECT_GE(seen, 18) << "axis " << a << ": of 20 points";
+    std::printf("axis %d: %d of 20 points drawn\n", a, seen);
+  }
+  ASSERT_TRUE(shot.copy(QRect(at, s->container()->size()))
+                  .save(artifactDir() + QStringLiteral("/quadtrack-3d-one-sample.png")));
+}
+
+TEST(Screenshot, AntialiasingOnGivesTheSoftwareRendererItsSamples) {
+  QSettings().setValue(QStringLiteral("view/antialiasing"), 1);  // View > 3D antialiasing > On
+  MainWindow w;
+  QSettings().remove(QStringLiteral("view/antialiasing"));
+  prepare(w);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  EXPECT_EQ(w.scene()->multisamples(), SceneView::kMultisamples);
+  waitUntil([&] { return w.scene()->window3d()->isExposed(); }, 5000);
+  EXPECT_EQ(w.scene()->window3d()->format().samples(), SceneView::kMultisamples);
 }
 
 TEST(Screenshot, TuningDialogShowsProgressAndTheBestCostCurve) {

@@ -31,6 +31,12 @@ namespace quadtrack::ui {
 
 namespace {
 constexpr int kRepaintMs = 33;  // ~30 fps
+/// The saved View > 3D antialiasing choice, a SceneView::Antialiasing (0 automatic, 1 on, 2
+/// off); anything else (a settings file edited by hand) is automatic.
+int savedAntialiasing() {
+  const int v = QSettings().value(QStringLiteral("view/antialiasing"), 0).toInt();
+  return v >= 0 && v <= 2 ? v : 0;
+}
 constexpr int kMaxRecent = 8;
 struct PacingChoice {
   const char* label;
@@ -76,7 +82,8 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   plots_ = new PlotPanel(this);
   plots_->setStore(&store_);
   setCentralWidget(plots_);
-  scene_ = new SceneView(this);
+  // The 3D view's antialiasing is fixed when the view is made (View > 3D antialiasing).
+  scene_ = new SceneView(this, static_cast<SceneView::Antialiasing>(savedAntialiasing()));
 
   scenario_panel_ = new ScenarioPanel(&model_, this);
   vehicle_panel_ = new VehiclePanel(&model_, this);
@@ -442,6 +449,35 @@ void MainWindow::buildActions() {
     });
   }
   scene_->setPathColour(static_cast<SceneView::PathColour>(saved_colouring));
+  QMenu* aa_menu = view->addMenu(tr("3D &antialiasing"));
+  aa_menu->setToolTipsVisible(true);
+  auto* aa_group = new QActionGroup(this);
+  const int saved_aa = savedAntialiasing();
+  const QString renderer = scene_->renderer().isEmpty() ? tr("none") : scene_->renderer();
+  const std::pair<QString, QString> aa_choices[] = {
+      {tr("&Automatic"),
+       tr("Smooth lines and edges with a GPU; off with a software renderer (Mesa's llvmpipe: no "
+          "GPU, a virtual machine, Xvfb), where the samples made a frame several times slower "
+          "and the window stalled while a run flew. Renderer here: %1; multisampling %2")
+           .arg(renderer)
+           .arg(scene_->multisamples() > 0 ? tr("%1 samples a pixel").arg(scene_->multisamples())
+                                           : tr("off"))},
+      {tr("&On"), tr("%1 samples a pixel, whatever draws the view").arg(SceneView::kMultisamples)},
+      {tr("O&ff"), tr("One sample a pixel: jagged lines, the cheapest frames")}};
+  for (int i = 0; i < 3; ++i) {
+    QAction* a = aa_menu->addAction(aa_choices[i].first);
+    a->setToolTip(aa_choices[i].second);
+    a->setCheckable(true);
+    a->setChecked(i == saved_aa);
+    aa_group->addAction(a);
+    connect(a, &QAction::triggered, this, [this, i] {
+      QSettings().setValue(QStringLiteral("view/antialiasing"), i);
+      statusBar()->showMessage(
+          tr("3D antialiasing: applied when QuadTrack starts next (a GL surface keeps its "
+             "samples)"),
+          6000);
+    });
+  }
   QAction* degrees = view->addAction(tr("Angles in &degrees"));
   degrees->setCheckable(true);
   degrees->setChecked(QSettings().value(QStringLiteral("view/degrees"), false).toBool());

@@ -8,6 +8,7 @@
 
 #include <QEventLoop>
 #include <QSaveFile>
+#include <QSurfaceFormat>
 #include <QTimer>
 #include <QVBoxLayout>
 #include <Qt3DCore/QAttribute>
@@ -19,7 +20,6 @@
 #include <Qt3DExtras/QCuboidMesh>
 #include <Qt3DExtras/QCylinderMesh>
 #include <Qt3DExtras/QForwardRenderer>
-#include <Qt3DExtras/QPerVertexColorMaterial>
 #include <Qt3DExtras/QPhongMaterial>
 #include <Qt3DExtras/QSphereMesh>
 #include <Qt3DExtras/Qt3DWindow>
@@ -28,13 +28,16 @@
 #include <Qt3DRender/QDepthTest>
 #include <Qt3DRender/QDirectionalLight>
 #include <Qt3DRender/QEffect>
+#include <Qt3DRender/QFilterKey>
 #include <Qt3DRender/QGeometryRenderer>
+#include <Qt3DRender/QGraphicsApiFilter>
 #include <Qt3DRender/QMaterial>
 #include <Qt3DRender/QNoDepthMask>
 #include <Qt3DRender/QRenderCapabilities>
 #include <Qt3DRender/QRenderCapture>
 #include <Qt3DRender/QRenderPass>
 #include <Qt3DRender/QRenderSettings>
+#include <Qt3DRender/QShaderProgram>
 #include <Qt3DRender/QTechnique>
 #include <QtMath>
 #include <algorithm>
@@ -92,6 +95,64 @@ QVector3D toQ(double x, double y, double z) {
 }
 }  // namespace
 
+namespace {
+/// An unlit material for lines: a fragment is its vertex's colour as given. Qt 3D's
+/// QPerVertexColorMaterial lights its colour instead (Phong, the colour both ambient and
+/// diffuse): lines have no normals, so it drew the square of each channel (#106ed8 as #012fb7
+/// under llvmpipe, the viridis colouring bent with it), and normalising a zero normal is
+/// undefined on a GPU. One technique for OpenGL 3.2 core and later (Qt3DWindow asks for 4.3
+/// core), one for OpenGL 2 and ES 2; both in the forward renderer's "forward" style.
+Qt3DRender::QMaterial* makeLineMaterial(Qt3DCore::QNode* parent) {
+  struct Variant {
+    Qt3DRender::QGraphicsApiFilter::Api api;
+    Qt3DRender::QGraphicsApiFilter::OpenGLProfile profile;
+    int major, minor;
+    const char *vertex, *fragment;
+  };
+  static constexpr const char* kCoreVertex =
+      "#version 150 core\n"
+      "in vec3 vertexPosition;\nin vec3 vertexColor;\nout vec3 color;\nuniform mat4 mvp;\n"
+      "void main() { color = vertexColor; gl_Position = mvp * vec4(vertexPosition, 1.0); }\n";
+  static constexpr const char* kCoreFragment =
+      "#version 150 core\n"
+      "in vec3 color;\nout vec4 fragColor;\nvoid main() { fragColor = vec4(color, 1.0); }\n";
+  static constexpr const char* kEs2Vertex =
+      "attribute vec3 vertexPosition;\nattribute vec3 vertexColor;\nvarying vec3 color;\n"
+      "uniform mat4 mvp;\n"
+      "void main() { color = vertexColor; gl_Position = mvp * vec4(vertexPosition, 1.0); }\n";
+  static constexpr const char* kEs2Fragment =
+      "#ifdef GL_ES\nprecision mediump float;\n#endif\n"
+      "varying vec3 color;\nvoid main() { gl_FragColor = vec4(color, 1.0); }\n";
+  using Filter = Qt3DRender::QGraphicsApiFilter;
+  const Variant variants[] = {
+      {Filter::OpenGL, Filter::CoreProfile, 3, 2, kCoreVertex, kCoreFragment},
+      {Filter::OpenGL, Filter::NoProfile, 2, 0, kEs2Vertex, kEs2Fragment},
+      {Filter::OpenGLES, Filter::NoProfile, 2, 0, kEs2Vertex, kEs2Fragment}};
+  auto* material = new Qt3DRender::QMaterial(parent);
+  auto* effect = new Qt3DRender::QEffect(material);
+  for (const Variant& v : variants) {
+    auto* technique = new Qt3DRender::QTechnique(effect);
+    technique->graphicsApiFilter()->setApi(v.api);
+    technique->graphicsApiFilter()->setProfile(v.profile);
+    technique->graphicsApiFilter()->setMajorVersion(v.major);
+    technique->graphicsApiFilter()->setMinorVersion(v.minor);
+    auto* style = new Qt3DRender::QFilterKey(technique);
+    style->setName(QStringLiteral("renderingStyle"));
+    style->setValue(QStringLiteral("forward"));
+    technique->addFilterKey(style);
+    auto* pass = new Qt3DRender::QRenderPass(technique);
+    auto* program = new Qt3DRender::QShaderProgram(pass);
+    program->setVertexShaderCode(QByteArray(v.vertex));
+    program->setFragmentShaderCode(QByteArray(v.fragment));
+    pass->setShaderProgram(program);
+    technique->addRenderPass(pass);
+    effect->addTechnique(technique);
+  }
+  material->setEffect(effect);
+  return material;
+}
+}  // namespace
+
 LineGeometry::LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool strip)
     : color_(color) {
   entity_ = new Qt3DCore::QEntity(parent);
@@ -120,7 +181,7 @@ LineGeometry::LineGeometry(Qt3DCore::QEntity* parent, const QColor& color, bool 
   renderer_->setPrimitiveType(strip ? Qt3DRender::QGeometryRenderer::LineStrip
                                     : Qt3DRender::QGeometryRenderer::Lines);
   entity_->addComponent(renderer_);
-  material_ = new Qt3DExtras::QPerVertexColorMaterial(entity_);
+  material_ = makeLineMaterial(entity_);
   entity_->addComponent(material_);
   setPoints({QVector3D(), QVector3D()});  // never empty (avoids a warning of the renderer)
 }
@@ -358,6 +419,12 @@ void LineGeometry::drawOnTop() {
   on_top_ = true;
 }
 
+void LineGeometry::drawBeneath() {
+  for (Qt3DRender::QTechnique* t : material_->effect()->techniques())
+    for (Qt3DRender::QRenderPass* pass : t->renderPasses())
+      pass->addRenderState(new Qt3DRender::QNoDepthMask(pass));
+}
+
 void LineGeometry::reserve(std::size_t points) {
   reserved_ = points;
   pts_.reserve(points);
@@ -394,7 +461,7 @@ int LineGeometry::vertexCount() const {
   return static_cast<int>(attribute_->count());
 }
 
-SceneView::SceneView(QWidget* parent) : QWidget(parent) {
+SceneView::SceneView(QWidget* parent, Antialiasing aa) : QWidget(parent) {
   window_ = new Qt3DExtras::Qt3DWindow;
   window_->defaultFrameGraph()->setClearColor(QColor(0xf4, 0xf6, 0xf8));
   // A frame only when something in the scene changed (a path upload, the vehicle's pose, the
@@ -404,9 +471,22 @@ SceneView::SceneView(QWidget* parent) : QWidget(parent) {
   window_->renderSettings()->setRenderPolicy(Qt3DRender::QRenderSettings::OnDemand);
   // Qt 3D probes its GL context when it is made (invalid offscreen, where nothing is drawn).
   if (const Qt3DRender::QRenderCapabilities* caps = window_->renderSettings()->renderCapabilities();
-      caps && caps->isValid() && isSoftwareRenderer(caps->renderer()))
-    path_budget_ = kSoftwarePathPoints;
+      caps && caps->isValid())
+    renderer_ = caps->renderer();
+  const bool software = isSoftwareRenderer(renderer_);
+  if (software) path_budget_ = kSoftwarePathPoints;
   budget_ = path_budget_;
+  // Multisampling as chosen (Antialiasing). Qt3DWindow asks for 4 samples and makes that the
+  // application's default format, from which Qt 3D's renderer makes its GL context: both are
+  // set, before the window exists. A software rasterizer spends most of a frame on the samples.
+  multisamples_ =
+      aa == Antialiasing::kOn || (aa == Antialiasing::kAutomatic && !software) ? kMultisamples : 0;
+  QSurfaceFormat format = window_->requestedFormat();
+  if (format.samples() != multisamples_) {
+    format.setSamples(multisamples_);
+    window_->setFormat(format);
+    QSurfaceFormat::setDefaultFormat(format);
+  }
   // Wrap the default frame graph in a render capture (for PNG export).
   capture_ = new Qt3DRender::QRenderCapture;
   window_->activeFrameGraph()->setParent(capture_);
@@ -471,6 +551,9 @@ void SceneView::buildStatic() {
 
   // Ground grid and axes (their spacing follows the scene: buildGrid).
   grid_ = std::make_unique<LineGeometry>(root_, QColor(0xc8, 0xcc, 0xd2), false);
+  // The x and y axes lie on the grid's lines through the origin: without depth of its own the
+  // grid never hides them (they fought for the same depth, and an axis lost at most pixels).
+  grid_->drawBeneath();
   const QColor axis_colors[3] = {QColor(220, 40, 40), QColor(40, 170, 40), QColor(40, 80, 220)};
   for (int a = 0; a < 3; ++a)
     axes_[a] = std::make_unique<LineGeometry>(root_, axis_colors[a], false);

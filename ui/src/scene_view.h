@@ -65,6 +65,9 @@ class LineGeometry {
   /// Drawn over everything before it, whatever its depth (no depth test, no depth write): the
   /// reference stays visible where the flown path covers it. Create such lines last.
   void drawOnTop();
+  /// Writes no depth: a line drawn at the same depth (an axis on a grid line) is not hidden by
+  /// this one, whichever is drawn first; what lies in front still hides it.
+  void drawBeneath();
   bool drawnOnTop() const { return on_top_; }
   int vertexCount() const;
   /// Vertices the buffers have room for (for tests).
@@ -149,7 +152,17 @@ class SegmentedLine {
 class SceneView : public QWidget {
   Q_OBJECT
  public:
-  explicit SceneView(QWidget* parent = nullptr);
+  /// Multisampled antialiasing of the 3D view (its lines and edges). Chosen when the view is
+  /// made: a GL surface's sample count is fixed once its window exists.
+  enum class Antialiasing {
+    kAutomatic,  ///< on, unless the renderer is a software one (isSoftwareRenderer)
+    kOn,         ///< kMultisamples samples a pixel, whatever draws
+    kOff,        ///< one sample a pixel
+  };
+  /// Samples a pixel when antialiasing is on (Qt 3D's Qt3DWindow asks for as many).
+  static constexpr int kMultisamples = 4;
+
+  explicit SceneView(QWidget* parent = nullptr, Antialiasing aa = Antialiasing::kAutomatic);
   ~SceneView() override;
 
   /// New run: reference path from the scenario, empty flown path, vehicle at the start.
@@ -231,6 +244,8 @@ class SceneView : public QWidget {
   QString exportPng(const QString& path);
   Qt3DExtras::Qt3DWindow* window3d() const { return window_; }
   QWidget* container() const { return container_; }
+  /// The ground grid's spacing [m]; each axis is one step long.
+  float gridStep() const { return grid_step_; }
 
   /// The flown path's points at most, drawn by a GPU: past them the path keeps every other point
   /// (and then every other again), as the plots decimate what they cannot show.
@@ -246,6 +261,14 @@ class SceneView : public QWidget {
   /// True when a GL_RENDERER string names a software rasterizer (llvmpipe, softpipe, swrast,
   /// SWR, Microsoft's basic renderer).
   static bool isSoftwareRenderer(const QString& gl_renderer);
+  /// Qt 3D's GL_RENDERER, read from its render capabilities when the view was made (empty
+  /// where it had no GL context, e.g. offscreen, where nothing is drawn).
+  const QString& renderer() const { return renderer_; }
+  /// The sample count the 3D view's surface asked for: kMultisamples, or 0 (no multisampling).
+  /// With Antialiasing::kAutomatic 0 under a software renderer: there a 4-sample frame of the
+  /// 1-hour circle's view (420 x 827 px) took ~20-30 ms of rasterizing, and the event loop's p99
+  /// at maximum speed was 33-50 ms under Xvfb; with one sample it is 11-20 ms.
+  int multisamples() const { return multisamples_; }
   /// The flown path's budget: kSoftwarePathPoints when Qt 3D's renderer is a software one (read
   /// from its render capabilities when the view is made), else kMaxPathPoints.
   std::size_t pathBudget() const { return path_budget_; }
@@ -292,6 +315,8 @@ class SceneView : public QWidget {
   std::vector<std::unique_ptr<LineGeometry>> overlays_;
   std::size_t stride_ = 1, seen_ = 0;
   std::size_t path_budget_ = kMaxPathPoints;
+  QString renderer_;
+  int multisamples_ = kMultisamples;
   std::size_t budget_ = kMaxPathPoints;  // the budget of the run on show (path_budget_ at clear)
   bool legend_stale_ = false;
   State pending_pose_ = State::Zero();  // the last appended row's state, posed at redraw()
