@@ -2341,7 +2341,8 @@ TEST(Desktop3D, AntialiasingIsChosenWhenTheViewIsMadeAndTheViewMenuKeepsTheChoic
     ASSERT_NE(automatic, nullptr);
     ASSERT_NE(off, nullptr);
     EXPECT_TRUE(automatic->isChecked());
-    EXPECT_NE(automatic->toolTip().indexOf(QStringLiteral("Renderer here: none; multisampling 4")), -1)
+    EXPECT_NE(automatic->toolTip().indexOf(QStringLiteral("Renderer here: none; multisampling 4")),
+              -1)
         << automatic->toolTip().toStdString();
     off->trigger();
     EXPECT_TRUE(off->isChecked());
