@@ -432,14 +432,19 @@ int main(int argc, char** argv) {
     Simulation sim(*sc);
     sim.run();
     const std::vector<Sample>& log = sim.log();
-    // Alternating: the writer (a repeated value's text copied) and every cell formatted.
-    std::vector<double> csv_ms, cells_ms;
+    // In turn: the writer the headless run uses (the row's decimals together, in AVX-512 lanes
+    // where the CPU has them, a repeated value's text copied), the same without the lanes, and
+    // every cell by writeShortest on its own.
+    const bool lanes = detail::shortestBatchVectorised();
+    std::vector<double> csv_ms, scalar_ms, cells_ms;
     std::size_t bytes = 0;
-    for (int r = 0; r < 20; ++r) {
+    for (int r = 0; r < 30; ++r) {
       std::string out;
       out.reserve(600 * log.size());
+      const int variant = r % 3;
+      if (variant == 1 && !detail::setShortestBatchVectorised(false)) continue;
       const auto t0 = Clock::now();
-      if (r % 2 == 0) {
+      if (variant < 2) {
         CsvRowWriter rows;
         for (const Sample& smp : log)
           rows.append(out, smp);
@@ -448,15 +453,26 @@ int main(int argc, char** argv) {
           appendCsvRow(out, smp);
       }
       const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-      (r % 2 == 0 ? csv_ms : cells_ms).push_back(ms);
+      detail::setShortestBatchVectorised(lanes);
+      (variant == 0 ? csv_ms : variant == 1 ? scalar_ms : cells_ms).push_back(ms);
       bytes = out.size();
     }
     const double cm = percentile(csv_ms, 0.5), cells = percentile(cells_ms, 0.5);
     std::printf("\nCSV formatting, %zu rows (%.2f MB)\n", log.size(), bytes / 1e6);
-    std::printf("  median %.2f ms = %.0f ns/row, %.0f MB/s (%.0f %% of the simulation loop)\n", cm,
-                cm * 1e6 / log.size(), bytes / 1e3 / cm, 100 * cm / med);
-    std::printf("  every cell formatted (no repeated text copied) %.2f ms = %.0f ns/row: %.2fx\n",
-                cells, cells * 1e6 / log.size(), cells / cm);
+    std::printf(
+        "  median %.2f ms = %.0f ns/row, %.0f MB/s (%.0f %% of the simulation loop); the "
+        "row's decimals %s\n",
+        cm, cm * 1e6 / log.size(), bytes / 1e3 / cm, 100 * cm / med,
+        lanes ? "in AVX-512 lanes" : "one by one (no AVX-512 here)");
+    if (!scalar_ms.empty()) {
+      const double sm = percentile(scalar_ms, 0.5);
+      std::printf("  the same without the lanes %.2f ms = %.0f ns/row: %.2fx\n", sm,
+                  sm * 1e6 / log.size(), sm / cm);
+    }
+    std::printf(
+        "  every cell by writeShortest (no batch, no repeated text copied) %.2f ms = %.0f "
+        "ns/row: %.2fx\n",
+        cells, cells * 1e6 / log.size(), cells / cm);
   }
 
   {

@@ -1,5 +1,6 @@
 #include "harnesses.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -183,6 +184,21 @@ int shortestDouble(const std::uint8_t* data, std::size_t size) {
         finding("a path of writeShortest wrote '" +
                 std::string(other, static_cast<std::size_t>(other_end - other)) +
                 "' where to_chars writes '" + a + "'");
+    }
+    // A batch of the input's values (prepareShortest, writePrepared), with the CPU's lanes.
+    if (at == 0) {
+      const int n = static_cast<int>(std::min<std::size_t>(size / 8, ShortestBatch::kCapacity));
+      double values[ShortestBatch::kCapacity];
+      std::memcpy(values, data, static_cast<std::size_t>(n) * 8);
+      ShortestBatch batch;
+      prepareShortest(values, n, batch);
+      for (int i = 0; i < n; ++i) {
+        char w[64], g[kShortestDoubleMaxChars];
+        const std::string expect(w, std::to_chars(w, w + sizeof w, values[i]).ptr);
+        const std::string written(g, writePrepared(g, values[i], batch, i));
+        if (written != expect)
+          finding("a batch wrote '" + written + "' where to_chars writes '" + expect + "'");
+      }
     }
     if (std::isnan(v)) continue;
     double back = 0;

@@ -1,7 +1,8 @@
 // writeShortest against the function it replaces: every case compares the bytes with
 // std::to_chars(first, last, v) (libstdc++'s Ryu-based shortest form), the CSV's format, for
-// the three ways shortest_double.cpp has of writing them (the fast path with its exact
-// fallback, the exact path alone, and both with the portable digit layout).
+// the ways shortest_double.cpp has of writing them (the fast path with its exact fallback, the
+// exact path alone, both with the portable digit layout, and a batch's, with the AVX-512 lanes
+// where the CPU has them and without).
 #include <gtest/gtest.h>
 
 #include <bit>
@@ -14,6 +15,7 @@
 #include <random>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "quadtrack/shortest_double.h"
 
@@ -42,9 +44,14 @@ std::string ours(double v, Writer write = writeShortest) {
   return std::string(buf + 8, end);
 }
 
-/// Counts the mismatches and reports the first few with the double's bits.
+/// Counts the mismatches and reports the first few with the double's bits. Every value is also
+/// written from a batch (prepareShortest, writePrepared) with the AVX-512 lanes and without:
+/// the values are gathered into batches of 1, 2, ..., 48, 1, ... values, so that every lane
+/// and every partly filled last vector is met.
 struct Comparison {
   long checked = 0, mismatches = 0;
+  std::vector<std::pair<double, std::string>> pending;
+  int batch_size = 1;
   void check(double v) {
     ++checked;
     const std::string want = reference(v);
@@ -55,10 +62,73 @@ struct Comparison {
     for (const auto& [name, write] : writers) {
       const std::string got = ours(v, write);
       if (want == got) continue;
-      if (++mismatches <= 5)
-        ADD_FAILURE() << "bits 0x" << std::hex << std::bit_cast<std::uint64_t>(v) << ": to_chars '"
-                      << want << "', " << name << " '" << got << "'";
+      report(v, want, name, got);
     }
+    pending.emplace_back(v, want);
+    if (static_cast<int>(pending.size()) == batch_size) writeBatch();
+  }
+  /// The mismatches so far, the values still gathered for a batch included.
+  long failures() {
+    writeBatch();
+    return mismatches;
+  }
+  ~Comparison() { writeBatch(); }
+
+ private:
+  void report(double v, const std::string& want, const char* name, const std::string& got) {
+    if (++mismatches <= 5)
+      ADD_FAILURE() << "bits 0x" << std::hex << std::bit_cast<std::uint64_t>(v) << ": to_chars '"
+                    << want << "', " << name << " '" << got << "'";
+  }
+  void writeBatch() {
+    if (pending.empty()) return;
+    const bool vectorised = quadtrack::detail::shortestBatchVectorised();
+    std::vector<double> values;
+    for (const auto& p : pending)
+      values.push_back(p.first);
+    const int n = static_cast<int>(values.size());
+    quadtrack::ShortestBatch without;  // the fast path's decisions, one value after the other
+    for (const bool lanes : {false, true}) {
+      if (!quadtrack::detail::setShortestBatchVectorised(lanes)) continue;  // no AVX-512 here
+      quadtrack::ShortestBatch batch;
+      quadtrack::prepareShortest(values.data(), n, batch);
+      if (!lanes) {
+        without = batch;
+      } else {
+        // The lanes decide as the scalar fast path does, with the same digits: a lane that
+        // declined more often would still write the right bytes (by the exact path).
+        for (int i = 0; i < n; ++i) {
+          const bool decided = (batch.decided >> i) & 1;
+          if (decided != (((without.decided >> i) & 1) != 0) ||
+              (decided && (batch.m17[i] != without.m17[i] || batch.e17[i] != without.e17[i])))
+            report(values[i], pending[static_cast<std::size_t>(i)].second,
+                   "the AVX-512 lanes' decimal",
+                   (decided ? "decided " : "declined ") + std::to_string(batch.m17[i]) + "e" +
+                       std::to_string(batch.e17[i]) + " against " +
+                       (((without.decided >> i) & 1) ? "decided " : "declined ") +
+                       std::to_string(without.m17[i]) + "e" + std::to_string(without.e17[i]));
+        }
+        if (n < 64) {
+          EXPECT_EQ(batch.decided >> n, 0u) << "lanes past the batch's values";
+        }
+      }
+      for (std::size_t i = 0; i < values.size(); ++i) {
+        char buf[8 + kShortestDoubleMaxChars + 8];
+        std::memset(buf, '#', sizeof buf);
+        char* end = quadtrack::writePrepared(buf + 8, values[i], batch, static_cast<int>(i));
+        const bool guarded =
+            std::string(buf, 8) == std::string(8, '#') &&
+            std::string(buf + 8 + kShortestDoubleMaxChars, 8) == std::string(8, '#');
+        const std::string got(buf + 8, end);
+        if (got != pending[i].second || !guarded)
+          report(values[i], pending[i].second,
+                 lanes ? "a batch with AVX-512 lanes" : "a batch without lanes",
+                 guarded ? got : got + " (wrote outside its 24 bytes)");
+      }
+    }
+    quadtrack::detail::setShortestBatchVectorised(vectorised);
+    pending.clear();
+    batch_size = batch_size % quadtrack::ShortestBatch::kCapacity + 1;
   }
 };
 
@@ -96,7 +166,7 @@ TEST(ShortestDouble, SpecialValuesAndTheLimitsAreToCharsBytes) {
                    9007199254740993.0,
                    5e-324})
     c.check(v);
-  EXPECT_EQ(c.mismatches, 0);
+  EXPECT_EQ(c.failures(), 0);
   // Hand-checked forms of the layout's branches (fixed with zeros, point inside, "0.000",
   // scientific with two and three exponent digits, the sign).
   EXPECT_EQ(ours(1200.0), "1200");
@@ -121,7 +191,7 @@ TEST(ShortestDouble, EveryPowerOfTwoAndItsNeighboursAreToCharsBytes) {
         c.check(-w);
       }
   }
-  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+  EXPECT_EQ(c.failures(), 0) << c.checked << " checked";
 }
 
 TEST(ShortestDouble, TheSubnormalsAtBothEndsAreToCharsBytes) {
@@ -132,7 +202,7 @@ TEST(ShortestDouble, TheSubnormalsAtBothEndsAreToCharsBytes) {
     c.check(std::bit_cast<double>(t));
     c.check(std::bit_cast<double>(0x000fffffffffffffull - t + 1));
   }
-  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+  EXPECT_EQ(c.failures(), 0) << c.checked << " checked";
 }
 
 TEST(ShortestDouble, PowersOfTenIntegersAndDecimalFractionsAreToCharsBytes) {
@@ -152,7 +222,7 @@ TEST(ShortestDouble, PowersOfTenIntegersAndDecimalFractionsAreToCharsBytes) {
     c.check(i * 1e15);
     c.check(i * 1e17);
   }
-  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+  EXPECT_EQ(c.failures(), 0) << c.checked << " checked";
 }
 
 TEST(ShortestDouble, ShortBinaryFractionsAreToCharsBytes) {
@@ -170,7 +240,7 @@ TEST(ShortestDouble, ShortBinaryFractionsAreToCharsBytes) {
       c.check(std::nextafter(v, 0.0));
       c.check(std::nextafter(v, 2 * v));
     }
-  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+  EXPECT_EQ(c.failures(), 0) << c.checked << " checked";
 }
 
 TEST(ShortestDouble, EveryEightDigitHalfIsLaidOutRight) {
@@ -215,7 +285,7 @@ TEST(ShortestDouble, SeededRandomDoublesAreToCharsBytes) {
     const double w = std::pow(10.0, decade(rng));
     c.check((bits & 1) ? -w : w);
   }
-  EXPECT_EQ(c.mismatches, 0) << c.checked << " checked";
+  EXPECT_EQ(c.failures(), 0) << c.checked << " checked";
 }
 
 }  // namespace

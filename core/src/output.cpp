@@ -171,7 +171,13 @@ void CsvRowWriter::appendCells(std::string& out, const double* cells) {
   const std::uint16_t* const offset_before = offset_[prev];
   std::uint8_t* const length = length_[current_];
   const std::uint8_t* const length_before = length_[prev];
-  const auto cell = [=](char* p, int column, double v) {
+  // Each cell's text: the row's decimals found first, 8 values at a time, where the CPU has
+  // AVX-512 (repeated values too: a lane costs less than choosing the cells); one by one, as
+  // writeShortest finds them, where it has not (a batch without lanes was 5 % slower there).
+  const bool batched = detail::shortestBatchVectorised();
+  if (batched) prepareShortest(cells, columns_.count(), batch_);
+  const ShortestBatch& batch = batch_;
+  const auto cell = [=, &batch](char* p, int column, double v) {
     const std::uint64_t bits = std::bit_cast<std::uint64_t>(v);
     offset[column] = static_cast<std::uint16_t>(p - row);
     if (bits == bits_before[column]) {
@@ -181,7 +187,9 @@ void CsvRowWriter::appendCells(std::string& out, const double* cells) {
       return p + (length[column] = length_before[column]);
     }
     bits_before[column] = bits;
-    char* const end = put(p, v);
+    char* const end = std::isnan(v) ? p
+                      : batched     ? writePrepared(p, v, batch, column)
+                                    : writeShortest(p, v);
     length[column] = static_cast<std::uint8_t>(end - p);
     return end;
   };

@@ -1,6 +1,7 @@
 #include "quadtrack/shortest_double.h"
 
 #include <array>
+#include <atomic>
 #include <bit>
 #include <charconv>
 #include <cstdint>
@@ -8,6 +9,23 @@
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#endif
+// The batch's decimals in 8-lane AVX-512 code where the CPU has it (chosen at run time).
+#if defined(__x86_64__) && defined(__GNUC__)
+#define QUADTRACK_SHORTEST_AVX512 1
+// GCC 12's AVX-512 intrinsics start their results from _mm512_undefined_epi32(), which its
+// -Wuninitialized reports at -O3 (GCC bug 105593).
+#if defined(__clang__)
+#include <immintrin.h>
+#else
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#include <immintrin.h>
+#pragma GCC diagnostic pop
+#endif
+#else
+#define QUADTRACK_SHORTEST_AVX512 0
 #endif
 
 #include "pow10_table.h"
@@ -401,8 +419,9 @@ namespace {
 /// decisions (frac < h, 1 - frac < h, frac(10 frac) against 1/2) are taken only when they
 /// clear that error by kMargin units; an exact tie or an interval's end on a decimal (short
 /// binary fractions, e.g. 0.75 * 2^-30) falls back to Schubfach, which is exact.
-template <class D>
-[[gnu::always_inline]] inline char* writeFast(char* first, double v) {
+/// The fast path's decimal of v: m17 (17 digits, the last of them at 10^e17) on the 10^k grid,
+/// the shortest's digits followed by zeros. False where the fast path declines.
+[[gnu::always_inline]] inline bool fastDecimal(double v, u64& m17, int& e17) {
   u64 bits;
   std::memcpy(&bits, &v, sizeof bits);
   const u64 t = bits & (kCMin - 1);
@@ -414,7 +433,7 @@ template <class D>
   // Zero, subnormals, inf and nan, the powers of two (irregular spacing), the integers and
   // beyond 10^292 (no g(k + 1)).
   if (bq == 0 || bq == 0x7ff || t == 0 || integer || k + 1 > detail::kPow10KMax) [[unlikely]]
-    return nullptr;
+    return false;
   const int sigma = q + floorLog2Pow10(-(k + 1)) + 1 + kPoint;  // 5..8
   const Pow10Words g = kPow10Words[static_cast<std::size_t>(k + 1 - detail::kPow10KMin)];
   const u64 cs = c << sigma;
@@ -434,15 +453,22 @@ template <class D>
   const bool near_lower = within(frac, h), near_upper = within(rest, h);
   const bool near_half = within(beyond, u64{1} << 63);
   if (near_lower | near_upper | (!shorter & near_half)) [[unlikely]]
-    return nullptr;
+    return false;
   // The answer on the 10^k grid (16 or 17 digits; no branch on which case, they are as good as
   // random from one cell to the next).
   const u64 mask = 0 - static_cast<u64>(shorter);
   const u64 m = 10 * whole + ((static_cast<u64>(upper_in) * 10) & mask) +
                 ((digit + static_cast<u64>(beyond > (u64{1} << 63))) & ~mask);
   const bool sixteen = m < 10000000000000000ull;
-  const u64 m17 = sixteen ? m * 10 : m;
-  const int e17 = k - static_cast<int>(sixteen);  // the exponent of m17's last digit
+  m17 = sixteen ? m * 10 : m;
+  e17 = k - static_cast<int>(sixteen);  // the exponent of m17's last digit
+  return true;
+}
+
+/// The characters of the fast path's decimal m17 10^e17 of a value with these bits; nullptr
+/// where to_chars could lay it out otherwise (leftToToChars).
+template <class D>
+[[gnu::always_inline]] inline char* writeDecimal(char* first, u64 bits, u64 m17, int e17) {
   // 17 digits = the lead, then two halves of 8 (the lead's division is on the upper 9 only).
   const u64 upper = m17 / 100000000;
   const u64 lead = upper / 100000000;
@@ -460,6 +486,119 @@ template <class D>
   return place(p, static_cast<char>('0' + lead), next, e, n);
 }
 
+template <class D>
+[[gnu::always_inline]] inline char* writeFast(char* first, double v) {
+  u64 m17;
+  int e17;
+  if (!fastDecimal(v, m17, e17)) return nullptr;
+  return writeDecimal<D>(first, std::bit_cast<u64>(v), m17, e17);
+}
+
+#if QUADTRACK_SHORTEST_AVX512
+#define QUADTRACK_AVX512 gnu::target("avx512f,avx512dq")
+/// The high 64 bits of a b in each lane, from four 32 x 32-bit products.
+[[QUADTRACK_AVX512, gnu::always_inline]] inline __m512i mulHigh8(__m512i a, __m512i b) {
+  const __m512i low32 = _mm512_set1_epi64(0xffffffff);
+  const __m512i ah = _mm512_srli_epi64(a, 32), bh = _mm512_srli_epi64(b, 32);
+  const __m512i ll = _mm512_mul_epu32(a, b), lh = _mm512_mul_epu32(a, bh);
+  const __m512i hl = _mm512_mul_epu32(ah, b), hh = _mm512_mul_epu32(ah, bh);
+  const __m512i mid =
+      _mm512_add_epi64(_mm512_add_epi64(_mm512_srli_epi64(ll, 32), _mm512_and_si512(lh, low32)),
+                       _mm512_and_si512(hl, low32));
+  return _mm512_add_epi64(_mm512_add_epi64(hh, _mm512_srli_epi64(lh, 32)),
+                          _mm512_add_epi64(_mm512_srli_epi64(hl, 32), _mm512_srli_epi64(mid, 32)));
+}
+/// |a - b| <= kMargin in each lane (within()).
+[[QUADTRACK_AVX512, gnu::always_inline]] inline __mmask8 within8(__m512i a, __m512i b) {
+  return _mm512_cmple_epu64_mask(
+      _mm512_add_epi64(_mm512_sub_epi64(a, b), _mm512_set1_epi64(static_cast<long long>(kMargin))),
+      _mm512_set1_epi64(static_cast<long long>(2 * kMargin)));
+}
+/// fastDecimal for up to 8 values in the lanes of 512-bit registers: the same integer
+/// operations on the same 64-bit words (a 64 x 64-bit product's high word from four 32-bit
+/// ones), so each lane decides as fastDecimal does and gives the same m17 and e17.
+[[QUADTRACK_AVX512]] void fastDecimals8(const double* v, int n, ShortestBatch& b, int at) {
+  using I = long long;
+  const __mmask8 live = n >= 8 ? 0xff : static_cast<__mmask8>((1u << n) - 1);
+  const __m512i zero = _mm512_setzero_si512(), one = _mm512_set1_epi64(1);
+  const __m512i ten = _mm512_set1_epi64(10);
+  const __m512i bits = _mm512_maskz_loadu_epi64(live, v);
+  const __m512i t = _mm512_and_si512(bits, _mm512_set1_epi64(static_cast<I>(kCMin - 1)));
+  const __m512i bq = _mm512_and_si512(_mm512_srli_epi64(bits, kP - 1), _mm512_set1_epi64(0x7ff));
+  const __m512i q = _mm512_sub_epi64(bq, _mm512_set1_epi64(1075));
+  const __m512i c = _mm512_or_si512(t, _mm512_set1_epi64(static_cast<I>(kCMin)));
+  const __m512i mq = _mm512_sub_epi64(zero, q);  // -q
+  const __mmask8 small =
+      _mm512_cmpgt_epi64_mask(mq, zero) & _mm512_cmplt_epi64_mask(mq, _mm512_set1_epi64(kP));
+  const __mmask8 integer =
+      small & _mm512_cmpeq_epi64_mask(_mm512_sllv_epi64(_mm512_srlv_epi64(c, mq), mq), c);
+  const __m512i k =
+      _mm512_srai_epi64(_mm512_mullo_epi64(q, _mm512_set1_epi64(661'971'961'083)), 41);
+  const __m512i k1 = _mm512_add_epi64(k, one);
+  const __mmask8 special = _mm512_cmpeq_epi64_mask(bq, zero) |
+                           _mm512_cmpeq_epi64_mask(bq, _mm512_set1_epi64(0x7ff)) |
+                           _mm512_cmpeq_epi64_mask(t, zero) | integer |
+                           _mm512_cmpgt_epi64_mask(k1, _mm512_set1_epi64(detail::kPow10KMax));
+  const __m512i log2 = _mm512_srai_epi64(
+      _mm512_mullo_epi64(_mm512_sub_epi64(zero, k1), _mm512_set1_epi64(913'124'641'741)), 38);
+  const __m512i sigma = _mm512_add_epi64(_mm512_add_epi64(q, log2), _mm512_set1_epi64(1 + kPoint));
+  // The table's words (index 0 for the lanes that decline or hold nothing).
+  const __m512i index = _mm512_maskz_sub_epi64(static_cast<__mmask8>(live & ~special), k1,
+                                               _mm512_set1_epi64(detail::kPow10KMin));
+  const __m512i word = _mm512_slli_epi64(index, 1);
+  const auto* table = reinterpret_cast<const I*>(kPow10Words.data());
+  const __m512i g_hi = _mm512_i64gather_epi64(word, table, 8);
+  const __m512i g_lo = _mm512_i64gather_epi64(_mm512_add_epi64(word, one), table, 8);
+  const __m512i cs = _mm512_sllv_epi64(c, sigma);
+  const __m512i lo_high = mulHigh8(cs, g_lo);
+  const __m512i p_low = _mm512_mullo_epi64(cs, g_hi);
+  const __m512i hi0 = _mm512_add_epi64(p_low, lo_high);
+  const __m512i hi1 =
+      _mm512_mask_add_epi64(mulHigh8(cs, g_hi), _mm512_cmplt_epu64_mask(hi0, p_low),  // the carry
+                            mulHigh8(cs, g_hi), one);
+  const __m512i whole = _mm512_srli_epi64(hi1, kPoint);
+  const __m512i frac =
+      _mm512_or_si512(_mm512_slli_epi64(hi1, 64 - kPoint), _mm512_srli_epi64(hi0, kPoint));
+  const __m512i h = _mm512_srlv_epi64(g_hi, _mm512_sub_epi64(_mm512_set1_epi64(kPoint + 1), sigma));
+  const __m512i rest = _mm512_sub_epi64(zero, frac);
+  const __mmask8 lower_in = _mm512_cmplt_epu64_mask(frac, h);
+  const __mmask8 upper_in = _mm512_test_epi64_mask(frac, frac) & _mm512_cmplt_epu64_mask(rest, h);
+  const __mmask8 shorter = lower_in | upper_in;
+  // 10 frac = digit 2^64 + beyond, as 8 frac + 2 frac.
+  const __m512i eight = _mm512_slli_epi64(frac, 3);
+  const __m512i beyond = _mm512_add_epi64(eight, _mm512_slli_epi64(frac, 1));
+  __m512i digit = _mm512_add_epi64(_mm512_srli_epi64(frac, 61), _mm512_srli_epi64(frac, 63));
+  digit = _mm512_mask_add_epi64(digit, _mm512_cmplt_epu64_mask(beyond, eight), digit, one);
+  const __m512i half = _mm512_set1_epi64(static_cast<I>(u64{1} << 63));
+  const __mmask8 decline = special | within8(frac, h) | within8(rest, h) |
+                           (static_cast<__mmask8>(~shorter) & within8(beyond, half));
+  const __m512i rounded =
+      _mm512_mask_add_epi64(digit, _mm512_cmpgt_epu64_mask(beyond, half), digit, one);
+  __m512i m = _mm512_mullo_epi64(whole, ten);
+  m = _mm512_mask_add_epi64(m, static_cast<__mmask8>(~shorter), m, rounded);
+  m = _mm512_mask_add_epi64(m, upper_in, m, ten);  // upper_in implies shorter
+  const __mmask8 sixteen = _mm512_cmplt_epu64_mask(m, _mm512_set1_epi64(10000000000000000));
+  _mm512_store_si512(b.m17 + at, _mm512_mask_mullo_epi64(m, sixteen, m, ten));
+  _mm512_store_si512(b.e17 + at, _mm512_mask_sub_epi64(k, sixteen, k, one));
+  b.decided |= static_cast<std::uint64_t>(static_cast<__mmask8>(live & ~decline)) << at;
+}
+#undef QUADTRACK_AVX512
+
+bool cpuHasAvx512() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq");
+}
+#else
+bool cpuHasAvx512() {
+  return false;
+}
+#endif
+
+std::atomic<bool>& vectorised() {
+  static std::atomic<bool> on{cpuHasAvx512()};
+  return on;
+}
+
 }  // namespace
 
 char* writeShortest(char* first, double v) {
@@ -467,10 +606,44 @@ char* writeShortest(char* first, double v) {
   return writeExact<Digits>(first, v);
 }
 
+void prepareShortest(const double* v, int n, ShortestBatch& b) {
+  b.decided = 0;
+#if QUADTRACK_SHORTEST_AVX512
+  if (vectorised().load(std::memory_order_relaxed)) {
+    for (int at = 0; at < n; at += 8)
+      fastDecimals8(v + at, n - at, b, at);
+    return;
+  }
+#endif
+  for (int i = 0; i < n; ++i) {
+    int e17 = 0;
+    const bool decided = fastDecimal(v[i], b.m17[i], e17);
+    b.e17[i] = e17;
+    b.decided |= static_cast<std::uint64_t>(decided) << i;
+  }
+}
+
+char* writePrepared(char* first, double v, const ShortestBatch& b, int i) {
+  if ((b.decided >> i) & 1) {
+    if (char* end = writeDecimal<Digits>(first, std::bit_cast<u64>(v), b.m17[i],
+                                         static_cast<int>(b.e17[i])))
+      return end;
+  }
+  return writeExact<Digits>(first, v);  // where the fast path declined (it would again)
+}
+
 namespace detail {
 char* writeShortestPortable(char* first, double v) {
   if (char* end = writeFast<SwarDigits>(first, v)) return end;
   return writeExact<SwarDigits>(first, v);
+}
+bool shortestBatchVectorised() {
+  return vectorised().load(std::memory_order_relaxed);
+}
+bool setShortestBatchVectorised(bool on) {
+  if (on && !cpuHasAvx512()) return false;
+  vectorised().store(on, std::memory_order_relaxed);
+  return true;
 }
 void writeSixteenDigits(char* p, unsigned long long x, bool portable) {
   if (portable)

@@ -9,6 +9,7 @@
 #include <string_view>
 #include <vector>
 
+#include "quadtrack/shortest_double.h"
 #include "quadtrack/simulation.h"
 
 namespace quadtrack {
@@ -49,6 +50,7 @@ void appendCsvRow(std::string& out, const Sample& s, const CsvColumns& columns =
 
 /// The most cells a row has: the thesis's 27 and the 19 extra columns.
 inline constexpr int kCsvMaxCells = 27 + 19;
+static_assert(kCsvMaxCells <= ShortestBatch::kCapacity, "a row is prepared in one batch");
 /// A row's values in file order, columns.count() of them, into `cells`: what a streamed run
 /// hands to the thread that formats it (216 bytes a row at 27 columns, against a Sample's 384).
 void csvCells(const Sample& s, const CsvColumns& columns, double* cells);
@@ -81,6 +83,7 @@ class CsvRowWriter {
   std::uint64_t bits_[kCsvMaxCells];
   std::uint16_t offset_[2][kCsvMaxCells] = {};
   std::uint8_t length_[2][kCsvMaxCells] = {};
+  ShortestBatch batch_;  // the row's decimals, found together (prepareShortest)
 };
 
 /// The header of `--predictions`: t,j,x,y,z.

@@ -11,6 +11,8 @@
 /// end. On a run's values a cell takes ~15 ns against ~33 ns for libstdc++'s to_chars
 /// (quadtrack_micro_bench, 24 December 2026).
 
+#include <cstdint>
+
 namespace quadtrack {
 
 /// Writes the characters of std::to_chars(first, first + kShortestDoubleMaxChars, v) at first
@@ -19,7 +21,26 @@ namespace quadtrack {
 /// negative zero and "inf", "-inf", "nan" or "-nan" as to_chars writes them.
 char* writeShortest(char* first, double v);
 
+/// The decimals of up to kCapacity values, found together (prepareShortest) and written one by
+/// one (writePrepared): the bytes are writeShortest's. A CSV row's cells are prepared at once:
+/// with AVX-512 (chosen at run time) 8 values a step, in the lanes of the fast path's same
+/// integer arithmetic; a cell took 9.7 instead of 14.2 ns on the 40 s circle's values.
+struct ShortestBatch {
+  static constexpr int kCapacity = 48;
+  alignas(64) std::uint64_t m17[kCapacity];  // the fast path's 17 digits of value i
+  alignas(64) std::int64_t e17[kCapacity];   // the exponent of m17's last digit
+  std::uint64_t decided = 0;                 // bit i: the fast path decided value i
+};
+/// Prepares v[0..n) (n <= ShortestBatch::kCapacity) for writePrepared.
+void prepareShortest(const double* v, int n, ShortestBatch& batch);
+/// writeShortest(first, v) for the batch's value i, v (prepared by prepareShortest).
+char* writePrepared(char* first, double v, const ShortestBatch& batch, int i);
+
 namespace detail {
+/// Whether prepareShortest uses its AVX-512 lanes (the CPU has AVX-512F and DQ); the setter
+/// chooses for tests and benchmarks and returns false, changing nothing, when it cannot.
+bool shortestBatchVectorised();
+bool setShortestBatchVectorised(bool on);
 /// Schubfach alone (no fast path): for tests that compare the two paths.
 char* writeShortestExact(char* first, double v);
 /// Both paths with the portable (64-bit word) digit layout that non-SSE2 targets use: for tests
