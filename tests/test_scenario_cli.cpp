@@ -26,6 +26,7 @@
 #include "command_line.h"
 #include "quadtrack/output.h"
 #include "quadtrack/scenario.h"
+#include "quadtrack/shortest_double.h"
 #include "quadtrack/simulation.h"
 #include "scratch_dir.h"
 
@@ -702,20 +703,12 @@ TEST(Outputs, TheRowWriterWritesTheBytesOfFormattingEveryCell) {
   EXPECT_GT(held, 3900u);
   Sample odd = rows[7];
   const double nan_a = std::nan("1"), nan_b = std::nan("2");
-  const double values[] = {0.0,
-                           -0.0,
-                           nan_a,
-                           1.0,
-                           nan_b,
-                           nan_b,
-                           std::nextafter(1.0, 2.0),
-                           1.0,
-                           -0.0,
-                           -0.0,
-                           0.0,
-                           std::numeric_limits<double>::infinity(),
-                           nan_a,
-                           5e-324};
+  const double values[] = {0.0, -0.0, nan_a, 1.0, nan_b, nan_b, std::nextafter(1.0, 2.0), 1.0, -0.0,
+                           -0.0, 0.0, std::numeric_limits<double>::infinity(), nan_a, 5e-324,
+                           // Where the fast path declines (a batch's lane too): an interval's
+                           // end on a short decimal, a short binary fraction, a power of two.
+                           1e23, std::ldexp(0.75, -30), std::ldexp(1.0, -20),
+                           -std::ldexp(3.0, -1074)};
   for (double v : values) {
     odd.U[3] = v;
     odd.euler_ref[2] = -v;
@@ -728,26 +721,34 @@ TEST(Outputs, TheRowWriterWritesTheBytesOfFormattingEveryCell) {
     rows.push_back(rows[i]);
   for (std::size_t i = 0; i < 4001; ++i)
     rows.push_back(rows[(i * 2654435761u) % 4001]);
-  for (const CsvColumns& columns : {CsvColumns{}, all}) {
-    std::string every_cell, writer;
-    CsvRowWriter w(columns);
-    std::size_t differing = 0;
-    for (const Sample& smp : rows) {
-      std::string a, b;
-      appendCsvRow(a, smp, columns);
-      w.append(b, smp);
-      differing += a != b;
-      every_cell += a;
-      writer += b;
+  // The writer finds a row's decimals in AVX-512 lanes where the CPU has them, else cell by
+  // cell: both ways where they can be chosen.
+  const bool lanes = detail::shortestBatchVectorised();
+  for (const bool with_lanes : {lanes, !lanes}) {
+    if (!detail::setShortestBatchVectorised(with_lanes)) continue;
+    for (const CsvColumns& columns : {CsvColumns{}, all}) {
+      std::string every_cell, writer;
+      CsvRowWriter w(columns);
+      std::size_t differing = 0;
+      for (const Sample& smp : rows) {
+        std::string a, b;
+        appendCsvRow(a, smp, columns);
+        w.append(b, smp);
+        differing += a != b;
+        every_cell += a;
+        writer += b;
+      }
+      EXPECT_EQ(differing, 0u) << "rows that differ, extra columns " << columns.count() - 27
+                               << (with_lanes ? ", with the lanes" : ", cell by cell");
+      EXPECT_TRUE(writer == every_cell);
+      // samplesToCsv goes through the writer too.
+      std::string file = csvHeader(columns) + "\n";
+      for (const Sample& smp : sim.log())
+        appendCsvRow(file, smp, columns);
+      EXPECT_TRUE(samplesToCsv(sim.log(), columns) == file);
     }
-    EXPECT_EQ(differing, 0u) << "rows that differ, extra columns " << columns.count() - 27;
-    EXPECT_TRUE(writer == every_cell);
-    // samplesToCsv goes through the writer too.
-    std::string file = csvHeader(columns) + "\n";
-    for (const Sample& smp : sim.log())
-      appendCsvRow(file, smp, columns);
-    EXPECT_TRUE(samplesToCsv(sim.log(), columns) == file);
   }
+  detail::setShortestBatchVectorised(lanes);
 }
 
 TEST(Formatting, NumbersForPeopleHaveAtMostSixSignificantDigits) {
