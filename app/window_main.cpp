@@ -65,7 +65,12 @@ int main(int argc, char** argv) {
   } else {
     w.openInitialScenario();
   }
-  w.show();
+  // A capture keeps its exact size; a window on a small screen opens maximized, so that a
+  // window manager's frame fits on the screen too.
+  if (!capturing && w.opensMaximized())
+    w.showMaximized();
+  else
+    w.show();
   if (!capturing)
     for (const QString& d : capture.show)
       w.showDock(d);

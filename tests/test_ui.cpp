@@ -13,6 +13,7 @@
 #include <QMenu>
 #include <QMenuBar>
 #include <QMimeData>
+#include <QScreen>
 #include <QSettings>
 #include <QSignalSpy>
 #include <QSlider>
@@ -2275,6 +2276,30 @@ TEST(Desktop3D, ALongFlownPathIsDrawnInSegmentsJoinedAtTheirEnds) {
   v.redraw();
   EXPECT_EQ(v.flownLine().segmentsInUse(), 1u);
   EXPECT_EQ(v.flownLine().bufferPoints(), v.flownPath());
+}
+
+TEST(WindowProcess, AWindowOnASmallScreenOpensMaximizedUntilItsGeometryIsSaved) {
+  // The offscreen screen (800 x 600) is smaller than the default 1500 x 950: sized to all of it,
+  // a window manager's frame would push the status bar off the screen, so it opens maximized.
+  QSettings().remove(QStringLiteral("window"));
+  const QSize avail = QGuiApplication::primaryScreen()->availableGeometry().size();
+  ASSERT_LT(avail.height(), 950) << "the offscreen screen";
+  {
+    MainWindow w;
+    w.confirmDiscard = [] { return true; };
+    EXPECT_TRUE(w.opensMaximized());
+    // Closing saves the window's geometry (per screen size): it is restored as it was.
+    w.show();
+    ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+    w.close();
+  }
+  {
+    MainWindow w;
+    EXPECT_FALSE(w.opensMaximized()) << "a saved geometry is restored instead";
+  }
+  QSettings().remove(QStringLiteral("window"));
+  MainWindow fresh;
+  EXPECT_TRUE(fresh.opensMaximized());
 }
 
 TEST(WindowProcess, KeepsTheHeapsFreedMemoryUnlessTheUserTunedTheAllocator) {

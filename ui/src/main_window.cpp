@@ -147,7 +147,8 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
       std::clamp(settings.value(QStringLiteral("view/theme"), 0).toInt(), 0, 2)));
   placeDocksFor(defaultSize());
   setPredictionShown(prediction_act_->isChecked());
-  restoreGeometry(settings.value(layoutKey(QStringLiteral("geometry"))).toByteArray());
+  geometry_restored_ =
+      restoreGeometry(settings.value(layoutKey(QStringLiteral("geometry"))).toByteArray());
   restoreState(settings.value(layoutKey(QStringLiteral("state"))).toByteArray());
   onScenarioReplaced();
 }
@@ -251,6 +252,14 @@ QSize MainWindow::defaultSize() const {
   const QSize avail = sc->availableGeometry().size();
   const QSize big = (avail * 0.9).boundedTo(QSize(1800, 1100)).expandedTo(QSize(1500, 950));
   return big.boundedTo(avail);
+}
+
+bool MainWindow::opensMaximized() const {
+  if (geometry_restored_) return false;
+  const QScreen* sc = screen() ? screen() : QGuiApplication::primaryScreen();
+  if (!sc) return false;
+  const QSize avail = sc->availableGeometry().size(), size = defaultSize();
+  return size.width() >= avail.width() || size.height() >= avail.height();
 }
 
 QString MainWindow::layoutKey(const QString& what) const {

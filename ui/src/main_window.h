@@ -180,6 +180,11 @@ class MainWindow : public QMainWindow {
   /// Whether closing the window saves its geometry and dock layout (off for captures, so that a
   /// scripted screenshot neither depends on nor changes the user's layout).
   void setPersistLayout(bool on) { persist_layout_ = on; }
+  /// True when the window should open maximized: no saved geometry was restored and the default
+  /// size is the whole available screen in a dimension (a small screen). Sized to it, a window
+  /// manager's title bar and borders pushed the status bar off the screen (1280 x 720 under
+  /// openbox); maximized, the manager fits the frame in.
+  bool opensMaximized() const;
   /// Grabs the whole window as it is on screen (with the 3D view where a display renders it;
   /// offscreen the widgets alone).
   QImage grabWindowImage();
@@ -223,6 +228,7 @@ class MainWindow : public QMainWindow {
   QSize defaultSize() const;
   QString layoutKey(const QString& what) const;
   bool persist_layout_ = true;
+  bool geometry_restored_ = false;
   void onScenarioReplaced();
   /// The constraint bounds of the description on the plots.
   void updateBounds(const Scenario& sc);
