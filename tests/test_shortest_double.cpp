@@ -13,6 +13,7 @@
 #include <cstring>
 #include <limits>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -286,6 +287,17 @@ TEST(ShortestDouble, SeededRandomDoublesAreToCharsBytes) {
     c.check((bits & 1) ? -w : w);
   }
   EXPECT_EQ(c.failures(), 0) << c.checked << " checked";
+}
+
+TEST(ShortestDouble, ABatchHoldsAtMostItsCapacity) {
+  quadtrack::ShortestBatch batch;
+  double values[quadtrack::ShortestBatch::kCapacity + 1] = {};
+  EXPECT_NO_THROW(quadtrack::prepareShortest(values, quadtrack::ShortestBatch::kCapacity, batch));
+  EXPECT_NO_THROW(quadtrack::prepareShortest(values, 0, batch));
+  EXPECT_EQ(batch.decided, 0u);
+  EXPECT_THROW(quadtrack::prepareShortest(values, quadtrack::ShortestBatch::kCapacity + 1, batch),
+               std::invalid_argument);
+  EXPECT_THROW(quadtrack::prepareShortest(values, -1, batch), std::invalid_argument);
 }
 
 }  // namespace

@@ -6,6 +6,8 @@
 #include <charconv>
 #include <cstdint>
 #include <cstring>
+#include <stdexcept>
+#include <string>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -607,6 +609,10 @@ char* writeShortest(char* first, double v) {
 }
 
 void prepareShortest(const double* v, int n, ShortestBatch& b) {
+  if (n < 0 || n > ShortestBatch::kCapacity)
+    throw std::invalid_argument("prepareShortest: " + std::to_string(n) +
+                                " values, a batch holds 0 to " +
+                                std::to_string(ShortestBatch::kCapacity));
   b.decided = 0;
 #if QUADTRACK_SHORTEST_AVX512
   if (vectorised().load(std::memory_order_relaxed)) {

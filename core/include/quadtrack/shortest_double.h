@@ -31,7 +31,7 @@ struct ShortestBatch {
   alignas(64) std::int64_t e17[kCapacity];   // the exponent of m17's last digit
   std::uint64_t decided = 0;                 // bit i: the fast path decided value i
 };
-/// Prepares v[0..n) (n <= ShortestBatch::kCapacity) for writePrepared.
+/// Prepares v[0..n) for writePrepared; std::invalid_argument unless 0 <= n <= kCapacity.
 void prepareShortest(const double* v, int n, ShortestBatch& batch);
 /// writeShortest(first, v) for the batch's value i, v (prepared by prepareShortest).
 char* writePrepared(char* first, double v, const ShortestBatch& batch, int i);
