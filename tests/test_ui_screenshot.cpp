@@ -80,22 +80,30 @@ void prepare(MainWindow& w) {
   };
   w.confirmDiscard = [] { return true; };
 }
+/// prepare(w), then shown at 1560 x 960 in the screen's corner; true once it is exposed.
+[[nodiscard]] bool showLarge(MainWindow& w) {
+  prepare(w);
+  w.resize(1560, 960);
+  w.move(0, 0);
+  w.show();
+  return QTest::qWaitForWindowExposed(&w);
+}
+/// Flies a scenario to its end at maximum speed and repaints; true when it ended.
+[[nodiscard]] bool flyToEnd(MainWindow& w, const QString& scenario) {
+  if (!w.openScenario(scenario)) return false;
+  w.setPacing(SimulationWorker::kAsFastAsPossible);
+  w.run();
+  waitUntil([&] { return w.runEnded(); });
+  w.repaintNow();
+  return w.runEnded();
+}
 }  // namespace
 
 TEST(Screenshot, WindowAnd3DViewShowThePathTheVehicleAndCurves) {
   ASSERT_EQ(QGuiApplication::platformName(), QStringLiteral("xcb"));
   MainWindow w;
-  prepare(w);
-  w.resize(1560, 960);
-  w.move(0, 0);
-  w.show();
-  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
-  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
-  w.setPacing(SimulationWorker::kAsFastAsPossible);
-  w.run();
-  waitUntil([&] { return w.runEnded(); });
-  w.repaintNow();
-  ASSERT_TRUE(w.runEnded());
+  ASSERT_TRUE(showLarge(w));
+  ASSERT_TRUE(flyToEnd(w, QStringLiteral("mpc-circle")));
   QTest::qWait(1500);  // let Qt 3D (software GL) draw a few frames
 
   const QImage shot =
@@ -158,22 +166,14 @@ QPointF viewPixel(SceneView* s, const QVector3D& p) {
 
 TEST(Screenshot, ASoftwareRendererDrawsOneSampleAPixelAndTheAxesOverTheGrid) {
   MainWindow w;
-  prepare(w);
-  w.resize(1560, 960);
-  w.move(0, 0);
-  w.show();
-  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(showLarge(w));
   SceneView* s = w.scene();
   // Xvfb has no GPU: Mesa's llvmpipe draws, and "automatic" antialiasing is off there.
   ASSERT_TRUE(SceneView::isSoftwareRenderer(s->renderer())) << s->renderer().toStdString();
   EXPECT_EQ(s->multisamples(), 0);
   EXPECT_LE(s->window3d()->format().samples(), 1) << "the surface the driver gave";
-  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
-  w.setPacing(SimulationWorker::kAsFastAsPossible);
-  w.run();  // the vehicle leaves the origin, where it would cover the axes
-  waitUntil([&] { return w.runEnded(); });
-  w.repaintNow();
-  ASSERT_TRUE(w.runEnded());
+  // Flown, the vehicle leaves the origin, where it would cover the axes.
+  ASSERT_TRUE(flyToEnd(w, QStringLiteral("mpc-circle")));
   QTest::qWait(1000);
   const QImage shot =
       w.screen()->grabWindow(w.winId()).toImage().convertToFormat(QImage::Format_RGB32);
@@ -238,11 +238,7 @@ TEST(Screenshot, TuningDialogShowsProgressAndTheBestCostCurve) {
 
 TEST(Screenshot, PinnedRunsAreOverlaidAndTabulated) {
   MainWindow w;
-  prepare(w);
-  w.resize(1560, 960);
-  w.move(0, 0);
-  w.show();
-  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(showLarge(w));
   ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-setpoint")));
   w.setInstant(true);
   auto settle = [&] { waitUntil([&] { return w.instantShown() == w.instantRequested(); }, 30000); };
@@ -284,11 +280,7 @@ TEST(Screenshot, AControllerPanelWithARefusedValueWaitingAndItsReason) {
   // units and sliders come from the parameter registry).
   ASSERT_EQ(QGuiApplication::platformName(), QStringLiteral("xcb"));
   MainWindow w;
-  prepare(w);
-  w.resize(1560, 960);
-  w.move(0, 0);
-  w.show();
-  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  ASSERT_TRUE(showLarge(w));
   ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
   QWidget* panel = w.controllerPanel();
   for (QDockWidget* d : w.findChildren<QDockWidget*>())
