@@ -534,41 +534,68 @@ int main(int argc, char** argv) {
 #ifdef QUADTRACK_BINARY
   {
     // The whole process, as a user starts it (dynamic loading, parsing, the run, the file).
-    const std::string csv = "/tmp/quadtrack_bench_" + std::to_string(::getpid()) + ".csv";
-    const std::string shm_csv = "/dev/shm/quadtrack_bench_" + std::to_string(::getpid()) + ".csv";
+    // Each CSV job writes a file of its own: a run replaces the output its own previous round
+    // left ("replacing"), or, for the "new file" jobs, a file removed before the run (outside
+    // the timing). Until 25 December 2026 both log intervals wrote one file in turn, so the
+    // 0.01 run paid for freeing the 0.001 run's 20 MB at its rename and the 0.001 run freed
+    // only 2 MB: that flattered the ratio (1.23x printed on disk where a fair pair is ~1.7x).
+    const std::string pid = std::to_string(::getpid());
+    const std::string disk = "/tmp/quadtrack_bench_" + pid, ram = "/dev/shm/quadtrack_bench_" + pid;
     struct Job {
       const char* label;
       std::vector<std::string> args;
+      std::string target;  ///< the CSV (removed before each run when `fresh`)
+      bool fresh = false;
     };
-    const std::vector<Job> jobs = {
-        {"--help", {"--help"}},
-        {"--headless, no output", {"--headless", "--scenario", name}},
-        {"--headless --csv (log 0.01 s)", {"--headless", "--scenario", name, "--csv", csv}},
-        {"--headless --csv (log 0.001 s)",
-         {"--headless", "--scenario", name, "--set", "log_interval=0.001", "--csv", csv}},
-        // The same two to a RAM file system: the CPU's share without the disk's (the commit's
-        // fsync waits for 10x the bytes to reach the disk above).
-        {"--csv to tmpfs (log 0.01 s)", {"--headless", "--scenario", name, "--csv", shm_csv}},
-        {"--csv to tmpfs (log 0.001 s)",
-         {"--headless", "--scenario", name, "--set", "log_interval=0.001", "--csv", shm_csv}}};
+    const auto csvJob = [&](const char* label, const std::string& file, const char* log,
+                            bool fresh) {
+      Job j{label,
+            {"--headless", "--scenario", name, "--set", std::string("log_interval=") + log, "--csv",
+             file},
+            file,
+            fresh};
+      return j;
+    };
+    std::vector<Job> jobs = {
+        {"--help", {"--help"}, "", false},
+        {"--headless, no output", {"--headless", "--scenario", name}, "", false},
+        csvJob("--csv, replacing (log 0.01 s)", disk + "_a.csv", "0.01", false),
+        csvJob("--csv, replacing (log 0.001 s)", disk + "_b.csv", "0.001", false),
+        csvJob("--csv, new file (log 0.01 s)", disk + "_c.csv", "0.01", true),
+        csvJob("--csv, new file (log 0.001 s)", disk + "_d.csv", "0.001", true)};
+    // The same to a RAM file system: the CPU's share without the disk's (the commit's fsync
+    // waits for 10x the bytes to reach the disk above).
     const bool shm = ::access("/dev/shm", W_OK) == 0;
+    if (shm) {
+      jobs.push_back(csvJob("tmpfs, replacing (log 0.01 s)", ram + "_a.csv", "0.01", false));
+      jobs.push_back(csvJob("tmpfs, replacing (log 0.001 s)", ram + "_b.csv", "0.001", false));
+      jobs.push_back(csvJob("tmpfs, new file (log 0.01 s)", ram + "_c.csv", "0.01", true));
+      jobs.push_back(csvJob("tmpfs, new file (log 0.001 s)", ram + "_d.csv", "0.001", true));
+    }
     std::printf("\nprocess wall time (%s), median of 15, interleaved\n", QUADTRACK_BINARY);
     std::vector<std::vector<double>> t(jobs.size());
-    const std::size_t n_jobs = shm ? jobs.size() : 4;
     for (int r = 0; r < 15; ++r)
-      for (std::size_t j = 0; j < n_jobs; ++j)
+      for (std::size_t j = 0; j < jobs.size(); ++j) {
+        if (jobs[j].fresh) std::remove(jobs[j].target.c_str());
         t[j].push_back(processMs(jobs[j].args));
-    for (std::size_t j = 0; j < n_jobs; ++j)
+      }
+    for (std::size_t j = 0; j < jobs.size(); ++j)
       std::printf("  %-34s %7.1f ms\n", jobs[j].label, percentile(t[j], 0.5));
-    std::printf("  log 0.001 s / log 0.01 s: %.2fx on disk (10x the rows)",
-                percentile(t[3], 0.5) / percentile(t[2], 0.5));
+    const auto rowsRatio = [&](std::size_t j) {
+      return percentile(t[j + 1], 0.5) / percentile(t[j], 0.5);
+    };
+    std::printf(
+        "  log 0.001 s / log 0.01 s (10x the rows; goal <= 1.3x): on disk %.2fx replacing, %.2fx "
+        "to a new file",
+        rowsRatio(2), rowsRatio(4));
     if (shm)
-      std::printf(", %.2fx to tmpfs (goal <= 1.3x)", percentile(t[5], 0.5) / percentile(t[4], 0.5));
+      std::printf("; to tmpfs %.2fx replacing, %.2fx to a new file", rowsRatio(6), rowsRatio(8));
     std::printf("\n");
     if (shm) {
       // What the 1.3x goal leaves, against what the file alone costs: the 0.001 run's bytes
       // written through the same atomic writer (unnamed temporary, ~130 kB pieces, fsync, rename
       // over the previous file), no formatting, no simulation.
+      const std::string& shm_csv = jobs[7].target;
       struct stat st {};
       if (::stat(shm_csv.c_str(), &st) == 0 && st.st_size > 0) {
         const std::string piece(130 * 1024, '1');
@@ -593,12 +620,13 @@ int main(int argc, char** argv) {
         if (!write_ms.empty())
           std::printf(
               "  the goal leaves %.1f ms over the 0.01 run for the 10x rows; writing the 0.001 "
-              "run's %.1f MB alone (no formatting) takes %.1f ms to tmpfs, in the kernel\n",
-              0.3 * percentile(t[4], 0.5), total / 1e6, percentile(write_ms, 0.5));
+              "run's %.1f MB alone (no formatting, replacing a file as large) takes %.1f ms to "
+              "tmpfs, in the kernel\n",
+              0.3 * percentile(t[6], 0.5), total / 1e6, percentile(write_ms, 0.5));
       }
     }
-    std::remove(csv.c_str());
-    std::remove(shm_csv.c_str());
+    for (const Job& j : jobs)
+      if (!j.target.empty()) std::remove(j.target.c_str());
   }
 #endif
 
