@@ -11,7 +11,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -528,6 +530,80 @@ TEST(Outputs, ADiskThatFillsWhileTheRowsStreamStopsTheRunAndKeepsTheOldFiles) {
   EXPECT_EQ(readFile(d / "out.json"), "{}\n");
   EXPECT_EQ(litter(d), 0);
   ::umount(d.c_str());
+}
+
+namespace {
+/// A device that fails its flushes from the second on (the first 2 MB reach it), with the
+/// errno a failing disk gives; restored when the test ends, passed or not.
+std::atomic<int> g_flushes{0};
+int failingFlush(int) {
+  if (g_flushes.fetch_add(1) == 0) return 0;
+  errno = EIO;
+  return -1;
+}
+struct FailingFlushes {
+  FailingFlushes() {
+    g_flushes = 0;
+    detail::setDataSyncForTesting(failingFlush);
+  }
+  ~FailingFlushes() { detail::setDataSyncForTesting(nullptr); }
+  FailingFlushes(const FailingFlushes&) = delete;
+  FailingFlushes& operator=(const FailingFlushes&) = delete;
+};
+}  // namespace
+
+TEST(AtomicWrite, AFlushThatFailsWhileTheStreamIsWrittenStopsTheAppendsAndFailsTheCommit) {
+  // The flushing thread (DataSyncer, output.cpp) is the only one that sees a writeback error
+  // reported once per open file: the next append must return it (the writers stop, as on a full
+  // disk), and so must the commit, with the file and the errno; the target keeps its old bytes.
+  // Without the syncer's error the commit's own fsync succeeds here, so a commit that ignored
+  // it would pass the write.
+  const fs::path d = tempDir();
+  writeFile(d / "big.csv", "old\n");
+  const std::string expected =
+      "writing '" + (d / "big.csv").string() + "' failed: " + std::strerror(EIO);
+  FailingFlushes failing;
+  {
+    OutputTransaction t;
+    std::size_t h = 0;
+    ASSERT_EQ(t.open((d / "big.csv").string(), h), "");
+    std::string why;
+    for (int i = 0; i < 110 && why.empty(); ++i)  // ~4.4 MB: the second flush is requested
+      why = t.append(h, std::string(40000, static_cast<char>('a' + i % 26)));
+    // The flush runs on its own thread: appends go on until one reports it (5 s at most).
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+    while (why.empty() && std::chrono::steady_clock::now() < give_up)
+      why = t.append(h, "x");
+    EXPECT_EQ(why, expected);
+    EXPECT_EQ(t.commit(), expected);
+  }
+  EXPECT_EQ(g_flushes.load(), 2);  // the failing flush was the last
+  EXPECT_EQ(readFile(d / "big.csv"), "old\n");
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(d))
+    files += e.is_regular_file();
+  EXPECT_EQ(files, 1);  // no temporary left
+}
+
+TEST(Outputs, ADeviceThatFailsItsFlushesDuringAStreamedRunChangesNoOutput) {
+  // The same through the command line: the 0.001 s circle's ~20 MB flushed every 2 MB, the
+  // second flush failing: the run stops with the file and the device's error (the --csv's,
+  // from a later write, or the commit's when the run ended first), and neither the CSV nor the
+  // summary changes.
+  const fs::path d = tempDir();
+  std::ofstream(d / "out.csv") << "old\n";
+  std::ofstream(d / "out.json") << "{}\n";
+  FailingFlushes failing;
+  const CliResult r =
+      cli({"--headless", "--scenario", "mpc-circle", "--set", "log_interval=0.001", "--csv",
+           (d / "out.csv").string(), "--summary", (d / "out.json").string()});
+  EXPECT_EQ(r.code, kExitBadInput);
+  EXPECT_NE(r.err.find("writing '" + (d / "out.csv").string() + "' failed: " + std::strerror(EIO)),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(readFile(d / "out.csv"), "old\n");
+  EXPECT_EQ(readFile(d / "out.json"), "{}\n");
+  EXPECT_EQ(litter(d), 0);
 }
 
 TEST(Outputs, AKillDuringTheWriteLeavesTheOldFileAndNoLitter) {

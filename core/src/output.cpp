@@ -304,6 +304,8 @@ int finishTemp(int fd, bool unnamed, const std::string& temp) {
   if (::close(fd) != 0 && !e) e = errno;
   return e;
 }
+
+std::atomic<detail::DataSyncCall> g_data_sync{nullptr};  // nullptr: ::fdatasync
 }  // namespace
 
 /// Flushes a streamed temporary to the device while it is still being written, on a thread of
@@ -311,8 +313,9 @@ int finishTemp(int fd, bool unnamed, const std::string& temp) {
 /// only. `sync_file_range` alone starts the writeback but not the device's own flush: on this
 /// VM's disk (a file of the host), the commit's fsync of a 20 MB CSV written over 22 ms still
 /// took ~11 ms with it, ~1 ms with this (the writes were not slowed). The writers do not wait
-/// for it. Its first error is kept and reported by stop(): the kernel reports a writeback error
-/// once per open file, so the commit's fsync on the same descriptor may not see it again.
+/// for it. Its first error is kept, returned to the next append (the run stops, as on a full
+/// disk) and reported by stop(): the kernel reports a writeback error once per open file, so
+/// the commit's fsync on the same descriptor may not see it again.
 class DataSyncer {
  public:
   static constexpr long long kEvery = 2ll << 20;
@@ -320,13 +323,16 @@ class DataSyncer {
   ~DataSyncer() { stop(); }
   DataSyncer(const DataSyncer&) = delete;
   DataSyncer& operator=(const DataSyncer&) = delete;
-  /// `total` bytes have been appended so far (called by the writers, one at a time).
-  void wrote(long long total) {
+  /// `total` bytes have been appended so far (called by the writers, one at a time). Returns
+  /// the errno of a flush that failed (0 while all is well), so that the writers stop at once
+  /// instead of streaming on to a device that has failed.
+  int wrote(long long total) {
     std::lock_guard lock(m_);
     if (total - requested_ >= kEvery) {
       requested_ = total;
       cv_.notify_one();
     }
+    return error_;
   }
   /// Waits for a flush in progress and ends the thread; returns the first flush's errno (0).
   int stop() {
@@ -347,12 +353,13 @@ class DataSyncer {
       if (stop_) return;
       const long long target = requested_;
       lock.unlock();
-      const int e = ::fdatasync(fd_) == 0 ? 0 : errno;
+      const detail::DataSyncCall sync = g_data_sync.load(std::memory_order_acquire);
+      const int e = (sync != nullptr ? sync(fd_) : ::fdatasync(fd_)) == 0 ? 0 : errno;
       lock.lock();
       synced_ = target;
       if (e != 0) {
         error_ = e;
-        return;  // reported at the commit
+        return;  // reported by the next append and at the commit
       }
     }
   }
@@ -441,7 +448,9 @@ std::string OutputTransaction::append(std::size_t handle, std::string_view data)
 #else
   s.written += static_cast<long long>(data.size());
 #endif
-  if (s.syncer) s.syncer->wrote(s.written);
+  if (s.syncer)
+    if (const int e = s.syncer->wrote(s.written))
+      return "writing '" + s.path + "' failed: " + errnoText(e);
   return {};
 }
 
@@ -499,6 +508,10 @@ OutputTransaction::~OutputTransaction() {
     if (s.fd >= 0) ::close(s.fd);  // an unnamed temporary vanishes with its descriptor
     if (!s.temp.empty() && !(s.fd >= 0 && s.unnamed)) ::unlink(s.temp.c_str());
   }
+}
+
+void detail::setDataSyncForTesting(DataSyncCall call) {
+  g_data_sync.store(call, std::memory_order_release);
 }
 
 std::string writeFileAtomic(const std::string& path, const std::string& content) {

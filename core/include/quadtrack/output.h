@@ -99,6 +99,15 @@ void appendPredictionRows(std::string& out, const MpcPrediction& p);
 /// in place, never renamed over. Errors carry the errno of the call that failed.
 std::string writeFileAtomic(const std::string& path, const std::string& content);
 
+namespace detail {
+/// The call that flushes a streamed temporary to the device while it is written (fdatasync;
+/// returns 0 or -1 with errno set). Tests put a failing one in its place to reach the error path
+/// that only a failing device takes otherwise; nullptr restores fdatasync. Set it while no
+/// transaction streams (the flushing threads read it).
+using DataSyncCall = int (*)(int fd);
+void setDataSyncForTesting(DataSyncCall call);
+}  // namespace detail
+
 /// The outputs of one command, committed together: every file is staged (written and flushed to
 /// a temporary beside its target) and only when all are staged are they renamed into place; if
 /// one fails, none of the targets is touched. Non-regular targets (devices, FIFOs) are written at
