@@ -61,7 +61,20 @@ int main(int argc, char** argv) {
     };
   }
   if (!cl.scenario.empty()) {
-    if (!w.openScenario(QString::fromStdString(cl.scenario))) return quadtrack::kExitBadInput;
+    // A capture is a script's job: a scenario it cannot open fails it. A window opens the last
+    // scenario instead, after the error has said why (on stderr too, for a terminal).
+    const QString name = QString::fromStdString(cl.scenario);
+    if (capturing) {
+      if (!w.openScenario(name)) return quadtrack::kExitBadInput;
+    } else {
+      const auto dialog = w.errorSink;
+      w.errorSink = [&dialog](const QString& title, const QString& text) {
+        std::cerr << "quadtrack: " << title.toStdString() << ": " << text.toStdString() << "\n";
+        if (dialog) dialog(title, text);
+      };
+      w.openStartScenario(name);
+      w.errorSink = dialog;
+    }
   } else {
     w.openInitialScenario();
   }

@@ -509,6 +509,31 @@ TEST(DesktopEdit, ARefusedValueJoinsTheNextEditWhenTheyFitTogether) {
   EXPECT_EQ(w.model()->scenario().mpc.hp, 10) << "all or nothing";
 }
 
+TEST(DesktopFaults, AWindowStartedWithAScenarioItCannotOpenSaysWhyAndOpensTheLastOne) {
+  // `quadtrack --scenario pid-setpoint` (a typo of a preset): the window still starts, with the
+  // last session's scenario, and the error names the argument, the presets and what opens.
+  QSettings().setValue(QStringLiteral("lastScenario"), QStringLiteral("pid-roll"));
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  EXPECT_FALSE(w.openStartScenario(QStringLiteral("pid-setpoint")));
+  EXPECT_EQ(errors.count, 1);
+  EXPECT_EQ(errors.title, QStringLiteral("Cannot open scenario"));
+  EXPECT_TRUE(errors.text.contains(QStringLiteral("got pid-setpoint")))
+      << errors.text.toStdString();
+  EXPECT_TRUE(errors.text.contains(QStringLiteral("mpc-setpoint"))) << "the nearest preset";
+  EXPECT_TRUE(errors.text.endsWith(QStringLiteral("QuadTrack opens pid-roll instead.")))
+      << errors.text.toStdString();
+  EXPECT_EQ(w.model()->scenario().name, "pid-roll");
+  // A name it can open opens, with no error, and becomes the last scenario.
+  EXPECT_TRUE(w.openStartScenario(QStringLiteral("mpc-helix")));
+  EXPECT_EQ(errors.count, 1);
+  EXPECT_EQ(w.model()->scenario().name, "mpc-helix");
+  EXPECT_EQ(QSettings().value(QStringLiteral("lastScenario")).toString(),
+            QStringLiteral("mpc-helix"));
+  QSettings().remove(QStringLiteral("lastScenario"));
+}
+
 TEST(DesktopFaults, ABadScenarioFileShowsFileFieldAndReasonAndChangesNothing) {
   QTemporaryDir dir;
   MainWindow w;

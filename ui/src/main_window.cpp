@@ -624,6 +624,18 @@ QMessageBox* MainWindow::showAbout() {
 }
 
 bool MainWindow::openScenario(const QString& name_or_path) {
+  return openScenarioOr(name_or_path, tr("The current scenario is unchanged."));
+}
+
+bool MainWindow::openStartScenario(const QString& name_or_path) {
+  const QString last =
+      QSettings().value(QStringLiteral("lastScenario"), QStringLiteral("mpc-circle")).toString();
+  if (openScenarioOr(name_or_path, tr("QuadTrack opens %1 instead.").arg(last))) return true;
+  openInitialScenario();
+  return false;
+}
+
+bool MainWindow::openScenarioOr(const QString& name_or_path, const QString& otherwise) {
   try {
     const Scenario sc = loadScenario(name_or_path.toStdString());
     const bool is_preset = preset(name_or_path.toStdString()).has_value();
@@ -636,7 +648,7 @@ bool MainWindow::openScenario(const QString& name_or_path) {
     QString text = tr("File: %1\n\n").arg(name_or_path);
     for (const Issue& i : e.issues())
       text += q(i.message()) + QLatin1Char('\n');
-    text += tr("\nThe current scenario is unchanged.");
+    text += QLatin1Char('\n') + otherwise;
     showError(tr("Cannot open scenario"), text);
     return false;
   }

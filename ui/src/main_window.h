@@ -46,6 +46,10 @@ class MainWindow : public QMainWindow {
   bool openScenario(const QString& name_or_path);
   /// The last scenario of the previous session, or mpc-circle on first launch.
   void openInitialScenario();
+  /// The scenario a window's command line names (`--scenario`). When it cannot be opened, the
+  /// error says why and that the last scenario opens instead, and that one opens: a window
+  /// started with a typo or a broken file still starts. False when it fell back.
+  bool openStartScenario(const QString& name_or_path);
 
   // Transport.
   void run();
@@ -207,6 +211,8 @@ class MainWindow : public QMainWindow {
   void dropEvent(QDropEvent* e) override;
 
  private:
+  /// openScenario with what happens instead when it fails (the error's last line).
+  bool openScenarioOr(const QString& name_or_path, const QString& otherwise);
   void buildActions();
   void buildDocks();
   QByteArray default_state_;
