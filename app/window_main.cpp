@@ -65,7 +65,8 @@ int main(int argc, char** argv) {
     // scenario instead, after the error has said why (on stderr too, for a terminal).
     const QString name = QString::fromStdString(cl.scenario);
     if (capturing) {
-      if (!w.openScenario(name)) return quadtrack::kExitBadInput;
+      if (!w.openScenario(name, QStringLiteral("Nothing was captured.")))
+        return quadtrack::kExitBadInput;
     } else {
       const auto dialog = w.errorSink;
       w.errorSink = [&dialog](const QString& title, const QString& text) {

@@ -104,6 +104,15 @@ if(TARGET quadtrack_ui)
                    $<TARGET_FILE:quadtrack> --scenario mpc-circle)
   set_tests_properties(app_window_without_display PROPERTIES LABELS core
                        ENVIRONMENT "DISPLAY=;WAYLAND_DISPLAY=;QT_QPA_PLATFORM=")
+  # A capture of a scenario it cannot open fails (a window would open the last one instead).
+  add_test(NAME app_capture_of_a_bad_scenario
+           COMMAND ${CMAKE_COMMAND} -DEXPECT=2
+                   "-DSTDERR_MATCHES=got pid-setpoint.*did you mean .mpc-setpoint.*Nothing was captured"
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exit.cmake --
+                   $<TARGET_FILE:quadtrack> --scenario pid-setpoint --screenshot
+                   ${CMAKE_CURRENT_BINARY_DIR}/never-written.png)
+  set_tests_properties(app_capture_of_a_bad_scenario PROPERTIES LABELS ui
+                       ENVIRONMENT "QT_QPA_PLATFORM=offscreen")
 endif()
 
 # Desktop tests (Qt, offscreen): only when the UI is built.

@@ -623,19 +623,15 @@ QMessageBox* MainWindow::showAbout() {
   return box;
 }
 
-bool MainWindow::openScenario(const QString& name_or_path) {
-  return openScenarioOr(name_or_path, tr("The current scenario is unchanged."));
-}
-
 bool MainWindow::openStartScenario(const QString& name_or_path) {
   const QString last =
       QSettings().value(QStringLiteral("lastScenario"), QStringLiteral("mpc-circle")).toString();
-  if (openScenarioOr(name_or_path, tr("QuadTrack opens %1 instead.").arg(last))) return true;
+  if (openScenario(name_or_path, tr("QuadTrack opens %1 instead.").arg(last))) return true;
   openInitialScenario();
   return false;
 }
 
-bool MainWindow::openScenarioOr(const QString& name_or_path, const QString& otherwise) {
+bool MainWindow::openScenario(const QString& name_or_path, const QString& otherwise) {
   try {
     const Scenario sc = loadScenario(name_or_path.toStdString());
     const bool is_preset = preset(name_or_path.toStdString()).has_value();
@@ -648,7 +644,8 @@ bool MainWindow::openScenarioOr(const QString& name_or_path, const QString& othe
     QString text = tr("File: %1\n\n").arg(name_or_path);
     for (const Issue& i : e.issues())
       text += q(i.message()) + QLatin1Char('\n');
-    text += QLatin1Char('\n') + otherwise;
+    text += QLatin1Char('\n') +
+            (otherwise.isEmpty() ? tr("The current scenario is unchanged.") : otherwise);
     showError(tr("Cannot open scenario"), text);
     return false;
   }

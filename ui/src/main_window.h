@@ -42,8 +42,9 @@ class MainWindow : public QMainWindow {
   ~MainWindow() override;
 
   /// Loads a bundled preset or a scenario file (name or path). On failure reports through
-  /// errorSink and leaves the current scenario untouched; returns false.
-  bool openScenario(const QString& name_or_path);
+  /// errorSink (its last line `otherwise`, what happens instead; by default that the current
+  /// scenario is unchanged) and leaves the current scenario untouched; returns false.
+  bool openScenario(const QString& name_or_path, const QString& otherwise = {});
   /// The last scenario of the previous session, or mpc-circle on first launch.
   void openInitialScenario();
   /// The scenario a window's command line names (`--scenario`). When it cannot be opened, the
@@ -211,8 +212,6 @@ class MainWindow : public QMainWindow {
   void dropEvent(QDropEvent* e) override;
 
  private:
-  /// openScenario with what happens instead when it fails (the error's last line).
-  bool openScenarioOr(const QString& name_or_path, const QString& otherwise);
   void buildActions();
   void buildDocks();
   QByteArray default_state_;
