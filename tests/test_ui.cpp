@@ -2327,6 +2327,37 @@ TEST(WindowProcess, AWindowOnASmallScreenOpensMaximizedUntilItsGeometryIsSaved) 
   EXPECT_TRUE(fresh.opensMaximized());
 }
 
+TEST(WindowProcess, EveryToolWindowFitsASmallScreen) {
+  // At 1280 x 720 (or 1920 x 1080 at 150 %) the Monte Carlo study opened 820 x 860 and its
+  // buttons lay below the screen. Each tool window of the Tools menu must open within the
+  // screen's available area, with room for a window manager's frame (screen_fit.h), on the
+  // offscreen screen (lower than the study's wish) and, by its layout's minimum, at 1280 x 720.
+  MainWindow w;
+  w.confirmDiscard = [] { return true; };
+  const QRect avail = QGuiApplication::primaryScreen()->availableGeometry();
+  ASSERT_LT(avail.height() - 60, 860) << "the offscreen screen bounds the study's height";
+  const std::vector<std::pair<const char*, QWidget*>> tools = {
+      {"tuning", w.tuningDialog()},
+      {"sweep", w.sweepDialog()},
+      {"Monte Carlo", w.monteCarloDialog()},
+      {"learning", w.learnDialog()}};
+  for (const auto& [name, d] : tools) {
+    ASSERT_NE(d, nullptr) << name;
+    d->show();
+    ASSERT_TRUE(QTest::qWaitForWindowExposed(d)) << name;
+    // Its size: the screen's area less the allowance, unless its layout needs more (on this
+    // screen only the sweep's width: its minimum is wider than 800 - 40 pixels) ...
+    const QSize size = d->size(), least = d->minimumSizeHint();
+    EXPECT_LE(size.width(), std::max(avail.width() - 40, least.width())) << name;
+    EXPECT_LE(size.height(), std::max(avail.height() - 60, least.height())) << name;
+    EXPECT_LT(size.height(), 860) << name << ": the study's wish is bounded";
+    // ... and its layout fits 1280 x 720 with the allowance.
+    EXPECT_LE(least.width(), 1280 - 40) << name << " needs " << least.width();
+    EXPECT_LE(least.height(), 720 - 60) << name << " needs " << least.height();
+    d->close();
+  }
+}
+
 TEST(WindowProcess, KeepsTheHeapsFreedMemoryUnlessTheUserTunedTheAllocator) {
   // allocator.h: the window's main sets glibc's trim and mapping thresholds, unless
   // GLIBC_TUNABLES already sets the allocator (the user's tuning wins). Other tunables do not

@@ -9,6 +9,7 @@ set(CMAKE_AUTOMOC ON)
 
 add_library(quadtrack_ui STATIC
   src/handoff.h
+  src/screen_fit.h
   src/flight_ahead.h src/flight_ahead.cpp
   src/simulation_worker.h src/simulation_worker.cpp
   src/scenario_model.h src/scenario_model.cpp

@@ -4,16 +4,15 @@
 #include <QFileDialog>
 #include <QFileInfo>
 #include <QFormLayout>
-#include <QGuiApplication>
 #include <QHBoxLayout>
 #include <QSaveFile>
-#include <QScreen>
 #include <QVBoxLayout>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
 #include "handoff.h"
 #include "plot_panel.h"  // keepTicksRound
+#include "screen_fit.h"
 
 namespace quadtrack::ui {
 
@@ -135,10 +134,7 @@ LearnDialog::LearnDialog(ScenarioModel* model, QWidget* parent) : QDialog(parent
   connect(use_, &QPushButton::clicked, this, [this] { useInScenario(); });
   connect(close, &QPushButton::clicked, this, &QDialog::close);
   // 640 x 720 where the screen allows it (the chart takes what a smaller one leaves).
-  QSize size(640, 720);
-  if (const QScreen* sc = parent ? parent->screen() : QGuiApplication::primaryScreen())
-    size = size.boundedTo(sc->availableGeometry().size() - QSize(40, 60));
-  resize(size);
+  resizeToFitScreen(this, QSize(640, 720));  // screen_fit.h
   reload();
 }
 

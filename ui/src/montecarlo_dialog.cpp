@@ -14,6 +14,7 @@
 #include "handoff.h"
 #include "plot_panel.h"  // keepTicksRound, setAxisRange
 #include "quadtrack/parameters.h"
+#include "screen_fit.h"
 
 namespace quadtrack::ui {
 
@@ -162,7 +163,7 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
   connect(start_, &QPushButton::clicked, this, [this] { start(); });
   connect(cancel_, &QPushButton::clicked, this, &MonteCarloDialog::cancel);
   connect(close, &QPushButton::clicked, this, &QDialog::close);
-  resize(820, 860);
+  resizeToFitScreen(this, QSize(820, 860));  // screen_fit.h
   reload();
   // A first study that says something: mass ±20 % and the initial yaw (docs/model.md §16).
   setParameter(0, true, "vehicle.mass", Distribution::kRelative, 20, 0);

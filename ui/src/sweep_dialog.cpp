@@ -16,6 +16,7 @@
 #include <cmath>
 
 #include "handoff.h"
+#include "screen_fit.h"
 
 namespace quadtrack::ui {
 
@@ -245,7 +246,7 @@ SweepDialog::SweepDialog(ScenarioModel* model, QWidget* parent) : QDialog(parent
   connect(start_, &QPushButton::clicked, this, [this] { start(); });
   connect(cancel_, &QPushButton::clicked, this, &SweepDialog::cancel);
   connect(close, &QPushButton::clicked, this, &QDialog::close);
-  resize(720, 820);
+  resizeToFitScreen(this, QSize(720, 820));  // screen_fit.h
   reload();
 }
 

@@ -12,6 +12,7 @@
 #include <cmath>
 
 #include "handoff.h"
+#include "screen_fit.h"
 
 namespace quadtrack::ui {
 
@@ -135,7 +136,7 @@ TuningDialog::TuningDialog(ScenarioModel* model, QWidget* parent) : QDialog(pare
   connect(cancel_, &QPushButton::clicked, this, &TuningDialog::cancel);
   connect(apply_, &QPushButton::clicked, this, [this] { apply(); });
   connect(close, &QPushButton::clicked, this, &QDialog::close);
-  resize(760, 780);
+  resizeToFitScreen(this, QSize(760, 780));  // screen_fit.h
   reload();
   connect(model_, &ScenarioModel::changed, this, [this] { refreshCurrent(); });
 }
