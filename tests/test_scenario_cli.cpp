@@ -635,6 +635,103 @@ TEST(Outputs, AKillDuringTheWriteLeavesTheOldFileAndNoLitter) {
   }
 }
 
+TEST(Interrupt, ARequestedInterruptStopsEachKindOfCommandAndChangesNoOutput) {
+  // requestInterrupt is what the binary's SIGINT/SIGTERM handlers call (app/main.cpp). Asked
+  // before the command starts, each stops at its first check: exit 128 + the signal, a message
+  // that says where and that no output was changed, the old files as they were, no temporary.
+  const fs::path d = tempDir();
+  std::ofstream(d / "out.csv") << "old\n";
+  std::ofstream(d / "mc.json")
+      << R"({"runs": 40, "seed": 1, "parameters": [{"path": "vehicle.mass", )"
+      << R"("distribution": "relative", "percent": 10}]})";
+  std::ofstream(d / "sweep.json")
+      << R"({"parameters": [{"path": "mpc.hp", "from": 10, "to": 20, "steps": 6}]})";
+  struct Case {
+    std::vector<std::string> args;
+    int signal;
+    std::string says;
+  };
+  const std::string csv = (d / "out.csv").string();
+  const std::vector<Case> cases = {
+      {{"--headless", "--scenario", "mpc-circle", "--csv", csv},
+       SIGINT,
+       "interrupted (SIGINT) at t = 0 s of 40 s: no output was changed"},
+      {{"--headless", "--scenario", "mpc-circle", "--csv", csv, "--summary", "-"},
+       SIGTERM,
+       "interrupted (SIGTERM) at t = 0 s of 40 s: no output was changed"},
+      {{"--headless", "--montecarlo", (d / "mc.json").string(), "--scenario", "mpc-circle", "--csv",
+        csv},
+       SIGINT,
+       "interrupted (SIGINT) after 0 of 40 runs: no output was changed"},
+      {{"--headless", "--sweep", (d / "sweep.json").string(), "--scenario", "mpc-circle", "--csv",
+        csv},
+       SIGINT,
+       "interrupted (SIGINT) after 0 of 6 runs: no output was changed"}};
+  for (const Case& c : cases) {
+    requestInterrupt(c.signal);
+    const CliResult r = cli(c.args);
+    clearInterrupt();
+    EXPECT_EQ(r.code, 128 + c.signal) << r.err;
+    EXPECT_NE(r.err.find(c.says), std::string::npos) << r.err;
+    EXPECT_EQ(readFile(d / "out.csv"), "old\n");
+    EXPECT_EQ(litter(d), 0);
+  }
+  EXPECT_EQ(kExitInterrupted, 128 + SIGINT);
+  // The first request is kept; cleared, a command runs to its end.
+  requestInterrupt(SIGTERM);
+  requestInterrupt(SIGINT);
+  EXPECT_EQ(interruptSignal(), SIGTERM);
+  clearInterrupt();
+  EXPECT_EQ(cli({"--headless", "--scenario", "mpc-circle", "--csv", csv}).code, 0);
+  EXPECT_EQ(readFile(d / "out.csv").rfind("t,x,y,z", 0), 0u);
+}
+
+TEST(Interrupt, CtrlCStopsARunningBinaryCleanlyAndASignalItsParentIgnoresIsIgnored) {
+  // The real binary, a 1e5 s run streaming to a CSV, gets SIGINT (as Ctrl-C sends it) while it
+  // runs: it stops at its next batch with exit 130 (not death by the signal), says so, and the
+  // old file stays, with no temporary beside it.
+  const fs::path d = tempDir();
+  const fs::path out = d / "long.csv", log = d / "stderr.txt";
+  std::ofstream(out) << "old\n";
+  auto start = [&](bool ignore_sigint) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      if (ignore_sigint) ::signal(SIGINT, SIG_IGN);  // as a background job's or nohup's parent
+      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(fd, 2);
+      ::execl(QUADTRACK_BINARY, QUADTRACK_BINARY, "--headless", "--scenario", "mpc-circle",
+              "--duration", ignore_sigint ? "400" : "100000", "--csv", out.c_str(),
+              static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    return pid;
+  };
+  pid_t pid = start(false);
+  ASSERT_GT(pid, 0);
+  ::usleep(300 * 1000);  // well into the run (its set-up takes ~5 ms; the run ~20 s)
+  ::kill(pid, SIGINT);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status)) << "died by signal "
+                                 << (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  EXPECT_EQ(WEXITSTATUS(status), 130);
+  const std::string said = readFile(log);
+  EXPECT_NE(said.find("interrupted (SIGINT) at t = "), std::string::npos) << said;
+  EXPECT_NE(said.find("s of 1e+05 s: no output was changed"), std::string::npos) << said;
+  EXPECT_EQ(readFile(out), "old\n");
+  EXPECT_EQ(litter(d), 0);
+
+  // Started with SIGINT ignored, the run ignores it too and finishes (a 400 s run, ~0.1 s).
+  pid = start(true);
+  ASSERT_GT(pid, 0);
+  ::usleep(20 * 1000);
+  ::kill(pid, SIGINT);
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << readFile(log);
+  EXPECT_EQ(readFile(out).rfind("t,x,y,z", 0), 0u);
+}
+
 TEST(ScenarioJson, DuplicateKeysHugeNumbersAndFoldersAreNamed) {
   auto message = [](const std::string& text) {
     try {

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -31,6 +32,25 @@
 #include "param_json.h"
 
 namespace quadtrack {
+
+namespace {
+/// The pending interrupt's signal (0: none). Constant-initialized and lock-free, so that a
+/// signal handler may store into it.
+std::atomic<int> g_interrupt_signal{0};
+static_assert(std::atomic<int>::is_always_lock_free);
+}  // namespace
+
+void requestInterrupt(int signal_number) noexcept {
+  int none = 0;
+  g_interrupt_signal.compare_exchange_strong(none, signal_number > 0 ? signal_number : 2,
+                                             std::memory_order_relaxed);
+}
+int interruptSignal() noexcept {
+  return g_interrupt_signal.load(std::memory_order_relaxed);
+}
+void clearInterrupt() noexcept {
+  g_interrupt_signal.store(0, std::memory_order_relaxed);
+}
 
 void addTimedChanges(const std::vector<std::string>& ats, Scenario& sc) {
   Issues issues;
@@ -116,6 +136,28 @@ void progressBar(std::ostream& err, const std::string& what, long done, long tot
   err << "   " << std::flush;
 }
 
+/// The name of an interrupting signal, for the message.
+std::string signalName(int sig) {
+  switch (sig) {
+    case SIGINT:
+      return "SIGINT";
+    case SIGTERM:
+      return "SIGTERM";
+    case SIGHUP:
+      return "SIGHUP";
+    default:
+      return "signal " + std::to_string(sig);
+  }
+}
+
+/// The message and exit code (128 + the signal) of a command interrupted (interruptSignal()).
+/// `what` says where it stopped and what became of the outputs.
+int interrupted(std::ostream& err, const std::string& program, const std::string& what) {
+  const int sig = interruptSignal();
+  err << "\n" << program << ": interrupted (" << signalName(sig) << ") " << what << "\n";
+  return 128 + sig;
+}
+
 /// At most ~10 progress redraws a second (a sweep of 1e8 short runs would otherwise spend its time
 /// printing); the last one always.
 class ProgressThrottle {
@@ -147,9 +189,21 @@ int runTune(const Options& o, const Scenario& sc, std::ostream& out, std::ostrea
       << " x " << (spec.pso.iterations + 1)
       << " iterations = " << static_cast<long>(spec.pso.swarm) * (spec.pso.iterations + 1)
       << " runs of " << formatNumber(sc.duration_s) << " s of flight\n";
-  const TuneResult r = tune(sc, spec, [&](const PsoProgress& p) {
-    progressBar(err, "tuning", p.iteration, p.iterations, p.best_cost);
-  });
+  std::atomic<bool> stop{interruptSignal() != 0};  // set again by an interrupt (below)
+  int iterations_done = 0;
+  const TuneResult r = tune(
+      sc, spec,
+      [&](const PsoProgress& p) {
+        progressBar(err, "tuning", p.iteration, p.iterations, p.best_cost);
+        iterations_done = p.iteration;
+        if (interruptSignal()) stop = true;
+      },
+      &stop);
+  if (interruptSignal())
+    return interrupted(err, program,
+                       "after " + std::to_string(iterations_done) + " of " +
+                           std::to_string(spec.pso.iterations) +
+                           " swarm iterations: no output was changed");
   err << "\n";
   Scenario best = r.best;
   best.description = sc.description + " [tuned by PSO: cost " + formatNumber(r.initial_cost) +
@@ -196,8 +250,9 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
     if (write_error.empty()) write_error = files.append(handle, chunk);
     chunk.clear();
   };
-  std::atomic<bool> stop{false};
+  std::atomic<bool> stop{interruptSignal() != 0};  // set again by an interrupt (below)
   ProgressThrottle throttle;
+  long runs_done = 0;
   sweepStream(
       sc, spec,
       [&](long index, const SweepPoint& p) {
@@ -205,11 +260,18 @@ int runSweep(const Options& o, const Scenario& sc, std::ostream& err, const std:
         appendSweepRow(chunk, p);
         if (chunk.size() >= (1u << 16)) flush();
         if (!write_error.empty()) stop = true;  // the disk is full: the remaining runs are moot
+        if (!p.cost.cancelled) ++runs_done;     // those after a request come back cancelled
+        if (interruptSignal()) stop = true;
       },
       [&](long done, long total) {
         if (throttle.due(done == total)) progressBar(err, "sweep", done, total, std::nan(""));
+        if (interruptSignal()) stop = true;
       },
       &stop, o.shard_k, o.shard_n);
+  if (interruptSignal())
+    return interrupted(err, program,
+                       "after " + std::to_string(runs_done) + " of " + std::to_string(runs) +
+                           " runs: no output was changed");
   err << "\n";
   flush();
   if (!write_error.empty())
@@ -250,7 +312,7 @@ int runMonteCarlo(const Options& o, const Scenario& sc, std::ostream& out, std::
     if (write_error.empty()) write_error = files.append(handle, chunk);
     chunk.clear();
   };
-  std::atomic<bool> stop{false};
+  std::atomic<bool> stop{interruptSignal() != 0};  // set again by an interrupt (below)
   ProgressThrottle throttle;
   std::vector<MonteCarloRun> runs;  // for the summary (reasons dropped: a few doubles per run)
   runs.reserve(static_cast<std::size_t>(mine));
@@ -262,11 +324,21 @@ int runMonteCarlo(const Options& o, const Scenario& sc, std::ostream& out, std::
         if (!write_error.empty()) stop = true;
         runs.push_back(r);
         runs.back().reason.clear();
+        if (interruptSignal()) stop = true;
       },
       [&](long done, long total) {
         if (throttle.due(done == total)) progressBar(err, "Monte Carlo", done, total, std::nan(""));
+        if (interruptSignal()) stop = true;
       },
       &stop);
+  if (interruptSignal()) {
+    const auto flown = std::count_if(runs.begin(), runs.end(), [](const MonteCarloRun& r) {
+      return r.status != "cancelled";  // the runs after the request come back cancelled
+    });
+    return interrupted(err, program,
+                       "after " + std::to_string(flown) + " of " + std::to_string(mine) +
+                           " runs: no output was changed");
+  }
   err << "\n";
   flush();
   if (!write_error.empty())
@@ -311,18 +383,23 @@ int runLearn(const Options& o, const Scenario& sc, std::ostream& out, std::ostre
       << " s (the scenario and " << spec.excitation_flights << " excitation manoeuvres), network "
       << net << ", seed " << spec.seed << "\n";
   ProgressThrottle throttle;
+  std::atomic<bool> stop{interruptSignal() != 0};  // set again by an interrupt (below)
   LearnResult r = learnModel(
       sc, spec,
       [&](const std::string& phase, int done, int total) {
         if (phase == "flying" && throttle.due(done == total))
           progressBar(err, "flying  ", done, total, std::nan(""));
         if (phase == "training" && done == 0) err << "\n";
+        if (interruptSignal()) stop = true;
       },
       [&](const LearnEpoch& e) {
         if (throttle.due(false) || e.epoch == 1)
           err << "\rtraining epoch " << e.epoch << "  train " << formatDisplay(e.train_rms, 4)
               << "  validation " << formatDisplay(e.validation_rms, 4) << " m/s^2   " << std::flush;
-      });
+        if (interruptSignal()) stop = true;
+      },
+      &stop);
+  if (interruptSignal()) return interrupted(err, program, "while learning: no output was changed");
   err << "\n";
   const LearnedModelInfo& i = r.model.info;
   OutputTransaction files;
@@ -508,6 +585,15 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
                       static_cast<std::size_t>(columns.count()));
   double wall = 0;
   while (sim.status() == RunStatus::kRunning) {
+    if (interruptSignal()) {
+      // The staged outputs are dropped (the old files stay); rows already sent to stdout stay.
+      const std::string at =
+          "at t = " + formatNumber(sim.time()) + " s of " + formatNumber(sc.duration_s) + " s: ";
+      return interrupted(err, program,
+                         at + (csv_stdout ? "the rows up to then went to stdout, no file was "
+                                            "changed"
+                                          : "no output was changed"));
+    }
     const auto t0 = std::chrono::steady_clock::now();
     sim.advance(chunk_ticks);
     wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

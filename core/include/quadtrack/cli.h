@@ -18,7 +18,20 @@ enum ExitCode : int {
   kExitBadInput = 2,     ///< message on stderr names the field, the value and what is allowed
   kExitDiverged = 3,     ///< the CSV up to that time is still written
   kExitNoResources = 4,  ///< out of memory or threads: no output was changed
+  /// Interrupted by SIGINT (Ctrl-C); 128 + the signal, so 143 for SIGTERM: the run stopped at
+  /// its next step and no output was changed (a CSV to stdout keeps the rows sent so far).
+  kExitInterrupted = 130,
 };
+
+/// Asks the headless command in progress to stop (`signal_number` > 0, e.g. SIGINT): a run at
+/// its next batch of ticks, a study after the runs in flight, and the command returns
+/// 128 + signal_number with no output changed. Async-signal-safe (one lock-free store):
+/// app/main.cpp calls it from its SIGINT and SIGTERM handlers. The first request is kept.
+void requestInterrupt(int signal_number) noexcept;
+/// The signal of the pending request, 0 when there is none.
+int interruptSignal() noexcept;
+/// Forgets the request (for a process that runs several commands, as the tests do).
+void clearInterrupt() noexcept;
 
 /// What a headless command asks for (the command line's options, parsed).
 struct HeadlessOptions {
