@@ -534,6 +534,31 @@ TEST(DesktopFaults, AWindowStartedWithAScenarioItCannotOpenSaysWhyAndOpensTheLas
   QSettings().remove(QStringLiteral("lastScenario"));
 }
 
+TEST(DesktopFaults, ExportingTheTimeSeriesBeforeAnyRunSaysSoAndKeepsTheFile) {
+  // Before a run the store is empty: the export used to write the header alone over the chosen
+  // file (a CSV of an earlier study, say). It says why instead and leaves the file as it was.
+  QTemporaryDir dir;
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-roll")));
+  const QString path = dir.filePath(QStringLiteral("earlier.csv"));
+  QFile f(path);
+  ASSERT_TRUE(f.open(QIODevice::WriteOnly));
+  f.write("t,x\n0,1\n");
+  f.close();
+  const QString why = w.exportCsv(path);
+  EXPECT_TRUE(why.contains(QStringLiteral("no run to export yet"))) << why.toStdString();
+  EXPECT_EQ(errors.count, 1);
+  EXPECT_TRUE(errors.text.contains(path));
+  EXPECT_EQ(readAll(path), QByteArray("t,x\n0,1\n"));
+  // After a run there are rows, and the export writes them.
+  ASSERT_TRUE(w.model()->edit("duration", "1").empty());
+  ASSERT_TRUE(runToEnd(w));
+  ASSERT_TRUE(w.exportCsv(path).isEmpty());
+  EXPECT_TRUE(readAll(path).startsWith("t,x,y,z"));
+}
+
 TEST(DesktopFaults, ABadScenarioFileShowsFileFieldAndReasonAndChangesNothing) {
   QTemporaryDir dir;
   MainWindow w;

@@ -296,6 +296,12 @@ void MainWindow::buildActions() {
   });
   file->addSeparator();
   file->addAction(tr("Export time series (&CSV)…"), this, [this] {
+    settleRepaint();
+    if (store_.samples().empty()) {  // said before a file is chosen (exportCsv says it too)
+      showError(tr("Nothing to export"),
+                tr("There is no run to export yet: Run or Single step first."));
+      return;
+    }
     const QString f =
         askSave(tr("Export CSV"), model_.displayName() + QStringLiteral(".csv"), tr("CSV (*.csv)"));
     if (!f.isEmpty()) exportCsv(f);
@@ -1410,7 +1416,11 @@ void MainWindow::updateTitle() {
 QString MainWindow::exportCsv(const QString& path) {
   settleRepaint();  // every row taken so far
   QString error;
-  if (!store_.fullResolution()) {
+  if (store_.samples().empty()) {
+    // A header alone would replace what the file held with nothing the user asked for.
+    error =
+        tr("there is no run to export yet: Run or Single step first (the file was not written)");
+  } else if (!store_.fullResolution()) {
     error = tr("this run is longer than the %1 rows kept at full resolution, so the GUI holds only "
                "every %2th row; run it headless for the full CSV (quadtrack --headless --csv)")
                 .arg(store_.cap())
