@@ -2328,6 +2328,34 @@ TEST(Desktop3D, ALongFlownPathIsDrawnInSegmentsJoinedAtTheirEnds) {
   EXPECT_EQ(v.flownLine().bufferPoints(), v.flownPath());
 }
 
+TEST(Desktop3D, ALongRunsReferenceIsDrawnAlongTheReferenceNotAcrossIt) {
+  // The 3D reference is drawn as dashes between consecutive samples. 2000 samples over a
+  // 100 000 s circle (a sample every 50 s, the period 40 s) made every dash a chord across the
+  // circle. Now a sample every 0.02 s up to 100 000 samples (every 1 s here): each dash follows
+  // the path (at most the distance flown in 1 s along the circle and z, ~0.32 m, against the
+  // scene's ~4 m).
+  Scenario sc = *preset("mpc-circle");
+  SceneView v;
+  v.setReference(sc);
+  EXPECT_EQ(v.referencePathPoints(), SceneView::kMinReferencePoints) << "40 s: as before";
+  sc.duration_s = 100000;
+  v.setReference(sc);
+  const std::vector<QVector3D>& ref = v.referencePath();
+  ASSERT_EQ(static_cast<int>(ref.size()), SceneView::kMaxReferencePoints);
+  float longest = 0, zlo = ref[0].z(), zhi = ref[0].z();
+  for (std::size_t i = 0; i + 1 < ref.size(); i += 2)
+    longest = std::max(longest, (ref[i + 1] - ref[i]).length());
+  for (const QVector3D& p : ref) {
+    zlo = std::min(zlo, p.z());
+    zhi = std::max(zhi, p.z());
+    // On the circle of radius 0.5 m about the z axis (the reference's own points).
+    EXPECT_NEAR(std::hypot(p.x(), p.y()), 0.5, 1e-5);
+  }
+  // z = 3 - 2 cos(pi t / 20) moves at most 2 pi / 20 = 0.314 m/s; x-y at 0.5 pi / 20 m/s.
+  EXPECT_LE(longest, 0.33f);
+  EXPECT_NEAR(zhi - zlo, 4.0, 1e-3);
+}
+
 TEST(WindowProcess, AWindowOnASmallScreenOpensMaximizedUntilItsGeometryIsSaved) {
   // The offscreen screen (800 x 600) is smaller than the default 1500 x 950: sized to all of it,
   // a window manager's frame would push the status bar off the screen, so it opens maximized.

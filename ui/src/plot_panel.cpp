@@ -466,7 +466,9 @@ void PlotPanel::buildChart(int i) {
   chart->legend()->setFont(small);
   auto* x = new QValueAxis;
   x->setTitleText(QStringLiteral("time [s]"));
-  x->setLabelFormat(QStringLiteral("%.4g"));
+  // Six digits: a long run's ticks read 50000 and 100000 s, not 5e+04 and 1e+05 (the ticks
+  // are round, so the digits never run long).
+  x->setLabelFormat(QStringLiteral("%.6g"));
   auto* y = new QValueAxis;
   y->setLabelFormat(QStringLiteral("%.4g"));
   QFont axis_title = small;

@@ -713,7 +713,13 @@ void SceneView::setReference(const Scenario& sc) {
   std::vector<QVector3D> ref;
   const Eigen::Vector3d& p0 = sc.initial_state.position_m;
   if (sc.controller != ControllerType::kOpenLoop) {
-    const int n = 2000;
+    // A sample every kReferenceStep_s, within the point budget: 2000 samples over a 100 000 s
+    // circle (one every 50 s, its period 40 s) drew chords across it, not the circle. At the
+    // budget's end (beyond 2000 s of flight) the step grows with the duration.
+    const double wanted = std::ceil(sc.duration_s / kReferenceStep_s);
+    const int n = static_cast<int>(
+        std::clamp(wanted, double{kMinReferencePoints}, double{kMaxReferencePoints}));
+    ref.reserve(static_cast<std::size_t>(n) + 1);
     for (int i = 0; i <= n; ++i) {
       const ReferenceSample r = evaluateReference(sc.reference, sc.duration_s * i / n);
       if (sc.controller == ControllerType::kPid)
@@ -746,6 +752,7 @@ void SceneView::setReference(const Scenario& sc) {
   if (ref.size() < 2) ref = {start_, start_};
   if (ref.size() % 2) ref.pop_back();  // pairs of points: one dash each
   reference_->setPoints(ref);
+  reference_points_ = std::move(ref);
 
   target_entity_->setEnabled(has_target_);
   start_tf_->setTranslation(start_);

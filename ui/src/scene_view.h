@@ -230,6 +230,12 @@ class SceneView : public QWidget {
   /// Scene model, for tests and for the status bar.
   int flownPathPoints() const;
   int referencePathPoints() const;
+  /// The reference path's points, in pairs (a dash each; world frame, metres).
+  const std::vector<QVector3D>& referencePath() const { return reference_points_; }
+  /// Samples of the reference path: one every kReferenceStep_s of flight, at least
+  /// kMinReferencePoints and at most kMaxReferencePoints (then evenly over the run).
+  static constexpr double kReferenceStep_s = 0.02;
+  static constexpr int kMinReferencePoints = 2000, kMaxReferencePoints = 100000;
   /// The vehicle entity's transform (body to world, positioned).
   QMatrix4x4 vehicleTransform() const;
   /// Flown path points held in the scene (thinned beyond pathBudget()).
@@ -306,7 +312,8 @@ class SceneView : public QWidget {
   QVector3D wind_;
   void updateWindArrow();
   std::vector<QVector3D> flown_;
-  std::vector<float> flown_t_, flown_e_;  // time and |e| of each flown point (NaN: no error)
+  std::vector<QVector3D> reference_points_;  ///< as drawn (referencePath())
+  std::vector<float> flown_t_, flown_e_;     // time and |e| of each flown point (NaN: no error)
   PathColour colouring_ = PathColour::kSolid;
   double duration_ = 1;
   bool dark_ = false;
