@@ -2807,6 +2807,33 @@ TEST(DesktopAnalysis, TheSolverTabsStepsHaveACornerWhereTheCountChangesAndSelect
   EXPECT_EQ(qobject_cast<QLineSeries*>(series[0])->count(), 0);
 }
 
+TEST(DesktopAnalysis, ThePolePlotKeepsEqualScalesSoTheUnitCircleIsRound) {
+  // A z-plane plot with unequal scales draws the unit circle as an ellipse and misplaces the
+  // poles against it (seen at 1280 x 720: a wide, short dock). Whatever the dock's shape, a
+  // unit of Re and of Im take as many pixels (to 2 %: the labels' widths settle a layout
+  // later), and every pole and the whole unit circle stay in view.
+  AnalysisPanel a;
+  a.setScenario(*preset("mpc-circle"));
+  a.tabs()->setCurrentWidget(a.tabs()->widget(a.tabs()->count() > 3 ? 1 : 0));
+  for (const QSize size : {QSize(400, 260), QSize(900, 300), QSize(300, 800)}) {
+    a.resize(size);
+    a.show();
+    QTest::qWait(80);
+    for (int i = 0; i < a.tabs()->count(); ++i)
+      if (a.tabs()->tabText(i) == QStringLiteral("Poles")) a.tabs()->setCurrentIndex(i);
+    QTest::qWait(80);
+    const auto [sx, sy] = a.poleScale();
+    ASSERT_GT(sx, 0) << size.width() << " x " << size.height();
+    EXPECT_NEAR(sx / sy, 1.0, 0.02) << size.width() << " x " << size.height();
+    const auto* x = qobject_cast<QValueAxis*>(a.polesChart()->axes(Qt::Horizontal).front());
+    const auto* y = qobject_cast<QValueAxis*>(a.polesChart()->axes(Qt::Vertical).front());
+    EXPECT_LE(x->min(), -1.25);
+    EXPECT_GE(x->max(), 1.25);
+    EXPECT_LE(y->min(), -1.25);
+    EXPECT_GE(y->max(), 1.25);
+  }
+}
+
 TEST(DesktopAnalysis, AShortDockShowsTheLoopTableAsATabAndKeepsThePageChosen) {
   // At 1280 x 720 the dock has ~220 px: the table above the charts left no room for them, so
   // a short dock shows the table as a first tab, "Loops"; a tall one shows it above the tabs.
@@ -2828,6 +2855,8 @@ TEST(DesktopAnalysis, AShortDockShowsTheLoopTableAsATabAndKeepsThePageChosen) {
   QTest::qWait(50);
   EXPECT_TRUE(a.compactLayout());
   EXPECT_EQ(titles(), (utf8List({"Loops", "Poles", "Bode", "Solver"})));
+  EXPECT_TRUE(a.bodeSideBySide()) << "two stacked charts in ~200 px left ~70 px each";
+  EXPECT_FALSE(a.magnitudeChart()->axes(Qt::Horizontal).front()->isTitleVisible());
   EXPECT_EQ(a.tabs()->tabText(a.tabs()->currentIndex()), QStringLiteral("Bode"));
   EXPECT_TRUE(a.tableText().contains(QStringLiteral("attitude.roll")));
   a.tabs()->setCurrentIndex(0);  // the table
@@ -2836,6 +2865,8 @@ TEST(DesktopAnalysis, AShortDockShowsTheLoopTableAsATabAndKeepsThePageChosen) {
   QTest::qWait(50);
   EXPECT_FALSE(a.compactLayout());
   EXPECT_EQ(titles(), (utf8List({"Poles", "Bode", "Solver"})));
+  EXPECT_FALSE(a.bodeSideBySide());
+  EXPECT_TRUE(a.phaseChart()->axes(Qt::Horizontal).front()->isTitleVisible());
   EXPECT_TRUE(a.findChild<QLabel*>(QStringLiteral("analysisTable"))->isVisible());
 }
 

@@ -8,6 +8,7 @@
 #include <QScrollArea>
 #include <QSettings>
 #include <QSignalBlocker>
+#include <QTimer>
 #include <QVBoxLayout>
 #include <algorithm>
 #include <cmath>
@@ -113,6 +114,7 @@ AnalysisPanel::AnalysisPanel(QWidget* parent) : QWidget(parent) {
   // Poles on the unit circle.
   {
     QChart* c = compactChart(tr("Closed-loop poles (z-plane)"));
+    c->legend()->hide();  // the poles' ρ is in the title (showLoop)
     auto* x = valueAxis(tr("Re"));
     auto* y = valueAxis(tr("Im"));
     c->addAxis(x, Qt::AlignBottom);
@@ -133,6 +135,17 @@ AnalysisPanel::AnalysisPanel(QWidget* parent) : QWidget(parent) {
     attach(c, poles_, x, y);
     setAxisRange(x, -1.25, 1.25);
     setAxisRange(y, -1.25, 1.25);
+    // A z-plane plot keeps equal scales (the unit circle round) whatever the dock's shape.
+    // After the layout has settled (a queued call, coalesced): new ranges change the labels'
+    // widths and so the plot area once more, and the next pass brings the scales together.
+    connect(c, &QChart::plotAreaChanged, this, [this] {
+      if (fitting_poles_) return;
+      fitting_poles_ = true;
+      QTimer::singleShot(0, this, [this] {
+        fitting_poles_ = false;
+        fitPoleAxes();
+      });
+    });
     poles_view_ = makeView(c);
     poles_view_->setRubberBand(QChartView::RectangleRubberBand);
     poles_view_->setToolTip(
@@ -140,10 +153,11 @@ AnalysisPanel::AnalysisPanel(QWidget* parent) : QWidget(parent) {
            "right-click to zoom out"));
     tabs_->addTab(poles_view_, tr("Poles"));
   }
-  // Bode: magnitude and phase.
+  // Bode: magnitude and phase (one above the other; side by side in a short dock, fitLayout).
   {
     auto* page = new QWidget(this);
     auto* v = new QVBoxLayout(page);
+    bode_layout_ = v;
     v->setContentsMargins(0, 0, 0, 0);
     v->setSpacing(0);
     QChart* m = compactChart(tr("Open loop |L(e^jωT)|"));
@@ -361,6 +375,8 @@ void AnalysisPanel::showLoop() {
   for (const auto& p : poles)
     poles_->append(p.real(), p.imag());
   poles_->setName(tr("poles (ρ = %1)").arg(num(rho, 6)));
+  // ρ in the title, no legend: a short dock (1280 x 720) left the axes' labels no room.
+  polesChart()->setTitle(tr("Closed-loop poles (z-plane), ρ = %1").arg(num(rho, 6)));
   // The view: the unit circle, widened to every pole (on quarters, for round ticks).
   double lo_x = -1.25, hi_x = 1.25, lo_y = -1.25, hi_y = 1.25;
   auto down = [](double v) { return std::floor(v * 4) / 4; };
@@ -372,9 +388,11 @@ void AnalysisPanel::showLoop() {
     hi_y = std::max(hi_y, up(p.imag() + 0.1));
   }
   polesChart()->zoomReset();
-  const auto axes_x = polesChart()->axes(Qt::Horizontal), axes_y = polesChart()->axes(Qt::Vertical);
-  setAxisRange(qobject_cast<QValueAxis*>(axes_x.front()), lo_x, hi_x);
-  setAxisRange(qobject_cast<QValueAxis*>(axes_y.front()), lo_y, hi_y);
+  pole_lo_x_ = lo_x;
+  pole_hi_x_ = hi_x;
+  pole_lo_y_ = lo_y;
+  pole_hi_y_ = hi_y;
+  fitPoleAxes();
 
   auto* mx = qobject_cast<QLogValueAxis*>(magnitudeChart()->axes(Qt::Horizontal).front());
   auto* my = qobject_cast<QValueAxis*>(magnitudeChart()->axes(Qt::Vertical).front());
@@ -539,6 +557,13 @@ void AnalysisPanel::fitLayout() {
   compact_ = compact;
   QWidget* page = tabs_->currentWidget();
   const QSignalBlocker block(tabs_);  // the page shown stays the one the user chose
+  // Stacked in ~200 px, the two Bode charts had ~70 px each and every label elided: side by
+  // side there.
+  bode_layout_->setDirection(compact ? QBoxLayout::LeftToRight : QBoxLayout::TopToBottom);
+  // That short, the frequency axis's title ("ω [rad/s]") left its labels no room (all were
+  // elided): the title goes, the labels stay (the charts' titles name ω).
+  for (QChartView* view : {mag_view_, phase_view_})
+    view->chart()->axes(Qt::Horizontal).front()->setTitleVisible(!compact);
   if (compact) {
     layout_->removeWidget(table_);
     tabs_->insertTab(0, table_, tr("Loops"));
@@ -551,6 +576,38 @@ void AnalysisPanel::fitLayout() {
     if (page == table_) page = nullptr;
   }
   if (page) tabs_->setCurrentWidget(page);
+}
+
+void AnalysisPanel::fitPoleAxes() {
+  QChart* c = polesChart();
+  if (c->isZoomed()) return;
+  auto* x = qobject_cast<QValueAxis*>(c->axes(Qt::Horizontal).front());
+  auto* y = qobject_cast<QValueAxis*>(c->axes(Qt::Vertical).front());
+  double lo_x = pole_lo_x_, hi_x = pole_hi_x_, lo_y = pole_lo_y_, hi_y = pole_hi_y_;
+  const QRectF area = c->plotArea();
+  if (area.width() >= 10 && area.height() >= 10) {  // laid out: widen one side
+    const double per_px = std::max((hi_x - lo_x) / area.width(), (hi_y - lo_y) / area.height());
+    const double cx = 0.5 * (lo_x + hi_x), cy = 0.5 * (lo_y + hi_y);
+    lo_x = cx - 0.5 * per_px * area.width();
+    hi_x = cx + 0.5 * per_px * area.width();
+    lo_y = cy - 0.5 * per_px * area.height();
+    hi_y = cy + 0.5 * per_px * area.height();
+  }
+  // Unchanged to a part in 1000: left alone, so that the passes end.
+  const auto same = [](const QValueAxis* a, double lo, double hi) {
+    const double tol = 1e-3 * (hi - lo);
+    return std::abs(a->min() - lo) <= tol && std::abs(a->max() - hi) <= tol;
+  };
+  if (!same(x, lo_x, hi_x)) setAxisRange(x, lo_x, hi_x);
+  if (!same(y, lo_y, hi_y)) setAxisRange(y, lo_y, hi_y);
+}
+
+std::pair<double, double> AnalysisPanel::poleScale() const {
+  QChart* c = poles_view_->chart();
+  const auto* x = qobject_cast<const QValueAxis*>(c->axes(Qt::Horizontal).front());
+  const auto* y = qobject_cast<const QValueAxis*>(c->axes(Qt::Vertical).front());
+  const QRectF area = c->plotArea();
+  return {(x->max() - x->min()) / area.width(), (y->max() - y->min()) / area.height()};
 }
 
 void AnalysisPanel::setDark(bool dark) {

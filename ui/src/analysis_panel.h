@@ -50,6 +50,9 @@ class AnalysisPanel : public QWidget {
   QChart* timelineChart() { return timeline_view_->chart(); }
   /// The binding-constraint timeline is shown (only for runs with constraints).
   bool timelineShown() const { return !timeline_view_->isHidden(); }
+  /// Units of Re and Im per pixel of the pole plot's area, horizontally and vertically
+  /// (equal once laid out: the unit circle is round).
+  std::pair<double, double> poleScale() const;
   /// Points of the poles shown (for tests).
   int polesShown() const { return poles_ ? static_cast<int>(poles_->count()) : 0; }
   /// Samples in the histogram (for tests).
@@ -58,6 +61,8 @@ class AnalysisPanel : public QWidget {
   long runUpdates() const { return run_updates_; }
   /// The loop table is a tab of its own ("Loops") because the dock is short.
   bool compactLayout() const { return compact_; }
+  /// The Bode charts lie side by side (compact) or one above the other.
+  bool bodeSideBySide() const { return bode_layout_->direction() == QBoxLayout::LeftToRight; }
   /// Below this height of the dock's content the layout is compact [px].
   static constexpr int kRoomyHeight = 460;
   static constexpr int kCompactHeight = 200;
@@ -69,6 +74,9 @@ class AnalysisPanel : public QWidget {
   void showLoop();
   void fillTable();
   void fitLayout();
+  /// The pole plot's axes: the wanted ranges widened, about their centre, along the longer side
+  /// of the plot area so that a unit of Re and of Im take as many pixels (not while zoomed).
+  void fitPoleAxes();
   QChartView* makeView(QChart* chart);
 
   std::optional<Analysis> analysis_;
@@ -87,11 +95,14 @@ class AnalysisPanel : public QWidget {
   QScrollArea* scroll_;
   QWidget* content_;
   QVBoxLayout* layout_;
+  QBoxLayout* bode_layout_ = nullptr;  ///< the Bode page's two charts
   bool compact_ = false;
   long hist_samples_ = 0;
   long run_updates_ = 0;
   QString preferred_loop_;  // the loop the user chose last (kept when the list is rebuilt)
   bool dark_ = false;
+  double pole_lo_x_ = -1.25, pole_hi_x_ = 1.25, pole_lo_y_ = -1.25, pole_hi_y_ = 1.25;
+  bool fitting_poles_ = false;  // a fit of the pole axes is queued
 };
 
 }  // namespace quadtrack::ui
