@@ -209,7 +209,8 @@ std::string usage(const std::string& program) {
          "\n"
          "Exit codes: 0 finished, 2 bad input (the message names the field or option, the value\n"
          "and what is allowed), 3 diverged (the CSV up to that time is still written), 4 out of\n"
-         "memory or threads (no output was changed).\n";
+         "memory or threads (no output was changed), 130 interrupted by Ctrl-C (128 + the\n"
+         "signal; the run stops at its next step and no output was changed).\n";
 }
 
 CommandLine parseCommandLine(const std::vector<std::string>& args) {
