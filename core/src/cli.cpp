@@ -42,7 +42,7 @@ static_assert(std::atomic<int>::is_always_lock_free);
 
 void requestInterrupt(int signal_number) noexcept {
   int none = 0;
-  g_interrupt_signal.compare_exchange_strong(none, signal_number > 0 ? signal_number : 2,
+  g_interrupt_signal.compare_exchange_strong(none, signal_number > 0 ? signal_number : SIGINT,
                                              std::memory_order_relaxed);
 }
 int interruptSignal() noexcept {
@@ -151,10 +151,13 @@ std::string signalName(int sig) {
 }
 
 /// The message and exit code (128 + the signal) of a command interrupted (interruptSignal()).
-/// `what` says where it stopped and what became of the outputs.
-int interrupted(std::ostream& err, const std::string& program, const std::string& what) {
+/// `what` says where it stopped and what became of the outputs; a study's message starts on a
+/// line of its own, after its progress bar.
+int interrupted(std::ostream& err, const std::string& program, const std::string& what,
+                bool after_progress = true) {
   const int sig = interruptSignal();
-  err << "\n" << program << ": interrupted (" << signalName(sig) << ") " << what << "\n";
+  err << (after_progress ? "\n" : "") << program << ": interrupted (" << signalName(sig) << ") "
+      << what << "\n";
   return 128 + sig;
 }
 
@@ -592,7 +595,8 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
       return interrupted(err, program,
                          at + (csv_stdout ? "the rows up to then went to stdout, no file was "
                                             "changed"
-                                          : "no output was changed"));
+                                          : "no output was changed"),
+                         false);
     }
     const auto t0 = std::chrono::steady_clock::now();
     sim.advance(chunk_ticks);
