@@ -694,13 +694,19 @@ TEST(Interrupt, CtrlCStopsARunningBinaryCleanlyAndASignalItsParentIgnoresIsIgnor
   const fs::path out = d / "long.csv", log = d / "stderr.txt";
   std::ofstream(out) << "old\n";
   auto start = [&](bool ignore_sigint) {
+    // Ignored from before the fork (as a background job's or nohup's parent does), so that no
+    // signal can come between the fork and the child's exec; this process's own is restored.
+    struct sigaction ignore {
+    }, kept{};
+    ignore.sa_handler = SIG_IGN;
+    if (ignore_sigint) ::sigaction(SIGINT, &ignore, &kept);
     const pid_t pid = ::fork();
+    if (ignore_sigint && pid != 0) ::sigaction(SIGINT, &kept, nullptr);
     if (pid == 0) {
-      if (ignore_sigint) ::signal(SIGINT, SIG_IGN);  // as a background job's or nohup's parent
       const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       ::dup2(fd, 2);
       ::execl(QUADTRACK_BINARY, QUADTRACK_BINARY, "--headless", "--scenario", "mpc-circle",
-              "--duration", ignore_sigint ? "400" : "100000", "--csv", out.c_str(),
+              "--duration", ignore_sigint ? "2000" : "100000", "--csv", out.c_str(),
               static_cast<char*>(nullptr));
       ::_exit(127);
     }
@@ -708,7 +714,16 @@ TEST(Interrupt, CtrlCStopsARunningBinaryCleanlyAndASignalItsParentIgnoresIsIgnor
   };
   pid_t pid = start(false);
   ASSERT_GT(pid, 0);
-  ::usleep(300 * 1000);  // well into the run (its set-up takes ~5 ms; the run ~20 s)
+  // Into the run: its first line ("... s of flight ...") comes after the handlers are set
+  // (a sanitizer build on a loaded machine may take far longer to start than ~5 ms).
+  const auto intoTheRun = [&] {
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (readFile(log).find("of flight") == std::string::npos &&
+           std::chrono::steady_clock::now() < give_up)
+      ::usleep(5 * 1000);
+  };
+  intoTheRun();
+  ::usleep(50 * 1000);
   ::kill(pid, SIGINT);
   int status = 0;
   ASSERT_EQ(::waitpid(pid, &status, 0), pid);
@@ -721,10 +736,11 @@ TEST(Interrupt, CtrlCStopsARunningBinaryCleanlyAndASignalItsParentIgnoresIsIgnor
   EXPECT_EQ(readFile(out), "old\n");
   EXPECT_EQ(litter(d), 0);
 
-  // Started with SIGINT ignored, the run ignores it too and finishes (a 400 s run, ~0.1 s).
+  // Started with SIGINT ignored, the run ignores it too and finishes (a 2000 s run, ~0.5 s).
+  fs::remove(log);
   pid = start(true);
   ASSERT_GT(pid, 0);
-  ::usleep(20 * 1000);
+  intoTheRun();
   ::kill(pid, SIGINT);
   ASSERT_EQ(::waitpid(pid, &status, 0), pid);
   ASSERT_TRUE(WIFEXITED(status));
