@@ -647,7 +647,8 @@ bool MainWindow::openScenario(const QString& name_or_path, const QString& otherw
     if (!is_preset) addRecent(QFileInfo(name_or_path).absoluteFilePath());
     return true;
   } catch (const InputError& e) {
-    QString text = tr("File: %1\n\n").arg(name_or_path);
+    // A preset's name or a file's path: "Scenario" fits both.
+    QString text = tr("Scenario: %1\n\n").arg(name_or_path);
     for (const Issue& i : e.issues())
       text += q(i.message()) + QLatin1Char('\n');
     text += QLatin1Char('\n') +
