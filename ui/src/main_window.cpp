@@ -629,9 +629,15 @@ QMessageBox* MainWindow::showAbout() {
   return box;
 }
 
+namespace {
+/// The scenario of the previous session (a preset's name or a file's path), mpc-circle at first.
+QString lastScenario() {
+  return QSettings().value(QStringLiteral("lastScenario"), QStringLiteral("mpc-circle")).toString();
+}
+}  // namespace
+
 bool MainWindow::openStartScenario(const QString& name_or_path) {
-  const QString last =
-      QSettings().value(QStringLiteral("lastScenario"), QStringLiteral("mpc-circle")).toString();
+  const QString last = lastScenario();
   if (openScenario(name_or_path, tr("QuadTrack opens %1 instead.").arg(last))) return true;
   openInitialScenario();
   return false;
@@ -704,8 +710,7 @@ void MainWindow::dropEvent(QDropEvent* e) {
 }
 
 void MainWindow::openInitialScenario() {
-  const QString last =
-      QSettings().value(QStringLiteral("lastScenario"), QStringLiteral("mpc-circle")).toString();
+  const QString last = lastScenario();
   if (!openScenario(last)) openScenario(QStringLiteral("mpc-circle"));
 }
 
