@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <csignal>
 #include <cstdlib>
 #include <iostream>
 #include <ostream>
@@ -523,6 +524,18 @@ std::string missingDisplayAdvice(const CommandLine& cl, const std::string& why) 
          (cl.scenario.empty() ? std::string("mpc-circle") : cl.scenario) +
          " --summary -   (see --help)\n"
          "  or open the window on a virtual display: xvfb-run -a quadtrack ...\n";
+}
+
+void interruptOnSignals() {
+  struct sigaction sa {};
+  sa.sa_handler = [](int sig) { quadtrack::requestInterrupt(sig); };
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESETHAND | SA_RESTART;
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
+    struct sigaction inherited {};
+    if (::sigaction(sig, nullptr, &inherited) == 0 && inherited.sa_handler == SIG_IGN) continue;
+    ::sigaction(sig, &sa, nullptr);
+  }
 }
 
 }  // namespace quadtrack::app

@@ -51,6 +51,13 @@ std::optional<CommandLine> parseOrReport(const std::vector<std::string>& args, s
 /// Runs what needs no window (--help, --version, a headless run) and returns its exit code;
 /// nothing (and does nothing) for the window mode.
 std::optional<int> runWithoutWindow(const CommandLine& cl);
+/// SIGINT (Ctrl-C), SIGTERM and SIGHUP stop a headless command at its next step, with no output
+/// changed and exit 128 + the signal (quadtrack::requestInterrupt); a second one of the same
+/// kind ends the process at once (SA_RESETHAND). A signal the parent ignores stays ignored
+/// (nohup's SIGHUP, a background job's SIGINT). Both mains call it before runWithoutWindow;
+/// execv resets the handlers for the window program, whose own (ui/src/close_on_signals.h)
+/// close the window instead.
+void interruptOnSignals();
 /// Why the window cannot open here, or empty: Qt aborts without a display, so say it first.
 std::string missingDisplay();
 /// The error for a missing display, with the headless command and xvfb-run to use instead.

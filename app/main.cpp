@@ -7,31 +7,12 @@
 
 #include <cerrno>
 #include <climits>
-#include <csignal>
 #include <cstring>
 #include <iostream>
 #include <string>
 #include <vector>
 
 #include "command_line.h"
-
-namespace {
-/// SIGINT (Ctrl-C), SIGTERM and SIGHUP stop a headless command at its next step, with no output
-/// changed and exit 128 + the signal (quadtrack::requestInterrupt); a second one of the same
-/// kind ends the process at once (SA_RESETHAND). A signal the parent ignores stays ignored
-/// (nohup's SIGHUP, a background job's SIGINT). execv resets them for the window program.
-void interruptOnSignals() {
-  struct sigaction sa {};
-  sa.sa_handler = [](int sig) { quadtrack::requestInterrupt(sig); };
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = SA_RESETHAND | SA_RESTART;
-  for (int sig : {SIGINT, SIGTERM, SIGHUP}) {
-    struct sigaction inherited {};
-    if (::sigaction(sig, nullptr, &inherited) == 0 && inherited.sa_handler == SIG_IGN) continue;
-    ::sigaction(sig, &sa, nullptr);
-  }
-}
-}  // namespace
 
 #ifdef QUADTRACK_HAVE_UI
 namespace {
@@ -53,7 +34,7 @@ int main(int argc, char** argv) {
       quadtrack::app::parseOrReport({argv + 1, argv + argc}, std::cerr);
   if (!parsed) return quadtrack::kExitBadInput;
   const CommandLine& cl = *parsed;
-  interruptOnSignals();
+  quadtrack::app::interruptOnSignals();
   if (const auto code = quadtrack::app::runWithoutWindow(cl)) return *code;
 #ifdef QUADTRACK_HAVE_UI
   if (const std::string why = quadtrack::app::missingDisplay(); !why.empty()) {

@@ -12,6 +12,7 @@
 
 #include "allocator.h"
 #include "capture.h"
+#include "close_on_signals.h"
 #include "command_line.h"
 #include "main_window.h"
 
@@ -21,6 +22,9 @@ int main(int argc, char** argv) {
       quadtrack::app::parseOrReport({argv + 1, argv + argc}, std::cerr);
   if (!parsed) return quadtrack::kExitBadInput;
   const CommandLine& cl = *parsed;
+  // Run directly with --headless: Ctrl-C stops the command as in quadtrack. (Not for the window:
+  // its handlers below are the only ones, so a caught SIGINT means the window's.)
+  if (cl.mode != CommandLine::Mode::kWindow) quadtrack::app::interruptOnSignals();
   if (const auto code = quadtrack::app::runWithoutWindow(cl)) return *code;
   if (const std::string why = quadtrack::app::missingDisplay(); !why.empty()) {
     std::cerr << quadtrack::app::missingDisplayAdvice(cl, why);
@@ -28,6 +32,9 @@ int main(int argc, char** argv) {
   }
   // The Qt 3D RHI renderer crashes without a GPU surface (offscreen); OpenGL works everywhere.
   if (qEnvironmentVariableIsEmpty("QT3D_RENDERER")) qputenv("QT3D_RENDERER", "opengl");
+  // From here on a Ctrl-C, SIGTERM or SIGHUP closes the window as its Close does (asking about
+  // unsaved changes), one that comes while Qt starts too: exit 128 + the signal.
+  quadtrack::ui::CloseOnSignals::catchSignals();
   quadtrack::ui::keepFreedHeapMapped();  // before Qt allocates (allocator.h says why)
   QApplication app(argc, argv);
   if (QGuiApplication::platformName() == QLatin1String("offscreen") &&
@@ -92,5 +99,8 @@ int main(int argc, char** argv) {
     QTimer::singleShot(0, &w, [&w, capture] { quadtrack::ui::startCapture(w, capture); });
   else if (cl.run)
     QTimer::singleShot(0, &w, [&w] { w.run(); });
-  return app.exec();
+  // Read once the window is shown (a signal before waits in the handlers' pipe).
+  const quadtrack::ui::CloseOnSignals closer([&w](int) { return w.close(); });
+  const int code = app.exec();
+  return closer.closedBy() != 0 ? 128 + closer.closedBy() : code;
 }

@@ -121,6 +121,9 @@ if(TARGET quadtrack_ui)
   add_executable(test_ui test_ui.cpp ui_test_main.cpp)
   target_link_libraries(test_ui PRIVATE quadtrack_ui quadtrack_cli quadtrack_core GTest::gtest Qt6::Test
                                         nlohmann_json::nlohmann_json quadtrack_warnings)
+  target_compile_definitions(test_ui PRIVATE
+                             QUADTRACK_WINDOW_BINARY="$<TARGET_FILE:quadtrack-window>")
+  add_dependencies(test_ui quadtrack-window)
   gtest_discover_tests(test_ui DISCOVERY_TIMEOUT 120
     PROPERTIES LABELS ui ENVIRONMENT "QT_QPA_PLATFORM=offscreen;QT3D_RENDERER=opengl")
 

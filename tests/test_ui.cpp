@@ -2,6 +2,9 @@
 // live tuning through a slider, export, undo/redo, invalid input and faults.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <QAreaSeries>
 #include <QComboBox>
 #include <QDir>
@@ -25,11 +28,15 @@
 #include <QTreeWidgetItem>
 #include <QUrl>
 #include <Qt3DExtras/Qt3DWindow>
+
 #include <bit>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <csignal>
 #include <cstdint>
+#include <cstring>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -37,6 +44,7 @@
 #include <sstream>
 
 #include "allocator.h"
+#include "close_on_signals.h"
 #include "command_line.h"
 #include "main_window.h"
 #include "quadtrack/dynamics.h"
@@ -2409,6 +2417,116 @@ TEST(WindowProcess, EveryToolWindowFitsASmallScreen) {
     EXPECT_LE(least.height(), 720 - 60) << name << " needs " << least.height();
     d->close();
   }
+}
+
+namespace {
+/// The handler of `sig` in this process.
+void (*handlerOf(int sig))(int) {
+  struct sigaction now {};
+  ::sigaction(sig, nullptr, &now);
+  return now.sa_handler;
+}
+/// Spins the event loop until `done()` or 20 s.
+template <class F>
+bool waitFor(F done) {
+  for (int i = 0; i < 2000 && !done(); ++i)
+    QTest::qWait(10);
+  return done();
+}
+}  // namespace
+
+TEST(WindowProcess, ASignalClosesTheWindowAsItsCloseDoesAndACancelledCloseKeepsItOpen) {
+  // Ctrl-C (SIGINT), SIGTERM or SIGHUP used to end the window at once, unsaved edits lost. Now
+  // each asks the window to close as its Close does: the unsaved-changes question is asked, a
+  // Cancel keeps the window (and the handler is set again), a Discard or Save closes it.
+  struct sigaction ignore {
+  }, hup{};
+  ignore.sa_handler = SIG_IGN;
+  ::sigaction(SIGHUP, &ignore, &hup);  // as nohup leaves it: must stay ignored
+  ASSERT_TRUE(CloseOnSignals::catchSignals());
+  EXPECT_EQ(handlerOf(SIGHUP), SIG_IGN);
+  ::sigaction(SIGHUP, &hup, nullptr);
+  ASSERT_NE(handlerOf(SIGINT), SIG_DFL);
+  ASSERT_NE(handlerOf(SIGTERM), SIG_DFL);
+
+  MainWindow w;
+  int asked = 0;
+  bool discard = false;
+  w.confirmDiscard = [&] {
+    ++asked;
+    return discard;
+  };
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  CloseOnSignals closer([&w](int) { return w.close(); });
+  ::raise(SIGTERM);
+  ASSERT_TRUE(waitFor([&] { return asked == 1; })) << "the window was not asked to close";
+  QTest::qWait(20);
+  EXPECT_EQ(asked, 1);
+  EXPECT_TRUE(w.isVisible()) << "Cancel keeps the window";
+  EXPECT_EQ(closer.closedBy(), 0);
+  EXPECT_NE(handlerOf(SIGTERM), SIG_DFL) << "set again after the cancelled close";
+
+  discard = true;
+  ::raise(SIGINT);
+  ASSERT_TRUE(waitFor([&] { return !w.isVisible(); })) << "SIGINT did not close the window";
+  EXPECT_EQ(asked, 2);
+  EXPECT_EQ(closer.closedBy(), SIGINT);
+  // One-shot: a second Ctrl-C while the window is asking would end the program.
+  EXPECT_EQ(handlerOf(SIGINT), SIG_DFL);
+  CloseOnSignals::restoreDefaults();
+  EXPECT_EQ(handlerOf(SIGTERM), SIG_DFL);
+}
+
+TEST(WindowProcess, CtrlCClosesTheRealWindowWithExit130) {
+  // The window program (offscreen here), a clean scenario: SIGINT closes it, and it exits with
+  // 128 + SIGINT as a headless command does, saying why. The test waits until the process
+  // catches SIGINT (/proc's SigCgt: the window's handler is its only one), so the signal cannot
+  // come before it.
+  QTemporaryDir home;
+  ASSERT_TRUE(home.isValid());
+  const std::string log = (home.path() + QStringLiteral("/stderr.txt")).toStdString();
+  // The child's environment is made before the fork (only async-signal-safe calls after it in
+  // this multi-threaded process).
+  std::vector<std::string> env_text = {"XDG_CONFIG_HOME=" + home.path().toStdString(),
+                                       "QT_QPA_PLATFORM=offscreen"};
+  for (char** e = environ; *e != nullptr; ++e)
+    if (std::strncmp(*e, "XDG_CONFIG_HOME=", 16) != 0 &&
+        std::strncmp(*e, "QT_QPA_PLATFORM=", 16) != 0)
+      env_text.emplace_back(*e);
+  std::vector<char*> envp;
+  for (std::string& e : env_text)
+    envp.push_back(e.data());
+  envp.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 2);
+    ::execle(QUADTRACK_WINDOW_BINARY, QUADTRACK_WINDOW_BINARY, "--scenario", "mpc-circle",
+             static_cast<char*>(nullptr), envp.data());
+    ::_exit(127);
+  }
+  ASSERT_GT(pid, 0);
+  const auto caughtSigint = [pid] {
+    std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+    for (std::string line; std::getline(status, line);)
+      if (line.rfind("SigCgt:", 0) == 0)
+        return (std::stoull(line.substr(7), nullptr, 16) >> (SIGINT - 1)) & 1;
+    return 0ull;
+  };
+  for (int i = 0; i < 6000 && !caughtSigint(); ++i)
+    ::usleep(10 * 1000);
+  ASSERT_TRUE(caughtSigint()) << "the window program never caught SIGINT";
+  ::kill(pid, SIGINT);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  std::ifstream in(log);
+  const std::string said((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_TRUE(WIFEXITED(status)) << "died by signal "
+                                 << (WIFSIGNALED(status) ? WTERMSIG(status) : 0) << "\n"
+                                 << said;
+  EXPECT_EQ(WEXITSTATUS(status), 130) << said;
+  EXPECT_NE(said.find("quadtrack: SIGINT: closing the window"), std::string::npos) << said;
 }
 
 TEST(WindowProcess, KeepsTheHeapsFreedMemoryUnlessTheUserTunedTheAllocator) {

@@ -27,6 +27,7 @@ add_library(quadtrack_ui STATIC
   src/learn_dialog.h src/learn_dialog.cpp
   src/main_window.h src/main_window.cpp
   src/capture.h src/capture.cpp
+  src/close_on_signals.h src/close_on_signals.cpp
   src/allocator.h src/allocator.cpp)
 target_include_directories(quadtrack_ui PUBLIC src)
 target_compile_definitions(quadtrack_ui PUBLIC QT_NO_CAST_FROM_ASCII QT_NO_FOREACH)

@@ -40,6 +40,19 @@ std::atomic<int> g_interrupt_signal{0};
 static_assert(std::atomic<int>::is_always_lock_free);
 }  // namespace
 
+std::string signalName(int sig) {
+  switch (sig) {
+    case SIGINT:
+      return "SIGINT";
+    case SIGTERM:
+      return "SIGTERM";
+    case SIGHUP:
+      return "SIGHUP";
+    default:
+      return "signal " + std::to_string(sig);
+  }
+}
+
 void requestInterrupt(int signal_number) noexcept {
   int none = 0;
   g_interrupt_signal.compare_exchange_strong(none, signal_number > 0 ? signal_number : SIGINT,
@@ -134,20 +147,6 @@ void progressBar(std::ostream& err, const std::string& what, long done, long tot
       << "] " << done << "/" << total;
   if (!std::isnan(best)) err << "  best cost " << formatNumber(best);
   err << "   " << std::flush;
-}
-
-/// The name of an interrupting signal, for the message.
-std::string signalName(int sig) {
-  switch (sig) {
-    case SIGINT:
-      return "SIGINT";
-    case SIGTERM:
-      return "SIGTERM";
-    case SIGHUP:
-      return "SIGHUP";
-    default:
-      return "signal " + std::to_string(sig);
-  }
 }
 
 /// The message and exit code (128 + the signal) of a command interrupted (interruptSignal()).

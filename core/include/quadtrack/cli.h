@@ -32,6 +32,9 @@ void requestInterrupt(int signal_number) noexcept;
 int interruptSignal() noexcept;
 /// Forgets the request (for a process that runs several commands, as the tests do).
 void clearInterrupt() noexcept;
+/// "SIGINT", "SIGTERM", "SIGHUP" or "signal N": for the messages of an interrupted command and
+/// of a window closed by a signal.
+std::string signalName(int sig);
 
 /// What a headless command asks for (the command line's options, parsed).
 struct HeadlessOptions {
