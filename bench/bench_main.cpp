@@ -496,12 +496,12 @@ int main(int argc, char** argv) {
       sink.columns = CsvColumns::forRun(c);
       Simulation sim(c, &sink);
       std::size_t bytes = 0;
-      CsvStreamWriter w(
-          [&](const std::string& chunk) {
-            bytes += chunk.size();
-            return std::string();
-          },
-          sink.columns, CsvStreamWriter::helpersForThisMachine());
+      CsvStreamWriter w(CsvStreamWriter::WriteMany([&](std::span<const std::string_view> chunks) {
+                          for (const std::string_view piece : chunks)
+                            bytes += piece.size();
+                          return std::string();
+                        }),
+                        sink.columns, CsvStreamWriter::helpersForThisMachine());
       const long chunk = CsvStreamWriter::ticksPerBatch(c);
       sink.rows.reserve(CsvStreamWriter::rowsPerBatch(c) *
                         static_cast<std::size_t>(sink.columns.count()));
@@ -526,9 +526,9 @@ int main(int argc, char** argv) {
         (st.caller_format_ms + st.helper_format_ms) * 1e6 / static_cast<double>(rows_total);
     std::printf(
         "  one run: %ld batches, %ld formatted by the simulation's thread (%.1f ms), the rest by "
-        "the helpers (%.1f ms); %.0f ns a row; helpers idle %.1f ms\n",
+        "the helpers (%.1f ms); %.0f ns a row; helpers idle %.1f ms; %ld writes\n",
         st.batches, st.batches_by_caller, st.caller_format_ms, st.helper_format_ms, per_row,
-        st.helper_wait_ms);
+        st.helper_wait_ms, st.writes);
   }
 
 #ifdef QUADTRACK_BINARY

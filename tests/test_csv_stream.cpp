@@ -3,9 +3,11 @@
 // write stops it with its error and nothing waits forever. Also run under ThreadSanitizer (CI).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <random>
+#include <span>
 #include <string>
 #include <thread>
 #include <vector>
@@ -165,6 +167,42 @@ TEST(CsvStream, NoRowsWriteTheHeaderAlone) {
   EXPECT_EQ(w.finish(), "");
   EXPECT_EQ(file, csvHeader(CsvColumns{true, false, false}) + "\n");
   EXPECT_EQ(w.stats().batches, 0);
+}
+
+TEST(CsvStream, AWriterOfSeveralChunksGetsTheReadyBatchesTogetherInOrder) {
+  // With a WriteMany (what the headless --csv gives: one writev), the batch whose turn has come
+  // goes with the ready ones right after it, up to kMaxReady a call: fewer, larger writes, which
+  // the kernel takes with fewer page-cache folios. A slow file (0.3 ms a call) lets them pile
+  // up; the bytes are samplesToCsv's, and no call overlaps another.
+  const std::string want = samplesToCsv(circleRows());
+  std::string file;
+  std::atomic<int> inside{0}, overlaps{0};
+  std::size_t calls = 0, most = 0;
+  CsvStreamWriter w(CsvStreamWriter::WriteMany([&](std::span<const std::string_view> chunks) {
+                      if (inside.fetch_add(1) != 0) overlaps.fetch_add(1);
+                      std::this_thread::sleep_for(std::chrono::microseconds(300));
+                      for (const std::string_view c : chunks)
+                        file += c;
+                      ++calls;
+                      most = std::max(most, chunks.size());
+                      inside.fetch_sub(1);
+                      return std::string();
+                    }),
+                    CsvColumns{}, 2);
+  std::vector<Sample> batch;
+  const std::vector<Sample>& rows = circleRows();
+  for (std::size_t i = 0; i < rows.size(); i += 40) {
+    batch.assign(rows.begin() + static_cast<long>(i),
+                 rows.begin() + static_cast<long>(std::min(rows.size(), i + 40)));
+    ASSERT_EQ(w.push(batch), "");
+  }
+  ASSERT_EQ(w.finish(), "");
+  EXPECT_TRUE(file == want);
+  EXPECT_EQ(overlaps.load(), 0);
+  EXPECT_EQ(w.stats().writes, static_cast<long>(calls));
+  EXPECT_LT(calls, static_cast<std::size_t>(w.stats().batches)) << "nothing was written together";
+  EXPECT_GT(most, 1u);
+  EXPECT_LE(most, CsvStreamWriter::kMaxReady);
 }
 
 TEST(CsvStream, OneHelperPerOtherCoreAtMostThree) {

@@ -290,6 +290,48 @@ TEST(AtomicWrite, ReplacesWholeFilesAndLeavesNoTemporaries) {
   EXPECT_EQ(files, 1);
 }
 
+TEST(AtomicWrite, PiecesAppendedTogetherAreWrittenWholeAndInOrder) {
+  // append(handle, pieces) writes them with writev, 64 a call: 150 pieces of many sizes (empty
+  // ones too) come out whole and in order, into a temporary and into a FIFO.
+  std::vector<std::string> pieces;
+  std::string want;
+  for (int i = 0; i < 150; ++i) {
+    pieces.emplace_back(i % 7 == 3 ? 0 : 1 + (i * 7919) % 70000, static_cast<char>('a' + i % 26));
+    want += pieces.back();
+  }
+  pieces.insert(pieces.begin(), 64, std::string());  // a whole first call of empty pieces
+  const std::vector<std::string_view> views(pieces.begin(), pieces.end());
+  const fs::path d = tempDir();
+  writeFile(d / "out.csv", "old\n");
+  {
+    OutputTransaction t;
+    std::size_t h = 0;
+    ASSERT_EQ(t.open((d / "out.csv").string(), h), "");
+    ASSERT_EQ(t.append(h, std::span<const std::string_view>(views)), "");
+    ASSERT_EQ(t.append(h, std::span<const std::string_view>()), "");  // nothing: fine
+    EXPECT_EQ(readFile(d / "out.csv"), "old\n");
+    ASSERT_EQ(t.commit(), "");
+  }
+  EXPECT_TRUE(readFile(d / "out.csv") == want);
+  // A FIFO (written in place, as a device is), read by another thread as it fills.
+  const fs::path fifo = d / "pipe";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  std::string got;
+  std::thread reader([&] {
+    std::ifstream in(fifo, std::ios::binary);
+    got.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  });
+  {
+    OutputTransaction t;
+    std::size_t h = 0;
+    ASSERT_EQ(t.open(fifo.string(), h), "");
+    EXPECT_EQ(t.append(h, std::span<const std::string_view>(views)), "");
+    EXPECT_EQ(t.commit(), "");
+  }
+  reader.join();
+  EXPECT_TRUE(got == want) << got.size() << " of " << want.size() << " bytes";
+}
+
 TEST(AtomicWrite, AStreamFlushedWhileItIsWrittenHasEveryByteAndReplacesTheTargetAtCommit) {
   // A streamed file is flushed to the device every 2 MB by a thread of its own (DataSyncer,
   // output.cpp) while the appends go on from two threads in turn, as the CSV's writers do; the

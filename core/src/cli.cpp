@@ -570,13 +570,14 @@ int runScenario(const Options& o, const Scenario& sc, std::ostream& out, std::os
   std::optional<CsvStreamWriter> writer;
   if (csv_file || csv_stdout)
     writer.emplace(
-        [&](const std::string& chunk) -> std::string {
+        CsvStreamWriter::WriteMany([&](std::span<const std::string_view> chunks) -> std::string {
           if (csv_stdout) {
-            out << chunk;
+            for (const std::string_view c : chunks)
+              out << c;
             return out ? std::string() : std::string("writing to stdout failed");
           }
-          return files.append(csv_handle, chunk);
-        },
+          return files.append(csv_handle, chunks);
+        }),
         columns, CsvStreamWriter::helpersForThisMachine());
   auto failed = [&](const std::string& why) {
     throw InputError({{"--csv", o.csv, "cannot be written: " + why + " (no output was changed)"}});

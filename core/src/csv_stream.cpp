@@ -3,6 +3,7 @@
 #include "quadtrack/shortest_double.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -79,6 +80,15 @@ std::size_t CsvStreamWriter::rowsPerBatch(const Scenario& sc) {
 }
 
 CsvStreamWriter::CsvStreamWriter(Write write, const CsvColumns& columns, int helpers)
+    : CsvStreamWriter(
+          [write = std::move(write)](std::span<const std::string_view> chunks) -> std::string {
+            for (const std::string_view c : chunks)
+              if (std::string why = write(std::string(c)); !why.empty()) return why;
+            return {};
+          },
+          columns, helpers) {}
+
+CsvStreamWriter::CsvStreamWriter(WriteMany write, const CsvColumns& columns, int helpers)
     : write_(std::move(write)),
       columns_(columns),
       cells_per_row_(columns.count()),
@@ -145,7 +155,8 @@ std::string CsvStreamWriter::finish() {
   for (std::thread& t : threads_)
     if (t.joinable()) t.join();
   if (error_.empty() && next_in_ == 0) {  // no rows at all: the header alone
-    std::string why = write_(header_);
+    const std::string_view header = header_;
+    std::string why = write_(std::span<const std::string_view>(&header, 1));
     if (!why.empty()) error_ = std::move(why);
   }
   return error_;
@@ -215,25 +226,34 @@ void CsvStreamWriter::formatOldest(std::unique_lock<std::mutex>& lock, CsvRowWri
 }
 
 bool CsvStreamWriter::writeTurns(std::unique_lock<std::mutex>& lock, int owner, bool any) {
-  // The next batch is written by the thread that takes it from ready_, and the turn moves on
-  // after its write: one write at a time, in order, outside the lock. Its buffer goes back to
-  // the thread that formatted it.
+  // The next batch is written by the thread that takes it from ready_, with the ready ones
+  // right after it (whoever formatted them), and the turn moves on after the write: one write
+  // at a time, in order, outside the lock. The buffers go back to the threads that formatted
+  // them.
   bool wrote = false;
   while (error_.empty() && !ready_.empty() && ready_.begin()->first == next_out_ &&
          (any || ready_.begin()->second.owner == owner)) {
-    const int text_owner = ready_.begin()->second.owner;
-    std::string chunk = std::move(ready_.begin()->second.text);
-    ready_.erase(ready_.begin());
+    std::array<Ready, kMaxReady> taken;
+    std::array<std::string_view, kMaxReady> chunks;
+    std::size_t n = 0;
+    for (auto it = ready_.begin();
+         n < kMaxReady && it != ready_.end() && it->first == next_out_ + static_cast<long>(n);
+         it = ready_.erase(it), ++n)
+      taken[n] = std::move(it->second);
+    for (std::size_t i = 0; i < n; ++i)
+      chunks[i] = taken[i].text;
     lock.unlock();
     const auto t0 = Clock::now();
-    std::string why = write_(chunk);
+    std::string why = write_(std::span<const std::string_view>(chunks.data(), n));
     const double ms = msSince(t0);
     lock.lock();
     stats_.write_ms += ms;
+    ++stats_.writes;
     if (owner == 0) stats_.caller_write_ms += ms;
     if (!why.empty()) error_ = std::move(why);
-    ++next_out_;
-    spare_texts_[static_cast<std::size_t>(text_owner)].push_back(std::move(chunk));
+    next_out_ += static_cast<long>(n);
+    for (std::size_t i = 0; i < n; ++i)
+      spare_texts_[static_cast<std::size_t>(taken[i].owner)].push_back(std::move(taken[i].text));
     wrote = true;
   }
   if (wrote) {

@@ -20,6 +20,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/stat.h>
+#include <sys/uio.h>
 #include <unistd.h>
 
 namespace quadtrack {
@@ -232,6 +233,44 @@ int writeAll(int fd, std::string_view content) {
   return 0;
 }
 
+/// Writes all of `pieces` to fd in order, up to IOV_MAX of them a call (writev); 0 or the errno
+/// of the call that failed.
+int writeAllPieces(int fd, std::span<const std::string_view> pieces) {
+  constexpr std::size_t kMaxIov = 64;
+  std::size_t first = 0, skip = 0;  // the piece and the bytes of it already written
+  while (first < pieces.size()) {
+    iovec iov[kMaxIov];
+    int n = 0;
+    for (std::size_t i = first; i < pieces.size() && n < static_cast<int>(kMaxIov); ++i, ++n) {
+      const std::size_t from = i == first ? skip : 0;
+      iov[n].iov_base = const_cast<char*>(pieces[i].data() + from);
+      iov[n].iov_len = pieces[i].size() - from;
+    }
+    const ssize_t wrote = ::writev(fd, iov, n);
+    if (wrote < 0) {
+      if (errno == EINTR) continue;
+      return errno;
+    }
+    if (wrote == 0) {
+      std::size_t left = 0;
+      for (int i = 0; i < n; ++i)
+        left += iov[i].iov_len;
+      if (left != 0) return ENOSPC;
+      first += static_cast<std::size_t>(n);  // empty pieces only: on to the next ones
+      skip = 0;
+      continue;
+    }
+    auto done = static_cast<std::size_t>(wrote);
+    while (first < pieces.size() && done >= pieces[first].size() - skip) {
+      done -= pieces[first].size() - skip;
+      ++first;
+      skip = 0;
+    }
+    skip += done;
+  }
+  return 0;
+}
+
 /// True when `path` exists and is not a regular file (following symlinks): write it in place.
 bool isSpecialTarget(const std::string& path) {
   struct stat st {};
@@ -430,23 +469,32 @@ std::string OutputTransaction::open(const std::string& path, std::size_t& handle
 }
 
 std::string OutputTransaction::append(std::size_t handle, std::string_view data) {
+  return append(handle, std::span<const std::string_view>(&data, 1));
+}
+
+std::string OutputTransaction::append(std::size_t handle,
+                                      std::span<const std::string_view> pieces) {
   Staged& s = staged_.at(handle);
   if (s.fd < 0) return "'" + s.path + "' is not open for writing";
-  if (const int e = writeAll(s.fd, data)) return "writing '" + s.path + "' failed: " + errnoText(e);
+  if (const int e = pieces.size() == 1 ? writeAll(s.fd, pieces[0]) : writeAllPieces(s.fd, pieces))
+    return "writing '" + s.path + "' failed: " + errnoText(e);
+  std::size_t bytes = 0;
+  for (const std::string_view p : pieces)
+    bytes += p.size();
 #ifdef SYNC_FILE_RANGE_WRITE
   // Start writing this piece to disk now, without waiting: the fsync at commit then waits only
   // for the rest (a streamed CSV is durable sooner and its commit is shorter). Advisory: an
   // error here is not one of the file's (the fsync reports those).
   // In pieces of at least 1 MB: a request per streamed batch (~130 kB) made a run logged
   // every millisecond 10 % slower on ext4.
-  s.written += static_cast<long long>(data.size());
+  s.written += static_cast<long long>(bytes);
   if (!s.in_place && s.written - s.synced >= kSyncBytes) {
     (void)::sync_file_range(s.fd, s.synced, static_cast<off_t>(s.written - s.synced),
                             SYNC_FILE_RANGE_WRITE);
     s.synced = s.written;
   }
 #else
-  s.written += static_cast<long long>(data.size());
+  s.written += static_cast<long long>(bytes);
 #endif
   if (s.syncer)
     if (const int e = s.syncer->wrote(s.written))

@@ -8,7 +8,9 @@
 #include <functional>
 #include <map>
 #include <mutex>
+#include <span>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -21,7 +23,8 @@ namespace quadtrack {
 /// Formats and writes the rows of a streamed run on other threads while the simulation goes
 /// on. Batches of rows (csvCells: the row's values in file order) come in order through a short
 /// queue; helper threads take the oldest, format it, and write it to the file when its turn
-/// comes, one write a batch. The bytes are exactly those of samplesToCsv on the same samples.
+/// comes, together with the formatted batches right after it (one writev with a WriteMany).
+/// The bytes are exactly those of samplesToCsv on the same samples.
 ///
 /// Formatting a row (27+ shortest round-trip numbers, ~0.4 us) costs more than simulating it at
 /// log_interval = 0.001, so a helper alone would set the pace. When kMaxQueued batches wait,
@@ -35,7 +38,11 @@ namespace quadtrack {
 ///   - each batch's text stays on the thread that formatted it: that thread writes it, from
 ///     buffers it alone reuses (a batch formatted before its turn waits in `ready_` until its
 ///     owner finds the turn has come: a helper at once, the producer at its next push; a helper
-///     with nothing to format writes the producer's batch rather than wait for it);
+///     with nothing to format writes the producer's batch rather than wait for it, and the
+///     batches ready right after a turn's go with it, whoever formatted them: on ext4, 2-3
+///     batches a writev took the 0.001 s circle from 31.7 to 30.9 ms to a new file and from
+///     38.7 to 38.0 ms replacing one, medians of 80 interleaved rounds; the kernel's copy
+///     reads those texts, it does not write them);
 ///   - the values a helper formats are flushed from the caches after it has read them
 ///     (evictFromCaches in csv_stream.cpp), and they are the row's values alone (216 bytes at
 ///     27 columns, against a Sample's 384).
@@ -52,6 +59,8 @@ class CsvStreamWriter {
  public:
   /// Appends a chunk to the file; returns an empty string, or why it failed (the writers stop).
   using Write = std::function<std::string(const std::string&)>;
+  /// Appends several chunks in order, in one write where it can; the same contract.
+  using WriteMany = std::function<std::string(std::span<const std::string_view>)>;
   static constexpr std::size_t kMaxQueued = 4;  ///< batches waiting to be formatted
   static constexpr std::size_t kMaxReady = 8;   ///< formatted batches waiting for the file
 
@@ -62,12 +71,16 @@ class CsvStreamWriter {
     double caller_format_ms = 0, helper_format_ms = 0;  ///< formatting, summed per side
     double caller_write_ms = 0, write_ms = 0;  ///< inside `write`: the producer's, everyone's
     double helper_wait_ms = 0;                 ///< helpers idle, waiting for a batch or a turn
+    long writes = 0;                           ///< calls of the writer (batches in each: more)
   };
 
   /// The helpers start at once, as many as the system gives of `helpers`; with none the
   /// producer formats and writes every batch itself (in push() once kMaxQueued wait, and in
   /// finish()).
   CsvStreamWriter(Write write, const CsvColumns& columns, int helpers);
+  /// With a writer of several chunks: the batches whose turn has come and those ready right
+  /// after them go in one call (up to kMaxReady), which the kernel takes in fewer, larger pieces.
+  CsvStreamWriter(WriteMany write, const CsvColumns& columns, int helpers);
   ~CsvStreamWriter();
   CsvStreamWriter(const CsvStreamWriter&) = delete;
   CsvStreamWriter& operator=(const CsvStreamWriter&) = delete;
@@ -112,7 +125,7 @@ class CsvStreamWriter {
   /// true when it wrote one.
   bool writeTurns(std::unique_lock<std::mutex>& lock, int owner, bool any = false);
 
-  Write write_;
+  WriteMany write_;
   CsvColumns columns_;
   const int cells_per_row_;
   const std::string header_;

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -129,6 +130,8 @@ class OutputTransaction {
   std::string open(const std::string& path, std::size_t& handle);
   /// Appends to an opened file. Returns the reason (with the errno) when the write fails.
   std::string append(std::size_t handle, std::string_view data);
+  /// The same for several pieces in order, in one write (writev) where they fit.
+  std::string append(std::size_t handle, std::span<const std::string_view> pieces);
   /// Renames every staged file into place (and writes the in-place ones). Returns the reason
   /// and the path when one fails; the ones renamed before it stay (a rename does not fail once
   /// its temporary exists, short of the folder vanishing).
