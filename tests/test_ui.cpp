@@ -22,6 +22,7 @@
 #include <QSlider>
 #include <QStatusBar>
 #include <QSurfaceFormat>
+#include <QTabBar>
 #include <QTemporaryDir>
 #include <QTest>
 #include <QToolBar>
@@ -2386,6 +2387,29 @@ TEST(WindowProcess, AWindowOnASmallScreenOpensMaximizedUntilItsGeometryIsSaved) 
   QSettings().remove(QStringLiteral("window"));
   MainWindow fresh;
   EXPECT_TRUE(fresh.opensMaximized());
+}
+
+TEST(WindowProcess, TheEditorsTabTitlesAreWholeAt1280x720) {
+  // At 1280 x 720 (and 1920 x 1080 at 150 %) the editors' column took the panels' width and four
+  // of its five tab titles were elided ("Disturbanc..."). The default layout gives the column
+  // the tab bar's width with every title whole.
+  QSettings().remove(QStringLiteral("window"));
+  MainWindow w;
+  w.confirmDiscard = [] { return true; };
+  w.resetLayout(QSize(1280, 720));
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  QTabBar* editors = nullptr;
+  for (QTabBar* bar : w.findChildren<QTabBar*>())
+    for (int i = 0; i < bar->count(); ++i)
+      if (bar->tabText(i) == QStringLiteral("Disturbances")) editors = bar;
+  ASSERT_NE(editors, nullptr);
+  ASSERT_EQ(editors->count(), 5);
+  const int needed = w.editorTabsWidth();
+  EXPECT_GT(needed, 300) << "five titles";
+  EXPECT_GE(editors->width(), needed) << "the titles are elided";
+  EXPECT_LE(editors->width(), 1280 * 2 / 5 + 20) << "the plots keep the rest";
+  w.close();
 }
 
 TEST(WindowProcess, EveryToolWindowFitsASmallScreen) {

@@ -18,6 +18,7 @@
 #include <QSplitter>
 #include <QStatusBar>
 #include <QStyle>
+#include <QTabBar>
 #include <QToolBar>
 #include <QUrl>
 #include <nlohmann/json.hpp>
@@ -1634,6 +1635,20 @@ void MainWindow::resetLayout(QSize size) {
   placeDocksFor(size.isValid() ? size : defaultSize());
 }
 
+int MainWindow::editorTabsWidth() const {
+  // A tab bar like the one QMainWindow makes for the tabified editors (tabs below, this
+  // window's style and font), with the titles whole.
+  QTabBar probe;
+  probe.setFont(font());
+  probe.setShape(QTabBar::RoundedSouth);
+  probe.setElideMode(Qt::ElideNone);
+  probe.setDocumentMode(documentMode());
+  for (const QDockWidget* d :
+       {scenario_dock_, vehicle_dock_, controller_dock_, disturbance_dock_, signals_dock_})
+    probe.addTab(d->windowTitle());
+  return probe.sizeHint().width();
+}
+
 void MainWindow::placeDocksFor(QSize size) {
   // The 3D view: beside the plots in a wide window, under the editors otherwise, so that the
   // plots keep most of the width (at 1280 px each plot area is still > 360 px wide).
@@ -1644,6 +1659,11 @@ void MainWindow::placeDocksFor(QSize size) {
   } else {
     addDockWidget(Qt::LeftDockWidgetArea, scene_dock_, Qt::Vertical);  // under the tab group
     resizeDocks({scenario_dock_, scene_dock_}, {600, 400}, Qt::Vertical);
+    // The editors' column wide enough for their tab titles whole: at 1280 px the panels' own
+    // width (~390 px) elided four of the five ("Disturbanc..."). At most 40 % of the window.
+    const int tabs = std::min(editorTabsWidth() + 8, size.width() * 2 / 5);
+    if (tabs > scenario_dock_->sizeHint().width())
+      resizeDocks({scenario_dock_}, {tabs}, Qt::Horizontal);
   }
   tabifyDockWidget(scene_dock_, analysis_dock_);
   scene_dock_->raise();

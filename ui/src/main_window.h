@@ -190,6 +190,9 @@ class MainWindow : public QMainWindow {
   /// manager's title bar and borders pushed the status bar off the screen (1280 x 720 under
   /// openbox); maximized, the manager fits the frame in.
   bool opensMaximized() const;
+  /// The width the editors' tab bar (Scenario ... Signals) needs for every title whole; the
+  /// default layout below 1700 px gives their column that much (at most 40 % of the window).
+  int editorTabsWidth() const;
   /// Grabs the whole window as it is on screen (with the 3D view where a display renders it;
   /// offscreen the widgets alone).
   QImage grabWindowImage();
