@@ -13,6 +13,7 @@
 #include <QLabel>
 #include <QLegendMarker>
 #include <QLineSeries>
+#include <QLogValueAxis>
 #include <QMenu>
 #include <QMenuBar>
 #include <QMimeData>
@@ -3010,6 +3011,54 @@ TEST(DesktopAnalysis, AShortDockShowsTheLoopTableAsATabAndKeepsThePageChosen) {
   EXPECT_FALSE(a.bodeSideBySide());
   EXPECT_TRUE(a.phaseChart()->axes(Qt::Horizontal).front()->isTitleVisible());
   EXPECT_TRUE(a.findChild<QLabel*>(QStringLiteral("analysisTable"))->isVisible());
+}
+
+TEST(DesktopAnalysis, AShortDocksBodeChartsKeepTheirTitlesAndLabelsWhole) {
+  // Side by side in a short dock (~190 x 110 px each) the Bode charts elided their axis titles
+  // ("magni..."), the loop's long title and the last frequency label ("10..."), and an E-SSPC
+  // loop (no Bode plot) left two bare legend squares. There: short titles, a label every other
+  // decade, and a margin's marker only where there is a margin.
+  AnalysisPanel a;
+  a.setScenario(*preset("mpc-circle"));
+  const auto yTitle = [](QChart* c) { return c->axes(Qt::Vertical).front()->titleText(); };
+  const auto base = [](QChart* c) {
+    return qobject_cast<QLogValueAxis*>(c->axes(Qt::Horizontal).front())->base();
+  };
+  const auto markerShown = [](QChart* c) {
+    int shown = 0;
+    for (QLegendMarker* m : c->legend()->markers())
+      shown += m->isVisible() ? 1 : 0;
+    return shown;
+  };
+  QComboBox* loops = a.loopSelector();
+  loops->setCurrentIndex(loops->findText(QStringLiteral("attitude.roll")));
+  a.resize(400, 900);
+  a.show();
+  QTest::qWait(50);
+  ASSERT_FALSE(a.compactLayout());
+  EXPECT_EQ(yTitle(a.magnitudeChart()), QStringLiteral("magnitude [dB]"));
+  EXPECT_EQ(yTitle(a.phaseChart()), QStringLiteral("phase [deg]"));
+  EXPECT_EQ(base(a.magnitudeChart()), 10);
+  EXPECT_TRUE(a.magnitudeChart()->title().startsWith(QStringLiteral("attitude.roll: ")));
+  EXPECT_EQ(markerShown(a.magnitudeChart()), 1) << "GM";
+  EXPECT_EQ(markerShown(a.phaseChart()), 1) << "PM";
+  a.resize(400, 220);
+  QTest::qWait(50);
+  ASSERT_TRUE(a.compactLayout());
+  EXPECT_EQ(yTitle(a.magnitudeChart()), QStringLiteral("|L| [dB]"));
+  EXPECT_EQ(yTitle(a.phaseChart()), QString::fromUtf8("∠L [°]"));
+  EXPECT_EQ(base(a.phaseChart()), 100);
+  EXPECT_EQ(a.magnitudeChart()->title(), QString::fromUtf8("Open loop |L(e^jωT)|"));
+  EXPECT_EQ(markerShown(a.phaseChart()), 1);
+  loops->setCurrentIndex(loops->findText(QStringLiteral("E-SSPC z")));
+  EXPECT_EQ(markerShown(a.magnitudeChart()), 0) << "no margin: no bare square";
+  EXPECT_EQ(markerShown(a.phaseChart()), 0);
+  EXPECT_EQ(a.magnitudeChart()->title(), QStringLiteral("Bode: PID / PD loops"));
+  a.resize(400, 900);
+  QTest::qWait(50);
+  EXPECT_EQ(a.magnitudeChart()->title(),
+            QStringLiteral("Bode plots are for the PID / PD loops: choose one above"));
+  EXPECT_EQ(base(a.magnitudeChart()), 10);
 }
 
 TEST(DesktopAnalysis, TheDockFollowsTheGainsAndTheRun) {

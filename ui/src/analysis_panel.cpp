@@ -348,6 +348,41 @@ void AnalysisPanel::fillTable() {
   table_->setText(h);
 }
 
+void AnalysisPanel::titleBode() {
+  // A short dock puts the charts side by side, ~190 px wide and ~110 px tall each: the long
+  // titles and the axis titles were elided ("magni...", "attitude.roll: open loop |L(e^jωT..."),
+  // so they are shorter there (the loop is named in the selector above the tabs).
+  const bool loop = !bode_loop_.isEmpty();
+  if (compact_) {
+    magnitudeChart()->setTitle(loop ? tr("Open loop |L(e^jωT)|") : tr("Bode: PID / PD loops"));
+    phaseChart()->setTitle(loop ? tr("Open loop phase") : tr("(choose one above)"));
+  } else {
+    magnitudeChart()->setTitle(
+        loop ? tr("%1: open loop |L(e^jωT)|, T = %2 s").arg(bode_loop_, num(bode_period_s_))
+             : tr("Bode plots are for the PID / PD loops: choose one above"));
+    phaseChart()->setTitle(tr("Open loop phase"));
+  }
+  magnitudeChart()
+      ->axes(Qt::Vertical)
+      .front()
+      ->setTitleText(compact_ ? tr("|L| [dB]") : tr("magnitude [dB]"));
+  phaseChart()
+      ->axes(Qt::Vertical)
+      .front()
+      ->setTitleText(compact_ ? tr("∠L [°]") : tr("phase [deg]"));
+  // Labels every other decade there: five in ~150 px ran into each other ("10...").
+  for (QChart* c : {magnitudeChart(), phaseChart()})
+    if (auto* w = qobject_cast<QLogValueAxis*>(c->axes(Qt::Horizontal).front())) {
+      w->setBase(compact_ ? 100 : 10);
+      w->setMinorTickCount(compact_ ? 0 : -1);  // -1: each decade's 2..9 (99 lines a base 100)
+    }
+  // A margin's marker only where the loop has one (an empty name left a bare square).
+  for (const auto& [chart, mark] :
+       {std::pair{magnitudeChart(), gm_mark_}, {phaseChart(), pm_mark_}})
+    for (QLegendMarker* m : chart->legend()->markers(mark))
+      m->setVisible(mark->count() > 0);
+}
+
 void AnalysisPanel::showLoop() {
   poles_->clear();
   for (QLineSeries* s : {mag_, phase_, mag_zero_, phase_line_})
@@ -356,6 +391,8 @@ void AnalysisPanel::showLoop() {
   gm_mark_->clear();
   pm_mark_->setName(QString());
   gm_mark_->setName(QString());
+  bode_loop_.clear();
+  titleBode();
   if (!analysis_ || loop_->count() == 0) return;
   const QString key = loop_->currentData().toString();
   std::vector<std::complex<double>> poles;
@@ -398,13 +435,10 @@ void AnalysisPanel::showLoop() {
   auto* my = qobject_cast<QValueAxis*>(magnitudeChart()->axes(Qt::Vertical).front());
   auto* px = qobject_cast<QLogValueAxis*>(phaseChart()->axes(Qt::Horizontal).front());
   auto* py = qobject_cast<QValueAxis*>(phaseChart()->axes(Qt::Vertical).front());
-  if (!loop) {
-    magnitudeChart()->setTitle(tr("Bode plots are for the PID / PD loops: choose one above"));
-    phaseChart()->setTitle(tr("Open loop phase"));
-    return;
-  }
-  magnitudeChart()->setTitle(tr("%1: open loop |L(e^jωT)|, T = %2 s")
-                                 .arg(QString::fromStdString(loop->settings), num(loop->period_s)));
+  if (!loop) return;  // the Bode charts' titles say what to choose (titleBode)
+  bode_loop_ = QString::fromStdString(loop->settings);
+  bode_period_s_ = loop->period_s;
+  titleBode();
   const std::vector<BodePoint> b = loop->bode(400, 0.01);
   if (b.empty()) return;
   QList<QPointF> m, p;
@@ -446,6 +480,7 @@ void AnalysisPanel::showLoop() {
     gm_mark_->setName(tr("GM %1 dB at %2 rad/s")
                           .arg(num(loop->gain_margin_db), num(loop->phase_crossover_rad_s)));
   }
+  titleBode();  // the margins' markers
 }
 
 void AnalysisPanel::setRun(const std::vector<MpcPrediction>& samples, bool constrained) {
@@ -564,6 +599,7 @@ void AnalysisPanel::fitLayout() {
   // elided): the title goes, the labels stay (the charts' titles name ω).
   for (QChartView* view : {mag_view_, phase_view_})
     view->chart()->axes(Qt::Horizontal).front()->setTitleVisible(!compact);
+  titleBode();
   if (compact) {
     layout_->removeWidget(table_);
     tabs_->insertTab(0, table_, tr("Loops"));

@@ -74,6 +74,9 @@ class AnalysisPanel : public QWidget {
   void showLoop();
   void fillTable();
   void fitLayout();
+  /// The Bode charts' titles and axis titles for the loop shown and the layout (shorter in a
+  /// short dock), and the margins' legend markers (hidden without a margin).
+  void titleBode();
   /// The pole plot's axes: the wanted ranges widened, about their centre, along the longer side
   /// of the plot area so that a unit of Re and of Im take as many pixels (not while zoomed).
   void fitPoleAxes();
@@ -97,6 +100,8 @@ class AnalysisPanel : public QWidget {
   QVBoxLayout* layout_;
   QBoxLayout* bode_layout_ = nullptr;  ///< the Bode page's two charts
   bool compact_ = false;
+  QString bode_loop_;         ///< the PID / PD loop in the Bode charts (empty: none)
+  double bode_period_s_ = 0;  ///< its sample period
   long hist_samples_ = 0;
   long run_updates_ = 0;
   QString preferred_loop_;  // the loop the user chose last (kept when the list is rebuilt)
