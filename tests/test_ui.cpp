@@ -3054,6 +3054,9 @@ TEST(DesktopAnalysis, AShortDocksBodeChartsKeepTheirTitlesAndLabelsWhole) {
   EXPECT_EQ(markerShown(a.magnitudeChart()), 0) << "no margin: no bare square";
   EXPECT_EQ(markerShown(a.phaseChart()), 0);
   EXPECT_EQ(a.magnitudeChart()->title(), QStringLiteral("Bode: PID / PD loops"));
+  const auto* phase = qobject_cast<QValueAxis*>(a.phaseChart()->axes(Qt::Vertical).front());
+  EXPECT_EQ(phase->min(), -270) << "neutral axes, not the last loop's";
+  EXPECT_EQ(phase->max(), -90);
   a.resize(400, 900);
   QTest::qWait(50);
   EXPECT_EQ(a.magnitudeChart()->title(),

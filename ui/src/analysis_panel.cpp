@@ -435,7 +435,15 @@ void AnalysisPanel::showLoop() {
   auto* my = qobject_cast<QValueAxis*>(magnitudeChart()->axes(Qt::Vertical).front());
   auto* px = qobject_cast<QLogValueAxis*>(phaseChart()->axes(Qt::Horizontal).front());
   auto* py = qobject_cast<QValueAxis*>(phaseChart()->axes(Qt::Vertical).front());
-  if (!loop) return;  // the Bode charts' titles say what to choose (titleBode)
+  if (!loop) {
+    // Empty charts whose titles say what to choose (titleBode), on neutral axes rather than the
+    // last loop's ranges.
+    mx->setRange(0.1, 1000);
+    px->setRange(0.1, 1000);
+    setAxisRange(my, 0, 60);
+    setAxisRange(py, -270, -90);
+    return;
+  }
   bode_loop_ = QString::fromStdString(loop->settings);
   bode_period_s_ = loop->period_s;
   titleBode();
