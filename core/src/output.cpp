@@ -233,8 +233,8 @@ int writeAll(int fd, std::string_view content) {
   return 0;
 }
 
-/// Writes all of `pieces` to fd in order, up to IOV_MAX of them a call (writev); 0 or the errno
-/// of the call that failed.
+/// Writes all of `pieces` to fd in order, 64 of them a call (writev, whose IOV_MAX is 1024 on
+/// Linux); 0 or the errno of the call that failed.
 int writeAllPieces(int fd, std::span<const std::string_view> pieces) {
   constexpr std::size_t kMaxIov = 64;
   std::size_t first = 0, skip = 0;  // the piece and the bytes of it already written

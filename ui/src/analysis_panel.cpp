@@ -392,7 +392,11 @@ void AnalysisPanel::showLoop() {
   pm_mark_->setName(QString());
   gm_mark_->setName(QString());
   bode_loop_.clear();
-  titleBode();
+  // The Bode charts' titles and margin markers once, whichever way this returns.
+  const struct Retitle {
+    AnalysisPanel* panel;
+    ~Retitle() { panel->titleBode(); }
+  } retitle{this};
   if (!analysis_ || loop_->count() == 0) return;
   const QString key = loop_->currentData().toString();
   std::vector<std::complex<double>> poles;
@@ -436,8 +440,8 @@ void AnalysisPanel::showLoop() {
   auto* px = qobject_cast<QLogValueAxis*>(phaseChart()->axes(Qt::Horizontal).front());
   auto* py = qobject_cast<QValueAxis*>(phaseChart()->axes(Qt::Vertical).front());
   if (!loop) {
-    // Empty charts whose titles say what to choose (titleBode), on neutral axes rather than the
-    // last loop's ranges.
+    // Empty charts whose titles say what to choose (titleBode, on return), on neutral axes
+    // rather than the last loop's ranges.
     mx->setRange(0.1, 1000);
     px->setRange(0.1, 1000);
     setAxisRange(my, 0, 60);
@@ -446,7 +450,6 @@ void AnalysisPanel::showLoop() {
   }
   bode_loop_ = QString::fromStdString(loop->settings);
   bode_period_s_ = loop->period_s;
-  titleBode();
   const std::vector<BodePoint> b = loop->bode(400, 0.01);
   if (b.empty()) return;
   QList<QPointF> m, p;
@@ -488,7 +491,6 @@ void AnalysisPanel::showLoop() {
     gm_mark_->setName(tr("GM %1 dB at %2 rad/s")
                           .arg(num(loop->gain_margin_db), num(loop->phase_crossover_rad_s)));
   }
-  titleBode();  // the margins' markers
 }
 
 void AnalysisPanel::setRun(const std::vector<MpcPrediction>& samples, bool constrained) {

@@ -71,7 +71,7 @@ class CsvStreamWriter {
     double caller_format_ms = 0, helper_format_ms = 0;  ///< formatting, summed per side
     double caller_write_ms = 0, write_ms = 0;  ///< inside `write`: the producer's, everyone's
     double helper_wait_ms = 0;                 ///< helpers idle, waiting for a batch or a turn
-    long writes = 0;                           ///< calls of the writer (batches in each: more)
+    long writes = 0;                           ///< calls of the writer, one batch or more each
   };
 
   /// The helpers start at once, as many as the system gives of `helpers`; with none the
