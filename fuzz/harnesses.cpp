@@ -191,13 +191,22 @@ int shortestDouble(const std::uint8_t* data, std::size_t size) {
       double values[ShortestBatch::kCapacity];
       std::memcpy(values, data, static_cast<std::size_t>(n) * 8);
       ShortestBatch batch;
-      prepareShortest(values, n, batch);
-      for (int i = 0; i < n; ++i) {
-        char w[64], g[kShortestDoubleMaxChars];
-        const std::string expect(w, std::to_chars(w, w + sizeof w, values[i]).ptr);
-        const std::string written(g, writePrepared(g, values[i], batch, i));
-        if (written != expect)
-          finding("a batch wrote '" + written + "' where to_chars writes '" + expect + "'");
+      // Twice on the same batch, as a CSV writer reuses it row after row: the second time with
+      // the values' neighbours of the same exponent mostly (the exponents' words kept) and the
+      // input's other end (where they change).
+      for (int pass = 0; pass < 2; ++pass) {
+        if (pass == 1)
+          for (int i = 0; i < n; ++i)
+            values[i] = (i % 3 == 2) ? values[n - 1 - i] : std::nextafter(values[i], 0.0);
+        prepareShortest(values, n, batch);
+        for (int i = 0; i < n; ++i) {
+          char w[64], g[kShortestDoubleMaxChars];
+          const std::string expect(w, std::to_chars(w, w + sizeof w, values[i]).ptr);
+          const std::string written(g, writePrepared(g, values[i], batch, i));
+          if (written != expect)
+            finding("a batch wrote '" + written + "' where to_chars writes '" + expect + "'" +
+                    (pass == 1 ? " (the batch reused)" : ""));
+        }
       }
     }
     if (std::isnan(v)) continue;

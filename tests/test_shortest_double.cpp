@@ -45,6 +45,40 @@ std::string ours(double v, Writer write = writeShortest) {
   return std::string(buf + 8, end);
 }
 
+/// The scalar fast path's decisions on a batch's values, copied out lane by lane.
+struct Decisions {
+  std::uint64_t decided = 0;
+  std::vector<std::uint64_t> m17;
+  std::vector<std::int64_t> e17;
+  static Decisions of(const quadtrack::ShortestBatch& b, int n) {
+    return {b.decided, {b.m17, b.m17 + n}, {b.e17, b.e17 + n}};
+  }
+};
+/// The lanes among the first n where a batch prepared with the AVX-512 lanes decides otherwise
+/// than the scalar fast path did, or with other digits. The decisions are compared as masks: a
+/// per-lane `bool != bool` of the two masks' bits, inlined in the comparison loops below, was
+/// compiled by GCC 12.2 at -O2 and -O3 so that equal bits were reported as different (seen in
+/// the assembly: the jump took the scalar bit alone); clang 14 and GCC at -O0 were right.
+std::vector<int> disagreements(const quadtrack::ShortestBatch& lanes, const Decisions& scalar,
+                               int n) {
+  std::vector<int> at;
+  const std::uint64_t live = n >= 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << n) - 1;
+  const std::uint64_t both = lanes.decided & scalar.decided & live;
+  const std::uint64_t either = (lanes.decided | scalar.decided) & live;
+  for (int i = 0; i < n; ++i) {
+    const std::uint64_t bit = std::uint64_t{1} << i;
+    const auto k = static_cast<std::size_t>(i);
+    if ((either & bit) != (both & bit) ||
+        ((both & bit) != 0 && (lanes.m17[i] != scalar.m17[k] || lanes.e17[i] != scalar.e17[k])))
+      at.push_back(i);
+  }
+  return at;
+}
+std::string decisionText(std::uint64_t decided, int i, std::uint64_t m17, std::int64_t e17) {
+  return std::string(((decided >> i) & 1) ? "decided " : "declined ") + std::to_string(m17) + "e" +
+         std::to_string(e17);
+}
+
 /// Counts the mismatches and reports the first few with the double's bits. Every value is also
 /// written from a batch (prepareShortest, writePrepared) with the AVX-512 lanes and without:
 /// the values are gathered into batches of 1, 2, ..., 48, 1, ... values, so that every lane
@@ -88,26 +122,21 @@ struct Comparison {
     for (const auto& p : pending)
       values.push_back(p.first);
     const int n = static_cast<int>(values.size());
-    quadtrack::ShortestBatch without;  // the fast path's decisions, one value after the other
+    Decisions without;  // the fast path's decisions, one value after the other
     for (const bool lanes : {false, true}) {
       if (!quadtrack::detail::setShortestBatchVectorised(lanes)) continue;  // no AVX-512 here
       quadtrack::ShortestBatch batch;
       quadtrack::prepareShortest(values.data(), n, batch);
       if (!lanes) {
-        without = batch;
+        without = Decisions::of(batch, n);
       } else {
         // The lanes decide as the scalar fast path does, with the same digits: a lane that
         // declined more often would still write the right bytes (by the exact path).
-        for (int i = 0; i < n; ++i) {
-          const bool decided = (batch.decided >> i) & 1;
-          if (decided != (((without.decided >> i) & 1) != 0) ||
-              (decided && (batch.m17[i] != without.m17[i] || batch.e17[i] != without.e17[i])))
-            report(values[i], pending[static_cast<std::size_t>(i)].second,
-                   "the AVX-512 lanes' decimal",
-                   (decided ? "decided " : "declined ") + std::to_string(batch.m17[i]) + "e" +
-                       std::to_string(batch.e17[i]) + " against " +
-                       (((without.decided >> i) & 1) ? "decided " : "declined ") +
-                       std::to_string(without.m17[i]) + "e" + std::to_string(without.e17[i]));
+        for (const int i : disagreements(batch, without, n)) {
+          const auto k = static_cast<std::size_t>(i);
+          report(values[k], pending[k].second, "the AVX-512 lanes' decimal",
+                 decisionText(batch.decided, i, batch.m17[i], batch.e17[i]) + " against " +
+                     decisionText(without.decided, i, without.m17[k], without.e17[k]));
         }
         if (n < 64) {
           EXPECT_EQ(batch.decided >> n, 0u) << "lanes past the batch's values";
@@ -301,3 +330,100 @@ TEST(ShortestDouble, ABatchHoldsAtMostItsCapacity) {
 }
 
 }  // namespace
+
+namespace reused {
+/// Writes rows through one batch reused from row to row, as a CSV writer does, with the AVX-512
+/// lanes where the CPU has them and without; counts the cells whose bytes differ from to_chars
+/// and those where the lanes decide otherwise than the scalar fast path.
+struct Rows {
+  quadtrack::ShortestBatch lanes, scalar;
+  long checked = 0, mismatches = 0;
+  std::uint64_t groups = 0;  // groups of 8 lanes prepared with the lanes
+  void row(const std::vector<double>& v) {
+    const int n = static_cast<int>(v.size());
+    const bool vectorised = quadtrack::detail::shortestBatchVectorised();
+    for (const bool with_lanes : {false, true}) {
+      if (!quadtrack::detail::setShortestBatchVectorised(with_lanes)) continue;
+      quadtrack::ShortestBatch& b = with_lanes ? lanes : scalar;
+      quadtrack::prepareShortest(v.data(), n, b);
+      if (with_lanes) groups += static_cast<std::uint64_t>((n + 7) / 8);
+      for (int i = 0; i < n; ++i) {
+        char buf[kShortestDoubleMaxChars];
+        const std::string got(buf,
+                              quadtrack::writePrepared(buf, v[static_cast<std::size_t>(i)], b, i));
+        ++checked;
+        if (got != reference(v[static_cast<std::size_t>(i)]) && ++mismatches <= 5)
+          ADD_FAILURE() << (with_lanes ? "lanes" : "scalar") << ", cell " << i << ": '" << got
+                        << "' where to_chars writes '" << reference(v[static_cast<std::size_t>(i)])
+                        << "'";
+      }
+    }
+    quadtrack::detail::setShortestBatchVectorised(vectorised);
+    if (!quadtrack::detail::setShortestBatchVectorised(true)) return;
+    quadtrack::detail::setShortestBatchVectorised(vectorised);
+    // The lanes decide as the scalar fast path does, with the same digits (a lane that declined
+    // more often would still write the right bytes, by the exact path).
+    const Decisions fast = Decisions::of(scalar, n);
+    for (const int i : disagreements(lanes, fast, n)) {
+      const auto k = static_cast<std::size_t>(i);
+      if (++mismatches <= 5)
+        ADD_FAILURE() << "cell " << i << " (" << reference(v[k]) << "): the lanes "
+                      << decisionText(lanes.decided, i, lanes.m17[i], lanes.e17[i])
+                      << ", the scalar path "
+                      << decisionText(fast.decided, i, fast.m17[k], fast.e17[k]);
+    }
+  }
+};
+}  // namespace reused
+
+TEST(ShortestDouble, ABatchReusedRowAfterRowKeepsToCharsBytes) {
+  // A batch keeps, per group of 8 lanes, the words of its values' exponents for the next call
+  // (shortest_double.h). Rows that keep their exponents (the cache used), rows where one lane's
+  // exponent changes (its words looked up again, the others kept), values of the same exponent
+  // that the fast path must decline (a power of two after 1.5, an integer after 3.5, zero's
+  // exponent, inf and nan) and a row count that shrinks and grows between calls: every cell's
+  // bytes are to_chars's.
+  reused::Rows r;
+  std::mt19937_64 rng(20261225);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<double> v(27);
+  for (std::size_t i = 0; i < v.size(); ++i)
+    v[i] = std::ldexp(1.0 + unit(rng), static_cast<int>(i) - 13) * ((i & 1) ? -1 : 1);
+  for (int row = 0; row < 20000; ++row) {
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      // Most cells drift within their binade; now and then one jumps to another exponent, and
+      // one in a while is a value the fast path declines, with the exponent of the row before.
+      const double u = unit(rng);
+      if (u < 0.03) {
+        v[i] = std::ldexp(1.0 + unit(rng), static_cast<int>(unit(rng) * 80) - 40);
+      } else if (u < 0.04) {
+        int e = 0;
+        std::frexp(v[i], &e);
+        v[i] = std::ldexp(0.5, e);  // the power of two of the same exponent
+      } else if (u < 0.045) {
+        v[i] = std::round(v[i] * 1024) / 1024;  // a short binary fraction, maybe an integer
+      } else {
+        v[i] *= 1 + 1e-4 * (unit(rng) - 0.5);
+      }
+    }
+    if (row % 1000 == 500) v[3] = 3.5;
+    if (row % 1000 == 501) v[3] = 3.0;  // an integer with 3.5's exponent
+    if (row % 1000 == 502) v[5] = 0.0;
+    if (row % 1000 == 503) v[5] = 5e-324;  // a subnormal, zero's biased exponent
+    if (row % 1000 == 504) v[7] = std::numeric_limits<double>::infinity();
+    if (row % 1000 == 505) v[7] = std::numeric_limits<double>::quiet_NaN();
+    if (row % 1000 == 506) v[7] = 1.5;
+    std::vector<double> cells = v;
+    if (row % 97 == 0) cells.resize(static_cast<std::size_t>(1 + row % 27));  // fewer lanes live
+    r.row(cells);
+  }
+  EXPECT_EQ(r.mismatches, 0) << r.checked << " cells checked";
+  const bool vectorised = quadtrack::detail::shortestBatchVectorised();
+  const bool has_lanes = quadtrack::detail::setShortestBatchVectorised(true);
+  quadtrack::detail::setShortestBatchVectorised(vectorised);
+  if (has_lanes) {
+    // The cache is used, and not always: the test meets both of its paths.
+    EXPECT_GT(r.lanes.groups_reused, r.groups / 4) << r.groups << " groups";
+    EXPECT_LT(r.lanes.groups_reused, r.groups) << r.groups << " groups";
+  }
+}

@@ -527,30 +527,57 @@ template <class D>
   const __m512i bits = _mm512_maskz_loadu_epi64(live, v);
   const __m512i t = _mm512_and_si512(bits, _mm512_set1_epi64(static_cast<I>(kCMin - 1)));
   const __m512i bq = _mm512_and_si512(_mm512_srli_epi64(bits, kP - 1), _mm512_set1_epi64(0x7ff));
-  const __m512i q = _mm512_sub_epi64(bq, _mm512_set1_epi64(1075));
   const __m512i c = _mm512_or_si512(t, _mm512_set1_epi64(static_cast<I>(kCMin)));
-  const __m512i mq = _mm512_sub_epi64(zero, q);  // -q
+  const __m512i mq = _mm512_sub_epi64(_mm512_set1_epi64(1075), bq);  // -q
   const __mmask8 small =
       _mm512_cmpgt_epi64_mask(mq, zero) & _mm512_cmplt_epi64_mask(mq, _mm512_set1_epi64(kP));
   const __mmask8 integer =
       small & _mm512_cmpeq_epi64_mask(_mm512_sllv_epi64(_mm512_srlv_epi64(c, mq), mq), c);
-  const __m512i k =
-      _mm512_srai_epi64(_mm512_mullo_epi64(q, _mm512_set1_epi64(661'971'961'083)), 41);
-  const __m512i k1 = _mm512_add_epi64(k, one);
-  const __mmask8 special = _mm512_cmpeq_epi64_mask(bq, zero) |
-                           _mm512_cmpeq_epi64_mask(bq, _mm512_set1_epi64(0x7ff)) |
-                           _mm512_cmpeq_epi64_mask(t, zero) | integer |
-                           _mm512_cmpgt_epi64_mask(k1, _mm512_set1_epi64(detail::kPow10KMax));
-  const __m512i log2 = _mm512_srai_epi64(
-      _mm512_mullo_epi64(_mm512_sub_epi64(zero, k1), _mm512_set1_epi64(913'124'641'741)), 38);
-  const __m512i sigma = _mm512_add_epi64(_mm512_add_epi64(q, log2), _mm512_set1_epi64(1 + kPoint));
-  // The table's words (index 0 for the lanes that decline or hold nothing).
-  const __m512i index = _mm512_maskz_sub_epi64(static_cast<__mmask8>(live & ~special), k1,
-                                               _mm512_set1_epi64(detail::kPow10KMin));
-  const __m512i word = _mm512_slli_epi64(index, 1);
-  const auto* table = reinterpret_cast<const I*>(kPow10Words.data());
-  const __m512i g_hi = _mm512_i64gather_epi64(word, table, 8);
-  const __m512i g_lo = _mm512_i64gather_epi64(_mm512_add_epi64(word, one), table, 8);
+  // What depends on the exponents alone: from the last call on this group when its exponents
+  // are the same (a run's columns keep theirs for many rows), else computed and kept.
+  const __m512i tag = _mm512_add_epi64(bq, one);
+  __m512i k, sigma, g_hi, g_lo, h;
+  __mmask8 exponent_declines;
+  const __mmask8 changed = _mm512_mask_cmpneq_epi64_mask(live, tag, _mm512_load_si512(b.tag + at));
+  if (changed == 0) [[likely]] {
+    k = _mm512_load_si512(b.k + at);
+    sigma = _mm512_load_si512(b.sigma + at);
+    g_hi = _mm512_load_si512(b.g_hi + at);
+    g_lo = _mm512_load_si512(b.g_lo + at);
+    h = _mm512_load_si512(b.h + at);
+    exponent_declines = b.exponent_declines[at / 8];
+    ++b.groups_reused;
+  } else {
+    const __m512i q = _mm512_sub_epi64(zero, mq);
+    k = _mm512_srai_epi64(_mm512_mullo_epi64(q, _mm512_set1_epi64(661'971'961'083)), 41);
+    const __m512i k1 = _mm512_add_epi64(k, one);
+    // Zero and subnormals, inf and nan, beyond 10^292 (no g(k + 1)).
+    exponent_declines = _mm512_cmpeq_epi64_mask(bq, zero) |
+                        _mm512_cmpeq_epi64_mask(bq, _mm512_set1_epi64(0x7ff)) |
+                        _mm512_cmpgt_epi64_mask(k1, _mm512_set1_epi64(detail::kPow10KMax));
+    const __m512i log2 = _mm512_srai_epi64(
+        _mm512_mullo_epi64(_mm512_sub_epi64(zero, k1), _mm512_set1_epi64(913'124'641'741)), 38);
+    sigma = _mm512_add_epi64(_mm512_add_epi64(q, log2), _mm512_set1_epi64(1 + kPoint));
+    // The table's words (index 0 for the lanes declined by their exponent or holding nothing).
+    const __m512i index = _mm512_maskz_sub_epi64(static_cast<__mmask8>(live & ~exponent_declines),
+                                                 k1, _mm512_set1_epi64(detail::kPow10KMin));
+    const __m512i word = _mm512_slli_epi64(index, 1);
+    const auto* table = reinterpret_cast<const I*>(kPow10Words.data());
+    // Only the lanes whose exponent changed look up the table.
+    g_hi = _mm512_mask_i64gather_epi64(_mm512_load_si512(b.g_hi + at), changed, word, table, 8);
+    g_lo = _mm512_mask_i64gather_epi64(_mm512_load_si512(b.g_lo + at), changed,
+                                       _mm512_add_epi64(word, one), table, 8);
+    h = _mm512_srlv_epi64(g_hi, _mm512_sub_epi64(_mm512_set1_epi64(kPoint + 1), sigma));
+    _mm512_store_si512(b.tag + at, _mm512_maskz_mov_epi64(live, tag));
+    _mm512_store_si512(b.k + at, k);
+    _mm512_store_si512(b.sigma + at, sigma);
+    _mm512_store_si512(b.g_hi + at, g_hi);
+    _mm512_store_si512(b.g_lo + at, g_lo);
+    _mm512_store_si512(b.h + at, h);
+    b.exponent_declines[at / 8] = exponent_declines;
+  }
+  // The powers of two (irregular spacing) and the integers below 2^53 too.
+  const __mmask8 special = exponent_declines | _mm512_cmpeq_epi64_mask(t, zero) | integer;
   const __m512i cs = _mm512_sllv_epi64(c, sigma);
   const __m512i lo_high = mulHigh8(cs, g_lo);
   const __m512i p_low = _mm512_mullo_epi64(cs, g_hi);
@@ -561,7 +588,6 @@ template <class D>
   const __m512i whole = _mm512_srli_epi64(hi1, kPoint);
   const __m512i frac =
       _mm512_or_si512(_mm512_slli_epi64(hi1, 64 - kPoint), _mm512_srli_epi64(hi0, kPoint));
-  const __m512i h = _mm512_srlv_epi64(g_hi, _mm512_sub_epi64(_mm512_set1_epi64(kPoint + 1), sigma));
   const __m512i rest = _mm512_sub_epi64(zero, frac);
   const __mmask8 lower_in = _mm512_cmplt_epu64_mask(frac, h);
   const __mmask8 upper_in = _mm512_test_epi64_mask(frac, frac) & _mm512_cmplt_epu64_mask(rest, h);

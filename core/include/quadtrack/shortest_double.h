@@ -25,11 +25,30 @@ char* writeShortest(char* first, double v);
 /// one (writePrepared): the bytes are writeShortest's. A CSV row's cells are prepared at once:
 /// with AVX-512 (chosen at run time) 8 values a step, in the lanes of the fast path's same
 /// integer arithmetic; a cell took 9.7 instead of 14.2 ns on the 40 s circle's values.
+///
+/// A batch reused from row to row also keeps, per group of 8 lanes, what depends on the values'
+/// binary exponents alone (the power of ten's table words, the scale, the interval's half
+/// width): a run's columns keep their exponent for many rows, so the lanes look up the table
+/// only where a group's exponents changed (in 90 % of the 40 s circle's groups at
+/// log_interval = 0.001 none did). The cache is checked on every exponent (it cannot be stale),
+/// so any sequence of values gives writeShortest's bytes. A row took 286 instead of 301 ns in
+/// quadtrack_micro_bench (CsvRowWriterInOrder, 0.01 s rows), 264 instead of 304 ns in the
+/// 0.001 s stream (quadtrack_bench), on the 2-core VM of 25 December 2026.
 struct ShortestBatch {
   static constexpr int kCapacity = 48;
   alignas(64) std::uint64_t m17[kCapacity];  // the fast path's 17 digits of value i
   alignas(64) std::int64_t e17[kCapacity];   // the exponent of m17's last digit
   std::uint64_t decided = 0;                 // bit i: the fast path decided value i
+  std::uint64_t groups_reused = 0;           // groups of 8 lanes that reused their exponents' words
+  // The exponents' words per lane (used by the AVX-512 lanes): tag = biased exponent + 1, 0 for
+  // none yet.
+  alignas(64) std::int64_t tag[kCapacity] = {};
+  alignas(64) std::int64_t k[kCapacity] = {};
+  alignas(64) std::int64_t sigma[kCapacity] = {};
+  alignas(64) std::uint64_t g_hi[kCapacity] = {};
+  alignas(64) std::uint64_t g_lo[kCapacity] = {};
+  alignas(64) std::uint64_t h[kCapacity] = {};
+  std::uint8_t exponent_declines[kCapacity / 8] = {};  // per group: lanes declined by exponent
 };
 /// Prepares v[0..n) for writePrepared; std::invalid_argument unless 0 <= n <= kCapacity.
 void prepareShortest(const double* v, int n, ShortestBatch& batch);
