@@ -1583,6 +1583,136 @@ TEST(SweepStudio, AHeatMapOfTwoParametersWhoseCellsLoadTheirRun) {
   EXPECT_DOUBLE_EQ(w.model()->scenario().mpc.R_xy[0], 5.0);
 }
 
+TEST(SweepStudio, RangeFieldsTakeAnyDoubleAndShowItsShortestForm) {
+  // The sweep's and the Monte Carlo study's value fields (NumberSpinBox): with
+  // QDoubleSpinBox's 6 fixed decimals the drag factor d = 7.5e-7 could not be entered, and
+  // "5e-7" typed became 57 (the 'e' and the '-' were dropped).
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  SweepDialog* d = w.sweepDialog();
+  d->reload();
+  d->show();
+  NumberSpinBox* from = d->fromBox(0);
+  NumberSpinBox* to = d->toBox(0);
+  auto type = [](NumberSpinBox* box, const char* text) {
+    box->selectAll();
+    QTest::keyClicks(box, QString::fromLatin1(text));
+    QFocusEvent out(QEvent::FocusOut, Qt::TabFocusReason);  // leaving the field
+    QApplication::sendEvent(box, &out);
+  };
+  type(from, "5e-7");
+  type(to, "1.25E-6");
+  EXPECT_EQ(from->value(), 5e-7);
+  EXPECT_EQ(to->value(), 1.25e-6);
+  EXPECT_EQ(from->text(), QStringLiteral("5e-07"));
+  d->setAxis(0, "vehicle.drag_coeff", from->value(), to->value(), 3, false);
+  const SweepSpec spec = d->spec();
+  ASSERT_EQ(spec.axes.at(0).values.size(), 3u);
+  EXPECT_EQ(spec.axes[0].values.front(), 5e-7);
+  EXPECT_EQ(spec.axes[0].values.back(), 1.25e-6);
+  // The shortest round-trip form: integers without decimals, no digits lost.
+  for (const auto& [v, shown] : {std::pair{18.0, "18"},
+                                 {0.5, "0.5"},
+                                 {-0.25, "-0.25"},
+                                 {3.13e-5, "3.13e-05"},
+                                 {0.1 + 0.2, "0.30000000000000004"}}) {
+    from->setValue(v);
+    EXPECT_EQ(from->value(), v);
+    EXPECT_EQ(from->text(), QString::fromLatin1(shown));
+  }
+  // No letters; an unfinished number ("1e-") left behind goes back to the value it had.
+  from->setValue(2);
+  type(from, "abc");
+  EXPECT_EQ(from->value(), 2.0);
+  EXPECT_EQ(from->text(), QStringLiteral("2"));
+  type(from, "1e-");
+  EXPECT_EQ(from->value(), 2.0);  // not 1, the number on the way
+  EXPECT_EQ(from->text(), QStringLiteral("2"));
+  // Out of the field's range (+-1e9): not taken.
+  type(from, "1e12");
+  EXPECT_EQ(from->value(), 2.0);
+  // Typed without leaving the field: not taken until it is committed (the dialogs' Run does).
+  from->selectAll();
+  QTest::keyClicks(from, QStringLiteral("3e-7"));
+  EXPECT_EQ(from->value(), 2.0);
+  from->commit();
+  EXPECT_EQ(from->value(), 3e-7);
+  // The arrows change the second significant digit.
+  EXPECT_EQ(from->stepped(7.5e-7, 1), 7.6e-7);
+  EXPECT_EQ(from->stepped(20, -1), 19.0);
+  EXPECT_EQ(from->stepped(0, 1), 0.1);
+  EXPECT_EQ(from->stepped(-0.5, 2), -0.48);
+  EXPECT_EQ(from->stepped(1e9, 1), 1e9);  // the range's end
+  from->setValue(7.5e-7);
+  QTest::keyClick(from, Qt::Key_Up);
+  EXPECT_EQ(from->value(), 7.6e-7);
+  // The Monte Carlo study's fields are the same kind: a uniform draw of d between two small
+  // values keeps both.
+  MonteCarloDialog* mc = w.monteCarloDialog();
+  mc->reload();
+  mc->setParameter(0, true, "vehicle.drag_coeff", Distribution::kUniform, 6e-7, 9e-7);
+  for (int i = 1; i < MonteCarloDialog::kRows; ++i)
+    mc->setParameter(i, false, "vehicle.mass", Distribution::kRelative, 10, 0);
+  type(mc->valueBox(0, 1), "8.5e-7");
+  const MonteCarloSpec ms = mc->spec();
+  ASSERT_EQ(ms.parameters.size(), 1u);
+  EXPECT_EQ(ms.parameters[0].low, 6e-7);
+  EXPECT_EQ(ms.parameters[0].high, 8.5e-7);
+  EXPECT_EQ(mc->valueBox(0, 0)->text(), QStringLiteral("6e-07"));
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
+TEST(SweepStudio, ALogSweepHasALogAxisAndAFlatCostStillShowsItsValues) {
+  // A log-spaced sweep is drawn on a log axis (its points evenly apart, not crowded at the low
+  // end), a linear one on a linear axis. A cost that hardly changes over the range (the drag
+  // factor d, which only the yaw feels) is drawn in an axis range around it with the values
+  // readable, and the status says so; before, a spread below QtCharts' 1e-12 left the axis at
+  // 0..1 with the line across it.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-circle")));
+  ASSERT_TRUE(w.model()->edit("duration", "4").empty());
+  SweepDialog* d = w.sweepDialog();
+  d->reload();
+  d->setSecondAxisEnabled(false);
+  d->show();
+  QChart* c = d->lineChart();
+  d->setAxis(0, "mpc.R_xy[0]", 0.5, 50, 3, true);
+  ASSERT_TRUE(d->start());
+  ASSERT_TRUE(waitSweep(d));
+  auto* log_x = qobject_cast<QLogValueAxis*>(c->axes(Qt::Horizontal).value(0));
+  ASSERT_NE(log_x, nullptr);
+  EXPECT_DOUBLE_EQ(log_x->min(), 0.5);
+  EXPECT_DOUBLE_EQ(log_x->max(), 50);
+  EXPECT_EQ(c->series().at(0)->attachedAxes().size(), 2);
+  d->setAxis(0, "vehicle.drag_coeff", 5e-7, 1e-6, 3, false);
+  ASSERT_TRUE(d->start());
+  ASSERT_TRUE(waitSweep(d));
+  auto* x = qobject_cast<QValueAxis*>(c->axes(Qt::Horizontal).value(0));
+  auto* y = qobject_cast<QValueAxis*>(c->axes(Qt::Vertical).value(0));
+  ASSERT_NE(x, nullptr);
+  ASSERT_NE(y, nullptr);
+  EXPECT_EQ(c->axes(Qt::Horizontal).size(), 1);
+  EXPECT_DOUBLE_EQ(x->min(), 5e-7);
+  EXPECT_DOUBLE_EQ(x->max(), 1e-6);
+  double lo = INFINITY, hi = -INFINITY;
+  for (const SweepPoint& p : d->points()) {
+    lo = std::min(lo, p.cost.cost);
+    hi = std::max(hi, p.cost.cost);
+  }
+  ASSERT_GT(lo, 1.0);             // the circle's SSE, far from the default 0..1
+  EXPECT_LE(hi - lo, 1e-6 * hi);  // flat: d hardly changes it
+  EXPECT_LE(y->min(), lo);        // the curve is inside the axis ...
+  EXPECT_GE(y->max(), hi);
+  EXPECT_LT(y->max() - y->min(), 1e-3 * hi);  // ... which is around it, not 0..1
+  EXPECT_TRUE(d->statusText().contains(QStringLiteral("less than 1 ppm")))
+      << d->statusText().toStdString();
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
 TEST(SweepStudio, LargeSweepsNeedConfirmationAndBadPathsAreNamed) {
   MainWindow w;
   Captured errors;

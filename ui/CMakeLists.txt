@@ -14,6 +14,7 @@ add_library(quadtrack_ui STATIC
   src/simulation_worker.h src/simulation_worker.cpp
   src/scenario_model.h src/scenario_model.cpp
   src/number_editor.h src/number_editor.cpp
+  src/number_spin_box.h src/number_spin_box.cpp
   src/panels.h src/panels.cpp
   src/plot_trace.h src/plot_trace.cpp
   src/plot_panel.h src/plot_panel.cpp

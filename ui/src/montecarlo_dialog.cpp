@@ -53,12 +53,10 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
     r.dist->addItem(tr("uniform (low, high)"));
     r.dist->addItem(tr("normal (mean, std)"));
     r.dist->addItem(tr("relative (± percent)"));
-    r.a = new QDoubleSpinBox(this);
-    r.b = new QDoubleSpinBox(this);
-    for (QDoubleSpinBox* s : {r.a, r.b}) {
-      s->setDecimals(6);
+    r.a = new NumberSpinBox(this);
+    r.b = new NumberSpinBox(this);
+    for (NumberSpinBox* s : {r.a, r.b})
       s->setRange(-1e9, 1e9);
-    }
     connect(r.dist, &QComboBox::currentIndexChanged, this,
             [b = r.b](int d) { b->setEnabled(d != 2); });
     grid->addWidget(r.on, i + 1, 0);
@@ -234,6 +232,10 @@ MonteCarloSpec MonteCarloDialog::spec() const {
 
 bool MonteCarloDialog::start() {
   if (running_) return false;
+  for (Row& r : rows_) {  // what is typed in a value's field counts, focus or not
+    r.a->commit();
+    r.b->commit();
+  }
   base_ = model_->scenario();
   try {
     spec_ = spec();

@@ -8,7 +8,6 @@
 #include <QCheckBox>
 #include <QComboBox>
 #include <QDialog>
-#include <QDoubleSpinBox>
 #include <QLabel>
 #include <QLineSeries>
 #include <QProgressBar>
@@ -19,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "number_spin_box.h"
 #include "quadtrack/montecarlo.h"
 #include "scenario_model.h"
 
@@ -47,6 +47,8 @@ class MonteCarloDialog : public QDialog {
   QString statusText() const { return status_->text(); }
   QComboBox* metricSelector() { return metric_; }
   QTableWidget* runTable() { return table_; }
+  /// Row i's value fields (which 0: low / mean / percent, 1: high / std), for tests.
+  NumberSpinBox* valueBox(int i, int which) { return which == 0 ? rows_[i].a : rows_[i].b; }
   QChart* histogramChart() { return hist_view_->chart(); }
   /// Loads run i's drawn values and seeds into the scenario (one undo step).
   bool loadRun(long i);
@@ -70,7 +72,7 @@ class MonteCarloDialog : public QDialog {
     QCheckBox* on;
     QComboBox* path;
     QComboBox* dist;
-    QDoubleSpinBox *a, *b;
+    NumberSpinBox *a, *b;
   };
   void onDone(std::vector<MonteCarloRun> runs);
   void showResult();

@@ -13,6 +13,7 @@
 #include <QToolTip>
 #include <QVBoxLayout>
 #include <QValueAxis>
+#include <algorithm>
 #include <cmath>
 
 #include "handoff.h"
@@ -211,7 +212,20 @@ SweepDialog::SweepDialog(ScenarioModel* model, QWidget* parent) : QDialog(parent
   chart->legend()->hide();
   line_ = new QLineSeries;
   chart->addSeries(line_);
-  chart->createDefaultAxes();
+  // Values of any size ("5e-07", "18", "0.5") and costs to the digits a flat curve needs; a
+  // log-spaced sweep is drawn on a log axis (showResult swaps them).
+  x_linear_ = new QValueAxis;
+  x_linear_->setLabelFormat(QStringLiteral("%.4g"));
+  x_log_ = new QLogValueAxis(this);
+  x_log_->setBase(10);
+  x_log_->setLabelFormat(QStringLiteral("%.4g"));
+  x_log_->setMinorTickCount(-1);  // the 2..9 lines of each decade
+  y_ = new QValueAxis;
+  y_->setLabelFormat(QStringLiteral("%.7g"));
+  chart->addAxis(x_linear_, Qt::AlignBottom);
+  chart->addAxis(y_, Qt::AlignLeft);
+  line_->attachAxis(x_linear_);
+  line_->attachAxis(y_);
   line_view_ = new QChartView(chart, this);
   line_view_->setMinimumHeight(280);
   heat_ = new HeatMap(this);
@@ -264,12 +278,10 @@ SweepDialog::AxisWidgets SweepDialog::addAxisRow(QFormLayout* form, const QStrin
   auto* row = new QHBoxLayout;
   a.path = new QComboBox(this);
   a.path->setEditable(true);
-  a.from = new QDoubleSpinBox(this);
-  a.to = new QDoubleSpinBox(this);
-  for (QDoubleSpinBox* b : {a.from, a.to}) {
-    b->setDecimals(6);
+  a.from = new NumberSpinBox(this);
+  a.to = new NumberSpinBox(this);
+  for (NumberSpinBox* b : {a.from, a.to})
     b->setRange(-1e9, 1e9);
-  }
   a.steps = new QSpinBox(this);
   a.steps->setRange(2, 10000);
   a.steps->setValue(10);
@@ -343,9 +355,16 @@ SweepSpec SweepDialog::spec() const {
 
 bool SweepDialog::start() {
   if (running_) return false;
+  for (AxisWidgets& a : axes_) {  // what is typed in a range's field counts, focus or not
+    a.from->commit();
+    a.to->commit();
+  }
   base_ = model_->scenario();
   try {
     spec_ = spec();
+    log_x_ = axes_[0].log->isChecked() &&
+             std::all_of(spec_.axes[0].values.begin(), spec_.axes[0].values.end(),
+                         [](double v) { return v > 0; });
     Issues issues;
     for (std::size_t i = 0; i < spec_.axes.size(); ++i)
       append(issues,
@@ -417,6 +436,7 @@ void SweepDialog::showResult() {
     }
   }
   if (!first_reason.empty()) first_reason = " — e.g. " + first_reason;
+  bool flat = false;  // the cost changes by less than 1 ppm over the range
   if (spec_.axes.size() == 2) {
     heat_->setData(spec_, points_);
   } else {
@@ -426,9 +446,17 @@ void SweepDialog::showResult() {
     line_->replace(pts);
     QChart* c = line_view_->chart();
     c->setTitle(tr("cost against %1").arg(QString::fromStdString(spec_.axes[0].path)));
-    auto* x = qobject_cast<QValueAxis*>(c->axes(Qt::Horizontal).value(0));
-    auto* y = qobject_cast<QValueAxis*>(c->axes(Qt::Vertical).value(0));
-    if (x && y && !pts.isEmpty()) {
+    // The axis of the sweep's spacing: log where the values were spaced so (all positive).
+    QAbstractAxis* x = log_x_ ? static_cast<QAbstractAxis*>(x_log_) : x_linear_;
+    if (QAbstractAxis* shown = c->axes(Qt::Horizontal).value(0); shown != x) {
+      line_->detachAxis(shown);
+      c->removeAxis(shown);
+      shown->setParent(this);  // removeAxis gives it back
+      c->addAxis(x, Qt::AlignBottom);
+      line_->attachAxis(x);
+    }
+    QValueAxis* y = y_;
+    if (!pts.isEmpty()) {
       double xl = pts.front().x(), xh = xl, yl = pts.front().y(), yh = yl;
       for (const QPointF& p : pts) {
         xl = std::min(xl, p.x());
@@ -437,7 +465,14 @@ void SweepDialog::showResult() {
         yh = std::max(yh, p.y());
       }
       x->setRange(xl, xh);
-      y->setRange(yl - 0.05 * (yh - yl + 1e-12), yh + 0.05 * (yh - yl + 1e-12));
+      // 5 % of the spread either side, and at least 0.5 ppm of the cost: a spread below what
+      // QtCharts tells apart (1e-12 relative; a parameter the cost hardly depends on, e.g. the
+      // drag factor) left the axis at 0..1 with the line drawn across it at random.
+      const double pad =
+          std::max({0.05 * (yh - yl), 5e-7 * std::max(std::abs(yl), std::abs(yh)), 1e-12});
+      y->setRange(yl - pad, yh + pad);
+      y->applyNiceNumbers();
+      flat = pts.size() > 1 && yh - yl <= 1e-6 * std::max(std::abs(yl), std::abs(yh));
       x->setTitleText(QString::fromStdString(spec_.axes[0].path));
       y->setTitleText(tr("cost"));
     }
@@ -455,6 +490,7 @@ void SweepDialog::showResult() {
                   .arg(QString::fromStdString(spec_.axes[a].path))
                   .arg(points_[best].values[a], 0, 'g', 6);
   }
+  if (flat) text += tr(". The cost changes by less than 1 ppm over this range");
   text += tr(". Click a point or a cell to load it.");
   status_->setText(text);
 }

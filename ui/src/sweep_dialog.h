@@ -7,18 +7,20 @@
 #include <QCheckBox>
 #include <QComboBox>
 #include <QDialog>
-#include <QDoubleSpinBox>
 #include <QFormLayout>
 #include <QLabel>
 #include <QLineSeries>
+#include <QLogValueAxis>
 #include <QProgressBar>
 #include <QPushButton>
 #include <QSpinBox>
+#include <QValueAxis>
 #include <atomic>
 #include <functional>
 #include <optional>
 #include <thread>
 
+#include "number_spin_box.h"
 #include "quadtrack/tuning.h"
 #include "scenario_model.h"
 
@@ -70,6 +72,11 @@ class SweepDialog : public QDialog {
   /// Loads the values of grid point (i, k) into the scenario (one undo step).
   bool loadPoint(int i, int k);
   HeatMap* heatMap() { return heat_; }
+  /// The cost curve of a one-parameter sweep.
+  QChart* lineChart() { return line_view_->chart(); }
+  /// The range's fields of axis `index` (0 or 1), for tests that type into them.
+  NumberSpinBox* fromBox(int index) { return axes_[index].from; }
+  NumberSpinBox* toBox(int index) { return axes_[index].to; }
   QString statusText() const { return status_->text(); }
 
   /// Asked before running more than kMaxSweepRuns (default: a dialog). Tests answer it.
@@ -83,7 +90,7 @@ class SweepDialog : public QDialog {
  private:
   struct AxisWidgets {
     QComboBox* path;
-    QDoubleSpinBox *from, *to;
+    NumberSpinBox *from, *to;
     QSpinBox* steps;
     QCheckBox* log;
   };
@@ -101,6 +108,10 @@ class SweepDialog : public QDialog {
   QLabel* status_;
   QChartView* line_view_;
   QLineSeries* line_;
+  QValueAxis* x_linear_;
+  QLogValueAxis* x_log_;
+  QValueAxis* y_;
+  bool log_x_ = false;  // the sweep shown was spaced logarithmically (drawn on x_log_)
   HeatMap* heat_;
   std::thread thread_;
   std::atomic<bool> cancel_flag_{false};
