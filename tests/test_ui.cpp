@@ -1584,7 +1584,8 @@ TEST(SweepStudio, AHeatMapOfTwoParametersWhoseCellsLoadTheirRun) {
 }
 
 TEST(SweepStudio, RangeFieldsTakeAnyDoubleAndShowItsShortestForm) {
-  // The sweep's and the Monte Carlo study's value fields (NumberSpinBox): with
+  // The sweep's and the Monte Carlo study's value fields and the tuning's effort weight
+  // (NumberSpinBox): with
   // QDoubleSpinBox's 6 fixed decimals the drag factor d = 7.5e-7 could not be entered, and
   // "5e-7" typed became 57 (the 'e' and the '-' were dropped).
   MainWindow w;
@@ -1661,6 +1662,11 @@ TEST(SweepStudio, RangeFieldsTakeAnyDoubleAndShowItsShortestForm) {
   EXPECT_EQ(ms.parameters[0].low, 6e-7);
   EXPECT_EQ(ms.parameters[0].high, 8.5e-7);
   EXPECT_EQ(mc->valueBox(0, 0)->text(), QStringLiteral("6e-07"));
+  // And the tuning's effort weight.
+  TuningDialog* tuning = w.tuningDialog();
+  type(tuning->effortBox(), "2.5e-5");
+  EXPECT_EQ(tuning->spec().cost.effort_weight, 2.5e-5);
+  EXPECT_EQ(tuning->effortBox()->text(), QStringLiteral("2.5e-05"));
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
 

@@ -62,8 +62,7 @@ TuningDialog::TuningDialog(ScenarioModel* model, QWidget* parent) : QDialog(pare
   axis_ = new QComboBox(this);
   for (const char* a : {"x", "y", "z", "phi", "theta", "psi"})
     axis_->addItem(QString::fromUtf8(a));
-  effort_ = new QDoubleSpinBox(this);
-  effort_->setDecimals(4);
+  effort_ = new NumberSpinBox(this);  // any weight, 2.5e-5 too (4 fixed decimals could not)
   effort_->setRange(0, 1000);
   effort_->setValue(0.01);
   auto* cost_row = new QHBoxLayout;
@@ -259,6 +258,7 @@ TuneSpec TuningDialog::spec() const {
 
 bool TuningDialog::start() {
   if (running_) return false;
+  effort_->commit();  // what is typed counts, focus or not
   base_ = model_->scenario();
   spec_ = spec();
   const Issues issues = spec_.validate(base_);

@@ -7,7 +7,6 @@
 #include <QCheckBox>
 #include <QComboBox>
 #include <QDialog>
-#include <QDoubleSpinBox>
 #include <QLabel>
 #include <QLineSeries>
 #include <QProgressBar>
@@ -19,6 +18,7 @@
 #include <optional>
 #include <thread>
 
+#include "number_spin_box.h"
 #include "quadtrack/tuning.h"
 #include "scenario_model.h"
 
@@ -44,6 +44,8 @@ class TuningDialog : public QDialog {
 
   /// The spec the table and the settings describe (not validated).
   TuneSpec spec() const;
+  /// The cost's effort weight field, for tests that type into it.
+  NumberSpinBox* effortBox() { return effort_; }
   /// Validates and starts the tuning; returns false (with the reasons shown) when refused.
   bool start();
   void cancel();
@@ -66,7 +68,7 @@ class TuningDialog : public QDialog {
   ScenarioModel* model_;
   QTableWidget* table_;
   QComboBox *cost_, *axis_;
-  QDoubleSpinBox* effort_;
+  NumberSpinBox* effort_;
   QSpinBox *swarm_, *iterations_, *seed_;
   QPushButton *start_, *cancel_, *apply_;
   QProgressBar* progress_;
