@@ -155,7 +155,7 @@ using lanes::store;
 #if QUADTRACK_KERNEL_AVX2
 // AVX2 without FMA: the same operations in the same order as the baseline, four lanes to a
 // register and in VEX's three-operand form (fewer register copies): ~1 700 instructions
-// instead of ~2 250 (GCC 12), 0.85-0.93 of the baseline's loop time (README, "Speed"). A fused
+// instead of ~2 250 (GCC 12), 0.85-0.98 of the baseline's loop time (docs/performance.md). A fused
 // multiply-add rounds once where a multiplication and an addition round twice, so "fma" must
 // never join this target list: the bits would then depend on the machine.
 [[gnu::flatten, gnu::target("avx2")]] void dopriStagesAvx2(const QuadrotorOde& ode, double h,

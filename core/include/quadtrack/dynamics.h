@@ -266,7 +266,7 @@ State stateDerivative(const VehicleParams& p, const State& s, const PlantInput& 
 /// multiplications and divisions in the same order, and no fused multiply-add (which rounds
 /// once where the others round twice), so a run's result does not depend on the machine
 /// (tests/test_dynamics.cpp compares them). AVX2's gain: four lanes in one register and the
-/// three-operand form, which needs fewer register copies (README, "Speed").
+/// three-operand form, which needs fewer register copies (docs/performance.md).
 enum class KernelIsa {
   kBaseline,  ///< the build's own target (x86-64: SSE2)
   kAvx2,      ///< x86 with AVX2 (GCC or clang builds), chosen at run time
