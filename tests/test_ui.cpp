@@ -2268,6 +2268,43 @@ TEST(DesktopSignals, TheThesisPlotsAreTheDefaultWithALegendEntryPerSignal) {
   EXPECT_LT(xr->pen().widthF(), x->pen().widthF());
 }
 
+TEST(DesktopSignals, ALegendWithoutRoomUnderItsPlotStandsBesideItAndComesBack) {
+  // Qt Charts elides a legend row that does not fit ("x ref" became "x..." or nothing at
+  // 1280 x 720 with QT_SCALE_FACTOR=1.5, seen under Xvfb): the entries then stand in a column
+  // right of the plot, and go back under it when the plot is wide again.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.setPersistLayout(false);
+  w.resize(1400, 900);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("mpc-helix")));
+  ASSERT_TRUE(runToEnd(w));
+  const QStringList six = utf8List({"x", "y", "z", "x ref", "y ref", "z ref"});
+  EXPECT_EQ(legendLabels(w.plots(), 0), six);
+  EXPECT_EQ(w.plots()->chart(0)->legend()->alignment(), Qt::AlignBottom);
+  // Narrow plots: the position plot's six entries need more than its width, the rotor speeds'
+  // four ("Ω1".."Ω4") do not.
+  w.resize(760, 900);
+  QCoreApplication::processEvents();
+  const QFontMetrics fm(w.plots()->chart(0)->legend()->font());
+  double row = 0;
+  for (const QString& label : six)
+    row += fm.horizontalAdvance(label) + 1.5 * fm.height() + 4.0;
+  ASSERT_GT(row, 0.92 * w.plots()->view(0)->width())
+      << "the plot is " << w.plots()->view(0)->width() << " px wide: not narrow enough here";
+  EXPECT_EQ(w.plots()->chart(0)->legend()->alignment(), Qt::AlignRight);
+  EXPECT_EQ(legendLabels(w.plots(), 0), six);
+  EXPECT_EQ(w.plots()->chart(2)->legend()->alignment(), Qt::AlignBottom);
+  // The legend beside the plot is right of its plot area.
+  const QRectF plot = w.plots()->chart(0)->plotArea();
+  EXPECT_GE(w.plots()->chart(0)->legend()->geometry().left(), plot.right());
+  w.resize(1400, 900);
+  QCoreApplication::processEvents();
+  EXPECT_EQ(w.plots()->chart(0)->legend()->alignment(), Qt::AlignBottom);
+  EXPECT_EQ(legendLabels(w.plots(), 0), six);
+}
+
 TEST(DesktopSignals, TickedDraggedAndArrangedSignalsShowTheStoredHistory) {
   MainWindow w;
   Captured errors;

@@ -485,6 +485,7 @@ void PlotPanel::buildChart(int i) {
   connect(x, &QValueAxis::rangeChanged, view, [view] { view->placeCrosshair(); });
   connect(chart, &QChart::plotAreaChanged, view, [view] { view->placeCrosshair(); });
   view->setObjectName(QStringLiteral("plot%1").arg(i));
+  view->installEventFilter(this);  // a resize may move the legend (fitLegend)
   views_.push_back(view);
   xaxes_.push_back(x);
   yaxes_.push_back(y);
@@ -945,6 +946,7 @@ void PlotPanel::redraw() {
       markers_[c]->replace(
           QList<QPointF>{{diverged_t_, yaxes_[c]->min()}, {diverged_t_, yaxes_[c]->max()}});
     }
+    fitLegend(c);  // its entries may have changed
   }
   // Bounds span the time axis as it is now.
   for (const auto& [c, line] : bound_series_) {
@@ -952,6 +954,39 @@ void PlotPanel::redraw() {
     if (line->at(1).x() != xaxes_[c]->max() || line->at(0).x() != xaxes_[c]->min())
       line->replace(QList<QPointF>{{xaxes_[c]->min(), v}, {xaxes_[c]->max(), v}});
   }
+}
+
+void PlotPanel::fitLegend(int c) {
+  if (!overlay_series_.empty()) return;
+  QLegend* legend = chart(c)->legend();
+  const QFontMetrics fm(legend->font());
+  double width = 0, widest = 0;
+  int entries = 0;
+  for (QLegendMarker* m : legend->markers()) {
+    // The state wanted (showInLegend), not isVisible(), which reads false until a layout.
+    const QVariant shown = m->property("quadtrackShown");
+    if (shown.isValid() ? !shown.toBool() : !m->series()->isVisible()) continue;
+    // The label, the marker's box and the spacing: a little more than Qt Charts takes (the
+    // position plot's six entries took 213 px at 1280 x 720, their labels 111 px).
+    const double w = fm.horizontalAdvance(m->label()) + 1.5 * fm.height() + 4.0;
+    width += w;
+    widest = std::max(widest, w);
+    ++entries;
+  }
+  // The view's size, not the plot area's: that one depends on where the legend is.
+  const QWidget* v = views_[c];
+  const bool fits_row = width <= 0.92 * v->width();
+  const bool fits_column = !fits_row && entries * (fm.height() + 6.0) <= 0.85 * v->height() &&
+                           widest <= v->width() / 3.0;
+  const Qt::Alignment want = fits_column ? Qt::AlignRight : Qt::AlignBottom;
+  if (legend->alignment() != want) legend->setAlignment(want);
+}
+
+bool PlotPanel::eventFilter(QObject* watched, QEvent* event) {
+  if (event->type() == QEvent::Resize)
+    for (int c = 0; c < chartCount(); ++c)
+      if (views_[c] == watched) fitLegend(c);
+  return QWidget::eventFilter(watched, event);
 }
 
 void PlotPanel::markDivergence(double t, const QString& reason) {

@@ -238,6 +238,12 @@ class PlotPanel : public QWidget {
   QColor neutral() const;
   QString readoutAt(int chart, double t) const;
   void render(QPainter& p, int i, const QRectF& target) const;
+  /// Puts chart c's legend under the plot while its entries fit one row there, else in a
+  /// column right of the plot while that fits (Qt Charts neither wraps nor scrolls a legend: it
+  /// elides the labels, so "x ref" would read "x..." or nothing). With pinned runs
+  /// setOverlays() decides, as it also names the entries by what fits.
+  void fitLegend(int c);
+  bool eventFilter(QObject* watched, QEvent* event) override;
 
   QGridLayout* grid_;
   std::vector<PlotSpec> specs_;
