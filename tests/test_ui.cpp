@@ -3379,6 +3379,47 @@ TEST(DesktopLearn, TheDialogLearnsWritesTheModelAndTheNmpcUsesIt) {
   EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
 }
 
+TEST(DesktopMonteCarlo, ALogScaleNeedsEveryValueAboveZero) {
+  // The roll step is tracked from t = 0 (time_to_track_s = 0 in every run): its bins stay
+  // linear, and the line under the histogram says why; a metric above zero takes log bins.
+  MainWindow w;
+  Captured errors;
+  captureErrors(w, errors);
+  w.show();
+  ASSERT_TRUE(w.openScenario(QStringLiteral("pid-roll")));
+  ASSERT_TRUE(w.model()->edit("duration", "2").empty());
+  MonteCarloDialog* d = w.monteCarloDialog();
+  d->show();
+  d->setRuns(3, 1);
+  d->setParameter(0, true, "vehicle.mass", Distribution::kRelative, 10, 0);
+  for (int i = 1; i < MonteCarloDialog::kRows; ++i)
+    d->setParameter(i, false, "vehicle.Ixx", Distribution::kRelative, 10, 0);
+  ASSERT_TRUE(d->start());
+  QElapsedTimer clock;
+  clock.start();
+  while (d->isRunning() && clock.elapsed() < 60000)
+    QTest::qWait(20);
+  ASSERT_FALSE(d->isRunning());
+  ASSERT_EQ(d->summary().finished, 3);
+  d->logScaleBox()->setChecked(true);
+  d->metricSelector()->setCurrentText(QStringLiteral("time_to_track_s"));
+  for (const MonteCarloRun& r : d->runs())
+    ASSERT_EQ(r.metrics[3], 0.0);  // time_to_track_s, as the premise says
+  EXPECT_FALSE(d->histogramIsLog());
+  EXPECT_NE(qobject_cast<QValueAxis*>(d->histogramChart()->axes(Qt::Horizontal).value(0)), nullptr);
+  QLabel* stats = nullptr;
+  for (QLabel* l : d->findChildren<QLabel*>())
+    if (l->text().startsWith(QStringLiteral("time_to_track_s over 3 finished runs"))) stats = l;
+  ASSERT_NE(stats, nullptr);
+  EXPECT_TRUE(stats->text().contains(QStringLiteral("a log scale needs every value above zero")))
+      << stats->text().toStdString();
+  d->metricSelector()->setCurrentText(QStringLiteral("control_effort"));
+  EXPECT_TRUE(d->histogramIsLog());
+  EXPECT_NE(qobject_cast<QLogValueAxis*>(d->histogramChart()->axes(Qt::Horizontal).value(0)),
+            nullptr);
+  EXPECT_EQ(errors.count, 0) << errors.text.toStdString();
+}
+
 TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
   MainWindow w;
   Captured errors;
@@ -3418,25 +3459,51 @@ TEST(DesktopMonteCarlo, TheDialogRunsTheStudyAndLoadsARun) {
   auto* hist = qobject_cast<QLineSeries*>(d->histogramChart()->series().at(0));
   EXPECT_GT(hist->count(), 0);
   // A click on a bar lists only its runs: each bar's runs, together, are every finished run.
-  // The bar's top edge is the points 4i+1 .. 4i+2 of the outline; click just under its middle.
-  int listed = 0;
-  const int bins = hist->count() / 4;
-  for (int bin = 0; bin < bins; ++bin) {
-    const QPointF a = hist->at(4 * bin + 1), b = hist->at(4 * bin + 2);
-    if (a.y() < 1) continue;  // an empty bin has no bar to click
-    QChart* c = d->histogramChart();
-    const QPointF scene =
-        c->mapToScene(c->mapToPosition(QPointF(0.5 * (a.x() + b.x()), 0.5 * a.y()), hist));
-    QChartView* view = qobject_cast<QChartView*>(c->scene()->views().front());
-    QTest::mouseClick(view->viewport(), Qt::LeftButton, {}, view->mapFromScene(scene));
-    EXPECT_EQ(d->selectedBin(), bin);
-    int shown = 0;
-    for (int row = 0; row < d->runTable()->rowCount(); ++row)
-      shown += d->runTable()->isRowHidden(row) ? 0 : 1;
-    EXPECT_EQ(shown, static_cast<int>(a.y())) << "bin " << bin;
-    listed += shown;
-  }
-  EXPECT_EQ(listed, d->summary().finished);
+  // The bar's top edge is the points 4i+1 .. 4i+2 of the outline; click just under its middle
+  // (the middle of its log extent on a log axis).
+  const auto clickEveryBar = [&](bool log) {
+    int listed = 0;
+    const int bins = hist->count() / 4;
+    for (int bin = 0; bin < bins; ++bin) {
+      const QPointF a = hist->at(4 * bin + 1), b = hist->at(4 * bin + 2);
+      if (a.y() < 1) continue;  // an empty bin has no bar to click
+      QChart* c = d->histogramChart();
+      const double mid = log ? std::sqrt(a.x() * b.x()) : 0.5 * (a.x() + b.x());
+      const QPointF scene = c->mapToScene(c->mapToPosition(QPointF(mid, 0.5 * a.y()), hist));
+      QChartView* view = qobject_cast<QChartView*>(c->scene()->views().front());
+      QTest::mouseClick(view->viewport(), Qt::LeftButton, {}, view->mapFromScene(scene));
+      EXPECT_EQ(d->selectedBin(), bin);
+      int shown = 0;
+      for (int row = 0; row < d->runTable()->rowCount(); ++row)
+        shown += d->runTable()->isRowHidden(row) ? 0 : 1;
+      EXPECT_EQ(shown, static_cast<int>(a.y())) << "bin " << bin;
+      listed += shown;
+    }
+    return listed;
+  };
+  EXPECT_FALSE(d->histogramIsLog());
+  EXPECT_EQ(clickEveryBar(false), d->summary().finished);
+  // Log scale: bins of equal width in log10 of the metric (equal ratios of their edges), on a
+  // log axis, every finished run in one of them.
+  d->logScaleBox()->setChecked(true);
+  ASSERT_TRUE(d->histogramIsLog());
+  EXPECT_NE(qobject_cast<QLogValueAxis*>(d->histogramChart()->axes(Qt::Horizontal).value(0)),
+            nullptr);
+  ASSERT_GE(hist->count(), 8);
+  const double ratio = hist->at(2).x() / hist->at(1).x();
+  EXPECT_GT(ratio, 1.0);
+  for (int bin = 0; bin < hist->count() / 4; ++bin)
+    EXPECT_NEAR(hist->at(4 * bin + 2).x() / hist->at(4 * bin + 1).x(), ratio, 1e-9 * ratio)
+        << "bin " << bin;
+  std::vector<double> metric;
+  for (const MonteCarloRun& r : d->runs())
+    if (r.status == "finished") metric.push_back(r.metrics[2]);  // rmse_pos_last_half
+  EXPECT_DOUBLE_EQ(hist->at(1).x(), *std::min_element(metric.begin(), metric.end()));
+  EXPECT_NEAR(hist->at(hist->count() - 2).x(), *std::max_element(metric.begin(), metric.end()),
+              1e-9 * hist->at(hist->count() - 2).x());
+  EXPECT_EQ(clickEveryBar(true), d->summary().finished);
+  d->logScaleBox()->setChecked(false);
+  EXPECT_FALSE(d->histogramIsLog());
   if (const QString dir = qEnvironmentVariable("QUADTRACK_ARTIFACTS"); !dir.isEmpty())
     d->grab().save(dir + QStringLiteral("/montecarlo-dialog.png"));  // the last bar selected
   EXPECT_EQ(d->selectBin(-1), 6);  // beside the bars: every run again

@@ -101,6 +101,11 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
   metric_->setCurrentText(QStringLiteral("rmse_pos_last_half"));
   mrow->addWidget(new QLabel(tr("Histogram of"), this));
   mrow->addWidget(metric_, 1);
+  log_x_ = new QCheckBox(tr("log scale"), this);
+  log_x_->setToolTip(
+      tr("Bins of equal width in log10 of the metric, on a log axis: for a metric "
+         "spread over decades (every value must be above zero)"));
+  mrow->addWidget(log_x_);
   lay->addLayout(mrow);
   auto* chart = new QChart;
   chart->legend()->hide();
@@ -112,6 +117,11 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
   hist_sel_->setPen(QPen(QColor(0xd6, 0x27, 0x28), 2.6));
   chart->addSeries(hist_sel_);
   auto* hx = new QValueAxis;
+  hx_linear_ = hx;
+  hx_log_ = new QLogValueAxis(this);
+  hx_log_->setBase(10);
+  hx_log_->setLabelFormat(QStringLiteral("%.3g"));
+  hx_log_->setMinorTickCount(-1);  // the 2..9 lines of each decade
   auto* hy = new QValueAxis;
   hx->setLabelFormat(QStringLiteral("%.4g"));
   hy->setLabelFormat(QStringLiteral("%.4g"));
@@ -144,6 +154,7 @@ MonteCarloDialog::MonteCarloDialog(ScenarioModel* model, QWidget* parent)
   table_->setToolTip(tr("Click a run to load its values (and seeds) into the scenario"));
   lay->addWidget(table_, 2);
   connect(metric_, &QComboBox::currentIndexChanged, this, [this] { showHistogram(); });
+  connect(log_x_, &QCheckBox::toggled, this, [this] { showHistogram(); });
   connect(table_, &QTableWidget::cellClicked, this, [this](int row, int) {
     if (QTableWidgetItem* it = table_->item(row, 0)) loadRun(it->data(Qt::UserRole).toLongLong());
   });
@@ -342,9 +353,24 @@ void MonteCarloDialog::showHistogram() {
   for (const MonteCarloRun& r : runs_)
     if (r.status == "finished" && m >= 0 && !std::isnan(r.metrics[m])) v.push_back(r.metrics[m]);
   QChart* c = histogramChart();
-  auto* x = qobject_cast<QValueAxis*>(c->axes(Qt::Horizontal).front());
   auto* y = qobject_cast<QValueAxis*>(c->axes(Qt::Vertical).front());
+  std::sort(v.begin(), v.end());
+  // Log bins where asked and every value is above zero (a log axis cannot show the others).
+  const bool log = log_x_->isChecked() && !v.empty() && v.front() > 0;
+  QAbstractAxis* x = log ? static_cast<QAbstractAxis*>(hx_log_) : hx_linear_;
+  if (QAbstractAxis* shown = c->axes(Qt::Horizontal).value(0); shown != x) {
+    hist_->clear();  // no point of the other scale on this axis (a log axis takes none <= 0)
+    hist_sel_->clear();
+    hist_->detachAxis(shown);
+    hist_sel_->detachAxis(shown);
+    c->removeAxis(shown);
+    shown->setParent(this);  // removeAxis gives it back
+    c->addAxis(x, Qt::AlignBottom);
+    hist_->attachAxis(x);
+    hist_sel_->attachAxis(x);
+  }
   x->setTitleText(metric_->currentText());
+  bin_log_ = log;
   if (v.empty()) {
     hist_->clear();
     bin_count_.clear();
@@ -352,7 +378,8 @@ void MonteCarloDialog::showHistogram() {
     stats_->setText(runs_.empty() ? QString() : tr("No finished run has this metric."));
     return;
   }
-  std::sort(v.begin(), v.end());
+  for (double& d : v)
+    d = binCoordinate(d);  // sorted still: log10 is increasing
   // Bins of Freedman-Diaconis width (at least 5, at most 60).
   const double lo = v.front(), hi = v.back();
   const auto q = [&](double p) { return v[static_cast<std::size_t>(p * (v.size() - 1))]; };
@@ -362,14 +389,15 @@ void MonteCarloDialog::showHistogram() {
     bins = static_cast<int>(
         std::ceil((hi - lo) / (2 * iqr / std::cbrt(static_cast<double>(v.size())))));
   bins = std::clamp(bins, 5, 60);
-  const double w = hi > lo ? (hi - lo) / bins : 1;
+  const double w = hi > lo ? (hi - lo) / bins : log ? 0.1 : 1;  // one value: a decade, or 10
   std::vector<int> count(static_cast<std::size_t>(bins), 0);
   for (double d : v)
     ++count[static_cast<std::size_t>(std::clamp(static_cast<int>((d - lo) / w), 0, bins - 1))];
   QList<QPointF> pts;
   int top = 1;
   for (int i = 0; i < bins; ++i) {
-    const double a = lo + i * w, b = a + w, n = count[static_cast<std::size_t>(i)];
+    const double a = binValue(lo + i * w), b = binValue(lo + (i + 1) * w);
+    const double n = count[static_cast<std::size_t>(i)];
     pts << QPointF(a, 0) << QPointF(a, n) << QPointF(b, n) << QPointF(b, 0);
     top = std::max(top, count[static_cast<std::size_t>(i)]);
   }
@@ -378,25 +406,35 @@ void MonteCarloDialog::showHistogram() {
   bin_w_ = w;
   bin_count_ = count;
   selectBin(-1);
-  setAxisRange(x, lo - 0.02 * (hi - lo + w), hi + 0.02 * (hi - lo + w));
+  const double pad = 0.02 * (hi - lo + w);
+  if (log)
+    hx_log_->setRange(binValue(lo - pad), binValue(hi + pad));
+  else
+    setAxisRange(hx_linear_, lo - pad, hi + pad);
   setAxisRange(y, 0, top * 1.1);
   for (const auto& [name, st] : summary_.metrics)
-    if (QString::fromStdString(name) == metric_->currentText())
-      stats_->setText(tr("%1 over %2 finished runs: p5 %3, p50 %4, p95 %5 (min %6, max %7)")
-                          .arg(metric_->currentText())
-                          .arg(st.n)
-                          .arg(st.p5, 0, 'g', 4)
-                          .arg(st.p50, 0, 'g', 4)
-                          .arg(st.p95, 0, 'g', 4)
-                          .arg(st.min, 0, 'g', 4)
-                          .arg(st.max, 0, 'g', 4));
+    if (QString::fromStdString(name) == metric_->currentText()) {
+      QString text = tr("%1 over %2 finished runs: p5 %3, p50 %4, p95 %5 (min %6, max %7)")
+                         .arg(metric_->currentText())
+                         .arg(st.n)
+                         .arg(st.p5, 0, 'g', 4)
+                         .arg(st.p50, 0, 'g', 4)
+                         .arg(st.p95, 0, 'g', 4)
+                         .arg(st.min, 0, 'g', 4)
+                         .arg(st.max, 0, 'g', 4);
+      if (log_x_->isChecked() && !log)
+        text += tr(". Bins linear: a log scale needs every value above zero (the least is %1)")
+                    .arg(binValue(lo), 0, 'g', 4);
+      stats_->setText(text);
+    }
 }
 
 int MonteCarloDialog::binAt(QPointF value) const {
   const int bins = static_cast<int>(bin_count_.size());
   if (bins == 0 || !(bin_w_ > 0)) return -1;
-  const double f = (value.x() - bin_lo_) / bin_w_;
-  if (f < 0 || f > bins) return -1;
+  if (bin_log_ && !(value.x() > 0)) return -1;
+  const double f = (binCoordinate(value.x()) - bin_lo_) / bin_w_;
+  if (!(f >= 0 && f <= bins)) return -1;
   const int bin = std::min(static_cast<int>(f), bins - 1);
   // On the bar: between the axis and its top (a little slack under the axis for the click).
   const double top = bin_count_[static_cast<std::size_t>(bin)];
@@ -408,7 +446,7 @@ int MonteCarloDialog::selectBin(int bin) {
   if (bin >= bins) bin = -1;
   selected_bin_ = bin;
   const int m = metric_->currentIndex();
-  const double a = bin_lo_ + bin * bin_w_, b = a + bin_w_;
+  const double a = binValue(bin_lo_ + bin * bin_w_), b = binValue(bin_lo_ + (bin + 1) * bin_w_);
   if (bin < 0) {
     hist_sel_->clear();
   } else {
@@ -427,8 +465,9 @@ int MonteCarloDialog::selectBin(int bin) {
                                     [i](const MonteCarloRun& q) { return q.index == i; });
         if (r != runs_.end() && r->status == "finished" && m >= 0) {
           const double v = r->metrics[static_cast<std::size_t>(m)];
-          const int k = std::clamp(static_cast<int>((v - bin_lo_) / bin_w_), 0, bins - 1);
-          in = !std::isnan(v) && k == bin;
+          in = !std::isnan(v) && (!bin_log_ || v > 0) &&
+               std::clamp(static_cast<int>((binCoordinate(v) - bin_lo_) / bin_w_), 0, bins - 1) ==
+                   bin;
         }
       }
     }

@@ -10,11 +10,14 @@
 #include <QDialog>
 #include <QLabel>
 #include <QLineSeries>
+#include <QLogValueAxis>
 #include <QProgressBar>
 #include <QPushButton>
 #include <QSpinBox>
 #include <QTableWidget>
+#include <QValueAxis>
 #include <atomic>
+#include <cmath>
 #include <thread>
 #include <vector>
 
@@ -46,6 +49,12 @@ class MonteCarloDialog : public QDialog {
   const MonteCarloSummary& summary() const { return summary_; }
   QString statusText() const { return status_->text(); }
   QComboBox* metricSelector() { return metric_; }
+  /// The histogram's "log scale": bins of equal width in log10 of the metric, on a log axis,
+  /// where every value shown is above zero (else the bins stay linear and the line under the
+  /// histogram says why).
+  QCheckBox* logScaleBox() { return log_x_; }
+  /// Whether the histogram shown has log bins.
+  bool histogramIsLog() const { return bin_log_; }
   QTableWidget* runTable() { return table_; }
   /// Row i's value fields (which 0: low / mean / percent, 1: high / std), for tests.
   NumberSpinBox* valueBox(int i, int which) { return which == 0 ? rows_[i].a : rows_[i].b; }
@@ -87,11 +96,18 @@ class MonteCarloDialog : public QDialog {
   QProgressBar* progress_;
   QLabel *status_, *stats_, *filter_;
   QComboBox* metric_;
+  QCheckBox* log_x_;
   QChartView* hist_view_;
+  QValueAxis* hx_linear_;
+  QLogValueAxis* hx_log_;  // in the chart instead of hx_linear_ while the bins are log
   QLineSeries* hist_;
   QLineSeries* hist_sel_;  // the selected bar's outline
-  // The bins of the histogram shown: [lo + i w, lo + (i + 1) w), the last one closed.
+  // The bins of the histogram shown: [lo + i w, lo + (i + 1) w), the last one closed, of the
+  // metric or, with bin_log_, of its log10.
   double bin_lo_ = 0, bin_w_ = 1;
+  bool bin_log_ = false;
+  double binCoordinate(double v) const { return bin_log_ ? std::log10(v) : v; }
+  double binValue(double c) const { return bin_log_ ? std::pow(10.0, c) : c; }
   std::vector<int> bin_count_;
   int selected_bin_ = -1;
   bool eventFilter(QObject* watched, QEvent* event) override;
