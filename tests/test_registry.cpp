@@ -273,6 +273,17 @@ TEST(Docs, TheParameterTableIsGeneratedFromTheRegistry) {
   ASSERT_NE(b, std::string::npos);
   EXPECT_EQ(doc.substr(a + begin.size(), b - a - begin.size()), parameterTableMarkdown())
       << "docs/parameters.md is stale: regenerate it with quadtrack --list-parameters";
+  // Every row has the header's eight cells: a '|' inside a cell ("|Ω'|") is escaped, else
+  // GitHub splits the cell there and the row no longer lines up with its columns.
+  std::istringstream rows(parameterTableMarkdown());
+  int n = 0;
+  for (std::string row; std::getline(rows, row); ++n) {
+    int bars = 0;
+    for (std::size_t i = 0; i < row.size(); ++i)
+      bars += row[i] == '|' && (i == 0 || row[i - 1] != '\\') ? 1 : 0;
+    EXPECT_EQ(bars, 9) << row;
+  }
+  EXPECT_GT(n, 100);
 }
 
 TEST(Registry, RobustnessSweepsMayVaryThePlantAloneAndTheWind) {

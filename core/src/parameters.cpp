@@ -1620,9 +1620,15 @@ std::string parameterTableMarkdown() {
     if (!p.help.empty()) meaning += ". " + p.help;
     if (p.required) meaning += " **Required.**";
     std::replace(valid.begin(), valid.end(), '|', '/');
+    // A '|' in a cell ("|Ω'|", "|φ_r|") would end it: escaped, as GitHub's tables read it.
+    std::string cell;
+    for (const char ch : meaning) {
+      if (ch == '|') cell += '\\';
+      cell += ch;
+    }
     t += "| `" + p.path + "` | " + kind + " | " + (p.unit.empty() ? "" : p.unit) + " | " + valid +
          " | " + def + " | " + toString(p.update) + " | " + (p.tunable ? "yes" : "") + " | " +
-         meaning + " |\n";
+         cell + " |\n";
   }
   return t;
 }
