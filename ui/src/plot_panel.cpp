@@ -219,6 +219,28 @@ void showInLegend(QChart* chart, QAbstractSeries* series, bool on) {
   if (changed) chart->legend()->layout()->invalidate();
 }
 
+/// Where a legend of these entries goes in a view of this size. Qt Charts neither wraps nor
+/// scrolls a legend (it elides the labels, so "x ref" would read "x..." or nothing): under the
+/// plot while the entries fit one row there, else in a column right of the plot while that fits
+/// its height and takes at most a third of its width, else nowhere that shows them all. An
+/// entry is its label, the marker's box and the spacing: a little more than Qt Charts takes (the
+/// position plot's six entries took 213 px at 1280 x 720, their labels 111 px). The view's size
+/// is used, not the plot area's: that one depends on where the legend is.
+enum class LegendPlace { kRow, kColumn, kNone };
+LegendPlace legendPlace(const QFontMetrics& fm, const QStringList& labels, QSize view) {
+  double width = 0, widest = 0;
+  for (const QString& label : labels) {
+    const double w = fm.horizontalAdvance(label) + 1.5 * fm.height() + 4.0;
+    width += w;
+    widest = std::max(widest, w);
+  }
+  if (width <= 0.92 * view.width()) return LegendPlace::kRow;
+  if (static_cast<double>(labels.size()) * (fm.height() + 6.0) <= 0.85 * view.height() &&
+      widest <= view.width() / 3.0)
+    return LegendPlace::kColumn;
+  return LegendPlace::kNone;
+}
+
 /// The sample of `samples` (in time order, non-empty) nearest to t.
 const Sample& nearestSample(const std::vector<Sample>& samples, double t) {
   auto it = std::lower_bound(samples.begin(), samples.end(), t,
@@ -809,29 +831,18 @@ void PlotPanel::setOverlays(const std::vector<Overlay>& overlays) {
       if (has_norm && (key == "e_x" || key == "e_y" || key == "e_z")) continue;
       drawn.push_back(&sig);
     }
-    // A legend entry per signal of every run: in the row under the plot while it has room for
-    // them (Qt Charts neither wraps nor scrolls a legend: it elides the labels), else in a
-    // column right of the plot while that fits the plot's height and takes at most a third of
-    // its width; else one entry per run. The crosshair always reads every value of every run.
-    double width = 0, widest = 0;
-    int entries = 0;
-    auto entry = [&](const QString& label) {
-      const double w = fm.horizontalAdvance(label) + 2.5 * fm.height() + 8.0;
-      widest = std::max(widest, w);
-      ++entries;
-      return w;
-    };
+    // A legend entry per signal of every run where they fit (legendPlace), else one entry per
+    // run. The crosshair always reads every value of every run.
+    QStringList labels;
     for (const Signal& sig : signals_)
-      if (sig.chart == c && !sig.info->reference_of) width += entry(sig.trace->name());
+      if (sig.chart == c && !sig.info->reference_of) labels << sig.trace->name();
     for (const Overlay& ov : overlays)
       for (const Signal* sig : drawn)
-        width += entry(ov.name + QLatin1Char(' ') + sig->trace->name());
-    const bool fits_row = width <= 0.9 * chart(c)->plotArea().width();
-    const bool fits_column = !fits_row && !overlays.empty() &&
-                             entries * (fm.height() + 6.0) <= 0.85 * views_[c]->height() &&
-                             widest <= views_[c]->width() / 3.0;
-    const bool per_signal = fits_row || fits_column;
-    chart(c)->legend()->setAlignment(fits_column ? Qt::AlignRight : Qt::AlignBottom);
+        labels << ov.name + QLatin1Char(' ') + sig->trace->name();
+    const LegendPlace place = legendPlace(fm, labels, views_[c]->size());
+    const bool per_signal = place != LegendPlace::kNone;
+    chart(c)->legend()->setAlignment(place == LegendPlace::kColumn ? Qt::AlignRight
+                                                                   : Qt::AlignBottom);
     for (const Overlay& ov : overlays) {
       int k = 0;
       for (const Signal* sig : drawn) {
@@ -959,26 +970,14 @@ void PlotPanel::redraw() {
 void PlotPanel::fitLegend(int c) {
   if (!overlay_series_.empty()) return;
   QLegend* legend = chart(c)->legend();
-  const QFontMetrics fm(legend->font());
-  double width = 0, widest = 0;
-  int entries = 0;
+  QStringList labels;
   for (QLegendMarker* m : legend->markers()) {
     // The state wanted (showInLegend), not isVisible(), which reads false until a layout.
     const QVariant shown = m->property("quadtrackShown");
-    if (shown.isValid() ? !shown.toBool() : !m->series()->isVisible()) continue;
-    // The label, the marker's box and the spacing: a little more than Qt Charts takes (the
-    // position plot's six entries took 213 px at 1280 x 720, their labels 111 px).
-    const double w = fm.horizontalAdvance(m->label()) + 1.5 * fm.height() + 4.0;
-    width += w;
-    widest = std::max(widest, w);
-    ++entries;
+    if (shown.isValid() ? shown.toBool() : m->series()->isVisible()) labels << m->label();
   }
-  // The view's size, not the plot area's: that one depends on where the legend is.
-  const QWidget* v = views_[c];
-  const bool fits_row = width <= 0.92 * v->width();
-  const bool fits_column = !fits_row && entries * (fm.height() + 6.0) <= 0.85 * v->height() &&
-                           widest <= v->width() / 3.0;
-  const Qt::Alignment want = fits_column ? Qt::AlignRight : Qt::AlignBottom;
+  const LegendPlace place = legendPlace(QFontMetrics(legend->font()), labels, views_[c]->size());
+  const Qt::Alignment want = place == LegendPlace::kColumn ? Qt::AlignRight : Qt::AlignBottom;
   if (legend->alignment() != want) legend->setAlignment(want);
 }
 

@@ -238,9 +238,8 @@ class PlotPanel : public QWidget {
   QColor neutral() const;
   QString readoutAt(int chart, double t) const;
   void render(QPainter& p, int i, const QRectF& target) const;
-  /// Puts chart c's legend under the plot while its entries fit one row there, else in a
-  /// column right of the plot while that fits (Qt Charts neither wraps nor scrolls a legend: it
-  /// elides the labels, so "x ref" would read "x..." or nothing). With pinned runs
+  /// Puts chart c's legend where its entries fit (under the plot, else in a column right of
+  /// it; legendPlace in plot_panel.cpp), on every redraw and resize. With pinned runs
   /// setOverlays() decides, as it also names the entries by what fits.
   void fitLegend(int c);
   bool eventFilter(QObject* watched, QEvent* event) override;
