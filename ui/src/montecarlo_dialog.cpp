@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "handoff.h"
-#include "plot_panel.h"  // keepTicksRound, setAxisRange
+#include "plot_panel.h"  // keepTicksRound, setAxisRange, showHorizontalAxis
 #include "quadtrack/parameters.h"
 #include "screen_fit.h"
 
@@ -358,17 +358,7 @@ void MonteCarloDialog::showHistogram() {
   // Log bins where asked and every value is above zero (a log axis cannot show the others).
   const bool log = log_x_->isChecked() && !v.empty() && v.front() > 0;
   QAbstractAxis* x = log ? static_cast<QAbstractAxis*>(hx_log_) : hx_linear_;
-  if (QAbstractAxis* shown = c->axes(Qt::Horizontal).value(0); shown != x) {
-    hist_->clear();  // no point of the other scale on this axis (a log axis takes none <= 0)
-    hist_sel_->clear();
-    hist_->detachAxis(shown);
-    hist_sel_->detachAxis(shown);
-    c->removeAxis(shown);
-    shown->setParent(this);  // removeAxis gives it back
-    c->addAxis(x, Qt::AlignBottom);
-    hist_->attachAxis(x);
-    hist_sel_->attachAxis(x);
-  }
+  showHorizontalAxis(c, x, {hist_, hist_sel_}, this);
   x->setTitleText(metric_->currentText());
   bin_log_ = log;
   if (v.empty()) {

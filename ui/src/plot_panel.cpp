@@ -251,6 +251,23 @@ const Sample& nearestSample(const std::vector<Sample>& samples, double t) {
 }
 }  // namespace
 
+void showHorizontalAxis(QChart* chart, QAbstractAxis* axis,
+                        std::initializer_list<QXYSeries*> series, QObject* keeper) {
+  QAbstractAxis* shown = chart->axes(Qt::Horizontal).value(0);
+  if (shown == axis) return;
+  for (QXYSeries* s : series) {
+    s->clear();
+    if (shown) s->detachAxis(shown);
+  }
+  if (shown) {
+    chart->removeAxis(shown);
+    shown->setParent(keeper);  // removeAxis gives it back
+  }
+  chart->addAxis(axis, Qt::AlignBottom);
+  for (QXYSeries* s : series)
+    s->attachAxis(axis);
+}
+
 void setAxisRange(QValueAxis* axis, double lo, double hi) {
   // Qt Charts lays the ticks out inside setRange() and setTickInterval(), before any slot of
   // ours runs: pass through the cheaper of the two intermediate states (new step over the old

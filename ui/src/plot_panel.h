@@ -36,6 +36,11 @@ void keepTicksRound(QValueAxis* axis, bool integer_steps = false);
 /// Sets a range and its tick step without ever passing through a layout of millions of ticks
 /// (use it instead of QValueAxis::setRange on axes with round ticks).
 void setAxisRange(QValueAxis* axis, double lo, double hi);
+/// Puts `axis` at the bottom of `chart` in place of the horizontal axis shown (a linear and a
+/// log one swapped), attached to `series` (cleared first where the axis changes: a log axis
+/// takes no point <= 0); the axis taken out goes back to `keeper`, which owns both.
+void showHorizontalAxis(QChart* chart, QAbstractAxis* axis,
+                        std::initializer_list<QXYSeries*> series, QObject* keeper);
 
 /// The MIME type of a signal dragged from the signal browser: its catalog key, UTF-8.
 inline constexpr const char* kSignalMime = "application/x-quadtrack-signal";

@@ -17,6 +17,7 @@
 #include <cmath>
 
 #include "handoff.h"
+#include "plot_panel.h"  // showHorizontalAxis
 #include "screen_fit.h"
 
 namespace quadtrack::ui {
@@ -443,18 +444,12 @@ void SweepDialog::showResult() {
     QList<QPointF> pts;
     for (const SweepPoint& p : points_)
       if (!p.cost.diverged && !p.cost.cancelled) pts.append(QPointF(p.values[0], p.cost.cost));
-    line_->replace(pts);
     QChart* c = line_view_->chart();
     c->setTitle(tr("cost against %1").arg(QString::fromStdString(spec_.axes[0].path)));
     // The axis of the sweep's spacing: log where the values were spaced so (all positive).
     QAbstractAxis* x = log_x_ ? static_cast<QAbstractAxis*>(x_log_) : x_linear_;
-    if (QAbstractAxis* shown = c->axes(Qt::Horizontal).value(0); shown != x) {
-      line_->detachAxis(shown);
-      c->removeAxis(shown);
-      shown->setParent(this);  // removeAxis gives it back
-      c->addAxis(x, Qt::AlignBottom);
-      line_->attachAxis(x);
-    }
+    showHorizontalAxis(c, x, {line_}, this);
+    line_->replace(pts);
     QValueAxis* y = y_;
     if (!pts.isEmpty()) {
       double xl = pts.front().x(), xh = xl, yl = pts.front().y(), yh = yl;
